@@ -1,0 +1,8 @@
+"""hte-sweep: batch parameter sweeps of energy flow in human-tool systems."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("hte-sweep")
+except PackageNotFoundError:  # running from a source tree
+    __version__ = "0.0.0"

@@ -1,0 +1,109 @@
+"""The grid of a sweep and its expansion into cases.
+
+A :class:`Grid` holds one axis per grid dimension; its cases are the full
+Cartesian product in C order over :data:`GRID_DIMS`.
+
+>>> grid = Grid(models=("iso10068_2012_model1",), directions=("x", "z"),
+...             frequency=[30.0], amplitude=[100.0, 200.0], tool_mass=[5.0])
+>>> grid.shape
+(1, 2, 1, 2, 1)
+>>> cases = grid.cases()
+>>> cases.direction.tolist(), cases.amplitude.tolist()
+(['x', 'x', 'z', 'z'], [100.0, 200.0, 100.0, 200.0])
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+GRID_DIMS = ("model", "direction", "frequency", "amplitude", "tool_mass")
+NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
+
+
+def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    if arr.size == 0:
+        raise ValueError(f"{name}: must not be empty")
+    for x in arr:
+        if not math.isfinite(x):
+            raise ValueError(f"{name}: must be finite, got {x!r}")
+        if x < 0 or (x == 0 and not allow_zero):
+            raise ValueError(f"{name}: must be positive, got {x!r}")
+    if len(np.unique(arr)) != arr.size:
+        raise ValueError(f"{name}: values must be distinct, got {arr.tolist()}")
+    return arr
+
+
+def _labels(name: str, values) -> tuple[str, ...]:
+    items = (values,) if isinstance(values, str) else tuple(values)
+    if not items:
+        raise ValueError(f"{name}: must not be empty")
+    for v in items:
+        if not isinstance(v, str):
+            raise ValueError(f"{name}: expected names, got {v!r}")
+    if len(set(items)) != len(items):
+        raise ValueError(f"{name}: names must be distinct, got {list(items)}")
+    return items
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Axes of a sweep. Amplitude may be zero (a valid, if trivial, case)."""
+
+    models: tuple[str, ...]
+    directions: tuple[str, ...]
+    frequency: np.ndarray
+    amplitude: np.ndarray
+    tool_mass: np.ndarray
+
+    def __init__(self, models, directions, frequency, amplitude, tool_mass):
+        object.__setattr__(self, "models", _labels("models", models))
+        object.__setattr__(self, "directions", _labels("directions", directions))
+        object.__setattr__(self, "frequency", _axis("frequency", frequency))
+        object.__setattr__(self, "amplitude", _axis("amplitude", amplitude, allow_zero=True))
+        object.__setattr__(self, "tool_mass", _axis("tool_mass", tool_mass))
+
+    @property
+    def axes(self) -> dict[str, np.ndarray]:
+        return {
+            "model": np.array(self.models, dtype=object),
+            "direction": np.array(self.directions, dtype=object),
+            "frequency": self.frequency,
+            "amplitude": self.amplitude,
+            "tool_mass": self.tool_mass,
+        }
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(a) for a in self.axes.values())
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    def cases(self, index=None) -> "Cases":
+        """Cases of the grid, all of them or those at flat C-order ``index``."""
+        flat = np.arange(self.size) if index is None else np.asarray(index, dtype=np.int64)
+        sub = np.unravel_index(flat, self.shape)
+        axes = list(self.axes.values())
+        return Cases(*(axes[d][sub[d]] for d in range(len(GRID_DIMS))))
+
+
+@dataclass(frozen=True)
+class Cases:
+    """One entry per case: model and direction names, frequency [Hz], amplitude [N], tool mass [kg]."""
+
+    model: np.ndarray
+    direction: np.ndarray
+    frequency: np.ndarray
+    amplitude: np.ndarray
+    tool_mass: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frequency)
+
+    def take(self, index) -> "Cases":
+        return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS))

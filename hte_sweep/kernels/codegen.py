@@ -1,0 +1,246 @@
+"""Generate the batch kernels: one flat numba loop per integrator and point count.
+
+A kernel advances every case (lane) of a batch by whole steps. Per-case
+numbers live in rows of two C-contiguous arrays, ``par[row, lane]`` (read
+only) and ``st[row, lane]`` (state and energy sums), so the lane is the
+innermost, contiguous axis. The loop body is written out as straight-line
+scalar code for the given point count: LLVM then keeps a lane's numbers in
+registers and vectorises across lanes. Trajectories never leave the kernel.
+
+Every kernel has the signature ``kernel(par, st, dt, n_start, n_steps)``:
+steps ``n_start .. n_start + n_steps - 1`` of size ``dt``.
+
+The integrator-specific part (``advance``) maps the state at node n
+(u0, v0, a0 and the phase s0, c0 of sin/cos(w t)) to u1, v1 and, where the
+method has it, a1 at node n + 1. The shared part then evaluates the
+acceleration and jerk at the new node and accumulates the energy integrals
+(:mod:`hte_sweep.kernels.energy` documents the quadrature).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+from functools import lru_cache
+from pathlib import Path
+
+RESYNC = 1024  # steps between exact re-evaluations of sin/cos(w t)
+TILE = 64  # lanes advanced together through all steps (fits L1 with their rows)
+
+
+def pairs(p: int):
+    return [(i, j) for i in range(p) for j in range(i, p)]
+
+
+def param_rows(integrator: str, p: int) -> list[str]:
+    """Row names of ``par``: per-lane constants of a case (see energy.parameters)."""
+    rows = [f"g{i}" for i in range(p)] + [f"e{i}" for i in range(p)]
+    rows += [f"nK{i}_{j}" for i in range(p) for j in range(p)]
+    rows += [f"nC{i}_{j}" for i in range(p) for j in range(p)]
+    rows += [f"m{i}" for i in range(p)] + [f"kdiag{i}" for i in range(p)]
+    rows += ["f0", "om", "fr", "ch", "sh"]
+    if integrator == "newmark":
+        rows += [f"S{i}_{j}" for i in range(p) for j in range(p)]
+        rows += ["bh2", "gh", "b1h2", "g1h"]
+    elif integrator == "exact":
+        n = 2 * p
+        rows += [f"P{i}_{j}" for i in range(n) for j in range(n)]
+        rows += [f"Yr{i}" for i in range(n)] + [f"Yi{i}" for i in range(n)]
+    return rows
+
+
+def state_rows(p: int) -> list[str]:
+    """Row names of ``st``: the state at the current node and the energy sums."""
+    rows = [f"{q}{i}" for q in "uvaj" for i in range(p)] + ["s", "c"]
+    rows += [f"G{i}_{j}" for i, j in pairs(p)]
+    rows += [f"ine{i}" for i in range(p)] + [f"ela{i}" for i in range(p)]
+    rows += ["inp", "work"]
+    return rows
+
+
+def _matvec(out: str, p: int, start: str, terms) -> list[str]:
+    """``out{i} = start_i + sum_j coef_ij * x_j`` as a chain of fused multiply-adds."""
+    lines = []
+    for i in range(p):
+        expr = start(i)
+        for coef, x in terms:
+            for j in range(p):
+                expr = f"fma({coef}{i}_{j}, {x}{j}, {expr})"
+        lines.append(f"{out}{i} = {expr}")
+    return lines
+
+
+def _accel(out: str, u: str, v: str, force: str, p: int) -> list[str]:
+    return _matvec(out, p, lambda i: f"g{i} * {force}", [("nK", u), ("nC", v)])
+
+
+def _rotate(s_out, c_out, s, c) -> list[str]:
+    return [f"{s_out} = {s} * ch + {c} * sh", f"{c_out} = {c} * ch - {s} * sh"]
+
+
+def _advance_rk4(p: int) -> list[str]:
+    lines = _rotate("sm", "cm", "s0", "c0") + _rotate("s1", "c1", "sm", "cm")
+    lines += ["fm = f0 * sm", "f1 = f0 * s1"]
+    for i in range(p):
+        lines += [f"ub{i} = fma(h2, v0{i}, u0{i})", f"vb{i} = fma(h2, a0{i}, v0{i})"]
+    lines += _accel("kb", "ub", "vb", "fm", p)
+    for i in range(p):
+        lines += [f"uc{i} = fma(h2, vb{i}, u0{i})", f"vc{i} = fma(h2, kb{i}, v0{i})"]
+    lines += _accel("kc", "uc", "vc", "fm", p)
+    for i in range(p):
+        lines += [f"ud{i} = fma(h, vc{i}, u0{i})", f"vd{i} = fma(h, kc{i}, v0{i})"]
+    lines += _accel("kd", "ud", "vd", "f1", p)
+    for i in range(p):
+        lines += [
+            f"u1{i} = fma(h6, v0{i} + 2.0 * (vb{i} + vc{i}) + vd{i}, u0{i})",
+            f"v1{i} = fma(h6, a0{i} + 2.0 * (kb{i} + kc{i}) + kd{i}, v0{i})",
+        ]
+    lines += _accel("a1", "u1", "v1", "f1", p)
+    return lines
+
+
+def _advance_newmark(p: int) -> list[str]:
+    lines = _rotate("sm", "cm", "s0", "c0") + _rotate("s1", "c1", "sm", "cm")
+    lines += ["f1 = f0 * s1"]
+    for i in range(p):
+        lines += [f"us{i} = fma(b1h2, a0{i}, fma(h, v0{i}, u0{i}))", f"vs{i} = fma(g1h, a0{i}, v0{i})"]
+    lines += _accel("r", "us", "vs", "f1", p)
+    lines += _matvec("a1", p, lambda i: "0.0", [("S", "r")])
+    for i in range(p):
+        lines += [f"u1{i} = fma(bh2, a1{i}, us{i})", f"v1{i} = fma(gh, a1{i}, vs{i})"]
+    return lines
+
+
+def _advance_exact(p: int) -> list[str]:
+    n = 2 * p
+    lines = _rotate("sm", "cm", "s0", "c0") + _rotate("s1", "c1", "sm", "cm")
+    lines += ["f1 = f0 * s1"]
+    y0 = [f"u0{i}" for i in range(p)] + [f"v0{i}" for i in range(p)]
+    for k in range(n):  # deviation from the steady state at node n
+        lines.append(f"z{k} = {y0[k]} - (Yr{k} * s0 + Yi{k} * c0)")
+    y1 = [f"u1{i}" for i in range(p)] + [f"v1{i}" for i in range(p)]
+    for k in range(n):
+        expr = f"Yr{k} * s1 + Yi{k} * c1"
+        for m in range(n):
+            expr = f"fma(P{k}_{m}, z{m}, {expr})"
+        lines.append(f"{y1[k]} = {expr}")
+    lines += _accel("a1", "u1", "v1", "f1", p)
+    return lines
+
+
+ADVANCE = {"rk4": _advance_rk4, "newmark": _advance_newmark, "exact": _advance_exact}
+
+
+def _abs_step(acc: str, p0: str, d0: str, p1: str, d1: str) -> list[str]:
+    """acc += integral over the step of |q|, q the cubic Hermite interpolant of p.
+
+    d0, d1 are dp/dt times h (derivatives in step units). Where p changes
+    sign the cubic is split at its root (the chord's root refined by one
+    Newton step) and the two pieces are integrated separately.
+    """
+    t = acc
+    return [
+        f"q_{t} = 0.5 * ({p0} + {p1}) + ({d0} - {d1}) * (1.0 / 12.0)",
+        f"c2_{t} = 3.0 * ({p1} - {p0}) - 2.0 * {d0} - {d1}",
+        f"c3_{t} = 2.0 * ({p0} - {p1}) + {d0} + {d1}",
+        f"r_{t} = {p0} / ({p0} - {p1})",
+        f"r_{t} = r_{t} - fma(r_{t}, fma(r_{t}, fma(r_{t}, c3_{t}, c2_{t}), {d0}), {p0})"
+        f" / fma(r_{t}, fma(3.0 * r_{t}, c3_{t}, 2.0 * c2_{t}), {d0})",
+        f"A_{t} = r_{t} * fma(r_{t}, fma(r_{t}, fma(r_{t}, 0.25 * c3_{t}, c2_{t} * (1.0 / 3.0)), 0.5 * {d0}), {p0})",
+        f"{acc} += h * (abs(2.0 * A_{t} - q_{t}) if {p0} * {p1} < 0.0 else abs(q_{t}))",
+    ]
+
+
+def _energy(p: int) -> list[str]:
+    lines = ["df1 = f0 * om * c1"]
+    lines += _matvec("j1", p, lambda i: f"g{i} * df1", [("nK", "v1"), ("nC", "a1")])
+    lines += ["f0n = f0 * s0", "df0n = f0 * om * c0"]
+    vf = {n: " + ".join(f"e{i} * v{n}{i}" for i in range(p)) for n in "01"}
+    af = {n: " + ".join(f"e{i} * a{n}{i}" for i in range(p)) for n in "01"}
+    lines += [f"vf0 = {vf['0']}", f"vf1 = {vf['1']}", f"af0 = {af['0']}", f"af1 = {af['1']}"]
+    lines += ["pin0 = f0n * vf0", "pin1 = f1 * vf1"]
+    lines += ["work += h2 * (pin0 + pin1)"]
+    lines += _abs_step("inp", "pin0", "h * (df0n * vf0 + f0n * af0)", "pin1", "h * (df1 * vf1 + f1 * af1)")
+    for i in range(p):
+        lines += [
+            f"pi0_{i} = m{i} * (a0{i} * v0{i})", f"pi1_{i} = m{i} * (a1{i} * v1{i})",
+            f"di0_{i} = h * m{i} * fma(j0{i}, v0{i}, a0{i} * a0{i})",
+            f"di1_{i} = h * m{i} * fma(j1{i}, v1{i}, a1{i} * a1{i})",
+        ]
+        lines += _abs_step(f"ine{i}", f"pi0_{i}", f"di0_{i}", f"pi1_{i}", f"di1_{i}")
+        lines += [
+            f"pe0_{i} = kdiag{i} * (u0{i} * v0{i})", f"pe1_{i} = kdiag{i} * (u1{i} * v1{i})",
+            f"de0_{i} = h * kdiag{i} * fma(u0{i}, a0{i}, v0{i} * v0{i})",
+            f"de1_{i} = h * kdiag{i} * fma(u1{i}, a1{i}, v1{i} * v1{i})",
+        ]
+        lines += _abs_step(f"ela{i}", f"pe0_{i}", f"de0_{i}", f"pe1_{i}", f"de1_{i}")
+    for i, j in pairs(p):
+        lines.append(f"G{i}_{j} += h2 * fma(v0{i}, v0{j}, v1{i} * v1{j})")
+    return lines
+
+
+def source(integrator: str, p: int) -> str:
+    """Python source of the kernel module for ``integrator`` with ``p`` points."""
+    prow = {name: k for k, name in enumerate(param_rows(integrator, p))}
+    srow = {name: k for k, name in enumerate(state_rows(p))}
+    load_p = [f"{name} = par[{k}, b]" for name, k in prow.items()]
+    state_at_node = {f"{q}{i}": f"{q}0{i}" for q in "uvaj" for i in range(p)} | {"s": "s0", "c": "c0"}
+    load_s = [f"{state_at_node.get(name, name)} = st[{k}, b]" for name, k in srow.items()]
+    new_node = {f"{q}{i}": f"{q}1{i}" for q in "uvaj" for i in range(p)} | {"s": "s1", "c": "c1"}
+    store_s = [f"st[{k}, b] = {new_node.get(name, name)}" for name, k in srow.items()]
+    body = load_p + load_s + ADVANCE[integrator](p) + _energy(p) + store_s
+    ind = " " * 16
+    s_row, c_row, fr_row = srow["s"], srow["c"], prow["fr"]
+    return f'''"""Generated by hte_sweep.kernels.codegen: {integrator}, {p} points. Do not edit."""
+import math
+from numba import njit
+from hte_sweep.kernels.fma import fma
+
+
+@njit(nogil=True, cache=True, boundscheck=False, error_model="numpy")
+def kernel(par, st, dt, n_start, n_steps):
+    n_lanes = par.shape[1]
+    h = dt
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    for lo in range(0, n_lanes, {TILE}):
+        hi = min(lo + {TILE}, n_lanes)
+        for n in range(n_start, n_start + n_steps):
+            if n % {RESYNC} == 0:
+                for b in range(lo, hi):
+                    cycles = par[{fr_row}, b] * dt * n
+                    theta = 2.0 * math.pi * (cycles - math.floor(cycles))
+                    st[{s_row}, b] = math.sin(theta)
+                    st[{c_row}, b] = math.cos(theta)
+            for b in range(lo, hi):
+{chr(10).join(ind + line for line in body)}
+'''
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("HTE_SWEEP_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "hte-sweep"
+    )
+    path = Path(root) / "kernels"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@lru_cache(maxsize=None)
+def kernel(integrator: str, p: int):
+    """The compiled kernel for ``integrator`` and ``p`` points (numba-cached on disk)."""
+    text = source(integrator, p)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    name = f"hte_kernel_{integrator}_p{p}_{digest}"
+    path = _cache_dir() / f"{name}.py"
+    if not path.exists() or path.read_text() != text:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)  # atomic: concurrent workers never see half a file
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module.kernel

@@ -1,0 +1,132 @@
+"""The thin layer between systems and kernels: pack lanes, run, summarise.
+
+``pack`` turns assembled systems (one per case, same point count) into the
+kernel's parameter rows; ``advance`` runs a kernel over all lanes, split
+across threads (the kernels release the GIL); ``summarise`` turns the final
+state rows into the energies of the dataset schema.
+
+The quadrature: every energy integral is summed per step with the cubic
+Hermite rule, from the power p and its derivative at both nodes (exact
+derivatives from the equations of motion, including the jerk). For a signed
+p the derivative terms telescope and are added once at the end; for |p| a
+step where p changes sign is split at the root of the cubic. The rule is
+fourth order, like RK4, so the quadrature never limits the accuracy.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import scipy.linalg
+
+from . import codegen
+
+NEWMARK_GAMMA = 0.5
+NEWMARK_BETA = 0.25
+
+
+def _rows(integrator, p):
+    return {n: k for k, n in enumerate(codegen.param_rows(integrator, p))}
+
+
+def pack(integrator: str, systems, frequency, amplitude, dt: float,
+         gamma: float = NEWMARK_GAMMA, beta: float = NEWMARK_BETA) -> np.ndarray:
+    """Parameter rows ``par[row, lane]`` for ``systems`` (all of one point count)."""
+    p = systems[0].n_points
+    rows = _rows(integrator, p)
+    par = np.zeros((len(rows), len(systems)))
+    for lane, (sys_, f, f0) in enumerate(zip(systems, frequency, amplitude)):
+        m = sys_.mass
+        e = np.zeros(p)
+        e[sys_.force_point] = 1.0
+        kh = sys_.stiffness / m[:, None]
+        chat = sys_.damping / m[:, None]
+        w = 2 * np.pi * f
+        col = {"f0": f0, "om": w, "fr": f, "ch": np.cos(w * dt / 2), "sh": np.sin(w * dt / 2)}
+        for i in range(p):
+            col[f"g{i}"] = e[i] / m[i]
+            col[f"e{i}"] = e[i]
+            col[f"m{i}"] = m[i]
+            col[f"kdiag{i}"] = sys_.stiffness[i, i]
+            for j in range(p):
+                col[f"nK{i}_{j}"] = -kh[i, j]
+                col[f"nC{i}_{j}"] = -chat[i, j]
+        if integrator == "newmark":
+            s = np.linalg.inv(np.eye(p) + gamma * dt * chat + beta * dt**2 * kh)
+            col |= {f"S{i}_{j}": s[i, j] for i in range(p) for j in range(p)}
+            col |= {"bh2": beta * dt**2, "gh": gamma * dt,
+                    "b1h2": (0.5 - beta) * dt**2, "g1h": (1 - gamma) * dt}
+        elif integrator == "exact":
+            a = np.block([[np.zeros((p, p)), np.eye(p)], [-kh, -chat]])
+            phi = scipy.linalg.expm(a * dt)
+            b = np.concatenate([np.zeros(p), e / m]) * f0
+            y = np.linalg.solve(1j * w * np.eye(2 * p) - a, b)  # y_p(t) = Im(Y e^{iwt})
+            col |= {f"P{i}_{j}": phi[i, j] for i in range(2 * p) for j in range(2 * p)}
+            col |= {f"Yr{i}": y[i].real for i in range(2 * p)}
+            col |= {f"Yi{i}": y[i].imag for i in range(2 * p)}
+        for name, k in rows.items():
+            par[k, lane] = col[name]
+    return par
+
+
+def advance(integrator: str, par: np.ndarray, dt: float, n_steps: int, threads: int = 1) -> np.ndarray:
+    """Run ``n_steps`` from rest for every lane; returns the final state rows."""
+    p = _n_points(integrator, par.shape[0])
+    kern = codegen.kernel(integrator, p)
+    n_lanes = par.shape[1]
+    st = np.zeros((len(codegen.state_rows(p)), n_lanes))
+    threads = max(1, min(threads, n_lanes))
+    if threads == 1:
+        kern(np.ascontiguousarray(par), st, float(dt), 0, int(n_steps))
+        return st
+    bounds = np.linspace(0, n_lanes, threads + 1).astype(int)
+    parts = [(np.ascontiguousarray(par[:, lo:hi]), np.ascontiguousarray(st[:, lo:hi]))
+             for lo, hi in zip(bounds[:-1], bounds[1:])]
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda pa: kern(pa[0], pa[1], float(dt), 0, int(n_steps)), parts))
+    return np.concatenate([s for _, s in parts], axis=1)
+
+
+def _n_points(integrator: str, n_rows: int) -> int:
+    for p in range(1, 64):
+        if len(codegen.param_rows(integrator, p)) == n_rows:
+            return p
+    raise ValueError(f"no point count gives {n_rows} parameter rows")
+
+
+def summarise(systems, frequency, amplitude, st: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+    """Energies per lane from the final state rows (see the module docstring)."""
+    p = systems[0].n_points
+    r = {n: k for k, n in enumerate(codegen.state_rows(p))}
+    n_lanes = len(systems)
+    u = np.stack([st[r[f"u{i}"]] for i in range(p)])
+    v = np.stack([st[r[f"v{i}"]] for i in range(p)])
+    a = np.stack([st[r[f"a{i}"]] for i in range(p)])
+    gram = np.empty((p, p, n_lanes))
+    for i in range(p):
+        for j in range(i, p):
+            # Hermite end terms of the telescoped sum; they vanish at t = 0 (rest, F = 0).
+            g = st[r[f"G{i}_{j}"]] - dt**2 / 12 * (a[i] * v[j] + v[i] * a[j])
+            gram[i, j] = gram[j, i] = g
+    w = 2 * np.pi * np.asarray(frequency, dtype=float)
+    f0 = np.asarray(amplitude, dtype=float)
+    force = f0 * st[r["s"]]
+    dforce = f0 * w * st[r["c"]]
+    out = {k: np.empty(n_lanes) for k in ("input_energy", "work", "dissipated", "stored_energy")}
+    energy_point = np.empty((n_lanes, 3, p))
+    for lane, s in enumerate(systems):
+        fp = s.force_point
+        c, k, m = s.damping, s.stiffness, s.mass
+        gl = gram[:, :, lane]
+        energy_point[lane, 0] = [st[r[f"ine{i}"], lane] for i in range(p)]
+        energy_point[lane, 1] = np.diag(c) * np.diag(gl)
+        energy_point[lane, 2] = [st[r[f"ela{i}"], lane] for i in range(p)]
+        out["dissipated"][lane] = np.sum(c * gl)
+        out["work"][lane] = st[r["work"], lane] - dt**2 / 12 * (
+            dforce[lane] * v[fp, lane] + force[lane] * a[fp, lane])
+        out["input_energy"][lane] = st[r["inp"], lane]
+        ul, vl = u[:, lane], v[:, lane]
+        out["stored_energy"][lane] = 0.5 * (m @ vl**2) + 0.5 * ul @ k @ ul
+    out["energy_point"] = energy_point
+    return out

@@ -1,0 +1,276 @@
+"""Human-tool models as data, and their assembly into M, C, K.
+
+A model defines, per direction, a chain of points of reduction (masses)
+joined by spring-damper elements. The assembler adds the tool mass to the
+tool point and returns the matrices of ``M u'' + C u' + K u = F(t) e_force``.
+
+>>> lib = builtin_library()
+>>> system = lib.system("iso10068_2012_model1", "z", tool_mass=5.0)
+>>> system.mass
+array([1.2458, 5.0742])
+>>> system.stiffness
+array([[ 51000., -50000.],
+       [-50000.,  50000.]])
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+DIRECTIONS = ("x", "y", "z")
+BUILTIN_FILE = "iso10068_2012.yaml"
+
+
+class ModelError(ValueError):
+    """A model definition is malformed; the message names model, direction and field."""
+
+
+@dataclass(frozen=True)
+class Element:
+    """A spring-damper pair between points ``i`` and ``j`` (0-based; ``j = -1`` is ground)."""
+
+    i: int
+    j: int
+    k: float
+    c: float
+
+
+@dataclass(frozen=True)
+class Chain:
+    """One direction of one model: masses, elements, tool and force points (0-based)."""
+
+    model: str
+    direction: str
+    masses: np.ndarray
+    elements: tuple[Element, ...]
+    tool_point: int
+    force_point: int
+
+    @property
+    def n_points(self) -> int:
+        return len(self.masses)
+
+
+@dataclass(frozen=True)
+class System:
+    """Assembled matrices of one chain with a tool: diagonal mass, C, K, force point."""
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    force_point: int
+    elements: tuple[Element, ...]
+
+    @property
+    def n_points(self) -> int:
+        return len(self.mass)
+
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of the first-order system matrix [[0, I], [-M^-1 K, -M^-1 C]]."""
+        n = self.n_points
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n] = -self.stiffness / self.mass[:, None]
+        a[n:, n:] = -self.damping / self.mass[:, None]
+        return np.linalg.eigvals(a)
+
+
+def assemble(chain: Chain, tool_mass: float) -> System:
+    """Build M, C, K of ``chain`` with a rigid tool of ``tool_mass`` kg at its tool point."""
+    n = chain.n_points
+    mass = np.array(chain.masses, dtype=float)
+    mass[chain.tool_point] += tool_mass
+    c = np.zeros((n, n))
+    k = np.zeros((n, n))
+    for e in chain.elements:
+        c[e.i, e.i] += e.c
+        k[e.i, e.i] += e.k
+        if e.j >= 0:
+            c[e.j, e.j] += e.c
+            k[e.j, e.j] += e.k
+            c[e.i, e.j] -= e.c
+            c[e.j, e.i] -= e.c
+            k[e.i, e.j] -= e.k
+            k[e.j, e.i] -= e.k
+    return System(mass, c, k, chain.force_point, chain.elements)
+
+
+@dataclass
+class ModelLibrary:
+    """Named models, each a mapping direction -> :class:`Chain`."""
+
+    models: dict[str, dict[str, Chain]] = field(default_factory=dict)
+    descriptions: dict[str, str] = field(default_factory=dict)
+
+    def names(self) -> list[str]:
+        return list(self.models)
+
+    def chain(self, model: str, direction: str) -> Chain:
+        if model not in self.models:
+            raise ValueError(f"models: unknown model {model!r}; known: {', '.join(self.models)}")
+        dirs = self.models[model]
+        if direction not in dirs:
+            raise ValueError(
+                f"directions: model {model!r} has no direction {direction!r}; it has {', '.join(dirs)}"
+            )
+        return dirs[direction]
+
+    def system(self, model: str, direction: str, tool_mass: float) -> System:
+        return assemble(self.chain(model, direction), tool_mass)
+
+    def n_points(self, model: str) -> int:
+        return max(ch.n_points for ch in self.models[model].values())
+
+    def merged(self, other: "ModelLibrary") -> "ModelLibrary":
+        clash = set(self.models) & set(other.models)
+        if clash:
+            raise ModelError(f"model {sorted(clash)[0]!r}: defined twice")
+        return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions})
+
+
+def _number(value, where: str, *, positive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(f"{where}: expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ModelError(f"{where}: must be finite, got {value!r}")
+    if positive and x <= 0:
+        raise ModelError(f"{where}: must be positive, got {value!r}")
+    if not positive and x < 0:
+        raise ModelError(f"{where}: must be non-negative, got {value!r}")
+    return x
+
+
+def _point_index(value, n: int, where: str, *, allow_ground: bool) -> int:
+    if allow_ground and value == "ground":
+        return -1
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= n:
+        choices = f"1..{n}" + (" or 'ground'" if allow_ground else "")
+        raise ModelError(f"{where}: expected a point {choices}, got {value!r}")
+    return value - 1
+
+
+def _parse_chain(model: str, direction: str, spec) -> Chain:
+    where = f"model {model!r}, direction {direction!r}"
+    if not isinstance(spec, dict):
+        raise ModelError(f"{where}: expected a mapping, got {type(spec).__name__}")
+    allowed = {"points", "elements", "tool_point", "force_point"}
+    for key in spec:
+        if key not in allowed:
+            raise ModelError(f"{where}, {key}: unknown field; allowed: {', '.join(sorted(allowed))}")
+    for key in sorted(allowed):
+        if key not in spec:
+            raise ModelError(f"{where}, {key}: missing")
+    points = spec["points"]
+    if not isinstance(points, list) or not points:
+        raise ModelError(f"{where}, points: expected a non-empty list of points")
+    masses = []
+    for p, point in enumerate(points, start=1):
+        pw = f"{where}, points[{p}].mass"
+        if not isinstance(point, dict) or set(point) != {"mass"}:
+            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {point!r}")
+        parts = point["mass"] if isinstance(point["mass"], list) else [point["mass"]]
+        if not parts:
+            raise ModelError(f"{pw}: empty list")
+        masses.append(sum(_number(m, pw, positive=True) for m in parts))
+    n = len(masses)
+    elements_spec = spec["elements"]
+    if not isinstance(elements_spec, list) or not elements_spec:
+        raise ModelError(f"{where}, elements: expected a non-empty list of elements")
+    elements = []
+    for e, el in enumerate(elements_spec, start=1):
+        ew = f"{where}, elements[{e}]"
+        if not isinstance(el, dict) or set(el) != {"between", "k", "c"}:
+            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {el!r}")
+        between = el["between"]
+        if not isinstance(between, list) or len(between) != 2:
+            raise ModelError(f"{ew}.between: expected two points, got {between!r}")
+        a = _point_index(between[0], n, f"{ew}.between", allow_ground=True)
+        b = _point_index(between[1], n, f"{ew}.between", allow_ground=True)
+        if a == b:
+            raise ModelError(f"{ew}.between: joins a point to itself: {between!r}")
+        if a < 0:
+            a, b = b, a
+        k = _number(el["k"], f"{ew}.k", positive=False)
+        c = _number(el["c"], f"{ew}.c", positive=False)
+        elements.append(Element(a, b, k, c))
+    tool = _point_index(spec["tool_point"], n, f"{where}, tool_point", allow_ground=False)
+    force = _point_index(spec["force_point"], n, f"{where}, force_point", allow_ground=False)
+    # Every point must reach ground through elements that carry k or c;
+    # otherwise the chain floats and its response grows without bound.
+    grounded = {-1}
+    changed = True
+    while changed:
+        changed = False
+        for el in elements:
+            if el.k == 0 and el.c == 0:
+                continue
+            if (el.i in grounded) != (el.j in grounded):
+                grounded |= {el.i, el.j}
+                changed = True
+    floating = [p + 1 for p in range(n) if p not in grounded]
+    if floating:
+        raise ModelError(f"{where}, elements: point {floating[0]} has no path to ground")
+    return Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+
+
+def parse_library(data, source: str = "<data>") -> ModelLibrary:
+    """Validate a parsed model file (``{models: {name: {directions: {...}}}}``)."""
+    if not isinstance(data, dict) or set(data) != {"models"} or not isinstance(data["models"], dict):
+        raise ModelError(f"{source}: models: expected a top-level mapping 'models: {{name: ...}}'")
+    lib = ModelLibrary()
+    for name, spec in data["models"].items():
+        if not isinstance(name, str) or not name:
+            raise ModelError(f"{source}: models: model names must be non-empty strings, got {name!r}")
+        if not isinstance(spec, dict) or "directions" not in spec:
+            raise ModelError(f"model {name!r}, directions: missing")
+        extra = set(spec) - {"directions", "description"}
+        if extra:
+            raise ModelError(f"model {name!r}, {sorted(extra)[0]}: unknown field")
+        dirs = spec["directions"]
+        if not isinstance(dirs, dict) or not dirs:
+            raise ModelError(f"model {name!r}, directions: expected a mapping of x, y, z")
+        chains = {}
+        for d, cspec in dirs.items():
+            if d not in DIRECTIONS:
+                raise ModelError(f"model {name!r}, directions: unknown direction {d!r}; use x, y, z")
+            chains[d] = _parse_chain(name, d, cspec)
+        lib.models[name] = chains
+        lib.descriptions[name] = str(spec.get("description", ""))
+    return lib
+
+
+def load_model_file(path: str | Path) -> ModelLibrary:
+    """Read and validate a user model file of the built-in file's form."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ModelError(f"model_files: cannot read {str(path)!r}: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark else ""
+        raise ModelError(f"model_files: {str(path)!r} is not valid YAML{at}") from None
+    return parse_library(data, source=str(path))
+
+
+def builtin_library() -> ModelLibrary:
+    """The two ISO 10068:2012 models shipped with the package."""
+    text = resources.files("hte_sweep").joinpath("data", BUILTIN_FILE).read_text()
+    return parse_library(yaml.safe_load(text), source=BUILTIN_FILE)
+
+
+def library(model_files=()) -> ModelLibrary:
+    """Built-in models plus those of ``model_files``."""
+    lib = builtin_library()
+    for path in model_files:
+        lib = lib.merged(load_model_file(path))
+    return lib
