@@ -6,3 +6,7 @@ try:
     __version__ = version("hte-sweep")
 except PackageNotFoundError:  # running from a source tree
     __version__ = "0.0.0"
+
+from .api import simulate  # noqa: E402
+
+__all__ = ["simulate", "__version__"]
