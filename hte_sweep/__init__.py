@@ -8,5 +8,6 @@ except PackageNotFoundError:  # running from a source tree
     __version__ = "0.0.0"
 
 from .api import simulate  # noqa: E402
+from .analysis import dk  # noqa: E402
 
-__all__ = ["simulate", "__version__"]
+__all__ = ["simulate", "dk", "__version__"]

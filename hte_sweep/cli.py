@@ -35,3 +35,5 @@ class Group(click.Group):
 @click.version_option(package_name="hte-sweep")
 def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
+
+from . import cli_analysis  # noqa: E402,F401  (registers report and plot)

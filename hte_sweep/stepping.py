@@ -13,11 +13,14 @@ import math
 
 import numpy as np
 
-# Steps per forcing period. RK4's error in the energies behaves like
-# (w dt)^4 / 100, Newmark's like (w dt)^2 / 12; these keep both near 1e-6.
-STEPS_PER_PERIOD = {"rk4": 64, "exact": 64, "newmark": 2048}
+# Steps per forcing period. Measured on the seed study (300 s): RK4 at 64
+# steps is within 3e-5 of the converged energies but its energy-balance
+# residual is 4e-6, falling as dt^4; 128 steps and |lambda| dt <= 0.5 bring
+# it to 3e-7. Newmark (second order) is within 3e-6 at 2048 steps; for
+# "exact" only the fourth-order quadrature depends on dt (2e-6 at 64 steps).
+STEPS_PER_PERIOD = {"rk4": 128, "exact": 64, "newmark": 2048}
 # Largest |lambda| dt for explicit RK4 at "auto" (its real-axis limit is 2.785).
-RK4_AUTO_LAMBDA_DT = 1.0
+RK4_AUTO_LAMBDA_DT = 0.5
 R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3, 7.1, 8.0, 9.0)
 
 

@@ -1,13 +1,15 @@
 """Generate the batch kernels: one flat numba loop per integrator and point count.
 
-A kernel advances every case (lane) of a batch by whole steps. Per-case
-numbers live in rows of two C-contiguous arrays, ``par[row, lane]`` (read
-only) and ``st[row, lane]`` (state and energy sums), so the lane is the
-innermost, contiguous axis. The loop body is written out as straight-line
-scalar code for the given point count: LLVM then keeps a lane's numbers in
-registers and vectorises across lanes. Trajectories never leave the kernel.
+A kernel advances every case (lane) of a batch by whole steps. Lanes come
+in tiles of ``TILE``; a tile is a block of rows (the case parameters, then
+the state and energy sums), each row ``TILE`` contiguous lanes, and tiles
+follow each other in one flat float64 buffer. The loop body is written out
+as straight-line scalar code for the given point count, with every row at
+a constant offset: LLVM then sees that no two rows overlap, keeps a lane's
+numbers in registers and vectorises across the lanes of a tile with no
+scalar remainder. Trajectories never leave the kernel.
 
-Every kernel has the signature ``kernel(par, st, dt, n_start, n_steps)``:
+Every kernel has the signature ``kernel(buf, n_tiles, dt, n_start, n_steps)``:
 steps ``n_start .. n_start + n_steps - 1`` of size ``dt``.
 
 The integrator-specific part (``advance``) maps the state at node n
@@ -27,7 +29,7 @@ from functools import lru_cache
 from pathlib import Path
 
 RESYNC = 1024  # steps between exact re-evaluations of sin/cos(w t)
-TILE = 64  # lanes advanced together through all steps (fits L1 with their rows)
+TILE = 8  # lanes per tile: one 512-bit vector; a tile stays in L1 through all steps
 
 
 def pairs(p: int):
@@ -133,24 +135,49 @@ def _advance_exact(p: int) -> list[str]:
 ADVANCE = {"rk4": _advance_rk4, "newmark": _advance_newmark, "exact": _advance_exact}
 
 
-def _abs_step(acc: str, p0: str, d0: str, p1: str, d1: str) -> list[str]:
-    """acc += integral over the step of |q|, q the cubic Hermite interpolant of p.
+def _abs_terms(name: str, p0: str, d0: str, p1: str, d1: str) -> tuple[list[str], list[str]]:
+    """Integral over the step of |q|, q the cubic Hermite interpolant of p.
 
     d0, d1 are dp/dt times h (derivatives in step units). Where p changes
-    sign the cubic is split at its root (the chord's root refined by one
-    Newton step) and the two pieces are integrated separately.
+    sign the cubic is split at the chord's root and the two pieces are
+    integrated separately (the error of that root enters the area only to
+    second order). Returns the lines before and after the shared
+    reciprocal ``inv_<name>`` of the chord's slope, which the caller forms.
     """
-    t = acc
-    return [
+    t = name
+    before = [
+        f"x_{t} = {p0} * {p1} < 0.0",
+        f"den_{t} = ({p0} - {p1}) if x_{t} else 1.0",
+    ]
+    after = [
         f"q_{t} = 0.5 * ({p0} + {p1}) + ({d0} - {d1}) * (1.0 / 12.0)",
         f"c2_{t} = 3.0 * ({p1} - {p0}) - 2.0 * {d0} - {d1}",
         f"c3_{t} = 2.0 * ({p0} - {p1}) + {d0} + {d1}",
-        f"r_{t} = {p0} / ({p0} - {p1})",
-        f"r_{t} = r_{t} - fma(r_{t}, fma(r_{t}, fma(r_{t}, c3_{t}, c2_{t}), {d0}), {p0})"
-        f" / fma(r_{t}, fma(3.0 * r_{t}, c3_{t}, 2.0 * c2_{t}), {d0})",
+        f"r_{t} = {p0} * inv_{t}",
         f"A_{t} = r_{t} * fma(r_{t}, fma(r_{t}, fma(r_{t}, 0.25 * c3_{t}, c2_{t} * (1.0 / 3.0)), 0.5 * {d0}), {p0})",
-        f"{acc} += h * (abs(2.0 * A_{t} - q_{t}) if {p0} * {p1} < 0.0 else abs(q_{t}))",
+        f"{t} += h * (abs(2.0 * A_{t} - q_{t}) if x_{t} else abs(q_{t}))",
     ]
+    return before, after
+
+
+def _reciprocals(names: list[str]) -> list[str]:
+    """``inv_<n> = 1 / den_<n>`` for all names with one division (prefix products)."""
+    lines = [f"pre_0 = den_{names[0]}"]
+    for k in range(1, len(names)):
+        lines.append(f"pre_{k} = pre_{k - 1} * den_{names[k]}")
+    lines.append(f"rest = 1.0 / pre_{len(names) - 1}")
+    for k in range(len(names) - 1, 0, -1):
+        lines += [f"inv_{names[k]} = rest * pre_{k - 1}", f"rest = rest * den_{names[k]}"]
+    lines.append(f"inv_{names[0]} = rest")
+    return lines
+
+
+def _abs_steps(terms) -> list[str]:
+    """Accumulate |p| over the step for each (acc, p0, d0, p1, d1) in ``terms``."""
+    parts = [_abs_terms(*t) for t in terms]
+    lines = [line for before, _ in parts for line in before]
+    lines += _reciprocals([t[0] for t in terms])
+    return lines + [line for _, after in parts for line in after]
 
 
 def _energy(p: int) -> list[str]:
@@ -160,61 +187,67 @@ def _energy(p: int) -> list[str]:
     vf = {n: " + ".join(f"e{i} * v{n}{i}" for i in range(p)) for n in "01"}
     af = {n: " + ".join(f"e{i} * a{n}{i}" for i in range(p)) for n in "01"}
     lines += [f"vf0 = {vf['0']}", f"vf1 = {vf['1']}", f"af0 = {af['0']}", f"af1 = {af['1']}"]
-    lines += ["pin0 = f0n * vf0", "pin1 = f1 * vf1"]
-    lines += ["work += h2 * (pin0 + pin1)"]
-    lines += _abs_step("inp", "pin0", "h * (df0n * vf0 + f0n * af0)", "pin1", "h * (df1 * vf1 + f1 * af1)")
+    lines += ["pin0 = f0n * vf0", "pin1 = f1 * vf1", "work += h2 * (pin0 + pin1)"]
+    terms = [("inp", "pin0", "h * (df0n * vf0 + f0n * af0)", "pin1", "h * (df1 * vf1 + f1 * af1)")]
     for i in range(p):
         lines += [
             f"pi0_{i} = m{i} * (a0{i} * v0{i})", f"pi1_{i} = m{i} * (a1{i} * v1{i})",
             f"di0_{i} = h * m{i} * fma(j0{i}, v0{i}, a0{i} * a0{i})",
             f"di1_{i} = h * m{i} * fma(j1{i}, v1{i}, a1{i} * a1{i})",
-        ]
-        lines += _abs_step(f"ine{i}", f"pi0_{i}", f"di0_{i}", f"pi1_{i}", f"di1_{i}")
-        lines += [
             f"pe0_{i} = kdiag{i} * (u0{i} * v0{i})", f"pe1_{i} = kdiag{i} * (u1{i} * v1{i})",
             f"de0_{i} = h * kdiag{i} * fma(u0{i}, a0{i}, v0{i} * v0{i})",
             f"de1_{i} = h * kdiag{i} * fma(u1{i}, a1{i}, v1{i} * v1{i})",
         ]
-        lines += _abs_step(f"ela{i}", f"pe0_{i}", f"de0_{i}", f"pe1_{i}", f"de1_{i}")
+        terms += [(f"ine{i}", f"pi0_{i}", f"di0_{i}", f"pi1_{i}", f"di1_{i}"),
+                  (f"ela{i}", f"pe0_{i}", f"de0_{i}", f"pe1_{i}", f"de1_{i}")]
+    lines += _abs_steps(terms)
     for i, j in pairs(p):
         lines.append(f"G{i}_{j} += h2 * fma(v0{i}, v0{j}, v1{i} * v1{j})")
     return lines
 
 
+def rows(integrator: str, p: int) -> dict[str, int]:
+    """Row index within a tile: parameter rows first, then state rows."""
+    names = param_rows(integrator, p) + state_rows(p)
+    return {name: k for k, name in enumerate(names)}
+
+
 def source(integrator: str, p: int) -> str:
     """Python source of the kernel module for ``integrator`` with ``p`` points."""
-    prow = {name: k for k, name in enumerate(param_rows(integrator, p))}
-    srow = {name: k for k, name in enumerate(state_rows(p))}
-    load_p = [f"{name} = par[{k}, b]" for name, k in prow.items()]
+    row = rows(integrator, p)
+    n_par = len(param_rows(integrator, p))
+    at = {name: f"buf[o + {k * TILE} + b]" for name, k in row.items()}
     state_at_node = {f"{q}{i}": f"{q}0{i}" for q in "uvaj" for i in range(p)} | {"s": "s0", "c": "c0"}
-    load_s = [f"{state_at_node.get(name, name)} = st[{k}, b]" for name, k in srow.items()]
     new_node = {f"{q}{i}": f"{q}1{i}" for q in "uvaj" for i in range(p)} | {"s": "s1", "c": "c1"}
-    store_s = [f"st[{k}, b] = {new_node.get(name, name)}" for name, k in srow.items()]
-    body = load_p + load_s + ADVANCE[integrator](p) + _energy(p) + store_s
+    names = list(row)
+    load = [f"{state_at_node.get(n, n)} = {at[n]}" for n in names]
+    store = [f"{at[n]} = {new_node.get(n, n)}" for n in names[n_par:]]
+    body = load + ADVANCE[integrator](p) + _energy(p) + store
     ind = " " * 16
-    s_row, c_row, fr_row = srow["s"], srow["c"], prow["fr"]
+    tile_size = len(row) * TILE
+    s_at, c_at, fr_at = row["s"] * TILE, row["c"] * TILE, row["fr"] * TILE
     return f'''"""Generated by hte_sweep.kernels.codegen: {integrator}, {p} points. Do not edit."""
 import math
 from numba import njit
-from hte_sweep.kernels.fma import fma
+from hte_sweep.kernels.intrinsics import fma, prefer_wide_vectors
 
 
 @njit(nogil=True, cache=True, boundscheck=False, error_model="numpy")
-def kernel(par, st, dt, n_start, n_steps):
-    n_lanes = par.shape[1]
+def kernel(buf, n_tiles, dt, n_start, n_steps):
+    prefer_wide_vectors()
     h = dt
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    for lo in range(0, n_lanes, {TILE}):
-        hi = min(lo + {TILE}, n_lanes)
+    for t in range(n_tiles):
+        o = t * {tile_size}
         for n in range(n_start, n_start + n_steps):
             if n % {RESYNC} == 0:
-                for b in range(lo, hi):
-                    cycles = par[{fr_row}, b] * dt * n
+                for b in range({TILE}):
+                    cycles = buf[o + {fr_at} + b] * dt * n
                     theta = 2.0 * math.pi * (cycles - math.floor(cycles))
-                    st[{s_row}, b] = math.sin(theta)
-                    st[{c_row}, b] = math.cos(theta)
-            for b in range(lo, hi):
+                    buf[o + {s_at} + b] = math.sin(theta)
+                    buf[o + {c_at} + b] = math.cos(theta)
+            for b in range({TILE}):
 {chr(10).join(ind + line for line in body)}
 '''
 

@@ -71,28 +71,37 @@ def pack(integrator: str, systems, frequency, amplitude, dt: float,
 
 
 def advance(integrator: str, par: np.ndarray, dt: float, n_steps: int, threads: int = 1) -> np.ndarray:
-    """Run ``n_steps`` from rest for every lane; returns the final state rows."""
-    p = _n_points(integrator, par.shape[0])
+    """Run ``n_steps`` from rest for every lane; returns the final state rows ``[row, lane]``."""
+    n_par, n_lanes = par.shape
+    p = _n_points(integrator, n_par)
     kern = codegen.kernel(integrator, p)
-    n_lanes = par.shape[1]
-    st = np.zeros((len(codegen.state_rows(p)), n_lanes))
-    threads = max(1, min(threads, n_lanes))
+    n_rows = len(codegen.rows(integrator, p))
+    tile = codegen.TILE
+    n_tiles = -(-n_lanes // tile)
+    # Padding lanes have all parameters zero: no force, they stay at rest.
+    buf = np.zeros((n_tiles, n_rows, tile))
+    lanes_padded = np.zeros((n_par, n_tiles * tile))
+    lanes_padded[:, :n_lanes] = par
+    buf[:, :n_par, :] = lanes_padded.reshape(n_par, n_tiles, tile).transpose(1, 0, 2)
+    threads = max(1, min(threads, n_tiles))
+    bounds = np.linspace(0, n_tiles, threads + 1).astype(int)
+    # Each thread advances its own contiguous run of tiles in place.
+    chunks = [buf[lo:hi].reshape(-1) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    run = lambda chunk: kern(chunk, len(chunk) // (n_rows * tile), float(dt), 0, int(n_steps))  # noqa: E731
     if threads == 1:
-        kern(np.ascontiguousarray(par), st, float(dt), 0, int(n_steps))
-        return st
-    bounds = np.linspace(0, n_lanes, threads + 1).astype(int)
-    parts = [(np.ascontiguousarray(par[:, lo:hi]), np.ascontiguousarray(st[:, lo:hi]))
-             for lo, hi in zip(bounds[:-1], bounds[1:])]
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(lambda pa: kern(pa[0], pa[1], float(dt), 0, int(n_steps)), parts))
-    return np.concatenate([s for _, s in parts], axis=1)
+        run(chunks[0])
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(run, chunks))
+    st = buf[:, n_par:, :].transpose(1, 0, 2).reshape(n_rows - n_par, n_tiles * tile)
+    return np.ascontiguousarray(st[:, :n_lanes])
 
 
-def _n_points(integrator: str, n_rows: int) -> int:
+def _n_points(integrator: str, n_par: int) -> int:
     for p in range(1, 64):
-        if len(codegen.param_rows(integrator, p)) == n_rows:
+        if len(codegen.param_rows(integrator, p)) == n_par:
             return p
-    raise ValueError(f"no point count gives {n_rows} parameter rows")
+    raise ValueError(f"no point count gives {n_par} parameter rows")
 
 
 def summarise(systems, frequency, amplitude, st: np.ndarray, dt: float) -> dict[str, np.ndarray]:

@@ -1,14 +1,20 @@
-"""A fused multiply-add for numba kernels.
+"""LLVM-level helpers for the numba kernels.
 
 ``fma(a, b, c)`` is a * b + c with one rounding (llvm.fma). It vectorises to
 the same instruction the scalar path uses, so a case gives bitwise the same
 result wherever it sits in a batch; numba's fastmath contraction gives no
 such guarantee and is not used.
+
+``prefer_wide_vectors()`` asks LLVM to vectorise the calling function at the
+full 512-bit width on CPUs where it would otherwise stop at 256 bits (its
+default tuning for recent AVX-512 parts); elsewhere it has no effect.
 """
 
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+
+PREFER_VECTOR_WIDTH = '"prefer-vector-width"="512"'
 
 
 @intrinsic
@@ -24,3 +30,13 @@ def fma(typingctx, a, b, c):
         return builder.call(fn, args)
 
     return sig, codegen
+
+
+@intrinsic
+def prefer_wide_vectors(typingctx):
+    def codegen(context, builder, signature, args):
+        # A string attribute llvmlite does not list; added to the set directly.
+        set.add(builder.function.attributes, PREFER_VECTOR_WIDTH)
+        return context.get_dummy_value()
+
+    return types.none(), codegen

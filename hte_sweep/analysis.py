@@ -1,0 +1,293 @@
+"""Comparison of models from a results dataset: D_K, sums, grid points, missing cases.
+
+Everything here takes the dataset of :mod:`hte_sweep.dataset`, in memory
+(from ``simulate``) or lazily from a store (``xr.open_zarr``). Results stay
+dask arrays until the caller computes them, so a large store is never loaded
+whole; only :func:`cases_with_status` reads a full variable, ``status``, at
+one byte per case.
+
+>>> import hte_sweep
+>>> ds = hte_sweep.simulate(integrator="harmonic")
+>>> d = dk(ds)
+>>> round(float(d.sel(direction="total", kind="all").squeeze()), 2)
+146.85
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from .cases import GRID_DIMS, NUMERIC_DIMS
+from .dataset import COORD_ATTRS, STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
+
+ALL_KINDS = "all"
+TOTAL_DIRECTION = "total"
+DEFAULT_NUMERATOR = "iso10068_2012_model2"
+DEFAULT_DENOMINATOR = "iso10068_2012_model1"
+
+# A value typed with three significant digits is within 0.5 % of the
+# coordinate it means (31.6 for 31.6227...), so that is the match tolerance.
+RELATIVE_TOLERANCE = 5e-3
+ABSOLUTE_TOLERANCE = 1e-12
+
+UNITS = {dim: COORD_ATTRS[dim]["units"] for dim in NUMERIC_DIMS}
+
+
+def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
+    """``ds.energy`` [J] with ``kind`` extended by "all" and ``direction`` by "total".
+
+    kind="all" is E_INE + E_DIS + E_ELA, the energy input of a direction;
+    direction="total" is the sum over the dataset's directions (x + y + z in
+    a full study). Energies of cases whose status is not ok are NaN, and a
+    sum is NaN when any of its terms is, never a partial sum.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(models="iso10068_2012_model1", integrator="harmonic")
+    >>> e = energy_with_sums(ds).squeeze()
+    >>> e.kind.values.tolist(), e.direction.values.tolist()
+    (['inertia', 'dissipation', 'elasticity', 'all'], ['x', 'y', 'z', 'total'])
+    >>> round(float(e.sel(direction="total", kind="all")), 1)
+    21363.8
+    """
+    energy = ds["energy"]
+    if "status" in ds:
+        # Masking by status keeps a case that a run has not finished writing out of every sum.
+        energy = energy.where(ds["status"] == STATUS_OK)
+    by_kind = xr.concat(
+        [energy, energy.sum("kind", skipna=False).expand_dims(kind=[ALL_KINDS])], dim="kind")
+    by_direction = xr.concat(
+        [by_kind, by_kind.sum("direction", skipna=False).expand_dims(direction=[TOTAL_DIRECTION])],
+        dim="direction")
+    by_direction = by_direction.transpose(*energy.dims)
+    by_direction.name = "energy"
+    by_direction.attrs = {
+        "units": "J",
+        "long_name": "energy per kind and direction, with kind 'all' (sum over kinds) "
+                     "and direction 'total' (sum over directions)",
+    }
+    return by_direction
+
+
+def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
+       denominator: str = DEFAULT_DENOMINATOR) -> xr.DataArray:
+    """D_K = E(numerator) / E(denominator) * 100 [%], lazily on a dask-backed dataset.
+
+    The result has the dataset's dims without ``model``: direction,
+    frequency, amplitude, tool_mass, kind. Besides the three kinds per
+    direction it holds, as in :func:`energy_with_sums`:
+
+    - ``kind="all"``: D_K of the energy input of a direction;
+    - ``direction="total"``: D_K of the sums over directions, so
+      ``sel(direction="total", kind="all")`` is the D_K of the total energy input.
+
+    D_K is NaN where either case is not computed or failed, and where the
+    denominator's energy is zero (e.g. amplitude 0).
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
+    >>> d = dk(ds)
+    >>> d.dims
+    ('direction', 'frequency', 'amplitude', 'tool_mass', 'kind')
+    >>> [round(v, 2) for v in d.sel(direction="z").squeeze().values.tolist()]
+    [97.81, 148.64, 401.89, 184.94]
+    """
+    models = [str(m) for m in ds.indexes["model"]]
+    for key, name in (("numerator", numerator), ("denominator", denominator)):
+        if name not in models:
+            raise ValueError(f"{key}: model {name!r} is not in the dataset; models: {', '.join(models)}")
+    energy = energy_with_sums(ds)
+    upper = energy.sel(model=numerator, drop=True)
+    lower = energy.sel(model=denominator, drop=True)
+    # Masking zero denominators gives NaN without a divide-by-zero warning at compute time.
+    ratio = 100.0 * upper / lower.where(lower != 0)
+    ratio.name = "dk"
+    ratio.attrs = {
+        "units": "%",
+        "long_name": f"D_K = E({numerator}) / E({denominator}) * 100",
+        "numerator": numerator,
+        "denominator": denominator,
+    }
+    return ratio
+
+
+def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
+    """Every pair of the dataset's models as (numerator, denominator).
+
+    The numerator is the name that sorts later, so the ISO 10068:2012 pair
+    gives model 2 over model 1 as in the article, whatever the store's order.
+
+    >>> import hte_sweep
+    >>> model_pairs(hte_sweep.simulate(directions="z", integrator="harmonic"))
+    [('iso10068_2012_model2', 'iso10068_2012_model1')]
+    """
+    names = sorted(str(m) for m in ds.indexes["model"])
+    return [(names[j], names[i]) for i in range(len(names)) for j in range(i + 1, len(names))]
+
+
+def format_values(values, units: str = "", limit: int = 8) -> str:
+    """Coordinate values for a message, shortened when there are many.
+
+    >>> format_values([10.0, 30.0, 100.0], "Hz")
+    '10, 30, 100 Hz'
+    >>> format_values(range(1, 21), "N")
+    '1, 2, 3, 4, 5, 6, ..., 19, 20 N (20 values)'
+    """
+    values = list(values)
+    text = [f"{float(v):g}" for v in values]
+    if len(text) > limit:
+        text = text[:limit - 2] + ["..."] + text[-2:]
+        suffix = f" ({len(values)} values)"
+    else:
+        suffix = ""
+    return ", ".join(text) + (f" {units}" if units else "") + suffix
+
+
+def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
+    """The coordinate of ``dim`` nearest to ``value``, if within 0.5 %; else ValueError.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 31.6227766], integrator="harmonic")
+    >>> match_coordinate(ds, "frequency", 31.6)
+    31.6227766
+    >>> match_coordinate(ds, "frequency", 20)
+    Traceback (most recent call last):
+    ...
+    ValueError: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz
+    """
+    coords = ds.indexes[dim].to_numpy(dtype=float)
+    nearest = int(np.argmin(np.abs(coords - value)))
+    tolerance = RELATIVE_TOLERANCE * max(abs(value), abs(coords[nearest])) + ABSOLUTE_TOLERANCE
+    if abs(coords[nearest] - value) > tolerance:
+        raise ValueError(f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
+                         f"available: {format_values(coords, UNITS[dim])}")
+    return float(coords[nearest])
+
+
+def match_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, float]:
+    """Exact coordinates of the values ``at``, each matched by :func:`match_coordinate`.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
+    >>> match_point(ds, amplitude=200.4)
+    {'amplitude': 200.0}
+    >>> match_point(ds, mass=5)
+    Traceback (most recent call last):
+    ...
+    ValueError: mass: not a grid dimension here; use frequency, amplitude, tool_mass
+    """
+    for key in at:
+        if key not in dims:
+            raise ValueError(f"{key}: not a grid dimension here; use {', '.join(dims)}")
+    return {key: match_coordinate(ds, key, value) for key, value in at.items()}
+
+
+def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, float]:
+    """Exact coordinates of one grid point along ``dims``, from values ``at`` and defaults.
+
+    A dim not in ``at`` defaults to its only value; if it has several, a
+    ValueError lists them. Values are matched by :func:`match_coordinate`.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 30.0], integrator="harmonic")
+    >>> grid_point(ds, frequency=30)
+    {'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}
+    >>> grid_point(ds)
+    Traceback (most recent call last):
+    ...
+    ValueError: several grid points; choose frequency from 10, 30 Hz (e.g. frequency=10)
+    """
+    matched = match_point(ds, dims, **at)
+    point, open_dims = {}, []
+    for dim in dims:
+        if dim in matched:
+            point[dim] = matched[dim]
+        elif ds.sizes[dim] == 1:
+            point[dim] = float(ds.indexes[dim][0])
+        else:
+            open_dims.append(dim)
+    if open_dims:
+        choices = " and ".join(f"{d} from {format_values(ds.indexes[d], UNITS[d])}" for d in open_dims)
+        example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
+        raise ValueError(f"several grid points; choose {choices} (e.g. {example})")
+    return point
+
+
+def select_point(ds: xr.Dataset, **at: float) -> xr.Dataset:
+    """``ds`` at one (frequency, amplitude, tool_mass), matched as in :func:`grid_point`.
+
+    The grid dims become scalar coordinates; nothing is loaded.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", amplitude=[100.0, 200.0], integrator="harmonic")
+    >>> select_point(ds, amplitude=100).energy.dims
+    ('model', 'direction', 'kind')
+    """
+    return ds.sel(grid_point(ds, **at))
+
+
+def cases_with_status(ds: xr.Dataset, code: int) -> pd.DataFrame:
+    """The cases whose ``status`` is ``code``, one row each, columns = grid dims, in C order.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions=["y", "z"], integrator="harmonic")
+    >>> ds["status"].loc[{"model": "iso10068_2012_model2", "direction": "z"}] = STATUS_NOT_COMPUTED
+    >>> cases_with_status(ds, STATUS_NOT_COMPUTED).to_dict("records")
+    [{'model': 'iso10068_2012_model2', 'direction': 'z', 'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}]
+    """
+    status = ds["status"].transpose(*GRID_DIMS)
+    flat = np.flatnonzero(np.asarray((status == code).values))
+    index = np.unravel_index(flat, status.shape)
+    return pd.DataFrame({dim: ds.indexes[dim].to_numpy()[i] for dim, i in zip(GRID_DIMS, index)})
+
+
+def missing_cases(ds: xr.Dataset) -> pd.DataFrame:
+    """Cases not in the store yet (status -1, an interrupted run); see :func:`cases_with_status`."""
+    return cases_with_status(ds, STATUS_NOT_COMPUTED)
+
+
+def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
+    """A compact list of ``cases``: per model and direction, its grid points or "all".
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions=["y", "z"], amplitude=[100.0, 200.0], integrator="harmonic")
+    >>> ds["status"].loc[{"model": "iso10068_2012_model2"}] = STATUS_NOT_COMPUTED
+    >>> ds["status"].loc[{"model": "iso10068_2012_model1", "direction": "y", "amplitude": 200.0}] = STATUS_NOT_COMPUTED
+    >>> describe_cases(ds, missing_cases(ds))
+    'iso10068_2012_model1 y at 30 Hz/200 N/5 kg; iso10068_2012_model2 y, z at all 2 grid points'
+    """
+    n_grid = int(np.prod([ds.sizes[d] for d in NUMERIC_DIMS]))
+    whole, parts = {}, []
+    listed = 0
+    for (model, direction), group in cases.groupby(["model", "direction"], sort=False):
+        if len(group) == n_grid:
+            whole.setdefault(model, []).append(direction)
+            continue
+        points = [f"{r.frequency:g} Hz/{r.amplitude:g} N/{r.tool_mass:g} kg" for r in group.itertuples()]
+        shown = points[:max(limit - listed, 1)]
+        listed += len(shown)
+        more = f" and {len(points) - len(shown)} more" if len(points) > len(shown) else ""
+        parts.append(f"{model} {direction} at {', '.join(shown)}{more}")
+    everywhere = f" at all {n_grid} grid points" if n_grid > 1 else ""
+    parts += [f"{model} {', '.join(directions)}{everywhere}" for model, directions in whole.items()]
+    return "; ".join(parts)
+
+
+def status_notes(ds: xr.Dataset) -> list[str]:
+    """One line per kind of unusable case (not computed, non-finite): count and compact list.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions=["y", "z"], integrator="harmonic")
+    >>> ds["status"].loc[{"model": "iso10068_2012_model2", "direction": "z"}] = STATUS_NOT_COMPUTED
+    >>> status_notes(ds)
+    ['1 of 4 cases not computed yet (status -1; an interrupted run?): iso10068_2012_model2 z']
+    """
+    n_cases = int(np.prod([ds.sizes[d] for d in GRID_DIMS]))
+    notes = []
+    for code, what in ((STATUS_NOT_COMPUTED, "not computed yet (status -1; an interrupted run?)"),
+                       (STATUS_NONFINITE, "non-finite (status 1; unstable model or step)")):
+        cases = cases_with_status(ds, code)
+        if len(cases):
+            notes.append(f"{len(cases)} of {n_cases} cases {what}: {describe_cases(ds, cases)}")
+    return notes

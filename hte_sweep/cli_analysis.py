@@ -1,0 +1,126 @@
+"""``hte-sweep report`` and ``hte-sweep plot``: the comparison of models in a results store."""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+
+import click
+import xarray as xr
+
+from .cases import GRID_DIMS, NUMERIC_DIMS
+from .cli import UserError, main
+
+REQUIRED_VARIABLES = ("energy", "status")
+AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg]; "
+           "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
+           "values match the nearest grid value within 0.5 %")
+
+
+def open_store(path: str) -> xr.Dataset:
+    """The results store at ``path``, opened lazily; UserError naming STORE if it is not one."""
+    if not os.path.exists(path):
+        raise UserError(f"STORE: {path}: no such file or directory")
+    try:
+        with warnings.catch_warnings():
+            # A store written without consolidated metadata opens fine; xarray's warning is noise here.
+            warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
+            ds = xr.open_zarr(path)
+    except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
+    missing = [v for v in REQUIRED_VARIABLES if v not in ds.data_vars]
+    missing += [d for d in (*GRID_DIMS, "kind") if d not in ds.dims]
+    if missing:
+        raise UserError(f"STORE: {path}: not an hte-sweep results store (no {', '.join(missing)})")
+    return ds
+
+
+def parse_at(values) -> dict[str, float]:
+    """KEY=VALUE tokens (each may hold several, separated by commas or spaces) as a dict.
+
+    >>> parse_at(["frequency=30", "amplitude=200,tool_mass=5"])
+    {'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}
+    """
+    at: dict[str, float] = {}
+    for token in (t for value in values for t in re.split(r"[,\s]+", value.strip()) if t):
+        key, sep, text = token.partition("=")
+        if not sep:
+            raise UserError(f"--at: expected KEY=VALUE, got {token!r}")
+        if key not in NUMERIC_DIMS:
+            raise UserError(f"--at: unknown key {key!r}; use {', '.join(NUMERIC_DIMS)}")
+        if key in at:
+            raise UserError(f"--at: {key} given twice")
+        try:
+            at[key] = float(text)
+        except ValueError:
+            raise UserError(f"--at: {key}: expected a number, got {text!r}") from None
+    return at
+
+
+def _at_options(command):
+    command = click.option("--at", "at", multiple=True, metavar="KEY=VALUE", help=AT_HELP)(command)
+    return click.argument("more_at", nargs=-1, metavar="[KEY=VALUE]...")(command)
+
+
+def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, float]:
+    """``resolve(ds, **at)`` (a grid-point function of :mod:`.analysis`), its ValueError as ``--at:``."""
+    try:
+        return resolve(ds, **at)
+    except ValueError as exc:
+        raise UserError(f"--at: {exc}") from exc
+
+
+@main.command()
+@click.argument("store")
+@_at_options
+@click.option("--format", "output_format", default="text", show_default=True,
+              metavar="text|markdown|csv|json", help="output format")
+def report(store, more_at, at, output_format):
+    """The article's tables at one grid point of STORE: energies [J] and D_K [%].
+
+    For every pair of models, Table 1 gives the energies of inertia,
+    dissipation and elasticity per model and direction, the energy input
+    per direction and the totals; Table 2 gives D_K per kind and direction,
+    per direction and of the total. Missing cases are listed and shown as n/a.
+    """
+    from .analysis import grid_point
+    from .report import FORMATS, build_report, render
+
+    if output_format not in FORMATS:
+        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+    point = parse_at(at + more_at)
+    ds = open_store(store)
+    result = build_report(ds, store, **_resolve_at(grid_point, ds, point))
+    if output_format == "csv":
+        for note in result.notes:
+            click.echo(f"note: {note}", err=True)
+    click.echo(render(result, output_format), nl=False)
+
+
+@main.command()
+@click.argument("store")
+@_at_options
+@click.option("--out", "out_dir", metavar="DIR", help="directory for the PNG and SVG files (created if needed)")
+def plot(store, more_at, at, out_dir):
+    """Figures of D_K and energies of STORE, as PNG and SVG in DIR.
+
+    Bar charts of D_K at one grid point (per kind and direction; of the
+    energy input per direction), and D_K and energies versus frequency for
+    each amplitude and tool mass, or the ones chosen with --at.
+    """
+    from .analysis import match_point
+    from .plots import write_figures
+
+    if not out_dir:
+        raise UserError("--out: required; the directory to write the figures to")
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise UserError(f"--out: {out_dir}: not a directory")
+    point = parse_at(at + more_at)
+    ds = open_store(store)
+    files, notes = write_figures(ds, out_dir, **_resolve_at(match_point, ds, point))
+    for note in notes:
+        click.echo(f"note: {note}", err=True)
+    for path in files:
+        click.echo(f"wrote {path}")

@@ -1,0 +1,299 @@
+"""Figures of D_K and energies from a results dataset, as PNG and SVG.
+
+Figures are drawn on Agg canvases (no display, no pyplot state):
+
+1. ``dk_by_kind_*``: D_K per kind and direction at one grid point, grouped
+   bars with the 100 % line (the article's Figure 3);
+2. ``dk_input_*``: D_K of the energy input of each direction and of the total
+   (the article's Figure 4);
+3. ``dk_vs_frequency_*``: D_K versus frequency, a panel per direction, a line
+   per kind, one figure per (amplitude, tool mass);
+4. ``energy_vs_frequency_*``: energy per kind versus frequency, one figure per
+   model and (amplitude, tool mass).
+
+A value axis is logarithmic when the values span more than a factor of
+:data:`LOG_SCALE_SPAN` (D_K of elasticity can be 90 times that of inertia),
+else linear. Cases not computed leave gaps (lines) or "n/a" (bars).
+
+>>> import tempfile, hte_sweep
+>>> ds = hte_sweep.simulate(integrator="harmonic")
+>>> files, notes = write_figures(ds, tempfile.mkdtemp())
+>>> sorted(f.name for f in files)[:2]
+['dk_by_kind_f30Hz_F200N_m5kg.png', 'dk_by_kind_f30Hz_F200N_m5kg.svg']
+>>> notes
+['figures versus frequency skipped: the store has a single frequency (30 Hz)']
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
+                       match_point, model_pairs, status_notes)
+from .dataset import KINDS
+
+DPI = 150
+BAR_FIGSIZE = (8.0, 4.8)         # inches; 1200 x 720 pixels at DPI
+FREQUENCY_FIGSIZE = (10.0, 7.5)  # 1500 x 1125 pixels
+FORMATS = ("png", "svg")
+LOG_SCALE_SPAN = 20.0
+
+KIND_STYLE = {
+    "inertia": {"color": "tab:blue", "label": "inertia"},
+    "dissipation": {"color": "tab:orange", "label": "dissipation"},
+    "elasticity": {"color": "tab:green", "label": "elasticity"},
+    ALL_KINDS: {"color": "black", "linestyle": "--", "label": "input (all kinds)"},
+}
+DIRECTION_COLORS = {"x": "tab:red", "y": "tab:purple", "z": "tab:cyan", TOTAL_DIRECTION: "0.45"}
+REFERENCE_STYLE = {"color": "0.3", "linewidth": 1.0, "linestyle": ":", "zorder": 0}
+DK_LABEL = r"$D_K$ [%]"
+
+
+def figure_pixels(figsize: tuple[float, float]) -> tuple[int, int]:
+    """(height, width) in pixels of a saved PNG, as ``matplotlib.image.imread`` gives them.
+
+    >>> figure_pixels(BAR_FIGSIZE)
+    (720, 1200)
+    """
+    return round(figsize[1] * DPI), round(figsize[0] * DPI)
+
+
+def _new_figure(figsize) -> Figure:
+    figure = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _wide_range(values) -> bool:
+    positive = np.asarray(values, dtype=float)
+    positive = positive[np.isfinite(positive) & (positive > 0)]
+    return positive.size > 1 and positive.max() / positive.min() > LOG_SCALE_SPAN
+
+
+def _has_data(values) -> bool:
+    return bool(np.isfinite(np.asarray(values, dtype=float)).any())
+
+
+def _point_text(point: dict[str, float]) -> str:
+    symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
+    return ", ".join(f"{symbols[d]} = {v:g} {UNITS[d]}" for d, v in point.items())
+
+
+def _point_tag(point: dict[str, float]) -> str:
+    letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
+    return "_".join(f"{letters[d]}{v:g}{UNITS[d]}" for d, v in point.items())
+
+
+def _bars(ax, positions, values, width, **style):
+    """Bars with their values printed above; "n/a" at the foot of a missing one."""
+    values = np.asarray(values, dtype=float)
+    ax.bar(positions, values, width, **style)
+    for x, v in zip(positions, values):
+        if np.isfinite(v):
+            ax.annotate(f"{v:.0f}", (x, v), xytext=(0, 2), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7)
+        else:
+            ax.annotate("n/a", (x, 0.01), xycoords=("data", "axes fraction"), ha="center",
+                        va="bottom", fontsize=7)
+
+
+def _finish_value_axis(ax, values, label: str, reference: float | None = None):
+    if _wide_range(values):
+        ax.set_yscale("log")
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, high * 2.0)  # room for the value labels
+    else:
+        finite = np.asarray(values, dtype=float)
+        finite = finite[np.isfinite(finite)]
+        top = max(finite.max() if finite.size else 0.0, reference or 0.0)
+        ax.set_ylim(0, top * 1.15 if top > 0 else 1.0)
+    if reference is not None:
+        ax.axhline(reference, **REFERENCE_STYLE)
+    ax.set_ylabel(label)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def dk_by_kind_figure(dk_point: xr.DataArray, subtitle: str) -> Figure:
+    """Figure 1: grouped bars of D_K [%] per direction (groups) and kind (bars).
+
+    ``dk_point`` is :func:`~hte_sweep.analysis.dk` at one grid point, dims (direction, kind).
+    """
+    directions = [d for d in dk_point.direction.values if d != TOTAL_DIRECTION]
+    values = dk_point.sel(direction=directions, kind=list(KINDS))
+    figure = _new_figure(BAR_FIGSIZE)
+    ax = figure.add_subplot()
+    width = 0.8 / len(KINDS)
+    centers = np.arange(len(directions))
+    for i, kind in enumerate(KINDS):
+        _bars(ax, centers + (i - (len(KINDS) - 1) / 2) * width, values.sel(kind=kind).values, width,
+              color=KIND_STYLE[kind]["color"], label=KIND_STYLE[kind]["label"])
+    _finish_value_axis(ax, values.values, DK_LABEL, reference=100.0)
+    ax.set_xticks(centers, directions)
+    ax.set_xlabel("direction of vibration")
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + [Line2D([], [], **REFERENCE_STYLE)],
+              labels=[KIND_STYLE[k]["label"] for k in KINDS] + ["100 % (equal energy)"],
+              fontsize=8, loc="upper left")
+    ax.set_title(f"$D_K$ per kind of energy and direction\n{subtitle}", fontsize=10)
+    return figure
+
+
+def dk_input_figure(dk_point: xr.DataArray, subtitle: str) -> Figure:
+    """Figure 2: bars of D_K [%] of the energy input per direction and of the total."""
+    values = dk_point.sel(kind=ALL_KINDS)
+    directions = [str(d) for d in values.direction.values]
+    figure = _new_figure(BAR_FIGSIZE)
+    ax = figure.add_subplot()
+    centers = np.arange(len(directions))
+    _bars(ax, centers, values.values, 0.6, color=[DIRECTION_COLORS.get(d, "tab:gray") for d in directions])
+    _finish_value_axis(ax, values.values, DK_LABEL, reference=100.0)
+    ax.set_xticks(centers, [d if d != TOTAL_DIRECTION else "total (sum)" for d in directions])
+    ax.set_xlabel("direction of vibration")
+    ax.legend(handles=[Line2D([], [], **REFERENCE_STYLE)], labels=["100 % (equal energy)"],
+              fontsize=8, loc="upper left")
+    ax.set_title(f"$D_K$ of the energy input (inertia + dissipation + elasticity) per direction"
+                 f"\n{subtitle}", fontsize=10)
+    return figure
+
+
+def _panel_directions(values: xr.DataArray) -> list[str]:
+    """Directions with a panel: each one, and the total when there are several."""
+    directions = [str(d) for d in values.direction.values if d != TOTAL_DIRECTION]
+    return directions + [TOTAL_DIRECTION] if len(directions) > 1 else directions
+
+
+def _frequency_panels(values: xr.DataArray, ylabel: str, title: str, reference: float | None,
+                      sharey: bool) -> Figure:
+    """A panel per direction of ``values`` (direction, frequency, kind), a line per kind."""
+    directions = _panel_directions(values)
+    n_rows, n_cols = (2, 2) if len(directions) == 4 else (1, len(directions))
+    figure = _new_figure(FREQUENCY_FIGSIZE)
+    axes = figure.subplots(n_rows, n_cols, sharex=True, sharey=sharey, squeeze=False).ravel()
+    frequency = values.frequency.values
+    for ax, direction in zip(axes, directions):
+        log_values = _wide_range((values if sharey else values.sel(direction=direction)).values)
+        for kind in (*KINDS, ALL_KINDS):
+            ax.plot(frequency, values.sel(direction=direction, kind=kind).values, marker="o",
+                    markersize=3, **KIND_STYLE[kind])
+        if reference is not None:
+            ax.axhline(reference, **REFERENCE_STYLE)
+        ax.set_xscale("log")
+        if log_values:
+            ax.set_yscale("log")
+        ax.grid(which="both", alpha=0.25)
+        ax.set_title("total (x + y + z)" if direction == TOTAL_DIRECTION else f"direction {direction}",
+                     fontsize=9)
+    for ax in axes[-n_cols:]:
+        ax.set_xlabel("frequency [Hz]")
+    for ax in (axes if not sharey else axes[::n_cols]):
+        ax.set_ylabel(ylabel)
+    handles = [Line2D([], [], marker="o", markersize=3, **KIND_STYLE[k]) for k in (*KINDS, ALL_KINDS)]
+    if reference is not None:
+        handles.append(Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE))
+    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
+    figure.suptitle(title, fontsize=10)
+    return figure
+
+
+def dk_frequency_figure(dk_slice: xr.DataArray, subtitle: str) -> Figure:
+    """Figure 3: D_K [%] versus frequency; ``dk_slice`` has dims (direction, frequency, kind).
+
+    Each panel has its own value axis: D_K of one direction can be a
+    hundred times that of another.
+    """
+    return _frequency_panels(dk_slice, DK_LABEL, f"$D_K$ versus frequency\n{subtitle}", 100.0,
+                             sharey=False)
+
+
+def energy_frequency_figure(energy_slice: xr.DataArray, subtitle: str) -> Figure:
+    """Figure 4: energy [J] per kind versus frequency of one model, dims (direction, frequency, kind).
+
+    The panels share their value axis, so directions compare at a glance.
+    """
+    return _frequency_panels(energy_slice, "energy [J]", f"Energy per kind versus frequency\n{subtitle}",
+                             None, sharey=True)
+
+
+def _save(figure: Figure, out_dir: Path, stem: str) -> list[Path]:
+    paths = [out_dir / f"{stem}.{fmt}" for fmt in FORMATS]
+    for path in paths:
+        figure.savefig(path, dpi=DPI)
+    return paths
+
+
+def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], list[str]]:
+    """Write every figure of ``ds`` to ``out_dir``; returns (files written, notes).
+
+    ``at`` picks the grid point of the bar figures (frequency, amplitude,
+    tool_mass; a dim with one value needs none) and the slices of the
+    figures versus frequency (amplitude, tool_mass; default: each
+    combination). Notes say what was skipped and which cases are missing.
+    Only the slice of a figure is read from a lazy dataset.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    at = match_point(ds, **at)
+    notes = status_notes(ds)
+    pairs = model_pairs(ds)
+    if not pairs:
+        notes.append("D_K figures skipped: the store has one model")
+
+    def pair_tag(numerator, denominator):
+        return f"_{numerator}_over_{denominator}" if len(pairs) > 1 else ""
+
+    def pair_text(numerator, denominator):
+        return f"$D_K$ = E({numerator}) / E({denominator}) $\\times$ 100"
+
+    files: list[Path] = []
+    try:
+        point = grid_point(ds, **at)
+    except ValueError as exc:
+        point = None
+        notes.append(f"bar figures skipped: {exc}")
+    if point is not None and pairs:
+        at_point = ds[["energy", "status"]].sel(point).compute()
+        for numerator, denominator in pairs:
+            values = dk(at_point, numerator, denominator).transpose("direction", "kind")
+            if not _has_data(values.values):
+                notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases "
+                             f"at {_point_tag(point)}")
+                continue
+            subtitle = f"{pair_text(numerator, denominator)}; {_point_text(point)}"
+            stem = f"{pair_tag(numerator, denominator)}_{_point_tag(point)}"
+            files += _save(dk_by_kind_figure(values, subtitle), out_dir, f"dk_by_kind{stem}")
+            files += _save(dk_input_figure(values, subtitle), out_dir, f"dk_input{stem}")
+
+    if ds.sizes["frequency"] < 2:
+        notes.append(f"figures versus frequency skipped: the store has a single frequency "
+                     f"({float(ds.indexes['frequency'][0]):g} Hz)")
+        return files, notes
+    slice_dims = ("amplitude", "tool_mass")
+    choices = [[at[d]] if d in at else [float(v) for v in ds.indexes[d]] for d in slice_dims]
+    duration = ds.attrs.get("duration")
+    for amplitude in choices[0]:
+        for tool_mass in choices[1]:
+            where = {"amplitude": amplitude, "tool_mass": tool_mass}
+            sub = ds[["energy", "status"]].sel(where).compute()
+            tag, where_text = _point_tag(where), _point_text(where)
+            for numerator, denominator in pairs:
+                values = dk(sub, numerator, denominator).transpose("direction", "frequency", "kind")
+                if not _has_data(values.values):
+                    notes.append(f"D_K versus frequency at {tag} skipped: no computed cases")
+                    continue
+                figure = dk_frequency_figure(values, f"{pair_text(numerator, denominator)}; {where_text}")
+                files += _save(figure, out_dir, f"dk_vs_frequency{pair_tag(numerator, denominator)}_{tag}")
+            energy = energy_with_sums(sub)
+            for model in (str(m) for m in ds.indexes["model"]):
+                values = energy.sel(model=model).transpose("direction", "frequency", "kind")
+                if not _has_data(values.values):
+                    notes.append(f"energy versus frequency of {model} at {tag} skipped: no computed cases")
+                    continue
+                run = f", T = {duration:g} s" if isinstance(duration, (int, float)) else ""
+                figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
+                files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
+    return files, notes

@@ -1,0 +1,231 @@
+"""The article's two tables at one grid point of a results dataset.
+
+For every pair of models (see :func:`hte_sweep.analysis.model_pairs`):
+Table 1, the energies [J] of inertia, dissipation and elasticity per model
+and direction, with the energy input of each direction (the sum of the
+three kinds) and the totals over directions; Table 2, D_K [%] per kind and
+direction, per direction (energy input) and of the total energy input.
+
+>>> import hte_sweep
+>>> ds = hte_sweep.simulate(integrator="harmonic")
+>>> report = build_report(ds)
+>>> round(report.dk[0].values.sel(direction="total", kind="all").item(), 2)
+146.85
+>>> print(render(report, "text").splitlines()[-3])
+total            98.42           146.31          346.25     146.85
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
+                       model_pairs, status_notes)
+from .cases import NUMERIC_DIMS
+
+FORMATS = ("text", "markdown", "csv", "json")
+
+# Table column and row labels; "input" is the article's "energy input" (kind "all").
+KIND_LABELS = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
+               ALL_KINDS: "input"}
+FOOTNOTE = ("input = inertia + dissipation + elasticity (kind 'all'); "
+            "total = sum over the directions")
+
+
+@dataclass
+class PairDK:
+    """D_K [%] of one pair of models at the report's grid point, dims (direction, kind)."""
+
+    numerator: str
+    denominator: str
+    values: xr.DataArray
+
+
+@dataclass
+class Report:
+    """Numbers of a report, computed; ``energy`` has dims (model, direction, kind) [J]."""
+
+    source: str
+    point: dict[str, float]
+    attrs: dict
+    energy: xr.DataArray
+    dk: list[PairDK] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def build_report(ds: xr.Dataset, source: str = "", **at: float) -> Report:
+    """Compute the report's numbers at the grid point ``at`` (see :func:`~hte_sweep.analysis.grid_point`).
+
+    Only that grid point of the energies is read from a lazy dataset.
+    """
+    point = grid_point(ds, **at)
+    at_point = ds.sel(point)
+    energy = energy_with_sums(at_point).transpose("model", "direction", "kind").compute()
+    pairs = [PairDK(num, den, dk(at_point, num, den).transpose("direction", "kind").compute())
+             for num, den in model_pairs(ds)]
+    notes = status_notes(ds)
+    if not pairs:
+        notes.append("D_K needs two models; the store has one")
+    attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
+    return Report(source, point, attrs, energy, pairs, notes)
+
+
+def render(report: Report, output_format: str = "text") -> str:
+    """The report as text, markdown, csv or json."""
+    renderers = {"text": _render_text, "markdown": _render_markdown, "csv": _render_csv,
+                 "json": _render_json}
+    if output_format not in renderers:
+        raise ValueError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+    return renderers[output_format](report)
+
+
+def _decimals(values: np.ndarray, significant: int = 6) -> int:
+    """Decimals of a table: two, or more so that its largest value has ``significant`` digits."""
+    finite = np.abs(values[np.isfinite(values)])
+    largest = finite.max() if finite.size else 0.0
+    if largest == 0:
+        return 2
+    return max(2, significant - 1 - math.floor(math.log10(largest)))
+
+
+def _number(value: float, decimals: int) -> str:
+    return f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
+
+
+def _point_label(point: dict[str, float]) -> str:
+    return ", ".join(f"{dim} = {value:g} {UNITS[dim]}" for dim, value in point.items())
+
+
+def _table_models(report: Report) -> list[list[str]]:
+    """Models shown in each Table 1: those of each pair, or the one model."""
+    if report.dk:
+        return [[p.denominator, p.numerator] for p in report.dk]
+    return [[str(m) for m in report.energy.model.values]]
+
+
+def _energy_rows(report: Report, models: list[str]) -> tuple[list[str], list[list[str]]]:
+    energy = report.energy.sel(model=models)
+    decimals = _decimals(energy.values)
+    header = ["model", "direction"] + [f"{KIND_LABELS[k]} [J]" for k in energy.kind.values]
+    rows = [[model, direction] + [_number(v, decimals)
+                                  for v in energy.sel(model=model, direction=direction).values]
+            for model in models for direction in energy.direction.values]
+    return header, rows
+
+
+def _dk_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
+    header = ["direction"] + [f"{KIND_LABELS[k]} [%]" for k in pair.values.kind.values]
+    rows = [[direction] + [_number(v, 2) for v in pair.values.sel(direction=direction).values]
+            for direction in pair.values.direction.values]
+    return header, rows
+
+
+def _dk_title(pair: PairDK) -> str:
+    return f"D_K = E({pair.numerator}) / E({pair.denominator}) * 100 [%]"
+
+
+def _sections(report: Report):
+    """(title, header, rows) of every table in order."""
+    for i, models in enumerate(_table_models(report)):
+        yield (f"Table 1. Energy [J]: {' and '.join(models)}", *_energy_rows(report, models))
+        if report.dk:
+            yield (f"Table 2. {_dk_title(report.dk[i])}", *_dk_rows(report.dk[i]))
+
+
+def _run_lines(report: Report) -> list[tuple[str, str]]:
+    """(label, text) lines that head a report: the store, its run and the grid point."""
+    run = ", ".join(f"{k} {v:g} s" if k == "duration" else f"{k} {v}" for k, v in report.attrs.items())
+    return [("Store", report.source + (f" ({run})" if run else "")),
+            ("Grid point", _point_label(report.point))]
+
+
+def _label_columns(header: list[str]) -> int:
+    """Number of leading label columns (those without units), left-aligned."""
+    return sum(not h.endswith("]") for h in header)
+
+
+def _text_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    n_labels = _label_columns(header)
+    widths = [max(len(r[c]) for r in [header] + rows) for c in range(len(header))]
+
+    def line(cells):
+        return "  ".join(cell.ljust(w) if c < n_labels else cell.rjust(w)
+                         for c, (cell, w) in enumerate(zip(cells, widths))).rstrip()
+    return [line(header)] + [line(r) for r in rows]
+
+
+def _render_text(report: Report) -> str:
+    out = [f"{label}: {text}" for label, text in _run_lines(report)]
+    out += [f"Note: {note}" for note in report.notes]
+    for title, header, rows in _sections(report):
+        out += ["", title] + _text_table(header, rows)
+    return "\n".join(out + ["", FOOTNOTE]) + "\n"
+
+
+def _render_markdown(report: Report) -> str:
+    out = [f"- **{label}:** {text}" for label, text in _run_lines(report)]
+    out += [f"- **Note:** {note}" for note in report.notes]
+    for title, header, rows in _sections(report):
+        n_labels = _label_columns(header)
+        out += ["", f"### {title}", "",
+                "| " + " | ".join(header) + " |",
+                "|" + "|".join(":---" if c < n_labels else "---:" for c in range(len(header))) + "|"]
+        out += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(out + ["", FOOTNOTE]) + "\n"
+
+
+def _csv_value(value: float) -> str:
+    return repr(float(value)) if math.isfinite(value) else ""
+
+
+def _render_csv(report: Report) -> str:
+    """Tidy rows: energies of every model once, then D_K of every pair."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    point_columns = [f"{report.point[d]:g}" for d in NUMERIC_DIMS]
+    writer.writerow(["table", "model", "denominator", "direction", "kind", "value", "units",
+                     *NUMERIC_DIMS])
+    energy = report.energy
+    for model in energy.model.values:
+        for direction in energy.direction.values:
+            for kind in energy.kind.values:
+                value = energy.sel(model=model, direction=direction, kind=kind).item()
+                writer.writerow(["energy", model, "", direction, kind, _csv_value(value), "J",
+                                 *point_columns])
+    for pair in report.dk:
+        for direction in pair.values.direction.values:
+            for kind in pair.values.kind.values:
+                value = pair.values.sel(direction=direction, kind=kind).item()
+                writer.writerow(["dk", pair.numerator, pair.denominator, direction, kind,
+                                 _csv_value(value), "%", *point_columns])
+    return buffer.getvalue()
+
+
+def _nested(values: xr.DataArray) -> dict:
+    """{direction: {kind: value or None}} of a (direction, kind) array."""
+    return {str(d): {str(k): (v if math.isfinite(v) else None)
+                     for k, v in zip(values.kind.values, values.sel(direction=d).values.tolist())}
+            for d in values.direction.values}
+
+
+def _render_json(report: Report) -> str:
+    document = {
+        "store": report.source,
+        **report.attrs,
+        "grid_point": report.point,
+        "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%"},
+        "kinds": {ALL_KINDS: "inertia + dissipation + elasticity (energy input)"},
+        "directions": {TOTAL_DIRECTION: "sum over the directions"},
+        "energy": {str(m): _nested(report.energy.sel(model=m)) for m in report.energy.model.values},
+        "dk": [{"numerator": p.numerator, "denominator": p.denominator, "values": _nested(p.values)}
+               for p in report.dk],
+        "notes": report.notes,
+    }
+    return json.dumps(document, indent=2) + "\n"

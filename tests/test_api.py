@@ -1,0 +1,47 @@
+import math
+
+import numpy as np
+import pytest
+
+import hte_sweep
+
+from .conftest import MODEL1, MODEL2
+
+
+def test_simulate_returns_the_schema():
+    ds = hte_sweep.simulate(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0, 60.0],
+                            amplitude=200.0, tool_mass=[1.0, 5.0], duration=0.5)
+    assert dict(ds.sizes) == {"model": 2, "direction": 2, "frequency": 2, "amplitude": 1, "tool_mass": 2,
+                              "kind": 3, "point": 3}
+    assert ds.kind.values.tolist() == ["inertia", "dissipation", "elasticity"]
+    assert ds.point.values.tolist() == [1, 2, 3]
+    assert ds.energy.dims == ("model", "direction", "frequency", "amplitude", "tool_mass", "kind")
+    assert ds.status.dtype == np.int8 and np.all(ds.status == 0)
+    assert np.all(np.isnan(ds.energy_point.sel(model=MODEL1, point=3)))
+    np.testing.assert_allclose(ds.energy, ds.energy_point.sum("point"))
+    for name, var in ds.data_vars.items():
+        assert "units" in var.attrs and "long_name" in var.attrs, name
+    assert ds.attrs["integrator"] == "rk4" and ds.attrs["duration"] == 0.5
+    assert ds.attrs["hte_sweep_version"] == hte_sweep.__version__
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(models="nope"), "models: unknown model 'nope'"),
+    (dict(directions="w"), "directions: unknown direction 'w'"),
+    (dict(frequency=0.0), "frequency: must be positive, got 0.0"),
+    (dict(frequency=[30.0, -5.0]), "frequency: must be positive, got -5.0"),
+    (dict(tool_mass=-1.0), "tool_mass: must be positive, got -1.0"),
+    (dict(amplitude=math.nan), "amplitude: must be finite, got nan"),
+    (dict(frequency=math.inf), "frequency: must be finite, got inf"),
+    (dict(duration=0.0), "duration: must be a positive number of seconds, got 0.0"),
+    (dict(duration=math.nan), "duration: must be a positive number of seconds, got nan"),
+    (dict(dt=-1e-4), "dt: must be a positive number of seconds"),
+    (dict(dt="fast"), "dt: expected a number of seconds or 'auto', got 'fast'"),
+    (dict(dt=5e-3), "dt: 0.005 s is outside RK4's stability region"),
+    (dict(integrator="euler"), "integrator: unknown 'euler'"),
+    (dict(frequency=[]), "frequency: must not be empty"),
+])
+def test_bad_input_names_argument_and_value(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        hte_sweep.simulate(**{"duration": 0.1, **kwargs})
+    assert message in str(err.value)
