@@ -91,15 +91,15 @@ def compute(cases: Cases, library: ModelLibrary, *, integrator: str = "rk4", dur
             _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
     else:
         steps = plan_steps(cases, library, integrator, duration, dt, check_stability)
-        groups: dict[tuple[int, int], list[int]] = {}
+        groups: dict[tuple[int, int, int], list[int]] = {}
         for n, s in enumerate(systems):
-            groups.setdefault((s.n_points, int(steps[n])), []).append(n)
-        for (p, n_steps), idx in groups.items():
+            groups.setdefault((s.n_points, s.force_point, int(steps[n])), []).append(n)
+        for (_, force_point, n_steps), idx in groups.items():
             h = duration / n_steps
             sys_g = [systems[n] for n in idx]
             freq, amp = cases.frequency[idx], cases.amplitude[idx]
             par = lanes.pack(integrator, sys_g, freq, amp, h)
-            st = lanes.advance(integrator, par, h, n_steps, threads)
+            st = lanes.advance(integrator, par, force_point, h, n_steps, threads)
             out = lanes.summarise(sys_g, freq, amp, st, h)
             out["dt"] = np.full(len(idx), h)
             _store(res, idx, out)

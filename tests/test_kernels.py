@@ -14,6 +14,7 @@ from hte_sweep.cases import Grid
 from hte_sweep.dataset import STATUS_NONFINITE, STATUS_OK
 from hte_sweep.engine import compute
 from hte_sweep.kernels import codegen, harmonic
+from hte_sweep.stepping import STEPS_PER_PERIOD
 
 from .conftest import MODEL1, MODEL2, SEED, max_rel
 
@@ -52,8 +53,11 @@ def test_transient_adds_to_elasticity_only(lib, seed_cases, converged):
 @pytest.mark.parametrize("integrator", ["rk4", "newmark", "exact"])
 def test_period_mean_power_after_transient_matches_closed_form(lib, seed_cases, integrator):
     t1, t2 = 20.0, 21.0  # 30 whole periods at 30 Hz, long after the transient
-    e1 = compute(seed_cases, lib, integrator=integrator, duration=t1)
-    e2 = compute(seed_cases, lib, integrator=integrator, duration=t2)
+    # The default steps per period, as one dt for both runs so that the
+    # difference holds the steady power alone.
+    dt = 1 / (30.0 * STEPS_PER_PERIOD[integrator])
+    e1 = compute(seed_cases, lib, integrator=integrator, duration=t1, dt=dt)
+    e2 = compute(seed_cases, lib, integrator=integrator, duration=t2, dt=dt)
     steady = compute(seed_cases, lib, integrator="harmonic", duration=t2 - t1)
     for key in ("energy_point", "input_energy", "work", "dissipated"):
         assert max_rel(e2[key] - e1[key], steady[key]) < 1e-5, key
@@ -136,7 +140,7 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
     codegen.kernel.cache_clear()
     try:
-        kern = codegen.kernel("rk4", 2)
+        kern = codegen.kernel("rk4", 2, 1)
         rows = len(codegen.rows("rk4", 2))
         kern(np.zeros(rows * codegen.TILE), 1, 1e-4, 0, 1)
         asm = kern.inspect_asm(kern.signatures[0])

@@ -5,12 +5,18 @@ kernel's parameter rows; ``advance`` runs a kernel over all lanes, split
 across threads (the kernels release the GIL); ``summarise`` turns the final
 state rows into the energies of the dataset schema.
 
-The quadrature: every energy integral is summed per step with the cubic
-Hermite rule, from the power p and its derivative at both nodes (exact
-derivatives from the equations of motion, including the jerk). For a signed
-p the derivative terms telescope and are added once at the end; for |p| a
-step where p changes sign is split at the root of the cubic. The rule is
-fourth order, like RK4, so the quadrature never limits the accuracy.
+The quadrature never limits the accuracy of the integrators:
+- INE_i = int |M_ii a_i v_i| dt is the total variation of M_ii v_i^2 / 2,
+  and ELA_i = int |K_ii u_i v_i| dt that of K_ii u_i^2 / 2. Over a step
+  where the power keeps its sign the variation is the exact difference of
+  the node values; a step where it changes sign holds an extremum, whose
+  value comes from the cubic Hermite interpolant (error of fourth order).
+- The input energy int |F v_tool| dt uses the cubic Hermite rule from the
+  power and its derivative at both nodes, split at a sign change.
+- Signed integrals (the work and G_ij = int v_i v_j dt, from which the
+  dissipation of every damper follows) use the trapezoid rule plus the
+  Hermite end terms, which telescope to the two ends of the run and are
+  added here (they vanish at t = 0, where the system is at rest).
 """
 
 from __future__ import annotations
@@ -32,26 +38,21 @@ def _rows(integrator, p):
 
 def pack(integrator: str, systems, frequency, amplitude, dt: float,
          gamma: float = NEWMARK_GAMMA, beta: float = NEWMARK_BETA) -> np.ndarray:
-    """Parameter rows ``par[row, lane]`` for ``systems`` (all of one point count)."""
-    p = systems[0].n_points
+    """Parameter rows ``par[row, lane]`` for ``systems`` (one point count and force point)."""
+    p, fp = systems[0].n_points, systems[0].force_point
     rows = _rows(integrator, p)
     par = np.zeros((len(rows), len(systems)))
     for lane, (sys_, f, f0) in enumerate(zip(systems, frequency, amplitude)):
+        if (sys_.n_points, sys_.force_point) != (p, fp):
+            raise ValueError("a batch needs one point count and one force point")
         m = sys_.mass
-        e = np.zeros(p)
-        e[sys_.force_point] = 1.0
         kh = sys_.stiffness / m[:, None]
         chat = sys_.damping / m[:, None]
         w = 2 * np.pi * f
-        col = {"f0": f0, "om": w, "fr": f, "ch": np.cos(w * dt / 2), "sh": np.sin(w * dt / 2)}
-        for i in range(p):
-            col[f"g{i}"] = e[i] / m[i]
-            col[f"e{i}"] = e[i]
-            col[f"m{i}"] = m[i]
-            col[f"kdiag{i}"] = sys_.stiffness[i, i]
-            for j in range(p):
-                col[f"nK{i}_{j}"] = -kh[i, j]
-                col[f"nC{i}_{j}"] = -chat[i, j]
+        col = {"gf": 1.0 / m[fp], "f0": f0, "om": w, "fr": f,
+               "ch": np.cos(w * dt / 2), "sh": np.sin(w * dt / 2)}
+        col |= {f"nK{i}_{j}": -kh[i, j] for i in range(p) for j in range(p)}
+        col |= {f"nC{i}_{j}": -chat[i, j] for i in range(p) for j in range(p)}
         if integrator == "newmark":
             s = np.linalg.inv(np.eye(p) + gamma * dt * chat + beta * dt**2 * kh)
             col |= {f"S{i}_{j}": s[i, j] for i in range(p) for j in range(p)}
@@ -60,7 +61,8 @@ def pack(integrator: str, systems, frequency, amplitude, dt: float,
         elif integrator == "exact":
             a = np.block([[np.zeros((p, p)), np.eye(p)], [-kh, -chat]])
             phi = scipy.linalg.expm(a * dt)
-            b = np.concatenate([np.zeros(p), e / m]) * f0
+            b = np.zeros(2 * p)
+            b[p + fp] = f0 / m[fp]
             y = np.linalg.solve(1j * w * np.eye(2 * p) - a, b)  # y_p(t) = Im(Y e^{iwt})
             col |= {f"P{i}_{j}": phi[i, j] for i in range(2 * p) for j in range(2 * p)}
             col |= {f"Yr{i}": y[i].real for i in range(2 * p)}
@@ -70,11 +72,12 @@ def pack(integrator: str, systems, frequency, amplitude, dt: float,
     return par
 
 
-def advance(integrator: str, par: np.ndarray, dt: float, n_steps: int, threads: int = 1) -> np.ndarray:
+def advance(integrator: str, par: np.ndarray, force_point: int, dt: float, n_steps: int,
+            threads: int = 1) -> np.ndarray:
     """Run ``n_steps`` from rest for every lane; returns the final state rows ``[row, lane]``."""
     n_par, n_lanes = par.shape
     p = _n_points(integrator, n_par)
-    kern = codegen.kernel(integrator, p)
+    kern = codegen.kernel(integrator, p, force_point)
     n_rows = len(codegen.rows(integrator, p))
     tile = codegen.TILE
     n_tiles = -(-n_lanes // tile)
@@ -128,9 +131,9 @@ def summarise(systems, frequency, amplitude, st: np.ndarray, dt: float) -> dict[
         fp = s.force_point
         c, k, m = s.damping, s.stiffness, s.mass
         gl = gram[:, :, lane]
-        energy_point[lane, 0] = [st[r[f"ine{i}"], lane] for i in range(p)]
+        energy_point[lane, 0] = 0.5 * m * [st[r[f"tvv{i}"], lane] for i in range(p)]
         energy_point[lane, 1] = np.diag(c) * np.diag(gl)
-        energy_point[lane, 2] = [st[r[f"ela{i}"], lane] for i in range(p)]
+        energy_point[lane, 2] = 0.5 * np.diag(k) * [st[r[f"tvu{i}"], lane] for i in range(p)]
         out["dissipated"][lane] = np.sum(c * gl)
         out["work"][lane] = st[r["work"], lane] - dt**2 / 12 * (
             dforce[lane] * v[fp, lane] + force[lane] * a[fp, lane])
