@@ -15,7 +15,7 @@ import numpy as np
 
 from .cases import Cases
 from .dataset import STATUS_NONFINITE, STATUS_OK
-from .kernels import INTEGRATORS, TIME_DOMAIN, harmonic, lanes
+from .kernels import INTEGRATORS, TIME_DOMAIN, codegen, harmonic, lanes
 from .models import ModelLibrary
 from .stepping import auto_steps, explicit_steps, rk4_max_stable_dt
 
@@ -56,6 +56,15 @@ def plan_steps(cases: Cases, library: ModelLibrary, integrator: str, duration: f
                     f"direction {key[1]}, tool_mass {key[2]:g} kg; the largest stable dt is {limit:.4g} s"
                 )
     return steps
+
+
+def compile_kernels(cases: Cases, library: ModelLibrary, integrator: str) -> None:
+    """Compile (or load from the on-disk cache) every kernel that ``cases`` need."""
+    if integrator not in TIME_DOMAIN:
+        return
+    for key in {(m, d) for m, d in zip(cases.model, cases.direction)}:
+        chain = library.chain(*key)
+        codegen.kernel(integrator, chain.n_points, chain.force_point)
 
 
 def empty_results(n_cases: int, n_point: int) -> dict[str, np.ndarray]:

@@ -250,7 +250,8 @@ from numba import njit
 from hte_sweep.kernels.intrinsics import fma, prefer_wide_vectors
 
 
-@njit(nogil=True, cache=True, boundscheck=False, error_model="numpy")
+@njit("void(float64[::1], int64, float64, int64, int64)", nogil=True, cache=True, boundscheck=False,
+      error_model="numpy")
 def kernel(buf, n_tiles, dt, n_start, n_steps):
     prefer_wide_vectors()
     h = dt
@@ -281,8 +282,12 @@ def _cache_dir() -> Path:
 
 
 @lru_cache(maxsize=None)
-def kernel(integrator: str, p: int, fp: int):
-    """The compiled kernel for ``integrator``, ``p`` points, force on ``fp`` (numba-cached on disk)."""
+def kernel(integrator: str, p: int, fp: int | None = None):
+    """The compiled kernel for ``integrator``, ``p`` points, force on ``fp`` (numba-cached on disk).
+
+    ``fp`` defaults to the last point, where the tool sits in the built-in models.
+    """
+    fp = p - 1 if fp is None else fp
     text = source(integrator, p, fp)
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
     name = f"hte_kernel_{integrator}_p{p}_f{fp}_{digest}"
