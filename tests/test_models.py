@@ -87,3 +87,17 @@ def test_missing_file_and_bad_yaml(tmp_path):
 
 def test_builtin_library_parses():
     assert builtin_library().descriptions[MODEL2]
+
+
+def test_readme_model_example_is_a_valid_model_file(tmp_path):
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Models"):]
+    block = section[section.index("```yaml") + len("```yaml"):]
+    block = block[: block.index("```")]
+    path = tmp_path / "my_models.yaml"
+    path.write_text(block)
+    s = load_model_file(path).system("my_model", "z", tool_mass=1.0)
+    np.testing.assert_allclose(s.mass, [1.2, 1.07])
+    np.testing.assert_allclose(s.stiffness, [[51000, -50000], [-50000, 50000]])
