@@ -5,18 +5,7 @@ kernel's parameter rows; ``advance`` runs a kernel over all lanes, split
 across threads (the kernels release the GIL); ``summarise`` turns the final
 state rows into the energies of the dataset schema.
 
-The quadrature never limits the accuracy of the integrators:
-- INE_i = int |M_ii a_i v_i| dt is the total variation of M_ii v_i^2 / 2,
-  and ELA_i = int |K_ii u_i v_i| dt that of K_ii u_i^2 / 2. Over a step
-  where the power keeps its sign the variation is the exact difference of
-  the node values; a step where it changes sign holds an extremum, whose
-  value comes from the cubic Hermite interpolant (error of fourth order).
-- The input energy int |F v_tool| dt uses the cubic Hermite rule from the
-  power and its derivative at both nodes, split at a sign change.
-- Signed integrals (the work and G_ij = int v_i v_j dt, from which the
-  dissipation of every damper follows) use the trapezoid rule plus the
-  Hermite end terms, which telescope to the two ends of the run and are
-  added here (they vanish at t = 0, where the system is at rest).
+The energy quadrature is described in :mod:`hte_sweep.kernels.energy`.
 """
 
 from __future__ import annotations
@@ -24,23 +13,15 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import scipy.linalg
 
 from . import codegen
 
-NEWMARK_GAMMA = 0.5
-NEWMARK_BETA = 0.25
 
-
-def _rows(integrator, p):
-    return {n: k for k, n in enumerate(codegen.param_rows(integrator, p))}
-
-
-def pack(integrator: str, systems, frequency, amplitude, dt: float,
-         gamma: float = NEWMARK_GAMMA, beta: float = NEWMARK_BETA) -> np.ndarray:
+def pack(integrator: str, systems, frequency, amplitude, dt: float) -> np.ndarray:
     """Parameter rows ``par[row, lane]`` for ``systems`` (one point count and force point)."""
     p, fp = systems[0].n_points, systems[0].force_point
-    rows = _rows(integrator, p)
+    rows = {n: k for k, n in enumerate(codegen.param_rows(integrator, p))}
+    method = codegen.INTEGRATOR_MODULES[integrator]
     par = np.zeros((len(rows), len(systems)))
     for lane, (sys_, f, f0) in enumerate(zip(systems, frequency, amplitude)):
         if (sys_.n_points, sys_.force_point) != (p, fp):
@@ -53,20 +34,7 @@ def pack(integrator: str, systems, frequency, amplitude, dt: float,
                "ch": np.cos(w * dt / 2), "sh": np.sin(w * dt / 2)}
         col |= {f"nK{i}_{j}": -kh[i, j] for i in range(p) for j in range(p)}
         col |= {f"nC{i}_{j}": -chat[i, j] for i in range(p) for j in range(p)}
-        if integrator == "newmark":
-            s = np.linalg.inv(np.eye(p) + gamma * dt * chat + beta * dt**2 * kh)
-            col |= {f"S{i}_{j}": s[i, j] for i in range(p) for j in range(p)}
-            col |= {"bh2": beta * dt**2, "gh": gamma * dt,
-                    "b1h2": (0.5 - beta) * dt**2, "g1h": (1 - gamma) * dt}
-        elif integrator == "exact":
-            a = np.block([[np.zeros((p, p)), np.eye(p)], [-kh, -chat]])
-            phi = scipy.linalg.expm(a * dt)
-            b = np.zeros(2 * p)
-            b[p + fp] = f0 / m[fp]
-            y = np.linalg.solve(1j * w * np.eye(2 * p) - a, b)  # y_p(t) = Im(Y e^{iwt})
-            col |= {f"P{i}_{j}": phi[i, j] for i in range(2 * p) for j in range(2 * p)}
-            col |= {f"Yr{i}": y[i].real for i in range(2 * p)}
-            col |= {f"Yi{i}": y[i].imag for i in range(2 * p)}
+        col |= method.parameters(kh, chat, dt, force_gain=f0 / m[fp], force_point=fp, omega=w)
         for name, k in rows.items():
             par[k, lane] = col[name]
     return par
