@@ -103,12 +103,14 @@ def compute(cases: Cases, library: ModelLibrary, *, integrator: str = "rk4", dur
         groups: dict[tuple[int, int, int], list[int]] = {}
         for n, s in enumerate(systems):
             groups.setdefault((s.n_points, s.force_point, int(steps[n])), []).append(n)
+        batches, packed = [], []
         for (_, force_point, n_steps), idx in groups.items():
             h = duration / n_steps
             sys_g = [systems[n] for n in idx]
             freq, amp = cases.frequency[idx], cases.amplitude[idx]
-            par = lanes.pack(integrator, sys_g, freq, amp, h)
-            st = lanes.advance(integrator, par, force_point, h, n_steps, threads)
+            batches.append((integrator, lanes.pack(integrator, sys_g, freq, amp, h), force_point, h, n_steps))
+            packed.append((idx, sys_g, freq, amp, h))
+        for (idx, sys_g, freq, amp, h), st in zip(packed, lanes.advance_many(batches, threads)):
             out = lanes.summarise(sys_g, freq, amp, st, h)
             out["dt"] = np.full(len(idx), h)
             _store(res, idx, out)

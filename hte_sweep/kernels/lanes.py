@@ -43,29 +43,46 @@ def pack(integrator: str, systems, frequency, amplitude, dt: float) -> np.ndarra
 def advance(integrator: str, par: np.ndarray, force_point: int, dt: float, n_steps: int,
             threads: int = 1) -> np.ndarray:
     """Run ``n_steps`` from rest for every lane; returns the final state rows ``[row, lane]``."""
-    n_par, n_lanes = par.shape
-    p = _n_points(integrator, n_par)
-    kern = codegen.kernel(integrator, p, force_point)
-    n_rows = len(codegen.rows(integrator, p))
-    tile = codegen.TILE
-    n_tiles = -(-n_lanes // tile)
-    # Padding lanes have all parameters zero: no force, they stay at rest.
-    buf = np.zeros((n_tiles, n_rows, tile))
-    lanes_padded = np.zeros((n_par, n_tiles * tile))
-    lanes_padded[:, :n_lanes] = par
-    buf[:, :n_par, :] = lanes_padded.reshape(n_par, n_tiles, tile).transpose(1, 0, 2)
-    threads = max(1, min(threads, n_tiles))
-    bounds = np.linspace(0, n_tiles, threads + 1).astype(int)
-    # Each thread advances its own contiguous run of tiles in place.
-    chunks = [buf[lo:hi].reshape(-1) for lo, hi in zip(bounds[:-1], bounds[1:])]
-    run = lambda chunk: kern(chunk, len(chunk) // (n_rows * tile), float(dt), 0, int(n_steps))  # noqa: E731
-    if threads == 1:
-        run(chunks[0])
+    return advance_many([(integrator, par, force_point, dt, n_steps)], threads)[0]
+
+
+def advance_many(batches, threads: int = 1) -> list[np.ndarray]:
+    """``advance`` for several ``(integrator, par, force_point, dt, n_steps)`` at once.
+
+    Every batch is cut into runs of whole tiles, and all runs share one
+    thread pool, longest first, so small batches keep both cores busy too.
+    """
+    work, buffers = [], []
+    for integrator, par, force_point, dt, n_steps in batches:
+        n_par, n_lanes = par.shape
+        p = _n_points(integrator, n_par)
+        kern = codegen.kernel(integrator, p, force_point)
+        n_rows = len(codegen.rows(integrator, p))
+        tile = codegen.TILE
+        n_tiles = -(-n_lanes // tile)
+        # Padding lanes have all parameters zero: no force, they stay at rest.
+        buf = np.zeros((n_tiles, n_rows, tile))
+        padded = np.zeros((n_par, n_tiles * tile))
+        padded[:, :n_lanes] = par
+        buf[:, :n_par, :] = padded.reshape(n_par, n_tiles, tile).transpose(1, 0, 2)
+        buffers.append((buf, n_par, n_lanes))
+        n_runs = max(1, min(threads, n_tiles))
+        bounds = np.linspace(0, n_tiles, n_runs + 1).astype(int)
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            work.append(((hi - lo) * n_steps, kern, buf[lo:hi].reshape(-1), hi - lo, float(dt), int(n_steps)))
+    work.sort(key=lambda w: -w[0])
+    run = lambda w: w[1](w[2], w[3], w[4], 0, w[5])  # noqa: E731
+    if threads <= 1 or len(work) == 1:
+        for w in work:
+            run(w)
     else:
         with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(run, chunks))
-    st = buf[:, n_par:, :].transpose(1, 0, 2).reshape(n_rows - n_par, n_tiles * tile)
-    return np.ascontiguousarray(st[:, :n_lanes])
+            list(pool.map(run, work))
+    out = []
+    for buf, n_par, n_lanes in buffers:
+        st = buf[:, n_par:, :].transpose(1, 0, 2).reshape(buf.shape[1] - n_par, -1)
+        out.append(np.ascontiguousarray(st[:, :n_lanes]))
+    return out
 
 
 def _n_points(integrator: str, n_par: int) -> int:
