@@ -144,6 +144,15 @@ def format_values(values, units: str = "", limit: int = 8) -> str:
     return ", ".join(text) + (f" {units}" if units else "") + suffix
 
 
+def point_label(point: dict[str, float]) -> str:
+    """A grid point for a message.
+
+    >>> point_label({"frequency": 30.0, "amplitude": 200.0})
+    'frequency = 30 Hz, amplitude = 200 N'
+    """
+    return ", ".join(f"{dim} = {value:g} {UNITS[dim]}" for dim, value in point.items())
+
+
 def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     """The coordinate of ``dim`` nearest to ``value``, if within 0.5 %; else ValueError.
 
@@ -214,8 +223,8 @@ def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, floa
     return point
 
 
-def select_point(ds: xr.Dataset, **at: float) -> xr.Dataset:
-    """``ds`` at one (frequency, amplitude, tool_mass), matched as in :func:`grid_point`.
+def select_point(ds, **at: float):
+    """``ds`` (a Dataset or DataArray) at one (frequency, amplitude, tool_mass), as in :func:`grid_point`.
 
     The grid dims become scalar coordinates; nothing is loaded.
 
@@ -250,6 +259,8 @@ def missing_cases(ds: xr.Dataset) -> pd.DataFrame:
 def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     """A compact list of ``cases``: per model and direction, its grid points or "all".
 
+    At most ``limit`` grid points are spelled out; beyond them only counts.
+
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions=["y", "z"], amplitude=[100.0, 200.0], integrator="harmonic")
     >>> ds["status"].loc[{"model": "iso10068_2012_model2"}] = STATUS_NOT_COMPUTED
@@ -264,8 +275,11 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
         if len(group) == n_grid:
             whole.setdefault(model, []).append(direction)
             continue
+        if listed >= limit:
+            parts.append(f"{model} {direction} at {len(group)} grid points")
+            continue
         points = [f"{r.frequency:g} Hz/{r.amplitude:g} N/{r.tool_mass:g} kg" for r in group.itertuples()]
-        shown = points[:max(limit - listed, 1)]
+        shown = points[:limit - listed]
         listed += len(shown)
         more = f" and {len(points) - len(shown)} more" if len(points) > len(shown) else ""
         parts.append(f"{model} {direction} at {', '.join(shown)}{more}")

@@ -19,7 +19,13 @@ AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude 
 
 
 def open_store(path: str) -> xr.Dataset:
-    """The results store at ``path``, opened lazily; UserError naming STORE if it is not one."""
+    """The results store at ``path``, opened lazily; UserError naming STORE if it is not one.
+
+    >>> open_store("no/such/store.zarr")
+    Traceback (most recent call last):
+    ...
+    hte_sweep.cli.UserError: STORE: no/such/store.zarr: no such file or directory
+    """
     if not os.path.exists(path):
         raise UserError(f"STORE: {path}: no such file or directory")
     try:

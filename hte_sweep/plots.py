@@ -33,9 +33,10 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import LogLocator, ScalarFormatter
 
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
-                       match_point, model_pairs, status_notes)
+                       match_point, model_pairs, point_label, status_notes)
 from .dataset import KINDS
 
 DPI = 150
@@ -103,9 +104,15 @@ def _bars(ax, positions, values, width, **style):
                         va="bottom", fontsize=7)
 
 
+def _log_value_axis(ax):
+    ax.set_yscale("log")
+    # Minor ticks at 2 and 5 of each decade read as well as all eight and draw in half the time.
+    ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+
+
 def _finish_value_axis(ax, values, label: str, reference: float | None = None):
     if _wide_range(values):
-        ax.set_yscale("log")
+        _log_value_axis(ax)
         low, high = ax.get_ylim()
         ax.set_ylim(low, high * 2.0)  # room for the value labels
     else:
@@ -175,18 +182,23 @@ def _frequency_panels(values: xr.DataArray, ylabel: str, title: str, reference: 
     figure = _new_figure(FREQUENCY_FIGSIZE)
     axes = figure.subplots(n_rows, n_cols, sharex=True, sharey=sharey, squeeze=False).ravel()
     frequency = values.frequency.values
+    summed = " + ".join(d for d in directions if d != TOTAL_DIRECTION)
     for ax, direction in zip(axes, directions):
         log_values = _wide_range((values if sharey else values.sel(direction=direction)).values)
         for kind in (*KINDS, ALL_KINDS):
             ax.plot(frequency, values.sel(direction=direction, kind=kind).values, marker="o",
                     markersize=3, **KIND_STYLE[kind])
+        if not _has_data(values.sel(direction=direction).values):
+            ax.text(0.5, 0.5, "no computed cases", transform=ax.transAxes, ha="center", va="center",
+                    color="0.4")
         if reference is not None:
             ax.axhline(reference, **REFERENCE_STYLE)
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(ScalarFormatter())  # 10, 100 Hz rather than powers of ten
         if log_values:
-            ax.set_yscale("log")
+            _log_value_axis(ax)
         ax.grid(which="both", alpha=0.25)
-        ax.set_title("total (x + y + z)" if direction == TOTAL_DIRECTION else f"direction {direction}",
+        ax.set_title(f"total ({summed})" if direction == TOTAL_DIRECTION else f"direction {direction}",
                      fontsize=9)
     for ax in axes[-n_cols:]:
         ax.set_xlabel("frequency [Hz]")
@@ -223,7 +235,61 @@ def _save(figure: Figure, out_dir: Path, stem: str) -> list[Path]:
     paths = [out_dir / f"{stem}.{fmt}" for fmt in FORMATS]
     for path in paths:
         figure.savefig(path, dpi=DPI)
+        # The layout found for the first file holds for the others; redoing it costs half the time.
+        figure.set_layout_engine("none")
     return paths
+
+
+def _pair_text(numerator: str, denominator: str) -> str:
+    return f"$D_K$ = E({numerator}) / E({denominator}) $\\times$ 100"
+
+
+def _pair_tag(pairs, numerator: str, denominator: str) -> str:
+    """The pair in a file name, needed only when the store has several pairs."""
+    return f"_{numerator}_over_{denominator}" if len(pairs) > 1 else ""
+
+
+def _bar_figures(ds: xr.Dataset, out_dir: Path, pairs, point: dict[str, float], notes: list[str]) -> list[Path]:
+    at_point = ds[["energy", "status"]].sel(point).compute()
+    files = []
+    for numerator, denominator in pairs:
+        values = dk(at_point, numerator, denominator).transpose("direction", "kind")
+        if not _has_data(values.values):
+            notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases at "
+                         f"{point_label(point)}")
+            continue
+        subtitle = f"{_pair_text(numerator, denominator)}; {_point_text(point)}"
+        stem = f"{_pair_tag(pairs, numerator, denominator)}_{_point_tag(point)}"
+        files += _save(dk_by_kind_figure(values, subtitle), out_dir, f"dk_by_kind{stem}")
+        files += _save(dk_input_figure(values, subtitle), out_dir, f"dk_input{stem}")
+    return files
+
+
+def _frequency_figures(ds: xr.Dataset, out_dir: Path, pairs, where: dict[str, float],
+                       notes: list[str]) -> list[Path]:
+    """Figures 3 and 4 at one (amplitude, tool_mass)."""
+    sub = ds[["energy", "status"]].sel(where).compute()
+    tag, where_text = _point_tag(where), _point_text(where)
+    files = []
+    for numerator, denominator in pairs:
+        values = dk(sub, numerator, denominator).transpose("direction", "frequency", "kind")
+        if not _has_data(values.values):
+            notes.append(f"D_K versus frequency at {point_label(where)} skipped: no computed cases")
+            continue
+        figure = dk_frequency_figure(values, f"{_pair_text(numerator, denominator)}; {where_text}")
+        files += _save(figure, out_dir, f"dk_vs_frequency{_pair_tag(pairs, numerator, denominator)}_{tag}")
+    energy = energy_with_sums(sub)
+    duration = ds.attrs.get("duration")
+    run = f", T = {duration:g} s" if isinstance(duration, (int, float)) else ""
+    for model in (str(m) for m in ds.indexes["model"]):
+        values = energy.sel(model=model).transpose("direction", "frequency", "kind")
+        if not _has_data(values.values):
+            notes.append(f"energy versus frequency of {model} at {point_label(where)} skipped: "
+                         "no computed cases")
+            continue
+        figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
+        files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
+    return files
 
 
 def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], list[str]]:
@@ -240,60 +306,24 @@ def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], lis
     at = match_point(ds, **at)
     notes = status_notes(ds)
     pairs = model_pairs(ds)
+    files: list[Path] = []
     if not pairs:
         notes.append("D_K figures skipped: the store has one model")
-
-    def pair_tag(numerator, denominator):
-        return f"_{numerator}_over_{denominator}" if len(pairs) > 1 else ""
-
-    def pair_text(numerator, denominator):
-        return f"$D_K$ = E({numerator}) / E({denominator}) $\\times$ 100"
-
-    files: list[Path] = []
-    try:
-        point = grid_point(ds, **at)
-    except ValueError as exc:
-        point = None
-        notes.append(f"bar figures skipped: {exc}")
-    if point is not None and pairs:
-        at_point = ds[["energy", "status"]].sel(point).compute()
-        for numerator, denominator in pairs:
-            values = dk(at_point, numerator, denominator).transpose("direction", "kind")
-            if not _has_data(values.values):
-                notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases "
-                             f"at {_point_tag(point)}")
-                continue
-            subtitle = f"{pair_text(numerator, denominator)}; {_point_text(point)}"
-            stem = f"{pair_tag(numerator, denominator)}_{_point_tag(point)}"
-            files += _save(dk_by_kind_figure(values, subtitle), out_dir, f"dk_by_kind{stem}")
-            files += _save(dk_input_figure(values, subtitle), out_dir, f"dk_input{stem}")
-
+    else:
+        try:
+            point = grid_point(ds, **at)
+        except ValueError as exc:
+            notes.append(f"bar figures skipped: {exc}")
+        else:
+            files += _bar_figures(ds, out_dir, pairs, point, notes)
     if ds.sizes["frequency"] < 2:
         notes.append(f"figures versus frequency skipped: the store has a single frequency "
                      f"({float(ds.indexes['frequency'][0]):g} Hz)")
         return files, notes
-    slice_dims = ("amplitude", "tool_mass")
-    choices = [[at[d]] if d in at else [float(v) for v in ds.indexes[d]] for d in slice_dims]
-    duration = ds.attrs.get("duration")
-    for amplitude in choices[0]:
-        for tool_mass in choices[1]:
-            where = {"amplitude": amplitude, "tool_mass": tool_mass}
-            sub = ds[["energy", "status"]].sel(where).compute()
-            tag, where_text = _point_tag(where), _point_text(where)
-            for numerator, denominator in pairs:
-                values = dk(sub, numerator, denominator).transpose("direction", "frequency", "kind")
-                if not _has_data(values.values):
-                    notes.append(f"D_K versus frequency at {tag} skipped: no computed cases")
-                    continue
-                figure = dk_frequency_figure(values, f"{pair_text(numerator, denominator)}; {where_text}")
-                files += _save(figure, out_dir, f"dk_vs_frequency{pair_tag(numerator, denominator)}_{tag}")
-            energy = energy_with_sums(sub)
-            for model in (str(m) for m in ds.indexes["model"]):
-                values = energy.sel(model=model).transpose("direction", "frequency", "kind")
-                if not _has_data(values.values):
-                    notes.append(f"energy versus frequency of {model} at {tag} skipped: no computed cases")
-                    continue
-                run = f", T = {duration:g} s" if isinstance(duration, (int, float)) else ""
-                figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
-                files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
+    amplitudes, tool_masses = ([at[d]] if d in at else [float(v) for v in ds.indexes[d]]
+                               for d in ("amplitude", "tool_mass"))
+    for amplitude in amplitudes:
+        for tool_mass in tool_masses:
+            files += _frequency_figures(ds, out_dir, pairs, {"amplitude": amplitude, "tool_mass": tool_mass},
+                                        notes)
     return files, notes

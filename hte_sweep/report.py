@@ -27,7 +27,7 @@ import numpy as np
 import xarray as xr
 
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
-                       model_pairs, status_notes)
+                       model_pairs, point_label, status_notes)
 from .cases import NUMERIC_DIMS
 
 FORMATS = ("text", "markdown", "csv", "json")
@@ -99,10 +99,6 @@ def _number(value: float, decimals: int) -> str:
     return f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
 
 
-def _point_label(point: dict[str, float]) -> str:
-    return ", ".join(f"{dim} = {value:g} {UNITS[dim]}" for dim, value in point.items())
-
-
 def _table_models(report: Report) -> list[list[str]]:
     """Models shown in each Table 1: those of each pair, or the one model."""
     if report.dk:
@@ -141,9 +137,10 @@ def _sections(report: Report):
 
 def _run_lines(report: Report) -> list[tuple[str, str]]:
     """(label, text) lines that head a report: the store, its run and the grid point."""
-    run = ", ".join(f"{k} {v:g} s" if k == "duration" else f"{k} {v}" for k, v in report.attrs.items())
+    run = ", ".join(f"{k} {v:g} s" if k == "duration" and isinstance(v, (int, float)) else f"{k} {v}"
+                    for k, v in report.attrs.items())
     return [("Store", report.source + (f" ({run})" if run else "")),
-            ("Grid point", _point_label(report.point))]
+            ("Grid point", point_label(report.point))]
 
 
 def _label_columns(header: list[str]) -> int:
