@@ -37,3 +37,5 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 from . import cli_analysis  # noqa: E402,F401  (registers report and plot)
+
+from . import cli_sweep  # noqa: E402,F401  (registers run and validate)

@@ -1,0 +1,205 @@
+"""Split a sweep's grid into batches of equal work and compute one batch.
+
+A batch is a hyper-rectangle of the grid (a slice per grid dimension), so
+it maps to one region of the store, and a union of whole store chunks, so
+no two batches ever write the same chunk. Its work is the sum of the time
+steps of the cases it runs ("case-steps"); a step costs about the same in
+every case of an integrator, so equal work means equal run time.
+
+Chunks hold one model, one direction, one frequency, every amplitude and a
+block of tool masses. :func:`plan` bisects the grid of chunks, always at the
+cut that halves the work best, until each piece has at most the work of
+``batch_size`` average cases; cheap low-frequency cases therefore travel in
+larger batches than expensive high-frequency ones.
+
+With amplitude scaling a batch runs only the reference amplitude (the
+grid's first nonzero one) and scales the energies by (F0 / F0_ref)^2: the
+models are linear and start at rest, so every energy is exactly quadratic
+in F0.
+
+>>> import numpy as np
+>>> from hte_sweep.cases import Grid
+>>> grid = Grid(["m"], ["x", "z"], [10.0, 20.0, 40.0], [100.0, 200.0], [5.0])
+>>> steps = np.broadcast_to(np.array([1, 2, 4])[None, None, :, None, None] * 1000, grid.shape)
+>>> for batch in plan(grid, steps, batch_size=4, amplitude_scaling=True).batches:
+...     print(batch.start, batch.stop, batch.work)
+(0, 0, 0, 0, 0) (1, 1, 2, 2, 1) 3000
+(0, 0, 2, 0, 0) (1, 1, 3, 2, 1) 4000
+(0, 1, 0, 0, 0) (1, 2, 2, 2, 1) 3000
+(0, 1, 2, 0, 0) (1, 2, 3, 2, 1) 4000
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cases import GRID_DIMS, Grid
+from .engine import compute
+from .models import ModelLibrary
+
+AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
+TOOL_MASS_AXIS = GRID_DIMS.index("tool_mass")
+# Results that scale as F0^2; the others (dt, status, balance_residual) do not depend on F0.
+QUADRATIC_IN_AMPLITUDE = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Cases ``start[d] <= index[d] < stop[d]`` of every grid dimension d."""
+
+    index: int
+    start: tuple[int, ...]
+    stop: tuple[int, ...]
+    n_cases: int
+    work: int  # case-steps the batch runs
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(b - a for a, b in zip(self.start, self.stop))
+
+    def region(self) -> dict[str, slice]:
+        return {d: slice(a, b) for d, a, b in zip(GRID_DIMS, self.start, self.stop)}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The batches of a grid, the store chunks they align with, and the scaling reference."""
+
+    grid: Grid
+    chunks: dict[str, int]
+    batches: tuple[Batch, ...]
+    reference: int | None  # amplitude index run when scaling; None runs every amplitude
+
+    @property
+    def work(self) -> int:
+        return sum(b.work for b in self.batches)
+
+
+def reference_amplitude(grid: Grid) -> int | None:
+    """Index of the first nonzero amplitude (factor 1 is exact there), None if all are zero."""
+    nonzero = np.flatnonzero(grid.amplitude)
+    return int(nonzero[0]) if nonzero.size else None
+
+
+def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool) -> Plan:
+    """Batches of about ``batch_size`` cases' work each (``steps``: steps per case, grid shape).
+
+    The batches and chunks depend on the grid, the steps and ``batch_size``
+    only; scaling changes the work of a batch, not its region.
+    """
+    steps = np.asarray(steps, dtype=np.int64)
+    target = steps.sum() * batch_size / grid.size
+    chunks = _chunks(steps, target)
+    starts = [np.arange(0, n, chunks[d]) for d, n in zip(GRID_DIMS, grid.shape)]
+    cell_work = steps
+    for axis, at in enumerate(starts):
+        cell_work = np.add.reduceat(cell_work, at, axis=axis)
+    boxes = _bisect(cell_work, (0,) * len(GRID_DIMS), cell_work.shape, target)
+    reference = reference_amplitude(grid) if amplitude_scaling else None
+    batches = []
+    for n, (lo, hi) in enumerate(boxes):
+        start = tuple(int(at[i]) for at, i in zip(starts, lo))
+        stop = tuple(min(i * chunks[d], size) for d, i, size in zip(GRID_DIMS, hi, grid.shape))
+        region = steps[tuple(slice(a, b) for a, b in zip(start, stop))]
+        work = int(region.sum())
+        if reference is not None:  # one amplitude of each; steps do not depend on the amplitude
+            work //= region.shape[AMPLITUDE_AXIS]
+        batches.append(Batch(n, start, stop, region.size, work))
+    return Plan(grid, chunks, tuple(batches), reference)
+
+
+def _chunks(steps: np.ndarray, target: float) -> dict[str, int]:
+    """One chunk per model, direction and frequency with every amplitude; tool masses in blocks
+    small enough that the most expensive chunk stays within a batch's work."""
+    n_mass = steps.shape[TOOL_MASS_AXIS]
+    column = steps.sum(axis=(AMPLITUDE_AXIS, TOOL_MASS_AXIS))
+    pieces = min(n_mass, max(1, math.ceil(column.max() / target)))
+    chunks = dict.fromkeys(GRID_DIMS, 1)
+    chunks["amplitude"] = steps.shape[AMPLITUDE_AXIS]
+    chunks["tool_mass"] = math.ceil(n_mass / pieces)
+    return chunks
+
+
+def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple[tuple, tuple]]:
+    """Boxes [lo, hi) of the cell grid, each with work <= target unless it is one cell."""
+    box = work[tuple(slice(a, b) for a, b in zip(lo, hi))]
+    total = box.sum()
+    if total <= target or box.size == 1:
+        return [(lo, hi)]
+    best = None
+    for axis in range(box.ndim):
+        if box.shape[axis] == 1:
+            continue
+        others = tuple(a for a in range(box.ndim) if a != axis)
+        below = np.cumsum(box.sum(axis=others))[:-1]
+        cut = int(np.argmin(np.abs(2 * below - total)))
+        imbalance = abs(2 * below[cut] - total)
+        if best is None or imbalance < best[0]:
+            best = (imbalance, axis, lo[axis] + cut + 1)
+    _, axis, at = best
+    first_hi = hi[:axis] + (at,) + hi[axis + 1:]
+    second_lo = lo[:axis] + (at,) + lo[axis + 1:]
+    return _bisect(work, lo, first_hi, target) + _bisect(work, second_lo, hi, target)
+
+
+@dataclass(frozen=True)
+class BatchJob:
+    """What a worker needs to compute any batch of a sweep (sent to each worker once)."""
+
+    grid: Grid
+    library: ModelLibrary
+    integrator: str
+    duration: float
+    dt: object
+    n_point: int
+    reference: int | None
+
+
+def region_cases(grid: Grid, start, stop):
+    """Cases of the region [start, stop) of ``grid``, in C order."""
+    index = np.ravel_multi_index(np.meshgrid(*(np.arange(a, b) for a, b in zip(start, stop)),
+                                             indexing="ij"), grid.shape)
+    return grid.cases(index.ravel())
+
+
+def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """Results of the region [start, stop), each shaped region shape + the variable's own dims."""
+    run_start, run_stop = list(start), list(stop)
+    if job.reference is not None:
+        run_start[AMPLITUDE_AXIS], run_stop[AMPLITUDE_AXIS] = job.reference, job.reference + 1
+    cases = region_cases(job.grid, run_start, run_stop)
+    flat = compute(cases, job.library, integrator=job.integrator, duration=job.duration,
+                   dt=job.dt, n_point=job.n_point, threads=1)
+    run_shape = tuple(b - a for a, b in zip(run_start, run_stop))
+    results = {k: v.reshape(run_shape + v.shape[1:]) for k, v in flat.items()}
+    if job.reference is None:
+        return results
+    amplitude = job.grid.amplitude[start[AMPLITUDE_AXIS]:stop[AMPLITUDE_AXIS]]
+    return scale_to_amplitudes(results, amplitude, job.grid.amplitude[job.reference])
+
+
+def scale_to_amplitudes(results: dict[str, np.ndarray], amplitude: np.ndarray,
+                        reference: float) -> dict[str, np.ndarray]:
+    """Results at every ``amplitude`` from those at the ``reference`` amplitude (amplitude axis 1).
+
+    >>> r = {"work": np.full((1, 1, 1, 1, 1), 2.0), "dt": np.full((1, 1, 1, 1, 1), 1e-4),
+    ...      "balance_residual": np.full((1, 1, 1, 1, 1), 1e-9)}
+    >>> out = scale_to_amplitudes(r, np.array([0.0, 100.0, 200.0]), 100.0)
+    >>> out["work"].ravel().tolist(), out["dt"].ravel().tolist(), out["balance_residual"].ravel().tolist()
+    ([0.0, 2.0, 8.0], [0.0001, 0.0001, 0.0001], [0.0, 1e-09, 1e-09])
+    """
+    factor = (np.asarray(amplitude, dtype=float) / reference) ** 2  # exactly 1 at the reference
+    scaled = {}
+    for name, values in results.items():
+        shape = values.shape[:AMPLITUDE_AXIS] + (len(amplitude),) + values.shape[AMPLITUDE_AXIS + 1:]
+        if name in QUADRATIC_IN_AMPLITUDE:
+            scaled[name] = values * factor.reshape((-1,) + (1,) * (values.ndim - AMPLITUDE_AXIS - 1))
+        else:
+            scaled[name] = np.broadcast_to(values, shape).copy()
+    if "balance_residual" in scaled:
+        # No force, no work: the engine defines the residual as 0 there.
+        scaled["balance_residual"][(slice(None),) * AMPLITUDE_AXIS + (amplitude == 0,)] = 0.0
+    return scaled

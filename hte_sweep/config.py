@@ -1,0 +1,345 @@
+"""The YAML config of a sweep: read, validate as a whole, resolve into a :class:`Sweep`.
+
+Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
+``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
+``integrator``, ``dt``, ``output``, ``cluster``, ``batch_size``. Every problem
+is raised as one ``ValueError("<key>: <what is wrong>")`` before anything
+runs or is written; the command line prints it as ``error: ...``.
+
+>>> sweep = parse('''
+... models: [iso10068_2012_model1]
+... directions: [z]
+... frequency: {third_octave: [25, 40]}
+... amplitude: {start: 100, stop: 200, num: 3}
+... tool_mass: 5
+... duration: 1
+... ''', name="demo")
+>>> sweep.grid.frequency.tolist(), sweep.grid.amplitude.tolist()
+([25.0, 31.5, 40.0], [100.0, 150.0, 200.0])
+>>> str(sweep.output)
+'results/demo.zarr'
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+
+from . import __version__
+from .cases import NUMERIC_DIMS, Grid
+from .engine import plan_steps
+from .kernels import INTEGRATORS
+from .models import DIRECTIONS, ModelLibrary, library
+
+DEFAULT_BATCH_SIZE = 256
+DEFAULT_OUTPUT_DIR = "results"
+# Nominal 1/3-octave band centres of IEC 61260-1 / ISO 266, per decade.
+THIRD_OCTAVE_MANTISSAS = ("1", "1.25", "1.6", "2", "2.5", "3.15", "4", "5", "6.3", "8")
+
+
+def third_octave_centres(low: float, high: float) -> np.ndarray:
+    """Preferred 1/3-octave band centres [Hz] from ``low`` to ``high``, both inclusive.
+
+    >>> third_octave_centres(10, 50).tolist()
+    [10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0]
+    """
+    decades = range(math.floor(math.log10(low)), math.floor(math.log10(high)) + 1)
+    # Parsing "3.15e1" gives the double nearest 31.5; 3.15 * 10 would not.
+    centres = [float(f"{m}e{k}") for k in decades for m in THIRD_OCTAVE_MANTISSAS]
+    return np.array([f for f in centres if low <= f <= high])
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+Number = Annotated[float, Field(allow_inf_nan=False)]
+Count = Annotated[int, Field(ge=1)]
+
+
+class Range(_Strict):
+    """``{start, stop, num, spacing}``: ``num`` values from start to stop inclusive."""
+
+    start: Number
+    stop: Number
+    num: Count
+    spacing: Literal["linear", "log"] = "linear"
+
+    @model_validator(mode="after")
+    def _log_needs_positive_limits(self):
+        if self.spacing == "log" and (self.start <= 0 or self.stop <= 0):
+            raise ValueError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
+        return self
+
+    def values(self) -> np.ndarray:
+        space = np.geomspace if self.spacing == "log" else np.linspace
+        return space(self.start, self.stop, self.num)
+
+
+class ThirdOctave(_Strict):
+    """``{third_octave: [low, high]}``: the preferred band centres between two limits."""
+
+    third_octave: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]],
+                            Field(min_length=2, max_length=2)]
+
+    @model_validator(mode="after")
+    def _some_centre_between(self):
+        low, high = self.third_octave
+        if low > high:
+            raise ValueError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
+        if third_octave_centres(low, high).size == 0:
+            raise ValueError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
+        return self
+
+    def values(self) -> np.ndarray:
+        return third_octave_centres(*self.third_octave)
+
+
+def _axis_form(value) -> str:
+    if isinstance(value, dict):
+        return "third_octave" if "third_octave" in value else "range"
+    return "list" if isinstance(value, list) else "number"
+
+
+def _numeric_axis_form(value) -> str:
+    form = _axis_form(value)
+    return "range" if form == "third_octave" else form  # reported as an unknown range key
+
+
+AXIS_FORMS = (
+    Annotated[Number, Tag("number")],
+    Annotated[list[Number], Field(min_length=1), Tag("list")],
+    Annotated[Range, Tag("range")],
+)
+Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]
+FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],
+                          Discriminator(_axis_form)]
+
+
+class Cluster(_Strict):
+    """``{workers, threads_per_worker}`` of the local cluster, or ``{address}`` of a scheduler."""
+
+    workers: Count | None = None
+    threads_per_worker: Count | None = None
+    address: Annotated[str, Field(min_length=1)] | None = None
+
+    @model_validator(mode="after")
+    def _address_or_local(self):
+        if self.address is not None and (self.workers is not None or self.threads_per_worker is not None):
+            raise ValueError("give either address (an existing scheduler) or workers and "
+                             "threads_per_worker (a local cluster), not both")
+        return self
+
+
+class Config(_Strict):
+    """The keys of a config file, type-checked; :func:`resolve` checks them against each other."""
+
+    models: Annotated[list[str], Field(min_length=1)]
+    model_files: list[str] = []
+    directions: Annotated[list[Literal[DIRECTIONS]], Field(min_length=1)]
+    frequency: FrequencyAxis
+    amplitude: Axis
+    tool_mass: Axis
+    duration: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    integrator: Literal[INTEGRATORS] = "rk4"
+    dt: Union[Literal["auto"], float] = "auto"
+    output: Annotated[str, Field(min_length=1)] | None = None
+    cluster: Cluster = Cluster()
+    batch_size: Count = DEFAULT_BATCH_SIZE
+
+    @field_validator("dt", mode="before")
+    @classmethod
+    def _dt_is_auto_or_seconds(cls, value):
+        if value == "auto":
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number of seconds or 'auto', got {value!r}")
+        if not math.isfinite(value) or value <= 0:
+            raise ValueError(f"must be a positive number of seconds or 'auto', got {value!r}")
+        return float(value)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: what to compute, where to store it and where to run it."""
+
+    config: Config
+    text: str
+    name: str
+    grid: Grid
+    library: ModelLibrary
+    steps: np.ndarray  # time steps of every case, shape grid.shape; 1 per case for "harmonic"
+    n_point: int
+    output: Path
+    config_hash: str
+
+    @property
+    def integrator(self) -> str:
+        return self.config.integrator
+
+    @property
+    def duration(self) -> float:
+        return self.config.duration
+
+    @property
+    def dt(self):
+        return self.config.dt
+
+    def points(self) -> np.ndarray:
+        """Point count of every case's chain, shape grid.shape."""
+        per_chain = np.array([[self.library.chain(m, d).n_points for d in self.grid.directions]
+                              for m in self.grid.models])
+        return np.broadcast_to(per_chain[:, :, None, None, None], self.grid.shape)
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML with 1.2 floats: ``1e-4`` is a number (YAML 1.1 reads it as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$""", re.X),
+    list("-+0123456789"),
+)
+
+
+def load(path, out=None) -> Sweep:
+    """Read and validate the config file at ``path``; ``out`` overrides its ``output``."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ValueError(f"config: cannot read {str(path)!r}: {exc.strerror}") from None
+    return parse(text, name=path.stem, base=path.parent, out=out)
+
+
+def parse(text: str, name: str, base: Path = Path("."), out=None) -> Sweep:
+    """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark else ""
+        raise ValueError(f"config: not valid YAML{at}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"config: expected a mapping of keys, got {type(data).__name__}")
+    try:
+        config = Config.model_validate(data)
+    except ValidationError as exc:
+        raise ValueError(_first_error(exc)) from None
+    return resolve(config, text, name, base, out)
+
+
+def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep:
+    """Check the keys against each other, the model library, the step size and the output."""
+    model_paths = [Path(p) if Path(p).is_absolute() else base / p for p in config.model_files]
+    try:
+        lib = library(model_paths)
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
+    for model in config.models:
+        if model not in lib.models:
+            raise ValueError(f"models: unknown model {model!r}; known: {', '.join(lib.names())}")
+        for direction in config.directions:
+            lib.chain(model, direction)
+    grid = Grid(config.models, config.directions,
+                *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS))
+    steps = _steps(grid, lib, config)
+    output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
+    _check_writable(output, "--out" if out is not None else "output")
+    material = {
+        "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
+        "duration": config.duration, "integrator": config.integrator, "dt": config.dt,
+        "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
+        "hte_sweep_version": __version__,
+    }
+    digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
+    n_point = max(lib.n_points(m) for m in grid.models)
+    return Sweep(config, text, name, grid, lib, steps, n_point, output, digest)
+
+
+def _axis_values(axis) -> np.ndarray:
+    return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
+
+
+def _steps(grid: Grid, lib: ModelLibrary, config: Config) -> np.ndarray:
+    """Steps per case; they do not depend on the amplitude, so plan one amplitude and broadcast."""
+    if config.integrator == "harmonic":
+        return np.ones(grid.shape, dtype=np.int64)
+    one_amplitude = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude[:1], grid.tool_mass)
+    steps = plan_steps(one_amplitude.cases(), lib, config.integrator, config.duration, config.dt)
+    return np.broadcast_to(steps.reshape(one_amplitude.shape), grid.shape)
+
+
+def _check_writable(output: Path, key: str) -> None:
+    if output.exists():
+        if not output.is_dir():
+            raise ValueError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
+        if not os.access(output, os.W_OK | os.X_OK):
+            raise ValueError(f"{key}: {str(output)!r} is not writable")
+        return
+    parent = output.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{key}: cannot create {str(output)!r}: {str(parent)!r} is not a writable directory")
+
+
+# --- one line per validation error ----------------------------------------------
+
+FIELDS_AT = {(): Config, ("cluster",): Cluster}
+FORMS = {"range": Range, "third_octave": ThirdOctave}
+ARTICLE = {"float": "a number", "int": "an integer", "string": "a string", "list": "a list",
+           "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
+
+
+def _first_error(exc: ValidationError) -> str:
+    """``<key>: <what is wrong>`` for the most telling error (an unknown key comes first)."""
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    err = errors[0]
+    loc = err["loc"]
+    parent = FIELDS_AT.get(tuple(loc[:-1]))  # the model that holds the key, for "allowed: ..."
+    if loc and loc[0] in NUMERIC_DIMS and len(loc) > 1:
+        parent = FORMS.get(loc[1]) if len(loc) == 3 else None
+        loc = (loc[0],) + loc[2:]  # drop the form tag (number, list, range, third_octave)
+    key = ""
+    for part in loc:
+        key += f"[{part}]" if isinstance(part, int) else (f".{part}" if key else str(part))
+    return f"{key or 'config'}: {_describe(err, parent)}"
+
+
+def _describe(err: dict, parent) -> str:
+    kind, ctx, got = err["type"], err.get("ctx", {}), err.get("input")
+    if kind == "missing":
+        return "missing (a required key)"
+    if kind == "extra_forbidden":
+        allowed = ", ".join(parent.model_fields) if parent is not None else ""
+        return "unknown key" + (f"; allowed: {allowed}" if allowed else "")
+    if kind == "value_error":
+        return str(ctx.get("error", err["msg"]))
+    if kind.endswith("_type") and kind[: -len("_type")] in ARTICLE:
+        return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got!r}"
+    if kind == "literal_error":
+        return f"expected {ctx['expected']}, got {got!r}"
+    if kind == "greater_than":
+        return f"must be greater than {ctx['gt']}, got {got!r}"
+    if kind == "greater_than_equal":
+        return f"must be at least {ctx['ge']}, got {got!r}"
+    if kind == "finite_number":
+        return f"must be finite, got {got!r}"
+    if kind == "too_short" and ctx.get("min_length") == 1:
+        return "must not be empty"
+    if kind in ("too_short", "too_long"):
+        return f"expected {ctx.get('min_length', ctx.get('max_length'))} values, got {got!r}"
+    return f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got!r}"

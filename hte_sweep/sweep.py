@@ -1,0 +1,268 @@
+"""Run a sweep on dask workers into its zarr store, resuming where a previous run stopped.
+
+:func:`run` plans the batches (:mod:`hte_sweep.batches`), checks that an
+existing store belongs to the same config, starts a local cluster or
+connects to a scheduler, submits the batches not yet done (largest first, so
+that no worker is left with a long batch at the end) and writes each batch
+to the store as soon as it finishes: a crash or Ctrl-C loses only the
+batches in flight.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed
+
+from . import store
+from .batches import AMPLITUDE_AXIS, BatchJob, Plan, compute_batch, plan
+from .cases import Grid
+from .config import Sweep
+from .dataset import dataset_attrs
+from .engine import compile_kernels
+from .progress import Progress, format_seconds
+
+DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
+DEFAULT_THREADS_PER_WORKER = 1
+# Nominal costs for run time estimates, rounded up from one core of a 2.1 GHz Xeon (AVX-512):
+# per case-step, rk4 11.6 / 15.3 ns for 2 / 3 points, newmark 10.6 / 12.4, exact 9.7 / 15.1;
+# harmonic 0.1 ms per case.
+NS_PER_CASE_STEP_PER_POINT = {"rk4": 7.0, "newmark": 6.0, "exact": 7.0}
+HARMONIC_SECONDS_PER_CASE = 2e-4
+CLUSTER_START_SECONDS = 3.0
+
+
+class KernelWarmup(WorkerPlugin):
+    """Compile the sweep's kernels (or load them from numba's disk cache) once per worker process."""
+
+    name = "hte-sweep-kernels"
+
+    def __init__(self, sweep: Sweep):
+        g = sweep.grid
+        # One case per model and direction: the kernels depend on the chain, not on the case.
+        self.cases = Grid(g.models, g.directions, g.frequency[:1], g.amplitude[:1], g.tool_mass[:1]).cases()
+        self.library = sweep.library
+        self.integrator = sweep.integrator
+
+    def setup(self, worker):
+        compile_kernels(self.cases, self.library, self.integrator)
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``"1 batch"``, ``"3 batches"``."""
+    return f"{n} {word if n == 1 else words or word + 's'}"
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    cases: int  # cases of the grid
+    cases_done: int  # cases in the store once this run stopped
+    cases_before: int  # cases in the store before this run
+    work: int  # case-steps run by this run
+    seconds: float  # wall time of this run
+    output: Path
+
+    @property
+    def interrupted(self) -> bool:
+        return self.cases_done < self.cases
+
+    @property
+    def case_steps_per_second(self) -> float:
+        return self.work / self.seconds if self.seconds > 0 else 0.0
+
+    def describe(self) -> str:
+        done = f"{self.cases_done} of {self.cases} cases" if self.interrupted else plural(self.cases, "case")
+        before = f" ({self.cases_before} done before this run)" if self.cases_before else ""
+        return (f"{done}{before}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
+                f"{self.case_steps_per_second:.3g} case-steps/s; store {self.output}")
+
+
+def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
+    return plan(sweep.grid, sweep.steps, sweep.config.batch_size, amplitude_scaling)
+
+
+def cluster_size(sweep: Sweep) -> tuple[int, int]:
+    """Workers and threads per worker of the local cluster."""
+    c = sweep.config.cluster
+    return c.workers or DEFAULT_WORKERS, c.threads_per_worker or DEFAULT_THREADS_PER_WORKER
+
+
+def core_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
+    """Nominal compute time of the whole plan on one core."""
+    if sweep.integrator == "harmonic":
+        return HARMONIC_SECONDS_PER_CASE * sweep_plan.work
+    per_step = NS_PER_CASE_STEP_PER_POINT[sweep.integrator] * 1e-9 * sweep.points()
+    total = float((sweep.steps * per_step).sum())
+    # Scaling runs one amplitude of each combination; steps and points do not depend on it.
+    return total if sweep_plan.reference is None else total / sweep.grid.shape[AMPLITUDE_AXIS]
+
+
+def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
+    """The state of an existing store that this run may resume or replace; refuses any other."""
+    state = store.read_state(sweep.output)
+    if state is None or overwrite:
+        return state
+    if state.attrs.get("config_hash") != sweep.config_hash:
+        raise ValueError(f"output: {str(sweep.output)!r} holds results of a different config "
+                         f"(config_hash {state.attrs.get('config_hash', '?')[:12]}, this config "
+                         f"{sweep.config_hash[:12]}); use --overwrite to replace it or --out for another store")
+    if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
+        made = "with" if state.attrs.get("amplitude_scaling") else "without"
+        raise ValueError(f"output: {str(sweep.output)!r} was made {made} amplitude scaling; "
+                         "run it the same way to resume, or use --overwrite to replace it")
+    return state
+
+
+def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
+    return dataset_attrs(
+        sweep.integrator, sweep.duration, dt_setting=str(sweep.dt),
+        config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
+        amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
+    )
+
+
+@contextmanager
+def _ignoring_ctrl_c():
+    """Ctrl-C is ignored in this block, and by the worker processes started in it: a terminal
+    sends it to the whole process group, but only the client should handle it (by closing the
+    cluster, which must not itself be cut short, and leaving a resumable store)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextmanager
+def connect(sweep: Sweep, scheduler: str | None = None):
+    """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
+    config's ``cluster.address``, or else a local cluster that is closed on exit."""
+    address = scheduler or sweep.config.cluster.address
+    if address:
+        key = "--scheduler" if scheduler else "cluster.address"
+        try:
+            client = Client(address, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
+        with client:
+            yield client, f"scheduler {address}"
+        return
+    workers, threads = cluster_size(sweep)
+    with _ignoring_ctrl_c():
+        # silence_logs: a Ctrl-C cancels the batches in flight, which workers would log as warnings.
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    try:
+        with Client(cluster) as client:
+            yield client, f"local cluster of {plural(workers, 'worker')} x {plural(threads, 'thread')}"
+    finally:
+        with _ignoring_ctrl_c():
+            cluster.close()
+
+
+def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
+        amplitude_scaling: bool = True, progress=None, echo=print) -> RunSummary:
+    """Compute the batches of ``sweep`` missing from its store, writing each as it finishes.
+
+    ``progress`` (default: a :class:`~hte_sweep.progress.Progress` on stderr)
+    gets ``update(cases, case_steps)`` per finished batch and ``close()``.
+    Ctrl-C stops the run: the summary says ``interrupted`` and the store
+    resumes with the same call.
+    """
+    started = time.perf_counter()
+    sweep_plan = make_plan(sweep, amplitude_scaling)
+    state = check_output(sweep, amplitude_scaling, overwrite)
+    done = state.done if state is not None and not overwrite else np.zeros(len(sweep_plan.batches), bool)
+    finished = [b for b in sweep_plan.batches if done[b.index]]
+    pending = sorted((b for b in sweep_plan.batches if not done[b.index]), key=lambda b: -b.work)
+    n_amplitudes = sweep.grid.shape[AMPLITUDE_AXIS]
+    scaled = f", each run at one amplitude and scaled by F0^2 to {n_amplitudes}" \
+        if sweep_plan.reference is not None and n_amplitudes > 1 else ""
+    echo(f"{sweep.name}: {plural(sweep.grid.size, 'case')} in "
+         f"{plural(len(done), 'batch', 'batches')}{scaled} -> {sweep.output}")
+    if finished:
+        echo(f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
+             f"({sum(b.n_cases for b in finished)} cases) already done")
+    written = []  # batches this run has written, kept whatever stops it
+    try:
+        if pending:
+            with connect(sweep, scheduler) as (client, where):
+                echo(f"running on a {where}; dashboard {client.dashboard_link}")
+                if state is not None and overwrite:
+                    store.remove(sweep.output)
+                if state is None or overwrite:
+                    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, amplitude_scaling),
+                                 sweep_plan.chunks, len(sweep_plan.batches))
+                progress = progress or Progress(sweep.grid.size, sweep_plan.work,
+                                                sum(b.n_cases for b in finished), sum(b.work for b in finished))
+                _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
+    except KeyboardInterrupt:
+        pass  # closing the client dropped the batches in flight; the summary tells what is done
+    return RunSummary(sweep.grid.size, sum(b.n_cases for b in finished + written),
+                      sum(b.n_cases for b in finished), sum(b.work for b in written),
+                      time.perf_counter() - started, sweep.output)
+
+
+def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending, progress, written: list):
+    """Submit ``pending`` batches and write each to the store as it finishes (appending it to ``written``)."""
+    client.register_plugin(KernelWarmup(sweep))
+    job = client.scatter(BatchJob(sweep.grid, sweep.library, sweep.integrator, sweep.duration, sweep.dt,
+                                  sweep.n_point, sweep_plan.reference), broadcast=True)
+    run_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
+    futures = {client.submit(compute_batch, job, b.start, b.stop, priority=b.work,
+                             key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
+    try:
+        for future, results in as_completed(futures, with_results=True):
+            batch = futures.pop(future)
+            store.write_batch(sweep.output, batch, results)
+            written.append(batch)
+            progress.update(batch.n_cases, batch.work)
+    finally:
+        progress.close()
+        store.consolidate(sweep.output)
+
+
+def describe(sweep: Sweep) -> list[str]:
+    """What ``hte-sweep validate`` prints: the grid, its work and an estimated run time."""
+    g = sweep.grid
+    names = (("model",), ("direction",), ("frequency", "frequencies"), ("amplitude",),
+             ("tool mass", "tool masses"))
+    counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
+    lines = [f"grid: {counts} = {g.size} cases",
+             f"integrator {sweep.integrator}, duration {sweep.duration:g} s, dt {sweep.dt}"]
+    address = sweep.config.cluster.address
+    workers, threads = cluster_size(sweep)
+    for scaling in (True, False):
+        p = make_plan(sweep, scaling)
+        runs = g.size if p.reference is None else g.size // g.shape[AMPLITUDE_AXIS]
+        how = "with amplitude scaling" if scaling else "without amplitude scaling"
+        cores = core_seconds(sweep, p)
+        if address:
+            when = f"about {format_seconds(cores)} of one core's time"
+        else:
+            when = (f"about {format_seconds(cores / (workers * threads) + CLUSTER_START_SECONDS)} on "
+                    f"{plural(workers, 'worker')} x {plural(threads, 'thread')}")
+        lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps in "
+                     f"{plural(len(p.batches), 'batch', 'batches')}; {when}")
+    lines.append(f"output: {sweep.output} ({_output_state(sweep)})")
+    return lines
+
+
+def _output_state(sweep: Sweep) -> str:
+    state = store.read_state(sweep.output)  # refuses a path that is not a sweep store, as run does
+    if state is None:
+        return "new"
+    if state.attrs.get("config_hash") != sweep.config_hash:
+        return "holds results of a different config: run refuses it without --overwrite"
+    return f"{int(state.done.sum())} of {len(state.done)} batches done"

@@ -1,0 +1,235 @@
+"""Sweeps on dask: batch plans, bitwise equality with simulate, amplitude scaling, resume, refusal."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import zarr
+from click.testing import CliRunner
+
+from hte_sweep import simulate
+from hte_sweep import sweep as sweeps
+from hte_sweep.batches import plan
+from hte_sweep.cases import GRID_DIMS, Grid
+from hte_sweep.cli import main
+from hte_sweep.config import load
+from hte_sweep.dataset import STATUS_NOT_COMPUTED, VARIABLES
+
+from .conftest import TINY_SWEEP
+
+REPO = Path(__file__).resolve().parents[1]
+ENERGIES = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
+
+
+def quiet(_message):
+    pass
+
+
+def run(config, scheduler, **options):
+    return sweeps.run(load(config), scheduler=scheduler, echo=quiet, **options)
+
+
+def reference(**keys) -> xr.Dataset:
+    """``simulate`` of TINY_SWEEP with ``keys``: the in-process result a sweep must reproduce."""
+    return simulate(**{**TINY_SWEEP, **keys})
+
+
+def assert_bitwise(store_path, expected: xr.Dataset):
+    got = xr.open_zarr(store_path)
+    for dim in GRID_DIMS:
+        np.testing.assert_array_equal(got[dim].values, expected[dim].values)
+    for name in VARIABLES:
+        a, b = got[name].values, expected[name].values
+        assert got[name].dims == expected[name].dims and a.dtype == b.dtype
+        assert a.tobytes() == b.tobytes(), f"{name} differs"
+
+
+def files(path: Path) -> dict[str, tuple[int, int]]:
+    """Relative path -> (mtime_ns, size) of every file under ``path``."""
+    return {str(f.relative_to(path)): (f.stat().st_mtime_ns, f.stat().st_size)
+            for f in path.rglob("*") if f.is_file()}
+
+
+class StopAfter:
+    """A progress display that presses Ctrl-C once ``n`` batches are written."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def update(self, cases, work):
+        self.n -= 1
+        if self.n == 0:
+            raise KeyboardInterrupt
+
+    def close(self):
+        pass
+
+
+# --- plans -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("batch_size", [1, 40, 256, 10**6])
+def test_batches_tile_the_grid_in_chunk_aligned_boxes_of_bounded_work(batch_size):
+    sweep = load(REPO / "configs" / "grid.yaml")
+    grid, steps = sweep.grid, sweep.steps
+    p = plan(grid, steps, batch_size, amplitude_scaling=True)
+    target = steps.sum() * batch_size / grid.size
+    cover = np.zeros(grid.shape, dtype=int)
+    for n, b in enumerate(p.batches):
+        assert b.index == n
+        region = tuple(b.region().values())
+        cover[region] += 1
+        for dim, lo, hi, size in zip(GRID_DIMS, b.start, b.stop, grid.shape):
+            assert lo % p.chunks[dim] == 0 and (hi % p.chunks[dim] == 0 or hi == size)
+        one_chunk = all(hi - lo <= p.chunks[d] for d, lo, hi in zip(GRID_DIMS, b.start, b.stop))
+        assert steps[region].sum() <= target or one_chunk
+        assert b.work * grid.shape[3] == steps[region].sum()  # one amplitude of four runs
+    assert (cover == 1).all()
+    unscaled = plan(grid, steps, batch_size, amplitude_scaling=False)
+    assert [(b.start, b.stop) for b in unscaled.batches] == [(b.start, b.stop) for b in p.batches]
+    assert unscaled.work == steps.sum() == 4 * p.work
+
+
+def test_many_tool_masses_are_split_into_chunks():
+    grid = Grid(["m"], ["z"], [100.0], [1.0], np.arange(1.0, 65.0))
+    p = plan(grid, np.full(grid.shape, 1000), batch_size=8, amplitude_scaling=False)
+    assert p.chunks["tool_mass"] == 8
+    assert [(b.start[4], b.stop[4]) for b in p.batches] == [(k, k + 8) for k in range(0, 64, 8)]
+
+
+# --- runs on the shared cluster -----------------------------------------------------
+
+
+@pytest.mark.parametrize("batch_size", [1, 1000])
+def test_sweep_equals_simulate_bitwise(write_config, dask_scheduler, batch_size):
+    config = write_config(batch_size=batch_size)
+    summary = run(config, dask_scheduler, amplitude_scaling=False)
+    assert not summary.interrupted and summary.cases_done == 32
+    assert_bitwise(load(config).output, reference())
+
+
+def test_amplitude_scaling_agrees_with_running_every_amplitude(write_config, dask_scheduler):
+    amplitudes = [0.0, 100.0, 250.0, 400.0]
+    scaled = run(write_config("scaled", amplitude=amplitudes), dask_scheduler)
+    full = run(write_config("full", amplitude=amplitudes), dask_scheduler, amplitude_scaling=False)
+    assert 4 * scaled.work == full.work
+    a, b = xr.open_zarr(scaled.output).load(), xr.open_zarr(full.output).load()
+    for name in ENERGIES:
+        x, y = a[name].values, b[name].values
+        # No force, no energy (NaN pads model 1's missing third point in both).
+        assert np.nanmax(np.abs(x[:, :, :, 0])) == 0 and np.array_equal(x[:, :, :, 0], y[:, :, :, 0], equal_nan=True)
+        assert x[:, :, :, 1].tobytes() == y[:, :, :, 1].tobytes()  # the reference amplitude is run as is
+        finite = np.isfinite(y) & (y != 0)
+        assert np.array_equal(np.isfinite(x), np.isfinite(y))
+        assert np.max(np.abs(x[finite] - y[finite]) / np.abs(y[finite])) < 1e-12, name
+    assert a.dt.values.tobytes() == b.dt.values.tobytes()
+    assert a.status.values.tobytes() == b.status.values.tobytes()
+    np.testing.assert_allclose(a.balance_residual.values, b.balance_residual.values, rtol=0, atol=1e-12)
+
+
+def test_resume_after_interrupt_equals_an_uninterrupted_run(write_config, dask_scheduler):
+    whole = run(write_config("whole", batch_size=2), dask_scheduler)
+    config = write_config("resumed", batch_size=2)
+    sweep = load(config)
+    n_batches = len(sweeps.make_plan(sweep, True).batches)
+    stopped = run(config, dask_scheduler, progress=StopAfter(2))
+    assert stopped.interrupted and 0 < stopped.cases_done < 32
+    done = zarr.open_array(sweep.output / "sweep" / "batch_done", mode="r")[:]
+    assert done.sum() == 2 and len(done) == n_batches
+    part = xr.open_zarr(sweep.output)
+    assert int((part.status != STATUS_NOT_COMPUTED).sum()) == stopped.cases_done
+    assert bool(part.energy.where(part.status == STATUS_NOT_COMPUTED).isnull().all())
+    chunks_before = {k: v for k, v in files(sweep.output).items() if not k.endswith("zarr.json")}
+
+    resumed = run(config, dask_scheduler)
+    assert not resumed.interrupted and resumed.cases_done == 32
+    assert resumed.cases_before == stopped.cases_done
+    assert resumed.work + stopped.work == whole.work  # nothing done twice
+    after = files(sweep.output)
+    assert all(after[k] == v for k, v in chunks_before.items())  # finished work is never rewritten
+    assert_bitwise(sweep.output, xr.open_zarr(whole.output).load())
+    again = run(config, dask_scheduler)
+    assert again.work == 0 and again.cases_done == 32 and files(sweep.output) == after
+
+
+def test_store_of_another_config_is_refused_and_kept(write_config, dask_scheduler):
+    first = run(write_config("study"), dask_scheduler)
+    before = files(first.output)
+    other = write_config("other", duration=1.0, output=str(first.output))
+    with pytest.raises(ValueError, match=r"^output: .* holds results of a different config .*--overwrite"):
+        run(other, dask_scheduler)
+    result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: output: ") and result.stderr.count("\n") == 1
+    with pytest.raises(ValueError, match=r"^output: .* was made with amplitude scaling"):
+        run(write_config("study"), dask_scheduler, amplitude_scaling=False)
+    assert files(first.output) == before
+
+    replaced = run(other, dask_scheduler, overwrite=True, amplitude_scaling=False)
+    assert replaced.cases_before == 0 and replaced.cases_done == 32
+    assert_bitwise(replaced.output, reference(duration=1.0))
+
+
+def test_foreign_directory_is_never_replaced(write_config, dask_scheduler, tmp_path):
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("mine")
+    config = write_config(output=str(foreign))
+    for overwrite in (False, True):
+        with pytest.raises(ValueError, match=r"^output: .* is not an hte-sweep store"):
+            run(config, dask_scheduler, overwrite=overwrite)
+    assert (foreign / "keep.txt").read_text() == "mine"
+
+
+# --- the command line with its own local cluster -------------------------------------
+
+
+def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_path):
+    # Long enough (a few seconds on one worker, in several batches) to press Ctrl-C in the middle.
+    config = write_config("cli", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
+                          batch_size=3, cluster={"workers": 1})
+    sweep = load(config)
+    n_batches = len(sweeps.make_plan(sweep, True).batches)
+    command = [sys.executable, "-c", "from hte_sweep.cli import main; main()", "run", str(config)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+    def start():
+        # A shell's Ctrl-C reaches the whole process group, with SIGINT at its default action.
+        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                                start_new_session=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+    proc = start()
+    try:
+        flags = sweep.output / "sweep" / "batch_done"
+        deadline = time.monotonic() + 120
+        while not (flags.exists() and zarr.open_array(flags, mode="r")[:].sum() >= 1):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        pressed = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        stopped_in = time.monotonic() - pressed
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "dashboard http" in out
+    assert "interrupted: " in err and "run the same command again to resume" in err
+    assert "Traceback" not in err
+    assert stopped_in < 15
+    n_done = zarr.open_array(flags, mode="r")[:].sum()
+    assert 1 <= n_done < n_batches
+
+    proc = start()
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert f"resuming: {n_done} of {n_batches} batches" in out and "done: 24 cases" in out
+    assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))
