@@ -1,0 +1,97 @@
+"""The sweep engine end to end: config, local dask cluster, batches, zarr store."""
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from hte_sweep import simulate
+
+from .common import require_close
+
+# 2 models x 3 directions x 8 frequencies x 2 amplitudes x 4 tool masses = 384
+# cases, 192 of them run (the other amplitude follows by F0^2 scaling).
+MID_SIZE_CONFIG = """\
+models: [iso10068_2012_model1, iso10068_2012_model2]
+directions: [x, y, z]
+frequency: {third_octave: [20, 100]}
+amplitude: [100, 200]
+tool_mass: {start: 2, stop: 8, num: 4}
+duration: 20
+integrator: rk4
+dt: auto
+batch_size: 32
+cluster: {workers: 2, threads_per_worker: 1}
+"""
+VARIABLES = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy", "dt")
+# The store and simulate run the same cases through different paths (batches on
+# workers, F0^2 scaling, region writes vs one in-process call); the scaling
+# differs from a direct run by rounding only.
+AGREEMENT_WITH_SIMULATE = 1e-9
+
+
+def sweep_engine():
+    """``(config, sweep)`` modules of the sweep engine; NotImplementedError (asv: skip) without them."""
+    try:
+        from hte_sweep import config, sweep
+    except ImportError as exc:
+        raise NotImplementedError(f"the sweep engine is not importable: {exc}") from None
+    if not (hasattr(config, "parse") and hasattr(sweep, "run")):
+        raise NotImplementedError("the sweep engine has no config.parse or sweep.run")
+    return config, sweep
+
+
+class SilentProgress:
+    def update(self, cases, work):
+        pass
+
+    def close(self):
+        pass
+
+
+def run_mid_size(out: Path):
+    config, sweep = sweep_engine()
+    job = config.parse(MID_SIZE_CONFIG, name="mid_size", out=out)
+    return job, sweep.run(job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
+
+
+class MidSizeSweep:
+    number = 1
+    repeat = (1, 3, 60.0)
+    warmup_time = 0
+    timeout = 300
+    tmp = None
+
+    def setup_cache(self):
+        try:
+            sweep_engine()
+        except NotImplementedError:
+            return  # setup skips the benchmark
+        with tempfile.TemporaryDirectory() as tmp:
+            job, summary = run_mid_size(Path(tmp) / "mid_size.zarr")
+            if summary.cases_done != job.grid.size:
+                raise AssertionError(f"mid-size sweep: {summary.cases_done} of {job.grid.size} cases done")
+            stored = xr.open_zarr(summary.output).load()
+            g = job.grid
+            direct = simulate(g.models, g.directions, g.frequency, g.amplitude, g.tool_mass,
+                              duration=job.duration, integrator=job.integrator, dt=job.dt)
+            for name in VARIABLES:
+                require_close(f"mid-size sweep store vs simulate: {name}", stored[name], direct[name],
+                              AGREEMENT_WITH_SIMULATE)
+            if not np.all(stored.status == 0):
+                raise AssertionError("mid-size sweep: some cases are not ok")
+
+    setup_cache.timeout = 300
+
+    def setup(self):
+        sweep_engine()
+        self.tmp = Path(tempfile.mkdtemp())
+
+    def teardown(self):
+        if self.tmp is not None:  # asv tears down a skipped benchmark too
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def time_run(self):
+        run_mid_size(self.tmp / "mid_size.zarr")
