@@ -6,6 +6,8 @@ y(t + dt) = y_p(t + dt) + expm(A dt) (y(t) - y_p(t)). Only the energy
 quadrature then depends on dt.
 """
 
+from functools import lru_cache
+
 import numpy as np
 import scipy.linalg
 
@@ -17,10 +19,21 @@ def extra_rows(p: int) -> list[str]:
     return [f"P{i}_{j}" for i in range(n) for j in range(n)] + [f"Yr{i}" for i in range(n)] + [f"Yi{i}" for i in range(n)]
 
 
+def system_matrix(kh, chat) -> np.ndarray:
+    p = len(kh)
+    return np.block([[np.zeros((p, p)), np.eye(p)], [-kh, -chat]])
+
+
+@lru_cache(maxsize=4096)
+def _transition(a_bytes: bytes, n: int, dt: float) -> np.ndarray:
+    # Cases of a batch often share a system and dt; expm is the costly part of packing.
+    return scipy.linalg.expm(np.frombuffer(a_bytes).reshape(n, n) * dt)
+
+
 def parameters(kh, chat, dt, force_gain, force_point, omega) -> dict[str, float]:
     p = len(kh)
-    a = np.block([[np.zeros((p, p)), np.eye(p)], [-kh, -chat]])
-    phi = scipy.linalg.expm(a * dt)
+    a = system_matrix(kh, chat)
+    phi = _transition(a.tobytes(), 2 * p, float(dt))
     b = np.zeros(2 * p)
     b[p + force_point] = force_gain
     y = np.linalg.solve(1j * omega * np.eye(2 * p) - a, b)
