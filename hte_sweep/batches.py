@@ -156,6 +156,7 @@ class BatchJob:
     dt: object
     n_point: int
     reference: int | None
+    check_stability: bool
 
 
 def region_cases(grid: Grid, start, stop):
@@ -172,7 +173,7 @@ def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...]) 
         run_start[AMPLITUDE_AXIS], run_stop[AMPLITUDE_AXIS] = job.reference, job.reference + 1
     cases = region_cases(job.grid, run_start, run_stop)
     flat = compute(cases, job.library, integrator=job.integrator, duration=job.duration,
-                   dt=job.dt, n_point=job.n_point, threads=1)
+                   dt=job.dt, n_point=job.n_point, threads=1, check_stability=job.check_stability)
     run_shape = tuple(b - a for a, b in zip(run_start, run_stop))
     results = {k: v.reshape(run_shape + v.shape[1:]) for k, v in flat.items()}
     if job.reference is None:

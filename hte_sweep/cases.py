@@ -31,7 +31,8 @@ def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
         if not math.isfinite(x):
             raise ValueError(f"{name}: must be finite, got {float(x)!r}")
         if x < 0 or (x == 0 and not allow_zero):
-            raise ValueError(f"{name}: must be positive, got {float(x)!r}")
+            must = "zero or positive" if allow_zero else "positive"
+            raise ValueError(f"{name}: must be {must}, got {float(x)!r}")
     if len(np.unique(arr)) != arr.size:
         raise ValueError(f"{name}: values must be distinct, got {arr.tolist()}")
     return arr

@@ -2,9 +2,10 @@
 
 Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
 ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
-``integrator``, ``dt``, ``output``, ``cluster``, ``batch_size``. Every problem
-is raised as one ``ValueError("<key>: <what is wrong>")`` before anything
-runs or is written; the command line prints it as ``error: ...``.
+``integrator``, ``dt``, ``check_stability``, ``output``, ``cluster``,
+``batch_size``. Every problem is raised as one ``ValueError("<key>: <what is
+wrong>")`` before anything runs or is written; the command line prints it as
+``error: ...``.
 
 >>> sweep = parse('''
 ... models: [iso10068_2012_model1]
@@ -43,6 +44,10 @@ from .models import DIRECTIONS, ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
 DEFAULT_OUTPUT_DIR = "results"
+# Fewest steps per period of the highest frequency that an explicit dt may give. The
+# energy integrals resolve one sign change of a point's power per step, and the powers
+# change sign four times per forcing period; 8 leaves a step to spare for each.
+MIN_STEPS_PER_PERIOD = 8
 # Nominal 1/3-octave band centres of IEC 61260-1 / ISO 266, per decade.
 THIRD_OCTAVE_MANTISSAS = ("1", "1.25", "1.6", "2", "2.5", "3.15", "4", "5", "6.3", "8")
 
@@ -153,6 +158,7 @@ class Config(_Strict):
     duration: Annotated[float, Field(gt=0, allow_inf_nan=False)]
     integrator: Literal[INTEGRATORS] = "rk4"
     dt: Union[Literal["auto"], float] = "auto"
+    check_stability: bool = True
     output: Annotated[str, Field(min_length=1)] | None = None
     cluster: Cluster = Cluster()
     batch_size: Count = DEFAULT_BATCH_SIZE
@@ -203,7 +209,23 @@ class Sweep:
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML with 1.2 floats: ``1e-4`` is a number (YAML 1.1 reads it as a string)."""
+    """YAML with 1.2 floats (``1e-4`` is a number; YAML 1.1 reads it as a string) and without
+    repeated keys (PyYAML would keep the last of two without a word)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                repeated = key in seen
+            except TypeError:  # an unhashable key, which the base class reports
+                continue
+            if repeated:
+                raise ValueError(f"config: key {key!r} given twice (again at line {key_node.start_mark.line + 1})")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -231,6 +253,8 @@ def parse(text: str, name: str, base: Path = Path("."), out=None) -> Sweep:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark else ""
         raise ValueError(f"config: not valid YAML{at}") from None
+    if data is None:
+        raise ValueError("config: the file is empty; expected a mapping of keys")
     if not isinstance(data, dict):
         raise ValueError(f"config: expected a mapping of keys, got {type(data).__name__}")
     try:
@@ -255,9 +279,11 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
             lib.chain(model, direction)
     grid = Grid(config.models, config.directions,
                 *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS))
+    _check_dt_resolves_forcing(config, grid)
     steps = _steps(grid, lib, config)
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
+    # check_stability is left out: it decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
         "duration": config.duration, "integrator": config.integrator, "dt": config.dt,
@@ -273,12 +299,25 @@ def _axis_values(axis) -> np.ndarray:
     return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
 
 
+def _check_dt_resolves_forcing(config: Config, grid: Grid) -> None:
+    """An explicit dt of a time-domain integrator gives MIN_STEPS_PER_PERIOD steps per forcing period."""
+    if config.dt == "auto" or config.integrator == "harmonic":
+        return
+    highest = float(grid.frequency.max())
+    per_period = 1.0 / (config.dt * highest)
+    if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
+        raise ValueError(f"dt: {config.dt:g} s gives {per_period:.3g} steps per period at {highest:g} Hz, the "
+                         f"highest frequency; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
+                         f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * highest):.4g} s)")
+
+
 def _steps(grid: Grid, lib: ModelLibrary, config: Config) -> np.ndarray:
     """Steps per case; they do not depend on the amplitude, so plan one amplitude and broadcast."""
     if config.integrator == "harmonic":
         return np.ones(grid.shape, dtype=np.int64)
     one_amplitude = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude[:1], grid.tool_mass)
-    steps = plan_steps(one_amplitude.cases(), lib, config.integrator, config.duration, config.dt)
+    steps = plan_steps(one_amplitude.cases(), lib, config.integrator, config.duration, config.dt,
+                       check_stability=config.check_stability)
     return np.broadcast_to(steps.reshape(one_amplitude.shape), grid.shape)
 
 
@@ -300,8 +339,8 @@ def _check_writable(output: Path, key: str) -> None:
 
 FIELDS_AT = {(): Config, ("cluster",): Cluster}
 FORMS = {"range": Range, "third_octave": ThirdOctave}
-ARTICLE = {"float": "a number", "int": "an integer", "string": "a string", "list": "a list",
-           "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
+ARTICLE = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string",
+           "list": "a list", "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
 
 
 def _first_error(exc: ValidationError) -> str:

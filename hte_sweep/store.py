@@ -8,13 +8,18 @@ batch is written to its region, then its flag is set; a batch counts as done
 only by its flag, never by which chunk files exist (zarr skips chunks that
 hold only the fill value).
 
+A run killed at any moment leaves a store that the next run resumes: the
+layout appears at its path complete or not at all, zarr writes every file by
+renaming a finished temporary file into place, the metadata is written (and
+consolidated) once, by the layout, and a batch whose flag is not set is
+simply computed and written again.
+
 ``xr.open_zarr(path)`` gives the dataset of the schema; the ``sweep`` group
 is not part of it.
 """
 
 from __future__ import annotations
 
-import os
 import platform
 import shutil
 import warnings
@@ -28,9 +33,10 @@ import xarray as xr
 import zarr
 from zarr.errors import UnstableSpecificationWarning
 
+from . import faults
 from .batches import Batch
 from .cases import GRID_DIMS, Grid
-from .dataset import VARIABLES, fill_value, template
+from .dataset import STATUS_NONFINITE, VARIABLES, fill_value, template
 
 SWEEP_GROUP = "sweep"
 BATCH_DONE = f"{SWEEP_GROUP}/batch_done"
@@ -91,23 +97,46 @@ def read_state(path: Path) -> StoreState | None:
     return StoreState(attrs, done)
 
 
+def _building(path: Path) -> Path:
+    """Where the layout of ``path`` is built before it is moved into place."""
+    return path.with_name(f".{path.name}.partial")
+
+
+def _removing(path: Path) -> Path:
+    """Where a replaced store at ``path`` is moved to be deleted."""
+    return path.with_name(f".{path.name}.removing")
+
+
 def remove(path: Path) -> None:
-    """Delete the sweep store at ``path`` (read_state has confirmed what it is)."""
-    shutil.rmtree(path)
+    """Delete the sweep store at ``path`` (read_state has confirmed what it is).
+
+    The store is first moved aside in one rename, so that a run killed while
+    deleting leaves ``path`` empty, never half a store that would be refused
+    as "not an hte-sweep store".
+    """
+    aside = _removing(path)
+    shutil.rmtree(aside, ignore_errors=True)
+    path.rename(aside)
+    faults.reached("remove")
+    shutil.rmtree(aside)
 
 
 def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
-    never holds half a layout.
+    never holds half a layout. What a killed run left of an earlier layout or
+    removal of this store is deleted first.
     """
-    building = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    building = _building(path)
+    for leftover in (building, _removing(path)):
+        shutil.rmtree(leftover, ignore_errors=True)
     ds = template(grid, n_point, attrs, chunks=chunks)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
     encoding = {name: {"fill_value": fill_value(name)} for name in VARIABLES}
     with _quiet_zarr():
         ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
+        faults.reached("layout")
         group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
         # One chunk per flag: setting a flag rewrites that flag's file only.
         done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,), dtype="int8",
@@ -118,11 +147,25 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
 
 
 def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> None:
-    """Write a finished batch to its region, then record it as done."""
+    """Write a finished batch to its region, then record it as done.
+
+    ``status`` is written after the other variables: a reader of the dataset,
+    which does not see the flags, can count on the results of every case
+    whose status is set.
+    """
     data = {name: (GRID_DIMS + VARIABLES[name][0], np.asarray(results[name], dtype=VARIABLES[name][3]))
             for name in VARIABLES}
-    xr.Dataset(data).to_zarr(path, region=batch.region(), mode="r+", consolidated=False)
+    ds = xr.Dataset(data)
+    region = batch.region()
+    ds.drop_vars("status").to_zarr(path, region=region, mode="r+", consolidated=False)
+    ds[["status"]].to_zarr(path, region=region, mode="r+", consolidated=False)
+    faults.reached("write")
     zarr.open_array(path, path=BATCH_DONE, mode="r+")[batch.index] = 1
+
+
+def failed_cases(path: Path) -> int:
+    """Cases of the store at ``path`` whose state became non-finite (status 1)."""
+    return int(np.count_nonzero(zarr.open_array(path, path="status", mode="r")[...] == STATUS_NONFINITE))
 
 
 def consolidate(path: Path) -> None:

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
-from . import store
+from . import faults, store
 from .batches import AMPLITUDE_AXIS, BatchJob, Plan, compute_batch, plan
 from .cases import Grid
 from .config import Sweep
-from .dataset import dataset_attrs
+from .dataset import STATUS_NONFINITE, dataset_attrs
 from .engine import compile_kernels
 from .progress import Progress, format_seconds
 
@@ -69,6 +69,7 @@ class RunSummary:
     work: int  # case-steps run by this run
     seconds: float  # wall time of this run
     output: Path
+    cases_failed: int  # cases in the store whose state became non-finite
 
     @property
     def interrupted(self) -> bool:
@@ -81,7 +82,9 @@ class RunSummary:
     def describe(self) -> str:
         done = f"{self.cases_done} of {self.cases} cases" if self.interrupted else plural(self.cases, "case")
         before = f" ({self.cases_before} done before this run)" if self.cases_before else ""
-        return (f"{done}{before}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
+        failed = (f", {self.cases_failed} failed (status {STATUS_NONFINITE}: the state became non-finite, "
+                  "energies NaN)") if self.cases_failed else ""
+        return (f"{done}{before}{failed}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
                 f"{self.case_steps_per_second:.3g} case-steps/s; store {self.output}")
 
 
@@ -145,6 +148,23 @@ def _ignoring_ctrl_c():
 
 
 @contextmanager
+def _deferring_ctrl_c():
+    """A Ctrl-C pressed in this block takes effect at its end: a batch being written (a few
+    tens of milliseconds) is written and recorded whole, and counted in the summary."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pressed = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if pressed:
+        raise KeyboardInterrupt
+
+
+@contextmanager
 def connect(sweep: Sweep, scheduler: str | None = None):
     """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
     config's ``cluster.address``, or else a local cluster that is closed on exit."""
@@ -161,8 +181,10 @@ def connect(sweep: Sweep, scheduler: str | None = None):
     workers, threads = cluster_size(sweep)
     with _ignoring_ctrl_c():
         # silence_logs: a Ctrl-C cancels the batches in flight, which workers would log as warnings.
+        # The dashboard listens on this machine only, like the scheduler and workers of a local
+        # cluster (":0" would open it on every interface).
         cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
         with Client(cluster) as client:
             yield client, f"local cluster of {plural(workers, 'worker')} x {plural(threads, 'thread')}"
@@ -209,28 +231,34 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
                 _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
     except KeyboardInterrupt:
         pass  # closing the client dropped the batches in flight; the summary tells what is done
+    failed = 0 if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
     return RunSummary(sweep.grid.size, sum(b.n_cases for b in finished + written),
                       sum(b.n_cases for b in finished), sum(b.work for b in written),
-                      time.perf_counter() - started, sweep.output)
+                      time.perf_counter() - started, sweep.output, failed)
 
 
 def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending, progress, written: list):
     """Submit ``pending`` batches and write each to the store as it finishes (appending it to ``written``)."""
     client.register_plugin(KernelWarmup(sweep))
-    job = client.scatter(BatchJob(sweep.grid, sweep.library, sweep.integrator, sweep.duration, sweep.dt,
-                                  sweep.n_point, sweep_plan.reference), broadcast=True)
+    # The job (a few kB) travels in every task rather than scattered once: scattered data
+    # dies with the workers that hold it, a task's arguments are resubmitted with it to
+    # whichever worker replaces them.
+    job = BatchJob(sweep.grid, sweep.library, sweep.integrator, sweep.duration, sweep.dt,
+                   sweep.n_point, sweep_plan.reference, sweep.config.check_stability)
     run_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
     futures = {client.submit(compute_batch, job, b.start, b.stop, priority=b.work,
                              key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
     try:
-        for future, results in as_completed(futures, with_results=True):
+        for future in as_completed(futures):
             batch = futures.pop(future)
-            store.write_batch(sweep.output, batch, results)
-            written.append(batch)
+            results = future.result()
+            with _deferring_ctrl_c():
+                store.write_batch(sweep.output, batch, results)
+                written.append(batch)
             progress.update(batch.n_cases, batch.work)
+        faults.reached("finish")
     finally:
         progress.close()
-        store.consolidate(sweep.output)
 
 
 def describe(sweep: Sweep) -> list[str]:

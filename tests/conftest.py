@@ -31,7 +31,8 @@ def dask_scheduler():
     """Address of one local dask cluster (2 worker processes) shared by the sweep tests."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address="127.0.0.1:0") as cluster:
         yield cluster.scheduler_address
 
 
@@ -53,3 +54,16 @@ def write_config(tmp_path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def killable_reference(tmp_path_factory):
+    """The store of an uninterrupted ``hte-sweep run`` of the reliability tests' sweep on the
+    default local cluster: what every interrupted, resumed or differently run one must equal."""
+    from .reliability import KILLABLE_NAME, run_sweep, write_killable_config
+
+    directory = tmp_path_factory.mktemp("reference")
+    store = directory / f"{KILLABLE_NAME}.zarr"
+    code, out, err = run_sweep("run", write_killable_config(directory), "--out", store)
+    assert code == 0 and "done: 48 cases;" in out, (out, err)
+    return store

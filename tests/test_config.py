@@ -122,7 +122,7 @@ def test_every_other_key():
     ({"frequency": "{third_octave: [11, 12]}"}, "frequency: no preferred 1/3-octave band centre between 11"),
     ({"frequency": "{third_octave: [10, 500], num: 3}"}, "frequency.num: unknown key; allowed: third_octave"),
     ({"amplitude": "{third_octave: [10, 500]}"}, "amplitude.third_octave: unknown key; allowed: start,"),
-    ({"amplitude": "-1"}, "amplitude: must be positive, got -1.0"),
+    ({"amplitude": "-1"}, "amplitude: must be zero or positive, got -1.0"),
     ({"amplitude": "{start: 1, stop: 2}"}, "amplitude.num: missing"),
     ({"tool_mass": "0"}, "tool_mass: must be positive, got 0.0"),
     ({"tool_mass": "[1, true]"}, "tool_mass[1]: expected a number, got True"),
@@ -148,11 +148,31 @@ def test_errors_name_the_key(keys, expected):
     assert "\n" not in message
 
 
+def test_explicit_dt_gives_eight_steps_per_period_of_the_highest_frequency():
+    # 25 Hz: a period of 0.04 s, so 8 steps need dt <= 0.005 s; "auto" and "harmonic" have no such limit.
+    for integrator in ("rk4", "newmark", "exact"):
+        assert parse(config_text(frequency="[10, 25]", dt="0.005", integrator=integrator), name="p").dt == 0.005
+    message = error_of(frequency="[10, 25]", dt="0.0051", integrator="exact")
+    assert message == ("dt: 0.0051 s gives 7.84 steps per period at 25 Hz, the highest frequency; "
+                       "an explicit dt must give at least 8 (dt <= 0.005 s)")
+    assert parse(config_text(frequency="[10, 25]", dt="0.1", integrator="harmonic"), name="p").dt == 0.1
+
+
+def test_check_stability_false_lets_an_unstable_rk4_dt_through():
+    assert error_of(models=f"[{MODEL2}]", dt="0.002").startswith("dt: 0.002 s is outside RK4's stability region")
+    sweep = parse(config_text(models=f"[{MODEL2}]", dt="0.002", check_stability="false"), name="p")
+    assert sweep.config.check_stability is False and sweep.steps.item() == 500
+
+
 def test_malformed_files():
     with pytest.raises(ValueError, match=r"^config: not valid YAML at line 2$"):
         parse("models: [a]\nduration: 1: 2\n", name="bad")
     with pytest.raises(ValueError, match=r"^config: expected a mapping of keys, got list$"):
         parse("- 1\n- 2\n", name="bad")
+    with pytest.raises(ValueError, match=r"^config: the file is empty; expected a mapping of keys$"):
+        parse("# nothing but a comment\n", name="bad")
+    with pytest.raises(ValueError, match=r"^config: key 'workers' given twice \(again at line 8\)$"):
+        parse(config_text() + "\ncluster: {workers: 1,\n  workers: 2}", name="bad")
     with pytest.raises(ValueError, match=r"^config: cannot read 'nowhere.yaml'"):
         load("nowhere.yaml")
 
@@ -195,7 +215,8 @@ def test_hash_covers_what_fixes_the_results():
     assert len(base) == 64
     # Layout, comments, the output and the cluster do not change the results.
     same = [config_text(frequency="[30.0]") + "\n# a comment", config_text(output="other.zarr"),
-            config_text(cluster="{workers: 1}"), config_text(frequency="{start: 30, stop: 30, num: 1}")]
+            config_text(cluster="{workers: 1}"), config_text(frequency="{start: 30, stop: 30, num: 1}"),
+            config_text(check_stability="false")]
     assert all(parse(text, name="b").config_hash == base for text in same)
     different = [config_text(duration="2"), config_text(frequency="31"), config_text(dt="0.0001"),
                  config_text(integrator="harmonic"), config_text(batch_size="3")]

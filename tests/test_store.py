@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 import zarr
 from click.testing import CliRunner
+from zarr.storage import LocalStore
 
 from hte_sweep import store
 from hte_sweep.cases import GRID_DIMS
@@ -63,6 +64,28 @@ def test_a_written_batch_fills_its_region_and_its_flag_only(write_config):
     assert np.isnan(ds.work.values[~written]).all()
     state = store.read_state(sweep.output)
     assert state.done.tolist() == [b.index == batch.index for b in plan.batches]
+
+
+def test_a_batch_is_written_results_first_then_status_then_flag(write_config, monkeypatch):
+    # A reader of the dataset that finds a case's status set must find its results written,
+    # and a resumed run that finds a batch's flag set must find the whole batch.
+    sweep, plan = laid_out(write_config(batch_size=4))
+    batch = plan.batches[0]
+    results = {name: np.ones(batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in extra), dtype)
+               for name, (extra, _, _, dtype) in VARIABLES.items()}
+    written = []
+    set_key = LocalStore.set
+
+    async def recording_set(self, key, value):
+        written.append(key.split("/")[0])
+        return await set_key(self, key, value)
+
+    monkeypatch.setattr(LocalStore, "set", recording_set)
+    store.write_batch(sweep.output, batch, results)
+    assert set(written) == set(VARIABLES) | {"sweep"}
+    first_status = written.index("status")
+    assert set(written[:first_status]) == set(VARIABLES) - {"status"}
+    assert set(written[first_status:-1]) == {"status"} and written[-1] == "sweep"
 
 
 def test_what_read_state_accepts(tmp_path):

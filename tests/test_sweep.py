@@ -1,9 +1,6 @@
 """Sweeps on dask: batch plans, bitwise equality with simulate, amplitude scaling, resume, refusal."""
 
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,6 +19,7 @@ from hte_sweep.config import load
 from hte_sweep.dataset import STATUS_NOT_COMPUTED, VARIABLES
 
 from .conftest import TINY_SWEEP
+from .reliability import HTE_SWEEP, batches_done, chunk_files_of_batches, run_sweep, started, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 ENERGIES = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
@@ -195,41 +193,29 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
     config = write_config("cli", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
                           batch_size=3, cluster={"workers": 1})
     sweep = load(config)
-    n_batches = len(sweeps.make_plan(sweep, True).batches)
-    command = [sys.executable, "-c", "from hte_sweep.cli import main; main()", "run", str(config)]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-    def start():
-        # A shell's Ctrl-C reaches the whole process group, with SIGINT at its default action.
-        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                                start_new_session=True,
-                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-
-    proc = start()
-    try:
-        flags = sweep.output / "sweep" / "batch_done"
-        deadline = time.monotonic() + 120
-        while not (flags.exists() and zarr.open_array(flags, mode="r")[:].sum() >= 1):
-            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-            time.sleep(0.05)
+    sweep_plan = sweeps.make_plan(sweep, True)
+    n_batches = len(sweep_plan.batches)
+    with started(HTE_SWEEP + ("run", config), sigint_default=True) as run:
+        wait_until(lambda: batches_done(sweep.output).sum() >= 1, run, what="the first batch")
         pressed = time.monotonic()
-        os.killpg(proc.pid, signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        run.signal_group(signal.SIGINT)  # as a shell's Ctrl-C: to the whole process group
+        code, out, err = run.finish(60)
         stopped_in = time.monotonic() - pressed
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == 130, err
+    assert code == 130, err
     assert "dashboard http" in out
-    assert "interrupted: " in err and "run the same command again to resume" in err
     assert "Traceback" not in err
     assert stopped_in < 15
-    n_done = zarr.open_array(flags, mode="r")[:].sum()
-    assert 1 <= n_done < n_batches
+    done = np.flatnonzero(batches_done(sweep.output))
+    assert 1 <= done.size < n_batches
+    # It says how many cases are done: those of the batches recorded, all of them in the store.
+    n_cases = sum(sweep_plan.batches[i].n_cases for i in done)
+    assert f"interrupted: {n_cases} of 24 cases; " in err and "run the same command again to resume" in err
+    assert int((xr.open_zarr(sweep.output).status != STATUS_NOT_COMPUTED).sum()) == n_cases  # no batch half written
+    finished_chunks = chunk_files_of_batches(sweep.output, sweep_plan, done)
 
-    proc = start()
-    out, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err
-    assert f"resuming: {n_done} of {n_batches} batches" in out and "done: 24 cases" in out
+    code, out, err = run_sweep("run", config)
+    assert code == 0, err
+    assert f"resuming: {done.size} of {n_batches} batches ({n_cases} cases) already done" in out
+    assert f"done: 24 cases ({n_cases} done before this run); " in out
+    assert chunk_files_of_batches(sweep.output, sweep_plan, done) == finished_chunks
     assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))

@@ -1,0 +1,180 @@
+"""Helpers of the reliability tests: ``hte-sweep`` and ``dask`` as real processes, stores compared file by file.
+
+Every process is started in a process group of its own and the group is
+killed with SIGKILL when the ``with`` block ends, however it ends: the
+command and every process it started (the workers of a local cluster) die
+with it even when a test fails.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+import zarr
+
+from hte_sweep.batches import Plan
+from hte_sweep.cases import GRID_DIMS
+from hte_sweep.dataset import VARIABLES
+from hte_sweep.faults import FAULT_VARIABLE
+
+from .conftest import MODEL1, MODEL2
+
+HTE_SWEEP = (sys.executable, "-c", "from hte_sweep.cli import main; main()")
+DASK_SCHEDULER = (sys.executable, "-m", "distributed.cli.dask_scheduler")
+DASK_WORKER = (sys.executable, "-m", "distributed.cli.dask_worker")
+
+# A sweep that runs in many small batches, so that there is time to interrupt it between
+# them: 24 batches of one chunk, each run at one amplitude (the other scaled), a few tens
+# of milliseconds of work and of store writing each. Every test writes the same text to a
+# file of the same name, so that the stores it gives are identical but for their
+# creation time.
+KILLABLE_NAME = "killable"
+KILLABLE_CONFIG = f"""\
+models: [{MODEL1}, {MODEL2}]
+directions: [x, z]
+frequency: [20, 80, 160]
+amplitude: [100, 200]
+tool_mass: [2, 6]
+duration: 10
+batch_size: 1
+"""
+KILLABLE_CASES = 48
+
+
+def write_killable_config(directory: Path, extra: str = "") -> Path:
+    path = directory / f"{KILLABLE_NAME}.yaml"
+    path.write_text(KILLABLE_CONFIG + extra)
+    return path
+
+
+class Process:
+    """A command running in a process group of its own, its output collected by ``finish``."""
+
+    def __init__(self, args, env: dict | None = None, sigint_default: bool = False):
+        # A shell's Ctrl-C reaches the whole process group with SIGINT at its default action.
+        preexec = (lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)) if sigint_default else None
+        self.proc = subprocess.Popen([str(a) for a in args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env={**os.environ, **(env or {})}, start_new_session=True,
+                                     preexec_fn=preexec)
+        self.pid = self.proc.pid
+
+    def running(self) -> bool:
+        return self.proc.poll() is None
+
+    def signal_group(self, signum: int) -> None:
+        try:
+            os.killpg(self.pid, signum)
+        except ProcessLookupError:
+            pass  # the group has ended
+
+    def finish(self, timeout: float) -> tuple[int, str, str]:
+        """Wait for the command to end: its exit status, stdout and stderr."""
+        out, err = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, out, err
+
+
+@contextmanager
+def started(args, env: dict | None = None, sigint_default: bool = False):
+    """``Process(args)``, its whole process group killed on leaving the block."""
+    process = Process(args, env, sigint_default)
+    try:
+        yield process
+    finally:
+        process.signal_group(signal.SIGKILL)
+        process.proc.communicate()
+
+
+def run_sweep(*args, env: dict | None = None, timeout: float = 180) -> tuple[int, str, str]:
+    """``hte-sweep ARGS`` to its end: exit status, stdout, stderr."""
+    with started(HTE_SWEEP + args, env) as process:
+        return process.finish(timeout)
+
+
+def killed_at(stage: str, *args, timeout: float = 180) -> tuple[int, str, str]:
+    """``hte-sweep ARGS`` killed by the fault hook at ``stage`` (``name`` or ``name:n``)."""
+    code, out, err = run_sweep(*args, env={FAULT_VARIABLE: stage}, timeout=timeout)
+    assert code == -signal.SIGKILL, (stage, code, out, err)
+    return code, out, err
+
+
+def wait_until(condition, process: Process, timeout: float = 120, what: str = "") -> None:
+    """Poll ``condition()`` every 10 ms until it holds; fails if ``process`` ends first."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert process.running(), f"the run ended before {what}: {process.finish(10)}"
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.01)
+
+
+def batches_done(store: Path) -> np.ndarray:
+    """The completion flags of the store at ``store`` (all False while it is not laid out)."""
+    flags = store / "sweep" / "batch_done"
+    if not (flags / "zarr.json").exists():
+        return np.zeros(0, dtype=bool)
+    return zarr.open_array(flags, mode="r")[:] == 1
+
+
+# zarr writes each file as <name>.<random hex>.partial and renames it into place; a
+# write cut short by SIGKILL leaves that temporary, which nothing ever reads.
+def _is_zarr_temporary(path: Path) -> bool:
+    return path.suffix == ".partial"
+
+
+def store_digest(store: Path, ignore_attrs=("created",)) -> dict[str, str]:
+    """SHA-256 of every file of the store, with ``ignore_attrs`` taken out of the root metadata."""
+    digest = {}
+    for f in sorted(store.rglob("*")):
+        if not f.is_file() or _is_zarr_temporary(f):
+            continue
+        data = f.read_bytes()
+        rel = f.relative_to(store).as_posix()
+        if rel == "zarr.json":
+            meta = json.loads(data)
+            for name in ignore_attrs:
+                del meta["attributes"][name]
+            data = json.dumps(meta, sort_keys=True).encode()
+        digest[rel] = hashlib.sha256(data).hexdigest()
+    return digest
+
+
+def tree_digest(root: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``root``, byte for byte."""
+    return {f.relative_to(root).as_posix(): hashlib.sha256(f.read_bytes()).hexdigest()
+            for f in sorted(root.rglob("*")) if f.is_file()}
+
+
+def assert_same_store(got: Path, expected: Path, ignore_attrs=("created",)) -> None:
+    """The two stores hold the same dataset (``xr.testing.assert_identical``), value for value and
+    attribute for attribute but ``ignore_attrs``, the same completion flags, and the same bytes in
+    every file."""
+    a, b = (xr.open_zarr(p, chunks=None).load() for p in (got, expected))
+    for ds in (a, b):
+        for name in ignore_attrs:
+            del ds.attrs[name]
+    xr.testing.assert_identical(a, b)
+    assert batches_done(got).all() and len(batches_done(got)) == len(batches_done(expected))
+    assert store_digest(got, ignore_attrs) == store_digest(expected, ignore_attrs)
+
+
+def chunk_files_of_batches(store: Path, plan: Plan, batches) -> dict[str, tuple[int, int]]:
+    """``path -> (mtime_ns, size)`` of every chunk file of the results that lies in one of ``batches``."""
+    wanted = [plan.batches[i] for i in batches]
+    found = {}
+    for f in store.rglob("*"):
+        parts = f.relative_to(store).parts
+        if not f.is_file() or parts[0] not in VARIABLES or parts[1] != "c" or _is_zarr_temporary(f):
+            continue
+        corner = [int(i) * plan.chunks[d] for i, d in zip(parts[2:], GRID_DIMS)]
+        if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
+            found[f.relative_to(store).as_posix()] = (f.stat().st_mtime_ns, f.stat().st_size)
+    return found
