@@ -27,27 +27,24 @@ import hashlib
 import json
 import math
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
-from . import __version__
+from . import __version__, yamlio
 from .cases import NUMERIC_DIMS, Grid
 from .engine import plan_steps
 from .kernels import INTEGRATORS
 from .models import DIRECTIONS, ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
+# Bounds that keep a typo from asking for more memory than any machine has.
+MAX_RANGE_NUM = 1_000_000
+MAX_CASES = 100_000_000
 DEFAULT_OUTPUT_DIR = "results"
-# Fewest steps per period of the highest frequency that an explicit dt may give. The
-# energy integrals resolve one sign change of a point's power per step, and the powers
-# change sign four times per forcing period; 8 leaves a step to spare for each.
-MIN_STEPS_PER_PERIOD = 8
 # Nominal 1/3-octave band centres of IEC 61260-1 / ISO 266, per decade.
 THIRD_OCTAVE_MANTISSAS = ("1", "1.25", "1.6", "2", "2.5", "3.15", "4", "5", "6.3", "8")
 
@@ -77,7 +74,7 @@ class Range(_Strict):
 
     start: Number
     stop: Number
-    num: Count
+    num: Annotated[int, Field(ge=1, le=MAX_RANGE_NUM)]
     spacing: Literal["linear", "log"] = "linear"
 
     @model_validator(mode="after")
@@ -208,33 +205,6 @@ class Sweep:
         return np.broadcast_to(per_chain[:, :, None, None, None], self.grid.shape)
 
 
-class _Loader(yaml.SafeLoader):
-    """YAML with 1.2 floats (``1e-4`` is a number; YAML 1.1 reads it as a string) and without
-    repeated keys (PyYAML would keep the last of two without a word)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue
-            key = self.construct_object(key_node, deep=True)
-            try:
-                repeated = key in seen
-            except TypeError:  # an unhashable key, which the base class reports
-                continue
-            if repeated:
-                raise ValueError(f"config: key {key!r} given twice (again at line {key_node.start_mark.line + 1})")
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$""", re.X),
-    list("-+0123456789"),
-)
-
-
 def load(path, out=None) -> Sweep:
     """Read and validate the config file at ``path``; ``out`` overrides its ``output``."""
     path = Path(path)
@@ -247,12 +217,7 @@ def load(path, out=None) -> Sweep:
 
 def parse(text: str, name: str, base: Path = Path("."), out=None) -> Sweep:
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark else ""
-        raise ValueError(f"config: not valid YAML{at}") from None
+    data = yamlio.load(text, "config")
     if data is None:
         raise ValueError("config: the file is empty; expected a mapping of keys")
     if not isinstance(data, dict):
@@ -279,7 +244,9 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
             lib.chain(model, direction)
     grid = Grid(config.models, config.directions,
                 *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS))
-    _check_dt_resolves_forcing(config, grid)
+    if grid.size > MAX_CASES:
+        raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
+                         f"a sweep holds at most {MAX_CASES:,}")
     steps = _steps(grid, lib, config)
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
@@ -297,18 +264,6 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
 
 def _axis_values(axis) -> np.ndarray:
     return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
-
-
-def _check_dt_resolves_forcing(config: Config, grid: Grid) -> None:
-    """An explicit dt of a time-domain integrator gives MIN_STEPS_PER_PERIOD steps per forcing period."""
-    if config.dt == "auto" or config.integrator == "harmonic":
-        return
-    highest = float(grid.frequency.max())
-    per_period = 1.0 / (config.dt * highest)
-    if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
-        raise ValueError(f"dt: {config.dt:g} s gives {per_period:.3g} steps per period at {highest:g} Hz, the "
-                         f"highest frequency; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
-                         f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * highest):.4g} s)")
 
 
 def _steps(grid: Grid, lib: ModelLibrary, config: Config) -> np.ndarray:

@@ -17,7 +17,7 @@ from .cases import Cases
 from .dataset import STATUS_NONFINITE, STATUS_OK
 from .kernels import INTEGRATORS, TIME_DOMAIN, codegen, harmonic, lanes
 from .models import ModelLibrary
-from .stepping import auto_steps, explicit_steps, rk4_max_stable_dt
+from .stepping import MIN_STEPS_PER_PERIOD, auto_steps, explicit_steps, rk4_max_stable_dt
 
 
 def default_threads() -> int:
@@ -36,8 +36,19 @@ def check_dt(dt) -> str | float:
 
 def plan_steps(cases: Cases, library: ModelLibrary, integrator: str, duration: float, dt,
                check_stability: bool = True) -> np.ndarray:
-    """Step count of every case; refuses an explicit dt outside RK4's stability region."""
+    """Step count of every case.
+
+    Refuses an explicit dt that gives fewer than MIN_STEPS_PER_PERIOD steps
+    per forcing period, or that lies outside RK4's stability region.
+    """
     steps = np.empty(len(cases), dtype=np.int64)
+    if dt != "auto" and len(cases):
+        highest = float(np.max(cases.frequency))
+        per_period = 1.0 / (dt * highest)
+        if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
+            raise ValueError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {highest:g} Hz, the "
+                             f"highest frequency; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
+                             f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * highest):.4g} s)")
     eig_cache: dict = {}
     for n in range(len(cases)):
         key = (cases.model[n], cases.direction[n], float(cases.tool_mass[n]))

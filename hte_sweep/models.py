@@ -21,7 +21,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
+
+from . import yamlio
 
 DIRECTIONS = ("x", "y", "z")
 BUILTIN_FILE = "iso10068_2012.yaml"
@@ -254,18 +255,16 @@ def load_model_file(path: str | Path) -> ModelLibrary:
     except OSError as exc:
         raise ModelError(f"model_files: cannot read {str(path)!r}: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark else ""
-        raise ModelError(f"model_files: {str(path)!r} is not valid YAML{at}") from None
+        data = yamlio.load(text, f"model_files: {str(path)!r}")
+    except ValueError as exc:
+        raise ModelError(str(exc)) from None
     return parse_library(data, source=str(path))
 
 
 def builtin_library() -> ModelLibrary:
     """The two ISO 10068:2012 models shipped with the package."""
     text = resources.files("hte_sweep").joinpath("data", BUILTIN_FILE).read_text()
-    return parse_library(yaml.safe_load(text), source=BUILTIN_FILE)
+    return parse_library(yamlio.load(text, BUILTIN_FILE), source=BUILTIN_FILE)
 
 
 def library(model_files=()) -> ModelLibrary:

@@ -21,6 +21,10 @@ import numpy as np
 STEPS_PER_PERIOD = {"rk4": 128, "exact": 64, "newmark": 2048}
 # Largest |lambda| dt for explicit RK4 at "auto" (its real-axis limit is 2.785).
 RK4_AUTO_LAMBDA_DT = 0.5
+# Fewest steps per forcing period that an explicit dt may give: the energy
+# integrals resolve one sign change of a point's power per step, and the
+# powers change sign four times per period; 8 leaves a step to spare for each.
+MIN_STEPS_PER_PERIOD = 8
 R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3, 7.1, 8.0, 9.0)
 
 

@@ -249,3 +249,14 @@ def test_cli_error_is_one_line_exit_2_and_creates_nothing(tmp_path):
         assert result.stderr == "error: frequency.num: must be at least 1, got 0\n"
         assert result.stdout == ""
     assert not out.exists()
+
+
+def test_grids_too_large_for_memory_are_refused_before_anything_is_built():
+    from hte_sweep.config import parse
+
+    base = "models: [iso10068_2012_model1]\ndirections: [x]\namplitude: 1\ntool_mass: 1\nduration: 1\n"
+    with pytest.raises(ValueError, match=r"^frequency.num: input should be less than or equal to 1000000"):
+        parse(base + "frequency: {start: 10, stop: 20, num: 100000000000}\n", name="big")
+    with pytest.raises(ValueError, match=r"^grid: 400,000,000 cases"):
+        parse(base.replace("amplitude: 1", "amplitude: {start: 1, stop: 2, num: 400}")
+              + "frequency: {start: 10, stop: 20, num: 1000000}\n", name="big")

@@ -101,3 +101,12 @@ def test_readme_model_example_is_a_valid_model_file(tmp_path):
     s = load_model_file(path).system("my_model", "z", tool_mass=1.0)
     np.testing.assert_allclose(s.mass, [1.2, 1.07])
     np.testing.assert_allclose(s.stiffness, [[51000, -50000], [-50000, 50000]])
+
+
+def test_model_file_reads_yaml_1_2_numbers_and_refuses_repeated_keys(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump(_one_chain()).replace("k: 10", "k: 1e1"))
+    assert load_model_file(path).system("mine", "z", 0.0).stiffness[0, 0] == 15.0
+    path.write_text("models:\n  a: {}\n  a: {}\n")
+    with pytest.raises(ModelError, match="key 'a' given twice"):
+        load_model_file(path)
