@@ -1,0 +1,61 @@
+"""Accuracy of the integrators at their defaults, against independent references.
+
+Prints, for the seed study (both models, x/y/z, 30 Hz, 200 N, 5 kg, 300 s):
+the largest relative error of every energy against the exact discretisation
+at dt = 1e-5 s, the energy-balance residuals, the transient's share of each
+kind of energy (time domain against the closed-form steady state), and the
+measured convergence order of each integrator.
+
+    python benchmarks/accuracy.py        # about a minute on 2 cores
+"""
+
+import time
+
+import numpy as np
+
+from hte_sweep.cases import Grid
+from hte_sweep.engine import compute
+from hte_sweep.models import builtin_library
+
+MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
+ENERGIES = ("energy_point", "input_energy", "work", "dissipated")
+
+
+def max_rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    mask = np.isfinite(b) & (b != 0)
+    return float(np.max(np.abs(a[mask] / b[mask] - 1)))
+
+
+def main():
+    lib = builtin_library()
+    seed = Grid(MODELS, ["x", "y", "z"], [30.0], [200.0], [5.0]).cases()
+    start = time.perf_counter()
+    ref = compute(seed, lib, integrator="exact", duration=300.0, dt=1e-5)
+    print(f"reference: exact, dt = 1e-5 s, 300 s ({time.perf_counter() - start:.1f} s); "
+          f"balance residual {np.abs(ref['balance_residual']).max():.1e}")
+    print("integrator  dt [s]                max rel. error  max |balance residual|")
+    for integrator in ("rk4", "newmark", "exact"):
+        res = compute(seed, lib, integrator=integrator, duration=300.0)
+        err = max(max_rel(res[k], ref[k]) for k in ENERGIES)
+        dts = f"{res['dt'].min():.3g}-{res['dt'].max():.3g}"
+        print(f"{integrator:<11} {dts:<21} {err:<15.2e} {np.abs(res['balance_residual']).max():.2e}")
+    steady = compute(seed, lib, integrator="harmonic", duration=300.0)
+    share = ref["energy"] / steady["energy"] - 1
+    print("time domain / steady state - 1, range over the six chains:")
+    for k, kind in enumerate(("inertia", "dissipation", "elasticity")):
+        print(f"  {kind:<12} {share[:, k].min():+.2e} .. {share[:, k].max():+.2e}")
+    one = Grid(MODELS[:1], ["y"], [30.0], [200.0], [5.0]).cases()
+    fine = compute(one, lib, integrator="exact", duration=0.5, dt=0.5 / 2**19)
+    print("convergence order (work, dissipated, input energy; dt = 1/480 s halved three times):")
+    for integrator in ("rk4", "newmark", "exact"):
+        errors = []
+        for k in range(4):
+            res = compute(one, lib, integrator=integrator, duration=0.5, dt=1 / 480 / 2**k)
+            errors.append(max(abs(res[key][0] / fine[key][0] - 1) for key in ("work", "dissipated", "input_energy")))
+        orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+        print(f"  {integrator:<8} " + ", ".join(f"{o:.2f}" for o in orders))
+
+
+if __name__ == "__main__":
+    main()
