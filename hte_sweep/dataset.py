@@ -54,10 +54,12 @@ def fill_value(name: str):
 
 
 def _coords(grid: Grid, n_point: int) -> dict:
+    # Labels as variable-length strings: zarr 3 stores those without the
+    # warning it gives for fixed-length ones, which its specification lacks.
     values = dict(grid.axes)
-    values["model"] = np.array(grid.models, dtype=str)
-    values["direction"] = np.array(grid.directions, dtype=str)
-    values["kind"] = np.array(KINDS, dtype=str)
+    values["model"] = np.array(grid.models, dtype=object)
+    values["direction"] = np.array(grid.directions, dtype=object)
+    values["kind"] = np.array(KINDS, dtype=object)
     values["point"] = np.arange(1, n_point + 1)
     return {d: (d, v, COORD_ATTRS[d]) for d, v in values.items()}
 

@@ -134,16 +134,20 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     ds = template(grid, n_point, attrs, chunks=chunks)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
     encoding = {name: {"fill_value": fill_value(name)} for name in VARIABLES}
-    with _quiet_zarr():
-        ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
-        faults.reached("layout")
-        group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
-        # One chunk per flag: setting a flag rewrites that flag's file only.
-        done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,), dtype="int8",
-                                  fill_value=0, dimension_names=("batch",))
-        done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
-    consolidate(building)
-    building.rename(path)
+    try:
+        with _quiet_zarr():
+            ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
+            faults.reached("layout")
+            group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
+            # One chunk per flag: setting a flag rewrites that flag's file only.
+            done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,), dtype="int8",
+                                      fill_value=0, dimension_names=("batch",))
+            done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
+        consolidate(building)
+        building.rename(path)
+    except OSError as exc:
+        shutil.rmtree(building, ignore_errors=True)
+        raise ValueError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
 
 
 def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> None:

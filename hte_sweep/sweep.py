@@ -37,7 +37,7 @@ DEFAULT_THREADS_PER_WORKER = 1
 # harmonic 0.1 ms per case.
 NS_PER_CASE_STEP_PER_POINT = {"rk4": 7.0, "newmark": 6.0, "exact": 7.0}
 HARMONIC_SECONDS_PER_CASE = 2e-4
-CLUSTER_START_SECONDS = 3.0
+CLUSTER_START_SECONDS = 5.0  # local cluster start and stop, imports, store layout
 
 
 class KernelWarmup(WorkerPlugin):
@@ -209,7 +209,7 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
     finished = [b for b in sweep_plan.batches if done[b.index]]
     pending = sorted((b for b in sweep_plan.batches if not done[b.index]), key=lambda b: -b.work)
     n_amplitudes = sweep.grid.shape[AMPLITUDE_AXIS]
-    scaled = f", each run at one amplitude and scaled by F0^2 to {n_amplitudes}" \
+    scaled = f", each run at one amplitude and scaled by F0^2 to all {n_amplitudes} amplitudes" \
         if sweep_plan.reference is not None and n_amplitudes > 1 else ""
     echo(f"{sweep.name}: {plural(sweep.grid.size, 'case')} in "
          f"{plural(len(done), 'batch', 'batches')}{scaled} -> {sweep.output}")
@@ -267,7 +267,7 @@ def describe(sweep: Sweep) -> list[str]:
     names = (("model",), ("direction",), ("frequency", "frequencies"), ("amplitude",),
              ("tool mass", "tool masses"))
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
-    lines = [f"grid: {counts} = {g.size} cases",
+    lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.integrator}, duration {sweep.duration:g} s, dt {sweep.dt}"]
     address = sweep.config.cluster.address
     workers, threads = cluster_size(sweep)

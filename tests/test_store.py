@@ -141,3 +141,12 @@ def test_readme_sweep_section_examples(write_config, dask_scheduler, tmp_path, m
     (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
     exec(compile(code, "README.md (sweep)", "exec"), {})
     assert "duration: 0.5" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs a procfs, where nothing can be created")
+def test_a_store_that_cannot_be_created_is_a_one_line_error():
+    from hte_sweep.cases import Grid
+
+    grid = Grid(["iso10068_2012_model1"], ["x"], [30.0], [1.0], [1.0])
+    with pytest.raises(ValueError, match=r"^output: cannot create '/proc/hte-sweep-test.zarr': "):
+        store.layout(Path("/proc/hte-sweep-test.zarr"), grid, 2, {}, dict.fromkeys(GRID_DIMS, 1), 1)
