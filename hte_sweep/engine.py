@@ -82,7 +82,6 @@ def empty_results(n_cases: int, n_point: int) -> dict[str, np.ndarray]:
     res = {k: np.full(n_cases, np.nan) for k in
            ("input_energy", "work", "dissipated", "stored_energy", "balance_residual", "dt")}
     res["energy_point"] = np.full((n_cases, 3, n_point), np.nan)
-    res["energy"] = np.full((n_cases, 3), np.nan)
     res["status"] = np.zeros(n_cases, dtype=np.int8)
     return res
 

@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 import zarr
-from zarr.errors import UnstableSpecificationWarning
 
 from . import faults
 from .batches import Batch
@@ -56,10 +55,9 @@ def dependency_versions() -> str:
 
 @contextmanager
 def _quiet_zarr():
-    """Silence zarr's notes on format 3: fixed-length strings (the coordinate labels) and
-    consolidated metadata are not in its specification yet; xarray reads both."""
+    """Silence zarr's note that consolidated metadata is not in the format 3
+    specification yet; xarray writes and reads it all the same."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UnstableSpecificationWarning)
         warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
         yield
 
