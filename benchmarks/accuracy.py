@@ -13,12 +13,20 @@ import time
 
 import numpy as np
 
-from hte_sweep.cases import Grid
+from hte_sweep import integrators
 from hte_sweep.engine import compute
-from hte_sweep.models import builtin_library
+from hte_sweep.integrators import TimeStepping
+from hte_sweep.study import build
 
 MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 ENERGIES = ("energy_point", "input_energy", "work", "dissipated")
+SEED = dict(models=MODELS, directions=["x", "y", "z"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0])
+ONE = dict(models=MODELS[:1], directions=["y"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0])
+TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstance(m, TimeStepping)]
+
+
+def run(grid, **options):
+    return compute(build(**grid, **options))
 
 
 def max_rel(a, b):
@@ -28,30 +36,27 @@ def max_rel(a, b):
 
 
 def main():
-    lib = builtin_library()
-    seed = Grid(MODELS, ["x", "y", "z"], [30.0], [200.0], [5.0]).cases()
     start = time.perf_counter()
-    ref = compute(seed, lib, integrator="exact", duration=300.0, dt=1e-5)
+    ref = run(SEED, integrator="exact", duration=300.0, dt=1e-5)
     print(f"reference: exact, dt = 1e-5 s, 300 s ({time.perf_counter() - start:.1f} s); "
           f"balance residual {np.abs(ref['balance_residual']).max():.1e}")
     print("integrator  dt [s]                max rel. error  max |balance residual|")
-    for integrator in ("rk4", "newmark", "exact"):
-        res = compute(seed, lib, integrator=integrator, duration=300.0)
+    for integrator in TIME_STEPPING:
+        res = run(SEED, integrator=integrator, duration=300.0)
         err = max(max_rel(res[k], ref[k]) for k in ENERGIES)
         dts = f"{res['dt'].min():.3g}-{res['dt'].max():.3g}"
         print(f"{integrator:<11} {dts:<21} {err:<15.2e} {np.abs(res['balance_residual']).max():.2e}")
-    steady = compute(seed, lib, integrator="harmonic", duration=300.0)
+    steady = run(SEED, integrator="harmonic", duration=300.0)
     share = ref["energy"] / steady["energy"] - 1
     print("time domain / steady state - 1, range over the six chains:")
     for k, kind in enumerate(("inertia", "dissipation", "elasticity")):
         print(f"  {kind:<12} {share[:, k].min():+.2e} .. {share[:, k].max():+.2e}")
-    one = Grid(MODELS[:1], ["y"], [30.0], [200.0], [5.0]).cases()
-    fine = compute(one, lib, integrator="exact", duration=0.5, dt=0.5 / 2**19)
+    fine = run(ONE, integrator="exact", duration=0.5, dt=0.5 / 2**19)
     print("convergence order (work, dissipated, input energy; dt = 1/480 s halved three times):")
-    for integrator in ("rk4", "newmark", "exact"):
+    for integrator in TIME_STEPPING:
         errors = []
         for k in range(4):
-            res = compute(one, lib, integrator=integrator, duration=0.5, dt=1 / 480 / 2**k)
+            res = run(ONE, integrator=integrator, duration=0.5, dt=1 / 480 / 2**k)
             errors.append(max(abs(res[key][0] / fine[key][0] - 1) for key in ("work", "dissipated", "input_energy")))
         orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
         print(f"  {integrator:<8} " + ", ".join(f"{o:.2f}" for o in orders))

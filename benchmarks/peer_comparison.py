@@ -33,9 +33,8 @@ import scipy
 from scipy.integrate import solve_ivp
 
 from hte_sweep import simulate
-from hte_sweep.cases import Grid
-from hte_sweep.engine import compile_kernels, compute, plan_steps
-from hte_sweep.models import builtin_library
+from hte_sweep.engine import compile_kernels, compute
+from hte_sweep.study import build
 
 SEED = dict(models=("iso10068_2012_model1", "iso10068_2012_model2"), directions=("x", "y", "z"),
             frequency=30.0, amplitude=200.0, tool_mass=5.0)
@@ -185,13 +184,13 @@ def main():
     args = parser.parse_args()
     duration = args.duration
 
-    lib = builtin_library()
-    cases = Grid(**SEED).cases()
+    seed = build(**SEED, duration=duration)
+    cases, lib = seed.cases(), seed.library
     n_cases = len(cases)
     odes = [Augmented(lib.system(cases.model[n], cases.direction[n], float(cases.tool_mass[n])),
                       float(cases.frequency[n]), float(cases.amplitude[n])) for n in range(n_cases)]
-    compile_kernels(cases, lib, "rk4")
-    compile_kernels(cases, lib, "exact")
+    compile_kernels(seed)
+    compile_kernels(build(**SEED, duration=duration, integrator="exact"))
     plain_rk4(odes[0].kh, odes[0].ch, odes[0].m, odes[0].cd, odes[0].kd, odes[0].gain, odes[0].omega,
               odes[0].amplitude, odes[0].fp, 1e-4, 1)  # compile before timing
 
@@ -205,7 +204,7 @@ def main():
           f"energy input) against hte-sweep 'exact' at dt = {REFERENCE_DT:g} s over the same duration\n", flush=True)
 
     durations = sorted({duration, SEED_DURATION})
-    reference = {d: compute(cases, lib, integrator="exact", duration=d, dt=REFERENCE_DT) for d in durations}
+    reference = {d: compute(build(**SEED, integrator="exact", duration=d, dt=REFERENCE_DT)) for d in durations}
 
     rows = []  # (method, simulated seconds per case, cases, wall seconds, max rel. error or None)
     for method in ("RK45", "LSODA"):
@@ -214,7 +213,7 @@ def main():
         print(f"  done: {rows[-1][0]} in {wall:.1f} s", flush=True)
 
     for d in durations:
-        steps = plan_steps(cases, lib, "rk4", d, "auto")
+        steps = build(**SEED, duration=d).case_steps()
         wall, (e, inp) = best_of(3, lambda: run_plain_rk4(odes, steps, d)[1:])
         rows.append(("numba RK4, one case at a time", d, n_cases, wall, max_rel_error(e, inp, reference[d])))
 
@@ -227,10 +226,9 @@ def main():
                                                                                   reference[d])))
 
     n_mass = -(-args.batch // 6)
-    batch_cases = Grid(SEED["models"], SEED["directions"], SEED["frequency"], SEED["amplitude"],
-                       np.linspace(4.5, 5.5, n_mass)).cases()
-    wall, _ = best_of(2, lambda: compute(batch_cases, lib, integrator="rk4", duration=args.batch_duration))
-    rows.append(("hte-sweep compute, rk4, batch (tool 4.5-5.5 kg)", args.batch_duration, len(batch_cases),
+    batch = build(**{**SEED, "tool_mass": np.linspace(4.5, 5.5, n_mass)}, duration=args.batch_duration)
+    wall, _ = best_of(2, lambda: compute(batch))
+    rows.append(("hte-sweep compute, rk4, batch (tool 4.5-5.5 kg)", args.batch_duration, batch.grid.size,
                  wall, None))
 
     scipy_rate = {r[0]: r[3] / (r[1] * r[2]) for r in rows if r[0].startswith("scipy")}

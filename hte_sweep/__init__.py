@@ -1,5 +1,10 @@
 """hte-sweep: batch parameter sweeps of energy flow in human-tool systems.
 
+The public API is what this package exports (``__all__``): ``simulate``,
+``dk`` and the analysis helpers, and the registries that extensions plug
+into, :mod:`hte_sweep.integrators`, :mod:`hte_sweep.forcing` and
+:mod:`hte_sweep.variables`. Every other module is internal.
+
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")  # the seed study, steady state
 >>> d_k = hte_sweep.dk(ds).sel(direction="total", kind="all")
@@ -17,12 +22,24 @@ except PackageNotFoundError:  # running from a source tree
 
 # Imported on first use: worker processes and the command line start
 # faster without loading xarray before they need it.
-_LAZY = {"simulate": ".api", "dk": ".analysis"}
+_LAZY = {
+    "simulate": ".api",
+    "dk": ".analysis",
+    "energy_with_sums": ".analysis",
+    "grid_point": ".analysis",
+    "select_point": ".analysis",
+    "missing_cases": ".analysis",
+    "status_notes": ".analysis",
+    "validate": ".variables",
+}
+_SUBMODULES = ("analysis", "forcing", "integrators", "variables")
 
-__all__ = ["simulate", "dk", "__version__"]
+__all__ = [*_LAZY, *_SUBMODULES, "__version__"]
 
 
 def __getattr__(name):
     if name in _LAZY:
         return getattr(import_module(_LAZY[name], __name__), name)
+    if name in _SUBMODULES:
+        return import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

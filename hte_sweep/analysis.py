@@ -20,7 +20,8 @@ import pandas as pd
 import xarray as xr
 
 from .cases import GRID_DIMS, NUMERIC_DIMS
-from .dataset import COORD_ATTRS, STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
+from .dataset import COORD_ATTRS
+from .variables import STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
 TOTAL_DIRECTION = "total"

@@ -1,5 +1,7 @@
 """The grid of a sweep and its expansion into cases.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 A :class:`Grid` holds one axis per grid dimension; its cases are the full
 Cartesian product in C order over :data:`GRID_DIMS`.
 

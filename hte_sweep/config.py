@@ -1,11 +1,15 @@
 """The YAML config of a sweep: read, validate as a whole, resolve into a :class:`Sweep`.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
 ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
 ``integrator``, ``dt``, ``check_stability``, ``output``, ``cluster``,
-``batch_size``. Every problem is raised as one ``ValueError("<key>: <what is
-wrong>")`` before anything runs or is written; the command line prints it as
-``error: ...``.
+``batch_size``. The pydantic models here check the keys and the forms of
+their values; what the values mean is checked where ``simulate()`` checks
+it too, by :func:`hte_sweep.study.build`. Every problem is raised as one
+``ValueError("<key>: <what is wrong>")`` before anything runs or is
+written; the command line prints it as ``error: ...``.
 
 >>> sweep = parse('''
 ... models: [iso10068_2012_model1]
@@ -29,21 +33,18 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 
-from . import __version__, yamlio
+from . import __version__, integrators, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
-from .engine import plan_steps
-from .kernels import INTEGRATORS
-from .models import DIRECTIONS, ModelLibrary, library
+from .models import ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
-# Bounds that keep a typo from asking for more memory than any machine has.
+# A bound that keeps a typo from asking for more memory than any machine has.
 MAX_RANGE_NUM = 1_000_000
-MAX_CASES = 100_000_000
 DEFAULT_OUTPUT_DIR = "results"
 # Nominal 1/3-octave band centres of IEC 61260-1 / ISO 266, per decade.
 THIRD_OCTAVE_MANTISSAS = ("1", "1.25", "1.6", "2", "2.5", "3.15", "4", "5", "6.3", "8")
@@ -144,65 +145,58 @@ class Cluster(_Strict):
 
 
 class Config(_Strict):
-    """The keys of a config file, type-checked; :func:`resolve` checks them against each other."""
+    """The keys of a config file and the forms of their values; :func:`resolve` checks the values."""
 
     models: Annotated[list[str], Field(min_length=1)]
     model_files: list[str] = []
-    directions: Annotated[list[Literal[DIRECTIONS]], Field(min_length=1)]
+    directions: Annotated[list[str], Field(min_length=1)]
     frequency: FrequencyAxis
     amplitude: Axis
     tool_mass: Axis
-    duration: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    integrator: Literal[INTEGRATORS] = "rk4"
-    dt: Union[Literal["auto"], float] = "auto"
-    check_stability: bool = True
+    duration: Any
+    integrator: Any = integrators.DEFAULT
+    dt: Any = "auto"
+    check_stability: Any = True
     output: Annotated[str, Field(min_length=1)] | None = None
     cluster: Cluster = Cluster()
     batch_size: Count = DEFAULT_BATCH_SIZE
 
-    @field_validator("dt", mode="before")
-    @classmethod
-    def _dt_is_auto_or_seconds(cls, value):
-        if value == "auto":
-            return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"expected a number of seconds or 'auto', got {value!r}")
-        if not math.isfinite(value) or value <= 0:
-            raise ValueError(f"must be a positive number of seconds or 'auto', got {value!r}")
-        return float(value)
-
 
 @dataclass(frozen=True)
 class Sweep:
-    """A validated sweep: what to compute, where to store it and where to run it."""
+    """A validated sweep: the study to compute, where to store it and where to run it."""
 
     config: Config
     text: str
     name: str
-    grid: Grid
-    library: ModelLibrary
-    steps: np.ndarray  # time steps of every case, shape grid.shape; 1 per case for "harmonic"
-    n_point: int
+    study: study.Study
     output: Path
     config_hash: str
 
     @property
-    def integrator(self) -> str:
-        return self.config.integrator
+    def grid(self) -> Grid:
+        return self.study.grid
+
+    @property
+    def library(self) -> ModelLibrary:
+        return self.study.library
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Time steps of every case, shape grid.shape (1 per case for a steady-state method)."""
+        return np.broadcast_to(self.study.steps, self.grid.shape)
+
+    @property
+    def n_point(self) -> int:
+        return self.study.n_point
 
     @property
     def duration(self) -> float:
-        return self.config.duration
+        return self.study.duration
 
     @property
     def dt(self):
-        return self.config.dt
-
-    def points(self) -> np.ndarray:
-        """Point count of every case's chain, shape grid.shape."""
-        per_chain = np.array([[self.library.chain(m, d).n_points for d in self.grid.directions]
-                              for m in self.grid.models])
-        return np.broadcast_to(per_chain[:, :, None, None, None], self.grid.shape)
+        return self.study.dt
 
 
 def load(path, out=None) -> Sweep:
@@ -237,43 +231,26 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
-    for model in config.models:
-        if model not in lib.models:
-            raise ValueError(f"models: unknown model {model!r}; known: {', '.join(lib.names())}")
-        for direction in config.directions:
-            lib.chain(model, direction)
-    grid = Grid(config.models, config.directions,
-                *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS))
-    if grid.size > MAX_CASES:
-        raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
-                         f"a sweep holds at most {MAX_CASES:,}")
-    steps = _steps(grid, lib, config)
+    spec = study.build(config.models, config.directions,
+                       *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
+                       duration=config.duration, integrator=config.integrator, dt=config.dt,
+                       check_stability=config.check_stability, library=lib)
+    grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
     # check_stability is left out: it decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
-        "duration": config.duration, "integrator": config.integrator, "dt": config.dt,
+        "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
         "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
         "hte_sweep_version": __version__,
     }
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
-    n_point = max(lib.n_points(m) for m in grid.models)
-    return Sweep(config, text, name, grid, lib, steps, n_point, output, digest)
+    return Sweep(config, text, name, spec, output, digest)
 
 
 def _axis_values(axis) -> np.ndarray:
     return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
-
-
-def _steps(grid: Grid, lib: ModelLibrary, config: Config) -> np.ndarray:
-    """Steps per case; they do not depend on the amplitude, so plan one amplitude and broadcast."""
-    if config.integrator == "harmonic":
-        return np.ones(grid.shape, dtype=np.int64)
-    one_amplitude = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude[:1], grid.tool_mass)
-    steps = plan_steps(one_amplitude.cases(), lib, config.integrator, config.duration, config.dt,
-                       check_stability=config.check_stability)
-    return np.broadcast_to(steps.reshape(one_amplitude.shape), grid.shape)
 
 
 def _check_writable(output: Path, key: str) -> None:

@@ -1,5 +1,7 @@
 """Human-tool models as data, and their assembly into M, C, K.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 A model defines, per direction, a chain of points of reduction (masses)
 joined by spring-damper elements. The assembler adds the tool mass to the
 tool point and returns the matrices of ``M u'' + C u' + K u = F(t) e_force``.

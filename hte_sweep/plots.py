@@ -1,5 +1,7 @@
 """Figures of D_K and energies from a results dataset, as PNG and SVG.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 Figures are drawn on Agg canvases (no display, no pyplot state):
 
 1. ``dk_by_kind_*``: D_K per kind and direction at one grid point, grouped
@@ -37,7 +39,7 @@ from matplotlib.ticker import LogLocator, ScalarFormatter
 
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
                        match_point, model_pairs, point_label, status_notes)
-from .dataset import KINDS
+from .variables import KINDS
 
 DPI = 150
 BAR_FIGSIZE = (8.0, 4.8)         # inches; 1200 x 720 pixels at DPI

@@ -1,5 +1,7 @@
 """The article's two tables at one grid point of a results dataset.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 For every pair of models (see :func:`hte_sweep.analysis.model_pairs`):
 Table 1, the energies [J] of inertia, dissipation and elasticity per model
 and direction, with the energy input of each direction (the sum of the

@@ -1,4 +1,7 @@
-"""YAML as the config and model files read it: YAML 1.2 floats, no repeated keys."""
+"""YAML as the config and model files read it: YAML 1.2 floats, no repeated keys.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 
 import hte_sweep
-from hte_sweep.dataset import VARIABLES, fill_value
+from hte_sweep.variables import VARIABLES
 
 SEED_POINT = dict(frequency=30.0, amplitude=200.0, tool_mass=5.0)
 
@@ -28,7 +28,7 @@ def mark_not_computed(ds, **where):
     ds = ds.copy(deep=True)
     mask = cases_mask(ds, where)
     for name in VARIABLES:
-        ds[name] = ds[name].where(~mask, fill_value(name)).astype(ds[name].dtype)
+        ds[name] = ds[name].where(~mask, VARIABLES[name].fill_value).astype(ds[name].dtype)
     return ds
 
 

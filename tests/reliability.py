@@ -22,10 +22,10 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from hte_sweep.batches import Plan
+from hte_sweep.sweep.plan import Plan
 from hte_sweep.cases import GRID_DIMS
-from hte_sweep.dataset import VARIABLES
-from hte_sweep.faults import FAULT_VARIABLE
+from hte_sweep.variables import VARIABLES
+from hte_sweep.sweep.faults import FAULT_VARIABLE
 
 from .conftest import MODEL1, MODEL2
 

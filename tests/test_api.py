@@ -37,7 +37,7 @@ def test_simulate_returns_the_schema():
     (dict(duration=math.nan), "duration: must be a positive number of seconds, got nan"),
     (dict(dt=-1e-4), "dt: must be a positive number of seconds"),
     (dict(dt="fast"), "dt: expected a number of seconds or 'auto', got 'fast'"),
-    (dict(dt=2e-3), "dt: 0.002 s is outside RK4's stability region"),
+    (dict(dt=2e-3), "dt: 0.002 s is outside the stability region of rk4"),
     (dict(dt=5e-3, integrator="newmark"), "dt: 0.005 s gives 6.67 steps per period at 30 Hz"),
     (dict(integrator="euler"), "integrator: unknown 'euler'"),
     (dict(frequency=[]), "frequency: must not be empty"),

@@ -6,11 +6,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hte_sweep.cases import Grid
 from hte_sweep.cli import main
 from hte_sweep.config import DEFAULT_BATCH_SIZE, load, parse, third_octave_centres
-from hte_sweep.engine import plan_steps
-from hte_sweep.models import builtin_library
+from hte_sweep.study import build
 
 from .conftest import MODEL1, MODEL2
 
@@ -97,7 +95,7 @@ def test_every_other_key():
     ({"models": "[1]"}, "models[0]: expected a string, got 1"),
     ({"model_files": "user.yaml"}, "model_files: expected a list, got 'user.yaml'"),
     ({"model_files": "[missing.yaml]"}, "model_files: cannot read 'missing.yaml'"),
-    ({"directions": "[x, w]"}, "directions[1]: expected 'x', 'y' or 'z', got 'w'"),
+    ({"directions": "[x, w]"}, "directions: unknown direction 'w'; use x, y, z"),
     ({"directions": "[z, z]"}, "directions: names must be distinct"),
     ({"frequency": "abc"}, "frequency: expected a number, got 'abc'"),
     ({"frequency": "-3"}, "frequency: must be positive, got -3.0"),
@@ -126,12 +124,14 @@ def test_every_other_key():
     ({"amplitude": "{start: 1, stop: 2}"}, "amplitude.num: missing"),
     ({"tool_mass": "0"}, "tool_mass: must be positive, got 0.0"),
     ({"tool_mass": "[1, true]"}, "tool_mass[1]: expected a number, got True"),
-    ({"duration": "0"}, "duration: must be greater than 0"),
-    ({"duration": "soon"}, "duration: expected a number, got 'soon'"),
-    ({"integrator": "euler"}, "integrator: expected 'rk4', 'newmark', 'exact' or 'harmonic', got 'euler'"),
+    ({"duration": "0"}, "duration: must be a positive number of seconds, got 0"),
+    ({"duration": "soon"}, "duration: expected a number of seconds, got 'soon'"),
+    ({"duration": ".nan"}, "duration: must be a positive number of seconds, got nan"),
+    ({"integrator": "euler"}, "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic"),
+    ({"check_stability": "maybe"}, "check_stability: expected true or false, got 'maybe'"),
     ({"dt": "fast"}, "dt: expected a number of seconds or 'auto', got 'fast'"),
     ({"dt": "-0.001"}, "dt: must be a positive number of seconds or 'auto', got -0.001"),
-    ({"models": f"[{MODEL2}]", "dt": "0.002"}, "dt: 0.002 s is outside RK4's stability region for model "
+    ({"models": f"[{MODEL2}]", "dt": "0.002"}, "dt: 0.002 s is outside the stability region of rk4 for model "
                                                 "iso10068_2012_model2, direction z, tool_mass 5 kg"),
     ({"output": "''"}, "output: string should have at least 1 character"),
     ({"cluster": "4"}, "cluster: expected a mapping, got 4"),
@@ -159,7 +159,7 @@ def test_explicit_dt_gives_eight_steps_per_period_of_the_highest_frequency():
 
 
 def test_check_stability_false_lets_an_unstable_rk4_dt_through():
-    assert error_of(models=f"[{MODEL2}]", dt="0.002").startswith("dt: 0.002 s is outside RK4's stability region")
+    assert error_of(models=f"[{MODEL2}]", dt="0.002").startswith("dt: 0.002 s is outside the stability region of rk4")
     sweep = parse(config_text(models=f"[{MODEL2}]", dt="0.002", check_stability="false"), name="p")
     assert sweep.config.check_stability is False and sweep.steps.item() == 500
 
@@ -231,8 +231,7 @@ def test_validate_prints_cases_work_and_time(tmp_path):
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert "2 models x 3 directions x 1 frequency x 2 amplitudes x 1 tool mass = 12 cases" in out
-    steps = plan_steps(Grid([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5).cases(), builtin_library(),
-                       "rk4", 300.0, "auto").sum()
+    steps = build([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5, duration=300.0).case_steps().sum()
     assert f"with amplitude scaling: 6 cases run, {steps:.3g} case-steps in 1 batch; about" in out
     assert f"without amplitude scaling: 12 cases run, {2 * steps:.3g} case-steps in 1 batch; about" in out
     assert "(new)" in out

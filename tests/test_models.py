@@ -8,7 +8,7 @@ from .conftest import MODEL1, MODEL2
 
 
 def test_model2_matrices_follow_the_equations_of_motion(lib):
-    # physics.md section 1, model 2, direction z, written out by hand
+    # docs/physics.md, section 1.2, model 2, direction z, written out by hand
     m1, m2, m3, m4 = 1.1252, 0.0769, 0.0200, 0.0100
     k1, k2, k3, k4 = 1000, 12000, 43635, 174542
     c1, c2, c3, c4 = 111.5, 39.3, 86.8, 121.0

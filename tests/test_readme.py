@@ -26,3 +26,54 @@ def test_analysis_example_runs_on_a_store(tmp_path, monkeypatch, capsys):
     assert "('direction', 'frequency', 'amplitude', 'tool_mass', 'kind')" in out
     assert "146.85" in out  # D_K of the total energy input at the seed point
     assert "Empty DataFrame" in out  # no missing cases in a complete store
+
+
+def generated_table(name: str) -> str:
+    text = README.read_text()
+    match = re.search(rf"<!-- table: {name} [^>]*-->\n(.*?)\n<!-- end table: {name} -->", text, re.S)
+    assert match, f"README has no generated table {name!r}"
+    return match.group(1)
+
+
+def test_schema_table_is_the_registry_of_variables():
+    from hte_sweep.variables import schema_table
+
+    assert generated_table("variables") == schema_table()
+
+
+def test_integrator_table_is_the_registry_of_integrators():
+    from hte_sweep.integrators import table
+
+    assert generated_table("integrators") == table()
+
+
+def test_every_path_of_the_organisation_section_exists():
+    root = README.parent
+    paths = re.findall(r"`([\w/]+(?:\.py|/))`", section("organisation"))
+    assert len(paths) > 15
+    for path in paths:
+        where = root / path if path.startswith(("tests/", "docs/")) else root / "hte_sweep" / path
+        assert where.exists(), path
+
+
+def test_modules_outside_the_public_api_say_they_are_internal():
+    import importlib
+    import pkgutil
+
+    import hte_sweep
+
+    public = {"hte_sweep"} | {f"hte_sweep.{name}" for name in hte_sweep.__all__}
+    public |= {"hte_sweep.integrators.base", "hte_sweep.forcing.base"}  # the interfaces to implement
+    for module in pkgutil.walk_packages(hte_sweep.__path__, "hte_sweep."):
+        doc = importlib.import_module(module.name).__doc__ or ""
+        assert ("Internal:" in doc) == (module.name not in public), module.name
+
+
+def test_nothing_points_outside_the_repository():
+    root = README.parent
+    files = [README, *root.glob("docs/*.md"), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/data/*"),
+             *root.glob("tests/*.py"), *root.glob("benchmarks/**/*.py"), *root.glob("configs/*")]
+    for path in files:
+        text = path.read_text()
+        for cited in re.findall(r"\b([\w/]*physics\.md)", text):
+            assert cited == "docs/physics.md", (path, cited)

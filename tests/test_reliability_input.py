@@ -9,7 +9,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from hte_sweep import sweep as sweeps
+from hte_sweep.sweep import runner as sweeps
 from hte_sweep.cli import main
 from hte_sweep.config import load
 
@@ -64,7 +64,7 @@ CATALOGUE = [
     bad("missing-key", "duration: missing (a required key)", duration=None),
     # Types.
     bad("models-not-a-list", f"models: expected a list, got '{MODEL1}'", models=MODEL1),
-    bad("duration-a-word", "duration: expected a number, got 'soon'", duration="soon"),
+    bad("duration-a-word", "duration: expected a number of seconds, got 'soon'", duration="soon"),
     bad("batch-size-fraction", "batch_size: expected an integer, got 2.5", batch_size="2.5"),
     bad("dt-a-list", "dt: expected a number of seconds or 'auto', got [0.001]", dt="[0.001]"),
     bad("check-stability-a-word", "check_stability: expected true or false, got 'sometimes'",
@@ -75,7 +75,7 @@ CATALOGUE = [
     bad("no-directions", "directions: must not be empty", directions="[]"),
     bad("no-frequencies", "frequency: must not be empty", frequency="[]"),
     # Zero.
-    bad("zero-duration", "duration: must be greater than 0", duration="0"),
+    bad("zero-duration", "duration: must be a positive number of seconds, got 0", duration="0"),
     bad("zero-frequency", "frequency: must be positive, got 0.0", frequency="[0, 80]"),
     bad("zero-tool-mass", "tool_mass: must be positive, got 0.0", tool_mass="0"),
     bad("zero-dt", "dt: must be a positive number of seconds or 'auto', got 0", dt="0"),
@@ -83,19 +83,19 @@ CATALOGUE = [
     bad("zero-workers", "cluster.workers: must be at least 1, got 0", cluster="{workers: 0}"),
     # Negative.
     bad("negative-amplitude", "amplitude: must be zero or positive, got -100.0", amplitude="[-100, 250]"),
-    bad("negative-duration", "duration: must be greater than 0", duration="-1"),
+    bad("negative-duration", "duration: must be a positive number of seconds, got -1", duration="-1"),
     bad("negative-batch-size", "batch_size: must be at least 1, got -3", batch_size="-3"),
     # Not a number, infinite.
     bad("nan-frequency", "frequency: must be finite, got nan", frequency=".nan"),
-    bad("nan-duration", "duration: must be finite, got nan", duration=".nan"),
+    bad("nan-duration", "duration: must be a positive number of seconds, got nan", duration=".nan"),
     bad("nan-dt", "dt: must be a positive number of seconds or 'auto', got nan", dt=".nan"),
     bad("infinite-tool-mass", "tool_mass: must be finite, got inf", tool_mass=".inf"),
     bad("infinite-amplitude", "amplitude[1]: must be finite, got inf", amplitude="[100, .inf]"),
     bad("infinite-range-stop", "frequency.stop: must be finite, got inf", frequency="{start: 10, stop: .inf, num: 3}"),
     # Unknown names.
     bad("unknown-model", "models: unknown model 'iso10068_2012_model3'; known:", models="[iso10068_2012_model3]"),
-    bad("unknown-direction", "directions[1]: expected 'x', 'y' or 'z', got 'w'", directions="[x, w]"),
-    bad("unknown-integrator", "integrator: expected 'rk4', 'newmark', 'exact' or 'harmonic', got 'euler'",
+    bad("unknown-direction", "directions: unknown direction 'w'; use x, y, z", directions="[x, w]"),
+    bad("unknown-integrator", "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic",
         integrator="euler"),
     # Model files.
     bad("model-floating-point", "model_files: model 'mine', direction 'x', elements: point 2 has no path to ground",
@@ -123,7 +123,7 @@ CATALOGUE = [
     bad("model-lacks-direction", "directions: model 'mine' has no direction 'x'; it has z",
         model=model_file(directions=("z",)), **USES_MODEL_FILE),
     # Step size: outside RK4's stability region, or too coarse for the forcing.
-    bad("dt-unstable", f"dt: 0.0015 s is outside RK4's stability region for model {MODEL2}", dt="0.0015"),
+    bad("dt-unstable", f"dt: 0.0015 s is outside the stability region of rk4 for model {MODEL2}", dt="0.0015"),
     bad("dt-coarser-than-forcing", "dt: 0.01 s gives 1.25 steps per period at 80 Hz, the highest frequency; "
         "an explicit dt must give at least 8", integrator="newmark", dt="0.01"),
     # Where the results go.

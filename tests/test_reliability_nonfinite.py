@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.cli import main
 from hte_sweep.config import load
-from hte_sweep.dataset import STATUS_NONFINITE, STATUS_OK
+from hte_sweep.variables import STATUS_NONFINITE, STATUS_OK
 
 from .conftest import MODEL1
 
@@ -34,7 +34,7 @@ def test_unstable_cases_fail_alone_and_are_counted(tmp_path, dask_scheduler):
     config.write_text(yaml.safe_dump(settings))
     refused = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
     assert refused.exit_code == 2
-    assert refused.stderr.startswith("error: dt: 0.0005 s is outside RK4's stability region for model stiff")
+    assert refused.stderr.startswith("error: dt: 0.0005 s is outside the stability region of rk4 for model stiff")
 
     config.write_text(yaml.safe_dump({**settings, "check_stability": False}))
     result = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])

@@ -12,12 +12,12 @@ import zarr
 from click.testing import CliRunner
 from zarr.storage import LocalStore
 
-from hte_sweep import store
+from hte_sweep.sweep import store
 from hte_sweep.cases import GRID_DIMS
 from hte_sweep.cli import main
 from hte_sweep.config import load, parse
-from hte_sweep.dataset import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
-from hte_sweep.sweep import make_plan, store_attrs
+from hte_sweep.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
+from hte_sweep.sweep.runner import make_plan, store_attrs
 
 from .conftest import TINY_SWEEP
 
@@ -35,9 +35,10 @@ def test_layout_reads_as_not_computed_with_batch_aligned_chunks(write_config):
     ds = xr.open_zarr(sweep.output)
     assert json.loads((sweep.output / "zarr.json").read_text())["zarr_format"] == 3
     assert bool((ds.status == STATUS_NOT_COMPUTED).all())
-    for name, (extra, units, _, dtype) in VARIABLES.items():
+    for name, var in VARIABLES.items():
+        extra, dtype = var.dims, var.dtype
         assert ds[name].dims == GRID_DIMS + extra and ds[name].dtype == dtype
-        assert ds[name].attrs["units"] == units
+        assert ds[name].attrs["units"] == var.units
         chunks = tuple(plan.chunks[d] for d in GRID_DIMS) + ds[name].shape[len(GRID_DIMS):]
         assert ds[name].encoding["chunks"] == chunks
         if dtype == np.float64:
@@ -51,9 +52,9 @@ def test_a_written_batch_fills_its_region_and_its_flag_only(write_config):
     sweep, plan = laid_out(write_config(batch_size=4))
     batch = plan.batches[1]
     results = {}
-    for name, (extra, _, _, dtype) in VARIABLES.items():
-        shape = batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in extra)
-        results[name] = np.full(shape, STATUS_OK if dtype == np.int8 else 1.5, dtype=dtype)
+    for name, var in VARIABLES.items():
+        shape = batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims)
+        results[name] = np.full(shape, STATUS_OK if var.dtype == np.int8 else 1.5, dtype=var.dtype)
     store.write_batch(sweep.output, batch, results)
     ds = xr.open_zarr(sweep.output)
     inside = ds.isel(batch.region())
@@ -71,8 +72,8 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
     # and a resumed run that finds a batch's flag set must find the whole batch.
     sweep, plan = laid_out(write_config(batch_size=4))
     batch = plan.batches[0]
-    results = {name: np.ones(batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in extra), dtype)
-               for name, (extra, _, _, dtype) in VARIABLES.items()}
+    results = {name: np.ones(batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims), var.dtype)
+               for name, var in VARIABLES.items()}
     written = []
     set_key = LocalStore.set
 

@@ -11,12 +11,12 @@ import zarr
 from click.testing import CliRunner
 
 from hte_sweep import simulate
-from hte_sweep import sweep as sweeps
-from hte_sweep.batches import plan
+from hte_sweep.sweep import runner as sweeps
+from hte_sweep.sweep.plan import plan
 from hte_sweep.cases import GRID_DIMS, Grid
 from hte_sweep.cli import main
 from hte_sweep.config import load
-from hte_sweep.dataset import STATUS_NOT_COMPUTED, VARIABLES
+from hte_sweep.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 from .conftest import TINY_SWEEP
 from .reliability import HTE_SWEEP, batches_done, chunk_files_of_batches, run_sweep, started, wait_until

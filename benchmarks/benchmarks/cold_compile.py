@@ -8,25 +8,23 @@ import tempfile
 
 import numpy as np
 
-from hte_sweep.cases import Grid
 from hte_sweep.engine import compute
-from hte_sweep.models import builtin_library
+from hte_sweep.study import build
 
-from .common import SEED, require_close
+from .common import SEED, TIME_STEPPING, require_close
 
 # Compiles the kernels of the seed study, then runs it for CHECK_DURATION with
 # them; prints the compile time and the energies as JSON.
 COMPILE_AND_RUN = """
 import json, sys, time
-from hte_sweep.cases import Grid
 from hte_sweep.engine import compile_kernels, compute
-from hte_sweep.models import builtin_library
+from hte_sweep.study import build
 integrator, duration, seed = sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3])
-cases, lib = Grid(**seed).cases(), builtin_library()
+study = build(**seed, duration=duration, integrator=integrator)
 start = time.perf_counter()
-compile_kernels(cases, lib, integrator)
+compile_kernels(study)
 seconds = time.perf_counter() - start
-res = compute(cases, lib, integrator=integrator, duration=duration)
+res = compute(study)
 print(json.dumps({"seconds": seconds, "energy_point": res["energy_point"].tolist(),
                   "input_energy": res["input_energy"].tolist()}))
 """
@@ -37,7 +35,7 @@ AGREEMENT_WITH_FINE_EXACT = 2e-5
 
 
 class ColdCompile:
-    params = ["rk4", "newmark", "exact"]
+    params = TIME_STEPPING
     param_names = ["integrator"]
     unit = "s"
     timeout = 180
@@ -50,8 +48,7 @@ class ColdCompile:
             out = subprocess.run([sys.executable, "-c", COMPILE_AND_RUN, integrator, str(CHECK_DURATION),
                                   json.dumps(SEED)], env=env, capture_output=True, text=True, check=True)
         fresh = json.loads(out.stdout)
-        reference = compute(Grid(**SEED).cases(), builtin_library(), integrator="exact",
-                            duration=CHECK_DURATION, dt=1e-5)
+        reference = compute(build(**SEED, integrator="exact", duration=CHECK_DURATION, dt=1e-5))
         for key in ("energy_point", "input_energy"):
             require_close(f"freshly compiled {integrator} kernels, {key} vs exact at dt = 1e-5 s",
                           np.array(fresh[key], dtype=float), reference[key], AGREEMENT_WITH_FINE_EXACT)

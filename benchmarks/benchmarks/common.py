@@ -3,16 +3,24 @@
 Every benchmark checks its numbers in ``setup`` before anything is timed,
 so that a fast but wrong kernel or engine fails the suite instead of
 winning it. The references are independent of the code being timed: the
-closed-form steady state (:mod:`hte_sweep.kernels.harmonic`), the physics
-of the start-up transient and the matrix-exponential discretisation.
+closed-form steady state (:mod:`hte_sweep.integrators.harmonic`), the
+physics of the start-up transient (docs/physics.md, section 6) and the
+matrix-exponential discretisation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hte_sweep.kernels import codegen, harmonic, lanes
+from hte_sweep import integrators
+from hte_sweep.forcing import SINE
+from hte_sweep.integrators import TimeStepping
+from hte_sweep.integrators.harmonic import steady_phasors
+from hte_sweep.kernels import codegen, energy, lanes
 from hte_sweep.models import builtin_library
+
+# The benchmarks' parametrisations: every registered time-stepping integrator.
+TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstance(m, TimeStepping)]
 
 MODEL1 = "iso10068_2012_model1"
 MODEL2 = "iso10068_2012_model2"
@@ -60,6 +68,7 @@ class KernelBatch:
     def __init__(self, integrator: str, n_cases: int, dt: float = 1e-4):
         lib = builtin_library()
         self.integrator, self.n_cases, self.dt = integrator, n_cases, dt
+        self.method = integrators.get(integrator)
         keys = [(self.DIRECTIONS[n % 3], self.TOOL_MASSES[n % 7], self.FREQUENCIES[n % 5])
                 for n in range(n_cases)]
         distinct = sorted(set(keys))
@@ -74,52 +83,57 @@ class KernelBatch:
         self.n_points = self.systems[0].n_points
         # Packing runs a matrix exponential per lane for "exact"; a batch has
         # at most 105 distinct cases, so pack those and repeat their columns.
-        par = lanes.pack(integrator, self.distinct_systems, self.distinct_frequency,
+        par = lanes.pack(self.method, SINE, self.distinct_systems, self.distinct_frequency,
                          np.full(len(distinct), self.AMPLITUDE), dt)
         self.par = np.ascontiguousarray(par[:, self.lane_of])
 
-    def advance(self, n_steps: int, threads: int) -> np.ndarray:
-        """The engine's call: ``n_steps`` from rest on ``threads`` threads; final state rows."""
-        return lanes.advance(self.integrator, self.par, self.force_point, self.dt, n_steps, threads)
+    def run(self, n_steps: int) -> lanes.Run:
+        return lanes.Run(self.method, SINE, self.par, self.n_points, self.force_point, self.dt, n_steps)
 
-    def run_kernel(self, n_steps: int, initial: dict[str, np.ndarray] | None = None) -> np.ndarray:
-        """The compiled kernel called once on one thread over all tiles, from ``initial`` state rows
-        (every other state row starts at zero); final state rows ``[row, lane]``."""
-        kern = codegen.kernel(self.integrator, self.n_points, self.force_point)
-        row = codegen.rows(self.integrator, self.n_points)
+    def advance(self, n_steps: int, threads: int) -> dict[str, np.ndarray]:
+        """The engine's call: ``n_steps`` from rest on ``threads`` threads; final state rows by name."""
+        return lanes.advance(self.run(n_steps), threads)
+
+    def run_kernel(self, n_steps: int, initial: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """The compiled kernel called once on one thread over all tiles from ``initial`` state rows
+        at t = 0 (every other state row starts at zero, the forcing's own state is set by the
+        kernel at step 0); final state rows by name."""
+        lay = codegen.layout(self.method, SINE, self.n_points)
+        kern = codegen.kernel(self.method, SINE, self.n_points, self.force_point)
         n_par = self.par.shape[0]
         tile = codegen.TILE
         n_tiles = -(-self.n_cases // tile)
-        lanes_by_row = np.zeros((len(row), n_tiles * tile))
+        lanes_by_row = np.zeros((len(lay.rows), n_tiles * tile))
         lanes_by_row[:n_par, : self.n_cases] = self.par
         for name, values in (initial or {}).items():
-            lanes_by_row[row[name], : self.n_cases] = values
-        buf = np.ascontiguousarray(lanes_by_row.reshape(len(row), n_tiles, tile).transpose(1, 0, 2))
-        kern(buf.reshape(-1), n_tiles, self.dt, 0, n_steps)
-        return buf.transpose(1, 0, 2).reshape(len(row), -1)[n_par:, : self.n_cases]
+            lanes_by_row[lay.index[name], : self.n_cases] = values
+        buf = np.ascontiguousarray(lanes_by_row.reshape(len(lay.rows), n_tiles, tile).transpose(1, 0, 2))
+        kern(buf.reshape(-1), n_tiles, codegen.constants(self.method, self.dt), 0, n_steps)
+        state = buf.transpose(1, 0, 2).reshape(len(lay.rows), -1)[n_par:, : self.n_cases]
+        return {row: state[k] for k, row in enumerate(lay.state_rows)}
 
-    def summarise(self, state: np.ndarray) -> dict[str, np.ndarray]:
-        return lanes.summarise(self.systems, self.frequency, self.amplitude, state, self.dt)
+    def summarise(self, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        force, dforce = SINE.end_force(state, lanes.parameter_rows(self.run(0)))
+        return energy.finish(state, self.systems, force, dforce, self.dt)
 
     def check_against_steady_state(self) -> None:
         """Started on the closed-form steady state, every lane must carry the closed-form
         period-mean powers over whole periods (no transient to wait for)."""
         initial = {}
-        phasors = [harmonic.steady_phasors(s.mass, s.damping, s.stiffness, s.force_point,
-                                           2 * np.pi * f, self.AMPLITUDE)
+        phasors = [steady_phasors(s.mass, s.damping, s.stiffness, s.force_point, 2 * np.pi * f, self.AMPLITUDE)
                    for s, f in zip(self.distinct_systems, self.distinct_frequency)]
         for part, q in enumerate("uva"):
             for i in range(self.n_points):
                 # u(t) = Im(U e^{iwt}): the value at t = 0 is Im(U).
                 initial[f"{q}{i}"] = np.array([ph[part][i].imag for ph in phasors])[self.lane_of]
-        initial["c"] = np.ones(self.n_cases)  # cos(w t) at t = 0
         n_steps = round(self.WINDOW / self.dt)
         # summarise adds the quadrature's end terms for a start at rest; from the steady
         # state it misses a start term of relative order dt^2, far below the tolerance.
         got = self.summarise(self.run_kernel(n_steps, initial))
         window = n_steps * self.dt
         for key in ENERGY_KEYS:
-            want = np.stack([np.asarray(harmonic.steady_state_energies(s, f, self.AMPLITUDE, window)[key])
+            harmonic = integrators.get("harmonic")
+            want = np.stack([np.asarray(harmonic.energies(s, SINE, f, self.AMPLITUDE, window)[key])
                              for s, f in zip(self.distinct_systems, self.distinct_frequency)])
             require_close(f"{self.integrator} kernel, {self.n_cases} cases, {key} vs closed-form steady state",
                           got[key], want[self.lane_of], STEADY_STATE_RTOL[self.integrator])
@@ -129,4 +143,4 @@ class KernelBatch:
         got = self.advance(n_steps, threads)
         want = self.run_kernel(n_steps)
         require_close(f"{self.integrator}, {self.n_cases} cases, advance on {threads} threads vs one kernel call",
-                      got, want, 1e-12)
+                      np.stack(list(got.values())), np.stack([want[row] for row in got]), 1e-12)

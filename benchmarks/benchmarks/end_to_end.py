@@ -76,7 +76,7 @@ class MidSizeSweep:
             stored = xr.open_zarr(summary.output).load()
             g = job.grid
             direct = simulate(g.models, g.directions, g.frequency, g.amplitude, g.tool_mass,
-                              duration=job.duration, integrator=job.integrator, dt=job.dt)
+                              duration=job.duration, integrator=job.study.integrator.name, dt=job.dt)
             for name in VARIABLES:
                 require_close(f"mid-size sweep store vs simulate: {name}", stored[name], direct[name],
                               AGREEMENT_WITH_SIMULATE)

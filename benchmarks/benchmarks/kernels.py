@@ -4,7 +4,7 @@ import time
 
 from hte_sweep.kernels.codegen import TILE
 
-from .common import KernelBatch
+from .common import TIME_STEPPING, KernelBatch
 
 # Lane-steps per timed call: about 0.1 s of work, so that laying out the
 # buffer and starting threads stay within a few percent of the total.
@@ -13,7 +13,7 @@ REPEATS = 5  # best of: the cores are shared, the minimum is the least disturbed
 
 
 class KernelThroughput:
-    params = (["rk4", "newmark", "exact"], [1, 64, 4096], [1, 2])
+    params = (TIME_STEPPING, [1, 64, 4096], [1, 2])
     param_names = ["integrator", "cases", "threads"]
     unit = "ns/case-step"
     timeout = 120

@@ -3,17 +3,16 @@
 import numpy as np
 
 from hte_sweep import simulate
-from hte_sweep.cases import Grid
 from hte_sweep.engine import compile_kernels
-from hte_sweep.models import builtin_library
+from hte_sweep.study import build
 
-from .common import SEED, SEED_DURATION, require_close
+from .common import SEED, SEED_DURATION, TIME_STEPPING, require_close
 
 # At the default steps, rk4 and newmark differ from exact by 1.8e-6 and
 # 2.3e-6 over the seed study (measured; each is within 4e-6 of the converged
 # energies, README "Integrators and step size").
 AGREEMENT_WITH_EXACT = 2e-5
-# physics.md, section 3: over 300 s the start-up transient adds at most about
+# docs/physics.md, section 6: over 300 s the start-up transient adds at most about
 # 0.1 % to inertia and dissipation, and a few percent to elasticity (0.6 % to
 # 5.4 % in the seed study).
 TRANSIENT_SHARE_INERTIA_DISSIPATION = 2e-3
@@ -38,7 +37,7 @@ def check_exact_against_physics(exact):
 
 
 class SeedStudy:
-    params = ["rk4", "newmark", "exact"]
+    params = TIME_STEPPING
     param_names = ["integrator"]
     number = 1
     repeat = (1, 3, 60.0)
@@ -48,14 +47,14 @@ class SeedStudy:
     def setup_cache(self):
         exact = simulate(**SEED, duration=SEED_DURATION, integrator="exact")
         check_exact_against_physics(exact)
-        for integrator in ("rk4", "newmark"):
+        for integrator in (name for name in TIME_STEPPING if name != "exact"):
             ds = simulate(**SEED, duration=SEED_DURATION, integrator=integrator)
             for name in ("energy_point", "input_energy"):
                 require_close(f"seed study, {integrator} vs exact: {name}", ds[name], exact[name],
                               AGREEMENT_WITH_EXACT)
 
     def setup(self, integrator):
-        compile_kernels(Grid(**SEED).cases(), builtin_library(), integrator)
+        compile_kernels(build(**SEED, integrator=integrator, duration=SEED_DURATION))
 
     def time_simulate(self, integrator):
         simulate(**SEED, duration=SEED_DURATION, integrator=integrator)

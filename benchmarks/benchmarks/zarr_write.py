@@ -11,7 +11,8 @@ import zarr
 from zarr.errors import UnstableSpecificationWarning
 
 from hte_sweep.cases import Grid
-from hte_sweep.dataset import VARIABLES, dataset_attrs, to_dataset
+from hte_sweep.dataset import dataset_attrs, to_dataset
+from hte_sweep.variables import VARIABLES
 
 from .end_to_end import sweep_engine
 
@@ -88,7 +89,8 @@ class LargeResultSweepStore:
 
     def setup(self):
         sweep_engine()
-        from hte_sweep import batches, store
+        from hte_sweep.sweep import plan as batches
+        from hte_sweep.sweep import store
 
         self.store = store
         results = synthetic_results(LARGE_GRID, N_POINT)

@@ -1,5 +1,5 @@
 # Hand-arm models of ISO 10068:2012, as used in the energy-flow study of
-# human-tool systems (see physics reference). One independent chain per
+# human-tool systems (docs/physics.md, section 1). One independent chain per
 # direction. Points are numbered from 1; an element joins two points, or a
 # point and "ground". The tool (a rigid mass given per case) is added to
 # `tool_point`; the force F0 sin(2 pi f t) acts on `force_point`.

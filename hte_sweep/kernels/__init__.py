@@ -1,12 +1,11 @@
-"""Integrators behind one interface.
+"""The generated batch kernels of the time-stepping integrators.
 
-Each time-domain integrator (:mod:`.rk4`, :mod:`.newmark`, :mod:`.exact`)
-is a small module giving the parameter rows it needs, their values for a
-case and the lines of one step; :mod:`.energy` gives the energy sums they
-share, :mod:`.codegen` assembles and compiles the batch kernels, and
-:mod:`.lanes` is the array plumbing above them. :mod:`.harmonic` is the
-closed-form steady state.
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+:mod:`.codegen` composes a kernel's source from the lines of a forcing
+(:mod:`hte_sweep.forcing`), an integrator (:mod:`hte_sweep.integrators`)
+and the energy sums (:mod:`.energy`, which owns the whole quadrature),
+checks it and compiles it; :mod:`.terms` is the system's part of those
+lines; :mod:`.lanes` packs cases into lanes and runs the kernels on threads;
+:mod:`.intrinsics` holds the LLVM helpers the kernels call.
 """
-
-TIME_DOMAIN = ("rk4", "newmark", "exact")
-INTEGRATORS = TIME_DOMAIN + ("harmonic",)

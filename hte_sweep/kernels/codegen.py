@@ -1,106 +1,227 @@
-"""Generate the batch kernels: one flat numba loop per integrator and point count.
+"""Generate the batch kernels: one flat numba loop per integrator, forcing and point count.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
 
 A kernel advances every case (lane) of a batch by whole steps. Lanes come
-in tiles of ``TILE``; a tile is a block of rows (the case parameters, then
-the state and energy sums), each row ``TILE`` contiguous lanes, and tiles
-follow each other in one flat float64 buffer. The loop body is written out
-as straight-line scalar code for the given point count, with every row at
-a constant offset: LLVM then sees that no two rows overlap, keeps a lane's
+in tiles of :data:`TILE`; a tile is a block of rows, each row ``TILE``
+contiguous lanes, and tiles follow each other in one flat float64 buffer.
+The rows (:class:`Layout`) are the per-case parameters (the system's, the
+forcing's, the integrator's), the state at the current node (u, v, a of
+every point and the forcing's own state) and the energy sums. The loop
+body is written out as straight-line scalar code, with every row at a
+constant offset: LLVM then sees that no two rows overlap, keeps a lane's
 numbers in registers and vectorises across the lanes of a tile with no
 scalar remainder. Trajectories never leave the kernel.
 
-Every kernel has the signature ``kernel(buf, n_tiles, dt, n_start, n_steps)``:
-steps ``n_start .. n_start + n_steps - 1`` of size ``dt``.
+The body of a step is composed of three blocks of lines: the forcing's
+(:meth:`~hte_sweep.forcing.Forcing.step_lines`), the integrator's
+(:meth:`~hte_sweep.integrators.TimeStepping.step_lines`) and the energy
+sums (:func:`.energy.step_lines`). A parameter row is read under its own
+name, a node row as its name at node n and written from its name at node
+n + 1, an energy sum read and written under its own name; the step
+constants of the integrator and the energy sums are plain names. Every
+line is checked before anything is compiled: a name that no row, constant
+or earlier line defines, or a result a block must give and does not, is a
+:class:`KernelSourceError` that names the block, the line and the name.
 
-Each integrator module (:mod:`.rk4`, :mod:`.newmark`, :mod:`.exact`)
-gives ``advance(p, fp)``, the lines that map the state at node n (u0, v0,
-a0 and the phase s0, c0 of sin/cos(w t)) to u1, v1, a1 at node n + 1, with
-the rows and parameters it needs; :mod:`.energy` gives the lines that
-accumulate the energy integrals over the step. Kernels are specialised on the point count and the point the
-force acts on.
+Every kernel has the signature ``kernel(buf, n_tiles, consts, n_start,
+n_steps)``: steps ``n_start .. n_start + n_steps - 1``, ``consts`` the
+values of :func:`constant_names` (``consts[0]`` is dt).
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import os
 import sys
-from functools import lru_cache
+from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
-from . import energy, exact, newmark, rk4
+import numpy as np
 
-RESYNC = 1024  # steps between exact re-evaluations of sin/cos(w t)
+from ..forcing import FORCE_NAMES
+from . import energy, terms
+
+RESYNC = 1024  # steps between exact re-evaluations of the forcing's state
 TILE = 8  # lanes per tile: one 512-bit vector; a tile stays in L1 through all steps
+KERNEL_NAMES = {"abs", "fma", "math"}  # callables the kernel module provides
 
 
-# The interface of an integrator module: ``extra_rows(p)``, the parameter
-# rows it adds; ``parameters(kh, chat, dt, force_gain, force_point, omega)``,
-# their values for one case (kh = M^-1 K, chat = M^-1 C, force_gain = F0 /
-# M at the force point, omega = 2 pi f); ``advance(p, fp)``, the lines of
-# one step.
-INTEGRATOR_MODULES = {"rk4": rk4, "newmark": newmark, "exact": exact}
+class KernelSourceError(Exception):
+    """The lines of an integrator, forcing or the energy sums do not make a kernel."""
 
 
-def param_rows(integrator: str, p: int) -> list[str]:
-    """Row names of a tile's parameters: per-lane constants of a case (see lanes.pack)."""
-    rows = [f"nK{i}_{j}" for i in range(p) for j in range(p)]
-    rows += [f"nC{i}_{j}" for i in range(p) for j in range(p)]
-    rows += ["gf", "f0", "om", "fr", "ch", "sh"]
-    return rows + INTEGRATOR_MODULES[integrator].extra_rows(p)
+@dataclass(frozen=True)
+class Layout:
+    """The rows of a tile: parameters, node state as (row, name at node n, at node n + 1), sums."""
+
+    params: tuple[str, ...]
+    nodes: tuple[tuple[str, str, str], ...]
+    sums: tuple[str, ...]
+
+    @cached_property
+    def rows(self) -> tuple[str, ...]:
+        return self.params + tuple(row for row, _, _ in self.nodes) + self.sums
+
+    @cached_property
+    def index(self) -> dict[str, int]:
+        return {name: k for k, name in enumerate(self.rows)}
+
+    @property
+    def n_params(self) -> int:
+        return len(self.params)
+
+    @property
+    def state_rows(self) -> tuple[str, ...]:
+        return self.rows[self.n_params:]
+
+    @cached_property
+    def read_as(self) -> dict[str, str]:
+        """Row -> the name under which the kernel reads it."""
+        return {**{r: r for r in self.params + self.sums}, **{row: at_n for row, at_n, _ in self.nodes}}
+
+    @cached_property
+    def written_from(self) -> dict[str, str]:
+        """State row -> the name whose value the kernel stores in it after a step."""
+        return {**{row: at_next for row, _, at_next in self.nodes}, **{r: r for r in self.sums}}
 
 
-def state_rows(p: int) -> list[str]:
-    """Row names of a tile's state at the current node, then its energy sums."""
-    return [f"{q}{i}" for q in "uva" for i in range(p)] + ["s", "c"] + energy.state_rows(p)
+def layout(integrator, forcing, p: int) -> Layout:
+    """Rows of a tile for ``integrator`` and ``forcing`` on ``p`` points."""
+    lay = Layout(tuple(terms.system_rows(p) + forcing.param_rows() + integrator.param_rows(p, forcing)),
+                 tuple(terms.node_rows(p) + forcing.node_rows()), tuple(energy.sum_rows(p)))
+    seen = set()
+    for name in lay.rows:
+        if name in seen:
+            raise KernelSourceError(f"integrator {integrator.name}, forcing {forcing.name}: row {name!r} "
+                                    "is declared twice")
+        seen.add(name)
+    return lay
 
 
-def rows(integrator: str, p: int) -> dict[str, int]:
-    """Row index within a tile: parameter rows first, then state rows."""
-    names = param_rows(integrator, p) + state_rows(p)
-    return {name: k for k, name in enumerate(names)}
+def _constants(integrator, dt: float) -> dict[str, float]:
+    merged = {"dt": dt}
+    for owner, values in ((f"integrator {integrator.name}", integrator.step_constants(dt)),
+                          ("energy sums", energy.step_constants(dt))):
+        for name, value in values.items():
+            if name in merged and merged[name] != value:
+                raise KernelSourceError(f"{owner}: step constant {name!r} clashes with another of "
+                                        "the same name")
+            merged[name] = value
+    return merged
 
 
-def source(integrator: str, p: int, fp: int) -> str:
-    """Python source of the kernel for ``integrator``, ``p`` points, the force on point ``fp`` (0-based)."""
-    row = rows(integrator, p)
-    n_par = len(param_rows(integrator, p))
-    at = {name: f"buf[o + {k * TILE} + b]" for name, k in row.items()}
-    state_at_node = {f"{q}{i}": f"{q}0{i}" for q in "uva" for i in range(p)} | {"s": "s0", "c": "c0"}
-    new_node = {f"{q}{i}": f"{q}1{i}" for q in "uva" for i in range(p)} | {"s": "s1", "c": "c1"}
-    names = list(row)
-    load = [f"{state_at_node.get(n, n)} = {at[n]}" for n in names]
-    store = [f"{at[n]} = {new_node.get(n, n)}" for n in names[n_par:]]
-    body = load + INTEGRATOR_MODULES[integrator].advance(p, fp) + energy.step_lines(p, fp) + store
-    ind = " " * 16
-    tile_size = len(row) * TILE
-    s_at, c_at, fr_at = row["s"] * TILE, row["c"] * TILE, row["fr"] * TILE
-    return f'''"""Generated by hte_sweep.kernels.codegen: {integrator}, {p} points, force on point {fp + 1}. Do not edit."""
+def constant_names(integrator) -> list[str]:
+    """Names of the step constants of a kernel, in the order of its ``consts`` argument."""
+    return list(_constants(integrator, 1.0))
+
+
+def constants(integrator, dt: float) -> np.ndarray:
+    """The ``consts`` argument of a kernel for steps of ``dt``."""
+    return np.array(list(_constants(integrator, dt).values()), dtype=np.float64)
+
+
+def _statement(owner: str, line: str) -> tuple[set[str], set[str]]:
+    """(names read, names assigned) of one kernel line."""
+    try:
+        tree = ast.parse(line)
+    except SyntaxError as exc:
+        raise KernelSourceError(f"{owner}: line {line!r} is not valid Python ({exc.msg})") from None
+    if len(tree.body) != 1 or not isinstance(tree.body[0], (ast.Assign, ast.AugAssign)):
+        raise KernelSourceError(f"{owner}: line {line!r} is not one assignment")
+    stmt = tree.body[0]
+    targets = stmt.targets if isinstance(stmt, ast.Assign) else [stmt.target]
+    if not all(isinstance(t, ast.Name) for t in targets):
+        raise KernelSourceError(f"{owner}: line {line!r} must assign to plain names")
+    reads = {n.id for n in ast.walk(stmt.value) if isinstance(n, ast.Name)}
+    assigned = {t.id for t in targets}
+    if isinstance(stmt, ast.AugAssign):
+        reads |= assigned
+    return reads, assigned
+
+
+def check_blocks(blocks, available: set[str], read_only: set[str]) -> set[str]:
+    """Check ``blocks`` of ``(owner, lines, names it must define)`` in order; returns every name read.
+
+    ``available`` are the names defined before the first line; ``read_only``
+    those no line may assign (the parameter rows and the state at node n).
+    """
+    defined = set(available) | KERNEL_NAMES
+    read = set()
+    for owner, lines, required in blocks:
+        for line in lines:
+            reads, assigned = _statement(owner, line)
+            missing = sorted(reads - defined)
+            if missing:
+                raise KernelSourceError(f"{owner}: {missing[0]!r} in line {line!r} is neither a row, a "
+                                        "step constant nor defined by an earlier line")
+            clobbered = sorted(assigned & read_only)
+            if clobbered:
+                raise KernelSourceError(f"{owner}: line {line!r} assigns {clobbered[0]!r}, which it may only read")
+            read |= reads
+            defined |= assigned
+        absent = [name for name in required if name not in defined]
+        if absent:
+            raise KernelSourceError(f"{owner}: its lines do not define {absent[0]!r}")
+    return read
+
+
+def _access(lay: Layout, row: str) -> str:
+    return f"buf[o + {lay.index[row] * TILE} + b]"
+
+
+def source(integrator, forcing, p: int, fp: int) -> str:
+    """Python source of the kernel for ``integrator`` and ``forcing`` on ``p`` points, force on point ``fp``."""
+    lay = layout(integrator, forcing, p)
+    consts = constant_names(integrator)
+    params = set(lay.params)
+    at_n = {name for _, name, _ in lay.nodes}
+    forcing_owner, integrator_owner = f"forcing {forcing.name}", f"integrator {integrator.name}"
+    forcing_next = [at_next for _, _, at_next in forcing.node_rows()]
+    mechanical_next = [at_next for _, _, at_next in terms.node_rows(p)]
+    body = [(forcing_owner, forcing.step_lines(), forcing_next + list(FORCE_NAMES)),
+            (integrator_owner, integrator.step_lines(p, fp, forcing), mechanical_next),
+            ("energy sums", energy.step_lines(p, fp), [])]
+    read = check_blocks(body, params | at_n | set(lay.sums) | set(consts), params | at_n)
+    forcing_at_n = [name for _, name, _ in forcing.node_rows()]
+    resync = [(forcing_owner, forcing.resync_lines(), forcing_at_n)]
+    resync_read = check_blocks(resync, params | set(consts) | {"n"}, params)
+
+    load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items() if name in read]
+    store = [f"{_access(lay, row)} = {name}" for row, name in lay.written_from.items()]
+    lines = load + [line for _, block, _ in body for line in block] + store
+    resync_load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items()
+                   if row in params and name in resync_read]
+    by_name = {name: row for row, name, _ in lay.nodes}
+    resync_store = [f"{_access(lay, by_name[name])} = {name}" for name in forcing_at_n]
+    resync_lines = resync_load + resync[0][1] + resync_store
+
+    def indent(block, depth):
+        return "\n".join(" " * depth + line for line in block)
+
+    prologue = [f"{name} = consts[{k}]" for k, name in enumerate(consts)]
+    return f'''"""Generated by hte_sweep.kernels.codegen: {integrator.name}, {forcing.kernel_key()}, {p} points, force on point {fp + 1}. Do not edit."""
 import math
 from numba import njit
 from hte_sweep.kernels.intrinsics import fma, prefer_wide_vectors
 
 
-@njit("void(float64[::1], int64, float64, int64, int64)", nogil=True, cache=True, boundscheck=False,
+@njit("void(float64[::1], int64, float64[::1], int64, int64)", nogil=True, cache=True, boundscheck=False,
       error_model="numpy")
-def kernel(buf, n_tiles, dt, n_start, n_steps):
+def kernel(buf, n_tiles, consts, n_start, n_steps):
     prefer_wide_vectors()
-    h = dt
-    h2 = 0.5 * dt
-    h6 = dt / 6.0
-    hh = 2.0 * dt
+{indent(prologue, 4)}
     for t in range(n_tiles):
-        o = t * {tile_size}
+        o = t * {len(lay.rows) * TILE}
         for n in range(n_start, n_start + n_steps):
             if n % {RESYNC} == 0:
                 for b in range({TILE}):
-                    cycles = buf[o + {fr_at} + b] * dt * n
-                    theta = 2.0 * math.pi * (cycles - math.floor(cycles))
-                    buf[o + {s_at} + b] = math.sin(theta)
-                    buf[o + {c_at} + b] = math.cos(theta)
+{indent(resync_lines, 20)}
             for b in range({TILE}):
-{chr(10).join(ind + line for line in body)}
+{indent(lines, 16)}
 '''
 
 
@@ -113,16 +234,18 @@ def _cache_dir() -> Path:
     return path
 
 
-@lru_cache(maxsize=None)
-def kernel(integrator: str, p: int, fp: int | None = None):
-    """The compiled kernel for ``integrator``, ``p`` points, force on ``fp`` (numba-cached on disk).
+_COMPILED: dict[tuple, object] = {}
 
-    ``fp`` defaults to the last point, where the tool sits in the built-in models.
-    """
-    fp = p - 1 if fp is None else fp
-    text = source(integrator, p, fp)
+
+def kernel(integrator, forcing, p: int, fp: int):
+    """The compiled kernel for ``integrator``, ``forcing``, ``p`` points, the force on point ``fp``
+    (0-based); compiled once per process, and by numba once per machine (cached on disk)."""
+    key = (integrator.name, forcing.kernel_key(), p, fp)
+    if key in _COMPILED:
+        return _COMPILED[key]
+    text = source(integrator, forcing, p, fp)
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    name = f"hte_kernel_{integrator}_p{p}_f{fp}_{digest}"
+    name = f"hte_kernel_{integrator.name}_{forcing.kernel_key()}_p{p}_f{fp}_{digest}"
     path = _cache_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != text:
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
@@ -132,4 +255,10 @@ def kernel(integrator: str, p: int, fp: int | None = None):
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
+    _COMPILED[key] = module.kernel
     return module.kernel
+
+
+def clear_cache() -> None:
+    """Forget the kernels compiled in this process (the disk cache stays)."""
+    _COMPILED.clear()

@@ -1,22 +1,34 @@
-"""The energy sums of one step, shared by every integrator's kernel.
+"""The whole energy quadrature: the sums of every step in the kernels, and their end terms.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
 
 INE_i = int |M_ii a_i v_i| dt and ELA_i = int |K_ii u_i v_i| dt are the
-total variations of M_ii v_i^2 / 2 and K_ii u_i^2 / 2: the kernel sums the
-variations of v_i^2 and u_i^2 (``tvv``, ``tvu``) and the summary scales them.
-Over a step where the power keeps its sign the variation is the exact
-difference of the node values; a step where it changes sign holds an
-extremum, taken from the cubic Hermite interpolant. The input |F v_tool|
-(``inp``) uses the cubic Hermite rule split at sign changes. The signed work
-and G_ij = int v_i v_j dt use the trapezoid rule, whose Hermite end terms
-telescope and are added once in the summary. All are fourth order.
+total variations of M_ii v_i^2 / 2 and K_ii u_i^2 / 2 (docs/physics.md,
+section 7.2): the kernel sums the variations of v_i^2 and u_i^2 (``tvv``,
+``tvu``) and :func:`finish` scales them. Over a step where the power keeps
+its sign the variation is the exact difference of the node values; a step
+where it changes sign holds an extremum, taken from the cubic Hermite
+interpolant. The input |F v_tool| (``inp``) uses the cubic Hermite rule
+split at sign changes. The signed work and G_ij = int v_i v_j dt use the
+trapezoid rule, whose Hermite end terms telescope and are added once, by
+:func:`finish`. All are fourth order.
 """
+
+from __future__ import annotations
+
+import numpy as np
 
 
 def pairs(p: int):
     return [(i, j) for i in range(p) for j in range(i, p)]
 
 
-def state_rows(p: int) -> list[str]:
+def step_constants(dt: float) -> dict[str, float]:
+    """Constants the lines of :func:`step_lines` read."""
+    return {"h": dt, "h2": 0.5 * dt, "hh": 2.0 * dt}
+
+
+def sum_rows(p: int) -> list[str]:
     """Rows of the energy sums in a tile."""
     rows = [f"G{i}_{j}" for i, j in pairs(p)]
     rows += [f"tvv{i}" for i in range(p)] + [f"tvu{i}" for i in range(p)]
@@ -81,10 +93,9 @@ def _reciprocals(names: list[str]) -> list[str]:
 
 def step_lines(p: int, fp: int) -> list[str]:
     """Energy sums over the step from the nodes n (u0, v0, a0) and n + 1 (u1, v1, a1)."""
-    lines = ["f0n = f0 * s0", "df0n = f0 * om * c0", "df1 = f0 * om * c1"]
-    lines += [f"pin0 = f0n * v0{fp}", f"pin1 = f1 * v1{fp}", "work += h2 * (pin0 + pin1)"]
-    parts = [_abs_terms("inp", "pin0", f"h * fma(df0n, v0{fp}, f0n * a0{fp})",
-                        "pin1", f"h * fma(df1, v1{fp}, f1 * a1{fp})")]
+    lines = [f"pin0 = force0 * v0{fp}", f"pin1 = force1 * v1{fp}", "work += h2 * (pin0 + pin1)"]
+    parts = [_abs_terms("inp", "pin0", f"h * fma(dforce0, v0{fp}, force0 * a0{fp})",
+                        "pin1", f"h * fma(dforce1, v1{fp}, force1 * a1{fp})")]
     names = ["inp"]
     for i in range(p):
         lines += [
@@ -103,3 +114,35 @@ def step_lines(p: int, fp: int) -> list[str]:
     for i, j in pairs(p):
         lines.append(f"G{i}_{j} += h2 * fma(v0{i}, v0{j}, v1{i} * v1{j})")
     return lines
+
+
+def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.ndarray,
+           dt: float) -> dict[str, np.ndarray]:
+    """Energies per lane from the final state rows (``state[row]``, one value per lane), the
+    systems of the lanes, and F, dF/dt at the final node; adds the Hermite end terms."""
+    p = systems[0].n_points
+    n_lanes = len(systems)
+    u = np.stack([state[f"u{i}"] for i in range(p)])
+    v = np.stack([state[f"v{i}"] for i in range(p)])
+    a = np.stack([state[f"a{i}"] for i in range(p)])
+    gram = np.empty((p, p, n_lanes))
+    for i, j in pairs(p):
+        # Hermite end terms of the telescoped sum; they vanish at t = 0 (rest, F = 0).
+        g = state[f"G{i}_{j}"] - dt**2 / 12 * (a[i] * v[j] + v[i] * a[j])
+        gram[i, j] = gram[j, i] = g
+    out = {k: np.empty(n_lanes) for k in ("input_energy", "work", "dissipated", "stored_energy")}
+    energy_point = np.empty((n_lanes, 3, p))
+    for lane, s in enumerate(systems):
+        fp = s.force_point
+        c, k, m = s.damping, s.stiffness, s.mass
+        gl = gram[:, :, lane]
+        energy_point[lane, 0] = 0.5 * m * [state[f"tvv{i}"][lane] for i in range(p)]
+        energy_point[lane, 1] = np.diag(c) * np.diag(gl)
+        energy_point[lane, 2] = 0.5 * np.diag(k) * [state[f"tvu{i}"][lane] for i in range(p)]
+        out["dissipated"][lane] = np.sum(c * gl)
+        out["work"][lane] = state["work"][lane] - dt**2 / 12 * (dforce[lane] * v[fp, lane] + force[lane] * a[fp, lane])
+        out["input_energy"][lane] = state["inp"][lane]
+        ul, vl = u[:, lane], v[:, lane]
+        out["stored_energy"][lane] = 0.5 * (m @ vl**2) + 0.5 * ul @ k @ ul
+    out["energy_point"] = energy_point
+    return out

@@ -1,5 +1,7 @@
 """LLVM-level helpers for the numba kernels.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 ``fma(a, b, c)`` is a * b + c with one rounding (llvm.fma). It vectorises to
 the same instruction the scalar path uses, so a case gives bitwise the same
 result wherever it sits in a batch; numba's fastmath contraction gives no

@@ -1,4 +1,6 @@
-"""Split a sweep's grid into batches of equal work and compute one batch.
+"""Split a sweep's grid into batches of equal work, each a region of the store.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
 
 A batch is a hyper-rectangle of the grid (a slice per grid dimension), so
 it maps to one region of the store, and a union of whole store chunks, so
@@ -13,9 +15,9 @@ cut that halves the work best, until each piece has at most the work of
 larger batches than expensive high-frequency ones.
 
 With amplitude scaling a batch runs only the reference amplitude (the
-grid's first nonzero one) and scales the energies by (F0 / F0_ref)^2: the
-models are linear and start at rest, so every energy is exactly quadratic
-in F0.
+grid's first nonzero one) and the worker scales the results to the others
+(:func:`hte_sweep.sweep.worker.scale_to_amplitudes`): the models are linear
+and start at rest, so every energy is exactly quadratic in F0.
 
 >>> import numpy as np
 >>> from hte_sweep.cases import Grid
@@ -36,14 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cases import GRID_DIMS, Grid
-from .engine import compute
-from .models import ModelLibrary
+from ..cases import GRID_DIMS, Grid
 
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 TOOL_MASS_AXIS = GRID_DIMS.index("tool_mass")
-# Results that scale as F0^2; the others (dt, status, balance_residual) do not depend on F0.
-QUADRATIC_IN_AMPLITUDE = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
 
 
 @dataclass(frozen=True)
@@ -143,64 +141,3 @@ def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple
     first_hi = hi[:axis] + (at,) + hi[axis + 1:]
     second_lo = lo[:axis] + (at,) + lo[axis + 1:]
     return _bisect(work, lo, first_hi, target) + _bisect(work, second_lo, hi, target)
-
-
-@dataclass(frozen=True)
-class BatchJob:
-    """What a worker needs to compute any batch of a sweep (sent to each worker once)."""
-
-    grid: Grid
-    library: ModelLibrary
-    integrator: str
-    duration: float
-    dt: object
-    n_point: int
-    reference: int | None
-    check_stability: bool
-
-
-def region_cases(grid: Grid, start, stop):
-    """Cases of the region [start, stop) of ``grid``, in C order."""
-    index = np.ravel_multi_index(np.meshgrid(*(np.arange(a, b) for a, b in zip(start, stop)),
-                                             indexing="ij"), grid.shape)
-    return grid.cases(index.ravel())
-
-
-def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...]) -> dict[str, np.ndarray]:
-    """Results of the region [start, stop), each shaped region shape + the variable's own dims."""
-    run_start, run_stop = list(start), list(stop)
-    if job.reference is not None:
-        run_start[AMPLITUDE_AXIS], run_stop[AMPLITUDE_AXIS] = job.reference, job.reference + 1
-    cases = region_cases(job.grid, run_start, run_stop)
-    flat = compute(cases, job.library, integrator=job.integrator, duration=job.duration,
-                   dt=job.dt, n_point=job.n_point, threads=1, check_stability=job.check_stability)
-    run_shape = tuple(b - a for a, b in zip(run_start, run_stop))
-    results = {k: v.reshape(run_shape + v.shape[1:]) for k, v in flat.items()}
-    if job.reference is None:
-        return results
-    amplitude = job.grid.amplitude[start[AMPLITUDE_AXIS]:stop[AMPLITUDE_AXIS]]
-    return scale_to_amplitudes(results, amplitude, job.grid.amplitude[job.reference])
-
-
-def scale_to_amplitudes(results: dict[str, np.ndarray], amplitude: np.ndarray,
-                        reference: float) -> dict[str, np.ndarray]:
-    """Results at every ``amplitude`` from those at the ``reference`` amplitude (amplitude axis 1).
-
-    >>> r = {"work": np.full((1, 1, 1, 1, 1), 2.0), "dt": np.full((1, 1, 1, 1, 1), 1e-4),
-    ...      "balance_residual": np.full((1, 1, 1, 1, 1), 1e-9)}
-    >>> out = scale_to_amplitudes(r, np.array([0.0, 100.0, 200.0]), 100.0)
-    >>> out["work"].ravel().tolist(), out["dt"].ravel().tolist(), out["balance_residual"].ravel().tolist()
-    ([0.0, 2.0, 8.0], [0.0001, 0.0001, 0.0001], [0.0, 1e-09, 1e-09])
-    """
-    factor = (np.asarray(amplitude, dtype=float) / reference) ** 2  # exactly 1 at the reference
-    scaled = {}
-    for name, values in results.items():
-        shape = values.shape[:AMPLITUDE_AXIS] + (len(amplitude),) + values.shape[AMPLITUDE_AXIS + 1:]
-        if name in QUADRATIC_IN_AMPLITUDE:
-            scaled[name] = values * factor.reshape((-1,) + (1,) * (values.ndim - AMPLITUDE_AXIS - 1))
-        else:
-            scaled[name] = np.broadcast_to(values, shape).copy()
-    if "balance_residual" in scaled:
-        # No force, no work: the engine defines the residual as 0 there.
-        scaled["balance_residual"][(slice(None),) * AMPLITUDE_AXIS + (amplitude == 0,)] = 0.0
-    return scaled

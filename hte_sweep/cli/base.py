@@ -1,7 +1,6 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot.
+"""What every command shares: user errors as one line and exit status 2.
 
-Every expected failure (bad config, bad store, bad option) is reported as
-one line ``error: <key>: <what is wrong>`` on stderr with exit status 2.
+Internal: not part of the public API (see :mod:`hte_sweep`).
 """
 
 from __future__ import annotations
@@ -23,19 +22,11 @@ def fail(message: str):
 
 
 class Group(click.Group):
+    """A command group that turns :class:`UserError` and ValueError (bad input) into one line."""
+
     def main(self, *args, **kwargs):
         kwargs.setdefault("standalone_mode", True)
         try:
             return super().main(*args, **kwargs)
         except (UserError, ValueError) as exc:
             fail(str(exc))
-
-
-@click.group(cls=Group)
-@click.version_option(package_name="hte-sweep")
-def main():
-    """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
-
-from . import cli_analysis  # noqa: E402,F401  (registers report and plot)
-
-from . import cli_sweep  # noqa: E402,F401  (registers run and validate)

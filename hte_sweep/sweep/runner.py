@@ -1,6 +1,8 @@
 """Run a sweep on dask workers into its zarr store, resuming where a previous run stopped.
 
-:func:`run` plans the batches (:mod:`hte_sweep.batches`), checks that an
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+:func:`run` plans the batches (:mod:`.plan`), checks that an
 existing store belongs to the same config, starts a local cluster or
 connects to a scheduler, submits the batches not yet done (largest first, so
 that no worker is left with a long batch at the end) and writes each batch
@@ -20,40 +22,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from distributed import Client, LocalCluster, WorkerPlugin, as_completed
+from distributed import Client, LocalCluster, as_completed
 
+from ..config import Sweep
+from ..dataset import dataset_attrs
+from ..variables import STATUS_NONFINITE
 from . import faults, store
-from .batches import AMPLITUDE_AXIS, BatchJob, Plan, compute_batch, plan
-from .cases import Grid
-from .config import Sweep
-from .dataset import STATUS_NONFINITE, dataset_attrs
-from .engine import compile_kernels
-from .progress import Progress, format_seconds
+from .plan import AMPLITUDE_AXIS, Plan, plan
+from .progress import Progress
+from .worker import BatchJob, KernelWarmup, compute_batch, run_region
 
 DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
 DEFAULT_THREADS_PER_WORKER = 1
-# Nominal costs for run time estimates, rounded up from one core of a 2.1 GHz Xeon (AVX-512):
-# per case-step, rk4 11.6 / 15.3 ns for 2 / 3 points, newmark 10.6 / 12.4, exact 9.7 / 15.1;
-# harmonic 0.1 ms per case.
-NS_PER_CASE_STEP_PER_POINT = {"rk4": 7.0, "newmark": 6.0, "exact": 7.0}
-HARMONIC_SECONDS_PER_CASE = 2e-4
-CLUSTER_START_SECONDS = 5.0  # local cluster start and stop, imports, store layout
-
-
-class KernelWarmup(WorkerPlugin):
-    """Compile the sweep's kernels (or load them from numba's disk cache) once per worker process."""
-
-    name = "hte-sweep-kernels"
-
-    def __init__(self, sweep: Sweep):
-        g = sweep.grid
-        # One case per model and direction: the kernels depend on the chain, not on the case.
-        self.cases = Grid(g.models, g.directions, g.frequency[:1], g.amplitude[:1], g.tool_mass[:1]).cases()
-        self.library = sweep.library
-        self.integrator = sweep.integrator
-
-    def setup(self, worker):
-        compile_kernels(self.cases, self.library, self.integrator)
 
 
 def plural(n: int, word: str, words: str | None = None) -> str:
@@ -98,16 +78,6 @@ def cluster_size(sweep: Sweep) -> tuple[int, int]:
     return c.workers or DEFAULT_WORKERS, c.threads_per_worker or DEFAULT_THREADS_PER_WORKER
 
 
-def core_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
-    """Nominal compute time of the whole plan on one core."""
-    if sweep.integrator == "harmonic":
-        return HARMONIC_SECONDS_PER_CASE * sweep_plan.work
-    per_step = NS_PER_CASE_STEP_PER_POINT[sweep.integrator] * 1e-9 * sweep.points()
-    total = float((sweep.steps * per_step).sum())
-    # Scaling runs one amplitude of each combination; steps and points do not depend on it.
-    return total if sweep_plan.reference is None else total / sweep.grid.shape[AMPLITUDE_AXIS]
-
-
 def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
     """The state of an existing store that this run may resume or replace; refuses any other."""
     state = store.read_state(sweep.output)
@@ -126,7 +96,7 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
 
 def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
     return dataset_attrs(
-        sweep.integrator, sweep.duration, dt_setting=str(sweep.dt),
+        sweep.study.integrator.name, sweep.duration, dt_setting=str(sweep.dt),
         config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
     )
@@ -239,15 +209,14 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
 
 def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending, progress, written: list):
     """Submit ``pending`` batches and write each to the store as it finishes (appending it to ``written``)."""
-    client.register_plugin(KernelWarmup(sweep))
+    client.register_plugin(KernelWarmup(sweep.study))
     # The job (a few kB) travels in every task rather than scattered once: scattered data
     # dies with the workers that hold it, a task's arguments are resubmitted with it to
-    # whichever worker replaces them.
-    job = BatchJob(sweep.grid, sweep.library, sweep.integrator, sweep.duration, sweep.dt,
-                   sweep.n_point, sweep_plan.reference, sweep.config.check_stability)
+    # whichever worker replaces them. Each task carries its batch's planned steps.
+    job = BatchJob(sweep.study.without_steps(), sweep_plan.reference)
     run_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
-    futures = {client.submit(compute_batch, job, b.start, b.stop, priority=b.work,
-                             key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
+    futures = {client.submit(compute_batch, job, b.start, b.stop, _batch_steps(sweep, job, b),
+                             priority=b.work, key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
     try:
         for future in as_completed(futures):
             batch = futures.pop(future)
@@ -261,36 +230,8 @@ def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending,
         progress.close()
 
 
-def describe(sweep: Sweep) -> list[str]:
-    """What ``hte-sweep validate`` prints: the grid, its work and an estimated run time."""
-    g = sweep.grid
-    names = (("model",), ("direction",), ("frequency", "frequencies"), ("amplitude",),
-             ("tool mass", "tool masses"))
-    counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
-    lines = [f"grid: {counts} = {plural(g.size, 'case')}",
-             f"integrator {sweep.integrator}, duration {sweep.duration:g} s, dt {sweep.dt}"]
-    address = sweep.config.cluster.address
-    workers, threads = cluster_size(sweep)
-    for scaling in (True, False):
-        p = make_plan(sweep, scaling)
-        runs = g.size if p.reference is None else g.size // g.shape[AMPLITUDE_AXIS]
-        how = "with amplitude scaling" if scaling else "without amplitude scaling"
-        cores = core_seconds(sweep, p)
-        if address:
-            when = f"about {format_seconds(cores)} of one core's time"
-        else:
-            when = (f"about {format_seconds(cores / (workers * threads) + CLUSTER_START_SECONDS)} on "
-                    f"{plural(workers, 'worker')} x {plural(threads, 'thread')}")
-        lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps in "
-                     f"{plural(len(p.batches), 'batch', 'batches')}; {when}")
-    lines.append(f"output: {sweep.output} ({_output_state(sweep)})")
-    return lines
-
-
-def _output_state(sweep: Sweep) -> str:
-    state = store.read_state(sweep.output)  # refuses a path that is not a sweep store, as run does
-    if state is None:
-        return "new"
-    if state.attrs.get("config_hash") != sweep.config_hash:
-        return "holds results of a different config: run refuses it without --overwrite"
-    return f"{int(state.done.sum())} of {len(state.done)} batches done"
+def _batch_steps(sweep: Sweep, job: BatchJob, batch) -> np.ndarray:
+    """The planned steps of the cases ``batch`` runs, flat in C order."""
+    start, stop = run_region(job, batch.start, batch.stop)
+    region = tuple(slice(a, b) for a, b in zip(start, stop))
+    return np.ascontiguousarray(np.broadcast_to(sweep.study.steps, sweep.grid.shape)[region]).reshape(-1)

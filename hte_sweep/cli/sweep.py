@@ -1,8 +1,6 @@
 """``hte-sweep run`` and ``hte-sweep validate``: sweeps from a YAML config.
 
-The sweep machinery (dask, zarr, pydantic) is imported by the commands that
-use it: every dask worker process of a local cluster imports this module
-(as part of the ``hte-sweep`` script) and needs none of it.
+Internal: not part of the public API (see :mod:`hte_sweep`).
 """
 
 from __future__ import annotations
@@ -12,7 +10,6 @@ from pathlib import Path
 
 import click
 
-from .cli import main
 
 EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C
 
@@ -21,7 +18,7 @@ out_option = click.option("--out", type=click.Path(path_type=Path), metavar="PAT
                           help="Zarr store to write; overrides the config's output.")
 
 
-@main.command("run")
+@click.command("run")
 @config_argument
 @out_option
 @click.option("--scheduler", metavar="ADDRESS",
@@ -31,11 +28,11 @@ out_option = click.option("--out", type=click.Path(path_type=Path), metavar="PAT
               help="Run every amplitude instead of scaling one per combination by F0^2.")
 def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling):
     """Run the sweep of CONFIG into its zarr store; run again to resume an interrupted sweep."""
-    from . import sweep as sweeps
-    from .config import load
+    from ..config import load
+    from ..sweep import run
 
     sweep = load(config, out=out)
-    summary = sweeps.run(sweep, scheduler=scheduler, overwrite=overwrite,
+    summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:
         click.echo(f"interrupted: {summary.describe()}; run the same command again to resume", err=True)
@@ -43,15 +40,15 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling):
     click.echo(f"done: {summary.describe()}")
 
 
-@main.command("validate")
+@click.command("validate")
 @config_argument
 @out_option
 def validate_command(config: Path, out):
     """Check CONFIG and print its cases, work and estimated run time, without running it."""
-    from . import sweep as sweeps
-    from .config import load
+    from ..config import load
+    from ..sweep.estimate import describe
 
     sweep = load(config, out=out)
     click.echo(f"{config}: valid")
-    for line in sweeps.describe(sweep):
+    for line in describe(sweep):
         click.echo(f"  {line}")

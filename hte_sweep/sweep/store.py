@@ -1,5 +1,7 @@
 """The zarr (format 3) store of a sweep: layout, batch writes, completion record.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 The layout is written once, from the full grid, before any case runs: the
 dataset of :func:`hte_sweep.dataset.template` (every case "not computed")
 with chunks aligned to the batches, and a group ``sweep`` holding
@@ -32,10 +34,11 @@ import numpy as np
 import xarray as xr
 import zarr
 
+from ..cases import GRID_DIMS, Grid
+from ..dataset import template
+from ..variables import STATUS_NONFINITE, VARIABLES
 from . import faults
-from .batches import Batch
-from .cases import GRID_DIMS, Grid
-from .dataset import STATUS_NONFINITE, VARIABLES, fill_value, template
+from .plan import Batch
 
 SWEEP_GROUP = "sweep"
 BATCH_DONE = f"{SWEEP_GROUP}/batch_done"
@@ -131,7 +134,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
         shutil.rmtree(leftover, ignore_errors=True)
     ds = template(grid, n_point, attrs, chunks=chunks)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {name: {"fill_value": fill_value(name)} for name in VARIABLES}
+    encoding = {name: {"fill_value": var.fill_value} for name, var in VARIABLES.items()}
     try:
         with _quiet_zarr():
             ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
@@ -155,8 +158,8 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> Non
     which does not see the flags, can count on the results of every case
     whose status is set.
     """
-    data = {name: (GRID_DIMS + VARIABLES[name][0], np.asarray(results[name], dtype=VARIABLES[name][3]))
-            for name in VARIABLES}
+    data = {name: (GRID_DIMS + var.dims, np.asarray(results[name], dtype=var.dtype))
+            for name, var in VARIABLES.items()}
     ds = xr.Dataset(data)
     region = batch.region()
     ds.drop_vars("status").to_zarr(path, region=region, mode="r+", consolidated=False)

@@ -1,5 +1,7 @@
 """Progress of a sweep: one bar on a terminal, a plain line now and then otherwise.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 Both count cases and estimate the time left from the work (case-steps)
 done so far, since batches of cheap and expensive cases run at very
 different rates of cases per second.

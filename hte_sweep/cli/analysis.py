@@ -1,4 +1,7 @@
-"""``hte-sweep report`` and ``hte-sweep plot``: the comparison of models in a results store."""
+"""``hte-sweep report`` and ``hte-sweep plot``: the comparison of models in a results store.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
 
 from __future__ import annotations
 
@@ -9,9 +12,11 @@ import warnings
 import click
 import xarray as xr
 
-from .cases import GRID_DIMS, NUMERIC_DIMS
-from .cli import UserError, main
+from ..cases import GRID_DIMS, NUMERIC_DIMS
+from ..variables import validate
+from .base import UserError
 
+# What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
 AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg]; "
            "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
@@ -24,7 +29,7 @@ def open_store(path: str) -> xr.Dataset:
     >>> open_store("no/such/store.zarr")
     Traceback (most recent call last):
     ...
-    hte_sweep.cli.UserError: STORE: no/such/store.zarr: no such file or directory
+    hte_sweep.cli.base.UserError: STORE: no/such/store.zarr: no such file or directory
     """
     if not os.path.exists(path):
         raise UserError(f"STORE: {path}: no such file or directory")
@@ -36,10 +41,13 @@ def open_store(path: str) -> xr.Dataset:
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
-    missing = [v for v in REQUIRED_VARIABLES if v not in ds.data_vars]
-    missing += [d for d in (*GRID_DIMS, "kind") if d not in ds.dims]
+    missing = [d for d in (*GRID_DIMS, "kind") if d not in ds.dims]
     if missing:
         raise UserError(f"STORE: {path}: not an hte-sweep results store (no {', '.join(missing)})")
+    try:
+        validate(ds, REQUIRED_VARIABLES)
+    except ValueError as exc:
+        raise UserError(f"STORE: {path}: not an hte-sweep results store ({exc})") from None
     return ds
 
 
@@ -78,7 +86,7 @@ def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, floa
         raise UserError(f"--at: {exc}") from exc
 
 
-@main.command()
+@click.command()
 @click.argument("store")
 @_at_options
 @click.option("--format", "output_format", default="text", show_default=True,
@@ -91,8 +99,8 @@ def report(store, more_at, at, output_format):
     per direction and the totals; Table 2 gives D_K per kind and direction,
     per direction and of the total. Missing cases are listed and shown as n/a.
     """
-    from .analysis import grid_point
-    from .report import FORMATS, build_report, render
+    from ..analysis import grid_point
+    from ..report import FORMATS, build_report, render
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
@@ -105,7 +113,7 @@ def report(store, more_at, at, output_format):
     click.echo(render(result, output_format), nl=False)
 
 
-@main.command()
+@click.command()
 @click.argument("store")
 @_at_options
 @click.option("--out", "out_dir", metavar="DIR", help="directory for the PNG and SVG files (created if needed)")
@@ -116,8 +124,8 @@ def plot(store, more_at, at, out_dir):
     energy input per direction), and D_K and energies versus frequency for
     each amplitude and tool mass, or the ones chosen with --at.
     """
-    from .analysis import match_point
-    from .plots import write_figures
+    from ..analysis import match_point
+    from ..plots import write_figures
 
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")

@@ -1,5 +1,7 @@
 """A test hook: ``HTE_SWEEP_FAULT=<stage>[:<n>]`` kills ``hte-sweep run`` at a named stage.
 
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
 The reliability tests kill runs with SIGKILL at moments too brief to hit
 reliably from outside the process, such as halfway through laying out the
 store. The run calls :func:`reached` at each of these stages. When

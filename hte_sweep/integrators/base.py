@@ -1,0 +1,131 @@
+"""The interface of an integrator: a small class per method, behind one of two abstract bases.
+
+:class:`TimeStepping` integrators march every case from rest in fixed steps
+inside a generated kernel (:mod:`hte_sweep.kernels.codegen`): they give the
+lines of one step, the per-case rows those lines read, the step constants,
+the steps per forcing period of ``dt="auto"`` and their stability limit.
+:class:`SteadyState` methods compute a case's energies without stepping.
+Both give a name, an order and a one-line summary (the README's table), and
+a cost per case for run-time estimates. :mod:`hte_sweep.integrators` holds
+the registry, the only list of integrators.
+
+Kernel lines follow :mod:`hte_sweep.kernels.codegen`: the state at node n
+is ``u0{i}, v0{i}, a0{i}``; a step must define ``u1{i}, v1{i}, a1{i}`` at
+node n + 1, and may read its own rows and step constants, the system rows
+(see :func:`hte_sweep.kernels.terms.accel`) and the forcing's names.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+
+# Fewest steps per forcing period that an explicit dt may give: the energy
+# integrals resolve one sign change of a point's power per step, and the
+# powers change sign four times per period; 8 leaves a step to spare for each.
+MIN_STEPS_PER_PERIOD = 8
+R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3, 7.1, 8.0, 9.0)
+
+
+def preferred_steps(n: float) -> int:
+    """Round a step count up to the R20 preferred-number ladder, so that cases of nearby
+    frequencies share a step and run in one batch.
+
+    >>> preferred_steps(573_000), preferred_steps(1000), preferred_steps(1001)
+    (630000, 1000, 1120)
+    """
+    if n <= 1:
+        return 1
+    decade = 10 ** math.floor(math.log10(n))
+    for r in R20 + (10.0,):
+        steps = round(r * decade)
+        if steps >= n - 1e-9:
+            return int(steps)
+    raise AssertionError("unreachable")
+
+
+def explicit_steps(dt: float, duration: float) -> int:
+    """Step count for an explicit ``dt`` (the step used is duration / count)."""
+    return max(1, math.ceil(duration / dt - 1e-9))
+
+
+class Integrator(ABC):
+    """A method that turns cases into results."""
+
+    name: ClassVar[str]
+    order: ClassVar[int | None]
+    summary: ClassVar[str]  # what it is, in a line (the README's table)
+
+    @abstractmethod
+    def steps(self, eigenvalues: np.ndarray, highest_frequency: np.ndarray, duration: float, dt) -> np.ndarray:
+        """Step counts of cases of one system (``eigenvalues`` of its first-order matrix)
+        whose force has the ``highest_frequency`` [Hz] each, for ``dt`` (seconds or "auto")."""
+
+    @abstractmethod
+    def core_seconds(self, steps: np.ndarray, points: np.ndarray) -> float:
+        """Nominal time on one core of cases with ``steps`` steps and ``points`` points."""
+
+
+class TimeStepping(Integrator):
+    """A fixed-step integrator that runs in the generated kernels."""
+
+    steps_per_period: ClassVar[int]  # at dt="auto", of the highest forcing frequency
+    ns_per_case_step_per_point: ClassVar[float]  # nominal cost on one core, for estimates
+
+    def max_stable_dt(self, eigenvalues: np.ndarray) -> float:
+        """Largest stable step for a system with ``eigenvalues``; unconditionally stable by default."""
+        return math.inf
+
+    def auto_dt(self, eigenvalues: np.ndarray, highest_frequency: np.ndarray) -> np.ndarray:
+        """Step before rounding of ``dt="auto"``: :attr:`steps_per_period` per period."""
+        return 1.0 / (highest_frequency * self.steps_per_period)
+
+    def steps(self, eigenvalues, highest_frequency, duration, dt):
+        highest_frequency = np.asarray(highest_frequency, dtype=float)
+        if dt != "auto":
+            return np.full(highest_frequency.shape, explicit_steps(dt, duration), dtype=np.int64)
+        ideal = duration / self.auto_dt(eigenvalues, highest_frequency)
+        values, where = np.unique(ideal, return_inverse=True)
+        rounded = np.array([preferred_steps(float(n)) for n in values], dtype=np.int64)
+        return rounded[where].reshape(highest_frequency.shape)
+
+    def core_seconds(self, steps, points):
+        return float(np.sum(self.ns_per_case_step_per_point * 1e-9 * np.asarray(steps) * np.asarray(points)))
+
+    def step_constants(self, dt: float) -> dict[str, float]:
+        """Constants of a step of size ``dt``, shared by every lane (names the step lines read)."""
+        return {}
+
+    def param_rows(self, p: int, forcing) -> list[str]:
+        """Rows of per-case constants for ``p`` points and ``forcing``."""
+        return []
+
+    def parameters(self, kh: np.ndarray, chat: np.ndarray, force_mass: float, force_point: int,
+                   components: list[tuple[float, float]], dt: float) -> dict[str, float]:
+        """Values of :meth:`param_rows` for one case: kh = M^-1 K, chat = M^-1 C, ``force_mass``
+        = M at the force point, ``components`` = the forcing's ``(omega_k, a_k)``."""
+        return {}
+
+    @abstractmethod
+    def step_lines(self, p: int, fp: int, forcing) -> list[str]:
+        """Lines of one step for ``p`` points, the force on point ``fp`` (0-based)."""
+
+
+class SteadyState(Integrator):
+    """A method without time steps: the periodic steady state in closed form."""
+
+    order: ClassVar[int | None] = None
+    seconds_per_case: ClassVar[float]  # nominal cost on one core, for estimates
+
+    def steps(self, eigenvalues, highest_frequency, duration, dt):
+        return np.ones(np.shape(highest_frequency), dtype=np.int64)
+
+    def core_seconds(self, steps, points):
+        return self.seconds_per_case * np.size(steps)
+
+    @abstractmethod
+    def energies(self, system, forcing, frequency: float, amplitude: float, duration: float) -> dict:
+        """Results of one case (the integrator outputs of :mod:`hte_sweep.variables`)."""

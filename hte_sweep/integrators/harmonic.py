@@ -1,0 +1,72 @@
+"""Closed-form steady state: period-mean powers times the duration, no transient.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+With Z = K - w^2 M + i w C the steady response is u(t) = Im(U e^{iwt}),
+U = Z^-1 F0 e_force. For two sinusoids of phasors X, Y the period mean of
+|x y| is |X||Y| (sin a + cos a (pi/2 - a)) / pi with a the angle between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import SteadyState
+
+
+def mean_abs_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Period mean of |Im(X e^{it}) Im(Y e^{it})|.
+
+    >>> float(mean_abs_product(np.array(1.0 + 0j), np.array(1.0 + 0j)))  # mean sin^2
+    0.5
+    >>> round(float(mean_abs_product(np.array(1.0 + 0j), np.array(1j))), 6)  # mean |sin cos| = 1/pi
+    0.31831
+    """
+    cos_a = np.clip(np.cos(np.angle(x) - np.angle(y)), -1.0, 1.0)
+    a = np.arccos(cos_a)
+    return np.abs(x) * np.abs(y) * (np.sin(a) + cos_a * (np.pi / 2 - a)) / np.pi
+
+
+def mean_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Period mean of Im(X e^{it}) Im(Y e^{it}) = Re(X conj(Y)) / 2."""
+    return 0.5 * np.real(x * np.conj(y))
+
+
+def steady_phasors(mass, damping, stiffness, force_point, omega, amplitude):
+    """Displacement, velocity and acceleration phasors of the steady state (``amplitude`` may be complex)."""
+    n = len(mass)
+    z = stiffness - omega**2 * np.diag(mass) + 1j * omega * damping
+    rhs = np.zeros(n, dtype=complex)
+    rhs[force_point] = amplitude
+    u = np.linalg.solve(z, rhs)
+    v = 1j * omega * u
+    return u, v, 1j * omega * v
+
+
+class Harmonic(SteadyState):
+    name = "harmonic"
+    summary = "closed-form steady state: period-mean powers times the duration, no start-up transient; instant"
+    seconds_per_case = 2e-4
+
+    def energies(self, system, forcing, frequency, amplitude, duration):
+        """Energies of ``system`` (:class:`hte_sweep.models.System`) over ``duration`` in steady state."""
+        components = forcing.steady_components(frequency, amplitude)
+        if len(components) != 1:
+            raise ValueError(f"integrator harmonic: forcing {forcing.name!r} has {len(components)} "
+                             "components; the closed form covers one")
+        ((omega, force),) = components
+        m, c, k = system.mass, system.damping, system.stiffness
+        u, v, a = steady_phasors(m, c, k, system.force_point, omega, force)
+        energy_point = np.stack([
+            m * mean_abs_product(a, v),
+            np.diag(c) * np.abs(v) ** 2 / 2,
+            np.diag(k) * mean_abs_product(u, v),
+        ]) * duration
+        f = system.force_point
+        return {
+            "energy_point": energy_point,
+            "input_energy": float(mean_abs_product(force, v[f])) * duration,
+            "work": float(mean_product(force, v[f])) * duration,
+            "dissipated": float(np.real(np.conj(v) @ c @ v)) / 2 * duration,
+            "stored_energy": 0.0,
+        }

@@ -1,0 +1,59 @@
+"""The registry of result variables: every dataset is checked against it, and everything derives from it."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import hte_sweep
+from hte_sweep.cases import GRID_DIMS
+from hte_sweep.sweep.worker import scale_to_amplitudes
+from hte_sweep.variables import VARIABLES, Variable, empty_results, register, validate
+
+from .analysis_stores import seed_dataset, write_store
+
+
+def test_simulate_and_a_store_hold_exactly_the_registered_variables(tmp_path):
+    ds = seed_dataset()
+    validate(ds)
+    assert set(ds.data_vars) == set(VARIABLES)
+    for name, var in VARIABLES.items():
+        assert ds[name].attrs == var.attrs()
+    validate(xr.open_zarr(write_store(ds, tmp_path / "s.zarr")))
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda ds: ds.drop_vars("work"), r"^work: missing \(signed work of the force on the tool, J\)$"),
+    (lambda ds: ds.assign(dt=ds.dt.astype(np.float32)), r"^dt: dtype float32, expected float64$"),
+    (lambda ds: ds.assign(energy=ds.energy.transpose("kind", ...)), r"^energy: dims \('kind', 'model'"),
+    (lambda ds: ds.assign(work=ds.work.assign_attrs(units="kJ")), r"^work: units 'kJ', expected 'J'$"),
+])
+def test_validate_names_what_is_wrong(change, message):
+    with pytest.raises(ValueError, match=message):
+        validate(change(seed_dataset()))
+
+
+def test_empty_results_are_not_computed_in_every_variable():
+    res = empty_results(4, n_point=3)
+    assert set(res) == set(VARIABLES)
+    assert res["energy_point"].shape == (4, 3, 3) and res["status"].dtype == np.int8
+    assert np.all(res["status"] == -1) and np.all(np.isnan(res["work"]))
+
+
+def test_amplitude_scaling_follows_each_variables_power():
+    ds = hte_sweep.simulate(directions="z", amplitude=[100.0], duration=0.5)
+    results = {name: ds[name].values for name in VARIABLES}
+    scaled = scale_to_amplitudes(results, np.array([0.0, 100.0, 300.0]), 100.0)
+    for name, var in VARIABLES.items():
+        at = [scaled[name].take(k, axis=GRID_DIMS.index("amplitude")) for k in range(3)]
+        np.testing.assert_array_equal(at[1], results[name].take(0, axis=3))
+        if var.amplitude_power == 2:
+            np.testing.assert_allclose(at[2], 9 * at[1], rtol=1e-15)
+            assert np.all((at[0] == 0) | np.isnan(at[1]))  # NaN: the padding of the point axis
+        else:
+            np.testing.assert_array_equal(at[2], at[1])
+    assert np.all(scaled["balance_residual"].take(0, axis=3) == 0.0)
+
+
+def test_a_name_is_registered_once():
+    with pytest.raises(ValueError, match="'work' is registered already"):
+        register(Variable("work", (), np.float64, "J", "again", "again"))
