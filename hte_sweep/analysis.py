@@ -76,7 +76,7 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     """D_K = E(numerator) / E(denominator) * 100 [%], lazily on a dask-backed dataset.
 
     The result has the dataset's dims without ``model``: direction,
-    frequency, amplitude, tool_mass, kind. Besides the three kinds per
+    forcing, frequency, amplitude, tool_mass, kind. Besides the three kinds per
     direction it holds, as in :func:`energy_with_sums`:
 
     - ``kind="all"``: D_K of the energy input of a direction;
@@ -90,7 +90,7 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
     >>> d = dk(ds)
     >>> d.dims
-    ('direction', 'frequency', 'amplitude', 'tool_mass', 'kind')
+    ('direction', 'forcing', 'frequency', 'amplitude', 'tool_mass', 'kind')
     >>> [round(v, 2) for v in d.sel(direction="z").squeeze().values.tolist()]
     [97.81, 148.64, 401.89, 184.94]
     """
@@ -232,7 +232,7 @@ def select_point(ds, **at: float):
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", amplitude=[100.0, 200.0], integrator="harmonic")
     >>> select_point(ds, amplitude=100).energy.dims
-    ('model', 'direction', 'kind')
+    ('model', 'direction', 'forcing', 'kind')
     """
     return ds.sel(grid_point(ds, **at))
 
@@ -244,7 +244,7 @@ def cases_with_status(ds: xr.Dataset, code: int) -> pd.DataFrame:
     >>> ds = hte_sweep.simulate(directions=["y", "z"], integrator="harmonic")
     >>> ds["status"].loc[{"model": "iso10068_2012_model2", "direction": "z"}] = STATUS_NOT_COMPUTED
     >>> cases_with_status(ds, STATUS_NOT_COMPUTED).to_dict("records")
-    [{'model': 'iso10068_2012_model2', 'direction': 'z', 'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}]
+    [{'model': 'iso10068_2012_model2', 'direction': 'z', 'forcing': 'sine', 'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}]
     """
     status = ds["status"].transpose(*GRID_DIMS)
     flat = np.flatnonzero(np.asarray((status == code).values))
@@ -270,9 +270,11 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     'iso10068_2012_model1 y at 30 Hz/200 N/5 kg; iso10068_2012_model2 y, z at all 2 grid points'
     """
     n_grid = int(np.prod([ds.sizes[d] for d in NUMERIC_DIMS]))
+    by = ["model", "direction"] + (["forcing"] if ds.sizes.get("forcing", 1) > 1 else [])
     whole, parts = {}, []
     listed = 0
-    for (model, direction), group in cases.groupby(["model", "direction"], sort=False):
+    for key, group in cases.groupby(by, sort=False):
+        model, direction = key[0], " ".join(key[1:])
         if len(group) == n_grid:
             whole.setdefault(model, []).append(direction)
             continue

@@ -8,10 +8,10 @@ Cartesian product in C order over :data:`GRID_DIMS`.
 >>> grid = Grid(models=("iso10068_2012_model1",), directions=("x", "z"),
 ...             frequency=[30.0], amplitude=[100.0, 200.0], tool_mass=[5.0])
 >>> grid.shape
-(1, 2, 1, 2, 1)
+(1, 2, 1, 1, 2, 1)
 >>> cases = grid.cases()
->>> cases.direction.tolist(), cases.amplitude.tolist()
-(['x', 'x', 'z', 'z'], [100.0, 200.0, 100.0, 200.0])
+>>> cases.direction.tolist(), cases.amplitude.tolist(), cases.forcing[0].name
+(['x', 'x', 'z', 'z'], [100.0, 200.0, 100.0, 200.0], 'sine')
 """
 
 from __future__ import annotations
@@ -21,8 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRID_DIMS = ("model", "direction", "frequency", "amplitude", "tool_mass")
+from .forcing import SINE, Forcing
+
+GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
 NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
+LABEL_DIMS = ("model", "direction", "forcing")
 
 
 def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
@@ -61,19 +64,25 @@ class Grid:
     frequency: np.ndarray
     amplitude: np.ndarray
     tool_mass: np.ndarray
+    forcings: tuple[Forcing, ...]
 
-    def __init__(self, models, directions, frequency, amplitude, tool_mass):
+    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,)):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
         object.__setattr__(self, "frequency", _axis("frequency", frequency))
         object.__setattr__(self, "amplitude", _axis("amplitude", amplitude, allow_zero=True))
         object.__setattr__(self, "tool_mass", _axis("tool_mass", tool_mass))
+        forcings = tuple(forcings)
+        _labels("forcing", [f.name for f in forcings])
+        object.__setattr__(self, "forcings", forcings)
 
     @property
     def axes(self) -> dict[str, np.ndarray]:
+        """The coordinate values of every grid dim (the forcings by name)."""
         return {
             "model": np.array(self.models, dtype=object),
             "direction": np.array(self.directions, dtype=object),
+            "forcing": np.array([f.name for f in self.forcings], dtype=object),
             "frequency": self.frequency,
             "amplitude": self.amplitude,
             "tool_mass": self.tool_mass,
@@ -91,16 +100,20 @@ class Grid:
         """Cases of the grid, all of them or those at flat C-order ``index``."""
         flat = np.arange(self.size) if index is None else np.asarray(index, dtype=np.int64)
         sub = np.unravel_index(flat, self.shape)
-        axes = list(self.axes.values())
-        return Cases(*(axes[d][sub[d]] for d in range(len(GRID_DIMS))))
+        axes = self.axes
+        axes["forcing"] = np.empty(len(self.forcings), dtype=object)
+        axes["forcing"][:] = self.forcings
+        return Cases(*(axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)))
 
 
 @dataclass(frozen=True)
 class Cases:
-    """One entry per case: model and direction names, frequency [Hz], amplitude [N], tool mass [kg]."""
+    """One entry per case: model and direction names, the forcing (a :class:`~hte_sweep.forcing.Forcing`),
+    frequency [Hz], amplitude [N], tool mass [kg]."""
 
     model: np.ndarray
     direction: np.ndarray
+    forcing: np.ndarray
     frequency: np.ndarray
     amplitude: np.ndarray
     tool_mass: np.ndarray

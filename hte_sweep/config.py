@@ -4,8 +4,8 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
 ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
-``integrator``, ``dt``, ``check_stability``, ``output``, ``cluster``,
-``batch_size``. The pydantic models here check the keys and the forms of
+``integrator``, ``dt``, ``check_stability``, ``forcing``, ``output``,
+``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
 their values; what the values mean is checked where ``simulate()`` checks
 it too, by :func:`hte_sweep.study.build`. Every problem is raised as one
 ``ValueError("<key>: <what is wrong>")`` before anything runs or is
@@ -157,6 +157,7 @@ class Config(_Strict):
     integrator: Any = integrators.DEFAULT
     dt: Any = "auto"
     check_stability: Any = True
+    forcing: Any = None
     output: Annotated[str, Field(min_length=1)] | None = None
     cluster: Cluster = Cluster()
     batch_size: Count = DEFAULT_BATCH_SIZE
@@ -234,7 +235,8 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
     spec = study.build(config.models, config.directions,
                        *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
                        duration=config.duration, integrator=config.integrator, dt=config.dt,
-                       check_stability=config.check_stability, library=lib)
+                       check_stability=config.check_stability, forcing=config.forcing, base=base,
+                       library=lib)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
@@ -243,6 +245,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
         "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
         "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
+        "forcing": {w.name: w.definition() for w in grid.forcings},
         "hte_sweep_version": __version__,
     }
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()

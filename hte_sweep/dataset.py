@@ -10,6 +10,7 @@ Both follow the registry of :mod:`hte_sweep.variables`.
 
 from __future__ import annotations
 
+import json
 from datetime import datetime, timezone
 
 import numpy as np
@@ -21,6 +22,8 @@ from .variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 COORD_ATTRS = {
     "model": {"long_name": "human-tool model"},
     "direction": {"long_name": "direction of vibration"},
+    "forcing": {"long_name": "forcing waveform",
+                "description": "each waveform's components are in the dataset attribute forcing_components"},
     "frequency": {"units": "Hz", "long_name": "forcing frequency"},
     "amplitude": {"units": "N", "long_name": "force amplitude F0"},
     "tool_mass": {"units": "kg", "long_name": "tool mass"},
@@ -40,7 +43,13 @@ def _coords(grid: Grid, n_point: int) -> dict:
     return {d: (d, v, COORD_ATTRS[d]) for d, v in values.items()}
 
 
-def dataset_attrs(integrator: str, duration: float, **extra) -> dict:
+def forcing_components(grid: Grid) -> str:
+    """Every waveform's definition, as JSON: ``{name: {"components": [{ratio|hz, amplitude, phase}]}}``
+    (phase in degrees)."""
+    return json.dumps({f.name: f.definition() for f in grid.forcings})
+
+
+def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict:
     from . import __version__
 
     attrs = {
@@ -48,6 +57,7 @@ def dataset_attrs(integrator: str, duration: float, **extra) -> dict:
         "integrator": integrator,
         "duration": float(duration),
         "duration_units": "s",
+        "forcing_components": forcing_components(grid),
         "hte_sweep_version": __version__,
         "status_codes": "; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

@@ -58,7 +58,8 @@ def compile_kernels(study: Study) -> None:
     for model in study.grid.models:
         for direction in study.grid.directions:
             chain = study.library.chain(model, direction)
-            codegen.kernel(study.integrator, study.forcing, chain.n_points, chain.force_point)
+            for forcing in study.grid.forcings:
+                codegen.kernel(study.integrator, forcing, chain.n_points, chain.force_point)
 
 
 def compute(study: Study, cases: Cases | None = None, steps: np.ndarray | None = None,
@@ -76,23 +77,26 @@ def compute(study: Study, cases: Cases | None = None, steps: np.ndarray | None =
     method = study.integrator
     if isinstance(method, SteadyState):
         for n, system in enumerate(systems):
-            out = method.energies(system, study.forcing, float(cases.frequency[n]), float(cases.amplitude[n]),
+            out = method.energies(system, cases.forcing[n], float(cases.frequency[n]), float(cases.amplitude[n]),
                                   study.duration)
             _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
     else:
-        groups: dict[tuple[int, int, int], list[int]] = {}
+        # Lanes of one kernel call share the point count, force point, the forcing's kernel and the step.
+        groups: dict[tuple, list[int]] = {}
         for n, system in enumerate(systems):
-            groups.setdefault((system.n_points, system.force_point, int(steps[n])), []).append(n)
+            key = (system.n_points, system.force_point, cases.forcing[n].kernel_key(), int(steps[n]))
+            groups.setdefault(key, []).append(n)
         runs, members = [], []
-        for (p, fp, n_steps), idx in groups.items():
+        for (p, fp, _, n_steps), idx in groups.items():
             h = study.duration / n_steps
             group = [systems[n] for n in idx]
-            par = lanes.pack(method, study.forcing, group, cases.frequency[idx], cases.amplitude[idx], h)
-            runs.append(lanes.Run(method, study.forcing, par, p, fp, h, n_steps))
+            par = lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx], cases.amplitude[idx], h)
+            runs.append(lanes.Run(method, cases.forcing[idx[0]], par, p, fp, h, n_steps))
             members.append((idx, group))
         for run, (idx, group), state in zip(runs, members, lanes.advance_many(runs, threads)):
-            force, dforce = study.forcing.end_force(state, lanes.parameter_rows(run))
-            out = energy.finish(state, group, force, dforce, run.dt)
+            params = lanes.parameter_rows(run)
+            force, dforce = run.forcing.end_force(state, params)
+            out = energy.finish(state, group, force, dforce, run.dt, run.forcing.start_force(params))
             out["dt"] = np.full(len(idx), run.dt)
             _store(res, idx, out)
     _finish(res, CaseBlock(study, cases, systems))

@@ -11,7 +11,12 @@ Figures are drawn on Agg canvases (no display, no pyplot state):
 3. ``dk_vs_frequency_*``: D_K versus frequency, a panel per direction, a line
    per kind, one figure per (amplitude, tool mass);
 4. ``energy_vs_frequency_*``: energy per kind versus frequency, one figure per
-   model and (amplitude, tool mass).
+   model and (amplitude, tool mass);
+5. ``dk_input_by_forcing_*`` (with several waveforms): D_K of the energy input
+   per direction and of the total, grouped bars per waveform.
+
+With several waveforms every figure of 1-4 comes once per waveform, its file
+name tagged with the waveform's name.
 
 A value axis is logarithmic when the values span more than a factor of
 :data:`LOG_SCALE_SPAN` (D_K of elasticity can be 90 times that of inertia),
@@ -251,19 +256,59 @@ def _pair_tag(pairs, numerator: str, denominator: str) -> str:
     return f"_{numerator}_over_{denominator}" if len(pairs) > 1 else ""
 
 
+def _forcings(ds: xr.Dataset) -> list[tuple[str, str, str]]:
+    """(name, subtitle text, file-name tag) of every waveform; the text and tag are empty with one."""
+    names = [str(f) for f in ds.indexes["forcing"]]
+    if len(names) == 1:
+        return [(names[0], "", "")]
+    return [(name, f"forcing {name}; ", f"_{name}") for name in names]
+
+
+def dk_by_forcing_figure(dk_point: xr.DataArray, subtitle: str) -> Figure:
+    """Figure 5: grouped bars of D_K [%] of the energy input per waveform (groups) and direction (bars).
+
+    ``dk_point`` has dims (forcing, direction, kind).
+    """
+    values = dk_point.sel(kind=ALL_KINDS)
+    forcings = [str(f) for f in values.forcing.values]
+    directions = [str(d) for d in values.direction.values]
+    figure = _new_figure(BAR_FIGSIZE)
+    ax = figure.add_subplot()
+    width = 0.8 / len(directions)
+    centers = np.arange(len(forcings))
+    for i, direction in enumerate(directions):
+        _bars(ax, centers + (i - (len(directions) - 1) / 2) * width, values.sel(direction=direction).values,
+              width, color=DIRECTION_COLORS.get(direction, "tab:gray"),
+              label=direction if direction != TOTAL_DIRECTION else "total (sum)")
+    _finish_value_axis(ax, values.values, DK_LABEL, reference=100.0)
+    ax.set_xticks(centers, forcings)
+    ax.set_xlabel("forcing waveform")
+    figure.legend(handles=ax.get_legend_handles_labels()[0] + [Line2D([], [], **REFERENCE_STYLE)],
+                  labels=[d if d != TOTAL_DIRECTION else "total (sum)" for d in directions]
+                  + ["100 % (equal energy)"], fontsize=8, loc="outside lower center", ncols=len(directions) + 1)
+    ax.set_title(f"$D_K$ of the energy input per waveform and direction\n{subtitle}", fontsize=10)
+    return figure
+
+
 def _bar_figures(ds: xr.Dataset, out_dir: Path, pairs, point: dict[str, float], notes: list[str]) -> list[Path]:
     at_point = ds[["energy", "status"]].sel(point).compute()
     files = []
     for numerator, denominator in pairs:
-        values = dk(at_point, numerator, denominator).transpose("direction", "kind")
-        if not _has_data(values.values):
-            notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases at "
-                         f"{point_label(point)}")
-            continue
-        subtitle = f"{_pair_text(numerator, denominator)}; {_point_text(point)}"
-        stem = f"{_pair_tag(pairs, numerator, denominator)}_{_point_tag(point)}"
-        files += _save(dk_by_kind_figure(values, subtitle), out_dir, f"dk_by_kind{stem}")
-        files += _save(dk_input_figure(values, subtitle), out_dir, f"dk_input{stem}")
+        by_forcing = dk(at_point, numerator, denominator).transpose("forcing", "direction", "kind")
+        for forcing, text, tag in _forcings(ds):
+            values = by_forcing.sel(forcing=forcing)
+            if not _has_data(values.values):
+                notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases at "
+                             f"{text}{point_label(point)}")
+                continue
+            subtitle = f"{_pair_text(numerator, denominator)}; {text}{_point_text(point)}"
+            stem = f"{_pair_tag(pairs, numerator, denominator)}{tag}_{_point_tag(point)}"
+            files += _save(dk_by_kind_figure(values, subtitle), out_dir, f"dk_by_kind{stem}")
+            files += _save(dk_input_figure(values, subtitle), out_dir, f"dk_input{stem}")
+        if ds.sizes["forcing"] > 1 and _has_data(by_forcing.values):
+            subtitle = f"{_pair_text(numerator, denominator)}; {_point_text(point)}"
+            stem = f"{_pair_tag(pairs, numerator, denominator)}_{_point_tag(point)}"
+            files += _save(dk_by_forcing_figure(by_forcing, subtitle), out_dir, f"dk_input_by_forcing{stem}")
     return files
 
 
@@ -271,26 +316,28 @@ def _frequency_figures(ds: xr.Dataset, out_dir: Path, pairs, where: dict[str, fl
                        notes: list[str]) -> list[Path]:
     """Figures 3 and 4 at one (amplitude, tool_mass)."""
     sub = ds[["energy", "status"]].sel(where).compute()
-    tag, where_text = _point_tag(where), _point_text(where)
     files = []
-    for numerator, denominator in pairs:
-        values = dk(sub, numerator, denominator).transpose("direction", "frequency", "kind")
-        if not _has_data(values.values):
-            notes.append(f"D_K versus frequency at {point_label(where)} skipped: no computed cases")
-            continue
-        figure = dk_frequency_figure(values, f"{_pair_text(numerator, denominator)}; {where_text}")
-        files += _save(figure, out_dir, f"dk_vs_frequency{_pair_tag(pairs, numerator, denominator)}_{tag}")
-    energy = energy_with_sums(sub)
     duration = ds.attrs.get("duration")
     run = f", T = {duration:g} s" if isinstance(duration, (int, float)) else ""
-    for model in (str(m) for m in ds.indexes["model"]):
-        values = energy.sel(model=model).transpose("direction", "frequency", "kind")
-        if not _has_data(values.values):
-            notes.append(f"energy versus frequency of {model} at {point_label(where)} skipped: "
-                         "no computed cases")
-            continue
-        figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
-        files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
+    for forcing, text, forcing_tag in _forcings(ds):
+        one = sub.sel(forcing=forcing)
+        tag, where_text = f"{forcing_tag.lstrip('_')}_{_point_tag(where)}".lstrip("_"), text + _point_text(where)
+        for numerator, denominator in pairs:
+            values = dk(one, numerator, denominator).transpose("direction", "frequency", "kind")
+            if not _has_data(values.values):
+                notes.append(f"D_K versus frequency at {text}{point_label(where)} skipped: no computed cases")
+                continue
+            figure = dk_frequency_figure(values, f"{_pair_text(numerator, denominator)}; {where_text}")
+            files += _save(figure, out_dir, f"dk_vs_frequency{_pair_tag(pairs, numerator, denominator)}_{tag}")
+        energy = energy_with_sums(one)
+        for model in (str(m) for m in ds.indexes["model"]):
+            values = energy.sel(model=model).transpose("direction", "frequency", "kind")
+            if not _has_data(values.values):
+                notes.append(f"energy versus frequency of {model} at {text}{point_label(where)} skipped: "
+                             "no computed cases")
+                continue
+            figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
+            files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
     return files
 
 

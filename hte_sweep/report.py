@@ -2,16 +2,18 @@
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
-For every pair of models (see :func:`hte_sweep.analysis.model_pairs`):
-Table 1, the energies [J] of inertia, dissipation and elasticity per model
-and direction, with the energy input of each direction (the sum of the
-three kinds) and the totals over directions; Table 2, D_K [%] per kind and
-direction, per direction (energy input) and of the total energy input.
+For every waveform of the forcing and every pair of models (see
+:func:`hte_sweep.analysis.model_pairs`): Table 1, the energies [J] of
+inertia, dissipation and elasticity per model and direction, with the
+energy input of each direction (the sum of the three kinds) and the totals
+over directions; Table 2, D_K [%] per kind and direction, per direction
+(energy input) and of the total energy input. With several waveforms, a
+last table compares D_K of the energy input across them.
 
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")
 >>> report = build_report(ds)
->>> round(report.dk[0].values.sel(direction="total", kind="all").item(), 2)
+>>> round(report.dk[0].values.sel(forcing="sine", direction="total", kind="all").item(), 2)
 146.85
 >>> print(render(report, "text").splitlines()[-3])
 total            98.42           146.31          346.25     146.85
@@ -43,7 +45,7 @@ FOOTNOTE = ("input = inertia + dissipation + elasticity (kind 'all'); "
 
 @dataclass
 class PairDK:
-    """D_K [%] of one pair of models at the report's grid point, dims (direction, kind)."""
+    """D_K [%] of one pair of models at the report's grid point, dims (forcing, direction, kind)."""
 
     numerator: str
     denominator: str
@@ -52,7 +54,7 @@ class PairDK:
 
 @dataclass
 class Report:
-    """Numbers of a report, computed; ``energy`` has dims (model, direction, kind) [J]."""
+    """Numbers of a report, computed; ``energy`` has dims (forcing, model, direction, kind) [J]."""
 
     source: str
     point: dict[str, float]
@@ -60,6 +62,17 @@ class Report:
     energy: xr.DataArray
     dk: list[PairDK] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    waveforms: dict[str, str] = field(default_factory=dict)  # forcing name -> its definition in words
+
+    @property
+    def forcings(self) -> list[str]:
+        return [str(f) for f in self.energy.forcing.values]
+
+    def waveform(self, forcing: str) -> "Report":
+        """The report of one waveform (dims without ``forcing``)."""
+        return Report(self.source, self.point, self.attrs, self.energy.sel(forcing=forcing),
+                      [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
+                      self.notes, self.waveforms)
 
 
 def build_report(ds: xr.Dataset, source: str = "", **at: float) -> Report:
@@ -69,14 +82,40 @@ def build_report(ds: xr.Dataset, source: str = "", **at: float) -> Report:
     """
     point = grid_point(ds, **at)
     at_point = ds.sel(point)
-    energy = energy_with_sums(at_point).transpose("model", "direction", "kind").compute()
-    pairs = [PairDK(num, den, dk(at_point, num, den).transpose("direction", "kind").compute())
+    energy = energy_with_sums(at_point).transpose("forcing", "model", "direction", "kind").compute()
+    pairs = [PairDK(num, den, dk(at_point, num, den).transpose("forcing", "direction", "kind").compute())
              for num, den in model_pairs(ds)]
     notes = status_notes(ds)
     if not pairs:
         notes.append("D_K needs two models; the store has one")
     attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
-    return Report(source, point, attrs, energy, pairs, notes)
+    waveforms = waveform_texts(ds)
+    return Report(source, point, attrs, energy, pairs, notes, waveforms)
+
+
+def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
+    """Each waveform of ``ds`` in words, from the dataset's ``forcing_components`` attribute.
+
+    >>> import hte_sweep
+    >>> waveform_texts(hte_sweep.simulate(directions="z", integrator="harmonic"))
+    {'sine': 'F0 sin(2 pi f t)'}
+    """
+    definitions = json.loads(ds.attrs.get("forcing_components", "{}"))
+    texts = {}
+    for name in (str(f) for f in ds.indexes["forcing"]):
+        components = definitions.get(name, {}).get("components")
+        if not components:
+            texts[name] = "(definition not recorded)"
+            continue
+        terms = []
+        for c in components:
+            freq = f"{c['ratio']:g} f" if "ratio" in c else f"{c['hz']:g} Hz"
+            freq = "f" if freq == "1 f" else freq
+            amp = "" if c["amplitude"] == 1 else f"{c['amplitude']:g} "
+            phase = f" + {c['phase']:g} deg" if c["phase"] else ""
+            terms.append(f"{amp}sin(2 pi {freq} t{phase})")
+        texts[name] = "F0 " + (terms[0] if len(terms) == 1 else "(" + " + ".join(terms) + ")")
+    return texts
 
 
 def render(report: Report, output_format: str = "text") -> str:
@@ -130,11 +169,25 @@ def _dk_title(pair: PairDK) -> str:
 
 
 def _sections(report: Report):
-    """(title, header, rows) of every table in order."""
-    for i, models in enumerate(_table_models(report)):
-        yield (f"Table 1. Energy [J]: {' and '.join(models)}", *_energy_rows(report, models))
-        if report.dk:
-            yield (f"Table 2. {_dk_title(report.dk[i])}", *_dk_rows(report.dk[i]))
+    """(title, header, rows) of every table in order: per waveform, then their comparison."""
+    several = len(report.forcings) > 1
+    for forcing in report.forcings:
+        one = report.waveform(forcing)
+        suffix = f" (forcing {forcing})" if several else ""
+        for i, models in enumerate(_table_models(one)):
+            yield (f"Table 1. Energy [J]: {' and '.join(models)}{suffix}", *_energy_rows(one, models))
+            if one.dk:
+                yield (f"Table 2. {_dk_title(one.dk[i])}{suffix}", *_dk_rows(one.dk[i]))
+    if several:
+        for pair in report.dk:
+            yield (f"Table 3. {_dk_title(pair)}, energy input per waveform", *_waveform_rows(pair))
+
+
+def _waveform_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
+    values = pair.values.sel(kind=ALL_KINDS)
+    header = ["forcing"] + [f"{d} [%]" for d in values.direction.values]
+    rows = [[str(f)] + [_number(v, 2) for v in values.sel(forcing=f).values] for f in values.forcing.values]
+    return header, rows
 
 
 def _run_lines(report: Report) -> list[tuple[str, str]]:
@@ -142,7 +195,8 @@ def _run_lines(report: Report) -> list[tuple[str, str]]:
     run = ", ".join(f"{k} {v:g} s" if k == "duration" and isinstance(v, (int, float)) else f"{k} {v}"
                     for k, v in report.attrs.items())
     return [("Store", report.source + (f" ({run})" if run else "")),
-            ("Grid point", point_label(report.point))]
+            ("Grid point", point_label(report.point)),
+            ("Forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items()))]
 
 
 def _label_columns(header: list[str]) -> int:
@@ -189,21 +243,23 @@ def _render_csv(report: Report) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     point_columns = [f"{report.point[d]:g}" for d in NUMERIC_DIMS]
-    writer.writerow(["table", "model", "denominator", "direction", "kind", "value", "units",
+    writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units",
                      *NUMERIC_DIMS])
     energy = report.energy
-    for model in energy.model.values:
-        for direction in energy.direction.values:
-            for kind in energy.kind.values:
-                value = energy.sel(model=model, direction=direction, kind=kind).item()
-                writer.writerow(["energy", model, "", direction, kind, _csv_value(value), "J",
-                                 *point_columns])
-    for pair in report.dk:
-        for direction in pair.values.direction.values:
-            for kind in pair.values.kind.values:
-                value = pair.values.sel(direction=direction, kind=kind).item()
-                writer.writerow(["dk", pair.numerator, pair.denominator, direction, kind,
-                                 _csv_value(value), "%", *point_columns])
+    for forcing in report.forcings:
+        for model in energy.model.values:
+            for direction in energy.direction.values:
+                for kind in energy.kind.values:
+                    value = energy.sel(forcing=forcing, model=model, direction=direction, kind=kind).item()
+                    writer.writerow(["energy", forcing, model, "", direction, kind, _csv_value(value), "J",
+                                     *point_columns])
+    for forcing in report.forcings:
+        for pair in report.dk:
+            for direction in pair.values.direction.values:
+                for kind in pair.values.kind.values:
+                    value = pair.values.sel(forcing=forcing, direction=direction, kind=kind).item()
+                    writer.writerow(["dk", forcing, pair.numerator, pair.denominator, direction, kind,
+                                     _csv_value(value), "%", *point_columns])
     return buffer.getvalue()
 
 
@@ -222,9 +278,11 @@ def _render_json(report: Report) -> str:
         "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%"},
         "kinds": {ALL_KINDS: "inertia + dissipation + elasticity (energy input)"},
         "directions": {TOTAL_DIRECTION: "sum over the directions"},
-        "energy": {str(m): _nested(report.energy.sel(model=m)) for m in report.energy.model.values},
-        "dk": [{"numerator": p.numerator, "denominator": p.denominator, "values": _nested(p.values)}
-               for p in report.dk],
+        "forcing": report.forcings,
+        "energy": {f: {str(m): _nested(report.energy.sel(forcing=f, model=m)) for m in report.energy.model.values}
+                   for f in report.forcings},
+        "dk": [{"forcing": f, "numerator": p.numerator, "denominator": p.denominator,
+                "values": _nested(p.values.sel(forcing=f))} for f in report.forcings for p in report.dk],
         "notes": report.notes,
     }
     return json.dumps(document, indent=2) + "\n"

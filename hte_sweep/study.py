@@ -13,7 +13,7 @@ planning them again.
 >>> study = build(models="iso10068_2012_model1", directions="z", frequency=[30.0, 60.0],
 ...               amplitude=200.0, tool_mass=5.0, duration=1.0)
 >>> study.grid.shape, study.integrator.name
-((1, 1, 2, 1, 1), 'rk4')
+((1, 1, 1, 2, 1, 1), 'rk4')
 >>> study.case_steps().tolist()  # 128 steps per period, rounded up to a preferred number
 [4000, 8000]
 """
@@ -22,13 +22,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
+from . import forcing as forcings
 from . import integrators
 from .cases import GRID_DIMS, Cases, Grid
-from .forcing import SINE, Forcing
-from .integrators import MIN_STEPS_PER_PERIOD, TimeStepping
+from .forcing import MAX_HARMONIC
+from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
 from .models import DIRECTIONS, ModelLibrary, library as load_library
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
@@ -76,7 +78,6 @@ class Study:
     grid: Grid
     library: ModelLibrary
     integrator: integrators.Integrator
-    forcing: Forcing
     duration: float
     dt: str | float  # the setting: "auto" or seconds
     check_stability: bool
@@ -95,7 +96,8 @@ class Study:
         """Point count of every case's chain, grid shape (a broadcast view)."""
         per_chain = np.array([[self.library.chain(m, d).n_points for d in self.grid.directions]
                               for m in self.grid.models])
-        return np.broadcast_to(per_chain[:, :, None, None, None], self.grid.shape)
+        return np.broadcast_to(per_chain.reshape(per_chain.shape + (1,) * (len(self.grid.shape) - 2)),
+                               self.grid.shape)
 
     def without_steps(self) -> "Study":
         """This study without its step table: what a sweep's worker needs besides its batch's steps."""
@@ -104,10 +106,15 @@ class Study:
 
 def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
           duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
-          forcing: Forcing = SINE, library: ModelLibrary | None = None) -> Study:
+          forcing=None, single_forcing: bool = False, base: Path = Path("."),
+          library: ModelLibrary | None = None) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
-    ``library`` replaces the models of ``model_files`` (a config has loaded them already).
+    ``forcing`` is a mapping of waveform names to definitions (README,
+    "Waveforms"; None: the sine alone); with ``single_forcing`` it may also
+    be one definition. Its files are found relative to ``base``.
+    ``library`` replaces the models of ``model_files`` (a config has loaded
+    them already).
     """
     method = integrators.get(integrator)
     duration = check_duration(duration)
@@ -115,7 +122,8 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     if not isinstance(check_stability, bool):
         raise ValueError(f"check_stability: expected true or false, got {check_stability!r}")
     lib = library if library is not None else load_library(model_files)
-    grid = Grid(models, directions, frequency, amplitude, tool_mass)
+    waveforms = forcings.parse(forcing, base, single=single_forcing)
+    grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
     if grid.size > MAX_CASES:
         raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
                          f"a sweep holds at most {MAX_CASES:,}")
@@ -126,9 +134,33 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
             if d not in DIRECTIONS:
                 raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
             lib.chain(m, d)
+    if isinstance(method, SteadyState):
+        _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
-    study = Study(grid, lib, method, forcing, duration, dt, check_stability, n_point, None)
+    study = Study(grid, lib, method, duration, dt, check_stability, n_point, None)
     return replace(study, steps=plan_steps(study))
+
+
+def _check_periodic(grid: Grid, method) -> None:
+    """A steady-state method needs every force periodic: components at multiples of one fundamental."""
+    for waveform in grid.forcings:
+        for f in grid.frequency:
+            if waveform.harmonics(float(f)) is None:
+                raise ValueError(
+                    f"forcing.{waveform.name}: its components have no common period at frequency {f:g} Hz "
+                    f"(their frequencies are not whole multiples, at most {MAX_HARMONIC}, of one fundamental); "
+                    f"integrator {method.name} needs a periodic force: use a time-stepping integrator")
+
+
+def _highest(grid: Grid):
+    """The highest forcing frequency of every (forcing, frequency), and where the highest of all is."""
+    table = np.array([np.atleast_1d(w.highest_frequency(grid.frequency)) for w in grid.forcings], dtype=float)
+    w, f = np.unravel_index(int(np.argmax(table)), table.shape)
+    waveform, fundamental = grid.forcings[w], float(grid.frequency[f])
+    component_freqs = [float(c) for c, _ in waveform.steady_components(fundamental, 1.0)]
+    k = int(np.argmax(component_freqs))
+    where = f" (forcing {waveform.name}, component {k + 1})" if len(component_freqs) > 1 else ""
+    return table, float(table.max()), where
 
 
 def plan_steps(study: Study) -> np.ndarray:
@@ -141,13 +173,12 @@ def plan_steps(study: Study) -> np.ndarray:
     stability region.
     """
     grid, method, dt = study.grid, study.integrator, study.dt
-    highest = np.asarray(study.forcing.highest_frequency(grid.frequency), dtype=float)
+    highest, top, where = _highest(grid)
     if dt != "auto" and isinstance(method, TimeStepping):
-        top = float(highest.max())
         per_period = 1.0 / (dt * top)
         if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
             raise ValueError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
-                             f"highest frequency; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
+                             f"highest frequency{where}; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
                              f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * top):.4g} s)")
     shape = list(grid.shape)
     shape[AMPLITUDE_AXIS] = 1
@@ -165,5 +196,5 @@ def plan_steps(study: Study) -> np.ndarray:
                             f"dt: {dt:g} s is outside the stability region of {method.name} for model "
                             f"{chain.model}, direction {direction}, tool_mass {tool_mass:g} kg; the largest "
                             f"stable dt is {limit:.4g} s")
-                steps[i, j, :, 0, k] = n
+                steps[i, j, :, :, 0, k] = n
     return steps

@@ -25,7 +25,7 @@ def test_dk_is_exported_and_labelled(seed):
     d = dk(seed)
     assert d.name == "dk" and d.attrs["units"] == "%"
     assert MODEL2 in d.attrs["long_name"] and MODEL1 in d.attrs["long_name"]
-    assert d.dims == ("direction", "frequency", "amplitude", "tool_mass", "kind")
+    assert d.dims == ("direction", "forcing", "frequency", "amplitude", "tool_mass", "kind")
     assert d.direction.values.tolist() == ["x", "y", "z", "total"]
     assert d.kind.values.tolist() == KINDS3 + ["all"]
 
@@ -54,7 +54,7 @@ def test_dk_stays_lazy_on_a_store_and_matches_memory(tmp_path, seed):
     assert isinstance(energy_with_sums(ds).data, dask.array.Array)
     at_30 = select_point(d, frequency=30)
     assert isinstance(at_30.data, dask.array.Array)
-    np.testing.assert_allclose(at_30.values, dk(seed).squeeze().values, rtol=1e-14)
+    np.testing.assert_allclose(at_30.squeeze().values, dk(seed).squeeze().values, rtol=1e-14)
 
 
 def test_dk_is_nan_without_warning_where_the_denominator_is_zero():
@@ -77,7 +77,8 @@ def test_missing_cases_stay_out_of_every_sum(seed):
     ds = mark_not_computed(seed, model=MODEL2, direction="z")
     missing = missing_cases(ds)
     assert missing.to_dict("records") == [
-        {"model": MODEL2, "direction": "z", "frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0}]
+        {"model": MODEL2, "direction": "z", "forcing": "sine", "frequency": 30.0, "amplitude": 200.0,
+         "tool_mass": 5.0}]
     e = energy_with_sums(ds).squeeze()
     assert np.isnan(e.sel(model=MODEL2, direction="z")).all()
     assert np.isnan(e.sel(model=MODEL2, direction="total")).all()
@@ -124,7 +125,7 @@ def test_grid_point_defaults_matches_nearest_and_lists_choices():
     with pytest.raises(ValueError, match="^mass: not a grid dimension here"):
         grid_point(ds, mass=5)
     sub = select_point(ds, frequency=10, amplitude=200)
-    assert sub.energy.dims == ("model", "direction", "kind") and float(sub.frequency) == 10.0
+    assert sub.energy.dims == ("model", "direction", "forcing", "kind") and float(sub.frequency) == 10.0
 
 
 def test_model_pairs_put_model2_over_model1_whatever_the_order():

@@ -11,11 +11,12 @@ from .conftest import MODEL1, MODEL2
 def test_simulate_returns_the_schema():
     ds = hte_sweep.simulate(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0, 60.0],
                             amplitude=200.0, tool_mass=[1.0, 5.0], duration=0.5)
-    assert dict(ds.sizes) == {"model": 2, "direction": 2, "frequency": 2, "amplitude": 1, "tool_mass": 2,
-                              "kind": 3, "point": 3}
+    assert dict(ds.sizes) == {"model": 2, "direction": 2, "forcing": 1, "frequency": 2, "amplitude": 1,
+                              "tool_mass": 2, "kind": 3, "point": 3}
+    assert ds.forcing.values.tolist() == ["sine"]
     assert ds.kind.values.tolist() == ["inertia", "dissipation", "elasticity"]
     assert ds.point.values.tolist() == [1, 2, 3]
-    assert ds.energy.dims == ("model", "direction", "frequency", "amplitude", "tool_mass", "kind")
+    assert ds.energy.dims == ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", "kind")
     assert ds.status.dtype == np.int8 and np.all(ds.status == 0)
     assert np.all(np.isnan(ds.energy_point.sel(model=MODEL1, point=3)))
     np.testing.assert_allclose(ds.energy, ds.energy_point.sum("point"))

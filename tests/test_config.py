@@ -36,7 +36,7 @@ def test_defaults():
     assert (c.integrator, c.dt, c.batch_size, c.model_files) == ("rk4", "auto", DEFAULT_BATCH_SIZE, [])
     assert (c.cluster.workers, c.cluster.threads_per_worker, c.cluster.address) == (None, None, None)
     assert sweep.output == Path("results/study.zarr")
-    assert sweep.grid.shape == (1, 1, 1, 1, 1)
+    assert sweep.grid.shape == (1, 1, 1, 1, 1, 1)
 
 
 @pytest.mark.parametrize("text, values", [
@@ -230,7 +230,7 @@ def test_validate_prints_cases_work_and_time(tmp_path):
     result = CliRunner().invoke(main, ["validate", str(config)])
     assert result.exit_code == 0, result.output
     out = result.stdout
-    assert "2 models x 3 directions x 1 frequency x 2 amplitudes x 1 tool mass = 12 cases" in out
+    assert "2 models x 3 directions x 1 waveform x 1 frequency x 2 amplitudes x 1 tool mass = 12 cases" in out
     steps = build([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5, duration=300.0).case_steps().sum()
     assert f"with amplitude scaling: 6 cases run, {steps:.3g} case-steps in 1 batch; about" in out
     assert f"without amplitude scaling: 12 cases run, {2 * steps:.3g} case-steps in 1 batch; about" in out

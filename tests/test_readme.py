@@ -23,7 +23,7 @@ def test_analysis_example_runs_on_a_store(tmp_path, monkeypatch, capsys):
     write_store(seed_dataset(frequency=[10.0, 30.0, 100.0]), Path("results") / "grid.zarr")
     exec(compile(code, "README.md (analysis)", "exec"), {})
     out = capsys.readouterr().out
-    assert "('direction', 'frequency', 'amplitude', 'tool_mass', 'kind')" in out
+    assert "('direction', 'forcing', 'frequency', 'amplitude', 'tool_mass', 'kind')" in out
     assert "146.85" in out  # D_K of the total energy input at the seed point
     assert "Empty DataFrame" in out  # no missing cases in a complete store
 

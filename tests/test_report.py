@@ -45,7 +45,8 @@ def test_json_energies_are_the_store_values_and_dk_their_ratio(seed_store, seed)
     doc = json.loads(result.stdout)
     assert doc["grid_point"] == {"frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0}
     assert doc["units"]["energy"] == "J" and doc["units"]["dk"] == "%" and doc["notes"] == []
-    energy = doc["energy"]
+    assert doc["forcing"] == ["sine"]
+    energy = doc["energy"]["sine"]
     for model in (MODEL1, MODEL2):
         for direction in "xyz":
             row = energy[model][direction]
@@ -56,7 +57,7 @@ def test_json_energies_are_the_store_values_and_dk_their_ratio(seed_store, seed)
             assert energy[model]["total"][kind] == pytest.approx(
                 sum(energy[model][d][kind] for d in "xyz"), rel=1e-14)
     (pair,) = doc["dk"]
-    assert (pair["numerator"], pair["denominator"]) == (MODEL2, MODEL1)
+    assert (pair["forcing"], pair["numerator"], pair["denominator"]) == ("sine", MODEL2, MODEL1)
     for direction in ["x", "y", "z", "total"]:
         for kind in KINDS3 + ["all"]:
             expected = 100 * energy[MODEL2][direction][kind] / energy[MODEL1][direction][kind]

@@ -116,8 +116,8 @@ def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_schedul
     assert "consolidated_metadata" in root
     ds = xr.open_zarr(sweep.output, consolidated=True)
     assert set(ds.data_vars) == set(VARIABLES)  # the completion flags stay in their own group
-    assert dict(ds.sizes) == {"model": 2, "direction": 2, "frequency": 2, "amplitude": 2, "tool_mass": 2,
-                              "kind": 3, "point": 3}
+    assert dict(ds.sizes) == {"model": 2, "direction": 2, "forcing": 1, "frequency": 2, "amplitude": 2,
+                              "tool_mass": 2, "kind": 3, "point": 3}
     for dim in ("frequency", "amplitude", "tool_mass"):
         assert ds[dim].values.tolist() == TINY_SWEEP[dim]
     assert ds.model.values.tolist() == TINY_SWEEP["models"] and ds.kind.values.tolist() == list(KINDS)
@@ -135,7 +135,7 @@ def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_schedul
 def test_readme_sweep_section_examples(write_config, dask_scheduler, tmp_path, monkeypatch, capsys):
     section = re.search(r"<!-- section: sweep -->(.*?)<!-- end section: sweep -->", README.read_text(), re.S)[1]
     (example_config,) = re.findall(r"```yaml\n(.*?)```", section, re.S)
-    assert parse(example_config, name="grid").grid.shape == (2, 3, 18, 4, 8)
+    assert parse(example_config, name="grid").grid.shape == (2, 3, 1, 18, 4, 8)
     monkeypatch.chdir(tmp_path)
     config = write_config("grid", output="results/grid.zarr")
     assert CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler]).exit_code == 0

@@ -87,7 +87,7 @@ def test_batches_tile_the_grid_in_chunk_aligned_boxes_of_bounded_work(batch_size
             assert lo % p.chunks[dim] == 0 and (hi % p.chunks[dim] == 0 or hi == size)
         one_chunk = all(hi - lo <= p.chunks[d] for d, lo, hi in zip(GRID_DIMS, b.start, b.stop))
         assert steps[region].sum() <= target or one_chunk
-        assert b.work * grid.shape[3] == steps[region].sum()  # one amplitude of four runs
+        assert b.work * grid.shape[GRID_DIMS.index("amplitude")] == steps[region].sum()  # one amplitude of four runs
     assert (cover == 1).all()
     unscaled = plan(grid, steps, batch_size, amplitude_scaling=False)
     assert [(b.start, b.stop) for b in unscaled.batches] == [(b.start, b.stop) for b in p.batches]
@@ -98,7 +98,7 @@ def test_many_tool_masses_are_split_into_chunks():
     grid = Grid(["m"], ["z"], [100.0], [1.0], np.arange(1.0, 65.0))
     p = plan(grid, np.full(grid.shape, 1000), batch_size=8, amplitude_scaling=False)
     assert p.chunks["tool_mass"] == 8
-    assert [(b.start[4], b.stop[4]) for b in p.batches] == [(k, k + 8) for k in range(0, 64, 8)]
+    assert [(b.start[-1], b.stop[-1]) for b in p.batches] == [(k, k + 8) for k in range(0, 64, 8)]
 
 
 # --- runs on the shared cluster -----------------------------------------------------
@@ -121,6 +121,7 @@ def test_amplitude_scaling_agrees_with_running_every_amplitude(write_config, das
     for name in ENERGIES:
         x, y = a[name].values, b[name].values
         # No force, no energy (NaN pads model 1's missing third point in both).
+        x, y = x.squeeze(2), y.squeeze(2)  # the one forcing
         assert np.nanmax(np.abs(x[:, :, :, 0])) == 0 and np.array_equal(x[:, :, :, 0], y[:, :, :, 0], equal_nan=True)
         assert x[:, :, :, 1].tobytes() == y[:, :, :, 1].tobytes()  # the reference amplitude is run as is
         finite = np.isfinite(y) & (y != 0)

@@ -65,10 +65,11 @@ class KernelBatch:
     AMPLITUDE = 200.0
     WINDOW = 0.2  # s: whole periods of every frequency above
 
-    def __init__(self, integrator: str, n_cases: int, dt: float = 1e-4):
+    def __init__(self, integrator: str, n_cases: int, dt: float = 1e-4, forcing=SINE):
         lib = builtin_library()
         self.integrator, self.n_cases, self.dt = integrator, n_cases, dt
         self.method = integrators.get(integrator)
+        self.forcing = forcing
         keys = [(self.DIRECTIONS[n % 3], self.TOOL_MASSES[n % 7], self.FREQUENCIES[n % 5])
                 for n in range(n_cases)]
         distinct = sorted(set(keys))
@@ -83,12 +84,12 @@ class KernelBatch:
         self.n_points = self.systems[0].n_points
         # Packing runs a matrix exponential per lane for "exact"; a batch has
         # at most 105 distinct cases, so pack those and repeat their columns.
-        par = lanes.pack(self.method, SINE, self.distinct_systems, self.distinct_frequency,
+        par = lanes.pack(self.method, self.forcing, self.distinct_systems, self.distinct_frequency,
                          np.full(len(distinct), self.AMPLITUDE), dt)
         self.par = np.ascontiguousarray(par[:, self.lane_of])
 
     def run(self, n_steps: int) -> lanes.Run:
-        return lanes.Run(self.method, SINE, self.par, self.n_points, self.force_point, self.dt, n_steps)
+        return lanes.Run(self.method, self.forcing, self.par, self.n_points, self.force_point, self.dt, n_steps)
 
     def advance(self, n_steps: int, threads: int) -> dict[str, np.ndarray]:
         """The engine's call: ``n_steps`` from rest on ``threads`` threads; final state rows by name."""
@@ -98,8 +99,8 @@ class KernelBatch:
         """The compiled kernel called once on one thread over all tiles from ``initial`` state rows
         at t = 0 (every other state row starts at zero, the forcing's own state is set by the
         kernel at step 0); final state rows by name."""
-        lay = codegen.layout(self.method, SINE, self.n_points)
-        kern = codegen.kernel(self.method, SINE, self.n_points, self.force_point)
+        lay = codegen.layout(self.method, self.forcing, self.n_points)
+        kern = codegen.kernel(self.method, self.forcing, self.n_points, self.force_point)
         n_par = self.par.shape[0]
         tile = codegen.TILE
         n_tiles = -(-self.n_cases // tile)
@@ -113,19 +114,20 @@ class KernelBatch:
         return {row: state[k] for k, row in enumerate(lay.state_rows)}
 
     def summarise(self, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        force, dforce = SINE.end_force(state, lanes.parameter_rows(self.run(0)))
+        force, dforce = self.forcing.end_force(state, lanes.parameter_rows(self.run(0)))
         return energy.finish(state, self.systems, force, dforce, self.dt)
 
     def check_against_steady_state(self) -> None:
         """Started on the closed-form steady state, every lane must carry the closed-form
         period-mean powers over whole periods (no transient to wait for)."""
         initial = {}
-        phasors = [steady_phasors(s.mass, s.damping, s.stiffness, s.force_point, 2 * np.pi * f, self.AMPLITUDE)
+        # One phasor per component; u(t) = sum_k Im(U_k e^{i w_k t}): the value at t = 0 is sum_k Im(U_k).
+        phasors = [[steady_phasors(s.mass, s.damping, s.stiffness, s.force_point, omega, force)
+                    for omega, force in self.forcing.steady_components(f, self.AMPLITUDE)]
                    for s, f in zip(self.distinct_systems, self.distinct_frequency)]
         for part, q in enumerate("uva"):
             for i in range(self.n_points):
-                # u(t) = Im(U e^{iwt}): the value at t = 0 is Im(U).
-                initial[f"{q}{i}"] = np.array([ph[part][i].imag for ph in phasors])[self.lane_of]
+                initial[f"{q}{i}"] = np.array([sum(c[part][i].imag for c in ph) for ph in phasors])[self.lane_of]
         n_steps = round(self.WINDOW / self.dt)
         # summarise adds the quadrature's end terms for a start at rest; from the steady
         # state it misses a start term of relative order dt^2, far below the tolerance.
@@ -133,7 +135,7 @@ class KernelBatch:
         window = n_steps * self.dt
         for key in ENERGY_KEYS:
             harmonic = integrators.get("harmonic")
-            want = np.stack([np.asarray(harmonic.energies(s, SINE, f, self.AMPLITUDE, window)[key])
+            want = np.stack([np.asarray(harmonic.energies(s, self.forcing, f, self.AMPLITUDE, window)[key])
                              for s, f in zip(self.distinct_systems, self.distinct_frequency)])
             require_close(f"{self.integrator} kernel, {self.n_cases} cases, {key} vs closed-form steady state",
                           got[key], want[self.lane_of], STEADY_STATE_RTOL[self.integrator])

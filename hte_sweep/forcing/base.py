@@ -40,6 +40,15 @@ class Forcing(ABC):
         """``[(omega_k, F_k)]``: the force is sum_k Im(F_k e^{i omega_k t}), omega in rad/s."""
 
     @abstractmethod
+    def harmonics(self, frequency: float) -> tuple[float, tuple[int, ...]] | None:
+        """``(f0, n)``, component k at n_k f0 [Hz] (in the order of :meth:`steady_components`),
+        or None where the force is not periodic."""
+
+    @abstractmethod
+    def definition(self) -> dict:
+        """What defines the forcing, as its config gives it (recorded in the results)."""
+
+    @abstractmethod
     def kernel_key(self) -> str:
         """What the generated kernel depends on (e.g. the number of components)."""
 
@@ -67,6 +76,11 @@ class Forcing(ABC):
         """Lines that give the node-(n + 1) state and the force names of the module docstring."""
 
     @abstractmethod
+    def node_force_lines(self) -> list[str]:
+        """Lines that give ``force0`` and ``dforce0`` from the node-n state alone (also part of
+        :meth:`step_lines`); the kernels use them to start from rest with F(0) != 0."""
+
+    @abstractmethod
     def phase_names(self) -> list[tuple[str, str, str, str]]:
         """Per sinusoidal component: names of sin and cos of its phase at node n and node n + 1
         (``(sin_n, cos_n, sin_n1, cos_n1)``), for integrators that carry steady-state terms."""
@@ -79,3 +93,7 @@ class Forcing(ABC):
     @abstractmethod
     def end_force(self, state: dict[str, np.ndarray], params: dict[str, np.ndarray]):
         """``(F, dF/dt)`` per lane from the final node rows ``state`` and the parameter rows ``params``."""
+
+    @abstractmethod
+    def start_force(self, params: dict[str, np.ndarray]) -> np.ndarray:
+        """F at t = 0 per lane, from the parameter rows."""

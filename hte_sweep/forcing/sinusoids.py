@@ -18,10 +18,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
+from math import lcm
 
 import numpy as np
 
 from .base import Forcing
+
+# The steady state of several components is periodic when their frequencies are whole
+# multiples of one fundamental; beyond this many harmonics it is taken as not periodic.
+MAX_HARMONIC = 64
+RATIONAL_TOLERANCE = 1e-9  # relative: a frequency ratio closer than this to a fraction is that fraction
 
 
 @dataclass(frozen=True)
@@ -36,6 +43,11 @@ class Component:
     def frequency(self, fundamental):
         return self.ratio * fundamental if self.hz is None else self.hz
 
+    def definition(self) -> dict:
+        """The component as a config gives it (phase in degrees)."""
+        key = {"ratio": self.ratio} if self.hz is None else {"hz": self.hz}
+        return {**key, "amplitude": self.amplitude, "phase": math.degrees(self.phase)}
+
 
 @dataclass(frozen=True)
 class Sinusoids(Forcing):
@@ -45,8 +57,44 @@ class Sinusoids(Forcing):
     components: tuple[Component, ...]
 
     def highest_frequency(self, frequency):
-        highest = np.max([np.asarray(c.frequency(frequency), dtype=float) for c in self.components], axis=0)
+        shape = np.shape(frequency)
+        highest = np.max([np.broadcast_to(np.asarray(c.frequency(frequency), dtype=float), shape)
+                          for c in self.components], axis=0)
         return float(highest) if highest.ndim == 0 else highest
+
+    def harmonics(self, frequency: float) -> tuple[float, tuple[int, ...]] | None:
+        """``(f0, n)``: every component's frequency is n_k f0 [Hz], the force periodic with period
+        1 / f0; None if no f0 with n_k <= :data:`MAX_HARMONIC` exists.
+
+        >>> Sinusoids("w", (Component(ratio=1.0), Component(ratio=1.5))).harmonics(30.0)
+        (15.0, (2, 3))
+        >>> Sinusoids("w", (Component(ratio=1.0), Component(hz=31.4159))).harmonics(30.0) is None
+        True
+        """
+        freqs = [float(c.frequency(frequency)) for c in self.components]
+        first = freqs[0]
+        fractions = []
+        for f in freqs:
+            q = Fraction(f / first).limit_denominator(MAX_HARMONIC)
+            if abs(float(q) - f / first) > RATIONAL_TOLERANCE * (f / first):
+                return None
+            fractions.append(q)
+        scale = lcm(*(q.denominator for q in fractions))
+        numerators = [q.numerator * (scale // q.denominator) for q in fractions]
+        common = math.gcd(*numerators)
+        n = tuple(k // common for k in numerators)
+        if max(n) > MAX_HARMONIC:
+            return None
+        return first / n[0], n
+
+    def period(self, frequency: float) -> float | None:
+        """The common period [s] of the components at ``frequency``, None if they have none."""
+        found = self.harmonics(frequency)
+        return None if found is None else 1.0 / found[0]
+
+    def definition(self) -> dict:
+        """The waveform as a config gives it: ``{"components": [...]}``."""
+        return {"components": [c.definition() for c in self.components]}
 
     def steady_components(self, frequency, amplitude):
         return [(2 * np.pi * c.frequency(frequency), amplitude * c.amplitude * complex(math.cos(c.phase),
@@ -100,11 +148,19 @@ class Sinusoids(Forcing):
                 f"sin{k}_1 = sin{k}_m * ch{k} + cos{k}_m * sh{k}",
                 f"cos{k}_1 = cos{k}_m * ch{k} - sin{k}_m * sh{k}",
             ]
-        for name, node in (("force0", "0"), ("forcem", "m"), ("force1", "1")):
-            lines.append(f"{name} = " + " + ".join(f"fa{k} * sin{k}_{node}" for k in self._k()))
-        for name, node in (("dforce0", "0"), ("dforce1", "1")):
-            lines.append(f"{name} = " + " + ".join(f"fa{k} * om{k} * cos{k}_{node}" for k in self._k()))
+        return lines + self._force_lines("0") + self._force_lines("m", derivative=False) + self._force_lines("1")
+
+    def node_force_lines(self) -> list[str]:
+        return self._force_lines("0")
+
+    def _force_lines(self, node: str, derivative: bool = True) -> list[str]:
+        lines = [f"force{node} = " + " + ".join(f"fa{k} * sin{k}_{node}" for k in self._k())]
+        if derivative:
+            lines.append(f"dforce{node} = " + " + ".join(f"fa{k} * om{k} * cos{k}_{node}" for k in self._k()))
         return lines
+
+    def start_force(self, params):
+        return sum(params[f"fa{k}"] * np.sin(params[f"ph{k}"]) for k in self._k())
 
     def end_force(self, state, params):
         force = sum(params[f"fa{k}"] * state[f"sin{k}"] for k in self._k())

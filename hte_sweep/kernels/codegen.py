@@ -26,7 +26,8 @@ or earlier line defines, or a result a block must give and does not, is a
 
 Every kernel has the signature ``kernel(buf, n_tiles, consts, n_start,
 n_steps)``: steps ``n_start .. n_start + n_steps - 1``, ``consts`` the
-values of :func:`constant_names` (``consts[0]`` is dt).
+values of :func:`constant_names` (``consts[0]`` is dt). At step 0 it sets
+the forcing's state and the acceleration that the state and F(0) give.
 """
 
 from __future__ import annotations
@@ -189,6 +190,12 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     forcing_at_n = [name for _, name, _ in forcing.node_rows()]
     resync = [(forcing_owner, forcing.resync_lines(), forcing_at_n)]
     resync_read = check_blocks(resync, params | set(consts) | {"n"}, params)
+    # At step 0 the acceleration follows from the state and F(0): from rest it is zero only if F(0) is.
+    mechanical = terms.node_rows(p)
+    start_names = [name for row, name, _ in mechanical if row.startswith("a")]
+    start = [(forcing_owner, forcing.node_force_lines(), ["force0"]),
+             ("start", terms.accel("a0", "u0", "v0", "force0", p, fp), start_names)]
+    start_read = check_blocks(start, params | at_n | set(consts), params | (at_n - set(start_names)))
 
     load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items() if name in read]
     store = [f"{_access(lay, row)} = {name}" for row, name in lay.written_from.items()]
@@ -198,6 +205,10 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     by_name = {name: row for row, name, _ in lay.nodes}
     resync_store = [f"{_access(lay, by_name[name])} = {name}" for name in forcing_at_n]
     resync_lines = resync_load + resync[0][1] + resync_store
+    start_load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items()
+                  if name in start_read and name not in start_names]
+    start_lines = start_load + [line for _, block, _ in start for line in block]
+    start_lines += [f"{_access(lay, by_name[name])} = {name}" for name in start_names]
 
     def indent(block, depth):
         return "\n".join(" " * depth + line for line in block)
@@ -220,6 +231,8 @@ def kernel(buf, n_tiles, consts, n_start, n_steps):
             if n % {RESYNC} == 0:
                 for b in range({TILE}):
 {indent(resync_lines, 20)}
+                    if n == 0:
+{indent(start_lines, 24)}
             for b in range({TILE}):
 {indent(lines, 16)}
 '''

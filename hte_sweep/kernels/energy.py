@@ -117,9 +117,10 @@ def step_lines(p: int, fp: int) -> list[str]:
 
 
 def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.ndarray,
-           dt: float) -> dict[str, np.ndarray]:
+           dt: float, start_force: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Energies per lane from the final state rows (``state[row]``, one value per lane), the
-    systems of the lanes, and F, dF/dt at the final node; adds the Hermite end terms."""
+    systems of the lanes, F and dF/dt at the final node and F at the start (a run from
+    rest); adds the Hermite end terms."""
     p = systems[0].n_points
     n_lanes = len(systems)
     u = np.stack([state[f"u{i}"] for i in range(p)])
@@ -141,6 +142,9 @@ def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.
         energy_point[lane, 2] = 0.5 * np.diag(k) * [state[f"tvu{i}"][lane] for i in range(p)]
         out["dissipated"][lane] = np.sum(c * gl)
         out["work"][lane] = state["work"][lane] - dt**2 / 12 * (dforce[lane] * v[fp, lane] + force[lane] * a[fp, lane])
+        if start_force is not None and start_force[lane] != 0:
+            # The start term of the work's Hermite correction: F(0) a(0), with a(0) = F(0) / M at rest.
+            out["work"][lane] += dt**2 / 12 * start_force[lane] ** 2 / s.mass[fp]
         out["input_energy"][lane] = state["inp"][lane]
         ul, vl = u[:, lane], v[:, lane]
         out["stored_energy"][lane] = 0.5 * (m @ vl**2) + 0.5 * ul @ k @ ul

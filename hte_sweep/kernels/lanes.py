@@ -18,14 +18,17 @@ import numpy as np
 from . import codegen, terms
 
 
-def pack(integrator, forcing, systems, frequency, amplitude, dt: float) -> np.ndarray:
-    """Parameter rows ``par[row, lane]`` for ``systems`` (one point count and force point)."""
+def pack(integrator, forcings, systems, frequency, amplitude, dt: float) -> np.ndarray:
+    """Parameter rows ``par[row, lane]`` for ``systems`` (one point count and force point) driven by
+    ``forcings`` (one per lane, or one for all; all with one kernel key)."""
     p, fp = systems[0].n_points, systems[0].force_point
-    lay = codegen.layout(integrator, forcing, p)
+    if not isinstance(forcings, (list, tuple, np.ndarray)):
+        forcings = [forcings] * len(systems)
+    lay = codegen.layout(integrator, forcings[0], p)
     par = np.zeros((lay.n_params, len(systems)))
-    for lane, (system, f, f0) in enumerate(zip(systems, frequency, amplitude)):
-        if (system.n_points, system.force_point) != (p, fp):
-            raise ValueError("a batch needs one point count and one force point")
+    for lane, (system, forcing, f, f0) in enumerate(zip(systems, forcings, frequency, amplitude)):
+        if (system.n_points, system.force_point, forcing.kernel_key()) != (p, fp, forcings[0].kernel_key()):
+            raise ValueError("a batch needs one point count, one force point and one forcing kernel")
         kh, chat = terms.normalised(system)
         col = terms.system_parameters(kh, chat, system.mass, fp)
         col |= forcing.parameters(f, f0, dt)

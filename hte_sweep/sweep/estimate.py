@@ -26,7 +26,7 @@ def core_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
 def describe(sweep: Sweep) -> list[str]:
     """The lines of ``hte-sweep validate``."""
     g = sweep.grid
-    names = (("model",), ("direction",), ("frequency", "frequencies"), ("amplitude",),
+    names = (("model",), ("direction",), ("waveform",), ("frequency", "frequencies"), ("amplitude",),
              ("tool mass", "tool masses"))
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",

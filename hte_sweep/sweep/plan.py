@@ -8,8 +8,8 @@ no two batches ever write the same chunk. Its work is the sum of the time
 steps of the cases it runs ("case-steps"); a step costs about the same in
 every case of an integrator, so equal work means equal run time.
 
-Chunks hold one model, one direction, one frequency, every amplitude and a
-block of tool masses. :func:`plan` bisects the grid of chunks, always at the
+Chunks hold one model, one direction, one forcing, one frequency, every
+amplitude and a block of tool masses. :func:`plan` bisects the grid of chunks, always at the
 cut that halves the work best, until each piece has at most the work of
 ``batch_size`` average cases; cheap low-frequency cases therefore travel in
 larger batches than expensive high-frequency ones.
@@ -22,13 +22,13 @@ and start at rest, so every energy is exactly quadratic in F0.
 >>> import numpy as np
 >>> from hte_sweep.cases import Grid
 >>> grid = Grid(["m"], ["x", "z"], [10.0, 20.0, 40.0], [100.0, 200.0], [5.0])
->>> steps = np.broadcast_to(np.array([1, 2, 4])[None, None, :, None, None] * 1000, grid.shape)
+>>> steps = np.broadcast_to(np.array([1, 2, 4])[None, None, None, :, None, None] * 1000, grid.shape)
 >>> for batch in plan(grid, steps, batch_size=4, amplitude_scaling=True).batches:
 ...     print(batch.start, batch.stop, batch.work)
-(0, 0, 0, 0, 0) (1, 1, 2, 2, 1) 3000
-(0, 0, 2, 0, 0) (1, 1, 3, 2, 1) 4000
-(0, 1, 0, 0, 0) (1, 2, 2, 2, 1) 3000
-(0, 1, 2, 0, 0) (1, 2, 3, 2, 1) 4000
+(0, 0, 0, 0, 0, 0) (1, 1, 1, 2, 2, 1) 3000
+(0, 0, 0, 2, 0, 0) (1, 1, 1, 3, 2, 1) 4000
+(0, 1, 0, 0, 0, 0) (1, 2, 1, 2, 2, 1) 3000
+(0, 1, 0, 2, 0, 0) (1, 2, 1, 3, 2, 1) 4000
 """
 
 from __future__ import annotations

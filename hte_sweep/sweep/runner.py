@@ -96,7 +96,7 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
 
 def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
     return dataset_attrs(
-        sweep.study.integrator.name, sweep.duration, dt_setting=str(sweep.dt),
+        sweep.study.integrator.name, sweep.duration, sweep.grid, dt_setting=str(sweep.dt),
         config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
     )
