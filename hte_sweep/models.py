@@ -62,13 +62,14 @@ class Chain:
 
 @dataclass(frozen=True)
 class System:
-    """Assembled matrices of one chain with a tool: diagonal mass, C, K, force point."""
+    """Assembled matrices of one chain with a tool: diagonal mass, C, K, force and tool points (0-based)."""
 
     mass: np.ndarray
     damping: np.ndarray
     stiffness: np.ndarray
     force_point: int
     elements: tuple[Element, ...]
+    tool_point: int
 
     @property
     def n_points(self) -> int:
@@ -101,7 +102,7 @@ def assemble(chain: Chain, tool_mass: float) -> System:
             c[e.j, e.i] -= e.c
             k[e.i, e.j] -= e.k
             k[e.j, e.i] -= e.k
-    return System(mass, c, k, chain.force_point, chain.elements)
+    return System(mass, c, k, chain.force_point, chain.elements, chain.tool_point)
 
 
 @dataclass
