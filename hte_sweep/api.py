@@ -15,7 +15,7 @@ from .models import DIRECTIONS
 
 def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
              tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
-             model_files=(), forcing=None, threads: int | None = None) -> xr.Dataset:
+             model_files=(), forcing=None, steady_state: str = "auto", threads: int | None = None) -> xr.Dataset:
     """Energies of every combination of the grid arguments, as a labelled dataset.
 
     Each grid argument takes a scalar or a list; the result is their full
@@ -23,8 +23,11 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     amplitude, tool_mass (see README, "Dataset schema"). ``forcing`` maps
     waveform names to definitions, as the config key does (README,
     "Waveforms"), or is one definition, named "custom"; by default every
-    case is driven by F0 sin(2 pi f t), the waveform "sine". Runs in this
-    process on ``threads`` threads (default: all cores).
+    case is driven by F0 sin(2 pi f t), the waveform "sine". With
+    ``steady_state="auto"`` a case stops stepping once it is periodic and
+    its remaining whole periods are added (README, "Periodic steady state");
+    "off" steps through the whole duration. Runs in this process on
+    ``threads`` threads (default: all cores).
 
     >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0,
     ...               integrator="harmonic")
@@ -33,7 +36,8 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     """
     spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
                        integrator=integrator, dt=dt, model_files=model_files, forcing=forcing,
-                       single_forcing=True)
+                       single_forcing=True, steady_state=steady_state)
     results = compute(spec, threads=threads)
-    attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt))
+    attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt),
+                          steady_state=spec.steady_state)
     return to_dataset(spec.grid, results, attrs)

@@ -4,8 +4,8 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
 ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
-``integrator``, ``dt``, ``check_stability``, ``forcing``, ``output``,
-``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
+``integrator``, ``dt``, ``check_stability``, ``forcing``, ``steady_state``,
+``output``, ``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
 their values; what the values mean is checked where ``simulate()`` checks
 it too, by :func:`hte_sweep.study.build`. Every problem is raised as one
 ``ValueError("<key>: <what is wrong>")`` before anything runs or is
@@ -158,6 +158,7 @@ class Config(_Strict):
     dt: Any = "auto"
     check_stability: Any = True
     forcing: Any = None
+    steady_state: Any = "auto"
     output: Annotated[str, Field(min_length=1)] | None = None
     cluster: Cluster = Cluster()
     batch_size: Count = DEFAULT_BATCH_SIZE
@@ -200,17 +201,18 @@ class Sweep:
         return self.study.dt
 
 
-def load(path, out=None) -> Sweep:
-    """Read and validate the config file at ``path``; ``out`` overrides its ``output``."""
+def load(path, out=None, steady_state=None) -> Sweep:
+    """Read and validate the config file at ``path``; ``out`` overrides its ``output`` and
+    ``steady_state`` its ``steady_state``."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
         raise ValueError(f"config: cannot read {str(path)!r}: {exc.strerror}") from None
-    return parse(text, name=path.stem, base=path.parent, out=out)
+    return parse(text, name=path.stem, base=path.parent, out=out, steady_state=steady_state)
 
 
-def parse(text: str, name: str, base: Path = Path("."), out=None) -> Sweep:
+def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=None) -> Sweep:
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
     data = yamlio.load(text, "config")
     if data is None:
@@ -221,10 +223,10 @@ def parse(text: str, name: str, base: Path = Path("."), out=None) -> Sweep:
         config = Config.model_validate(data)
     except ValidationError as exc:
         raise ValueError(_first_error(exc)) from None
-    return resolve(config, text, name, base, out)
+    return resolve(config, text, name, base, out, steady_state)
 
 
-def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep:
+def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None) -> Sweep:
     """Check the keys against each other, the model library, the step size and the output."""
     model_paths = [Path(p) if Path(p).is_absolute() else base / p for p in config.model_files]
     try:
@@ -236,7 +238,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
                        *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
                        duration=config.duration, integrator=config.integrator, dt=config.dt,
                        check_stability=config.check_stability, forcing=config.forcing, base=base,
-                       library=lib)
+                       steady_state=config.steady_state if steady_state is None else steady_state, library=lib)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
@@ -245,7 +247,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
         "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
         "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
-        "forcing": {w.name: w.definition() for w in grid.forcings},
+        "forcing": {w.name: w.definition() for w in grid.forcings}, "steady_state": spec.steady_state,
         "hte_sweep_version": __version__,
     }
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()

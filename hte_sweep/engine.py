@@ -18,11 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from concurrent.futures import ThreadPoolExecutor
+
+from . import periodic
 from .cases import Cases
 from .integrators import SteadyState
 from .kernels import codegen, energy, lanes
 from .models import System
-from .study import Study
+from .study import StepPlan, Study
 from .variables import STATUS_NONFINITE, STATUS_OK, VARIABLES, empty_results
 
 
@@ -62,15 +65,15 @@ def compile_kernels(study: Study) -> None:
                 codegen.kernel(study.integrator, forcing, chain.n_points, chain.force_point)
 
 
-def compute(study: Study, cases: Cases | None = None, steps: np.ndarray | None = None,
+def compute(study: Study, cases: Cases | None = None, plan: StepPlan | None = None,
             threads: int | None = None) -> dict[str, np.ndarray]:
     """Every result variable of ``cases`` (default: the whole grid) as flat arrays, case axis first.
 
-    ``steps`` are the cases' planned steps (default: the study's). The point
-    axis has ``study.n_point`` entries, NaN beyond a model's points.
+    ``plan`` is the cases' planned steps, flat (default: the study's). The
+    point axis has ``study.n_point`` entries, NaN beyond a model's points.
     """
     if cases is None:
-        cases, steps = study.cases(), study.case_steps()
+        cases, plan = study.cases(), study.case_plan()
     threads = threads or default_threads()
     res = empty_results(len(cases), study.n_point)
     systems = systems_of(study, cases)
@@ -81,26 +84,60 @@ def compute(study: Study, cases: Cases | None = None, steps: np.ndarray | None =
                                   study.duration)
             _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
     else:
-        # Lanes of one kernel call share the point count, force point, the forcing's kernel and the step.
-        groups: dict[tuple, list[int]] = {}
-        for n, system in enumerate(systems):
-            key = (system.n_points, system.force_point, cases.forcing[n].kernel_key(), int(steps[n]))
-            groups.setdefault(key, []).append(n)
-        runs, members = [], []
-        for (p, fp, _, n_steps), idx in groups.items():
-            h = study.duration / n_steps
-            group = [systems[n] for n in idx]
-            par = lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx], cases.amplitude[idx], h)
-            runs.append(lanes.Run(method, cases.forcing[idx[0]], par, p, fp, h, n_steps))
-            members.append((idx, group))
-        for run, (idx, group), state in zip(runs, members, lanes.advance_many(runs, threads)):
-            params = lanes.parameter_rows(run)
-            force, dforce = run.forcing.end_force(state, params)
-            out = energy.finish(state, group, force, dforce, run.dt, run.forcing.start_force(params))
-            out["dt"] = np.full(len(idx), run.dt)
-            _store(res, idx, out)
+        _time_stepping(study, cases, plan, systems, threads, res)
     _finish(res, CaseBlock(study, cases, systems))
     return res
+
+
+def _time_stepping(study, cases, plan, systems, threads, res):
+    """Run the cases in kernels: those of a periodic plan by :mod:`.periodic`, the others in one go.
+
+    Lanes of one kernel call share the point count, force point, the forcing's kernel and the
+    steps per period (periodic plan) or the step count (a run of the whole duration).
+    """
+    method = study.integrator
+    groups: dict[tuple, list[int]] = {}
+    for n, system in enumerate(systems):
+        m = int(plan.period_steps[n])
+        key = (system.n_points, system.force_point, cases.forcing[n].kernel_key(), m, 0 if m else int(plan.steps[n]))
+        groups.setdefault(key, []).append(n)
+    whole, repeating = [], []
+    for (p, fp, _, m, n_steps), idx in groups.items():
+        idx = np.asarray(idx)
+        (repeating if m else whole).append((p, fp, n_steps, idx))
+    pieces, members = [], []
+    for p, fp, n_steps, idx in whole:
+        h = study.duration / n_steps
+        group = [systems[n] for n in idx]
+        run = lanes.Lanes(method, cases.forcing[idx[0]], p, fp,
+                          lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx], cases.amplitude[idx], h))
+        pieces += run.pieces(n_steps, threads)
+        members.append((idx, group, run, h))
+    lanes.run_pieces(pieces, threads)
+    for idx, group, run, h in members:
+        params = run.params()
+        state = run.state()
+        force, dforce = run.forcing.end_force(state, params)
+        out = energy.finish(state, group, force, dforce, h, run.forcing.start_force(params))
+        out["dt"] = np.full(len(idx), h)
+        out["simulated_time"] = np.full(len(idx), study.duration)
+        _store(res, idx, out)
+
+    def periodic_group(item, inner_threads):
+        p, fp, _, idx = item
+        sub = plan.map(lambda a: a[idx])
+        return idx, periodic.run(method, cases.forcing[idx], [systems[n] for n in idx], cases.frequency[idx],
+                                 cases.amplitude[idx], sub, study.duration, study.steady_state == "auto",
+                                 inner_threads)
+
+    if len(repeating) >= threads > 1:
+        # Many kernels: each group's loop on a thread of its own (the kernels release the GIL).
+        with ThreadPoolExecutor(threads) as pool:
+            done = list(pool.map(lambda item: periodic_group(item, 1), repeating))
+    else:
+        done = [periodic_group(item, threads) for item in repeating]
+    for idx, out in done:
+        _store(res, idx, out)
 
 
 def _store(res, idx, out):

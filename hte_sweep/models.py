@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -264,8 +265,9 @@ def load_model_file(path: str | Path) -> ModelLibrary:
     return parse_library(data, source=str(path))
 
 
+@lru_cache(maxsize=1)
 def builtin_library() -> ModelLibrary:
-    """The two ISO 10068:2012 models shipped with the package."""
+    """The two ISO 10068:2012 models shipped with the package (read once; not to be changed)."""
     text = resources.files("hte_sweep").joinpath("data", BUILTIN_FILE).read_text()
     return parse_library(yamlio.load(text, BUILTIN_FILE), source=BUILTIN_FILE)
 

@@ -14,8 +14,8 @@ planning them again.
 ...               amplitude=200.0, tool_mass=5.0, duration=1.0)
 >>> study.grid.shape, study.integrator.name
 ((1, 1, 1, 2, 1, 1), 'rk4')
->>> study.case_steps().tolist()  # 128 steps per period, rounded up to a preferred number
-[4000, 8000]
+>>> study.case_steps().tolist()  # 30 and 60 whole periods of 128 steps
+[3840, 7680]
 """
 
 from __future__ import annotations
@@ -37,6 +37,11 @@ BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 # Bounds that keep a typo from asking for more memory than any machine has.
 MAX_CASES = 100_000_000
+STEADY_STATE = ("auto", "off")
+# A lane is in its periodic steady state once three consecutive per-period increments of every
+# sum agree to this (relative); the rest of its whole periods then add the last one's increments.
+STEADY_TOLERANCE = 1e-10
+CHECK_PERIODS = 8  # periods between checks of a lane; it runs at most this many past its steady state
 
 
 def _is_number(value) -> bool:
@@ -71,6 +76,32 @@ def check_dt(dt) -> str | float:
     return float(dt)
 
 
+def check_steady_state(value) -> str:
+    if value not in STEADY_STATE:
+        raise ValueError(f"steady_state: expected 'auto' or 'off', got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """The steps of cases (arrays of one shape).
+
+    ``period_steps`` > 0: the force is periodic with ``period`` [s] and a
+    case runs whole periods of that many steps (dt = period / period_steps),
+    then the rest of the duration in ``period_steps`` shorter steps; 0: it
+    runs the duration in ``steps`` equal steps. ``steps`` are those of the
+    whole duration, ``work`` those expected with the periodic steady state.
+    """
+
+    steps: np.ndarray
+    period_steps: np.ndarray
+    period: np.ndarray
+    work: np.ndarray
+
+    def map(self, f) -> "StepPlan":
+        return StepPlan(*(f(a) for a in (self.steps, self.period_steps, self.period, self.work)))
+
+
 @dataclass(frozen=True)
 class Study:
     """A validated specification: what to compute and with how many steps per case."""
@@ -82,15 +113,32 @@ class Study:
     dt: str | float  # the setting: "auto" or seconds
     check_stability: bool
     n_point: int  # the point axis of the results: the largest point count of the models
-    steps: np.ndarray | None  # steps per case, grid shape with the amplitude axis of length 1
+    steady_state: str
+    plan: StepPlan | None  # arrays of grid shape with the amplitude axis of length 1
 
     def cases(self, index=None) -> Cases:
         return self.grid.cases(index)
 
+    def case_plan(self, index=None) -> StepPlan:
+        """The plan of the cases at flat C-order ``index`` (default: every case), flat."""
+        def flat(a):
+            full = np.broadcast_to(a, self.grid.shape).reshape(-1)
+            return full if index is None else full[np.asarray(index, dtype=np.int64)]
+        return self.plan.map(flat)
+
     def case_steps(self, index=None) -> np.ndarray:
-        """Steps of the cases at flat C-order ``index`` (default: every case)."""
-        full = np.broadcast_to(self.steps, self.grid.shape).reshape(-1)
-        return full if index is None else full[np.asarray(index, dtype=np.int64)]
+        """Steps of the whole duration of the cases at flat C-order ``index`` (default: every case)."""
+        return self.case_plan(index).steps
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps of the whole duration of every case, grid shape (a broadcast view)."""
+        return np.broadcast_to(self.plan.steps, self.grid.shape)
+
+    @property
+    def work(self) -> np.ndarray:
+        """Expected steps of every case with the steady state, grid shape (a broadcast view)."""
+        return np.broadcast_to(self.plan.work, self.grid.shape)
 
     def points(self) -> np.ndarray:
         """Point count of every case's chain, grid shape (a broadcast view)."""
@@ -100,13 +148,13 @@ class Study:
                                self.grid.shape)
 
     def without_steps(self) -> "Study":
-        """This study without its step table: what a sweep's worker needs besides its batch's steps."""
-        return replace(self, steps=None)
+        """This study without its step plan: what a sweep's worker needs besides its batch's plan."""
+        return replace(self, plan=None)
 
 
 def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
           duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
-          forcing=None, single_forcing: bool = False, base: Path = Path("."),
+          forcing=None, single_forcing: bool = False, base: Path = Path("."), steady_state="auto",
           library: ModelLibrary | None = None) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
@@ -119,6 +167,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     method = integrators.get(integrator)
     duration = check_duration(duration)
     dt = check_dt(dt)
+    steady_state = check_steady_state(steady_state)
     if not isinstance(check_stability, bool):
         raise ValueError(f"check_stability: expected true or false, got {check_stability!r}")
     lib = library if library is not None else load_library(model_files)
@@ -137,8 +186,8 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
-    study = Study(grid, lib, method, duration, dt, check_stability, n_point, None)
-    return replace(study, steps=plan_steps(study))
+    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None)
+    return replace(study, plan=plan_steps(study))
 
 
 def _check_periodic(grid: Grid, method) -> None:
@@ -163,9 +212,12 @@ def _highest(grid: Grid):
     return table, float(table.max()), where
 
 
-def plan_steps(study: Study) -> np.ndarray:
-    """Steps of every case, grid shape with the amplitude axis of length 1 (steps do not depend on F0).
+def plan_steps(study: Study) -> StepPlan:
+    """The steps of every case, grid shape with the amplitude axis of length 1 (they do not depend on F0).
 
+    With dt="auto" a time-stepping integrator runs a periodic force in
+    whole periods (see :class:`StepPlan`); an explicit dt, a force that is
+    not periodic and a steady-state method run the duration in equal steps.
     Eigenvalues and stability limits are computed once per system (model,
     direction, tool mass). Refuses an explicit dt that gives fewer than
     :data:`~hte_sweep.integrators.MIN_STEPS_PER_PERIOD` steps per period of
@@ -182,13 +234,23 @@ def plan_steps(study: Study) -> np.ndarray:
                              f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * top):.4g} s)")
     shape = list(grid.shape)
     shape[AMPLITUDE_AXIS] = 1
-    steps = np.empty(shape, dtype=np.int64)
+    steps, period_steps = np.empty(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)
+    period, work = np.zeros(shape), np.empty(shape)
+    # The common period of every (forcing, frequency); 0 where there is none or it is not used.
+    periodic = dt == "auto" and isinstance(method, TimeStepping)
+    periods = np.zeros(highest.shape)
+    if periodic:
+        for w, waveform in enumerate(grid.forcings):
+            for f, fundamental in enumerate(grid.frequency):
+                found = waveform.harmonics(float(fundamental))
+                periods[w, f] = 0.0 if found is None else 1.0 / found[0]
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
             for k, tool_mass in enumerate(grid.tool_mass):
                 eigenvalues = study.library.system(model, direction, float(tool_mass)).eigenvalues()
                 n = method.steps(eigenvalues, highest, study.duration, dt)
+                expected = n.astype(float)
                 if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
                     limit = method.max_stable_dt(eigenvalues)
                     if study.duration / n.min() > limit:
@@ -196,5 +258,45 @@ def plan_steps(study: Study) -> np.ndarray:
                             f"dt: {dt:g} s is outside the stability region of {method.name} for model "
                             f"{chain.model}, direction {direction}, tool_mass {tool_mass:g} kg; the largest "
                             f"stable dt is {limit:.4g} s")
+                m = np.zeros(highest.shape, dtype=np.int64)
+                if periodic and np.any(periods > 0):
+                    has = periods > 0
+                    m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
+                    whole, rest = whole_periods(study.duration, periods[has])
+                    n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
+                    expected[has] = n[has]
+                    if study.steady_state == "auto":
+                        settle = settling_periods(eigenvalues, periods[has])
+                        expected[has] = np.minimum(whole, settle) * m[has] + np.where(rest > 0, m[has], 0)
                 steps[i, j, :, :, 0, k] = n
-    return steps
+                period_steps[i, j, :, :, 0, k] = m
+                period[i, j, :, :, 0, k] = np.where(m > 0, periods, 0.0)
+                work[i, j, :, :, 0, k] = expected
+    return StepPlan(steps, period_steps, period, work)
+
+
+def whole_periods(duration: float, period):
+    """``(whole, rest)``: the whole periods in ``duration`` and the time left [s] (0 within rounding).
+
+    >>> whole_periods(1.0, 0.3)
+    (3, 0.10000000000000009)
+    """
+    period = np.asarray(period, dtype=float)
+    count = duration / period
+    whole = np.floor(count + 1e-9).astype(np.int64)
+    rest = duration - whole * period
+    rest = np.where(np.abs(rest) <= 1e-9 * period, 0.0, np.maximum(rest, 0.0))
+    return (int(whole), float(rest)) if whole.ndim == 0 else (whole, rest)
+
+
+def settling_periods(eigenvalues: np.ndarray, period) -> np.ndarray:
+    """The periods after which a system with ``eigenvalues`` is expected to be periodic to
+    :data:`STEADY_TOLERANCE`: the slowest decay e^(-sigma t) reaches it (measured on the built-in
+    systems: the per-period increments agree to 1e-10 at sigma t = 23 = ln 1e10), rounded up to a
+    check; without decay, never (a very large number)."""
+    moving = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(np.abs(eigenvalues).max(), 1.0)]
+    sigma = -moving.real.max() if moving.size else 0.0
+    if sigma <= 0:
+        return np.full(np.shape(period), np.iinfo(np.int64).max // 4)
+    periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma * np.asarray(period, dtype=float)))
+    return (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)

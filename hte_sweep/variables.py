@@ -167,6 +167,9 @@ register(Variable("balance_residual", (), np.float64, "1", "(work - dissipated -
                   amplitude_power=0, at_zero_force=0.0, derive=_balance_residual))
 register(Variable("dt", (), np.float64, "s", "time step used", "time step used (NaN for `harmonic`)",
                   amplitude_power=0, nan_when_failed=False))
+register(Variable("simulated_time", (), np.float64, "s", "time simulated",
+                  "time simulated from rest: the duration, or less where the periodic steady state was "
+                  "extrapolated (NaN for `harmonic`)", amplitude_power=0, nan_when_failed=False))
 register(Variable("status", (), np.int8, "1", "case status code",
                   "0 ok; 1 the state became non-finite (energies NaN); -1 not computed yet "
                   "(an interrupted sweep)", amplitude_power=0, nan_when_failed=False))

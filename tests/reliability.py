@@ -34,7 +34,7 @@ DASK_SCHEDULER = (sys.executable, "-m", "distributed.cli.dask_scheduler")
 DASK_WORKER = (sys.executable, "-m", "distributed.cli.dask_worker")
 
 # A sweep that runs in many small batches, so that there is time to interrupt it between
-# them: 24 batches of one chunk, each run at one amplitude (the other scaled), a few tens
+# them: about two dozen batches of one chunk, each run at one amplitude (the other scaled), a few tens
 # of milliseconds of work and of store writing each. Every test writes the same text to a
 # file of the same name, so that the stores it gives are identical but for their
 # creation time.

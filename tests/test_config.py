@@ -231,9 +231,11 @@ def test_validate_prints_cases_work_and_time(tmp_path):
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert "2 models x 3 directions x 1 waveform x 1 frequency x 2 amplitudes x 1 tool mass = 12 cases" in out
-    steps = build([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5, duration=300.0).case_steps().sum()
-    assert f"with amplitude scaling: 6 cases run, {steps:.3g} case-steps in 1 batch; about" in out
-    assert f"without amplitude scaling: 12 cases run, {2 * steps:.3g} case-steps in 1 batch; about" in out
+    study = build([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5, duration=300.0)
+    work, steps = int(np.ceil(study.work).sum()), study.case_steps().sum()
+    assert f"with amplitude scaling: 6 cases run, {work:.3g} case-steps ({steps:.3g} without the periodic " \
+           "steady state) in 1 batch; about" in out
+    assert f"without amplitude scaling: 12 cases run, {2 * work:.3g} case-steps ({2 * steps:.3g} without" in out
     assert "(new)" in out
     assert not (tmp_path / "study.zarr").exists()
 

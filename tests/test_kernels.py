@@ -123,11 +123,11 @@ def test_batch_is_bitwise_the_same_as_one_case_at_a_time():
                   tool_mass=[2.0, 5.0], duration=0.5)
     together = compute(study, threads=2)
     order = np.random.default_rng(0).permutation(study.grid.size)
-    shuffled = compute(study, study.cases(order), study.case_steps(order), threads=1)
+    shuffled = compute(study, study.cases(order), study.case_plan(order), threads=1)
     for key, value in together.items():
         np.testing.assert_array_equal(shuffled[key], value[order], err_msg=key)
     for n in (0, 7, study.grid.size - 1):
-        alone = compute(study, study.cases([n]), study.case_steps([n]))
+        alone = compute(study, study.cases([n]), study.case_plan([n]))
         for key, value in together.items():
             np.testing.assert_array_equal(alone[key][0], value[n], err_msg=key)
 
@@ -159,7 +159,7 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     try:
         kern = codegen.kernel(rk4, SINE, 2, 1)
         rows = len(codegen.layout(rk4, SINE, 2).rows)
-        kern(np.zeros(rows * codegen.TILE), 1, codegen.constants(rk4, 1e-4), 0, 1)
+        kern(np.zeros(rows * codegen.TILE), 1, 0, 1)
         asm = kern.inspect_asm(kern.signatures[0])
     finally:
         codegen.clear_cache()

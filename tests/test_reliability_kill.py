@@ -25,9 +25,6 @@ from .reliability import (HTE_SWEEP, KILLABLE_CASES, KILLABLE_CONFIG, KILLABLE_N
                           batches_done, chunk_files_of_batches, killed_at, run_sweep, started, wait_until,
                           write_killable_config)
 
-N_BATCHES = 24
-
-
 def plan_of(out):
     """The batches of the run whose output is ``out``."""
     return sweeps.make_plan(load(out.parent / f"{KILLABLE_NAME}.yaml", out=out), True)
@@ -66,7 +63,7 @@ def kill_after_some_batches(command, out):
         wait_until(lambda: batches_done(out).sum() >= 3, run, what="three batches")
         run.signal_group(signal.SIGKILL)
         run.finish(30)
-    assert 3 <= batches_done(out).sum() < N_BATCHES
+    assert 3 <= batches_done(out).sum() < len(batches_done(out))
 
 
 def kill_while_finishing(command, out):
@@ -108,7 +105,7 @@ def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_
     assert code == 0, stderr
     if done.size:
         cases = sum(plan.batches[i].n_cases for i in done)
-        assert f"resuming: {done.size} of {N_BATCHES} batches ({cases} cases) already done" in stdout
+        assert f"resuming: {done.size} of {len(plan.batches)} batches ({cases} cases) already done" in stdout
     else:
         assert "resuming" not in stdout
     assert f"done: {KILLABLE_CASES} cases" in stdout

@@ -16,7 +16,7 @@ from hte_sweep import integrators
 from hte_sweep.forcing import SINE
 from hte_sweep.integrators import TimeStepping
 from hte_sweep.integrators.harmonic import steady_phasors
-from hte_sweep.kernels import codegen, energy, lanes
+from hte_sweep.kernels import energy, lanes
 from hte_sweep.models import builtin_library
 
 # The benchmarks' parametrisations: every registered time-stepping integrator.
@@ -88,33 +88,27 @@ class KernelBatch:
                          np.full(len(distinct), self.AMPLITUDE), dt)
         self.par = np.ascontiguousarray(par[:, self.lane_of])
 
-    def run(self, n_steps: int) -> lanes.Run:
-        return lanes.Run(self.method, self.forcing, self.par, self.n_points, self.force_point, self.dt, n_steps)
+    def lanes(self) -> lanes.Lanes:
+        return lanes.Lanes(self.method, self.forcing, self.n_points, self.force_point, self.par)
 
     def advance(self, n_steps: int, threads: int) -> dict[str, np.ndarray]:
         """The engine's call: ``n_steps`` from rest on ``threads`` threads; final state rows by name."""
-        return lanes.advance(self.run(n_steps), threads)
+        run = self.lanes()
+        run.run(n_steps, threads)
+        return run.state()
 
     def run_kernel(self, n_steps: int, initial: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """The compiled kernel called once on one thread over all tiles from ``initial`` state rows
-        at t = 0 (every other state row starts at zero, the forcing's own state is set by the
-        kernel at step 0); final state rows by name."""
-        lay = codegen.layout(self.method, self.forcing, self.n_points)
-        kern = codegen.kernel(self.method, self.forcing, self.n_points, self.force_point)
-        n_par = self.par.shape[0]
-        tile = codegen.TILE
-        n_tiles = -(-self.n_cases // tile)
-        lanes_by_row = np.zeros((len(lay.rows), n_tiles * tile))
-        lanes_by_row[:n_par, : self.n_cases] = self.par
-        for name, values in (initial or {}).items():
-            lanes_by_row[lay.index[name], : self.n_cases] = values
-        buf = np.ascontiguousarray(lanes_by_row.reshape(len(lay.rows), n_tiles, tile).transpose(1, 0, 2))
-        kern(buf.reshape(-1), n_tiles, codegen.constants(self.method, self.dt), 0, n_steps)
-        state = buf.transpose(1, 0, 2).reshape(len(lay.rows), -1)[n_par:, : self.n_cases]
-        return {row: state[k] for k, row in enumerate(lay.state_rows)}
+        at t = 0 (every other state row starts at zero, the forcing's own state and the
+        acceleration are set by the kernel at step 0); final state rows by name."""
+        run = self.lanes()
+        run.set_rows(initial or {})
+        run.kernel()(run.buf.reshape(-1), run.n_tiles, 0, n_steps)
+        return run.state()
 
     def summarise(self, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        force, dforce = self.forcing.end_force(state, lanes.parameter_rows(self.run(0)))
+        params = self.lanes().params()
+        force, dforce = self.forcing.end_force(state, params)
         return energy.finish(state, self.systems, force, dforce, self.dt)
 
     def check_against_steady_state(self) -> None:

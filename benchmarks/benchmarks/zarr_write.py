@@ -34,6 +34,7 @@ def synthetic_results(grid: Grid, n_point: int) -> dict[str, np.ndarray]:
     res["stored_energy"] = rng.lognormal(-3.0, 2.0, n)
     res["balance_residual"] = rng.normal(0.0, 1e-8, n)
     res["dt"] = 1.0 / (128 * grid.cases().frequency)
+    res["simulated_time"] = np.minimum(300.0, rng.uniform(3.0, 25.0, n))
     res["energy_point"] = rng.lognormal(0.0, 3.0, (n, 3, n_point))
     res["energy_point"][grid.cases().model == grid.models[0], :, 2:] = np.nan  # model 1 has two points
     res["energy"] = np.nansum(res["energy_point"], axis=-1)
@@ -57,7 +58,7 @@ class LargeResultToZarr:
 
     def setup(self):
         self.dataset = to_dataset(LARGE_GRID, synthetic_results(LARGE_GRID, N_POINT),
-                                  dataset_attrs("rk4", 300.0))
+                                  dataset_attrs("rk4", 300.0, LARGE_GRID))
         self.tmp = Path(tempfile.mkdtemp())
         self.write(self.tmp / "checked.zarr")
         require_stored(self.tmp / "checked.zarr", self.dataset)
@@ -94,13 +95,13 @@ class LargeResultSweepStore:
 
         self.store = store
         results = synthetic_results(LARGE_GRID, N_POINT)
-        self.dataset = to_dataset(LARGE_GRID, results, dataset_attrs("rk4", 300.0))
+        self.dataset = to_dataset(LARGE_GRID, results, dataset_attrs("rk4", 300.0, LARGE_GRID))
         # Every case the same work: the plan cuts batches of at most BATCH_SIZE cases.
         steps = np.ones(LARGE_GRID.shape, dtype=np.int64)
         self.plan = batches.plan(LARGE_GRID, steps, BATCH_SIZE, amplitude_scaling=False)
         self.batch_results = [{name: self.dataset[name].isel(batch.region()).values for name in VARIABLES}
                               for batch in self.plan.batches]
-        self.attrs = dataset_attrs("rk4", 300.0, config_hash="benchmark")
+        self.attrs = dataset_attrs("rk4", 300.0, LARGE_GRID, config_hash="benchmark")
         self.tmp = Path(tempfile.mkdtemp())
         self.write(self.tmp / "checked.zarr")
         require_stored(self.tmp / "checked.zarr", self.dataset)

@@ -26,12 +26,15 @@ out_option = click.option("--out", type=click.Path(path_type=Path), metavar="PAT
 @click.option("--overwrite", is_flag=True, help="Replace a store made from a different config.")
 @click.option("--no-amplitude-scaling", is_flag=True,
               help="Run every amplitude instead of scaling one per combination by F0^2.")
-def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling):
+@click.option("--steady-state", type=click.Choice(["auto", "off"]), default=None,
+              help="auto: stop stepping a case once it is periodic (the default); off: step through "
+                   "the whole duration. Overrides the config's steady_state.")
+def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, steady_state):
     """Run the sweep of CONFIG into its zarr store; run again to resume an interrupted sweep."""
     from ..config import load
     from ..sweep import run
 
-    sweep = load(config, out=out)
+    sweep = load(config, out=out, steady_state=steady_state)
     summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:

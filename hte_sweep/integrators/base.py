@@ -47,9 +47,35 @@ def preferred_steps(n: float) -> int:
     raise AssertionError("unreachable")
 
 
+def preferred_period_steps(n: float) -> int:
+    """Round steps per period up to 8 numbers per octave, (8 + j) 2^e: the integrators' own
+    counts (powers of two) stay, nearby counts are shared.
+
+    >>> preferred_period_steps(128), preferred_period_steps(129), preferred_period_steps(172)
+    (128, 144, 176)
+    """
+    n = max(1, math.ceil(n - 1e-9))
+    if n <= 16:
+        return n
+    e = math.floor(math.log2(n)) - 3
+    for j in range(8, 17):
+        if j * 2**e >= n:
+            return j * 2**e
+    raise AssertionError("unreachable")
+
+
 def explicit_steps(dt: float, duration: float) -> int:
     """Step count for an explicit ``dt`` (the step used is duration / count)."""
     return max(1, math.ceil(duration / dt - 1e-9))
+
+
+def _preferred(ideal: np.ndarray, rounding=None) -> np.ndarray:
+    """``rounding`` (default :func:`preferred_steps`) of every value of ``ideal``, each distinct
+    value rounded once."""
+    rounding = rounding or preferred_steps
+    values, where = np.unique(ideal, return_inverse=True)
+    rounded = np.array([rounding(float(n)) for n in values], dtype=np.int64)
+    return rounded[where].reshape(np.shape(ideal))
 
 
 class Integrator(ABC):
@@ -87,10 +113,14 @@ class TimeStepping(Integrator):
         highest_frequency = np.asarray(highest_frequency, dtype=float)
         if dt != "auto":
             return np.full(highest_frequency.shape, explicit_steps(dt, duration), dtype=np.int64)
-        ideal = duration / self.auto_dt(eigenvalues, highest_frequency)
-        values, where = np.unique(ideal, return_inverse=True)
-        rounded = np.array([preferred_steps(float(n)) for n in values], dtype=np.int64)
-        return rounded[where].reshape(highest_frequency.shape)
+        return _preferred(duration / self.auto_dt(eigenvalues, highest_frequency))
+
+    def period_steps(self, eigenvalues, highest_frequency, period) -> np.ndarray:
+        """Steps per forcing ``period`` at dt="auto" for a periodic force: the step of
+        :meth:`auto_dt` made to divide the period, the count rounded up by
+        :func:`preferred_period_steps`."""
+        ideal = np.asarray(period, dtype=float) / self.auto_dt(eigenvalues, highest_frequency)
+        return _preferred(ideal, preferred_period_steps)
 
     def core_seconds(self, steps, points):
         return float(np.sum(self.ns_per_case_step_per_point * 1e-9 * np.asarray(steps) * np.asarray(points)))

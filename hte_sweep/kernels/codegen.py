@@ -6,8 +6,9 @@ A kernel advances every case (lane) of a batch by whole steps. Lanes come
 in tiles of :data:`TILE`; a tile is a block of rows, each row ``TILE``
 contiguous lanes, and tiles follow each other in one flat float64 buffer.
 The rows (:class:`Layout`) are the per-case parameters (the system's, the
-forcing's, the integrator's), the state at the current node (u, v, a of
-every point and the forcing's own state) and the energy sums. The loop
+forcing's, the integrator's and the step constants: every lane has a step
+of its own), the state at the current node (u, v, a of every point and the
+forcing's own state) and the energy sums. The loop
 body is written out as straight-line scalar code, with every row at a
 constant offset: LLVM then sees that no two rows overlap, keeps a lane's
 numbers in registers and vectorises across the lanes of a tile with no
@@ -17,17 +18,18 @@ The body of a step is composed of three blocks of lines: the forcing's
 (:meth:`~hte_sweep.forcing.Forcing.step_lines`), the integrator's
 (:meth:`~hte_sweep.integrators.TimeStepping.step_lines`) and the energy
 sums (:func:`.energy.step_lines`). A parameter row is read under its own
-name, a node row as its name at node n and written from its name at node
-n + 1, an energy sum read and written under its own name; the step
-constants of the integrator and the energy sums are plain names. Every
+name (the step constants of the integrator and the energy sums among
+them), a node row as its name at node n and written from its name at node
+n + 1, an energy sum read and written under its own name. Every
 line is checked before anything is compiled: a name that no row, constant
 or earlier line defines, or a result a block must give and does not, is a
 :class:`KernelSourceError` that names the block, the line and the name.
 
-Every kernel has the signature ``kernel(buf, n_tiles, consts, n_start,
-n_steps)``: steps ``n_start .. n_start + n_steps - 1``, ``consts`` the
-values of :func:`constant_names` (``consts[0]`` is dt). At step 0 it sets
-the forcing's state and the acceleration that the state and F(0) give.
+Every kernel has the signature ``kernel(buf, n_tiles, n_start, n_steps)``:
+steps ``n_start .. n_start + n_steps - 1`` of every lane's own dt. At step 0
+it sets the forcing's state and the acceleration that the state and F(0)
+give. (Code between steps, even a rare copy of the sums, keeps LLVM from
+vectorising the step: callers that need the sums at some step stop there.)
 """
 
 from __future__ import annotations
@@ -67,6 +69,11 @@ class Layout:
     def rows(self) -> tuple[str, ...]:
         return self.params + tuple(row for row, _, _ in self.nodes) + self.sums
 
+    @property
+    def state_rows(self) -> tuple[str, ...]:
+        """The node rows and the sums: what a lane carries from one run to the next."""
+        return self.rows[len(self.params):]
+
     @cached_property
     def index(self) -> dict[str, int]:
         return {name: k for k, name in enumerate(self.rows)}
@@ -74,10 +81,6 @@ class Layout:
     @property
     def n_params(self) -> int:
         return len(self.params)
-
-    @property
-    def state_rows(self) -> tuple[str, ...]:
-        return self.rows[self.n_params:]
 
     @cached_property
     def read_as(self) -> dict[str, str]:
@@ -90,9 +93,20 @@ class Layout:
         return {**{row: at_next for row, _, at_next in self.nodes}, **{r: r for r in self.sums}}
 
 
+_LAYOUTS: dict[tuple, Layout] = {}
+
+
 def layout(integrator, forcing, p: int) -> Layout:
     """Rows of a tile for ``integrator`` and ``forcing`` on ``p`` points."""
-    lay = Layout(tuple(terms.system_rows(p) + forcing.param_rows() + integrator.param_rows(p, forcing)),
+    key = (integrator.name, forcing.kernel_key(), p)
+    if key not in _LAYOUTS:
+        _LAYOUTS[key] = _layout(integrator, forcing, p)
+    return _LAYOUTS[key]
+
+
+def _layout(integrator, forcing, p: int) -> Layout:
+    params = terms.system_rows(p) + forcing.param_rows() + integrator.param_rows(p, forcing)
+    lay = Layout(tuple(params + constant_names(integrator)),
                  tuple(terms.node_rows(p) + forcing.node_rows()), tuple(energy.sum_rows(p)))
     seen = set()
     for name in lay.rows:
@@ -103,12 +117,12 @@ def layout(integrator, forcing, p: int) -> Layout:
     return lay
 
 
-def _constants(integrator, dt: float) -> dict[str, float]:
+def _constants(integrator, dt) -> dict:
     merged = {"dt": dt}
     for owner, values in ((f"integrator {integrator.name}", integrator.step_constants(dt)),
                           ("energy sums", energy.step_constants(dt))):
         for name, value in values.items():
-            if name in merged and merged[name] != value:
+            if name in merged and np.any(merged[name] != value):
                 raise KernelSourceError(f"{owner}: step constant {name!r} clashes with another of "
                                         "the same name")
             merged[name] = value
@@ -116,13 +130,14 @@ def _constants(integrator, dt: float) -> dict[str, float]:
 
 
 def constant_names(integrator) -> list[str]:
-    """Names of the step constants of a kernel, in the order of its ``consts`` argument."""
+    """Names of the step constants, rows of every lane (``dt`` first)."""
     return list(_constants(integrator, 1.0))
 
 
-def constants(integrator, dt: float) -> np.ndarray:
-    """The ``consts`` argument of a kernel for steps of ``dt``."""
-    return np.array(list(_constants(integrator, dt).values()), dtype=np.float64)
+def constants(integrator, dt) -> dict[str, np.ndarray]:
+    """The step constants of steps ``dt`` (one per lane), by name."""
+    return {name: np.asarray(value, dtype=np.float64)
+            for name, value in _constants(integrator, np.asarray(dt, dtype=np.float64)).items()}
 
 
 def _statement(owner: str, line: str) -> tuple[set[str], set[str]]:
@@ -177,7 +192,6 @@ def _access(lay: Layout, row: str) -> str:
 def source(integrator, forcing, p: int, fp: int) -> str:
     """Python source of the kernel for ``integrator`` and ``forcing`` on ``p`` points, force on point ``fp``."""
     lay = layout(integrator, forcing, p)
-    consts = constant_names(integrator)
     params = set(lay.params)
     at_n = {name for _, name, _ in lay.nodes}
     forcing_owner, integrator_owner = f"forcing {forcing.name}", f"integrator {integrator.name}"
@@ -186,16 +200,16 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     body = [(forcing_owner, forcing.step_lines(), forcing_next + list(FORCE_NAMES)),
             (integrator_owner, integrator.step_lines(p, fp, forcing), mechanical_next),
             ("energy sums", energy.step_lines(p, fp), [])]
-    read = check_blocks(body, params | at_n | set(lay.sums) | set(consts), params | at_n)
+    read = check_blocks(body, params | at_n | set(lay.sums), params | at_n)
     forcing_at_n = [name for _, name, _ in forcing.node_rows()]
     resync = [(forcing_owner, forcing.resync_lines(), forcing_at_n)]
-    resync_read = check_blocks(resync, params | set(consts) | {"n"}, params)
+    resync_read = check_blocks(resync, params | {"n"}, params)
     # At step 0 the acceleration follows from the state and F(0): from rest it is zero only if F(0) is.
     mechanical = terms.node_rows(p)
     start_names = [name for row, name, _ in mechanical if row.startswith("a")]
     start = [(forcing_owner, forcing.node_force_lines(), ["force0"]),
              ("start", terms.accel("a0", "u0", "v0", "force0", p, fp), start_names)]
-    start_read = check_blocks(start, params | at_n | set(consts), params | (at_n - set(start_names)))
+    start_read = check_blocks(start, params | at_n, params | (at_n - set(start_names)))
 
     load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items() if name in read]
     store = [f"{_access(lay, row)} = {name}" for row, name in lay.written_from.items()]
@@ -213,18 +227,16 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     def indent(block, depth):
         return "\n".join(" " * depth + line for line in block)
 
-    prologue = [f"{name} = consts[{k}]" for k, name in enumerate(consts)]
     return f'''"""Generated by hte_sweep.kernels.codegen: {integrator.name}, {forcing.kernel_key()}, {p} points, force on point {fp + 1}. Do not edit."""
 import math
 from numba import njit
 from hte_sweep.kernels.intrinsics import fma, prefer_wide_vectors
 
 
-@njit("void(float64[::1], int64, float64[::1], int64, int64)", nogil=True, cache=True, boundscheck=False,
+@njit("void(float64[::1], int64, int64, int64)", nogil=True, cache=True, boundscheck=False,
       error_model="numpy")
-def kernel(buf, n_tiles, consts, n_start, n_steps):
+def kernel(buf, n_tiles, n_start, n_steps):
     prefer_wide_vectors()
-{indent(prologue, 4)}
     for t in range(n_tiles):
         o = t * {len(lay.rows) * TILE}
         for n in range(n_start, n_start + n_steps):
@@ -273,5 +285,6 @@ def kernel(integrator, forcing, p: int, fp: int):
 
 
 def clear_cache() -> None:
-    """Forget the kernels compiled in this process (the disk cache stays)."""
+    """Forget the kernels compiled and the layouts made in this process (the disk cache stays)."""
     _COMPILED.clear()
+    _LAYOUTS.clear()

@@ -116,37 +116,64 @@ def step_lines(p: int, fp: int) -> list[str]:
     return lines
 
 
+def _stacked(systems):
+    """Mass (lanes, p), damping and stiffness (lanes, p, p) and the force point of ``systems``."""
+    return (np.stack([s.mass for s in systems]), np.stack([s.damping for s in systems]),
+            np.stack([s.stiffness for s in systems]), systems[0].force_point)
+
+
+def _nodes(state, p):
+    return tuple(np.stack([state[f"{q}{i}"] for i in range(p)]) for q in "uva")
+
+
+def switch_step(state: dict[str, np.ndarray], systems, force, dforce, dt_old, dt_new) -> None:
+    """Change the step of a run at its current node, in place: the telescoped Hermite end terms of
+    the trapezoid sums (the Gram terms and the work) that steps ``dt_old`` leave at this node and
+    steps ``dt_new`` take from it, (dt_new^2 - dt_old^2) / 12 times the derivative of the integrand."""
+    p = systems[0].n_points
+    fp = systems[0].force_point
+    _, v, a = _nodes(state, p)
+    factor = (np.asarray(dt_new, dtype=float) ** 2 - np.asarray(dt_old, dtype=float) ** 2) / 12
+    for i, j in pairs(p):
+        state[f"G{i}_{j}"] = state[f"G{i}_{j}"] + factor * (a[i] * v[j] + v[i] * a[j])
+    state["work"] = state["work"] + factor * (dforce * v[fp] + force * a[fp])
+
+
 def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.ndarray,
-           dt: float, start_force: np.ndarray | None = None) -> dict[str, np.ndarray]:
+           dt, start_force: np.ndarray | None = None, dt_start=None) -> dict[str, np.ndarray]:
     """Energies per lane from the final state rows (``state[row]``, one value per lane), the
-    systems of the lanes, F and dF/dt at the final node and F at the start (a run from
-    rest); adds the Hermite end terms."""
+    systems of the lanes, F and dF/dt at the final node, the final step ``dt``, F at the start (a
+    run from rest) and the first step ``dt_start`` (default ``dt``; steps one per lane or one for
+    all); adds the Hermite end terms.
+
+    Every lane's numbers depend on that lane's rows alone.
+    """
     p = systems[0].n_points
     n_lanes = len(systems)
-    u = np.stack([state[f"u{i}"] for i in range(p)])
-    v = np.stack([state[f"v{i}"] for i in range(p)])
-    a = np.stack([state[f"a{i}"] for i in range(p)])
+    m, c, k, fp = _stacked(systems)
+    u, v, a = _nodes(state, p)
+    end = np.broadcast_to(np.asarray(dt, dtype=float), (n_lanes,)) ** 2 / 12
     gram = np.empty((p, p, n_lanes))
     for i, j in pairs(p):
         # Hermite end terms of the telescoped sum; they vanish at t = 0 (rest, F = 0).
-        g = state[f"G{i}_{j}"] - dt**2 / 12 * (a[i] * v[j] + v[i] * a[j])
+        g = state[f"G{i}_{j}"] - end * (a[i] * v[j] + v[i] * a[j])
         gram[i, j] = gram[j, i] = g
-    out = {k: np.empty(n_lanes) for k in ("input_energy", "work", "dissipated", "stored_energy")}
     energy_point = np.empty((n_lanes, 3, p))
-    for lane, s in enumerate(systems):
-        fp = s.force_point
-        c, k, m = s.damping, s.stiffness, s.mass
-        gl = gram[:, :, lane]
-        energy_point[lane, 0] = 0.5 * m * [state[f"tvv{i}"][lane] for i in range(p)]
-        energy_point[lane, 1] = np.diag(c) * np.diag(gl)
-        energy_point[lane, 2] = 0.5 * np.diag(k) * [state[f"tvu{i}"][lane] for i in range(p)]
-        out["dissipated"][lane] = np.sum(c * gl)
-        out["work"][lane] = state["work"][lane] - dt**2 / 12 * (dforce[lane] * v[fp, lane] + force[lane] * a[fp, lane])
-        if start_force is not None and start_force[lane] != 0:
-            # The start term of the work's Hermite correction: F(0) a(0), with a(0) = F(0) / M at rest.
-            out["work"][lane] += dt**2 / 12 * start_force[lane] ** 2 / s.mass[fp]
-        out["input_energy"][lane] = state["inp"][lane]
-        ul, vl = u[:, lane], v[:, lane]
-        out["stored_energy"][lane] = 0.5 * (m @ vl**2) + 0.5 * ul @ k @ ul
-    out["energy_point"] = energy_point
-    return out
+    dissipated = np.zeros(n_lanes)
+    stored = np.zeros(n_lanes)
+    for i in range(p):
+        energy_point[:, 0, i] = 0.5 * m[:, i] * state[f"tvv{i}"]
+        energy_point[:, 1, i] = c[:, i, i] * gram[i, i]
+        energy_point[:, 2, i] = 0.5 * k[:, i, i] * state[f"tvu{i}"]
+        stored += 0.5 * m[:, i] * v[i] ** 2
+        for j in range(p):
+            dissipated += c[:, i, j] * gram[i, j]
+            stored += 0.5 * u[i] * k[:, i, j] * u[j]
+    work = state["work"] - end * (dforce * v[fp] + force * a[fp])
+    if start_force is not None:
+        # The start term of the work's Hermite correction: F(0) a(0), with a(0) = F(0) / M at rest.
+        start = np.asarray(start_force, dtype=float)
+        first = np.broadcast_to(np.asarray(dt if dt_start is None else dt_start, dtype=float), (n_lanes,)) ** 2 / 12
+        work = np.where(start != 0, work + first * start**2 / m[:, fp], work)
+    return {"energy_point": energy_point, "input_energy": state["inp"].copy(), "work": work,
+            "dissipated": dissipated, "stored_energy": stored}

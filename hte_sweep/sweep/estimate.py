@@ -18,7 +18,7 @@ CLUSTER_START_SECONDS = 5.0  # local cluster start and stop, imports, store layo
 
 def core_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
     """Nominal compute time of the whole plan on one core, from the integrator's cost per case."""
-    total = sweep.study.integrator.core_seconds(sweep.steps, sweep.study.points())
+    total = sweep.study.integrator.core_seconds(sweep.study.work, sweep.study.points())
     # Scaling runs one amplitude of each combination; steps and points do not depend on it.
     return total if sweep_plan.reference is None else total / sweep.grid.shape[AMPLITUDE_AXIS]
 
@@ -43,7 +43,9 @@ def describe(sweep: Sweep) -> list[str]:
         else:
             when = (f"about {format_seconds(cores / (workers * threads) + CLUSTER_START_SECONDS)} on "
                     f"{plural(workers, 'worker')} x {plural(threads, 'thread')}")
-        lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps in "
+        full = float(sweep.steps.sum()) / (1 if p.reference is None else g.shape[AMPLITUDE_AXIS])
+        without = f" ({full:.3g} without the periodic steady state)" if full > p.work else ""
+        lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps{without} in "
                      f"{plural(len(p.batches), 'batch', 'batches')}; {when}")
     lines.append(f"output: {sweep.output} ({_output_state(sweep)})")
     return lines

@@ -69,7 +69,8 @@ class RunSummary:
 
 
 def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
-    return plan(sweep.grid, sweep.steps, sweep.config.batch_size, amplitude_scaling)
+    """The batches, balanced by the work expected of each case (its steps, fewer where it settles)."""
+    return plan(sweep.grid, np.ceil(sweep.study.work).astype(np.int64), sweep.config.batch_size, amplitude_scaling)
 
 
 def cluster_size(sweep: Sweep) -> tuple[int, int]:
@@ -97,6 +98,7 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
 def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
     return dataset_attrs(
         sweep.study.integrator.name, sweep.duration, sweep.grid, dt_setting=str(sweep.dt),
+        steady_state=sweep.study.steady_state,
         config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
     )
@@ -230,8 +232,9 @@ def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending,
         progress.close()
 
 
-def _batch_steps(sweep: Sweep, job: BatchJob, batch) -> np.ndarray:
-    """The planned steps of the cases ``batch`` runs, flat in C order."""
+def _batch_steps(sweep: Sweep, job: BatchJob, batch):
+    """The step plan of the cases ``batch`` runs, flat in C order."""
     start, stop = run_region(job, batch.start, batch.stop)
     region = tuple(slice(a, b) for a, b in zip(start, stop))
-    return np.ascontiguousarray(np.broadcast_to(sweep.study.steps, sweep.grid.shape)[region]).reshape(-1)
+    return sweep.study.plan.map(
+        lambda a: np.ascontiguousarray(np.broadcast_to(a, sweep.grid.shape)[region]).reshape(-1))

@@ -17,7 +17,7 @@ from distributed import WorkerPlugin
 
 from ..cases import Grid
 from ..engine import compile_kernels, compute
-from ..study import Study
+from ..study import StepPlan, Study
 from ..variables import VARIABLES, scale_to_amplitude
 from .plan import AMPLITUDE_AXIS
 
@@ -46,14 +46,14 @@ def run_region(job: BatchJob, start, stop) -> tuple[tuple[int, ...], tuple[int, 
 
 
 def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...],
-                  steps: np.ndarray) -> dict[str, np.ndarray]:
+                  plan: StepPlan) -> dict[str, np.ndarray]:
     """Results of the region [start, stop), each shaped region shape + the variable's own dims.
 
-    ``steps`` are the planned steps of the cases :func:`run_region` gives, in C order.
+    ``plan`` is the planned steps of the cases :func:`run_region` gives, flat in C order.
     """
     run_start, run_stop = run_region(job, start, stop)
     cases, _ = region_cases(job.study.grid, run_start, run_stop)
-    flat = compute(job.study, cases, steps, threads=1)
+    flat = compute(job.study, cases, plan, threads=1)
     run_shape = tuple(b - a for a, b in zip(run_start, run_stop))
     results = {k: v.reshape(run_shape + v.shape[1:]) for k, v in flat.items()}
     if job.reference is None:
