@@ -1,7 +1,8 @@
 """hte-sweep: batch parameter sweeps of energy flow in human-tool systems.
 
 The public API is what this package exports (``__all__``): ``simulate``,
-``dk`` and the analysis helpers, and the registries that extensions plug
+``dk`` and the analysis helpers, the vibration measures ``wh``, ``exposure``,
+``daily_exposure`` and ``impedance``, and the registries that extensions plug
 into, :mod:`hte_sweep.integrators`, :mod:`hte_sweep.forcing` and
 :mod:`hte_sweep.variables`. Every other module is internal.
 
@@ -31,6 +32,10 @@ _LAZY = {
     "missing_cases": ".analysis",
     "status_notes": ".analysis",
     "validate": ".variables",
+    "wh": ".measures",
+    "exposure": ".measures",
+    "daily_exposure": ".measures",
+    "impedance": ".measures",
 }
 _SUBMODULES = ("analysis", "forcing", "integrators", "variables")
 

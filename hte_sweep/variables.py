@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import measures
 from .cases import GRID_DIMS
 
 KINDS = ("inertia", "dissipation", "elasticity")
@@ -165,6 +166,18 @@ register(Variable("stored_energy", (), np.float64, "J", "kinetic plus elastic en
 register(Variable("balance_residual", (), np.float64, "1", "(work - dissipated - stored) / work",
                   "(work - dissipated - stored_energy) / work: the integration's own error check",
                   amplitude_power=0, at_zero_force=0.0, derive=_balance_residual))
+# Vibration measures of the periodic steady state, from each case's phasors (hte_sweep.measures):
+# independent of the integrator, so a failed integration leaves them as they are.
+register(Variable("tool_acceleration_rms", (), np.float64, "m/s^2", "rms acceleration of the tool point",
+                  "rms acceleration of the tool point in the steady state", amplitude_power=1,
+                  nan_when_failed=False, derive=measures.derive_tool_acceleration_rms))
+register(Variable("weighted_acceleration", (), np.float64, "m/s^2",
+                  "ISO 5349-1 W_h-weighted rms acceleration a_hw of the tool point",
+                  "a_hw: the same acceleration weighted with ISO 5349-1 W_h (see \"Vibration measures\")",
+                  amplitude_power=1, nan_when_failed=False, derive=measures.derive_weighted_acceleration))
+register(Variable("absorbed_power", (), np.float64, "W", "mean power absorbed in all dampers in the steady state",
+                  "mean power dissipated in all the dampers in the steady state (= the mean power of the force)",
+                  nan_when_failed=False, derive=measures.derive_absorbed_power))
 register(Variable("dt", (), np.float64, "s", "time step used", "time step used (NaN for `harmonic`)",
                   amplitude_power=0, nan_when_failed=False))
 register(Variable("status", (), np.int8, "1", "case status code",

@@ -46,8 +46,8 @@ def test_amplitude_scaling_follows_each_variables_power():
     for name, var in VARIABLES.items():
         at = [scaled[name].take(k, axis=GRID_DIMS.index("amplitude")) for k in range(3)]
         np.testing.assert_array_equal(at[1], results[name].take(0, axis=GRID_DIMS.index("amplitude")))
-        if var.amplitude_power == 2:
-            np.testing.assert_allclose(at[2], 9 * at[1], rtol=1e-15)
+        if var.amplitude_power in (1, 2):
+            np.testing.assert_allclose(at[2], 3 ** var.amplitude_power * at[1], rtol=1e-15)
             assert np.all((at[0] == 0) | np.isnan(at[1]))  # NaN: the padding of the point axis
         else:
             np.testing.assert_array_equal(at[2], at[1])
