@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot.
+"""The ``hte-sweep`` command line: run, validate, report, plot, impedance.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -15,6 +15,7 @@ import click
 
 from .analysis import plot, report
 from .base import Group
+from .measures import impedance_command
 from .sweep import run_command, validate_command
 
 
@@ -24,5 +25,5 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, report, plot):
+for command in (run_command, validate_command, report, plot, impedance_command):
     main.add_command(command)
