@@ -7,7 +7,11 @@ For every waveform of the forcing and every pair of models (see
 inertia, dissipation and elasticity per model and direction, with the
 energy input of each direction (the sum of the three kinds) and the totals
 over directions; Table 2, D_K [%] per kind and direction, per direction
-(energy input) and of the total energy input. With several waveforms, a
+(energy input) and of the total energy input. Then, per waveform and model,
+the vibration measures of the tool point (rms and W_h-weighted
+acceleration a_hw, absorbed power) per direction and the daily exposure
+(a_hv, A(8) for the hours of exposure a day, the hours to the action and
+limit values; see :func:`hte_sweep.exposure`). With several waveforms, a
 last table compares D_K of the energy input across them.
 
 >>> import hte_sweep
@@ -15,8 +19,10 @@ last table compares D_K of the energy input across them.
 >>> report = build_report(ds)
 >>> round(report.dk[0].values.sel(forcing="sine", direction="total", kind="all").item(), 2)
 146.85
->>> print(render(report, "text").splitlines()[-3])
+>>> print(render(report, "text").split("Table 2.")[1].splitlines()[5])
 total            98.42           146.31          346.25     146.85
+>>> round(report.exposure.vibration_total_value.sel(forcing="sine", model="iso10068_2012_model2").item(), 3)
+24.732
 """
 
 from __future__ import annotations
@@ -33,6 +39,10 @@ import xarray as xr
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
                        model_pairs, point_label, status_notes)
 from .cases import NUMERIC_DIMS
+from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
+                       exposure)
+from .models import DIRECTIONS
+from .variables import STATUS_NOT_COMPUTED, VARIABLES
 
 FORMATS = ("text", "markdown", "csv", "json")
 
@@ -41,6 +51,16 @@ KIND_LABELS = {"inertia": "inertia", "dissipation": "dissipation", "elasticity":
                ALL_KINDS: "input"}
 FOOTNOTE = ("input = inertia + dissipation + elasticity (kind 'all'); "
             "total = sum over the directions")
+MEASURES_FOOTNOTE = ("a_rms, a_hw: rms and ISO 5349-1 W_h-weighted rms acceleration of the tool point; "
+                     "absorbed power: mean power dissipated in all the dampers (not dissipation / T); "
+                     "all from the periodic steady state")
+MEASURE_LABELS = {"tool_acceleration_rms": "a_rms [m/s^2]", "weighted_acceleration": "a_hw [m/s^2]",
+                  "absorbed_power": "absorbed power [W]"}
+EXPOSURE_LABELS = {"vibration_total_value": "a_hv [m/s^2]", "daily_exposure": "A(8) [m/s^2]",
+                   "hours_to_action_value": f"h to {ACTION_VALUE:g} m/s^2 [h]",
+                   "hours_to_limit_value": f"h to {LIMIT_VALUE:g} m/s^2 [h]"}
+EXPOSURE_UNITS = {"vibration_total_value": "m/s^2", "daily_exposure": "m/s^2", "hours_to_action_value": "h",
+                  "hours_to_limit_value": "h"}
 
 
 @dataclass
@@ -63,6 +83,9 @@ class Report:
     dk: list[PairDK] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     waveforms: dict[str, str] = field(default_factory=dict)  # forcing name -> its definition in words
+    measures: xr.Dataset | None = None   # MEASURES, dims (forcing, model, direction); None: not in the store
+    exposure: xr.Dataset | None = None   # EXPOSURE_VARIABLES, dims (forcing, model); None: not computable
+    hours: float = REFERENCE_HOURS       # daily exposure time of ``exposure`` [h]
 
     @property
     def forcings(self) -> list[str]:
@@ -72,14 +95,18 @@ class Report:
         """The report of one waveform (dims without ``forcing``)."""
         return Report(self.source, self.point, self.attrs, self.energy.sel(forcing=forcing),
                       [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
-                      self.notes, self.waveforms)
+                      self.notes, self.waveforms,
+                      None if self.measures is None else self.measures.sel(forcing=forcing),
+                      None if self.exposure is None else self.exposure.sel(forcing=forcing), self.hours)
 
 
-def build_report(ds: xr.Dataset, source: str = "", **at: float) -> Report:
-    """Compute the report's numbers at the grid point ``at`` (see :func:`~hte_sweep.analysis.grid_point`).
+def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: float) -> Report:
+    """Compute the report's numbers at the grid point ``at`` (see :func:`~hte_sweep.analysis.grid_point`),
+    the daily exposure for ``hours`` of exposure a day.
 
-    Only that grid point of the energies is read from a lazy dataset.
+    Only that grid point of the energies and measures is read from a lazy dataset.
     """
+    hours = _hours(hours)
     point = grid_point(ds, **at)
     at_point = ds.sel(point)
     energy = energy_with_sums(at_point).transpose("forcing", "model", "direction", "kind").compute()
@@ -90,7 +117,28 @@ def build_report(ds: xr.Dataset, source: str = "", **at: float) -> Report:
         notes.append("D_K needs two models; the store has one")
     attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
     waveforms = waveform_texts(ds)
-    return Report(source, point, attrs, energy, pairs, notes, waveforms)
+    measures, exposures = _measures(at_point, hours, notes)
+    return Report(source, point, attrs, energy, pairs, notes, waveforms, measures, exposures, hours)
+
+
+def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
+    """The vibration measures and the daily exposure at one grid point, or None (with a note why)."""
+    missing = [name for name in MEASURES if name not in at_point.data_vars]
+    if missing:
+        notes.append(f"vibration measures skipped: the store has no {', '.join(missing)} "
+                     "(written before hte-sweep had them)")
+        return None, None
+    values = at_point[list(MEASURES)]
+    if "status" in at_point:
+        # They do not depend on the integration: only a case not computed yet has none.
+        values = values.where(at_point["status"] != STATUS_NOT_COMPUTED)
+    values = values.transpose("forcing", "model", "direction").compute()
+    directions = [str(d) for d in values.direction.values]
+    if not all(d in directions for d in DIRECTIONS):
+        notes.append(f"a_hv and A(8) skipped: they need the directions x, y and z; the store has "
+                     f"{', '.join(directions)}")
+        return values, None
+    return values, exposure(values, hours).transpose("forcing", "model").compute()
 
 
 def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
@@ -140,6 +188,17 @@ def _number(value: float, decimals: int) -> str:
     return f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
 
 
+def _columns(columns: list[np.ndarray], never: tuple[int, ...] = ()) -> list[list[str]]:
+    """Rows of cells from columns of numbers, each column with its own decimals (:func:`_decimals`);
+    the columns of ``never`` are hours, to four significant digits, and an infinite value there reads
+    "never" (the hours to an exposure value that a zero force never reaches)."""
+    texts = []
+    for c, values in enumerate(columns):
+        decimals = _decimals(np.asarray(values, dtype=float), 4 if c in never else 6)
+        texts.append(["never" if c in never and v == math.inf else _number(v, decimals) for v in values])
+    return [list(row) for row in zip(*texts)]
+
+
 def _table_models(report: Report) -> list[list[str]]:
     """Models shown in each Table 1: those of each pair, or the one model."""
     if report.dk:
@@ -178,9 +237,32 @@ def _sections(report: Report):
             yield (f"Table 1. Energy [J]: {' and '.join(models)}{suffix}", *_energy_rows(one, models))
             if one.dk:
                 yield (f"Table 2. {_dk_title(one.dk[i])}{suffix}", *_dk_rows(one.dk[i]))
+        if one.measures is not None:
+            yield (f"Vibration measures of the tool point (ISO 5349-1){suffix}", *_measure_rows(one))
+        if one.exposure is not None:
+            yield (f"Daily exposure for {report.hours:g} h a day (a_hv: x, y and z at once){suffix}",
+                   *_exposure_rows(one))
     if several:
         for pair in report.dk:
             yield (f"Table 3. {_dk_title(pair)}, energy input per waveform", *_waveform_rows(pair))
+
+
+def _measure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
+    """Per model and direction of one waveform: a_rms, a_hw and the absorbed power."""
+    m = report.measures
+    labels = [(str(model), str(direction)) for model in m.model.values for direction in m.direction.values]
+    columns = [np.array([m[name].sel(model=a, direction=b).item() for a, b in labels]) for name in MEASURES]
+    header = ["model", "direction"] + [MEASURE_LABELS[name] for name in MEASURES]
+    return header, [list(label) + row for label, row in zip(labels, _columns(columns))]
+
+
+def _exposure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
+    """Per model of one waveform: a_hv, A(8) and the hours to the action and limit values."""
+    e = report.exposure
+    models = [str(model) for model in e.model.values]
+    columns = [np.array([e[name].sel(model=model).item() for model in models]) for name in EXPOSURE_VARIABLES]
+    header = ["model"] + [EXPOSURE_LABELS[name] for name in EXPOSURE_VARIABLES]
+    return header, [[model] + row for model, row in zip(models, _columns(columns, never=(2, 3)))]
 
 
 def _waveform_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
@@ -219,7 +301,11 @@ def _render_text(report: Report) -> str:
     out += [f"Note: {note}" for note in report.notes]
     for title, header, rows in _sections(report):
         out += ["", title] + _text_table(header, rows)
-    return "\n".join(out + ["", FOOTNOTE]) + "\n"
+    return "\n".join(out + ["", *_footnotes(report)]) + "\n"
+
+
+def _footnotes(report: Report) -> list[str]:
+    return [FOOTNOTE] + ([MEASURES_FOOTNOTE] if report.measures is not None else [])
 
 
 def _render_markdown(report: Report) -> str:
@@ -231,10 +317,12 @@ def _render_markdown(report: Report) -> str:
                 "| " + " | ".join(header) + " |",
                 "|" + "|".join(":---" if c < n_labels else "---:" for c in range(len(header))) + "|"]
         out += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(out + ["", FOOTNOTE]) + "\n"
+    return "\n".join(out + ["", *_footnotes(report)]) + "\n"
 
 
 def _csv_value(value: float) -> str:
+    if value == math.inf:
+        return "inf"   # the hours to an exposure value that a zero force never reaches
     return repr(float(value)) if math.isfinite(value) else ""
 
 
@@ -260,6 +348,23 @@ def _render_csv(report: Report) -> str:
                     value = pair.values.sel(forcing=forcing, direction=direction, kind=kind).item()
                     writer.writerow(["dk", forcing, pair.numerator, pair.denominator, direction, kind,
                                      _csv_value(value), "%", *point_columns])
+    for forcing in report.forcings:
+        if report.measures is not None:
+            m = report.measures.sel(forcing=forcing)
+            for model in m.model.values:
+                for direction in m.direction.values:
+                    for name in MEASURES:
+                        value = m[name].sel(model=model, direction=direction).item()
+                        writer.writerow(["measures", forcing, model, "", direction, name, _csv_value(value),
+                                         VARIABLES[name].units, *point_columns])
+        if report.exposure is not None:
+            e = report.exposure.sel(forcing=forcing)
+            for model in e.model.values:
+                writer.writerow(["exposure", forcing, model, "", "", "exposure_hours", repr(report.hours), "h",
+                                 *point_columns])
+                for name in EXPOSURE_VARIABLES:
+                    writer.writerow(["exposure", forcing, model, "", "", name, _csv_value(e[name].sel(model=model).item()),
+                                     EXPOSURE_UNITS[name], *point_columns])
     return buffer.getvalue()
 
 
@@ -270,12 +375,38 @@ def _nested(values: xr.DataArray) -> dict:
             for d in values.direction.values}
 
 
+def _json_value(value: float):
+    return value if math.isfinite(value) else None
+
+
+def _json_measures(report: Report):
+    """{forcing: {model: {direction: {measure: value}}}}, or None without measures."""
+    if report.measures is None:
+        return None
+    m = report.measures
+    return {f: {str(model): {str(d): {name: _json_value(m[name].sel(forcing=f, model=model, direction=d).item())
+                                      for name in MEASURES} for d in m.direction.values}
+                for model in m.model.values} for f in report.forcings}
+
+
+def _json_exposure(report: Report):
+    """The exposure's hours and values {forcing: {model: {quantity: value}}}, or None."""
+    if report.exposure is None:
+        return None
+    e = report.exposure
+    return {"hours": report.hours, "action_value": ACTION_VALUE, "limit_value": LIMIT_VALUE,
+            "values": {f: {str(model): {name: _json_value(e[name].sel(forcing=f, model=model).item())
+                                        for name in EXPOSURE_VARIABLES} for model in e.model.values}
+                       for f in report.forcings}}
+
+
 def _render_json(report: Report) -> str:
     document = {
         "store": report.source,
         **report.attrs,
         "grid_point": report.point,
-        "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%"},
+        "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%",
+                  **{name: VARIABLES[name].units for name in MEASURES}, **EXPOSURE_UNITS},
         "kinds": {ALL_KINDS: "inertia + dissipation + elasticity (energy input)"},
         "directions": {TOTAL_DIRECTION: "sum over the directions"},
         "forcing": report.forcings,
@@ -283,6 +414,8 @@ def _render_json(report: Report) -> str:
                    for f in report.forcings},
         "dk": [{"forcing": f, "numerator": p.numerator, "denominator": p.denominator,
                 "values": _nested(p.values.sel(forcing=f))} for f in report.forcings for p in report.dk],
+        "measures": _json_measures(report),
+        "exposure": _json_exposure(report),
         "notes": report.notes,
     }
     return json.dumps(document, indent=2) + "\n"

@@ -1,8 +1,10 @@
-"""The vibration measures on the command line: ``impedance`` against the API, bad input as one line and
-exit status 2."""
+"""The vibration measures on the command line: ``report`` against the store's values,
+``impedance`` against the API, bad input as one line and exit status 2."""
 
 import csv
 import io
+import json
+import math
 
 import matplotlib.image
 import numpy as np
@@ -11,12 +13,138 @@ from click.testing import CliRunner
 
 import hte_sweep
 from hte_sweep.cli import main
+from hte_sweep.measures import MEASURES
 
+from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
+
+TWO_WAVEFORMS = {"sine": {"components": [{"ratio": 1}]},
+                 "rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90}]}}
 
 
 def run(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def waveforms():
+    return seed_dataset(forcing=TWO_WAVEFORMS)
+
+
+@pytest.fixture(scope="module")
+def waveforms_store(tmp_path_factory, waveforms):
+    return write_store(waveforms, tmp_path_factory.mktemp("waveforms") / "waveforms.zarr")
+
+
+def a_hv(ds, forcing, model):
+    """sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2) from the store's values."""
+    return math.sqrt(sum(ds.weighted_acceleration.sel(forcing=forcing, model=model, direction=d).item() ** 2
+                         for d in "xyz"))
+
+
+def test_json_measures_are_the_store_values_and_the_exposure_follows_them(waveforms_store, waveforms):
+    result = run("report", waveforms_store, "--format", "json", "--hours", "2")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["units"]["weighted_acceleration"] == "m/s^2" and doc["units"]["absorbed_power"] == "W"
+    assert doc["units"]["hours_to_action_value"] == "h"
+    assert list(doc["measures"]) == ["sine", "rotary"]
+    for forcing in ("sine", "rotary"):
+        for model in (MODEL1, MODEL2):
+            for direction in "xyz":
+                for name in MEASURES:
+                    want = waveforms[name].sel(forcing=forcing, model=model, direction=direction).item()
+                    assert doc["measures"][forcing][model][direction][name] == want
+            # By hand: a_hv from the three a_hw, A(8) = a_hv sqrt(2 h / 8 h), 8 h (2.5 / a_hv)^2.
+            total = a_hv(waveforms, forcing, model)
+            values = doc["exposure"]["values"][forcing][model]
+            assert values["vibration_total_value"] == pytest.approx(total, rel=1e-14)
+            assert values["daily_exposure"] == pytest.approx(total / 2, rel=1e-14)
+            assert values["hours_to_action_value"] == pytest.approx(8 * (2.5 / total) ** 2, rel=1e-14)
+            assert values["hours_to_limit_value"] == pytest.approx(8 * (5.0 / total) ** 2, rel=1e-14)
+    assert (doc["exposure"]["hours"], doc["exposure"]["action_value"], doc["exposure"]["limit_value"]) == (2.0, 2.5, 5.0)
+
+
+def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_store, waveforms):
+    result = run("report", waveforms_store)
+    assert result.exit_code == 0, result.output
+    text = result.stdout
+    for forcing in ("sine", "rotary"):
+        section = text.split(f"Vibration measures of the tool point (ISO 5349-1) (forcing {forcing})\n")[1]
+        lines = section.split("\n\n")[0].splitlines()
+        assert lines[0].split() == ["model", "direction", "a_rms", "[m/s^2]", "a_hw", "[m/s^2]", "absorbed",
+                                    "power", "[W]"]
+        for line in lines[1:]:
+            model, direction, *values = line.split()
+            for name, value in zip(MEASURES, values):
+                want = waveforms[name].sel(forcing=forcing, model=model, direction=direction).item()
+                assert float(value) == pytest.approx(want, rel=1e-5)
+        assert len(lines) == 1 + 6
+        exposure = text.split(f"Daily exposure for 8 h a day (a_hv: x, y and z at once) (forcing {forcing})\n")[1]
+        rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in exposure.split("\n\n")[0].splitlines()[1:]}
+        for model in (MODEL1, MODEL2):
+            total = a_hv(waveforms, forcing, model)
+            assert rows[model][:2] == pytest.approx([total, total], rel=1e-5)   # 8 h a day: A(8) = a_hv
+            assert rows[model][2:] == pytest.approx([8 * (2.5 / total) ** 2, 8 * (5 / total) ** 2], rel=1e-3)
+
+
+def test_csv_rows_of_the_measures_are_tidy(waveforms_store, waveforms):
+    result = run("report", waveforms_store, "--format", "csv", "--hours", "0.5")
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(io.StringIO(result.stdout)))
+    measures = [r for r in rows if r["table"] == "measures"]
+    assert len(measures) == 2 * 2 * 3 * 3   # forcings, models, directions, measures
+    for r in measures:
+        want = waveforms[r["kind"]].sel(forcing=r["forcing"], model=r["model"], direction=r["direction"]).item()
+        assert float(r["value"]) == want
+        assert r["units"] == ("W" if r["kind"] == "absorbed_power" else "m/s^2")
+        assert (r["frequency"], r["amplitude"], r["tool_mass"]) == ("30", "200", "5")
+    exposure = [r for r in rows if r["table"] == "exposure"]
+    assert len(exposure) == 2 * 2 * 5
+    for r in exposure:
+        total = a_hv(waveforms, r["forcing"], r["model"])
+        want = {"exposure_hours": 0.5, "vibration_total_value": total, "daily_exposure": total * 0.25,
+                "hours_to_action_value": 8 * (2.5 / total) ** 2, "hours_to_limit_value": 8 * (5 / total) ** 2}
+        assert float(r["value"]) == pytest.approx(want[r["kind"]], rel=1e-14)
+        assert r["direction"] == ""
+
+
+def test_failed_and_missing_cases(tmp_path, waveforms):
+    # A case not computed yet has no measures; a_hv of its model is n/a too.
+    store = write_store(mark_not_computed(waveforms, model=MODEL2, direction="z"), tmp_path / "part.zarr")
+    doc = json.loads(run("report", store, "--format", "json").stdout)
+    assert doc["measures"]["sine"][MODEL2]["z"]["weighted_acceleration"] is None
+    assert doc["measures"]["sine"][MODEL2]["x"]["weighted_acceleration"] > 0
+    assert doc["exposure"]["values"]["sine"][MODEL2]["vibration_total_value"] is None
+    assert doc["exposure"]["values"]["sine"][MODEL1]["vibration_total_value"] > 0
+
+
+def test_a_store_without_measures_or_without_a_direction_reports_what_it_can(tmp_path):
+    old = write_store(seed_dataset(directions="z").drop_vars(list(MEASURES)), tmp_path / "old.zarr")
+    result = run("report", old)
+    assert result.exit_code == 0, result.output
+    assert ("Note: vibration measures skipped: the store has no tool_acceleration_rms, weighted_acceleration, "
+            "absorbed_power (written before hte-sweep had them)") in result.stdout
+    assert "Vibration measures" not in result.stdout and "Table 2" in result.stdout
+    assert json.loads(run("report", old, "--format", "json").stdout)["measures"] is None
+    two = write_store(seed_dataset(directions=["x", "z"]), tmp_path / "two.zarr")
+    result = run("report", two)
+    assert result.exit_code == 0, result.output
+    assert "Note: a_hv and A(8) skipped: they need the directions x, y and z; the store has x, z" in result.stdout
+    assert "Vibration measures of the tool point" in result.stdout and "Daily exposure" not in result.stdout
+
+
+@pytest.mark.parametrize("hours, message", [
+    ("0", "error: --hours: must be a positive, finite number of hours, got '0'"),
+    ("-2", "error: --hours: must be a positive, finite number of hours, got '-2'"),
+    ("nan", "error: --hours: must be a positive, finite number of hours, got 'nan'"),
+    ("inf", "error: --hours: must be a positive, finite number of hours, got 'inf'"),
+    ("eight", "error: --hours: expected a number of hours, got 'eight'"),
+])
+def test_bad_hours_give_one_line_and_exit_2(waveforms_store, hours, message):
+    result = run("report", waveforms_store, "--hours", hours)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [message]
 
 
 # ------------------------------------------------------------------------------------------- impedance

@@ -67,7 +67,9 @@ def test_json_energies_are_the_store_values_and_dk_their_ratio(seed_store, seed)
 
 
 def table_rows(text, first_cells):
-    """Rows of a text table whose first cell is one of ``first_cells``, split on spaces."""
+    """Rows of a text table whose first cell is one of ``first_cells``, split on spaces (the article's
+    tables, before the vibration measures)."""
+    text = text.split("\nVibration measures")[0]
     return [line.split() for line in text.splitlines() if line.split()[:1] and line.split()[0] in first_cells]
 
 
@@ -100,7 +102,7 @@ def test_text_tables_show_the_store_values(seed_store, seed):
 def test_csv_is_tidy_and_markdown_has_both_tables(seed_store, seed):
     result = run("report", seed_store, "--format", "csv")
     assert result.exit_code == 0, result.output
-    rows = list(csv.DictReader(io.StringIO(result.stdout)))
+    rows = [r for r in csv.DictReader(io.StringIO(result.stdout)) if r["table"] in ("energy", "dk")]
     assert len(rows) == 2 * 4 * 4 + 4 * 4
     energy = {(r["model"], r["direction"], r["kind"]): float(r["value"]) for r in rows if r["table"] == "energy"}
     assert energy[(MODEL1, "z", "elasticity")] == store_energy(seed, MODEL1, "z", "elasticity")

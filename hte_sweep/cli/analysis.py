@@ -5,6 +5,7 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -73,6 +74,25 @@ def parse_at(values) -> dict[str, float]:
     return at
 
 
+def parse_hours(text: str) -> float:
+    """The ``--hours`` of a report: a positive, finite number of hours.
+
+    >>> parse_hours("2.5")
+    2.5
+    >>> parse_hours("0")
+    Traceback (most recent call last):
+    ...
+    hte_sweep.cli.base.UserError: --hours: must be a positive, finite number of hours, got '0'
+    """
+    try:
+        hours = float(text)
+    except ValueError:
+        raise UserError(f"--hours: expected a number of hours, got {text!r}") from None
+    if not math.isfinite(hours) or hours <= 0:
+        raise UserError(f"--hours: must be a positive, finite number of hours, got {text!r}")
+    return hours
+
+
 def _at_options(command):
     command = click.option("--at", "at", multiple=True, metavar="KEY=VALUE", help=AT_HELP)(command)
     return click.argument("more_at", nargs=-1, metavar="[KEY=VALUE]...")(command)
@@ -91,22 +111,29 @@ def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, floa
 @_at_options
 @click.option("--format", "output_format", default="text", show_default=True,
               metavar="text|markdown|csv|json", help="output format")
-def report(store, more_at, at, output_format):
-    """The article's tables at one grid point of STORE: energies [J] and D_K [%].
+@click.option("--hours", "hours_text", default="8", show_default=True, metavar="H",
+              help="daily exposure time of A(8) [h]")
+def report(store, more_at, at, output_format, hours_text):
+    """The article's tables at one grid point of STORE: energies [J] and D_K [%], and the vibration measures.
 
     For every pair of models, Table 1 gives the energies of inertia,
     dissipation and elasticity per model and direction, the energy input
     per direction and the totals; Table 2 gives D_K per kind and direction,
-    per direction and of the total. Missing cases are listed and shown as n/a.
+    per direction and of the total. Then, per model, the tool point's rms
+    and W_h-weighted acceleration a_hw and the absorbed power per direction,
+    and the vibration total value a_hv, the daily exposure A(8) for --hours
+    hours a day and the hours to the EU action and limit values. Missing
+    cases are listed and shown as n/a.
     """
     from ..analysis import grid_point
     from ..report import FORMATS, build_report, render
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+    hours = parse_hours(hours_text)
     point = parse_at(at + more_at)
     ds = open_store(store)
-    result = build_report(ds, store, **_resolve_at(grid_point, ds, point))
+    result = build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point))
     if output_format == "csv":
         for note in result.notes:
             click.echo(f"note: {note}", err=True)
