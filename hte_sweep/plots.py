@@ -13,10 +13,14 @@ Figures are drawn on Agg canvases (no display, no pyplot state):
 4. ``energy_vs_frequency_*``: energy per kind versus frequency, one figure per
    model and (amplitude, tool mass);
 5. ``dk_input_by_forcing_*`` (with several waveforms): D_K of the energy input
-   per direction and of the total, grouped bars per waveform.
+   per direction and of the total, grouped bars per waveform;
+6. ``measures_vs_frequency_*``: the W_h-weighted acceleration a_hw (with the
+   unweighted rms) and the absorbed power versus frequency, a panel per
+   direction and one for x, y and z together (a_hv and the summed power),
+   a line per model, one figure per (amplitude, tool mass).
 
-With several waveforms every figure of 1-4 comes once per waveform, its file
-name tagged with the waveform's name.
+With several waveforms every figure of 1-4 and 6 comes once per waveform, its
+file name tagged with the waveform's name.
 
 A value axis is logarithmic when the values span more than a factor of
 :data:`LOG_SCALE_SPAN` (D_K of elasticity can be 90 times that of inertia),
@@ -40,11 +44,13 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import LogLocator, ScalarFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, ScalarFormatter
 
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
                        match_point, model_pairs, point_label, status_notes)
-from .variables import KINDS
+from .measures import ACTION_VALUE, LIMIT_VALUE, MEASURES
+from .models import DIRECTIONS
+from .variables import KINDS, STATUS_NOT_COMPUTED
 
 DPI = 150
 BAR_FIGSIZE = (8.0, 4.8)         # inches; 1200 x 720 pixels at DPI
@@ -60,7 +66,12 @@ KIND_STYLE = {
 }
 DIRECTION_COLORS = {"x": "tab:red", "y": "tab:purple", "z": "tab:cyan", TOTAL_DIRECTION: "0.45"}
 REFERENCE_STYLE = {"color": "0.3", "linewidth": 1.0, "linestyle": ":", "zorder": 0}
+MODEL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+UNWEIGHTED_STYLE = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
+EXPOSURE_VALUE_STYLES = {ACTION_VALUE: {"color": "tab:olive", "linestyle": "-.", "linewidth": 1.0},
+                         LIMIT_VALUE: {"color": "tab:red", "linestyle": "-.", "linewidth": 1.0}}
 DK_LABEL = r"$D_K$ [%]"
+PLAIN = FuncFormatter(lambda value, _: f"{value:g}")   # 0.001, 0.2, 5, 10
 
 
 def figure_pixels(figsize: tuple[float, float]) -> tuple[int, int]:
@@ -238,6 +249,84 @@ def energy_frequency_figure(energy_slice: xr.DataArray, subtitle: str) -> Figure
                              None, sharey=True)
 
 
+def measures_frequency_figure(values: xr.Dataset, subtitle: str) -> Figure:
+    """Figure 6: a_hw [m/s^2] (with the unweighted rms, dashed) and absorbed power [W] versus frequency.
+
+    ``values`` holds the variables of :data:`~hte_sweep.measures.MEASURES` with dims
+    (model, direction, frequency). A column per direction and, when x, y and z
+    are all there, one for the three at once: a_hv = sqrt(a_hwx^2 + a_hwy^2 +
+    a_hwz^2) with the EU action and limit values of A(8) (which a_hv is for
+    8 h a day), and the power summed over the directions. The rows share
+    their value axis, so directions compare at a glance.
+    """
+    directions = [str(d) for d in values.direction.values]
+    together = all(d in directions for d in DIRECTIONS)
+    columns = directions + (["together"] if together else [])
+    figure = _new_figure(FREQUENCY_FIGSIZE)
+    axes = figure.subplots(2, len(columns), sharex=True, sharey="row", squeeze=False)
+    frequency = values.frequency.values
+    models = [str(m) for m in values.model.values]
+    rows = {"weighted": [], "power": []}   # every value drawn, for the choice of scale
+    for c, column in enumerate(columns):
+        top, bottom = axes[0, c], axes[1, c]
+        for m, model in enumerate(models):
+            color = MODEL_COLORS[m % len(MODEL_COLORS)]
+            one = values.sel(model=model)
+            if column == "together":
+                xyz = one.sel(direction=list(DIRECTIONS))
+                weighted = np.sqrt((xyz.weighted_acceleration ** 2).sum("direction", skipna=False)).values
+                unweighted = None
+                power = xyz.absorbed_power.sum("direction", skipna=False).values
+            else:
+                weighted = one.weighted_acceleration.sel(direction=column).values
+                unweighted = one.tool_acceleration_rms.sel(direction=column).values
+                power = one.absorbed_power.sel(direction=column).values
+            top.plot(frequency, weighted, color=color, marker="o", markersize=3, label=model)
+            if unweighted is not None:
+                top.plot(frequency, unweighted, color=color, **UNWEIGHTED_STYLE)
+                rows["weighted"].append(unweighted)
+            bottom.plot(frequency, power, color=color, marker="o", markersize=3)
+            rows["weighted"].append(weighted)
+            rows["power"].append(power)
+        if column == "together":
+            for value, style in EXPOSURE_VALUE_STYLES.items():
+                top.axhline(value, **style)
+            bottom.text(0.97, 0.95, "sum over x, y, z", transform=bottom.transAxes, ha="right", va="top",
+                        fontsize=8, color="0.3")
+        title = r"x, y and z at once: $a_{hv}$" if column == "together" else f"direction {column}"
+        top.set_title(title, fontsize=9)
+        for ax in (top, bottom):
+            ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.grid(which="both", alpha=0.25)
+        if not _has_data(np.concatenate([np.ravel(v) for v in rows["power"]])):
+            bottom.text(0.5, 0.5, "no computed cases", transform=bottom.transAxes, ha="center", va="center",
+                        color="0.4")
+        bottom.set_xlabel("frequency [Hz]")
+    for row, key in ((0, "weighted"), (1, "power")):
+        if _wide_range(np.concatenate([np.ravel(v) for v in rows[key]])):
+            _log_value_axis(axes[row, 0])
+            # Plain numbers (0.01, 0.2, 5) read better than powers of ten; 2 and 5 labelled too
+            # where the axis spans few decades.
+            axes[row, 0].yaxis.set_major_formatter(PLAIN)
+            low, high = axes[row, 0].get_ylim()
+            if high / low < 1e3:
+                axes[row, 0].yaxis.set_minor_formatter(PLAIN)
+    axes[0, 0].set_ylabel(r"$a_{hw}$ [m/s$^2$]")
+    axes[1, 0].set_ylabel("absorbed power [W]")
+    handles = [Line2D([], [], color=MODEL_COLORS[m % len(MODEL_COLORS)], marker="o", markersize=3, label=model)
+               for m, model in enumerate(models)]
+    handles.append(Line2D([], [], color="0.3", label="unweighted rms acceleration", **UNWEIGHTED_STYLE))
+    if together:
+        handles += [Line2D([], [], label=f"A(8) {'action' if value == ACTION_VALUE else 'limit'} value "
+                                         f"{value:g} m/s$^2$ (8 h a day)", **style)
+                    for value, style in EXPOSURE_VALUE_STYLES.items()]
+    figure.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), fontsize=8)
+    figure.suptitle(f"ISO 5349-1 weighted acceleration of the tool point and absorbed power versus frequency"
+                    f"\n{subtitle}", fontsize=10)
+    return figure
+
+
 def _save(figure: Figure, out_dir: Path, stem: str) -> list[Path]:
     paths = [out_dir / f"{stem}.{fmt}" for fmt in FORMATS]
     for path in paths:
@@ -316,6 +405,11 @@ def _frequency_figures(ds: xr.Dataset, out_dir: Path, pairs, where: dict[str, fl
                        notes: list[str]) -> list[Path]:
     """Figures 3 and 4 at one (amplitude, tool_mass)."""
     sub = ds[["energy", "status"]].sel(where).compute()
+    measures = None
+    if all(name in ds.data_vars for name in MEASURES):
+        measures = ds[[*MEASURES, "status"]].sel(where).compute()
+        # They do not depend on the integration: only a case not computed yet has none.
+        measures = measures[list(MEASURES)].where(measures.status != STATUS_NOT_COMPUTED)
     files = []
     duration = ds.attrs.get("duration")
     run = f", T = {duration:g} s" if isinstance(duration, (int, float)) else ""
@@ -338,6 +432,14 @@ def _frequency_figures(ds: xr.Dataset, out_dir: Path, pairs, where: dict[str, fl
                 continue
             figure = energy_frequency_figure(values, f"{model}; {where_text}{run}")
             files += _save(figure, out_dir, f"energy_vs_frequency_{model}_{tag}")
+        if measures is not None:
+            values = measures.sel(forcing=forcing).transpose("model", "direction", "frequency")
+            if not _has_data(values.to_array().values):
+                notes.append(f"vibration measures versus frequency at {text}{point_label(where)} skipped: "
+                             "no computed cases")
+                continue
+            figure = measures_frequency_figure(values, f"steady state; {where_text}")
+            files += _save(figure, out_dir, f"measures_vs_frequency_{tag}")
     return files
 
 
@@ -365,6 +467,10 @@ def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], lis
             notes.append(f"bar figures skipped: {exc}")
         else:
             files += _bar_figures(ds, out_dir, pairs, point, notes)
+    missing = [name for name in MEASURES if name not in ds.data_vars]
+    if missing:
+        notes.append(f"vibration measure figures skipped: the store has no {', '.join(missing)} "
+                     "(written before hte-sweep had them)")
     if ds.sizes["frequency"] < 2:
         notes.append(f"figures versus frequency skipped: the store has a single frequency "
                      f"({float(ds.indexes['frequency'][0]):g} Hz)")

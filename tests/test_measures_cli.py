@@ -1,4 +1,4 @@
-"""The vibration measures on the command line: ``report`` against the store's values,
+"""The vibration measures on the command line: ``report`` and ``plot`` against the store's values,
 ``impedance`` against the API, bad input as one line and exit status 2."""
 
 import csv
@@ -127,6 +127,8 @@ def test_a_store_without_measures_or_without_a_direction_reports_what_it_can(tmp
             "absorbed_power (written before hte-sweep had them)") in result.stdout
     assert "Vibration measures" not in result.stdout and "Table 2" in result.stdout
     assert json.loads(run("report", old, "--format", "json").stdout)["measures"] is None
+    plotted = run("plot", old, "--out", tmp_path / "figures")
+    assert plotted.exit_code == 0 and "note: vibration measure figures skipped" in plotted.stderr
     two = write_store(seed_dataset(directions=["x", "z"]), tmp_path / "two.zarr")
     result = run("report", two)
     assert result.exit_code == 0, result.output
@@ -145,6 +147,20 @@ def test_bad_hours_give_one_line_and_exit_2(waveforms_store, hours, message):
     result = run("report", waveforms_store, "--hours", hours)
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [message]
+
+
+def test_plot_draws_the_measures_versus_frequency_per_waveform(tmp_path):
+    ds = seed_dataset(models=MODEL1, frequency=[10.0, 31.5, 100.0, 315.0], forcing=TWO_WAVEFORMS)
+    store = write_store(mark_not_computed(ds, direction="y", frequency=31.5), tmp_path / "part.zarr")
+    result = run("plot", store, "--out", tmp_path / "figures")
+    assert result.exit_code == 0, result.output
+    pngs = [line.removeprefix("wrote ") for line in result.stdout.splitlines() if line.endswith(".png")]
+    measures = [p for p in pngs if "measures_vs_frequency" in p]
+    assert [p.rsplit("/", 1)[1] for p in measures] == ["measures_vs_frequency_sine_F200N_m5kg.png",
+                                                       "measures_vs_frequency_rotary_F200N_m5kg.png"]
+    for path in measures:
+        image = matplotlib.image.imread(path)
+        assert image.shape[:2] == (1125, 1500) and np.ptp(image[..., :3]) > 0.5
 
 
 # ------------------------------------------------------------------------------------------- impedance

@@ -67,7 +67,8 @@ def test_sweep_store_gives_figures_versus_frequency(tmp_path):
     pngs = written(result)[::2]
     assert [p.name for p in pngs] == ["dk_vs_frequency_F200N_m5kg.png",
                                       f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
-                                      f"energy_vs_frequency_{MODEL2}_F200N_m5kg.png"]
+                                      f"energy_vs_frequency_{MODEL2}_F200N_m5kg.png",
+                                      "measures_vs_frequency_F200N_m5kg.png"]
     for path in pngs:
         assert_picture(path, FREQUENCY_FIGSIZE)
 
@@ -79,10 +80,13 @@ def test_one_figure_per_amplitude_unless_one_is_chosen(tmp_path):
     every = run("plot", store, "--out", tmp_path / "every")
     assert every.exit_code == 0, every.output
     assert [p.name for p in written(every)][::2] == [f"energy_vs_frequency_{MODEL1}_F100N_m5kg.png",
-                                                     f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png"]
+                                                     "measures_vs_frequency_F100N_m5kg.png",
+                                                     f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
+                                                     "measures_vs_frequency_F200N_m5kg.png"]
     assert every.stderr == "note: D_K figures skipped: the store has one model\n"
     chosen = run("plot", store, "--out", tmp_path / "chosen", "--at", "amplitude=200")
-    assert [p.name for p in written(chosen)][::2] == [f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png"]
+    assert [p.name for p in written(chosen)][::2] == [f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
+                                                      "measures_vs_frequency_F200N_m5kg.png"]
 
 
 @pytest.mark.parametrize("make_args, message", [
