@@ -363,8 +363,9 @@ def _render_csv(report: Report) -> str:
                 writer.writerow(["exposure", forcing, model, "", "", "exposure_hours", repr(report.hours), "h",
                                  *point_columns])
                 for name in EXPOSURE_VARIABLES:
-                    writer.writerow(["exposure", forcing, model, "", "", name, _csv_value(e[name].sel(model=model).item()),
-                                     EXPOSURE_UNITS[name], *point_columns])
+                    value = e[name].sel(model=model).item()
+                    writer.writerow(["exposure", forcing, model, "", "", name, _csv_value(value), EXPOSURE_UNITS[name],
+                                     *point_columns])
     return buffer.getvalue()
 
 

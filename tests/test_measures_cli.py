@@ -62,7 +62,7 @@ def test_json_measures_are_the_store_values_and_the_exposure_follows_them(wavefo
             assert values["daily_exposure"] == pytest.approx(total / 2, rel=1e-14)
             assert values["hours_to_action_value"] == pytest.approx(8 * (2.5 / total) ** 2, rel=1e-14)
             assert values["hours_to_limit_value"] == pytest.approx(8 * (5.0 / total) ** 2, rel=1e-14)
-    assert (doc["exposure"]["hours"], doc["exposure"]["action_value"], doc["exposure"]["limit_value"]) == (2.0, 2.5, 5.0)
+    assert [doc["exposure"][key] for key in ("hours", "action_value", "limit_value")] == [2.0, 2.5, 5.0]
 
 
 def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_store, waveforms):
@@ -81,7 +81,8 @@ def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_sto
                 assert float(value) == pytest.approx(want, rel=1e-5)
         assert len(lines) == 1 + 6
         exposure = text.split(f"Daily exposure for 8 h a day (a_hv: x, y and z at once) (forcing {forcing})\n")[1]
-        rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in exposure.split("\n\n")[0].splitlines()[1:]}
+        lines = exposure.split("\n\n")[0].splitlines()[1:]
+        rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in lines}
         for model in (MODEL1, MODEL2):
             total = a_hv(waveforms, forcing, model)
             assert rows[model][:2] == pytest.approx([total, total], rel=1e-5)   # 8 h a day: A(8) = a_hv
@@ -197,13 +198,15 @@ def test_impedance_csv_is_the_api_table(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (("--models", "nope", "--format", "csv"),
      f"error: --models: unknown model 'nope'; known: {MODEL1}, {MODEL2}"),
-    (("--directions", "x,w", "--format", "csv"), f"error: --directions: model '{MODEL1}' has no direction 'w'; it has x, y, z"),
+    (("--directions", "x,w", "--format", "csv"),
+     f"error: --directions: model '{MODEL1}' has no direction 'w'; it has x, y, z"),
     (("--models", ",", "--format", "csv"), "error: --models: empty"),
     (("--frequency", "0:100", "--format", "csv"), "error: --frequency: LO must be a positive number of Hz, got '0'"),
     (("--frequency", "100:10", "--format", "csv"), "error: --frequency: LO must be below HI, got '100:10'"),
     (("--frequency", "10:abc", "--format", "csv"), "error: --frequency: HI expected a number of Hz, got 'abc'"),
     (("--frequency", "-3", "--format", "csv"), "error: --frequency: must be a positive number of Hz, got '-3'"),
-    (("--frequency", "1:2:3", "--format", "csv"), "error: --frequency: expected LO:HI or one frequency [Hz], got '1:2:3'"),
+    (("--frequency", "1:2:3", "--format", "csv"),
+     "error: --frequency: expected LO:HI or one frequency [Hz], got '1:2:3'"),
     (("--points", "1", "--format", "csv"), "error: --points: must be 2 to 100000, got 1"),
     (("--points", "many", "--format", "csv"), "error: --points: expected a whole number, got 'many'"),
     (("--format", "png"), "error: --format: unknown 'png'; choose one of figures, csv"),
