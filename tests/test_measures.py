@@ -188,7 +188,7 @@ def time_domain(tmp_path_factory):
 @pytest.mark.parametrize("case", list(CASES))
 def test_tool_acceleration_rms_matches_a_naive_run_after_the_transient(time_domain, case):
     got = time_domain[case]["dataset"].tool_acceleration_rms.item()
-    # Measured 1e-15 to 5e-15: both are exact, the sampled mean of whole periods is the period mean.
+    # Measured 1e-15 to 2e-13: both are exact, the sampled mean of whole periods is the period mean.
     assert got == pytest.approx(time_domain[case]["rms"], rel=1e-9)
 
 
@@ -203,7 +203,7 @@ def test_weighted_acceleration_matches_a_digitally_weighted_naive_run(time_domai
 @pytest.mark.parametrize("case", list(CASES))
 def test_absorbed_power_is_the_per_period_increment_of_the_dissipated_energy(time_domain, case):
     got = time_domain[case]["dataset"].absorbed_power.item()
-    # Measured 2e-14 to 5e-14 (dissipated) and 1e-13 to 4e-13 (work) after 3 s (transient e^-15).
+    # Measured 2e-14 to 6e-13 (dissipated) and 1e-13 to 1.2e-12 (work) after 3 s (transient e^-15).
     assert got == pytest.approx(time_domain[case]["dissipation_rate"], rel=1e-6)
     assert got == pytest.approx(time_domain[case]["work_rate"], rel=1e-6)
 
