@@ -239,8 +239,11 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
     * ``absorbed_power`` [W]: P = 1/2 sum_k Re(V_k^H C V_k), the mean power
       dissipated in all the dampers, equal to the mean power of the force.
 
-    The sums over distinct frequencies are exact period means for
-    harmonics of one fundamental and long-time means otherwise. Cost: one
+    The phasors are those of ``forcing.steady_components(frequency, 1.0)``
+    scaled by F0 (a force is F0 times its waveform, :mod:`hte_sweep.forcing.base`),
+    so cases that differ in F0 alone share their solve. The sums over
+    distinct frequencies are exact period means for harmonics of one
+    fundamental and long-time means otherwise. Cost: one
     small complex solve per distinct (system, component frequency), shared
     by every forcing, amplitude and frequency that needs it (cases of one
     system are grouped by object identity, as the engine builds them), then
