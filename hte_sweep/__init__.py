@@ -25,6 +25,7 @@ except PackageNotFoundError:  # running from a source tree
 # faster without loading xarray before they need it.
 _LAZY = {
     "simulate": ".api",
+    "trace": ".traces",
     "dk": ".analysis",
     "energy_with_sums": ".analysis",
     "grid_point": ".analysis",

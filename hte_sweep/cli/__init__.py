@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot, impedance.
+"""The ``hte-sweep`` command line: run, validate, report, plot, impedance, trace.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -17,6 +17,7 @@ from .analysis import plot, report
 from .base import Group
 from .measures import impedance_command
 from .sweep import run_command, validate_command
+from .trace import trace_command
 
 
 @click.group(cls=Group)
@@ -25,5 +26,5 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, report, plot, impedance_command):
+for command in (run_command, validate_command, report, plot, impedance_command, trace_command):
     main.add_command(command)

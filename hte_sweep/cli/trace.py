@@ -1,0 +1,103 @@
+"""``hte-sweep trace``: one case of a sweep config over time, written as a zarr store and a figure.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import click
+
+from .base import UserError
+
+CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
+
+
+def parse_case(text: str) -> dict[str, str]:
+    """``model=...,direction=...,...`` as a dict of strings.
+
+    >>> parse_case("model=iso10068_2012_model1, direction=z,frequency=31.5")
+    {'model': 'iso10068_2012_model1', 'direction': 'z', 'frequency': '31.5'}
+    """
+    case = {}
+    for token in (t for t in re.split(r"[,\s]+", text.strip()) if t):
+        key, sep, value = token.partition("=")
+        if not sep or not value:
+            raise UserError(f"--case: expected KEY=VALUE, got {token!r}")
+        if key not in CASE_KEYS:
+            raise UserError(f"--case: unknown key {key!r}; use {', '.join(CASE_KEYS)}")
+        if key in case:
+            raise UserError(f"--case: {key} given twice")
+        case[key] = value
+    return case
+
+
+def _pick(name: str, given: str | None, choices) -> str:
+    choices = [str(c) for c in choices]
+    if given is None:
+        if len(choices) == 1:
+            return choices[0]
+        raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(choices)}")
+    if given not in choices:
+        raise UserError(f"--case: {name}={given}: not in the config; choose one of {', '.join(choices)}")
+    return given
+
+
+def _number(name: str, given: str | None, values) -> float:
+    values = [float(v) for v in values]
+    if given is None:
+        if len(values) == 1:
+            return values[0]
+        raise UserError(f"--case: {name}: the config has several; choose one of "
+                        f"{', '.join(f'{v:g}' for v in values)}")
+    try:
+        value = float(given)
+    except ValueError:
+        raise UserError(f"--case: {name}: expected a number, got {given!r}") from None
+    nearest = min(values, key=lambda v: abs(v - value))
+    if not abs(nearest - value) <= 5e-3 * max(abs(value), abs(nearest)) + 1e-12:
+        raise UserError(f"--case: {name}={given}: not a value of the config (within 0.5 %); "
+                        f"choose one of {', '.join(f'{v:g}' for v in values)}")
+    return nearest
+
+
+@click.command("trace")
+@click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--case", "case_text", required=True, metavar="KEY=VALUE,...",
+              help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg]; "
+                   "a key with one value in the config may be left out")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="directory for the trace (zarr) and its figure (PNG)")
+@click.option("--every", default=16, show_default=True, type=click.IntRange(min=1),
+              help="steps between samples")
+def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
+    """One case of CONFIG over time: u, v, a, the force, powers and cumulative energies."""
+    from ..config import load
+    from ..traces import trace, trace_figure
+
+    sweep = load(config)
+    grid = sweep.grid
+    case = parse_case(case_text)
+    model = _pick("model", case.get("model"), grid.models)
+    direction = _pick("direction", case.get("direction"), grid.directions)
+    forcing_name = _pick("forcing", case.get("forcing"), [f.name for f in grid.forcings])
+    waveform = next(f for f in grid.forcings if f.name == forcing_name)
+    point = {dim: _number(dim, case.get(dim), getattr(grid, dim)) for dim in ("frequency", "amplitude", "tool_mass")}
+    model_files = [Path(p) if Path(p).is_absolute() else config.parent / p for p in sweep.config.model_files]
+    ds = trace(model, direction, duration=sweep.duration, integrator=sweep.study.integrator.name, dt=sweep.dt,
+               forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every, **point)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = (f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
+            f"m{point['tool_mass']:g}kg")
+    store = out_dir / f"{stem}.zarr"
+    with warnings.catch_warnings():
+        # zarr's note that consolidated metadata is not in the format 3 specification yet.
+        warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+        ds.to_zarr(store, mode="w", zarr_format=3, consolidated=True)
+    figure = out_dir / f"{stem}.png"
+    trace_figure(ds).savefig(figure)
+    click.echo(f"wrote {store}")
+    click.echo(f"wrote {figure}")

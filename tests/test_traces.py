@@ -1,0 +1,89 @@
+"""Case traces: from the sweeps' own kernels, so their last cumulative energies are the case's."""
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+
+import hte_sweep
+from hte_sweep import integrators
+from hte_sweep.cli import main
+from hte_sweep.integrators import TimeStepping
+
+from .conftest import MODEL1, MODEL2
+
+TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstance(m, TimeStepping)]
+ROTARY = {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90}]}
+
+
+@pytest.mark.parametrize("integrator", TIME_STEPPING)
+@pytest.mark.parametrize("options", [dict(duration=2.0), dict(duration=3.01, frequency=31.7),
+                                     dict(duration=1.0, dt=1e-4), dict(duration=1.5, forcing=ROTARY)],
+                         ids=["periods", "partial-period", "explicit-dt", "waveform"])
+def test_the_last_cumulative_energies_are_the_cases(integrator, options):
+    tr = hte_sweep.trace(MODEL2, "x", integrator=integrator, every=50, **options)
+    ds = hte_sweep.simulate(models=MODEL2, directions="x", integrator=integrator, steady_state="off",
+                            **options).squeeze()
+    last = tr.cumulative_energy.isel(time=-1).values
+    np.testing.assert_allclose(last, ds.energy_point.values, rtol=1e-12)
+    assert tr.time.values[-1] == pytest.approx(options["duration"], rel=1e-12)
+
+
+def test_the_powers_integrate_to_the_cumulative_energies():
+    # Every step sampled: the trapezoid rule on the absolute powers is an independent quadrature.
+    tr = hte_sweep.trace(MODEL1, "z", duration=0.5, every=1)
+    t = tr.time.values
+    powers = np.abs(tr.power.values)
+    integral = np.sum(0.5 * (powers[1:] + powers[:-1]) * np.diff(t)[:, None, None], axis=0)
+    np.testing.assert_allclose(integral, tr.cumulative_energy.isel(time=-1).values, rtol=2e-3)
+    steps = np.diff(tr.cumulative_energy.values, axis=0)
+    assert np.all(steps[:, [0, 2]] >= 0)  # inertia and elasticity: sums of total variations
+    # Dissipation: a trapezoid sum with its Hermite end term, which moves by rounding only.
+    assert np.all(steps[:, 1] >= -1e-12 * tr.cumulative_energy.values.max())
+
+
+def test_the_trace_starts_at_rest_and_labels_its_case():
+    tr = hte_sweep.trace(MODEL1, "y", frequency=40.0, amplitude=100.0, tool_mass=3.0, duration=0.2, every=10)
+    assert np.all(tr.isel(time=0)[["u", "v", "force"]].to_array() == 0)
+    assert tr.attrs["model"] == MODEL1 and tr.attrs["frequency"] == 40.0 and tr.attrs["forcing"] == "sine"
+    assert tr.u.attrs["units"] == "m" and tr.cumulative_energy.dims == ("time", "kind", "point")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(integrator="harmonic"), "integrator: harmonic has no time steps to trace"),
+    (dict(every=0), "every: expected a whole number of steps >= 1, got 0"),
+    (dict(frequency=-1.0), "frequency: must be positive"),
+])
+def test_bad_arguments_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        hte_sweep.trace(MODEL1, "z", **{"duration": 0.1, **kwargs})
+
+
+def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
+    config = write_config(duration=0.2)
+    out = tmp_path / "traces"
+    result = CliRunner().invoke(main, ["trace", str(config), "--case", f"model={MODEL2},direction=z,frequency=80,"
+                                       "amplitude=250,tool_mass=6", "--out", str(out), "--every", "4"])
+    assert result.exit_code == 0, result.output
+    (store,) = out.glob("*.zarr")
+    (png,) = out.glob("*.png")
+    tr = xr.open_zarr(store)
+    assert tr.attrs["frequency"] == 80.0 and png.stat().st_size > 20_000
+    direct = hte_sweep.trace(MODEL2, "z", frequency=80.0, amplitude=250.0, tool_mass=6.0, duration=0.2, every=4)
+    np.testing.assert_array_equal(tr.cumulative_energy.values, direct.cumulative_energy.values)
+
+
+@pytest.mark.parametrize("case, message", [
+    ("model=nobody,direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model=nobody: not in the config"),
+    ("direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model: the config has several"),
+    (f"model={MODEL2},direction=z,frequency=50,amplitude=250,tool_mass=6", "--case: frequency=50: not a value"),
+    (f"model={MODEL2},direction=z,frequency=80,amplitude=250,mass=6", "--case: unknown key 'mass'"),
+    (f"model={MODEL2},direction=z,frequency=x,amplitude=250,tool_mass=6", "--case: frequency: expected a number"),
+])
+def test_a_bad_case_is_one_line(write_config, tmp_path, case, message):
+    result = CliRunner().invoke(main, ["trace", str(write_config(duration=0.2)), "--case", case,
+                                       "--out", str(tmp_path / "t")])
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"error: {message}"), line
+    assert not (tmp_path / "t").exists()
