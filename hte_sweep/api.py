@@ -5,6 +5,9 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import shutil
+
+import numpy as np
 import xarray as xr
 
 from . import integrators, study
@@ -15,7 +18,8 @@ from .models import DIRECTIONS
 
 def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
              tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
-             model_files=(), forcing=None, steady_state: str = "auto", threads: int | None = None) -> xr.Dataset:
+             model_files=(), forcing=None, steady_state: str = "auto", threads: int | None = None,
+             progress: bool = False) -> xr.Dataset:
     """Energies of every combination of the grid arguments, as a labelled dataset.
 
     Each grid argument takes a scalar or a list; the result is their full
@@ -27,7 +31,8 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     ``steady_state="auto"`` a case stops stepping once it is periodic and
     its remaining whole periods are added (README, "Periodic steady state");
     "off" steps through the whole duration. Runs in this process on
-    ``threads`` threads (default: all cores).
+    ``threads`` threads (default: all cores); ``progress=True`` shows a bar
+    of the case-steps done (in a notebook or on a terminal).
 
     >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0,
     ...               integrator="harmonic")
@@ -37,7 +42,16 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
                        integrator=integrator, dt=dt, model_files=model_files, forcing=forcing,
                        single_forcing=True, steady_state=steady_state)
-    results = compute(spec, threads=threads)
+    if progress:
+        from tqdm.auto import tqdm
+
+        with tqdm(total=int(np.ceil(spec.work).sum()), unit="case-steps", unit_scale=True,
+                  desc="simulate", ncols=None if shutil.get_terminal_size().columns else 80) as bar:
+            results = compute(spec, threads=threads, progress=bar.update)
+            bar.n = bar.total  # the expected work is an estimate: end the bar full
+            bar.refresh()
+    else:
+        results = compute(spec, threads=threads)
     attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt),
                           steady_state=spec.steady_state)
     return to_dataset(spec.grid, results, attrs)

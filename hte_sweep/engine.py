@@ -29,6 +29,9 @@ from .study import StepPlan, Study
 from .variables import STATUS_NONFINITE, STATUS_OK, VARIABLES, empty_results
 
 
+WHOLE_SEGMENT_STEPS = 1 << 17  # steps between progress reports of a run of the whole duration
+
+
 def default_threads() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
@@ -66,11 +69,12 @@ def compile_kernels(study: Study) -> None:
 
 
 def compute(study: Study, cases: Cases | None = None, plan: StepPlan | None = None,
-            threads: int | None = None) -> dict[str, np.ndarray]:
+            threads: int | None = None, progress=None) -> dict[str, np.ndarray]:
     """Every result variable of ``cases`` (default: the whole grid) as flat arrays, case axis first.
 
     ``plan`` is the cases' planned steps, flat (default: the study's). The
     point axis has ``study.n_point`` entries, NaN beyond a model's points.
+    ``progress(case_steps)``, if given, is told of the steps run as they are.
     """
     if cases is None:
         cases, plan = study.cases(), study.case_plan()
@@ -84,12 +88,12 @@ def compute(study: Study, cases: Cases | None = None, plan: StepPlan | None = No
                                   study.duration)
             _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
     else:
-        _time_stepping(study, cases, plan, systems, threads, res)
+        _time_stepping(study, cases, plan, systems, threads, res, progress or (lambda case_steps: None))
     _finish(res, CaseBlock(study, cases, systems))
     return res
 
 
-def _time_stepping(study, cases, plan, systems, threads, res):
+def _time_stepping(study, cases, plan, systems, threads, res, progress):
     """Run the cases in kernels: those of a periodic plan by :mod:`.periodic`, the others in one go.
 
     Lanes of one kernel call share the point count, force point, the forcing's kernel and the
@@ -111,10 +115,17 @@ def _time_stepping(study, cases, plan, systems, threads, res):
         group = [systems[n] for n in idx]
         run = lanes.Lanes(method, cases.forcing[idx[0]], p, fp,
                           lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx], cases.amplitude[idx], h))
-        pieces += run.pieces(n_steps, threads)
-        members.append((idx, group, run, h))
-    lanes.run_pieces(pieces, threads)
-    for idx, group, run, h in members:
+        members.append((idx, group, run, h, n_steps))
+    # In segments, each starting where the last stopped (the same steps as one call), to report.
+    longest = max((item[4] for item in members), default=0)
+    for start in range(0, longest, WHOLE_SEGMENT_STEPS):
+        pieces = []
+        for idx, group, run, h, n_steps in members:
+            if start < n_steps:
+                pieces += run.pieces(min(WHOLE_SEGMENT_STEPS, n_steps - start), threads, n_start=start)
+        lanes.run_pieces(pieces, threads)
+        progress(sum(min(WHOLE_SEGMENT_STEPS, n - start) * len(idx) for idx, _, _, _, n in members if start < n))
+    for idx, group, run, h, _ in members:
         params = run.params()
         state = run.state()
         force, dforce = run.forcing.end_force(state, params)
@@ -128,7 +139,7 @@ def _time_stepping(study, cases, plan, systems, threads, res):
         sub = plan.map(lambda a: a[idx])
         return idx, periodic.run(method, cases.forcing[idx], [systems[n] for n in idx], cases.frequency[idx],
                                  cases.amplitude[idx], sub, study.duration, study.steady_state == "auto",
-                                 inner_threads)
+                                 inner_threads, progress)
 
     if len(repeating) >= threads > 1:
         # Many kernels: each group's loop on a thread of its own (the kernels release the GIL).

@@ -77,9 +77,11 @@ def next_chunk(done: int) -> int:
 
 
 def run(integrator, forcings, systems, frequency, amplitude, plan, duration: float, steady: bool,
-        threads: int = 1) -> dict[str, np.ndarray]:
+        threads: int = 1, progress=None) -> dict[str, np.ndarray]:
     """Results of lanes of one kernel under a periodic force (``plan``: their :class:`StepPlan`,
-    flat), plus ``dt`` and ``simulated_time``."""
+    flat), plus ``dt`` and ``simulated_time``. ``progress(case_steps)`` is told of the steps run;
+    a lane that settles is credited with the rest of its expected work (``plan.work``)."""
+    progress = progress or (lambda case_steps: None)
     n = len(systems)
     p, fp = systems[0].n_points, systems[0].force_point
     m = int(plan.period_steps[0])
@@ -105,6 +107,7 @@ def run(integrator, forcings, systems, frequency, amplitude, plan, duration: flo
                 tail = current.take(pick)
                 if count:
                     tail.run(int(count) * m, threads)
+                    progress(int(count) * m * pick.size)
                 _keep(state, tail.state(), active[pick])
                 done[active[pick]] += count
             keep = np.flatnonzero(~ending)
@@ -115,6 +118,7 @@ def run(integrator, forcings, systems, frequency, amplitude, plan, duration: flo
             periodic, increment = run_chunk(current, chunk, m, threads)
         else:
             current.run(chunk * m, threads)
+        progress(chunk * m * active.size)
         done[active] += chunk
         finished = whole[active] == done[active]
         if steady:
@@ -123,6 +127,8 @@ def run(integrator, forcings, systems, frequency, amplitude, plan, duration: flo
                 extra = np.where(periodic, (whole[active] - done[active]).astype(float), 0.0)
                 sums = current.block(names)
                 current.set_rows(dict(zip(names, np.where(periodic, sums + extra * increment, sums))))
+                expected = np.asarray(plan.work, dtype=float)[active[periodic]]
+                progress(int(np.maximum(0.0, expected - done[active[periodic]] * m - m).sum()))
             finished |= periodic
         if finished.any():
             _keep(state, {name: v[finished] for name, v in current.state().items()}, active[finished])
@@ -146,6 +152,7 @@ def run(integrator, forcings, systems, frequency, amplitude, plan, duration: flo
                                 amplitude[partial], short))
         tail.set_rows(sub)
         tail.run(m, threads)
+        progress(m * partial.size)
         _keep(state, tail.state(), partial)
         sub_params = tail.params()
         f_end, df_end = forcings[0].end_force(tail.state(), sub_params)

@@ -47,3 +47,14 @@ def test_bad_input_names_argument_and_value(kwargs, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(**{"duration": 0.1, **kwargs})
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("options", [dict(), dict(dt=1e-4)], ids=["periodic", "whole-duration"])
+def test_progress_shows_a_bar_and_changes_no_number(capsys, options):
+    kw = dict(directions=["x", "z"], frequency=[10.0, 80.0], duration=20.0, **options)
+    quiet = hte_sweep.simulate(**kw)
+    shown = hte_sweep.simulate(**kw, progress=True)
+    err = capsys.readouterr().err
+    assert "simulate" in err and "100%" in err and "case-steps" in err
+    for name in quiet.data_vars:
+        assert quiet[name].values.tobytes() == shown[name].values.tobytes(), name
