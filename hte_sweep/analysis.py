@@ -25,6 +25,11 @@ from .variables import STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
 TOTAL_DIRECTION = "total"
+# kind "all" is Dobry's energy input, E_INE + E_DIS + E_ELA; the variable input_energy is another
+# quantity, the integral of |F v_tool|. Reports and figures name them so that they cannot be confused.
+SUM_OF_KINDS = "energy input (sum of the three kinds)"
+SUM_OF_KINDS_SHORT = "sum of kinds"
+INPUT_ENERGY_TEXT = "integral of |F v| dt"
 DEFAULT_NUMERATOR = "iso10068_2012_model2"
 DEFAULT_DENOMINATOR = "iso10068_2012_model1"
 
@@ -65,8 +70,9 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     by_direction.name = "energy"
     by_direction.attrs = {
         "units": "J",
-        "long_name": "energy per kind and direction, with kind 'all' (sum over kinds) "
-                     "and direction 'total' (sum over directions)",
+        "long_name": "energy per kind and direction",
+        "description": "kind 'all' is the energy input, the sum of the three kinds (not input_energy, the "
+                       "integral of |F v|); direction 'total' is the sum over the directions",
     }
     return by_direction
 
@@ -106,7 +112,8 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     ratio.name = "dk"
     ratio.attrs = {
         "units": "%",
-        "long_name": f"D_K = E({numerator}) / E({denominator}) * 100",
+        "long_name": f"D_K of {numerator} over {denominator}",
+        "description": f"D_K = E({numerator}) / E({denominator}) * 100",
         "numerator": numerator,
         "denominator": denominator,
     }

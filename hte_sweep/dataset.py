@@ -49,10 +49,16 @@ def forcing_components(grid: Grid) -> str:
     return json.dumps({f.name: f.definition() for f in grid.forcings})
 
 
+CONVENTIONS = "CF-1.10"
+
+
 def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict:
+    """The dataset's attributes: CF ``Conventions``, the run, the waveforms (JSON), the version and
+    the status codes; ``extra`` adds more."""
     from . import __version__
 
     attrs = {
+        "Conventions": CONVENTIONS,
         "title": "hte-sweep energy flow results",
         "integrator": integrator,
         "duration": float(duration),

@@ -5,9 +5,10 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 For every waveform of the forcing and every pair of models (see
 :func:`hte_sweep.analysis.model_pairs`): Table 1, the energies [J] of
 inertia, dissipation and elasticity per model and direction, with the
-energy input of each direction (the sum of the three kinds) and the totals
-over directions; Table 2, D_K [%] per kind and direction, per direction
-(energy input) and of the total energy input. Then, per waveform and model,
+energy input of each direction (the sum of the three kinds, column "sum of
+kinds"; not the variable ``input_energy``, the integral of |F v|) and the
+totals over directions; Table 2, D_K [%] per kind and direction, per
+direction (sum of kinds) and of the total. Then, per waveform and model,
 the vibration measures of the tool point (rms and W_h-weighted
 acceleration a_hw, absorbed power) per direction and the daily exposure
 (a_hv, A(8) for the hours of exposure a day, the hours to the action and
@@ -20,7 +21,7 @@ last table compares D_K of the energy input across them.
 >>> round(report.dk[0].values.sel(forcing="sine", direction="total", kind="all").item(), 2)
 146.85
 >>> print(render(report, "text").split("Table 2.")[1].splitlines()[5])
-total            98.42           146.31          346.25     146.85
+total            98.42           146.31          346.25            146.85
 >>> round(report.exposure.vibration_total_value.sel(forcing="sine", model="iso10068_2012_model2").item(), 3)
 24.732
 """
@@ -36,8 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
-                       model_pairs, point_label, status_notes)
+from .analysis import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, UNITS,
+                       dk, energy_with_sums, grid_point, model_pairs, point_label, status_notes)
 from .cases import NUMERIC_DIMS
 from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
                        exposure)
@@ -46,11 +47,11 @@ from .variables import STATUS_NOT_COMPUTED, VARIABLES
 
 FORMATS = ("text", "markdown", "csv", "json")
 
-# Table column and row labels; "input" is the article's "energy input" (kind "all").
+# Table column and row labels; "sum of kinds" is the article's "energy input" (kind "all").
 KIND_LABELS = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
-               ALL_KINDS: "input"}
-FOOTNOTE = ("input = inertia + dissipation + elasticity (kind 'all'); "
-            "total = sum over the directions")
+               ALL_KINDS: SUM_OF_KINDS_SHORT}
+FOOTNOTE = (f"{SUM_OF_KINDS_SHORT} = inertia + dissipation + elasticity, the energy input (kind 'all'; not "
+            f"the variable input_energy, the {INPUT_ENERGY_TEXT}); total = sum over the directions")
 MEASURES_FOOTNOTE = ("a_rms, a_hw: rms and ISO 5349-1 W_h-weighted rms acceleration of the tool point; "
                      "absorbed power: mean power dissipated in all the dampers (not dissipation / T); "
                      "all from the periodic steady state")
@@ -244,7 +245,7 @@ def _sections(report: Report):
                    *_exposure_rows(one))
     if several:
         for pair in report.dk:
-            yield (f"Table 3. {_dk_title(pair)}, energy input per waveform", *_waveform_rows(pair))
+            yield (f"Table 3. {_dk_title(pair)}, {SUM_OF_KINDS} per waveform", *_waveform_rows(pair))
 
 
 def _measure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
@@ -408,7 +409,8 @@ def _render_json(report: Report) -> str:
         "grid_point": report.point,
         "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%",
                   **{name: VARIABLES[name].units for name in MEASURES}, **EXPOSURE_UNITS},
-        "kinds": {ALL_KINDS: "inertia + dissipation + elasticity (energy input)"},
+        "kinds": {ALL_KINDS: f"inertia + dissipation + elasticity: the {SUM_OF_KINDS} (not input_energy, "
+                             f"the {INPUT_ENERGY_TEXT})"},
         "directions": {TOTAL_DIRECTION: "sum over the directions"},
         "forcing": report.forcings,
         "energy": {f: {str(m): _nested(report.energy.sel(forcing=f, model=m)) for m in report.energy.model.values}

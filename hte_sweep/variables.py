@@ -39,6 +39,8 @@ STATUS_CODES = {
     STATUS_NONFINITE: "the state became non-finite (unstable model or step); energies are NaN",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
+# The codes as CF flags (flag_values / flag_meanings of ``status``): one word each.
+STATUS_FLAGS = {STATUS_NOT_COMPUTED: "not_computed", STATUS_OK: "ok", STATUS_NONFINITE: "non_finite"}
 
 
 @dataclass(frozen=True)
@@ -49,8 +51,8 @@ class Variable:
     dims: tuple[str, ...]  # after the grid dims
     dtype: type
     units: str
-    long_name: str
-    description: str  # the README's "meaning"
+    long_name: str  # short, a name rather than a formula (CF)
+    description: str  # the README's "meaning", with the formula if there is one; also the attribute
     amplitude_power: int = 2  # the value scales as F0 ** amplitude_power (0: independent of F0)
     at_zero_force: float | None = None  # the value at F0 = 0 where scaling cannot give it
     nan_when_failed: bool = True
@@ -64,8 +66,15 @@ class Variable:
         """Shape of the flat results of ``n_cases`` cases, ``sizes`` the lengths of the extra dims."""
         return (n_cases,) + tuple(sizes[d] for d in self.dims)
 
-    def attrs(self) -> dict[str, str]:
-        return {"units": self.units, "long_name": self.long_name}
+    def attrs(self) -> dict:
+        """The variable's attributes: units, long_name and description, and for ``status`` its CF flags."""
+        attrs = {"units": self.units, "long_name": self.long_name,
+                 "description": self.description.replace("`", "").replace("\\|", "|")}
+        if self.name == "status":
+            codes = sorted(STATUS_FLAGS)
+            attrs["flag_values"] = codes  # a list, as a zarr store keeps it (JSON); netCDF export casts to int8
+            attrs["flag_meanings"] = " ".join(STATUS_FLAGS[c] for c in codes)
+        return attrs
 
 
 VARIABLES: dict[str, Variable] = {}
@@ -100,7 +109,7 @@ def validate(ds, names=None) -> None:
     >>> validate(xr.Dataset(), ["energy"])
     Traceback (most recent call last):
     ...
-    ValueError: energy: missing (energy of the direction, J)
+    ValueError: energy: missing (energy of the direction per kind, J)
     """
     for name in names if names is not None else VARIABLES:
         var = VARIABLES[name]
@@ -151,19 +160,19 @@ def _balance_residual(results, block):
     return np.where(work == 0, 0.0, residual)
 
 
-register(Variable("energy", ("kind",), np.float64, "J", "energy of the direction",
+register(Variable("energy", ("kind",), np.float64, "J", "energy of the direction per kind",
                   "E_INE, E_DIS, E_ELA of the direction (sum over its points)", derive=_energy))
-register(Variable("energy_point", ("kind", "point"), np.float64, "J", "energy per point of reduction",
+register(Variable("energy_point", ("kind", "point"), np.float64, "J", "energy per kind and point of reduction",
                   "INE_i, DIS_i, ELA_i per point"))
-register(Variable("input_energy", (), np.float64, "J", "energy input |F v_tool| integrated over time",
-                  "integral of \\|F v_tool\\|"))
+register(Variable("input_energy", (), np.float64, "J", "absolute work of the force on the tool",
+                  "integral of \\|F v_tool\\| dt (not the sum of the three kinds of energy)"))
 register(Variable("work", (), np.float64, "J", "signed work of the force on the tool",
-                  "signed work of F on the tool, integral of F v_tool"))
+                  "signed work of F on the tool, integral of F v_tool dt"))
 register(Variable("dissipated", (), np.float64, "J", "energy dissipated in all dampers",
                   "energy dissipated in all dampers"))
-register(Variable("stored_energy", (), np.float64, "J", "kinetic plus elastic energy stored at the end",
+register(Variable("stored_energy", (), np.float64, "J", "energy stored at the end",
                   "kinetic plus elastic energy at the end of the run"))
-register(Variable("balance_residual", (), np.float64, "1", "(work - dissipated - stored) / work",
+register(Variable("balance_residual", (), np.float64, "1", "relative residual of the energy balance",
                   "(work - dissipated - stored_energy) / work: the integration's own error check",
                   amplitude_power=0, at_zero_force=0.0, derive=_balance_residual))
 # Vibration measures of the periodic steady state, from each case's phasors (hte_sweep.measures):
@@ -171,18 +180,18 @@ register(Variable("balance_residual", (), np.float64, "1", "(work - dissipated -
 register(Variable("tool_acceleration_rms", (), np.float64, "m/s^2", "rms acceleration of the tool point",
                   "rms acceleration of the tool point in the steady state", amplitude_power=1,
                   nan_when_failed=False, derive=measures.derive_tool_acceleration_rms))
-register(Variable("weighted_acceleration", (), np.float64, "m/s^2",
-                  "ISO 5349-1 W_h-weighted rms acceleration a_hw of the tool point",
+register(Variable("weighted_acceleration", (), np.float64, "m/s^2", "weighted rms acceleration of the tool point",
                   "a_hw: the same acceleration weighted with ISO 5349-1 W_h (see \"Vibration measures\")",
                   amplitude_power=1, nan_when_failed=False, derive=measures.derive_weighted_acceleration))
-register(Variable("absorbed_power", (), np.float64, "W", "mean power absorbed in all dampers in the steady state",
+register(Variable("absorbed_power", (), np.float64, "W", "mean absorbed power",
                   "mean power dissipated in all the dampers in the steady state (= the mean power of the force)",
                   nan_when_failed=False, derive=measures.derive_absorbed_power))
-register(Variable("dt", (), np.float64, "s", "time step used", "time step used (NaN for `harmonic`)",
+register(Variable("dt", (), np.float64, "s", "time step", "time step used (NaN for `harmonic`)",
                   amplitude_power=0, nan_when_failed=False))
 register(Variable("simulated_time", (), np.float64, "s", "time simulated",
                   "time simulated from rest: the duration, or less where the periodic steady state was "
                   "extrapolated (NaN for `harmonic`)", amplitude_power=0, nan_when_failed=False))
-register(Variable("status", (), np.int8, "1", "case status code",
+register(Variable("status", (), np.int8, "1", "case status",
                   "0 ok; 1 the state became non-finite (energies NaN); -1 not computed yet "
-                  "(an interrupted sweep)", amplitude_power=0, nan_when_failed=False))
+                  "(an interrupted sweep); CF flags in flag_values and flag_meanings",
+                  amplitude_power=0, nan_when_failed=False))

@@ -78,7 +78,10 @@ def test_text_tables_show_the_store_values(seed_store, seed):
     assert result.exit_code == 0, result.output
     text = result.stdout
     assert "Grid point: frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg" in text
-    assert "inertia [J]  dissipation [J]  elasticity [J]  input [J]" in text
+    assert "inertia [J]  dissipation [J]  elasticity [J]  sum of kinds [J]" in text
+    # The sum of the three kinds is named so that nobody takes it for input_energy, the integral of |F v|.
+    assert ("sum of kinds = inertia + dissipation + elasticity, the energy input (kind 'all'; not the variable "
+            "input_energy, the integral of |F v| dt)") in text
     assert f"D_K = E({MODEL2}) / E({MODEL1}) * 100 [%]" in text
     energy_rows = table_rows(text, {MODEL1, MODEL2})
     assert len(energy_rows) == 8
@@ -112,7 +115,7 @@ def test_csv_is_tidy_and_markdown_has_both_tables(seed_store, seed):
         100 * energy[(MODEL2, "total", "all")] / energy[(MODEL1, "total", "all")], rel=1e-13)
     markdown = run("report", seed_store, "--format", "markdown").stdout
     assert "### Table 1. Energy [J]" in markdown and "### Table 2. D_K" in markdown
-    assert "| direction | inertia [%] | dissipation [%] | elasticity [%] | input [%] |" in markdown
+    assert "| direction | inertia [%] | dissipation [%] | elasticity [%] | sum of kinds [%] |" in markdown
 
 
 def test_at_picks_the_nearest_grid_point(sweep_store):

@@ -57,3 +57,23 @@ def test_amplitude_scaling_follows_each_variables_power():
 def test_a_name_is_registered_once():
     with pytest.raises(ValueError, match="'work' is registered already"):
         register(Variable("work", (), np.float64, "J", "again", "again"))
+
+
+def test_datasets_follow_the_cf_conventions(tmp_path):
+    from hte_sweep.variables import STATUS_CODES
+
+    ds = seed_dataset(directions="z")
+    assert ds.attrs["Conventions"] == "CF-1.10"
+    status = ds["status"].attrs
+    assert status["flag_values"] == sorted(STATUS_CODES) == [-1, 0, 1]
+    assert status["flag_meanings"] == "not_computed ok non_finite"
+    for name, var in VARIABLES.items():
+        attrs = ds[name].attrs
+        # A long_name names the quantity; its formula, if any, is in the description.
+        assert len(attrs["long_name"]) <= 45 and not any(c in attrs["long_name"] for c in "=|()"), name
+        assert attrs["description"] and "\\|" not in attrs["description"] and "`" not in attrs["description"]
+    assert "|F v_tool|" in ds["input_energy"].attrs["description"]
+    assert "sum of the three kinds" in ds["input_energy"].attrs["description"]
+    stored = xr.open_zarr(write_store(ds, tmp_path / "s.zarr"))
+    assert stored.attrs["Conventions"] == "CF-1.10"
+    assert list(stored["status"].attrs["flag_values"]) == [-1, 0, 1]
