@@ -15,6 +15,8 @@ one byte per case.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import xarray as xr
@@ -132,6 +134,30 @@ def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
     """
     names = sorted(str(m) for m in ds.indexes["model"])
     return [(names[j], names[i]) for i in range(len(names)) for j in range(i + 1, len(names))]
+
+
+def model_labels(ds: xr.Dataset) -> dict[str, str]:
+    """Human-readable names of the dataset's models, for figures and reports.
+
+    From the dataset's ``model_labels`` attribute (written since the models had labels), else the
+    built-in models' labels, else the model's name.
+
+    >>> import hte_sweep
+    >>> model_labels(hte_sweep.simulate(directions="z", integrator="harmonic"))
+    {'iso10068_2012_model1': 'ISO 10068:2012 model 1', 'iso10068_2012_model2': 'ISO 10068:2012 model 2'}
+    """
+    from .models import builtin_library
+
+    try:
+        recorded = json.loads(ds.attrs.get("model_labels") or "{}")
+    except (TypeError, ValueError):
+        recorded = {}
+    builtin = builtin_library()
+    labels = {}
+    for model in (str(m) for m in ds.indexes["model"]):
+        label = recorded.get(model) if isinstance(recorded, dict) else None
+        labels[model] = str(label) if label else (builtin.label(model) if model in builtin.models else model)
+    return labels
 
 
 def format_values(values, units: str = "", limit: int = 8) -> str:

@@ -65,8 +65,9 @@ class Grid:
     amplitude: np.ndarray
     tool_mass: np.ndarray
     forcings: tuple[Forcing, ...]
+    model_labels: tuple[tuple[str, str], ...]  # (model, human-readable label) for the dataset's attributes
 
-    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,)):
+    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), model_labels=None):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
         object.__setattr__(self, "frequency", _axis("frequency", frequency))
@@ -75,6 +76,8 @@ class Grid:
         forcings = tuple(forcings)
         _labels("forcing", [f.name for f in forcings])
         object.__setattr__(self, "forcings", forcings)
+        labels = dict(model_labels or {})
+        object.__setattr__(self, "model_labels", tuple((m, str(labels[m])) for m in self.models if m in labels))
 
     @property
     def axes(self) -> dict[str, np.ndarray]:

@@ -53,8 +53,8 @@ CONVENTIONS = "CF-1.10"
 
 
 def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict:
-    """The dataset's attributes: CF ``Conventions``, the run, the waveforms (JSON), the version and
-    the status codes; ``extra`` adds more."""
+    """The dataset's attributes: CF ``Conventions``, the run, the waveforms (JSON), the models'
+    labels (JSON, ``model_labels``), the version and the status codes; ``extra`` adds more."""
     from . import __version__
 
     attrs = {
@@ -64,6 +64,7 @@ def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict
         "duration": float(duration),
         "duration_units": "s",
         "forcing_components": forcing_components(grid),
+        "model_labels": json.dumps(dict(grid.model_labels)),
         "hte_sweep_version": __version__,
         "status_codes": "; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

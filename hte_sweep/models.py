@@ -112,9 +112,18 @@ class ModelLibrary:
 
     models: dict[str, dict[str, Chain]] = field(default_factory=dict)
     descriptions: dict[str, str] = field(default_factory=dict)
+    labels: dict[str, str] = field(default_factory=dict)  # the `label` field, where a model has one
 
     def names(self) -> list[str]:
         return list(self.models)
+
+    def label(self, model: str) -> str:
+        """The model's name for figures and reports: its ``label``, else its ``description``, else the name.
+
+        >>> builtin_library().label("iso10068_2012_model2")
+        'ISO 10068:2012 model 2'
+        """
+        return self.labels.get(model) or self.descriptions.get(model) or model
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
@@ -136,7 +145,8 @@ class ModelLibrary:
         clash = set(self.models) & set(other.models)
         if clash:
             raise ModelError(f"model {sorted(clash)[0]!r}: defined twice")
-        return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions})
+        return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions},
+                            {**self.labels, **other.labels})
 
 
 def _number(value, where: str, *, positive: bool) -> float:
@@ -235,7 +245,7 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
             raise ModelError(f"{source}: models: model names must be non-empty strings, got {name!r}")
         if not isinstance(spec, dict) or "directions" not in spec:
             raise ModelError(f"model {name!r}, directions: missing")
-        extra = set(spec) - {"directions", "description"}
+        extra = set(spec) - {"directions", "description", "label"}
         if extra:
             raise ModelError(f"model {name!r}, {sorted(extra)[0]}: unknown field")
         dirs = spec["directions"]
@@ -248,6 +258,10 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
             chains[d] = _parse_chain(name, d, cspec)
         lib.models[name] = chains
         lib.descriptions[name] = str(spec.get("description", ""))
+        if "label" in spec:
+            if not isinstance(spec["label"], str) or not spec["label"].strip():
+                raise ModelError(f"model {name!r}, label: expected a short non-empty text, got {spec['label']!r}")
+            lib.labels[name] = spec["label"].strip()
     return lib
 
 

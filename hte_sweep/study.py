@@ -183,6 +183,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
             if d not in DIRECTIONS:
                 raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
             lib.chain(m, d)
+    grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)

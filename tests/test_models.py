@@ -110,3 +110,32 @@ def test_model_file_reads_yaml_1_2_numbers_and_refuses_repeated_keys(tmp_path):
     path.write_text("models:\n  a: {}\n  a: {}\n")
     with pytest.raises(ModelError, match="key 'a' given twice"):
         load_model_file(path)
+
+
+def test_models_have_human_readable_labels(tmp_path):
+    import json
+
+    import hte_sweep
+    from hte_sweep.analysis import model_labels
+    from hte_sweep.models import ModelError, builtin_library, load_model_file
+
+    lib = builtin_library()
+    assert lib.label("iso10068_2012_model1") == "ISO 10068:2012 model 1"
+    path = tmp_path / "mine.yaml"
+    chain = "{points: [{mass: 1.0}], elements: [{between: [ground, 1], k: 100, c: 10}], tool_point: 1, force_point: 1}"
+    path.write_text(f"models:\n  labelled:\n    label: My hand\n    directions: {{z: {chain}}}\n"
+                    f"  described:\n    description: a one-mass hand\n    directions: {{z: {chain}}}\n"
+                    f"  plain:\n    directions: {{z: {chain}}}\n")
+    mine = load_model_file(path)
+    assert [mine.label(m) for m in ("labelled", "described", "plain")] == ["My hand", "a one-mass hand", "plain"]
+    ds = hte_sweep.simulate(models=["labelled", "iso10068_2012_model2"], directions="z", integrator="harmonic",
+                            model_files=[path])
+    assert json.loads(ds.attrs["model_labels"]) == {"labelled": "My hand",
+                                                    "iso10068_2012_model2": "ISO 10068:2012 model 2"}
+    assert model_labels(ds) == {"labelled": "My hand", "iso10068_2012_model2": "ISO 10068:2012 model 2"}
+    # A store written before the labels: the built-in models' labels, else the name.
+    del ds.attrs["model_labels"]
+    assert model_labels(ds) == {"labelled": "labelled", "iso10068_2012_model2": "ISO 10068:2012 model 2"}
+    path.write_text(f"models:\n  bad:\n    label: ''\n    directions: {{z: {chain}}}\n")
+    with pytest.raises(ModelError, match="model 'bad', label: expected a short non-empty text"):
+        load_model_file(path)

@@ -4,8 +4,10 @@
 # point and "ground". The tool (a rigid mass given per case) is added to
 # `tool_point`; the force F0 sin(2 pi f t) acts on `force_point`.
 # A point's `mass` may be a list: its masses move together and are summed.
+# `label` names a model in figures and reports (default: its `description`).
 models:
   iso10068_2012_model1:
+    label: ISO 10068:2012 model 1
     description: ISO 10068:2012 model with two points of reduction
     directions:
       x:
@@ -30,6 +32,7 @@ models:
         tool_point: 2
         force_point: 2
   iso10068_2012_model2:
+    label: ISO 10068:2012 model 2
     description: ISO 10068:2012 model with three points of reduction (m3 and m4 move together)
     directions:
       x:
