@@ -21,6 +21,7 @@ planning them again.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -42,6 +43,16 @@ STEADY_STATE = ("auto", "off")
 # sum agree to this (relative); the rest of its whole periods then add the last one's increments.
 STEADY_TOLERANCE = 1e-10
 CHECK_PERIODS = 8  # periods between checks of a lane; it runs at most this many past its steady state
+# ISO 10068:2012 states its models for 10 to 500 Hz; outside, they run but are not validated.
+ISO10068_RANGE = (10.0, 500.0)
+ISO10068_PREFIX = "iso10068_"
+
+
+class ValidityRangeWarning(UserWarning):
+    """A study drives an ISO 10068 model at frequencies outside the standard's range of validity, 10-500 Hz.
+
+    Only a warning: the models run there, but the standard does not vouch for them.
+    """
 
 
 def _is_number(value) -> bool:
@@ -186,9 +197,51 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
+    outside = validity_warning(grid)
+    if outside:
+        warnings.warn(outside, ValidityRangeWarning, stacklevel=3)
     n_point = max(lib.n_points(m) for m in grid.models)
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None)
     return replace(study, plan=plan_steps(study))
+
+
+def validity_warning(grid: Grid) -> str | None:
+    """What of ``grid`` lies outside ISO 10068's 10-500 Hz for its ISO 10068 models, in one line; None if nothing.
+
+    The frequencies of the grid are checked, and the components of each waveform at them.
+
+    >>> grid = Grid(["iso10068_2012_model1"], ["z"], [5.0, 30.0, 630.0, 800.0], [1.0], [5.0])
+    >>> print(validity_warning(grid))
+    frequencies outside 10-500 Hz, ISO 10068:2012's range of validity: frequency 5, 630, 800 Hz. The models (iso10068_2012_model1) run there, but are not validated
+    """
+    iso = [m for m in grid.models if m.startswith(ISO10068_PREFIX)]
+    if not iso:
+        return None
+    low, high = ISO10068_RANGE
+    tolerance = 1e-9
+    parts = []
+    fundamentals = [float(f) for f in grid.frequency if not low * (1 - tolerance) <= f <= high * (1 + tolerance)]
+    if fundamentals:
+        shown, count = [f"{f:g}" for f in fundamentals], ""
+        if len(shown) > 8:
+            shown, count = shown[:6] + ["..."] + shown[-2:], f" ({len(fundamentals)} values)"
+        parts.append(f"frequency {', '.join(shown)} Hz{count}")
+    for waveform in grid.forcings:
+        # Components beyond the fundamentals named already: harmonics above 500 Hz, an absolute frequency.
+        component_freqs = np.array([omega / (2 * math.pi) for f in grid.frequency
+                                    for omega, _ in waveform.steady_components(float(f), 1.0)], dtype=float)
+        inside = (component_freqs >= low * (1 - tolerance)) & (component_freqs <= high * (1 + tolerance))
+        named = np.isclose(component_freqs[:, None], np.array(fundamentals + [np.nan])[None, :],
+                           rtol=tolerance).any(axis=1)
+        spread = component_freqs[~inside & ~named]
+        if spread.size:
+            where = (f"from {spread.min():.4g} to {spread.max():.4g} Hz" if spread.min() != spread.max()
+                     else f"at {spread.min():.4g} Hz")
+            parts.append(f"forcing.{waveform.name} components {where}")
+    if not parts:
+        return None
+    return (f"frequencies outside {low:g}-{high:g} Hz, ISO 10068:2012's range of validity: {'; '.join(parts)}. "
+            f"The models ({', '.join(iso)}) run there, but are not validated")
 
 
 def _check_periodic(grid: Grid, method) -> None:

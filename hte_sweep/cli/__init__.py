@@ -3,13 +3,17 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 Every expected failure (bad config, bad store, bad option) is reported as
-one line ``error: <key>: <what is wrong>`` on stderr with exit status 2.
+one line ``error: <key>: <what is wrong>`` on stderr with exit status 2; a
+warning about the study (frequencies outside ISO 10068's range of
+validity) as one line ``warning: <what>``, and the command goes on.
 The commands import what they use when they run: every dask worker process
 of a local cluster imports this package (as part of the ``hte-sweep``
 script) and needs none of it.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import click
 
@@ -19,7 +23,26 @@ from .measures import impedance_command
 from .sweep import run_command, validate_command
 
 
-@click.group(cls=Group)
+class _Main(Group):
+    """The group, with the study's warnings as ``warning: ...`` lines on stderr."""
+
+    def invoke(self, ctx):
+        with warnings.catch_warnings():   # restores the previous showwarning afterwards
+            previous = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                from ..study import ValidityRangeWarning
+
+                if issubclass(category, ValidityRangeWarning):
+                    click.echo(f"warning: {message}", err=True)
+                else:
+                    previous(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show
+            return super().invoke(ctx)
+
+
+@click.group(cls=_Main)
 @click.version_option(package_name="hte-sweep")
 def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
