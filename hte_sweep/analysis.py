@@ -32,6 +32,8 @@ TOTAL_DIRECTION = "total"
 SUM_OF_KINDS = "energy input (sum of the three kinds)"
 SUM_OF_KINDS_SHORT = "sum of kinds"
 INPUT_ENERGY_TEXT = "integral of |F v| dt"
+# The article's grid point (30 Hz, 200 N, 5 kg): the figures' default where --at leaves a dim open.
+ARTICLE_POINT = {"frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0}
 DEFAULT_NUMERATOR = "iso10068_2012_model2"
 DEFAULT_DENOMINATOR = "iso10068_2012_model1"
 
@@ -255,6 +257,34 @@ def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, floa
         example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
         raise ValueError(f"several grid points; choose {choices} (e.g. {example})")
     return point
+
+
+def default_point(ds: xr.Dataset, **at: float) -> tuple[dict[str, float], list[str]]:
+    """One grid point: the values ``at`` (matched as in :func:`match_coordinate`), and for every other
+    numeric dim the grid value nearest the article's (:data:`ARTICLE_POINT`; for the amplitude, the
+    nearest nonzero one if there is one). Returns (point, the dims that were defaulted).
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 31.5, 100.0], tool_mass=[2.0, 4.0],
+    ...                         integrator="harmonic")
+    >>> default_point(ds, tool_mass=2)
+    ({'frequency': 31.5, 'amplitude': 200.0, 'tool_mass': 2.0}, ['frequency'])
+    """
+    matched = match_point(ds, **at)
+    point, defaulted = {}, []
+    for dim in NUMERIC_DIMS:
+        if dim in matched:
+            point[dim] = matched[dim]
+            continue
+        coords = ds.indexes[dim].to_numpy(dtype=float)
+        if dim == "amplitude" and np.any(coords > 0):
+            coords = coords[coords > 0]   # D_K is undefined at zero force
+        with np.errstate(divide="ignore"):   # amplitudes all 0: any is as near as the others
+            distance = np.abs(np.log(coords / ARTICLE_POINT[dim]))
+        point[dim] = float(coords[int(np.argmin(distance))])
+        if ds.sizes[dim] > 1:
+            defaulted.append(dim)
+    return point, defaulted
 
 
 def select_point(ds, **at: float):

@@ -285,9 +285,10 @@ def test_the_tools_study_runs_and_reports_and_plots_per_waveform(tmp_path, dask_
     plot = CliRunner().invoke(main, ["plot", str(tmp_path / "tools.zarr"), "--out", str(tmp_path / "fig"),
                                      "--at", "frequency=31.5"])
     assert plot.exit_code == 0, plot.output
-    names = {p.name for p in (tmp_path / "fig").iterdir()}
-    assert "dk_input_by_forcing_f31.5Hz_F100N_m5kg.png" in names
-    assert {f"dk_by_kind_{w}_f31.5Hz_F100N_m5kg.png" for w in ("sine", "rotary", "percussive")} <= names
+    names = sorted(p.name for p in (tmp_path / "fig").iterdir())
+    # Every waveform in each figure: a panel of bars each, bars grouped by waveform, a line each.
+    assert names == ["dk_by_kind_f31.5Hz_m5kg.png", "dk_input_f31.5Hz_m5kg.png", "dk_vs_frequency_m5kg.png",
+                     "energy_vs_frequency_F100N_m5kg.png", "measures_vs_frequency_F100N_m5kg.png"]
 
 
 def test_a_config_names_waveforms_like_simulate(tmp_path):

@@ -150,18 +150,22 @@ def test_bad_hours_give_one_line_and_exit_2(waveforms_store, hours, message):
     assert result.stderr.splitlines() == [message]
 
 
-def test_plot_draws_the_measures_versus_frequency_per_waveform(tmp_path):
+def test_plot_draws_the_measures_versus_frequency_of_every_waveform_in_one_figure(tmp_path):
     ds = seed_dataset(models=MODEL1, frequency=[10.0, 31.5, 100.0, 315.0], forcing=TWO_WAVEFORMS)
     store = write_store(mark_not_computed(ds, direction="y", frequency=31.5), tmp_path / "part.zarr")
     result = run("plot", store, "--out", tmp_path / "figures")
     assert result.exit_code == 0, result.output
     pngs = [line.removeprefix("wrote ") for line in result.stdout.splitlines() if line.endswith(".png")]
     measures = [p for p in pngs if "measures_vs_frequency" in p]
-    assert [p.rsplit("/", 1)[1] for p in measures] == ["measures_vs_frequency_sine_F200N_m5kg.png",
-                                                       "measures_vs_frequency_rotary_F200N_m5kg.png"]
-    for path in measures:
-        image = matplotlib.image.imread(path)
-        assert image.shape[:2] == (1125, 1500) and np.ptp(image[..., :3]) > 0.5
+    assert [p.rsplit("/", 1)[1] for p in measures] == ["measures_vs_frequency_F200N_m5kg.png"]
+    image = matplotlib.image.imread(measures[0])
+    assert image.shape[:2] == (1050, 1650) and np.ptp(image[..., :3]) > 0.5
+    from hte_sweep import plots
+
+    figure = next(f for s, f in plots.figures(plots.prepare(ds)) if s.startswith("measures"))
+    legend = [t.get_text() for t in figure.legends[0].get_texts()]
+    assert "forcing sine" in legend and "forcing rotary" in legend   # a line style per waveform
+    assert len(figure.axes[0].lines) == 2                            # model 1, each waveform
 
 
 # ------------------------------------------------------------------------------------------- impedance

@@ -5,11 +5,16 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from hte_sweep import plots
 from hte_sweep.cli import main
-from hte_sweep.plots import BAR_FIGSIZE, FREQUENCY_FIGSIZE, figure_pixels
+from hte_sweep.plots import BAR_FIGSIZE, figure_pixels
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
+
+SWEEP_FILES = ["dk_by_kind_f30Hz_m5kg.png", "dk_input_f30Hz_m5kg.png", "dk_vs_frequency.png",
+               "dk_vs_tool_mass.png", "dk_map.png", "energy_vs_frequency_F200N_m5kg.png",
+               "measures_vs_frequency_F200N_m5kg.png"]
 
 
 def run(*args):
@@ -22,71 +27,143 @@ def written(result):
     return [Path(line.removeprefix("wrote ")) for line in result.stdout.splitlines()]
 
 
-def assert_picture(path, figsize):
+def assert_picture(path, figsize=None, dpi=plots.DPI):
     image = matplotlib.image.imread(path)
-    assert image.shape[:2] == figure_pixels(figsize)
+    if figsize is not None:
+        assert image.shape[:2] == figure_pixels(figsize, dpi)
     assert image.shape[2] in (3, 4)
     assert np.ptp(image[..., :3]) > 0.5  # drawn on, not a blank canvas
-    svg = path.with_suffix(".svg")
-    assert svg.stat().st_size > 0 and "<svg" in svg.read_text()[:2000]
+    colored = np.ptp(image[..., :3], axis=-1) > 0.3   # bars, lines and cells, not black text on white
+    assert colored.mean() > 0.002, path
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    """Both models, x and z, three frequencies and two tool masses (panels x, z and their total)."""
+    return seed_dataset(directions=["x", "z"], frequency=[10.0, 30.0, 100.0], tool_mass=[2.0, 5.0])
 
 
 def test_seed_store_gives_the_two_bar_figures(tmp_path):
     store = write_store(seed_dataset(), tmp_path / "seed.zarr")
     result = run("plot", store, "--out", tmp_path / "figures")
     assert result.exit_code == 0, result.output
-    names = [p.name for p in written(result)]
-    assert names == ["dk_by_kind_f30Hz_F200N_m5kg.png", "dk_by_kind_f30Hz_F200N_m5kg.svg",
-                     "dk_input_f30Hz_F200N_m5kg.png", "dk_input_f30Hz_F200N_m5kg.svg"]
-    for path in written(result)[::2]:
+    assert [p.name for p in written(result)] == ["dk_by_kind_f30Hz_m5kg.png", "dk_input_f30Hz_m5kg.png"]
+    for path in written(result):
         assert_picture(path, BAR_FIGSIZE)
-    assert result.stderr == "note: figures versus frequency skipped: the store has a single frequency (30 Hz)\n"
+    assert result.stderr == ("note: figures versus frequency and tool mass skipped: the store has a single "
+                             "frequency (30 Hz) and tool mass (5 kg)\n")
 
 
-def test_incomplete_store_lists_missing_cases_and_plots_the_rest(tmp_path):
-    store = write_store(mark_not_computed(seed_dataset(), model=MODEL2, direction="z"), tmp_path / "part.zarr")
-    result = run("plot", store, "--out", tmp_path / "figures")
-    assert result.exit_code == 0, result.output
-    assert result.stderr.splitlines()[0] == (
-        f"note: 1 of 6 cases not computed yet (status -1; an interrupted run?): {MODEL2} z")
-    pngs = written(result)[::2]
-    assert [p.name for p in pngs] == ["dk_by_kind_f30Hz_F200N_m5kg.png", "dk_input_f30Hz_F200N_m5kg.png"]
-    for path in pngs:
-        assert_picture(path, BAR_FIGSIZE)
-
-
-def test_sweep_store_gives_figures_versus_frequency(tmp_path):
-    # Two directions (panels x, z, total) keep the test short; the seed's three give a 2 x 2 grid.
-    ds = seed_dataset(directions=["x", "z"], frequency=[10.0, 30.0, 100.0])
-    store = write_store(mark_not_computed(ds, model=MODEL2, direction="z", frequency=30.0), tmp_path / "part.zarr")
+def test_a_sweep_gives_a_handful_of_figures_and_says_where_they_are_drawn(tmp_path, sweep):
+    store = write_store(mark_not_computed(sweep, model=MODEL2, direction="z", frequency=100.0), tmp_path / "p.zarr")
     result = run("plot", store, "--out", tmp_path / "figures")
     assert result.exit_code == 0, result.output
     assert result.stderr.splitlines() == [
-        f"note: 1 of 12 cases not computed yet (status -1; an interrupted run?): {MODEL2} z at 30 Hz/200 N/5 kg",
-        "note: bar figures skipped: several grid points; choose frequency from 10, 30, 100 Hz (e.g. frequency=10)"]
-    pngs = written(result)[::2]
-    assert [p.name for p in pngs] == ["dk_vs_frequency_F200N_m5kg.png",
-                                      f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
-                                      f"energy_vs_frequency_{MODEL2}_F200N_m5kg.png",
-                                      "measures_vs_frequency_F200N_m5kg.png"]
-    for path in pngs:
-        assert_picture(path, FREQUENCY_FIGSIZE)
+        f"note: 2 of 24 cases not computed yet (status -1; an interrupted run?): {MODEL2} z at 100 Hz/200 N/2 kg, "
+        "100 Hz/200 N/5 kg",
+        "note: figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg): frequency = 30 Hz, "
+        "tool_mass = 5 kg; choose another with --at"]
+    assert [p.name for p in written(result)] == SWEEP_FILES
+    for path in written(result):
+        assert_picture(path)
 
 
-def test_one_figure_per_amplitude_unless_one_is_chosen(tmp_path):
-    # One model keeps this to the energy figures, the ones a slice multiplies.
-    store = write_store(seed_dataset(models=MODEL1, directions="z", frequency=[10.0, 30.0], amplitude=[100.0, 200.0]),
-                        tmp_path / "one.zarr")
-    every = run("plot", store, "--out", tmp_path / "every")
-    assert every.exit_code == 0, every.output
-    assert [p.name for p in written(every)][::2] == [f"energy_vs_frequency_{MODEL1}_F100N_m5kg.png",
-                                                     "measures_vs_frequency_F100N_m5kg.png",
-                                                     f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
-                                                     "measures_vs_frequency_F200N_m5kg.png"]
-    assert every.stderr == "note: D_K figures skipped: the store has one model\n"
-    chosen = run("plot", store, "--out", tmp_path / "chosen", "--at", "amplitude=200")
-    assert [p.name for p in written(chosen)][::2] == [f"energy_vs_frequency_{MODEL1}_F200N_m5kg.png",
-                                                      "measures_vs_frequency_F200N_m5kg.png"]
+def test_no_figure_per_amplitude(tmp_path):
+    ds = seed_dataset(directions="z", frequency=[10.0, 30.0], amplitude=[0.0, 100.0, 200.0, 400.0])
+    store = write_store(ds, tmp_path / "amplitudes.zarr")
+    result = run("plot", store, "--out", tmp_path / "every")
+    assert result.exit_code == 0, result.output
+    names = [p.name for p in written(result)]
+    assert names == ["dk_by_kind_f30Hz_m5kg.png", "dk_input_f30Hz_m5kg.png", "dk_vs_frequency.png",
+                     "energy_vs_frequency_F200N_m5kg.png", "measures_vs_frequency_F200N_m5kg.png"]
+    chosen = run("plot", store, "--out", tmp_path / "chosen", "--at", "amplitude=100", "frequency=10")
+    assert [p.name for p in written(chosen)] == [
+        "dk_by_kind_f10Hz_m5kg.png", "dk_input_f10Hz_m5kg.png", "dk_vs_frequency.png",
+        "energy_vs_frequency_F100N_m5kg.png", "measures_vs_frequency_F100N_m5kg.png"]
+    # The figure says why one amplitude is enough.
+    p = plots.prepare(ds)
+    stem, figure = next((s, f) for s, f in plots.figures(p) if s == "dk_vs_frequency")
+    assert "does not depend on $F_0$" in figure.get_suptitle() and "$F_0$ = 200 N" in figure.get_suptitle()
+
+
+def test_one_model_gives_the_energy_and_measures_figures(tmp_path):
+    store = write_store(seed_dataset(models=MODEL1, directions="z", frequency=[10.0, 30.0]), tmp_path / "one.zarr")
+    result = run("plot", store, "--out", tmp_path / "f")
+    assert [p.name for p in written(result)] == ["energy_vs_frequency_F200N_m5kg.png",
+                                                 "measures_vs_frequency_F200N_m5kg.png"]
+    assert "note: D_K figures skipped: the store has one model" in result.stderr.splitlines()
+
+
+def test_formats_and_dpi(tmp_path):
+    store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
+    result = run("plot", store, "--out", tmp_path / "f", "--format", "svg,pdf")
+    assert result.exit_code == 0, result.output
+    assert [p.name for p in written(result)] == ["dk_by_kind_f30Hz_m5kg.svg", "dk_by_kind_f30Hz_m5kg.pdf",
+                                                 "dk_input_f30Hz_m5kg.svg", "dk_input_f30Hz_m5kg.pdf"]
+    assert "<svg" in (tmp_path / "f" / "dk_by_kind_f30Hz_m5kg.svg").read_text()[:2000]
+    assert (tmp_path / "f" / "dk_input_f30Hz_m5kg.pdf").read_bytes().startswith(b"%PDF")
+    small = run("plot", store, "--out", tmp_path / "small", "--dpi", "60")
+    assert small.exit_code == 0, small.output
+    assert_picture(tmp_path / "small" / "dk_by_kind_f30Hz_m5kg.png", BAR_FIGSIZE, dpi=60)
+
+
+def _figure(ds, name, **at):
+    return next(f for s, f in plots.figures(plots.prepare(ds, **at)) if s.startswith(name))
+
+
+def test_bars_start_at_zero_and_the_axis_breaks_above_a_bar_that_dwarfs_the_rest(sweep):
+    # Model 2 over model 1 in elasticity, x, at 30 Hz: about 9000 %, the other bars below 500 %.
+    figure = _figure(sweep, "dk_by_kind")
+    upper, lower = figure.axes[:2]
+    assert lower.get_ylim()[0] == 0 and lower.get_ylim()[1] < 1000
+    x_elasticity = 100 * (sweep.energy.sel(model=MODEL2, direction="x", kind="elasticity", frequency=30, tool_mass=5)
+                          / sweep.energy.sel(model=MODEL1, direction="x", kind="elasticity", frequency=30,
+                                             tool_mass=5)).item()
+    assert x_elasticity > 5000
+    assert upper.get_ylim()[0] < x_elasticity < upper.get_ylim()[1]
+    printed = [t.get_text() for ax in (upper, lower) for t in ax.texts]
+    assert f"{x_elasticity:.0f}" in printed
+    for ax in (upper, lower):   # every bar is drawn from zero, whatever part of the axis shows it
+        assert all(bar.get_y() == 0 for bar in ax.patches)
+    # Without an outlier (energy input), one axis from zero.
+    (single,) = _figure(sweep, "dk_input").axes
+    assert single.get_ylim()[0] == 0 and single.get_yscale() == "linear"
+
+
+def test_break_rule():
+    assert plots._break([100, 150, 410, 9100]) == (471.5, 8372.0, 10010.0)
+    assert plots._break([98, 101, 146, 183]) is None
+    assert plots._break([np.nan, 5.0]) is None
+
+
+def test_panels_of_a_row_share_their_scale_and_the_band_centres_are_labelled(sweep):
+    figure = _figure(sweep, "dk_vs_frequency")
+    axes = figure.axes
+    assert len(axes) == 4 * 3   # kinds x (x, z, total)
+    for row in range(4):
+        limits = {axes[3 * row + c].get_ylim() for c in range(3)}
+        assert len(limits) == 1
+    bottom = axes[-1]
+    assert [t.get_text() for t in bottom.get_xticklabels()] == ["10", "30", "100"]
+    assert "ISO 10068:2012 model 2" in figure.get_suptitle()
+    labels = [t.get_text() for t in figure.legends[0].get_texts()]
+    assert labels[:2] == ["2 kg", "5 kg"] and "100 % (equal energy)" in labels
+
+
+def test_energy_figures_overlay_both_models_with_their_labels(sweep):
+    figure = _figure(sweep, "energy_vs_frequency")
+    assert len(figure.axes[0].lines) == 2   # one line per model on every panel
+    assert [t.get_text() for t in figure.legends[0].get_texts()] == ["ISO 10068:2012 model 1",
+                                                                      "ISO 10068:2012 model 2"]
+    assert "energy input (sum of the three kinds)" in figure.get_suptitle()
+
+
+def test_the_map_has_a_colour_bar_per_row_centred_on_100_percent(sweep):
+    figure = _figure(sweep, "dk_map")
+    maps = [ax for ax in figure.axes if ax.collections and ax.get_label() != "<colorbar>"]
+    assert len(maps) == 4 * 3 + 4   # the panels and a colour bar per row
+    mesh = figure.axes[0].collections[0]
+    assert mesh.norm.vmin == -mesh.norm.vmax   # log10(D_K / 100): white at 100 %
 
 
 @pytest.mark.parametrize("make_args, message", [
@@ -94,6 +171,9 @@ def test_one_figure_per_amplitude_unless_one_is_chosen(tmp_path):
      "error: STORE: {tmp}/absent.zarr: no such file or directory"),
     (lambda tmp: (tmp, "--out", tmp / "f"), "error: STORE: {tmp}: not a zarr store"),
     (lambda tmp: (tmp,), "error: --out: required; the directory to write the figures to"),
+    (lambda tmp: (tmp, "--out", tmp / "f", "--format", "jpg"),
+     "error: --format: unknown 'jpg'; choose from png, svg, pdf (several separated by commas)"),
+    (lambda tmp: (tmp, "--out", tmp / "f", "--dpi", "5000"), "error: --dpi: must be a number from 20 to 1200"),
 ])
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, make_args, message):
     result = run("plot", *make_args(tmp_path))

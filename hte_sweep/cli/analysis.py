@@ -24,8 +24,11 @@ AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude 
            "values match the nearest grid value within 0.5 %")
 
 
-def open_store(path: str) -> xr.Dataset:
+def open_store(path: str, dask: bool = True) -> xr.Dataset:
     """The results store at ``path``, opened lazily; UserError naming STORE if it is not one.
+
+    With ``dask`` false the variables are lazy arrays that read what is indexed (no dask graph):
+    faster for the few reads of a report or figures, which need no parallel compute.
 
     >>> open_store("no/such/store.zarr")
     Traceback (most recent call last):
@@ -38,7 +41,7 @@ def open_store(path: str) -> xr.Dataset:
         with warnings.catch_warnings():
             # A store written without consolidated metadata opens fine; xarray's warning is noise here.
             warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
-            ds = xr.open_zarr(path)
+            ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
@@ -140,27 +143,56 @@ def report(store, more_at, at, output_format, hours_text):
     click.echo(render(result, output_format), nl=False)
 
 
+def parse_dpi(text: str) -> float:
+    """``--dpi``: a resolution of 20 to 1200 dots per inch.
+
+    >>> parse_dpi("300")
+    300.0
+    >>> parse_dpi("0")
+    Traceback (most recent call last):
+    ...
+    hte_sweep.cli.base.UserError: --dpi: must be a number from 20 to 1200, got '0'
+    """
+    try:
+        dpi = float(text)
+    except ValueError:
+        raise UserError(f"--dpi: expected a number of dots per inch, got {text!r}") from None
+    if not math.isfinite(dpi) or not 20 <= dpi <= 1200:
+        raise UserError(f"--dpi: must be a number from 20 to 1200, got {text!r}")
+    return dpi
+
+
 @click.command()
 @click.argument("store")
 @_at_options
-@click.option("--out", "out_dir", metavar="DIR", help="directory for the PNG and SVG files (created if needed)")
-def plot(store, more_at, at, out_dir):
-    """Figures of D_K and energies of STORE, as PNG and SVG in DIR.
+@click.option("--out", "out_dir", metavar="DIR", help="directory for the figures (created if needed)")
+@click.option("--format", "formats", default="png", show_default=True, metavar="png|svg|pdf",
+              help="file format; several separated by commas (png,pdf)")
+@click.option("--dpi", "dpi_text", default="150", show_default=True, metavar="N",
+              help="resolution of PNG files [dots per inch]")
+def plot(store, more_at, at, out_dir, formats, dpi_text):
+    """Figures of D_K, energies and vibration measures of STORE, in DIR.
 
-    Bar charts of D_K at one grid point (per kind and direction; of the
-    energy input per direction), and D_K and energies versus frequency for
-    each amplitude and tool mass, or the ones chosen with --at.
+    D_K versus frequency and versus tool mass and its map over both (a row
+    per kind, a column per direction), the article's Figures 3 and 4 at one
+    grid point, the energies of both models versus frequency and the
+    weighted acceleration and absorbed power versus frequency. --at picks
+    the grid point; a value it leaves open defaults to the grid's nearest
+    to the article's 30 Hz, 200 N, 5 kg. D_K does not depend on the
+    amplitude, so one amplitude is drawn.
     """
     from ..analysis import match_point
-    from ..plots import write_figures
+    from ..plots import check_formats, write_figures
 
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
+    formats = check_formats(formats)
+    dpi = parse_dpi(dpi_text)
     point = parse_at(at + more_at)
-    ds = open_store(store)
-    files, notes = write_figures(ds, out_dir, **_resolve_at(match_point, ds, point))
+    ds = open_store(store, dask=False)
+    files, notes = write_figures(ds, out_dir, formats, dpi, **_resolve_at(match_point, ds, point))
     for note in notes:
         click.echo(f"note: {note}", err=True)
     for path in files:
