@@ -13,7 +13,10 @@ the vibration measures of the tool point (rms and W_h-weighted
 acceleration a_hw, absorbed power) per direction and the daily exposure
 (a_hv, A(8) for the hours of exposure a day, the hours to the action and
 limit values; see :func:`hte_sweep.exposure`). With several waveforms, a
-last table compares D_K of the energy input across them.
+last table compares D_K of the energy input across them. :func:`render` gives
+text, markdown, csv or json; :func:`render_html` one self-contained HTML
+page with the study's definition, the tables, the figures (embedded PNG),
+the failures and the provenance.
 
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")
@@ -38,14 +41,15 @@ import numpy as np
 import xarray as xr
 
 from .analysis import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, UNITS,
-                       dk, energy_with_sums, grid_point, model_pairs, point_label, status_notes)
+                       dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_label,
+                       status_notes)
 from .cases import NUMERIC_DIMS
 from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
                        exposure)
 from .models import DIRECTIONS
 from .variables import STATUS_NOT_COMPUTED, VARIABLES
 
-FORMATS = ("text", "markdown", "csv", "json")
+FORMATS = ("text", "markdown", "csv", "json", "html")
 
 # Table column and row labels; "sum of kinds" is the article's "energy input" (kind "all").
 KIND_LABELS = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
@@ -87,6 +91,7 @@ class Report:
     measures: xr.Dataset | None = None   # MEASURES, dims (forcing, model, direction); None: not in the store
     exposure: xr.Dataset | None = None   # EXPOSURE_VARIABLES, dims (forcing, model); None: not computable
     hours: float = REFERENCE_HOURS       # daily exposure time of ``exposure`` [h]
+    failures: list[str] = field(default_factory=list)  # the cases not computed or failed (also in notes)
 
     @property
     def forcings(self) -> list[str]:
@@ -98,7 +103,8 @@ class Report:
                       [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
                       self.notes, self.waveforms,
                       None if self.measures is None else self.measures.sel(forcing=forcing),
-                      None if self.exposure is None else self.exposure.sel(forcing=forcing), self.hours)
+                      None if self.exposure is None else self.exposure.sel(forcing=forcing), self.hours,
+                      self.failures)
 
 
 def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: float) -> Report:
@@ -113,13 +119,14 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
     energy = energy_with_sums(at_point).transpose("forcing", "model", "direction", "kind").compute()
     pairs = [PairDK(num, den, dk(at_point, num, den).transpose("forcing", "direction", "kind").compute())
              for num, den in model_pairs(ds)]
-    notes = status_notes(ds)
+    failures = status_notes(ds)
+    notes = list(failures)
     if not pairs:
         notes.append("D_K needs two models; the store has one")
     attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
     waveforms = waveform_texts(ds)
     measures, exposures = _measures(at_point, hours, notes)
-    return Report(source, point, attrs, energy, pairs, notes, waveforms, measures, exposures, hours)
+    return Report(source, point, attrs, energy, pairs, notes, waveforms, measures, exposures, hours, failures)
 
 
 def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
@@ -168,9 +175,11 @@ def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
 
 
 def render(report: Report, output_format: str = "text") -> str:
-    """The report as text, markdown, csv or json."""
+    """The report as text, markdown, csv or json (html: :func:`render_html`, which needs the dataset)."""
     renderers = {"text": _render_text, "markdown": _render_markdown, "csv": _render_csv,
                  "json": _render_json}
+    if output_format == "html":
+        raise ValueError("render: html needs the dataset; use render_html(report, ds)")
     if output_format not in renderers:
         raise ValueError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
     return renderers[output_format](report)
@@ -422,3 +431,161 @@ def _render_json(report: Report) -> str:
         "notes": report.notes,
     }
     return json.dumps(document, indent=2) + "\n"
+
+
+# -------------------------------------------------------------------------------------------------- html
+
+# One sentence per figure, by the start of its file name (README, "Analysis").
+FIGURE_CAPTIONS = {
+    "dk_by_kind": "The article's Figure 3: D_K per kind of energy and direction at the report's grid point, "
+                  "bars from zero (a broken value axis where one bar dwarfs the rest).",
+    "dk_input": "The article's Figure 4: D_K of the energy input (the sum of the three kinds) per direction "
+                "and of the total at the report's grid point.",
+    "dk_vs_frequency": "D_K versus frequency, a row per kind and a column per direction, a line per tool mass "
+                       "(or per waveform); the panels of a row share their scale.",
+    "dk_vs_tool_mass": "D_K versus tool mass, the same panels, a line for each of a few frequencies "
+                       "(or per waveform).",
+    "dk_map": "D_K over frequency and tool mass, coloured on a logarithmic scale: red where the numerator "
+              "model takes more energy, blue where less, white and the black line at 100 %.",
+    "energy_vs_frequency": "The energies of both models versus frequency at the report's tool mass and "
+                           "amplitude, a row per kind and a column per direction.",
+    "measures_vs_frequency": "ISO 5349-1 weighted acceleration a_hw (dashed: unweighted) and absorbed power "
+                             "versus frequency, a line per model; the last column for x, y and z at once.",
+}
+HTML_DPI = 110
+HTML_STYLE = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; color: #1a1a1a;
+       max-width: 1240px; margin: 0 auto; padding: 1.5em; line-height: 1.4; background: #fff; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; }
+h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 2em; }
+h3 { font-size: 1.05em; margin: 1.4em 0 0.4em; }
+table { border-collapse: collapse; margin: 0.4em 0 1em; font-size: 0.92em; }
+th, td { border: 1px solid #d0d0d0; padding: 0.25em 0.6em; }
+th { background: #f2f2f2; text-align: left; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+pre { background: #f6f6f6; border: 1px solid #ddd; padding: 0.8em; overflow-x: auto; font-size: 0.88em; }
+figure { margin: 1.5em 0; }
+figure img { width: 100%; height: auto; border: 1px solid #e4e4e4; }
+figcaption { font-size: 0.92em; color: #333; margin-top: 0.3em; }
+.meta, .footnote { color: #555; font-size: 0.9em; }
+.ok { color: #1b6e1b; } .warn { color: #a33; }
+nav ol { columns: 2; }
+"""
+
+
+def _esc(text) -> str:
+    import html
+
+    return html.escape(str(text), quote=True)
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    n_labels = _label_columns(header)
+    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" if i < n_labels else f'<td class="num">{_esc(c)}</td>'
+                                    for i, c in enumerate(row)) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _definition_html(ds: xr.Dataset, report: Report) -> str:
+    """The study as defined: the config that made the store, or (a ``simulate`` result) the grid."""
+    labels = model_labels(ds)
+    parts = []
+    if ds.attrs.get("config_text"):
+        name = ds.attrs.get("config_name", "")
+        parts.append(f"<p>The store was made by <code>hte-sweep run</code> from the config "
+                     f"<code>{_esc(name)}</code>:</p><pre>{_esc(ds.attrs['config_text'].rstrip())}</pre>")
+    else:
+        parts.append("<p>The dataset was computed by <code>hte_sweep.simulate</code> on this grid (the full "
+                     "Cartesian product):</p>")
+    rows = [["model", ", ".join(f"{m} ({labels[m]})" for m in labels), ""],
+            ["direction", ", ".join(str(d) for d in ds.indexes["direction"]), ""]]
+    rows += [[dim, format_values(ds.indexes[dim], limit=40), UNITS[dim]] for dim in NUMERIC_DIMS]
+    rows.append(["forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items()), ""])
+    for key, label in (("duration", "duration [s]"), ("integrator", "integrator"), ("dt_setting", "dt"),
+                       ("steady_state", "steady_state")):
+        if key in ds.attrs:
+            value = ds.attrs[key]
+            rows.append([label, f"{value:g}" if isinstance(value, float) else str(value), ""])
+    n_cases = int(np.prod([ds.sizes[d] for d in ("model", "direction", "forcing", *NUMERIC_DIMS)]))
+    parts.append(_html_table(["grid", "values", "units"], rows))
+    parts.append(f"<p>{n_cases:,} cases.</p>")
+    return "\n".join(parts)
+
+
+def _status_html(report: Report) -> str:
+    failures = report.failures
+    others = [n for n in report.notes if n not in failures]
+    text = ("".join(f'<li class="warn">{_esc(n)}</li>' for n in failures) if failures
+            else '<li class="ok">Every case of the store is computed, and none failed.</li>')
+    text += "".join(f"<li>{_esc(n)}</li>" for n in others)
+    return f"<ul>{text}</ul>"
+
+
+def _figures_html(ds: xr.Dataset, report: Report, dpi: float) -> tuple[str, list[str]]:
+    """Every figure of :mod:`hte_sweep.plots` at the report's grid point, as embedded PNG."""
+    import base64
+
+    from . import plots
+
+    p = plots.prepare(ds, **report.point)
+    blocks = []
+    for number, (stem, figure) in enumerate(plots.figures(p), start=1):
+        buffer = io.BytesIO()
+        figure.savefig(buffer, format="png", dpi=dpi)
+        data = base64.b64encode(buffer.getvalue()).decode("ascii")
+        caption = next((text for prefix, text in FIGURE_CAPTIONS.items() if stem.startswith(prefix)), "")
+        blocks.append(f'<figure id="{_esc(stem)}"><img src="data:image/png;base64,{data}" '
+                      f'alt="{_esc(stem)}"><figcaption><b>Figure {number}</b> ({_esc(stem)}). '
+                      f"{_esc(caption)}</figcaption></figure>")
+    notes = [n for n in p.notes if n not in report.notes and not n.startswith("figures at the grid point")]
+    return "\n".join(blocks), notes
+
+
+def _provenance_html(ds: xr.Dataset) -> str:
+    from datetime import datetime, timezone
+
+    from . import __version__
+
+    rows = []
+    for key, label in (("hte_sweep_version", "hte-sweep version that computed it"),
+                       ("integrator", "integrator"), ("duration", "duration [s]"), ("dt_setting", "dt setting"),
+                       ("steady_state", "steady state"), ("amplitude_scaling", "amplitude scaling (1: on)"),
+                       ("config_name", "config"), ("config_hash", "config hash (SHA-256)"),
+                       ("created", "created"), ("Conventions", "conventions"),
+                       ("dependency_versions", "dependency versions")):
+        if key in ds.attrs:
+            rows.append([label, str(ds.attrs[key])])
+    rows.append(["report made", f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} by hte-sweep "
+                                f"{__version__}"])
+    return _html_table(["", "value"], rows)
+
+
+def render_html(report: Report, ds: xr.Dataset, figures: bool = True, dpi: float = HTML_DPI) -> str:
+    """The report as one self-contained HTML page: the study's definition, the failures and missing
+    cases, the article's tables at the report's grid point, the figures (PNG, embedded) and the
+    provenance (versions, integrator, settings). Nothing is fetched from anywhere when it is opened."""
+    name = ds.attrs.get("config_name") or report.source or "results"
+    figure_html, figure_notes = _figures_html(ds, report, dpi) if figures else ("", [])
+    tables = []
+    for title, header, rows in _sections(report):
+        tables.append(f"<h3>{_esc(title)}</h3>\n{_html_table(header, rows)}")
+    footnotes = "".join(f'<p class="footnote">{_esc(n)}</p>' for n in _footnotes(report))
+    sections = [("study", "The study", _definition_html(ds, report)),
+                ("status", "Failures and missing cases", _status_html(report)),
+                ("tables", f"The article's tables at {point_label(report.point)}",
+                 "\n".join(tables) + footnotes),
+                ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{_esc(n)}</p>'
+                                                           for n in figure_notes)),
+                ("provenance", "Provenance", _provenance_html(ds))]
+    if not figures:
+        sections = [s for s in sections if s[0] != "figures"]
+    toc = "".join(f'<li><a href="#{key}">{_esc(title)}</a></li>' for key, title, _ in sections)
+    body = "\n".join(f'<section id="{key}"><h2>{i}. {_esc(title)}</h2>\n{content}</section>'
+                     for i, (key, title, content) in enumerate(sections, start=1))
+    lines = "".join(f"<b>{_esc(label)}:</b> {_esc(text)}<br>" for label, text in _run_lines(report))
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+            f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+            f"<title>hte-sweep report: {_esc(name)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n"
+            f"<h1>Energy flow in the hand-arm models: {_esc(name)}</h1>\n<p class=\"meta\">{lines}</p>\n"
+            f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n")

@@ -136,7 +136,7 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
     (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
     (("--at", "frequency"), "error: --at: expected KEY=VALUE, got 'frequency'"),
     (("--at", "frequency=10", "frequency=10"), "error: --at: frequency given twice"),
-    (("--format", "xml"), "error: --format: unknown 'xml'; choose one of text, markdown, csv, json"),
+    (("--format", "xml"), "error: --format: unknown 'xml'; choose one of text, markdown, csv, json, html"),
 ])
 def test_bad_options_give_one_line_and_exit_2(sweep_store, args, message):
     result = run("report", sweep_store, *args)

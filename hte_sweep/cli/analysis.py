@@ -109,38 +109,72 @@ def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, floa
         raise UserError(f"--at: {exc}") from exc
 
 
+def check_out_file(path: str | None) -> None:
+    """``--out`` of a file: its directory must exist, and it must not be a directory."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise UserError(f"--out: {path}: is a directory; give a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise UserError(f"--out: {path}: no such directory {parent}")
+
+
+def write_out(text: str, path: str | None) -> None:
+    """``text`` to the file ``path`` (written whole, then renamed into place), or to stdout."""
+    if path is None:
+        click.echo(text, nl=False)
+        return
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        with open(tmp, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise UserError(f"--out: {path}: {exc.strerror}") from None
+    click.echo(f"wrote {path}")
+
+
 @click.command()
 @click.argument("store")
 @_at_options
 @click.option("--format", "output_format", default="text", show_default=True,
-              metavar="text|markdown|csv|json", help="output format")
+              metavar="text|markdown|csv|json|html", help="output format")
 @click.option("--hours", "hours_text", default="8", show_default=True, metavar="H",
               help="daily exposure time of A(8) [h]")
-def report(store, more_at, at, output_format, hours_text):
+@click.option("--out", "out_path", metavar="PATH", help="write the report to PATH instead of stdout")
+def report(store, more_at, at, output_format, hours_text, out_path):
     """The article's tables at one grid point of STORE: energies [J] and D_K [%], and the vibration measures.
 
     For every pair of models, Table 1 gives the energies of inertia,
-    dissipation and elasticity per model and direction, the energy input
-    per direction and the totals; Table 2 gives D_K per kind and direction,
-    per direction and of the total. Then, per model, the tool point's rms
-    and W_h-weighted acceleration a_hw and the absorbed power per direction,
-    and the vibration total value a_hv, the daily exposure A(8) for --hours
-    hours a day and the hours to the EU action and limit values. Missing
-    cases are listed and shown as n/a.
+    dissipation and elasticity per model and direction, their sum (the
+    energy input) per direction and the totals; Table 2 gives D_K per kind
+    and direction, per direction and of the total. Then, per model, the
+    tool point's rms and W_h-weighted acceleration a_hw and the absorbed
+    power per direction, and the vibration total value a_hv, the daily
+    exposure A(8) for --hours hours a day and the hours to the EU action
+    and limit values. Missing cases are listed and shown as n/a. With
+    --format html: one self-contained page (figures embedded) with the
+    study's definition, these tables, the figures, the failures and the
+    provenance.
     """
     from ..analysis import grid_point
-    from ..report import FORMATS, build_report, render
+    from ..report import FORMATS, build_report, render, render_html
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
     hours = parse_hours(hours_text)
     point = parse_at(at + more_at)
-    ds = open_store(store)
+    check_out_file(out_path)
+    ds = open_store(store, dask=False)
     result = build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point))
-    if output_format == "csv":
+    if output_format in ("csv", "html"):
         for note in result.notes:
             click.echo(f"note: {note}", err=True)
-    click.echo(render(result, output_format), nl=False)
+    text = render_html(result, ds) if output_format == "html" else render(result, output_format)
+    write_out(text, out_path)
 
 
 def parse_dpi(text: str) -> float:

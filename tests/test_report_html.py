@@ -1,0 +1,109 @@
+"""``hte-sweep report --format html``: one self-contained page, checked as text and in a real browser.
+
+The browser test runs where Debian's ``chromium`` is installed (``apt-get install -y chromium``) and is
+skipped elsewhere."""
+
+import base64
+import re
+import shutil
+import subprocess
+
+import matplotlib.image
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hte_sweep.cli import main
+
+from .analysis_stores import mark_not_computed, seed_dataset, write_store
+from .conftest import MODEL2
+
+CHROMIUM = shutil.which("chromium")
+CONFIG_TEXT = "# a small study\nmodels: [iso10068_2012_model1, iso10068_2012_model2]\n"
+PROBE = ("<script>window.addEventListener('load', () => { for (const img of document.images) "
+         "{ img.setAttribute('data-decoded', img.complete && img.naturalWidth > 0 ? "
+         "img.naturalWidth + 'x' + img.naturalHeight : 'no'); } "
+         "document.body.setAttribute('data-images', document.images.length); });</script>")
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def report_file(tmp_path_factory):
+    """The html report of a small sweep with one case missing, from a store that records its config."""
+    directory = tmp_path_factory.mktemp("html")
+    ds = seed_dataset(frequency=[10.0, 30.0, 100.0], tool_mass=[2.0, 5.0])
+    ds = mark_not_computed(ds, model=MODEL2, direction="y", frequency=100.0, tool_mass=2.0)
+    ds.attrs.update(config_name="small", config_text=CONFIG_TEXT, dependency_versions="python 3; numpy 2")
+    store = write_store(ds, directory / "small.zarr")
+    out = directory / "report.html"
+    result = run("report", store, "--format", "html", "--out", out, "--at", "frequency=30", "tool_mass=5")
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"wrote {out}\n"
+    assert result.stderr.startswith("note: 1 of 36 cases not computed yet")
+    return out
+
+
+def test_the_page_holds_the_study_tables_figures_failures_and_provenance(report_file):
+    page = report_file.read_text()
+    assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
+    for heading in ("1. The study", "2. Failures and missing cases",
+                    "3. The article&#x27;s tables at frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg",
+                    "4. Figures", "5. Provenance"):
+        assert f"{heading}</h2>" in page, heading
+    assert "# a small study" in page                                  # the config that made the store
+    assert "Table 1. Energy [J]" in page and "Table 2. D_K" in page and "sum of kinds [%]" in page
+    assert f"1 of 36 cases not computed yet (status -1; an interrupted run?): {MODEL2} y at 100 Hz/200 N/2 kg" in page
+    assert "python 3; numpy 2" in page and "CF-1.10" in page          # provenance
+    images = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert len(images) == 7 and all(base64.b64decode(i).startswith(b"\x89PNG") for i in images)
+    # Self-contained: nothing to fetch.
+    assert not re.search(r'(src|href)="(?!data:|#)', page)
+
+
+def test_a_simulate_result_shows_its_grid(tmp_path):
+    store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
+    result = run("report", store, "--format", "html")
+    assert result.exit_code == 0, result.output
+    page = result.stdout
+    assert "computed by <code>hte_sweep.simulate</code>" in page
+    assert "iso10068_2012_model2 (ISO 10068:2012 model 2)" in page and "<td>30 Hz</td>" not in page
+    assert "Every case of the store is computed, and none failed." in page
+    assert page.count("<img ") == 2
+
+
+def test_bad_out_gives_one_line_and_exit_2(tmp_path):
+    store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
+    result = run("report", store, "--format", "html", "--out", tmp_path / "no" / "such" / "r.html")
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: --out: ") and len(result.stderr.splitlines()) == 1
+
+
+def chromium(*args, user_data):
+    command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+               "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={user_data}",
+               *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=180)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
+def test_the_page_opens_in_a_browser_with_every_figure_decoded(report_file, tmp_path):
+    shot = tmp_path / "report.png"
+    done = chromium(f"--screenshot={shot}", "--window-size=1200,3000", report_file.as_uri(),
+                    user_data=tmp_path / "profile")
+    assert shot.exists(), done.stderr[-2000:]
+    image = matplotlib.image.imread(shot)
+    assert image.shape[:2] == (3000, 1200)
+    rgb = image[..., :3]
+    ink = (rgb < 0.9).any(axis=-1).mean()
+    colored = (np.ptp(rgb, axis=-1) > 0.3).mean()   # the figures' bars and lines, not black text on white
+    assert ink > 0.02 and colored > 0.005, (ink, colored)
+    # The same page with a probe that marks every image the browser has decoded.
+    probe = tmp_path / "probe.html"
+    probe.write_text(report_file.read_text().replace("</body>", PROBE + "</body>"))
+    dom = chromium("--dump-dom", probe.as_uri(), user_data=tmp_path / "profile2").stdout
+    assert 'data-images="7"' in dom, dom[-2000:]
+    sizes = re.findall(r'data-decoded="([^"]*)"', dom)
+    assert len(sizes) == 7 and all(re.fullmatch(r"\d+x\d+", s) for s in sizes), sizes
