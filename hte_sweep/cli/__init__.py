@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot, impedance.
+"""The ``hte-sweep`` command line: run, validate, report, plot, export, impedance.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -19,6 +19,7 @@ import click
 
 from .analysis import plot, report
 from .base import Group
+from .export import export_command
 from .measures import impedance_command
 from .sweep import run_command, validate_command
 
@@ -48,5 +49,5 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, report, plot, impedance_command):
+for command in (run_command, validate_command, report, plot, export_command, impedance_command):
     main.add_command(command)

@@ -1,0 +1,47 @@
+"""``hte-sweep export``: a results store as a tidy CSV table or a NetCDF file.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from .analysis import check_out_file, open_store
+from .base import UserError
+
+
+@click.command("export")
+@click.argument("store")
+@click.option("--format", "output_format", required=True, metavar="netcdf|csv",
+              help="csv: one row per case, every result variable as columns; netcdf: the whole dataset")
+@click.option("--out", "out_path", metavar="PATH",
+              help="file to write (default: beside STORE, its name ending in .nc or .csv)")
+def export_command(store, output_format, out_path):
+    """Write the results of STORE as a tidy CSV table (one row per case) or a NetCDF file.
+
+    The CSV has the grid dims (and each model's label), then a column per
+    result variable, per kind of energy and per point of reduction, each
+    name ending in its units (energy_inertia_J). Cases not computed yet
+    have empty cells.
+    """
+    from ..export import FORMATS, default_path, write_csv, write_netcdf
+
+    if output_format not in FORMATS:
+        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+    check_out_file(out_path)
+    ds = open_store(store)
+    path = out_path or str(default_path(store, output_format))
+    if os.path.abspath(path) == os.path.abspath(os.path.normpath(store)):
+        raise UserError(f"--out: {path}: is the store itself")
+    try:
+        if output_format == "csv":
+            write_csv(ds, path)
+            click.echo(f"wrote {path} ({ds['status'].size:,} rows)")
+        else:
+            _, engine = write_netcdf(ds, path)
+            click.echo(f"wrote {path} (NetCDF, {engine} engine)")
+    except OSError as exc:
+        raise UserError(f"--out: {path}: {exc.strerror or exc}") from None

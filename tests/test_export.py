@@ -1,0 +1,87 @@
+"""``hte-sweep export``: the tidy CSV table (one row per case) and the NetCDF file."""
+
+import csv
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+
+from hte_sweep import export
+from hte_sweep.cli import main
+
+from .analysis_stores import mark_not_computed, seed_dataset, write_store
+from .conftest import MODEL1, MODEL2
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    ds = seed_dataset(directions=["x", "z"], frequency=[10.0, 30.0], amplitude=[100.0, 200.0])
+    return mark_not_computed(ds, model=MODEL2, direction="z", frequency=10.0)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory, dataset):
+    return write_store(dataset, tmp_path_factory.mktemp("export") / "sweep.zarr")
+
+
+def test_csv_has_one_row_per_case_and_every_value_of_the_store(store, dataset, tmp_path):
+    out = tmp_path / "cases.csv"
+    result = run("export", store, "--format", "csv", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"wrote {out} (16 rows)\n"
+    with open(out, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == dataset.status.size == 16
+    assert list(rows[0])[:10] == ["model", "model_label", "direction", "forcing", "frequency_Hz", "amplitude_N",
+                                  "tool_mass_kg", "energy_inertia_J", "energy_dissipation_J", "energy_elasticity_J"]
+    assert "energy_point_elasticity_3_J" in rows[0] and "weighted_acceleration_m_per_s2" in rows[0]
+    assert "status" in rows[0] and "balance_residual" in rows[0]
+    row = next(r for r in rows if (r["model"], r["direction"], r["frequency_Hz"], r["amplitude_N"])
+               == (MODEL2, "x", "30.0", "200.0"))
+    assert row["model_label"] == "ISO 10068:2012 model 2"
+    case = dataset.sel(model=MODEL2, direction="x", frequency=30.0, amplitude=200.0).squeeze()
+    assert float(row["energy_elasticity_J"]) == case.energy.sel(kind="elasticity").item()   # every digit
+    assert float(row["energy_point_dissipation_3_J"]) == case.energy_point.sel(kind="dissipation", point=3).item()
+    assert float(row["input_energy_J"]) == case.input_energy.item() and row["status"] == "0"
+    one = next(r for r in rows if r["model"] == MODEL1 and r["direction"] == "x")
+    assert one["energy_point_inertia_3_J"] == ""                    # model 1 has two points
+    missing = next(r for r in rows if (r["model"], r["direction"], r["frequency_Hz"]) == (MODEL2, "z", "10.0"))
+    assert missing["status"] == "-1" and missing["energy_inertia_J"] == ""
+
+
+def test_csv_is_written_in_blocks_the_same(dataset, tmp_path, monkeypatch):
+    whole = export.write_csv(dataset, tmp_path / "whole.csv").read_text()
+    monkeypatch.setattr(export, "CELLS_PER_BLOCK", 50)
+    assert len(export._blocks(dataset)) > 4
+    assert export.write_csv(dataset, tmp_path / "blocks.csv").read_text() == whole
+
+
+def test_netcdf_holds_the_dataset(store, dataset, tmp_path):
+    result = run("export", store, "--format", "netcdf")
+    default = store.removesuffix(".zarr") + ".nc"
+    engine, _ = export.netcdf_engine()
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"wrote {default} (NetCDF, {engine} engine)\n"
+    back = xr.open_dataset(default, engine=engine).load()
+    assert back.attrs["Conventions"] == "CF-1.10"
+    assert [str(m) for m in back.model.values] == [MODEL1, MODEL2]
+    assert back.status.dtype == np.int8 and back.status.attrs["flag_values"].dtype == np.int8
+    assert back.status.attrs["flag_meanings"] == "not_computed ok non_finite"
+    for name in dataset.data_vars:
+        np.testing.assert_array_equal(back[name].values, dataset[name].values)
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--format", "xlsx"), "error: --format: unknown 'xlsx'; choose one of csv, netcdf"),
+    (("--format", "csv", "--out", "/no/such/dir/x.csv"), "error: --out: /no/such/dir/x.csv: no such directory"),
+])
+def test_bad_options_give_one_line_and_exit_2(store, args, message):
+    result = run("export", store, *args)
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(message)
