@@ -2,9 +2,10 @@
 
 The public API is what this package exports (``__all__``): ``simulate``,
 ``dk`` and the analysis helpers, the vibration measures ``wh``, ``exposure``,
-``daily_exposure`` and ``impedance``, and the registries that extensions plug
-into, :mod:`hte_sweep.integrators`, :mod:`hte_sweep.forcing` and
-:mod:`hte_sweep.variables`. Every other module is internal.
+``daily_exposure`` and ``impedance``, the warning category
+``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
+registries that extensions plug into, :mod:`hte_sweep.integrators`,
+:mod:`hte_sweep.forcing` and :mod:`hte_sweep.variables`. Every other module is internal.
 
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")  # the seed study, steady state
@@ -36,6 +37,7 @@ _LAZY = {
     "exposure": ".measures",
     "daily_exposure": ".measures",
     "impedance": ".measures",
+    "ValidityRangeWarning": ".study",
 }
 _SUBMODULES = ("analysis", "forcing", "integrators", "variables")
 

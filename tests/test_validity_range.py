@@ -14,6 +14,11 @@ from hte_sweep.study import ValidityRangeWarning, validity_warning
 from .conftest import MODEL1, MODEL2
 
 
+def test_the_category_is_public_and_a_user_warning():
+    assert hte_sweep.ValidityRangeWarning is ValidityRangeWarning and "ValidityRangeWarning" in hte_sweep.__all__
+    assert issubclass(ValidityRangeWarning, UserWarning)
+
+
 def test_simulate_warns_and_still_computes():
     with pytest.warns(ValidityRangeWarning, match=r"^frequencies outside 10-500 Hz, ISO 10068:2012's range of "
                                                   r"validity: frequency 5, 800 Hz\. The models \(" + MODEL1):
