@@ -84,7 +84,7 @@ def test_bad_out_gives_one_line_and_exit_2(tmp_path):
 def chromium(*args, user_data):
     command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={user_data}",
-               *args]
+               "--virtual-time-budget=5000", *args]   # the page settles (images decoded) before it is captured
     return subprocess.run(command, capture_output=True, text=True, timeout=180)
 
 
