@@ -15,6 +15,8 @@ one byte per case.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import xarray as xr
@@ -25,6 +27,13 @@ from .variables import STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
 TOTAL_DIRECTION = "total"
+# kind "all" is Dobry's energy input, E_INE + E_DIS + E_ELA; the variable input_energy is another
+# quantity, the integral of |F v_tool|. Reports and figures name them so that they cannot be confused.
+SUM_OF_KINDS = "energy input (sum of the three kinds)"
+SUM_OF_KINDS_SHORT = "sum of kinds"
+INPUT_ENERGY_TEXT = "integral of |F v| dt"
+# The article's grid point (30 Hz, 200 N, 5 kg): the figures' default where --at leaves a dim open.
+ARTICLE_POINT = {"frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0}
 DEFAULT_NUMERATOR = "iso10068_2012_model2"
 DEFAULT_DENOMINATOR = "iso10068_2012_model1"
 
@@ -65,8 +74,9 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     by_direction.name = "energy"
     by_direction.attrs = {
         "units": "J",
-        "long_name": "energy per kind and direction, with kind 'all' (sum over kinds) "
-                     "and direction 'total' (sum over directions)",
+        "long_name": "energy per kind and direction",
+        "description": "kind 'all' is the energy input, the sum of the three kinds (not input_energy, the "
+                       "integral of |F v|); direction 'total' is the sum over the directions",
     }
     return by_direction
 
@@ -106,7 +116,8 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     ratio.name = "dk"
     ratio.attrs = {
         "units": "%",
-        "long_name": f"D_K = E({numerator}) / E({denominator}) * 100",
+        "long_name": f"D_K of {numerator} over {denominator}",
+        "description": f"D_K = E({numerator}) / E({denominator}) * 100",
         "numerator": numerator,
         "denominator": denominator,
     }
@@ -125,6 +136,30 @@ def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
     """
     names = sorted(str(m) for m in ds.indexes["model"])
     return [(names[j], names[i]) for i in range(len(names)) for j in range(i + 1, len(names))]
+
+
+def model_labels(ds: xr.Dataset) -> dict[str, str]:
+    """Human-readable names of the dataset's models, for figures and reports.
+
+    From the dataset's ``model_labels`` attribute (written since the models had labels), else the
+    built-in models' labels, else the model's name.
+
+    >>> import hte_sweep
+    >>> model_labels(hte_sweep.simulate(directions="z", integrator="harmonic"))
+    {'iso10068_2012_model1': 'ISO 10068:2012 model 1', 'iso10068_2012_model2': 'ISO 10068:2012 model 2'}
+    """
+    from .models import builtin_library
+
+    try:
+        recorded = json.loads(ds.attrs.get("model_labels") or "{}")
+    except (TypeError, ValueError):
+        recorded = {}
+    builtin = builtin_library()
+    labels = {}
+    for model in (str(m) for m in ds.indexes["model"]):
+        label = recorded.get(model) if isinstance(recorded, dict) else None
+        labels[model] = str(label) if label else (builtin.label(model) if model in builtin.models else model)
+    return labels
 
 
 def format_values(values, units: str = "", limit: int = 8) -> str:
@@ -222,6 +257,34 @@ def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, floa
         example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
         raise ValueError(f"several grid points; choose {choices} (e.g. {example})")
     return point
+
+
+def default_point(ds: xr.Dataset, **at: float) -> tuple[dict[str, float], list[str]]:
+    """One grid point: the values ``at`` (matched as in :func:`match_coordinate`), and for every other
+    numeric dim the grid value nearest the article's (:data:`ARTICLE_POINT`; for the amplitude, the
+    nearest nonzero one if there is one). Returns (point, the dims that were defaulted).
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 31.5, 100.0], tool_mass=[2.0, 4.0],
+    ...                         integrator="harmonic")
+    >>> default_point(ds, tool_mass=2)
+    ({'frequency': 31.5, 'amplitude': 200.0, 'tool_mass': 2.0}, ['frequency'])
+    """
+    matched = match_point(ds, **at)
+    point, defaulted = {}, []
+    for dim in NUMERIC_DIMS:
+        if dim in matched:
+            point[dim] = matched[dim]
+            continue
+        coords = ds.indexes[dim].to_numpy(dtype=float)
+        if dim == "amplitude" and np.any(coords > 0):
+            coords = coords[coords > 0]   # D_K is undefined at zero force
+        with np.errstate(divide="ignore"):   # amplitudes all 0: any is as near as the others
+            distance = np.abs(np.log(coords / ARTICLE_POINT[dim]))
+        point[dim] = float(coords[int(np.argmin(distance))])
+        if ds.sizes[dim] > 1:
+            defaulted.append(dim)
+    return point, defaulted
 
 
 def select_point(ds, **at: float):

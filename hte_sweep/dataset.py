@@ -49,15 +49,22 @@ def forcing_components(grid: Grid) -> str:
     return json.dumps({f.name: f.definition() for f in grid.forcings})
 
 
+CONVENTIONS = "CF-1.10"
+
+
 def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict:
+    """The dataset's attributes: CF ``Conventions``, the run, the waveforms (JSON), the models'
+    labels (JSON, ``model_labels``), the version and the status codes; ``extra`` adds more."""
     from . import __version__
 
     attrs = {
+        "Conventions": CONVENTIONS,
         "title": "hte-sweep energy flow results",
         "integrator": integrator,
         "duration": float(duration),
         "duration_units": "s",
         "forcing_components": forcing_components(grid),
+        "model_labels": json.dumps(dict(grid.model_labels)),
         "hte_sweep_version": __version__,
         "status_codes": "; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
