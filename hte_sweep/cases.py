@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .yamlio import brief
+
 GRID_DIMS = ("model", "direction", "frequency", "amplitude", "tool_mass")
 NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
 
@@ -36,7 +38,7 @@ def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
             must = "zero or positive" if allow_zero else "positive"
             raise ValueError(f"{name}: must be {must}, got {float(x)!r}")
     if len(np.unique(arr)) != arr.size:
-        raise ValueError(f"{name}: values must be distinct, got {arr.tolist()}")
+        raise ValueError(f"{name}: values must be distinct, got {brief(arr.tolist())}")
     return arr
 
 
@@ -46,9 +48,9 @@ def _labels(name: str, values) -> tuple[str, ...]:
         raise ValueError(f"{name}: must not be empty")
     for v in items:
         if not isinstance(v, str):
-            raise ValueError(f"{name}: expected names, got {v!r}")
+            raise ValueError(f"{name}: expected names, got {brief(v)}")
     if len(set(items)) != len(items):
-        raise ValueError(f"{name}: names must be distinct, got {list(items)}")
+        raise ValueError(f"{name}: names must be distinct, got {brief(list(items))}")
     return items
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
 from . import __version__, integrators, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
@@ -77,6 +77,15 @@ class Range(_Strict):
     stop: Number
     num: Annotated[int, Field(ge=1, le=MAX_RANGE_NUM)]
     spacing: Literal["linear", "log"] = "linear"
+
+    @field_validator("num")
+    @classmethod
+    def _one_value_needs_one_limit(cls, num, info):
+        start, stop = info.data.get("start"), info.data.get("stop")
+        if num == 1 and start is not None and stop is not None and start != stop:
+            raise ValueError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
+                             "give num of at least 2, or a single number")
+        return num
 
     @model_validator(mode="after")
     def _log_needs_positive_limits(self):
@@ -202,10 +211,7 @@ class Sweep:
 def load(path, out=None) -> Sweep:
     """Read and validate the config file at ``path``; ``out`` overrides its ``output``."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ValueError(f"config: cannot read {str(path)!r}: {exc.strerror}") from None
+    text = yamlio.read_file(path, "config")
     return parse(text, name=path.stem, base=path.parent, out=out)
 
 
@@ -291,7 +297,7 @@ def _first_error(exc: ValidationError) -> str:
 
 
 def _describe(err: dict, parent) -> str:
-    kind, ctx, got = err["type"], err.get("ctx", {}), err.get("input")
+    kind, ctx, got = err["type"], err.get("ctx", {}), yamlio.brief(err.get("input"))
     if kind == "missing":
         return "missing (a required key)"
     if kind == "extra_forbidden":
@@ -300,17 +306,17 @@ def _describe(err: dict, parent) -> str:
     if kind == "value_error":
         return str(ctx.get("error", err["msg"]))
     if kind.endswith("_type") and kind[: -len("_type")] in ARTICLE:
-        return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got!r}"
+        return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got}"
     if kind == "literal_error":
-        return f"expected {ctx['expected']}, got {got!r}"
+        return f"expected {ctx['expected']}, got {got}"
     if kind == "greater_than":
-        return f"must be greater than {ctx['gt']}, got {got!r}"
+        return f"must be greater than {ctx['gt']}, got {got}"
     if kind == "greater_than_equal":
-        return f"must be at least {ctx['ge']}, got {got!r}"
+        return f"must be at least {ctx['ge']}, got {got}"
     if kind == "finite_number":
-        return f"must be finite, got {got!r}"
+        return f"must be finite, got {got}"
     if kind == "too_short" and ctx.get("min_length") == 1:
         return "must not be empty"
     if kind in ("too_short", "too_long"):
-        return f"expected {ctx.get('min_length', ctx.get('max_length'))} values, got {got!r}"
-    return f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got!r}"
+        return f"expected {ctx.get('min_length', ctx.get('max_length'))} values, got {got}"
+    return f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got}"

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import yamlio
+from .yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
 BUILTIN_FILE = "iso10068_2012.yaml"
@@ -116,11 +117,11 @@ class ModelLibrary:
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
-            raise ValueError(f"models: unknown model {model!r}; known: {', '.join(self.models)}")
+            raise ValueError(f"models: unknown model {brief(model)}; known: {', '.join(self.models)}")
         dirs = self.models[model]
         if direction not in dirs:
             raise ValueError(
-                f"directions: model {model!r} has no direction {direction!r}; it has {', '.join(dirs)}"
+                f"directions: model {brief(model)} has no direction {brief(direction)}; it has {', '.join(dirs)}"
             )
         return dirs[direction]
 
@@ -133,20 +134,20 @@ class ModelLibrary:
     def merged(self, other: "ModelLibrary") -> "ModelLibrary":
         clash = set(self.models) & set(other.models)
         if clash:
-            raise ModelError(f"model {sorted(clash)[0]!r}: defined twice")
+            raise ModelError(f"model {brief(sorted(clash)[0])}: defined twice")
         return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions})
 
 
 def _number(value, where: str, *, positive: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ModelError(f"{where}: expected a number, got {value!r}")
+        raise ModelError(f"{where}: expected a number, got {brief(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ModelError(f"{where}: must be finite, got {value!r}")
+        raise ModelError(f"{where}: must be finite, got {brief(value)}")
     if positive and x <= 0:
-        raise ModelError(f"{where}: must be positive, got {value!r}")
+        raise ModelError(f"{where}: must be positive, got {brief(value)}")
     if not positive and x < 0:
-        raise ModelError(f"{where}: must be non-negative, got {value!r}")
+        raise ModelError(f"{where}: must be non-negative, got {brief(value)}")
     return x
 
 
@@ -155,12 +156,12 @@ def _point_index(value, n: int, where: str, *, allow_ground: bool) -> int:
         return -1
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= n:
         choices = f"1..{n}" + (" or 'ground'" if allow_ground else "")
-        raise ModelError(f"{where}: expected a point {choices}, got {value!r}")
+        raise ModelError(f"{where}: expected a point {choices}, got {brief(value)}")
     return value - 1
 
 
 def _parse_chain(model: str, direction: str, spec) -> Chain:
-    where = f"model {model!r}, direction {direction!r}"
+    where = f"model {brief(model)}, direction {brief(direction)}"
     if not isinstance(spec, dict):
         raise ModelError(f"{where}: expected a mapping, got {type(spec).__name__}")
     allowed = {"points", "elements", "tool_point", "force_point"}
@@ -177,7 +178,7 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     for p, point in enumerate(points, start=1):
         pw = f"{where}, points[{p}].mass"
         if not isinstance(point, dict) or set(point) != {"mass"}:
-            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {point!r}")
+            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {brief(point)}")
         parts = point["mass"] if isinstance(point["mass"], list) else [point["mass"]]
         if not parts:
             raise ModelError(f"{pw}: empty list")
@@ -190,14 +191,14 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     for e, el in enumerate(elements_spec, start=1):
         ew = f"{where}, elements[{e}]"
         if not isinstance(el, dict) or set(el) != {"between", "k", "c"}:
-            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {el!r}")
+            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {brief(el)}")
         between = el["between"]
         if not isinstance(between, list) or len(between) != 2:
-            raise ModelError(f"{ew}.between: expected two points, got {between!r}")
+            raise ModelError(f"{ew}.between: expected two points, got {brief(between)}")
         a = _point_index(between[0], n, f"{ew}.between", allow_ground=True)
         b = _point_index(between[1], n, f"{ew}.between", allow_ground=True)
         if a == b:
-            raise ModelError(f"{ew}.between: joins a point to itself: {between!r}")
+            raise ModelError(f"{ew}.between: joins a point to itself: {brief(between)}")
         if a < 0:
             a, b = b, a
         k = _number(el["k"], f"{ew}.k", positive=False)
@@ -230,19 +231,19 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
     lib = ModelLibrary()
     for name, spec in data["models"].items():
         if not isinstance(name, str) or not name:
-            raise ModelError(f"{source}: models: model names must be non-empty strings, got {name!r}")
+            raise ModelError(f"{source}: models: model names must be non-empty strings, got {brief(name)}")
         if not isinstance(spec, dict) or "directions" not in spec:
-            raise ModelError(f"model {name!r}, directions: missing")
+            raise ModelError(f"model {brief(name)}, directions: missing")
         extra = set(spec) - {"directions", "description"}
         if extra:
-            raise ModelError(f"model {name!r}, {sorted(extra)[0]}: unknown field")
+            raise ModelError(f"model {brief(name)}, {sorted(extra)[0]}: unknown field")
         dirs = spec["directions"]
         if not isinstance(dirs, dict) or not dirs:
-            raise ModelError(f"model {name!r}, directions: expected a mapping of x, y, z")
+            raise ModelError(f"model {brief(name)}, directions: expected a mapping of x, y, z")
         chains = {}
         for d, cspec in dirs.items():
             if d not in DIRECTIONS:
-                raise ModelError(f"model {name!r}, directions: unknown direction {d!r}; use x, y, z")
+                raise ModelError(f"model {brief(name)}, directions: unknown direction {brief(d)}; use x, y, z")
             chains[d] = _parse_chain(name, d, cspec)
         lib.models[name] = chains
         lib.descriptions[name] = str(spec.get("description", ""))
@@ -253,10 +254,7 @@ def load_model_file(path: str | Path) -> ModelLibrary:
     """Read and validate a user model file of the built-in file's form."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelError(f"model_files: cannot read {str(path)!r}: {exc.strerror}") from None
-    try:
+        text = yamlio.read_file(path, "model_files")
         data = yamlio.load(text, f"model_files: {str(path)!r}")
     except ValueError as exc:
         raise ModelError(str(exc)) from None

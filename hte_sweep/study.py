@@ -30,6 +30,7 @@ from .cases import GRID_DIMS, Cases, Grid
 from .forcing import SINE, Forcing
 from .integrators import MIN_STEPS_PER_PERIOD, TimeStepping
 from .models import DIRECTIONS, ModelLibrary, library as load_library
+from .yamlio import brief
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
@@ -50,9 +51,9 @@ def check_duration(duration) -> float:
     ValueError: duration: must be a positive number of seconds, got 0
     """
     if not _is_number(duration):
-        raise ValueError(f"duration: expected a number of seconds, got {duration!r}")
+        raise ValueError(f"duration: expected a number of seconds, got {brief(duration)}")
     if not math.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration: must be a positive number of seconds, got {duration!r}")
+        raise ValueError(f"duration: must be a positive number of seconds, got {brief(duration)}")
     return float(duration)
 
 
@@ -60,12 +61,12 @@ def check_dt(dt) -> str | float:
     """``"auto"`` or a step in seconds; ValueError otherwise."""
     if isinstance(dt, str):
         if dt != "auto":
-            raise ValueError(f"dt: expected a number of seconds or 'auto', got {dt!r}")
+            raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
         return dt
     if not _is_number(dt):
-        raise ValueError(f"dt: expected a number of seconds or 'auto', got {dt!r}")
+        raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
     if not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt: must be a positive number of seconds or 'auto', got {dt!r}")
+        raise ValueError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
     return float(dt)
 
 
@@ -113,7 +114,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     duration = check_duration(duration)
     dt = check_dt(dt)
     if not isinstance(check_stability, bool):
-        raise ValueError(f"check_stability: expected true or false, got {check_stability!r}")
+        raise ValueError(f"check_stability: expected true or false, got {brief(check_stability)}")
     lib = library if library is not None else load_library(model_files)
     grid = Grid(models, directions, frequency, amplitude, tool_mass)
     if grid.size > MAX_CASES:
@@ -121,10 +122,10 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
                          f"a sweep holds at most {MAX_CASES:,}")
     for m in grid.models:
         if m not in lib.models:
-            raise ValueError(f"models: unknown model {m!r}; known: {', '.join(lib.names())}")
+            raise ValueError(f"models: unknown model {brief(m)}; known: {', '.join(lib.names())}")
         for d in grid.directions:
             if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
+                raise ValueError(f"directions: unknown direction {brief(d)}; use {', '.join(DIRECTIONS)}")
             lib.chain(m, d)
     n_point = max(lib.n_points(m) for m in grid.models)
     study = Study(grid, lib, method, forcing, duration, dt, check_stability, n_point, None)
