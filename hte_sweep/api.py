@@ -10,6 +10,7 @@ import xarray as xr
 from . import integrators, study
 from .dataset import dataset_attrs, to_dataset
 from .engine import compute
+from .integrators.base import explicit_dt_note
 from .models import DIRECTIONS
 
 
@@ -31,4 +32,15 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
                        integrator=integrator, dt=dt, model_files=model_files)
     results = compute(spec, threads=threads)
-    return to_dataset(spec.grid, results, dataset_attrs(spec.integrator.name, spec.duration, dt_setting=str(spec.dt)))
+    attrs = dataset_attrs(spec.integrator.name, spec.duration, dt_setting=str(spec.dt))
+    note = dt_note(spec)
+    if note:
+        attrs["dt_note"] = note
+    return to_dataset(spec.grid, results, attrs)
+
+
+def dt_note(spec: study.Study) -> str | None:
+    """The note of :func:`~hte_sweep.integrators.base.explicit_dt_note` for a time-stepping ``spec``."""
+    if not isinstance(spec.integrator, integrators.TimeStepping):
+        return None
+    return explicit_dt_note(spec.dt, spec.duration)

@@ -28,7 +28,7 @@ NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
 
 
 def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    arr = np.atleast_1d(_numbers(name, values)).ravel()
     if arr.size == 0:
         raise ValueError(f"{name}: must not be empty")
     for x in arr:
@@ -40,6 +40,18 @@ def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
     if len(np.unique(arr)) != arr.size:
         raise ValueError(f"{name}: values must be distinct, got {brief(arr.tolist())}")
     return arr
+
+
+def _numbers(name: str, values) -> np.ndarray:
+    """``values`` as floats; ValueError naming ``name`` for anything that is not a real number (True too)."""
+    arr = np.asarray(values, dtype=object if isinstance(values, (list, tuple)) else None)
+    if arr.dtype.kind in "iuf":
+        return arr.astype(float)
+    for v in arr.ravel():
+        v = v.item() if isinstance(v, np.generic) else v
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{name}: expected a number, got {brief(v)}")
+    return arr.astype(float)
 
 
 def _labels(name: str, values) -> tuple[str, ...]:

@@ -18,6 +18,7 @@ array([[ 51000., -50000.],
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -268,7 +269,9 @@ def builtin_library() -> ModelLibrary:
 
 
 def library(model_files=()) -> ModelLibrary:
-    """Built-in models plus those of ``model_files``."""
+    """Built-in models plus those of ``model_files`` (a list of paths, or one path)."""
+    if isinstance(model_files, (str, bytes, os.PathLike)):
+        model_files = [model_files]
     lib = builtin_library()
     for path in model_files:
         lib = lib.merged(load_model_file(path))

@@ -46,3 +46,45 @@ def test_bad_input_names_argument_and_value(kwargs, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(**{"duration": 0.1, **kwargs})
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(frequency="abc"), "frequency: expected a number, got 'abc'"),
+    (dict(frequency=True), "frequency: expected a number, got True"),
+    (dict(amplitude=[100.0, "200"]), "amplitude: expected a number, got '200'"),
+    (dict(tool_mass=np.array([True, False])), "tool_mass: expected a number, got True"),
+    (dict(frequency=None), "frequency: expected a number, got None"),
+])
+def test_wrong_types_name_the_argument(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        hte_sweep.simulate(**{"duration": 0.1, "integrator": "harmonic", **kwargs})
+    assert str(err.value) == message
+
+
+def test_one_model_file_may_be_given_as_a_string(tmp_path):
+    path = tmp_path / "one.yaml"
+    path.write_text("models: {one: {directions: {z: {points: [{mass: 1.0}], tool_point: 1, force_point: 1, "
+                    "elements: [{between: [ground, 1], k: 1000, c: 10}]}}}}\n")
+    for given in (str(path), path):
+        ds = hte_sweep.simulate(models="one", directions="z", duration=0.1, integrator="harmonic",
+                                model_files=given)
+        assert ds.model.values.tolist() == ["one"]
+
+
+def test_numpy_scalars_are_accepted_for_duration_and_dt():
+    plain = hte_sweep.simulate(models=MODEL1, directions="z", duration=0.5, dt=1e-4)
+    for duration, dt in ((np.int64(1) / 2, np.float64(1e-4)), (np.float32(0.5), np.float64(1e-4))):
+        ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=duration, dt=dt)
+        assert ds.energy.values.tobytes() == plain.energy.values.tobytes()
+    ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=np.int64(1), dt=np.int64(1) / 10000,
+                            integrator="exact")
+    assert ds.attrs["duration"] == 1.0 and ds.dt.item() == 1e-4
+
+
+def test_a_dt_that_does_not_divide_the_duration_is_stated():
+    ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=1.0, dt=3e-4)
+    assert ds.attrs["dt_note"] == ("dt 0.0003 s does not divide the duration of 1 s: 3334 steps of "
+                                   "0.00029994001 s are taken")
+    assert ds.dt.item() == 1.0 / 3334
+    exact = hte_sweep.simulate(models=MODEL1, directions="z", duration=1.0, dt=2.5e-4)
+    assert "dt_note" not in exact.attrs and exact.dt.item() == 2.5e-4

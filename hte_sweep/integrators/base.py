@@ -52,6 +52,24 @@ def explicit_steps(dt: float, duration: float) -> int:
     return max(1, math.ceil(duration / dt - 1e-9))
 
 
+def explicit_dt_note(dt, duration: float) -> str | None:
+    """What a sweep or ``simulate`` states when an explicit ``dt`` does not divide ``duration``
+    (the step used is then duration / count, slightly shorter); None when it does, or for "auto".
+
+    >>> explicit_dt_note(3e-4, 1.0)
+    'dt 0.0003 s does not divide the duration of 1 s: 3334 steps of 0.00029994001 s are taken'
+    >>> explicit_dt_note(2.5e-4, 1.0) is None
+    True
+    """
+    if isinstance(dt, str):
+        return None
+    n = explicit_steps(dt, duration)
+    used = duration / n
+    if abs(used - dt) <= 1e-9 * dt:
+        return None
+    return f"dt {dt:g} s does not divide the duration of {duration:g} s: {n} steps of {used:.8g} s are taken"
+
+
 class Integrator(ABC):
     """A method that turns cases into results."""
 
