@@ -21,7 +21,7 @@ import xarray as xr
 
 from .cases import GRID_DIMS, NUMERIC_DIMS
 from .dataset import COORD_ATTRS
-from .variables import STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
+from .variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
 TOTAL_DIRECTION = "total"
@@ -246,9 +246,12 @@ def cases_with_status(ds: xr.Dataset, code: int) -> pd.DataFrame:
     >>> cases_with_status(ds, STATUS_NOT_COMPUTED).to_dict("records")
     [{'model': 'iso10068_2012_model2', 'direction': 'z', 'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}]
     """
-    status = ds["status"].transpose(*GRID_DIMS)
-    flat = np.flatnonzero(np.asarray((status == code).values))
-    index = np.unravel_index(flat, status.shape)
+    return _cases_where(ds, np.asarray((ds["status"].transpose(*GRID_DIMS) == code).values))
+
+
+def _cases_where(ds: xr.Dataset, mask: np.ndarray) -> pd.DataFrame:
+    """The cases where ``mask`` (grid shape, GRID_DIMS order) holds, as :func:`cases_with_status` gives them."""
+    index = np.unravel_index(np.flatnonzero(mask), mask.shape)
     return pd.DataFrame({dim: ds.indexes[dim].to_numpy()[i] for dim, i in zip(GRID_DIMS, index)})
 
 
@@ -290,7 +293,7 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
 
 
 def status_notes(ds: xr.Dataset) -> list[str]:
-    """One line per kind of unusable case (not computed, non-finite): count and compact list.
+    """One line per kind of unusable case (not computed, each failure status): count and compact list.
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions=["y", "z"], integrator="harmonic")
@@ -299,10 +302,14 @@ def status_notes(ds: xr.Dataset) -> list[str]:
     ['1 of 4 cases not computed yet (status -1; an interrupted run?): iso10068_2012_model2 z']
     """
     n_cases = int(np.prod([ds.sizes[d] for d in GRID_DIMS]))
+    status = ds["status"].transpose(*GRID_DIMS).values  # read once, one byte per case
     notes = []
-    for code, what in ((STATUS_NOT_COMPUTED, "not computed yet (status -1; an interrupted run?)"),
-                       (STATUS_NONFINITE, "non-finite (status 1; unstable model or step)")):
-        cases = cases_with_status(ds, code)
+    for code in (STATUS_NOT_COMPUTED, *sorted(c for c in STATUS_CODES if c > STATUS_OK)):
+        if code == STATUS_NOT_COMPUTED:
+            what = "not computed yet (status -1; an interrupted run?)"
+        else:
+            what = f"failed with status {code} ({STATUS_BRIEF[code]})"
+        cases = _cases_where(ds, status == code)
         if len(cases):
             notes.append(f"{len(cases)} of {n_cases} cases {what}: {describe_cases(ds, cases)}")
     return notes

@@ -23,7 +23,7 @@ from .integrators import SteadyState
 from .kernels import codegen, energy, lanes
 from .models import System
 from .study import Study
-from .variables import STATUS_NONFINITE, STATUS_OK, VARIABLES, empty_results
+from .variables import BLANKED_STATUSES, VARIABLES, case_status, empty_results
 
 
 def default_threads() -> int:
@@ -110,17 +110,12 @@ def _store(res, idx, out):
 
 
 def _finish(res, block: CaseBlock):
-    """Derive the registry's derived variables, then mark non-finite cases failed and blank them."""
+    """Derive the registry's derived variables, then set every case's status and blank the failed."""
     for var in VARIABLES.values():
         if var.derive is not None:
             res[var.name] = var.derive(res, block)
-    checked = [v for v in VARIABLES.values() if v.nan_when_failed and "point" not in v.dims]
-    finite = np.ones(len(block.cases), dtype=bool)
-    for var in checked:
-        values = res[var.name].reshape(len(block.cases), -1)
-        finite &= np.all(np.isfinite(values), axis=1)
-    bad = ~finite
-    res["status"] = np.where(bad, STATUS_NONFINITE, STATUS_OK).astype(np.int8)
+    res["status"] = case_status(res)
+    bad = np.isin(res["status"], BLANKED_STATUSES)
     for var in VARIABLES.values():
         if var.nan_when_failed:
             res[var.name][bad] = np.nan

@@ -30,14 +30,36 @@ from .cases import GRID_DIMS
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
+# The status of a case: the only list of the codes (README, "Dataset schema"). A code
+# above 0 is a failed case: the analysis leaves it out of every sum and D_K.
 STATUS_OK = 0
 STATUS_NONFINITE = 1
+STATUS_RESIDUAL = 2
+STATUS_NO_STEADY_STATE = 3
 STATUS_NOT_COMPUTED = -1
+# |balance_residual| above this is not a solution. The defaults keep it below 1e-6; the
+# coarsest explicit dt allowed (8 steps per period) keeps stable runs of the built-in models
+# below 0.04 (rk4), 0.02 (newmark) and 3e-4 (exact); a diverging run exceeds it by far.
+BALANCE_RESIDUAL_BOUND = 0.1
 STATUS_CODES = {
     STATUS_OK: "ok",
-    STATUS_NONFINITE: "the state became non-finite (unstable model or step); energies are NaN",
+    STATUS_NONFINITE: "the state became non-finite (unstable model or step, or a force too large for "
+                      "float64); energies are NaN",
+    STATUS_RESIDUAL: f"the energy balance residual exceeds {BALANCE_RESIDUAL_BOUND:g} in magnitude (the "
+                     "integration diverged or its step is far too coarse); the numbers are kept, not to be "
+                     "trusted",
+    STATUS_NO_STEADY_STATE: "no steady state: the dynamic stiffness K - w^2 M + i w C is singular to working "
+                            "precision (an undamped model at or next to a natural frequency); energies are NaN",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
+# The same in a few words, for notes and summaries.
+STATUS_BRIEF = {
+    STATUS_NONFINITE: "non-finite: unstable model or step",
+    STATUS_RESIDUAL: f"energy balance residual above {BALANCE_RESIDUAL_BOUND:g}: diverged",
+    STATUS_NO_STEADY_STATE: "no steady state: singular dynamic stiffness",
+    STATUS_NOT_COMPUTED: "not computed yet",
+}
+BLANKED_STATUSES = (STATUS_NONFINITE, STATUS_NO_STEADY_STATE)  # whose energies are NaN
 
 
 @dataclass(frozen=True)
@@ -139,6 +161,26 @@ def scale_to_amplitude(variable: Variable, values: np.ndarray, factor: np.ndarra
     return scaled
 
 
+def case_status(results: dict[str, np.ndarray]) -> np.ndarray:
+    """The status of every case of flat ``results``, once the derived variables are in.
+
+    A failure code that the integrator has set already (e.g. no steady state)
+    stands; otherwise a case is non-finite if a variable checked for it
+    (``nan_when_failed``, not per point) is not finite, else failed on its
+    energy balance if abs(balance_residual) > :data:`BALANCE_RESIDUAL_BOUND`, else ok.
+    """
+    n_cases = len(results["status"])
+    finite = np.ones(n_cases, dtype=bool)
+    for var in VARIABLES.values():
+        if var.nan_when_failed and "point" not in var.dims:
+            finite &= np.all(np.isfinite(results[var.name].reshape(n_cases, -1)), axis=1)
+    with np.errstate(invalid="ignore"):
+        diverged = np.abs(results["balance_residual"]) > BALANCE_RESIDUAL_BOUND
+    status = np.where(~finite, STATUS_NONFINITE, np.where(diverged, STATUS_RESIDUAL, STATUS_OK))
+    preset = np.asarray(results["status"])
+    return np.where(preset > STATUS_OK, preset, status).astype(np.int8)
+
+
 def _energy(results, block):
     return np.nansum(results["energy_point"], axis=-1)
 
@@ -168,5 +210,6 @@ register(Variable("balance_residual", (), np.float64, "1", "(work - dissipated -
 register(Variable("dt", (), np.float64, "s", "time step used", "time step used (NaN for `harmonic`)",
                   amplitude_power=0, nan_when_failed=False))
 register(Variable("status", (), np.int8, "1", "case status code",
-                  "0 ok; 1 the state became non-finite (energies NaN); -1 not computed yet "
-                  "(an interrupted sweep)", amplitude_power=0, nan_when_failed=False))
+                  "0 ok; 1 the state became non-finite (energies NaN); 2 \\|balance_residual\\| above 0.1 "
+                  "(diverged); 3 no steady state (`harmonic`: singular dynamic stiffness; energies NaN); -1 not "
+                  "computed yet (an interrupted sweep)", amplitude_power=0, nan_when_failed=False))

@@ -131,3 +131,20 @@ def test_model_pairs_put_model2_over_model1_whatever_the_order():
     ds = seed_dataset(models=[MODEL2, MODEL1], directions="z")
     assert model_pairs(ds) == [(MODEL2, MODEL1)]
     assert model_pairs(seed_dataset(models=MODEL1, directions="z")) == []
+
+
+def test_status_notes_name_every_failure_status_and_dk_leaves_them_out():
+    ds = seed_dataset(frequency=[10.0, 30.0]).copy(deep=True)
+    ds["status"].loc[{"model": MODEL2, "direction": "x", "frequency": 10.0}] = 2
+    ds["status"].loc[{"model": MODEL1, "direction": "z"}] = 3
+    ds["status"].loc[{"model": MODEL1, "direction": "y", "frequency": 30.0}] = 1
+    assert status_notes(ds) == [
+        f"1 of 12 cases failed with status 1 (non-finite: unstable model or step): {MODEL1} y at 30 Hz/200 N/5 kg",
+        f"1 of 12 cases failed with status 2 (energy balance residual above 0.1: diverged): "
+        f"{MODEL2} x at 10 Hz/200 N/5 kg",
+        f"2 of 12 cases failed with status 3 (no steady state: singular dynamic stiffness): {MODEL1} z at all "
+        "2 grid points",
+    ]
+    d = dk(ds)
+    assert np.isnan(d.sel(direction="x", frequency=10.0)).all() and np.isnan(d.sel(direction="z")).all()
+    assert np.isfinite(d.sel(direction="x", frequency=30.0)).all()

@@ -1,7 +1,10 @@
-"""A case that goes non-finite is a result, not a crash: status 1 and NaN energies for it, every
-other case as if it had run alone, and the summary says how many failed."""
+"""A case that fails is a result, not a crash and never a wrong number marked ok: status 1 and NaN
+energies where the state goes non-finite, status 2 where it diverges but stays finite, status 3 where
+``harmonic`` has no steady state, and a scaled amplitude beyond float64 computed directly; every other
+case as if it had run alone, and the summary says how many failed."""
 
 import numpy as np
+import pytest
 import xarray as xr
 import yaml
 from click.testing import CliRunner
@@ -9,9 +12,11 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.cli import main
 from hte_sweep.config import load
-from hte_sweep.variables import STATUS_NONFINITE, STATUS_OK
+from hte_sweep.analysis import status_notes
+from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_OK,
+                                 STATUS_RESIDUAL)
 
-from .conftest import MODEL1
+from .conftest import MODEL1, MODEL2
 
 # A light point on a stiff spring to ground: |lambda| about 1e5 /s, so RK4 at dt = 5e-4 s
 # (|lambda| dt about 50, far beyond its stability limit of 2.8) blows up within a few steps.
@@ -53,3 +58,61 @@ def test_unstable_cases_fail_alone_and_are_counted(tmp_path, dask_scheduler):
     again = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
     assert again.exit_code == 0
     assert "done: 16 cases (16 done before this run), 8 failed (status 1:" in again.stdout
+
+
+# --- wrong numbers are never marked ok --------------------------------------------------
+
+UNDAMPED_MODEL = {"models": {"undamped": {"directions": {"z": {
+    "points": [{"mass": 1.0}, {"mass": 0.5}],
+    "elements": [{"between": ["ground", 1], "k": 1000, "c": 0}, {"between": [1, 2], "k": 5000, "c": 0}],
+    "tool_point": 2, "force_point": 2}}}}}
+
+
+def run_config(tmp_path, scheduler, name, **settings):
+    """``hte-sweep run`` of a config of ``settings`` on ``scheduler``: the result and the store, loaded."""
+    config = tmp_path / f"{name}.yaml"
+    config.write_text(yaml.safe_dump({**settings, "output": str(tmp_path / f"{name}.zarr")}))
+    result = CliRunner().invoke(main, ["run", str(config), "--scheduler", scheduler])
+    assert result.exit_code == 0, result.output
+    return result, xr.open_zarr(tmp_path / f"{name}.zarr", chunks=None).load()
+
+
+def test_a_case_that_diverges_but_stays_finite_fails_on_its_energy_balance(tmp_path, dask_scheduler):
+    # Model 2 at dt = 2 ms (its stability limit is 1.08 ms in x, beyond 2 ms in y), 0.2 s: x and z
+    # reach 1e48 J and more with residuals of 1e28 and more, all finite; y is stable.
+    grid = dict(models=[MODEL2], directions=["x", "y", "z"], frequency=[30.0], amplitude=[200.0],
+                tool_mass=[5.0], duration=0.2, dt=0.002, check_stability=False)
+    result, ds = run_config(tmp_path, dask_scheduler, "diverged", **grid)
+    assert ("done: 3 cases, 2 failed (status 2: energy balance residual above 0.1, the integration diverged); "
+            in result.stdout)
+    assert ds.status.squeeze().values.tolist() == [STATUS_RESIDUAL, STATUS_OK, STATUS_RESIDUAL]
+    diverged = ds.sel(model=MODEL2, direction=["x", "z"])
+    assert np.isfinite(diverged.energy).all() and (np.abs(diverged.balance_residual) > 1e20).all()
+    assert np.abs(ds.balance_residual.sel(direction="y")).item() < BALANCE_RESIDUAL_BOUND
+    alone = simulate(**{k: v for k, v in grid.items() if k != "check_stability"} | {"dt": 0.001})
+    assert (alone.status == STATUS_OK).all()  # a stable step gives ok everywhere
+    notes = status_notes(ds)
+    assert notes == [f"2 of 3 cases failed with status 2 (energy balance residual above 0.1: diverged): "
+                     f"{MODEL2} x, z"]
+
+
+def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_scheduler):
+    from hte_sweep.models import library
+
+    (tmp_path / "undamped.yaml").write_text(yaml.safe_dump(UNDAMPED_MODEL))
+    system = library([tmp_path / "undamped.yaml"]).system("undamped", "z", 5.0)
+    resonance = float(np.abs(system.eigenvalues().imag).min() / (2 * np.pi))  # 1.8436... Hz
+    frequency = [resonance, float(f"{resonance:.12g}"), 3.0]  # at, within rounding of, and off resonance
+    grid = dict(models=["undamped", MODEL1], model_files=["undamped.yaml"], directions=["z"], frequency=frequency,
+                amplitude=[200.0], tool_mass=[5.0], duration=300, integrator="harmonic")
+    result, ds = run_config(tmp_path, dask_scheduler, "resonance", **grid)
+    assert ("done: 6 cases, 2 failed (status 3: no steady state, singular dynamic stiffness, energies NaN); "
+            in result.stdout)
+    assert ds.status.sel(model="undamped").squeeze().values.tolist() == [STATUS_NO_STEADY_STATE] * 2 + [STATUS_OK]
+    assert (ds.status.sel(model=MODEL1) == STATUS_OK).all()
+    assert np.isnan(ds.energy.sel(model="undamped").isel(frequency=[0, 1])).all()
+    assert np.isfinite(ds.energy.sel(model="undamped", frequency=3.0)).all()
+    report = CliRunner().invoke(main, ["report", str(tmp_path / "resonance.zarr"), "--at", "frequency=3"])
+    assert report.exit_code == 0, report.output
+    assert (f"2 of 6 cases failed with status 3 (no steady state: singular dynamic stiffness): undamped z at "
+            f"{resonance:g} Hz/200 N/5 kg, {resonance:g} Hz/200 N/5 kg" in report.stdout)

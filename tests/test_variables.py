@@ -57,3 +57,22 @@ def test_amplitude_scaling_follows_each_variables_power():
 def test_a_name_is_registered_once():
     with pytest.raises(ValueError, match="'work' is registered already"):
         register(Variable("work", (), np.float64, "J", "again", "again"))
+
+
+def test_case_status_codes_come_from_the_registry():
+    from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_CODES, STATUS_NO_STEADY_STATE,
+                                     STATUS_NONFINITE, STATUS_OK, STATUS_RESIDUAL, case_status)
+
+    assert sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
+    res = empty_results(4, 2)
+    for name in ("work", "dissipated", "stored_energy", "input_energy"):
+        res[name][:] = 1.0
+    res["energy"][:] = 1.0
+    res["balance_residual"][:] = [0.0, 2 * BALANCE_RESIDUAL_BOUND, -1e97, 0.0]
+    res["work"][3] = np.inf
+    assert case_status(res).tolist() == [STATUS_OK, STATUS_RESIDUAL, STATUS_RESIDUAL, STATUS_NONFINITE]
+    res["status"][0] = STATUS_NO_STEADY_STATE  # set by the integrator: it stands
+    assert case_status(res).tolist()[0] == STATUS_NO_STEADY_STATE
+    ds = hte_sweep.simulate(integrator="harmonic", directions="z")
+    for code, meaning in STATUS_CODES.items():
+        assert f"{code}: {meaning}" in ds.attrs["status_codes"]

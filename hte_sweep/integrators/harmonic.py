@@ -3,7 +3,10 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 With Z = K - w^2 M + i w C the steady response is u(t) = Im(U e^{iwt}),
-U = Z^-1 F0 e_force. For two sinusoids of phasors X, Y the period mean of
+U = Z^-1 F0 e_force. Where Z is singular to working precision (an undamped
+model at one of its natural frequencies) there is no steady state: the case
+gets status 3 (:data:`~hte_sweep.variables.STATUS_NO_STEADY_STATE`) and NaN
+energies, and the other cases are computed as usual. For two sinusoids of phasors X, Y the period mean of
 |x y| is |X||Y| (sin a + cos a (pi/2 - a)) / pi with a the angle between them.
 """
 
@@ -11,7 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..variables import STATUS_NO_STEADY_STATE
 from .base import SteadyState
+
+# Z = K - w^2 M + i w C with a larger condition number does not determine the phasors to six
+# significant digits (their relative error is about cond(Z) times the float64 epsilon, 2.2e-16):
+# an undamped model at, or within rounding of, one of its natural frequencies.
+MAX_CONDITION = 1e9
 
 
 def mean_abs_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -32,13 +41,30 @@ def mean_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return 0.5 * np.real(x * np.conj(y))
 
 
+class NoSteadyState(ArithmeticError):
+    """The dynamic stiffness is singular to working precision: the phasors are not determined."""
+
+
 def steady_phasors(mass, damping, stiffness, force_point, omega, amplitude):
-    """Displacement, velocity and acceleration phasors of the steady state (``amplitude`` may be complex)."""
+    """Displacement, velocity and acceleration phasors of the steady state (``amplitude`` may be complex).
+
+    Raises :class:`NoSteadyState` if Z = K - w^2 M + i w C is singular or its
+    condition number exceeds :data:`MAX_CONDITION` (a non-finite Z gives NaN phasors).
+    """
     n = len(mass)
-    z = stiffness - omega**2 * np.diag(mass) + 1j * omega * damping
+    with np.errstate(over="ignore", invalid="ignore"):
+        z = stiffness - omega**2 * np.diag(mass) + 1j * omega * damping
     rhs = np.zeros(n, dtype=complex)
     rhs[force_point] = amplitude
-    u = np.linalg.solve(z, rhs)
+    if not np.all(np.isfinite(z)):
+        u = np.full(n, np.nan, dtype=complex)
+    else:
+        if np.linalg.cond(z) > MAX_CONDITION:
+            raise NoSteadyState(f"condition number of Z above {MAX_CONDITION:g}")
+        try:
+            u = np.linalg.solve(z, rhs)
+        except np.linalg.LinAlgError:
+            raise NoSteadyState("Z is singular") from None
     v = 1j * omega * u
     return u, v, 1j * omega * v
 
@@ -56,7 +82,12 @@ class Harmonic(SteadyState):
                              "components; the closed form covers one")
         ((omega, force),) = components
         m, c, k = system.mass, system.damping, system.stiffness
-        u, v, a = steady_phasors(m, c, k, system.force_point, omega, force)
+        try:
+            u, v, a = steady_phasors(m, c, k, system.force_point, omega, force)
+        except NoSteadyState:
+            nan = np.full(len(m), np.nan)
+            return {"energy_point": np.stack([nan, nan, nan]), "input_energy": np.nan, "work": np.nan,
+                    "dissipated": np.nan, "stored_energy": np.nan, "status": STATUS_NO_STEADY_STATE}
         energy_point = np.stack([
             m * mean_abs_product(a, v),
             np.diag(c) * np.abs(v) ** 2 / 2,

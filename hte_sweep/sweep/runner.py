@@ -26,7 +26,7 @@ from distributed import Client, LocalCluster, as_completed
 
 from ..config import Sweep
 from ..dataset import dataset_attrs
-from ..variables import STATUS_NONFINITE
+from ..variables import BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL
 from . import faults, store
 from .plan import AMPLITUDE_AXIS, Plan, plan
 from .progress import Progress
@@ -34,6 +34,14 @@ from .worker import BatchJob, KernelWarmup, compute_batch, run_region
 
 DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
 DEFAULT_THREADS_PER_WORKER = 1
+
+
+# What the summary says of each failure status (the registry's STATUS_CODES in full).
+FAILURE_SUMMARY = {
+    STATUS_NONFINITE: "the state became non-finite, energies NaN",
+    STATUS_RESIDUAL: f"energy balance residual above {BALANCE_RESIDUAL_BOUND:g}, the integration diverged",
+    STATUS_NO_STEADY_STATE: "no steady state, singular dynamic stiffness, energies NaN",
+}
 
 
 def plural(n: int, word: str, words: str | None = None) -> str:
@@ -49,7 +57,11 @@ class RunSummary:
     work: int  # case-steps run by this run
     seconds: float  # wall time of this run
     output: Path
-    cases_failed: int  # cases in the store whose state became non-finite
+    failed_by_status: dict  # status code -> cases in the store that failed with it
+
+    @property
+    def cases_failed(self) -> int:
+        return sum(self.failed_by_status.values())
 
     @property
     def interrupted(self) -> bool:
@@ -62,8 +74,11 @@ class RunSummary:
     def describe(self) -> str:
         done = f"{self.cases_done} of {self.cases} cases" if self.interrupted else plural(self.cases, "case")
         before = f" ({self.cases_before} done before this run)" if self.cases_before else ""
-        failed = (f", {self.cases_failed} failed (status {STATUS_NONFINITE}: the state became non-finite, "
-                  "energies NaN)") if self.cases_failed else ""
+        reasons = [f"status {code}: {FAILURE_SUMMARY[code]}" for code in sorted(self.failed_by_status)]
+        if len(reasons) > 1:
+            reasons = [f"{self.failed_by_status[code]} {reason}" for code, reason in
+                       zip(sorted(self.failed_by_status), reasons)]
+        failed = f", {self.cases_failed} failed ({'; '.join(reasons)})" if self.cases_failed else ""
         return (f"{done}{before}{failed}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
                 f"{self.case_steps_per_second:.3g} case-steps/s; store {self.output}")
 
@@ -201,7 +216,7 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
                 _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
     except KeyboardInterrupt:
         pass  # closing the client dropped the batches in flight; the summary tells what is done
-    failed = 0 if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
+    failed = {} if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
     return RunSummary(sweep.grid.size, sum(b.n_cases for b in finished + written),
                       sum(b.n_cases for b in finished), sum(b.work for b in written),
                       time.perf_counter() - started, sweep.output, failed)

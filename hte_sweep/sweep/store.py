@@ -36,7 +36,7 @@ import zarr
 
 from ..cases import GRID_DIMS, Grid
 from ..dataset import template
-from ..variables import STATUS_NONFINITE, VARIABLES
+from ..variables import STATUS_OK, VARIABLES
 from . import faults
 from .plan import Batch
 
@@ -168,9 +168,11 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> Non
     zarr.open_array(path, path=BATCH_DONE, mode="r+")[batch.index] = 1
 
 
-def failed_cases(path: Path) -> int:
-    """Cases of the store at ``path`` whose state became non-finite (status 1)."""
-    return int(np.count_nonzero(zarr.open_array(path, path="status", mode="r")[...] == STATUS_NONFINITE))
+def failed_cases(path: Path) -> dict[int, int]:
+    """Cases of the store at ``path`` that failed, by status code (codes above 0 that occur)."""
+    status = zarr.open_array(path, path="status", mode="r")[...]
+    codes, counts = np.unique(status[status > STATUS_OK], return_counts=True)
+    return {int(c): int(n) for c, n in zip(codes, counts)}
 
 
 def consolidate(path: Path) -> None:
