@@ -151,11 +151,28 @@ def schema_table() -> str:
 
 def scale_to_amplitude(variable: Variable, values: np.ndarray, factor: np.ndarray,
                        zero_force: np.ndarray) -> np.ndarray:
-    """``values`` at a reference amplitude, at amplitudes ``factor`` times it (broadcasting)."""
+    """``values`` at a reference amplitude, at amplitudes ``factor`` times it (broadcasting).
+
+    Where ``factor ** power`` over- or underflows but the scaled value itself
+    does not, the factor is applied one power at a time. A scaled value can
+    still be non-finite (a true value beyond float64); :func:`scaled_nonfinite`
+    finds those cases, which a sweep computes directly instead.
+
+    >>> energy = VARIABLES["work"]
+    >>> scale_to_amplitude(energy, np.array([1e-300]), np.array([1e200]), np.array([False])).tolist()
+    [1e+100]
+    """
     if variable.amplitude_power == 0:
         scaled = np.broadcast_to(values, np.broadcast_shapes(values.shape, factor.shape)).copy()
     else:
-        scaled = values * factor ** variable.amplitude_power
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            scaled = values * factor ** variable.amplitude_power
+            lost = ~np.isfinite(scaled) | ((scaled == 0) & (values != 0) & (factor != 0))
+            if np.any(lost):
+                stepwise = values
+                for _ in range(variable.amplitude_power):
+                    stepwise = stepwise * factor
+                scaled = np.where(lost, stepwise, scaled)
     if variable.at_zero_force is not None:
         scaled[np.broadcast_to(zero_force, scaled.shape)] = variable.at_zero_force
     return scaled
@@ -179,6 +196,17 @@ def case_status(results: dict[str, np.ndarray]) -> np.ndarray:
     status = np.where(~finite, STATUS_NONFINITE, np.where(diverged, STATUS_RESIDUAL, STATUS_OK))
     preset = np.asarray(results["status"])
     return np.where(preset > STATUS_OK, preset, status).astype(np.int8)
+
+
+def scaled_nonfinite(results: dict[str, np.ndarray]) -> np.ndarray:
+    """Cases of scaled ``results`` (grid-shaped, the amplitude axis in place) that scaling left with a
+    non-finite value although their status counts them computed: they must be computed directly."""
+    status = results["status"]
+    bad = np.zeros(status.shape, dtype=bool)
+    for var in VARIABLES.values():  # as case_status checks them
+        if var.nan_when_failed and var.amplitude_power and "point" not in var.dims:
+            bad |= ~np.all(np.isfinite(results[var.name].reshape(status.shape + (-1,))), axis=-1)
+    return bad & ~np.isin(status, BLANKED_STATUSES)
 
 
 def _energy(results, block):

@@ -96,6 +96,30 @@ def test_a_case_that_diverges_but_stays_finite_fails_on_its_energy_balance(tmp_p
                      f"{MODEL2} x, z"]
 
 
+@pytest.mark.parametrize("amplitude, ok", [
+    ([1e-160, 200.0], [True, True]),     # scaling 1e-160 N to 200 N: a factor of 4e324, beyond float64
+    ([1.0, 1e200], [True, False]),       # energies of 1e400 J at 1e200 N
+    ([200.0, 1e-160, 1e150], [True, True, True]),
+])
+def test_scaled_amplitudes_beyond_float64_are_computed_directly_or_failed(tmp_path, dask_scheduler, amplitude, ok):
+    grid = dict(models=[MODEL1], directions=["x", "z"], frequency=[30.0], amplitude=amplitude, tool_mass=[5.0],
+                duration=1.0, integrator="harmonic")
+    _, ds = run_config(tmp_path, dask_scheduler, "extreme", **grid)
+    by_amplitude = ds.status.transpose("amplitude", ...).values.reshape(len(amplitude), -1)
+    assert [bool(row.all()) for row in (by_amplitude == STATUS_OK)] == ok
+    assert [bool(row.all()) for row in (by_amplitude == STATUS_NONFINITE)] == [not k for k in ok]
+    for name in ENERGIES:
+        values = ds[name].transpose("amplitude", ...).values.reshape(len(amplitude), -1)
+        for row, good in zip(values, ok):
+            assert np.isfinite(row).all() if good else np.isnan(row).all(), name
+    # Against the closed form at each amplitude in turn, computed where it is representable.
+    unit = simulate(**{**grid, "amplitude": 1.0})
+    for a, good in zip(amplitude, ok):
+        if good and a >= 1e-100:
+            expected = unit.energy.isel(amplitude=0).values * a * a
+            assert np.allclose(ds.energy.sel(amplitude=a).values, expected, rtol=1e-12, atol=0), a
+
+
 def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_scheduler):
     from hte_sweep.models import library
 

@@ -76,3 +76,13 @@ def test_case_status_codes_come_from_the_registry():
     ds = hte_sweep.simulate(integrator="harmonic", directions="z")
     for code, meaning in STATUS_CODES.items():
         assert f"{code}: {meaning}" in ds.attrs["status_codes"]
+
+
+def test_scaling_applies_the_factor_stepwise_where_its_square_would_over_or_underflow():
+    from hte_sweep.variables import scale_to_amplitude
+
+    work = VARIABLES["work"]
+    got = scale_to_amplitude(work, np.array([[1e-300], [1e300], [3.0]]), np.array([1e200, 1e-200, 0.5]),
+                             np.zeros(3, bool))
+    np.testing.assert_allclose(np.diag(got), [1e100, 1e-100, 0.75], rtol=1e-15)
+    assert np.isinf(scale_to_amplitude(work, np.array([1.0]), np.array([1e200]), np.zeros(1, bool))).all()

@@ -15,7 +15,7 @@ cut that halves the work best, until each piece has at most the work of
 larger batches than expensive high-frequency ones.
 
 With amplitude scaling a batch runs only the reference amplitude (the
-grid's first nonzero one) and the worker scales the results to the others
+grid's nonzero one nearest 1 N) and the worker scales the results to the others
 (:func:`hte_sweep.sweep.worker.scale_to_amplitudes`): the models are linear
 and start at rest, so every energy is exactly quadratic in F0.
 
@@ -77,9 +77,12 @@ class Plan:
 
 
 def reference_amplitude(grid: Grid) -> int | None:
-    """Index of the first nonzero amplitude (factor 1 is exact there), None if all are zero."""
+    """Index of the nonzero amplitude nearest 1 N on a log scale, the first of equals (factor 1 is
+    exact there; far from 1 N the run itself over- or underflows), None if all are zero."""
     nonzero = np.flatnonzero(grid.amplitude)
-    return int(nonzero[0]) if nonzero.size else None
+    if not nonzero.size:
+        return None
+    return int(nonzero[np.argmin(np.abs(np.log10(grid.amplitude[nonzero])))])
 
 
 def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool) -> Plan:

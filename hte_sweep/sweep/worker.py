@@ -18,7 +18,7 @@ from distributed import WorkerPlugin
 from ..cases import Grid
 from ..engine import compile_kernels, compute
 from ..study import Study
-from ..variables import VARIABLES, scale_to_amplitude
+from ..variables import VARIABLES, scale_to_amplitude, scaled_nonfinite
 from .plan import AMPLITUDE_AXIS
 
 
@@ -59,7 +59,23 @@ def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...],
     if job.reference is None:
         return results
     amplitude = job.study.grid.amplitude[start[AMPLITUDE_AXIS]:stop[AMPLITUDE_AXIS]]
-    return scale_to_amplitudes(results, amplitude, job.study.grid.amplitude[job.reference])
+    scaled = scale_to_amplitudes(results, amplitude, job.study.grid.amplitude[job.reference])
+    redo = scaled_nonfinite(scaled)
+    if redo.any():
+        _compute_directly(job, start, np.argwhere(redo), steps.reshape(run_shape), scaled)
+    return scaled
+
+
+def _compute_directly(job: BatchJob, start, where: np.ndarray, run_steps: np.ndarray, results) -> None:
+    """Compute the cases at region indices ``where`` (rows of indices) as they are, into ``results``
+    (whose scaled values over- or underflowed); ``run_steps`` are the steps of the reference region."""
+    at_reference = where.copy()
+    at_reference[:, AMPLITUDE_AXIS] = 0  # steps do not depend on the amplitude
+    steps = run_steps[tuple(at_reference.T)]
+    index = np.ravel_multi_index(tuple((where + np.asarray(start)).T), job.study.grid.shape)
+    flat = compute(job.study, job.study.grid.cases(index), steps, threads=1)
+    for name, values in flat.items():
+        results[name][tuple(where.T)] = values
 
 
 def scale_to_amplitudes(results: dict[str, np.ndarray], amplitude: np.ndarray,
