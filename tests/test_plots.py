@@ -98,6 +98,15 @@ def test_bad_input_gives_one_line_and_exit_2(tmp_path, make_args, message):
     assert line.startswith(message.format(tmp=tmp_path))
 
 
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-inf"])
+def test_a_value_that_is_not_finite_gives_one_line_and_exit_2(tmp_path, value):
+    store = write_store(seed_dataset(directions="z", frequency=[10.0, 30.0]), tmp_path / "seed.zarr")
+    result = run("plot", store, "--out", tmp_path / "f", "--at", f"frequency={value}")
+    assert result.exit_code == 2
+    assert result.stderr == f"error: --at: frequency: expected a finite number, got '{value}'\n"
+    assert not (tmp_path / "f").exists()
+
+
 def test_a_value_not_in_the_store_gives_one_line_and_exit_2(tmp_path):
     store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
     result = run("plot", store, "--out", tmp_path / "f", "--at", "tool_mass=2")

@@ -5,6 +5,7 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -14,6 +15,7 @@ import xarray as xr
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS
 from ..variables import validate
+from ..yamlio import brief
 from .base import UserError
 
 # What the report and the figures read; checked against the registry of variables.
@@ -61,15 +63,17 @@ def parse_at(values) -> dict[str, float]:
     for token in (t for value in values for t in re.split(r"[,\s]+", value.strip()) if t):
         key, sep, text = token.partition("=")
         if not sep:
-            raise UserError(f"--at: expected KEY=VALUE, got {token!r}")
+            raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
         if key not in NUMERIC_DIMS:
-            raise UserError(f"--at: unknown key {key!r}; use {', '.join(NUMERIC_DIMS)}")
+            raise UserError(f"--at: unknown key {brief(key)}; use {', '.join(NUMERIC_DIMS)}")
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:
             at[key] = float(text)
         except ValueError:
-            raise UserError(f"--at: {key}: expected a number, got {text!r}") from None
+            raise UserError(f"--at: {key}: expected a number, got {brief(text)}") from None
+        if not math.isfinite(at[key]):  # nan would match the first grid value
+            raise UserError(f"--at: {key}: expected a finite number, got {brief(text)}")
     return at
 
 
