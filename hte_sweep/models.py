@@ -30,6 +30,11 @@ from .yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
 BUILTIN_FILE = "iso10068_2012.yaml"
+# Most points of reduction in one direction of a model. A kernel is straight-line code whose
+# length grows as the square of the point count, and numba's compile time faster still: on a
+# 2-core Xeon (README, "Models") 12 points compile in 15 s (rk4) to 28 s (exact), 16 points in
+# 29 s to 125 s, 20 points in 76 s and more; 200 points exceed Python's parser.
+MAX_POINTS = 12
 
 
 class ModelError(ValueError):
@@ -129,6 +134,20 @@ class ModelLibrary:
     def system(self, model: str, direction: str, tool_mass: float) -> System:
         return assemble(self.chain(model, direction), tool_mass)
 
+    def eigenvalues(self, model: str, direction: str, tool_masses) -> np.ndarray:
+        """Eigenvalues of the systems of ``model`` and ``direction`` with each of ``tool_masses``,
+        shape (len(tool_masses), 2 n): :meth:`System.eigenvalues` of each, in one batched call."""
+        chain = self.chain(model, direction)
+        base = assemble(chain, 0.0)
+        n = chain.n_points
+        masses = np.repeat(base.mass[None, :], len(tool_masses), axis=0)
+        masses[:, chain.tool_point] += np.asarray(tool_masses, dtype=float)
+        a = np.zeros((len(tool_masses), 2 * n, 2 * n))
+        a[:, :n, n:] = np.eye(n)
+        a[:, n:, :n] = -base.stiffness[None] / masses[:, :, None]
+        a[:, n:, n:] = -base.damping[None] / masses[:, :, None]
+        return np.linalg.eigvals(a)
+
     def n_points(self, model: str) -> int:
         return max(ch.n_points for ch in self.models[model].values())
 
@@ -175,6 +194,9 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     points = spec["points"]
     if not isinstance(points, list) or not points:
         raise ModelError(f"{where}, points: expected a non-empty list of points")
+    if len(points) > MAX_POINTS:
+        raise ModelError(f"{where}, points: {len(points)} points; a direction may have at most {MAX_POINTS} "
+                         f"(its kernels' generation and compile time grow steeply with the point count)")
     masses = []
     for p, point in enumerate(points, start=1):
         pw = f"{where}, points[{p}].mass"
@@ -222,7 +244,34 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     floating = [p + 1 for p in range(n) if p not in grounded]
     if floating:
         raise ModelError(f"{where}, elements: point {floating[0]} has no path to ground")
-    return Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+    chain = Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+    _check_representable(chain, where)
+    return chain
+
+
+def _check_representable(chain: Chain, where: str) -> None:
+    """Refuse a chain whose matrices (M^-1 K, M^-1 C, without a tool: a tool only makes M larger)
+    or eigenvalues float64 cannot hold, naming the point or field."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        system = assemble(chain, 0.0)
+        for name, matrix, unit in (("k", system.stiffness, "N/m"), ("c", system.damping, "N s/m")):
+            if not np.all(np.isfinite(matrix)):
+                point = int(np.argmin(np.all(np.isfinite(matrix), axis=1))) + 1
+                raise ModelError(f"{where}, elements: the {name} of the elements at point {point} sum to more "
+                                 f"than float64 holds ({unit})")
+            ratio = matrix / system.mass[:, None]
+            if not np.all(np.isfinite(ratio)):
+                point = int(np.argmin(np.all(np.isfinite(ratio), axis=1)))
+                raise ModelError(f"{where}, points[{point + 1}].mass: {system.mass[point]:g} kg against "
+                                 f"{name} = {np.abs(matrix[point]).max():g} {unit}: {name} / mass is not "
+                                 "representable as a float64")
+        try:
+            finite = bool(np.all(np.isfinite(system.eigenvalues())))
+        except np.linalg.LinAlgError:
+            finite = False
+    if not finite:
+        raise ModelError(f"{where}, elements: the eigenvalues of the chain are not representable as float64 "
+                         "(stiffness and damping far too large for its masses)")
 
 
 def parse_library(data, source: str = "<data>") -> ModelLibrary:

@@ -29,6 +29,7 @@ from . import integrators
 from .cases import GRID_DIMS, Cases, Grid
 from .forcing import SINE, Forcing
 from .integrators import MIN_STEPS_PER_PERIOD, TimeStepping
+from .integrators.base import StepCountError
 from .models import DIRECTIONS, ModelLibrary, library as load_library
 from .yamlio import brief
 
@@ -36,6 +37,7 @@ BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 # Bounds that keep a typo from asking for more memory than any machine has.
 MAX_CASES = 100_000_000
+MAX_CASE_STEPS = 10**18  # steps summed over every case: within int64
 
 
 def _is_number(value) -> bool:
@@ -129,7 +131,12 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
             lib.chain(m, d)
     n_point = max(lib.n_points(m) for m in grid.models)
     study = Study(grid, lib, method, forcing, duration, dt, check_stability, n_point, None)
-    return replace(study, steps=plan_steps(study))
+    steps = plan_steps(study)
+    total = float(np.sum(steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
+    if total > MAX_CASE_STEPS:
+        raise ValueError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
+                         f"{MAX_CASE_STEPS:.0e}")
+    return replace(study, steps=steps)
 
 
 def plan_steps(study: Study) -> np.ndarray:
@@ -156,9 +163,14 @@ def plan_steps(study: Study) -> np.ndarray:
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
+            every_eigenvalue = study.library.eigenvalues(model, direction, grid.tool_mass)
             for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = study.library.system(model, direction, float(tool_mass)).eigenvalues()
-                n = method.steps(eigenvalues, highest, study.duration, dt)
+                eigenvalues = every_eigenvalue[k]
+                try:
+                    n = method.steps(eigenvalues, highest, study.duration, dt)
+                except StepCountError as exc:
+                    where = f"models: model {chain.model}, direction {direction}, tool_mass {tool_mass:g} kg: "
+                    raise ValueError(where + str(exc) if exc.stiff else str(exc)) from None
                 if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
                     limit = method.max_stable_dt(eigenvalues)
                     if study.duration / n.min() > limit:

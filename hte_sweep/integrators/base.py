@@ -30,6 +30,21 @@ MIN_STEPS_PER_PERIOD = 8
 R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3, 7.1, 8.0, 9.0)
 
 
+# Most steps one case may take: about three hours of a core, far beyond any useful run, and
+# small enough that step counts, case-steps and the time n dt stay exact in int64 and float64.
+MAX_STEPS = 10**12
+DEFAULT_DURATION, DEFAULT_FREQUENCY = 300.0, 30.0  # for telling which key a step count is due to
+
+
+class StepCountError(ValueError):
+    """A case would take more than :data:`MAX_STEPS` steps; ``stiff`` when the step is bound by the
+    system's fastest eigenvalue (the caller names the model), else by the forcing or ``dt``."""
+
+    def __init__(self, message: str, stiff: bool = False):
+        super().__init__(message)
+        self.stiff = stiff
+
+
 def preferred_steps(n: float) -> int:
     """Round a step count up to the R20 preferred-number ladder, so that cases of nearby
     frequencies share a step and run in one batch.
@@ -45,6 +60,21 @@ def preferred_steps(n: float) -> int:
         if steps >= n - 1e-9:
             return int(steps)
     raise AssertionError("unreachable")
+
+
+def preferred_steps_of(n: np.ndarray) -> np.ndarray:
+    """:func:`preferred_steps` of every value of ``n`` (below 1e22), at once.
+
+    >>> preferred_steps_of(np.array([573_000, 1000, 1001, 0.5])).tolist()
+    [630000, 1000, 1120, 1]
+    """
+    n = np.asarray(n, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        decade = 10.0 ** np.floor(np.log10(np.where(n > 1, n, 1.0)))
+    ladder = np.round(np.asarray(R20 + (10.0,)) * decade[..., None])  # as round(r * decade) does
+    first = np.argmax(ladder >= n[..., None] - 1e-9, axis=-1)
+    steps = np.take_along_axis(ladder, first[..., None], axis=-1)[..., 0]
+    return np.where(n <= 1, 1, steps).astype(np.int64)
 
 
 def explicit_steps(dt: float, duration: float) -> int:
@@ -104,11 +134,36 @@ class TimeStepping(Integrator):
     def steps(self, eigenvalues, highest_frequency, duration, dt):
         highest_frequency = np.asarray(highest_frequency, dtype=float)
         if dt != "auto":
+            count = duration / dt
+            if not count <= MAX_STEPS:
+                raise StepCountError(f"dt: {dt:g} s gives {count:.3g} steps over the duration of {duration:g} s; "
+                                     f"a case may take at most {MAX_STEPS:.0e}")
             return np.full(highest_frequency.shape, explicit_steps(dt, duration), dtype=np.int64)
-        ideal = duration / self.auto_dt(eigenvalues, highest_frequency)
-        values, where = np.unique(ideal, return_inverse=True)
-        rounded = np.array([preferred_steps(float(n)) for n in values], dtype=np.int64)
-        return rounded[where].reshape(highest_frequency.shape)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            ideal = duration / self.auto_dt(eigenvalues, highest_frequency)
+        if not np.all(ideal <= MAX_STEPS):  # NaN included
+            self._too_many_steps(ideal, highest_frequency, duration)
+        if np.size(ideal) <= 4:  # one call per system: the scalar rounding is faster on a few values
+            return np.array([preferred_steps(float(n)) for n in np.ravel(ideal)],
+                            dtype=np.int64).reshape(highest_frequency.shape)
+        return preferred_steps_of(ideal).reshape(highest_frequency.shape)
+
+    def _too_many_steps(self, ideal, highest_frequency, duration):
+        """Raise the :class:`StepCountError` of the worst case of ``ideal`` steps."""
+        worst = int(np.argmax(np.where(np.isnan(ideal), np.inf, ideal)))
+        count, f = float(np.ravel(ideal)[worst]), float(np.ravel(highest_frequency)[worst])
+        by_forcing = duration * f * self.steps_per_period
+        limit = f"a case may take at most {MAX_STEPS:.0e}"
+        if not count <= by_forcing * (1 + 1e-9):  # the step is bound by the fastest eigenvalue
+            raise StepCountError(f"{self.name} at dt auto needs {count:.3g} steps over the duration of "
+                                 f"{duration:g} s for its fastest eigenvalue; {limit}", stiff=True)
+        with np.errstate(divide="ignore"):
+            off_frequency = abs(math.log10(f / DEFAULT_FREQUENCY)) if f > 0 else math.inf
+        off_duration = abs(math.log10(duration / DEFAULT_DURATION))
+        what = f"needs {count:.3g} steps at dt auto ({self.steps_per_period} per period); {limit}"
+        if off_frequency > off_duration:
+            raise StepCountError(f"frequency: {f:g} Hz over a duration of {duration:g} s {what}")
+        raise StepCountError(f"duration: {duration:g} s at {f:g} Hz {what}")
 
     def core_seconds(self, steps, points):
         return float(np.sum(self.ns_per_case_step_per_point * 1e-9 * np.asarray(steps) * np.asarray(points)))

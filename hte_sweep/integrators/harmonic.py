@@ -21,6 +21,7 @@ from .base import SteadyState
 # significant digits (their relative error is about cond(Z) times the float64 epsilon, 2.2e-16):
 # an undamped model at, or within rounding of, one of its natural frequencies.
 MAX_CONDITION = 1e9
+MAX_OMEGA_SQUARED = 1e300  # leaves w^2 M room below the float64 limit of 1.8e308 for any mass
 
 
 def mean_abs_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -73,6 +74,17 @@ class Harmonic(SteadyState):
     name = "harmonic"
     summary = "closed-form steady state: period-mean powers times the duration, no start-up transient; instant"
     seconds_per_case = 2e-4
+
+    def steps(self, eigenvalues, highest_frequency, duration, dt):
+        """One "step" per case; refuses a frequency whose w^2 (in K - w^2 M) float64 cannot hold."""
+        highest = np.asarray(highest_frequency, dtype=float)
+        with np.errstate(over="ignore"):
+            omega_squared = (2 * np.pi * highest) ** 2
+        if not np.all(omega_squared < MAX_OMEGA_SQUARED):
+            worst = float(np.max(highest))
+            raise ValueError(f"frequency: {worst:g} Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness "
+                             f"K - w^2 M + i w C too large for float64 (at most {np.sqrt(MAX_OMEGA_SQUARED) / (2 * np.pi):.3g} Hz)")
+        return super().steps(eigenvalues, highest_frequency, duration, dt)
 
     def energies(self, system, forcing, frequency, amplitude, duration):
         """Energies of ``system`` (:class:`hte_sweep.models.System`) over ``duration`` in steady state."""
