@@ -38,7 +38,7 @@ from typing import Annotated, Any, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
-from . import __version__, integrators, study, yamlio
+from . import __version__, integrators, paths, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
 from .models import ModelLibrary, library
 
@@ -181,6 +181,7 @@ class Sweep:
     study: study.Study
     output: Path
     config_hash: str
+    output_key: str = "output"  # what gave the output: the config's key or --out
 
     @property
     def grid(self) -> Grid:
@@ -243,7 +244,8 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
                        check_stability=config.check_stability, library=lib)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
-    _check_writable(output, "--out" if out is not None else "output")
+    output_key = "--out" if out is not None else "output"
+    _check_writable(output, output_key)
     # check_stability is left out: it decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
@@ -252,7 +254,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None) -> Sweep
         "hte_sweep_version": __version__,
     }
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
-    return Sweep(config, text, name, spec, output, digest)
+    return Sweep(config, text, name, spec, output, digest, output_key)
 
 
 def _axis_values(axis) -> np.ndarray:
@@ -260,6 +262,7 @@ def _axis_values(axis) -> np.ndarray:
 
 
 def _check_writable(output: Path, key: str) -> None:
+    paths.check_output_path(output, key)
     if output.exists():
         if not output.is_dir():
             raise ValueError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
