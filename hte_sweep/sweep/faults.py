@@ -22,14 +22,24 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 
 FAULT_VARIABLE = "HTE_SWEEP_FAULT"
+# ``HTE_SWEEP_PAUSE=<stage>:<path>`` holds the run at the stage until a file exists at <path>,
+# for tests that need a run to be at a known point while they act.
+PAUSE_VARIABLE = "HTE_SWEEP_PAUSE"
 
 _times_reached: dict[str, int] = {}
 
 
 def reached(stage: str) -> None:
-    """Kill this process with SIGKILL if ``HTE_SWEEP_FAULT`` names ``stage`` and its count is up."""
+    """Kill this process with SIGKILL if ``HTE_SWEEP_FAULT`` names ``stage`` and its count is up;
+    wait at ``stage`` while ``HTE_SWEEP_PAUSE`` names it and its file does not exist."""
+    pause = os.environ.get(PAUSE_VARIABLE)
+    if pause:
+        name, _, release = pause.partition(":")
+        while name == stage and not os.path.exists(release):
+            time.sleep(0.02)
     spec = os.environ.get(FAULT_VARIABLE)
     if not spec:
         return

@@ -16,17 +16,29 @@ renaming a finished temporary file into place, the metadata is written (and
 consolidated) once, by the layout, and a batch whose flag is not set is
 simply computed and written again.
 
+Every array is written with a CRC32C checksum after its compression
+(zarr's ``crc32c`` codec), so a damaged chunk file fails to decode instead
+of giving wrong numbers; :func:`damaged_chunks` finds such files. One run at
+a time writes a store: :func:`writer_lock` holds an OS lock on a file next
+to it for the whole run.
+
 ``xr.open_zarr(path)`` gives the dataset of the schema; the ``sweep`` group
 is not part of it.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import json
+import os
 import platform
 import shutil
+import socket
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -36,6 +48,7 @@ import zarr
 
 from ..cases import GRID_DIMS, Grid
 from ..dataset import template
+from ..errors import EnvironmentFailure
 from ..variables import STATUS_OK, VARIABLES
 from . import faults
 from .plan import Batch
@@ -71,16 +84,19 @@ class StoreState:
 
     attrs: dict
     done: np.ndarray  # bool, one per batch
+    damaged_flags: tuple[int, ...] = ()  # batches whose flag fails its checksum (counted not done)
 
 
 def is_vacant(path: Path) -> bool:
     return not path.exists() or (path.is_dir() and not any(path.iterdir()))
 
 
-def read_state(path: Path) -> StoreState | None:
+def read_state(path: Path, key: str = "output") -> StoreState | None:
     """The state of the sweep store at ``path``; None if nothing is there.
 
-    Raises ValueError if ``path`` holds something else than a sweep store.
+    Raises ValueError naming ``key`` if ``path`` holds something else than a
+    sweep store. A completion flag whose chunk fails its checksum counts as
+    not done (and is listed in ``damaged_flags``): its batch is computed again.
     """
     if is_vacant(path):
         return None
@@ -88,24 +104,256 @@ def read_state(path: Path) -> StoreState | None:
         with _quiet_zarr():
             root = zarr.open_group(path, mode="r")
             attrs = dict(root.attrs)
-            done = np.asarray(root[BATCH_DONE][:]) == 1
+            flags = root[BATCH_DONE]
     except (FileNotFoundError, KeyError, ValueError, TypeError):
-        raise ValueError(f"output: {str(path)!r} exists and is not an hte-sweep store; "
+        raise ValueError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
                          "choose another output") from None
     if "config_hash" not in attrs:
-        raise ValueError(f"output: {str(path)!r} is a zarr store but not an hte-sweep store; "
+        raise ValueError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; "
                          "choose another output")
-    return StoreState(attrs, done)
+    try:
+        return StoreState(attrs, np.asarray(flags[:]) == 1)
+    except ValueError:  # a flag's chunk fails its checksum
+        damaged = tuple(int(chunk.rsplit("/", 1)[1]) for chunk in damaged_chunks(path, [BATCH_DONE]))
+        if not damaged:
+            raise
+    done = np.zeros(flags.shape, dtype=bool)
+    start = 0
+    for stop in (*damaged, flags.shape[0]):  # read around the damaged flags, one chunk each
+        if stop > start:
+            done[start:stop] = np.asarray(flags[start:stop]) == 1
+        start = stop + 1
+    return StoreState(attrs, done, damaged)
+
+
+# --- checksums -----------------------------------------------------------------------
+
+# Every array of a store is written with a CRC32C checksum after its compression (zarr's
+# crc32c codec): a damaged chunk file fails to decode with "Stored and computed checksum do
+# not match" instead of giving wrong numbers.
+def _compressors():
+    return [zarr.codecs.ZstdCodec(level=0), zarr.codecs.Crc32cCodec()]
+
+
+def damaged_chunks(path: Path, arrays=None) -> list[str]:
+    """Chunk files of the store at ``path`` that fail their CRC32C checksum, as ``<array>/c/<i>/<j>/...``
+    relative to the store, in sorted order; only the arrays named in ``arrays`` if given.
+
+    Reads every chunk file of those arrays (at disk speed; the checksum itself costs about a
+    second per 10 GB); arrays written without the crc32c codec are skipped.
+    """
+    import google_crc32c
+
+    path = Path(path)
+    found = []
+    names = arrays if arrays is not None else sorted(
+        meta.parent.relative_to(path).as_posix() for meta in path.rglob("zarr.json") if meta.parent != path)
+    for name in names:
+        try:
+            meta = json.loads((path / name / "zarr.json").read_text())
+        except (OSError, ValueError):
+            continue
+        codecs = [c.get("name") if isinstance(c, dict) else None for c in meta.get("codecs", [])]
+        if meta.get("node_type") != "array" or not codecs or codecs[-1] != "crc32c":
+            continue
+        chunks = path / name / "c"
+        for chunk in sorted(chunks.rglob("*")) if chunks.is_dir() else ():
+            if not chunk.is_file() or chunk.suffix == ".partial":  # a temporary of a write cut short
+                continue
+            data = chunk.read_bytes()
+            if len(data) < 4 or google_crc32c.value(data[:-4]) != int.from_bytes(data[-4:], "little"):
+                found.append(chunk.relative_to(path).as_posix())
+    return found
+
+
+def describe_damage(chunks: list[str], limit: int = 3) -> str:
+    """``chunk c/0/1/0/0/0/0 of variable energy`` (and how many more), for a message."""
+    parts = []
+    for chunk in chunks[:limit]:
+        name, _, index = chunk.partition("/c/")
+        parts.append(f"chunk c/{index} of {'variable ' if name in VARIABLES else ''}{name}")
+    more = f" and {len(chunks) - limit} more" if len(chunks) > limit else ""
+    return ", ".join(parts) + more
+
+
+# --- where things are ----------------------------------------------------------------
+
+def real_path(path: Path) -> Path:
+    """``path`` with its symbolic links resolved: a store reached through a link is replaced and
+    locked where it is, and the link keeps pointing to it."""
+    return Path(path).resolve()
 
 
 def _building(path: Path) -> Path:
     """Where the layout of ``path`` is built before it is moved into place."""
+    path = real_path(path)
     return path.with_name(f".{path.name}.partial")
 
 
 def _removing(path: Path) -> Path:
     """Where a replaced store at ``path`` is moved to be deleted."""
+    path = real_path(path)
     return path.with_name(f".{path.name}.removing")
+
+
+def lock_path(path: Path) -> Path:
+    """The lock file of the store at ``path``: next to it, so that it outlives ``--overwrite``."""
+    path = real_path(path)
+    return path.with_name(f".{path.name}.lock")
+
+
+# --- the writer's lock -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Holder:
+    """Who holds (or held) a store's lock, as its lock file says."""
+
+    pid: int
+    host: str
+    since: str
+
+    def describe(self) -> str:
+        return f"pid {self.pid} on host {self.host}, since {self.since}"
+
+    def is_dead_here(self) -> bool:
+        """True if this holder ran on this host and its process is gone."""
+        if self.host != socket.gethostname():
+            return False
+        try:
+            os.kill(self.pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:  # alive, another user's
+            return False
+        return False
+
+
+def _read_holder(fd: int) -> Holder | None:
+    try:
+        data = json.loads(os.pread(fd, 4096, 0).decode() or "null")
+        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]))
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+
+
+def _write_holder(fd: int) -> None:
+    record = {"pid": os.getpid(), "host": socket.gethostname(),
+              "since": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
+    os.fsync(fd)
+
+
+def _busy(path: Path, key: str, holder: Holder | None, lock: Path) -> ValueError:
+    who = holder.describe() if holder else "another process"
+    return ValueError(f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
+                      f"wait for it to end or stop it (its lock: {str(lock)!r})")
+
+
+@contextmanager
+def writer_lock(path: Path, key: str = "output", echo=print):
+    """Hold the exclusive lock of the store at ``path`` for the block: one writer at a time.
+
+    The lock is an OS lock (``flock``) on the file :func:`lock_path`, which
+    records the holder's pid, host and start time. The kernel releases it
+    when its process ends however it ends, so a killed run never blocks the
+    next; a record left by such a run is reported and taken over. A second
+    writer is refused with a ValueError naming the holder. Where the file
+    system has no ``flock`` (some network file systems), the lock file is
+    created exclusively (``O_EXCL``) instead, and a leftover of a process that
+    is gone from this host is taken over; one of another host has to be
+    deleted by hand. Readers never take the lock.
+    """
+    lock = lock_path(path)
+    try:
+        fd = _acquire_flock(path, key, lock, echo)
+    except _NoFlock:
+        fd = None
+        _acquire_exclusive(path, key, lock, echo)
+    try:
+        yield
+    finally:
+        try:
+            lock.unlink()  # while still holding it: a waiting opener then retries on a new file
+        except OSError:
+            pass
+        if fd is not None:
+            os.close(fd)
+
+
+class _NoFlock(Exception):
+    """The file system of the lock file does not support flock."""
+
+
+def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
+    try:
+        lock.parent.mkdir(parents=True, exist_ok=True)  # where the store goes
+        return os.open(lock, flags | getattr(os, "O_CLOEXEC", 0), 0o644)
+    except (FileExistsError, FileNotFoundError):  # another run created or removed it: the caller retries
+        raise
+    except OSError as exc:
+        raise ValueError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
+                         f"{exc.strerror}") from None
+
+
+def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
+    while True:
+        try:
+            fd, created = _open_lock(path, key, lock, os.O_RDWR | os.O_CREAT | os.O_EXCL), True
+        except FileExistsError:
+            try:
+                fd, created = _open_lock(path, key, lock, os.O_RDWR), False
+            except FileNotFoundError:  # removed by its holder in between
+                continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _read_holder(fd)
+            os.close(fd)
+            raise _busy(path, key, holder, lock) from None
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+                if created:
+                    lock.unlink(missing_ok=True)
+                raise _NoFlock() from None
+            raise
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the holder removed the file as we opened it: lock the new one
+            os.close(fd)
+            continue
+        left = _read_holder(fd)
+        if left is not None:
+            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
+                 "it is no longer running)")
+        _write_holder(fd)
+        return fd
+
+
+def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> None:
+    for _ in range(3):
+        try:
+            fd = _open_lock(path, key, lock, os.O_RDWR | os.O_CREAT | os.O_EXCL)
+        except FileExistsError:
+            try:
+                fd = _open_lock(path, key, lock, os.O_RDONLY)
+            except FileNotFoundError:
+                continue
+            holder = _read_holder(fd)
+            os.close(fd)
+            if holder is None or not holder.is_dead_here():
+                raise _busy(path, key, holder, lock) from None
+            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
+                 "it is no longer running)")
+            lock.unlink(missing_ok=True)
+            continue
+        _write_holder(fd)
+        os.close(fd)
+        return
+    raise _busy(path, key, None, lock)
 
 
 def remove(path: Path) -> None:
@@ -117,7 +365,7 @@ def remove(path: Path) -> None:
     """
     aside = _removing(path)
     shutil.rmtree(aside, ignore_errors=True)
-    path.rename(aside)
+    real_path(path).rename(aside)
     faults.reached("remove")
     shutil.rmtree(aside)
 
@@ -134,7 +382,8 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
         shutil.rmtree(leftover, ignore_errors=True)
     ds = template(grid, n_point, attrs, chunks=chunks)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {name: {"fill_value": var.fill_value} for name, var in VARIABLES.items()}
+    encoding = {name: {"fill_value": var.fill_value, "compressors": _compressors()} for name, var in VARIABLES.items()}
+    encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
             ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
@@ -142,30 +391,42 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
             group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
             # One chunk per flag: setting a flag rewrites that flag's file only.
             done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,), dtype="int8",
-                                      fill_value=0, dimension_names=("batch",))
+                                      fill_value=0, dimension_names=("batch",), compressors=_compressors())
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
         consolidate(building)
-        building.rename(path)
+        building.rename(real_path(path))
     except OSError as exc:
         shutil.rmtree(building, ignore_errors=True)
         raise ValueError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
 
 
-def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> None:
+def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: str = "output") -> None:
     """Write a finished batch to its region, then record it as done.
 
     ``status`` is written after the other variables: a reader of the dataset,
     which does not see the flags, can count on the results of every case
-    whose status is set.
+    whose status is set. A write that fails (a full disk) raises
+    :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
     """
     data = {name: (GRID_DIMS + var.dims, np.asarray(results[name], dtype=var.dtype))
             for name, var in VARIABLES.items()}
     ds = xr.Dataset(data)
     region = batch.region()
-    ds.drop_vars("status").to_zarr(path, region=region, mode="r+", consolidated=False)
-    ds[["status"]].to_zarr(path, region=region, mode="r+", consolidated=False)
-    faults.reached("write")
-    zarr.open_array(path, path=BATCH_DONE, mode="r+")[batch.index] = 1
+    try:
+        ds.drop_vars("status").to_zarr(path, region=region, mode="r+", consolidated=False)
+        ds[["status"]].to_zarr(path, region=region, mode="r+", consolidated=False)
+        faults.reached("write")
+        zarr.open_array(path, path=BATCH_DONE, mode="r+")[batch.index] = 1
+    except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
+        raise EnvironmentFailure(f"{key}: cannot write batch {batch.index} to {str(path)!r}: "
+                                 f"{exc.strerror or exc}") from None
+
+
+def reset_batches(path: Path, batches) -> None:
+    """Record ``batches`` as not done (their results are computed and written again)."""
+    flags = zarr.open_array(path, path=BATCH_DONE, mode="r+")
+    for index in batches:
+        flags[index] = 0
 
 
 def failed_cases(path: Path) -> dict[int, int]:
