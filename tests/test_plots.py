@@ -112,3 +112,28 @@ def test_a_value_not_in_the_store_gives_one_line_and_exit_2(tmp_path):
     result = run("plot", store, "--out", tmp_path / "f", "--at", "tool_mass=2")
     assert result.exit_code == 2
     assert result.stderr == "error: --at: tool_mass=2: no such grid value (within 0.5 %); available: 5 kg\n"
+
+
+@pytest.mark.parametrize("out", ["/proc/hte-sweep-figures", "/sys/hte-sweep-figures"])
+def test_out_on_a_pseudo_file_system_is_refused_before_reading_the_store(tmp_path, out):
+    result = run("plot", tmp_path / "absent.zarr", "--out", out)
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"error: --out: cannot create a directory at '{out}': /")
+    assert result.stderr.count("\n") == 1 and "pseudo file system" in result.stderr
+
+
+def test_a_directory_that_cannot_be_written_is_one_line(tmp_path, monkeypatch):
+    import errno
+
+    from matplotlib.figure import Figure
+
+    store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
+
+    def read_only(self, path, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system", str(path))
+
+    monkeypatch.setattr(Figure, "savefig", read_only)
+    result = run("plot", store, "--out", tmp_path / "figures")
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"error: --out: cannot write the figures to {tmp_path / 'figures'}: ")
+    assert result.stderr.rstrip("\n").endswith("Read-only file system") and result.stderr.count("\n") == 1

@@ -3,6 +3,7 @@ store of the default local cluster bit for bit; a reader that opens the store ag
 a run writes it neither fails nor disturbs it."""
 
 import json
+import re
 import threading
 import time
 from concurrent.futures import Future
@@ -109,3 +110,59 @@ def test_reading_the_store_while_a_run_writes_it(tmp_path, killable_reference, d
     assert any(0 < n < KILLABLE_CASES for n in seen), seen  # some reads saw the run half done
     assert seen == sorted(seen)
     assert_same_store(out, killable_reference)
+
+
+def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(dask_cluster, tmp_path, tmp_path_factory,
+                                                                   killable_reference):
+    import os
+    import signal
+
+    from hte_sweep.sweep.faults import PAUSE_VARIABLE
+
+    from .reliability import batches_done, run_sweep, wait_until
+
+    address, pids = dask_cluster
+    out = tmp_path / f"{KILLABLE_NAME}.zarr"
+    release = tmp_path_factory.mktemp("release") / "go"
+    command = ("run", write_killable_config(tmp_path), "--out", out)
+    # The run holds before recording its first batch; the scheduler dies meanwhile.
+    with started(HTE_SWEEP + command + ("--scheduler", address), env={PAUSE_VARIABLE: f"write:{release}"}) as run:
+        wait_until(lambda: (out / "zarr.json").exists(), run, what="the store's layout")
+        os.killpg(pids[0], signal.SIGKILL)  # the scheduler's process group
+        release.touch()
+        code, stdout, stderr = run.finish(120)
+    assert code == 1, (stdout, stderr)
+    assert "Traceback" not in stderr
+    done_cases = 2 * int(batches_done(out).sum())
+    assert re.fullmatch(rf"error: --scheduler: lost the dask scheduler at {re.escape(address)} \([^\n]+\); "
+                        rf"{done_cases} of {KILLABLE_CASES} cases are in the store, run the same command again "
+                        r"to resume\n", stderr), stderr
+    code, stdout, stderr = run_sweep(*command)  # on a local cluster this time
+    assert code == 0, stderr
+    assert_same_store(out, killable_reference)
+
+
+def test_an_address_that_is_not_a_dask_scheduler_is_refused_within_seconds(tmp_path):
+    import sys
+
+    from .reliability import run_sweep, tree_digest
+
+    with started((sys.executable, "-m", "http.server", "0", "--bind", LOCALHOST)) as web:
+        port = None
+        deadline = time.monotonic() + 30
+        while port is None:
+            assert web.running() and time.monotonic() < deadline, "the web server did not start"
+            for c in psutil.Process(web.pid).net_connections(kind="inet"):
+                if c.status == psutil.CONN_LISTEN:
+                    port = c.laddr.port
+            time.sleep(0.05)
+        config = write_killable_config(tmp_path)
+        before = tree_digest(tmp_path)
+        started_at = time.monotonic()
+        code, stdout, stderr = run_sweep("run", config, "--scheduler", f"tcp://{LOCALHOST}:{port}", timeout=90)
+        took = time.monotonic() - started_at
+    assert code == 2 and stdout.count("\n") <= 1, (stdout, stderr)
+    assert stderr == (f"error: --scheduler: nothing at 'tcp://{LOCALHOST}:{port}' answered as a dask scheduler "
+                      "within 10 s (is it one, and is it running?)\n")
+    assert took < 40
+    assert tree_digest(tmp_path) == before  # no store, no lock left

@@ -20,13 +20,15 @@ from .reliability import run_sweep, tree_digest
 BASE = {"models": f"[{MODEL1}, {MODEL2}]", "directions": "[x, z]", "frequency": "[20, 80]",
         "amplitude": "[100, 250]", "tool_mass": "[2, 6]", "duration": "0.5"}
 # Placeholders in a case's config text and options, replaced by paths in its directory.
-STORE, FILE, FOREIGN, READ_ONLY = "<store>", "<file>", "<foreign>", "<read-only>"
+STORE, FILE, FOREIGN, READ_ONLY, LOOP = "<store>", "<file>", "<foreign>", "<read-only>", "<loop>"
 ONE_LINE = re.compile(r"error: [\w.\[\]-]+: \S[^\n]*\n")
 
 
-def config_text(**keys) -> str:
-    """BASE with ``keys`` (YAML text of a value; None drops the key)."""
-    return "".join(f"{k}: {v}\n" for k, v in {**BASE, **keys}.items() if v is not None)
+def config_text(extra: str = "", **keys) -> str:
+    """BASE with ``keys`` (YAML text of a value; None drops the key), and an ``extra`` value of
+    an unknown key last."""
+    text = "".join(f"{k}: {v}\n" for k, v in {**BASE, **keys}.items() if v is not None)
+    return text + (f"extra: {extra}\n" if extra else "")
 
 
 def model_file(name="mine", directions=("x", "z"), masses=(1.0, 0.1),
@@ -126,6 +128,49 @@ CATALOGUE = [
     bad("dt-unstable", f"dt: 0.0015 s is outside the stability region of rk4 for model {MODEL2}", dt="0.0015"),
     bad("dt-coarser-than-forcing", "dt: 0.01 s gives 1.25 steps per period at 80 Hz, the highest frequency; "
         "an explicit dt must give at least 8", integrator="newmark", dt="0.01"),
+    # YAML 1.2, bounded.
+    bad("yaml-1-1-sexagesimal", "tool_mass: expected a number, got '1:30'", tool_mass="1:30"),
+    bad("range-of-one-value", "frequency.num: 1 value from start 10 to stop 80 would be start alone",
+        frequency="{start: 10, stop: 80, num: 1}"),
+    bad("yaml-nested-too-deep", "config: nested deeper than 64 levels", extra="[" * 200 + "]" * 200),
+    bad("yaml-alias-bomb", "config: aliases expand to more than 100,000 values",
+        text=config_text() + "".join(f"a{k}: &a{k} [" + ", ".join([f"*a{k - 1}" if k else "0"] * 10) + "]\n"
+                                     for k in range(7))),
+    # Numbers beyond float64 or any useful run: step counts and matrix entries.
+    bad("dt-tiny", "dt: 1e-300 s gives 5e+299 steps over the duration of 0.5 s; a case may take at most 1e+12",
+        dt="1.0e-300"),
+    bad("duration-huge", "duration: 1e+20 s at 80 Hz needs 1.02e+24 steps at dt auto (128 per period)",
+        duration="1.0e20"),
+    bad("frequency-huge", "frequency: 1e+300 Hz over a duration of 0.5 s needs 6.4e+301 steps",
+        frequency="[20, 1.0e300]"),
+    bad("third-octave-up-to-huge", "frequency: 1e+300 Hz over a duration of 0.5 s needs 6.4e+301 steps",
+        frequency="{third_octave: [10, 1.0e300]}"),
+    bad("harmonic-frequency-huge", "frequency: 1e+300 Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness",
+        frequency="[20, 1.0e300]", integrator="harmonic"),
+    bad("model-stiffness-huge", "models: model mine, direction x, tool_mass 2 kg: rk4 at dt auto needs 1e+150 "
+        "steps over the duration of 0.5 s for its fastest eigenvalue",
+        model=model_file(elements=(("ground", 1, 1e300, 10), (1, 2, 5000, 20))), **USES_MODEL_FILE),
+    bad("model-stiffness-beyond-float64", "model_files: model 'mine', direction 'x', elements: the k of the "
+        "elements at point 1 sum to more than float64 holds",
+        model=model_file(elements=(("ground", 1, 1e308, 10), (1, 2, 1e308, 20))), **USES_MODEL_FILE),
+    bad("model-mass-tiny", "model_files: model 'mine', direction 'x', points[1].mass: 1e-300 kg against k = "
+        "1e+09 N/m: k / mass is not representable", model=model_file(masses=(1e-300, 0.1),
+        elements=(("ground", 1, 1e9, 10), (1, 2, 5000, 20))), **USES_MODEL_FILE),
+    bad("model-too-many-points", "model_files: model 'mine', direction 'x', points: 13 points; a direction may "
+        "have at most 12", model=model_file(masses=(1.0,) * 13, elements=(("ground", 1, 1000, 10),) + tuple(
+            (i, i + 1, 1000, 10) for i in range(1, 13))), **USES_MODEL_FILE),
+    bad("model-200-points", "model_files: model 'mine', direction 'x', points: 200 points; a direction may "
+        "have at most 12", model=model_file(masses=(1.0,) * 200, elements=(("ground", 1, 1000, 10),) + tuple(
+            (i, i + 1, 1000, 10) for i in range(1, 200))), **USES_MODEL_FILE),
+    # Schedulers: only tcp://HOST:PORT, named by the key that gave it.
+    bad("scheduler-tls", "--scheduler: 'tls://127.0.0.1:8786': only tcp:// addresses are supported (a tls:// "
+        "scheduler needs security settings", options=OUT_STORE + ("--scheduler", "tls://127.0.0.1:8786")),
+    bad("scheduler-ucx", "--scheduler: 'ucx://127.0.0.1:8786': only tcp:// addresses are supported",
+        options=OUT_STORE + ("--scheduler", "ucx://127.0.0.1:8786")),
+    bad("cluster-address-ucx", "cluster.address: 'ucx://10.0.0.5:8786': only tcp:// addresses are supported",
+        cluster="{address: 'ucx://10.0.0.5:8786'}"),
+    bad("scheduler-without-port", "--scheduler: 'tcp://127.0.0.1': expected tcp://HOST:PORT",
+        options=OUT_STORE + ("--scheduler", "tcp://127.0.0.1")),
     # Where the results go.
     bad("output-under-a-file", "output: cannot create", output=f"{FILE}/run.zarr", options=()),
     bad("out-under-a-file", "--out: cannot create", options=("--out", f"{FILE}/run.zarr")),
@@ -135,9 +180,24 @@ CATALOGUE = [
         skip_as_root=True),
     bad("output-foreign-directory", "output: ", ends="is not an hte-sweep store; choose another output",
         output=FOREIGN, options=()),
-    bad("store-of-another-config", "output: ", ends="use --overwrite to replace it or --out for another store",
+    bad("out-foreign-directory", "--out: ", ends="is not an hte-sweep store; choose another output",
+        options=("--out", FOREIGN)),
+    bad("out-on-proc", "--out: cannot create a zarr store at '/proc/hte-sweep.zarr': /proc is a proc pseudo file "
+        "system", options=("--out", "/proc/hte-sweep.zarr")),
+    bad("out-on-sys", "--out: cannot create a zarr store at '/sys/hte-sweep.zarr': /sys is a sysfs pseudo file "
+        "system", options=("--out", "/sys/hte-sweep.zarr")),
+    bad("output-on-proc", "output: cannot create a zarr store at '/proc/self/hte-sweep.zarr': /proc is a proc",
+        output="/proc/self/hte-sweep.zarr", options=()),
+    bad("out-symlink-loop", "--out: ", ends="is a symbolic link loop", options=("--out", LOOP)),
+    bad("out-name-too-long", "--out: the file name 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx... (300 characters) is 300 "
+        "bytes long; at most 245 are possible here", options=("--out", f"{FOREIGN}/{'x' * 300}")),
+    bad("output-nul-byte", "output: ", ends="holds a NUL byte, which no file name may hold",
+        output='"run\\0.zarr"', options=()),
+    bad("store-of-another-config", "--out: ", ends="use --overwrite to replace it or --out for another store",
         duration="1.0"),
-    bad("store-made-with-amplitude-scaling", "output: ",
+    bad("store-of-another-config-from-the-config", "output: ",
+        ends="use --overwrite to replace it or --out for another store", duration="1.0", output=STORE, options=()),
+    bad("store-made-with-amplitude-scaling", "--out: ",
         ends="was made with amplitude scaling; run it the same way to resume, or use --overwrite to replace it",
         options=OUT_STORE + ("--no-amplitude-scaling",)),
 ]
@@ -156,7 +216,9 @@ def existing_store(tmp_path_factory, dask_scheduler):
 
 def prepare(directory, text, model, options, store):
     """Write the case's files in ``directory``; its config path and command line options."""
-    places = {STORE: store, FILE: directory / "file.txt", FOREIGN: directory / "notes", READ_ONLY: directory / "ro"}
+    places = {STORE: store, FILE: directory / "file.txt", FOREIGN: directory / "notes", READ_ONLY: directory / "ro",
+              LOOP: directory / "loop.zarr"}
+    places[LOOP].symlink_to(places[LOOP].name)
     places[FILE].write_text("a file, not a directory")
     places[FOREIGN].mkdir()
     (places[FOREIGN] / "keep.txt").write_text("someone else's")

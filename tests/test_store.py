@@ -151,3 +151,236 @@ def test_a_store_that_cannot_be_created_is_a_one_line_error():
     grid = Grid(["iso10068_2012_model1"], ["x"], [30.0], [1.0], [1.0])
     with pytest.raises(ValueError, match=r"^output: cannot create '/proc/hte-sweep-test.zarr': "):
         store.layout(Path("/proc/hte-sweep-test.zarr"), grid, 2, {}, dict.fromkeys(GRID_DIMS, 1), 1)
+
+
+# --- one writer at a time --------------------------------------------------------------
+
+
+def dead_pid() -> int:
+    """The pid of a process that has ended (and been reaped)."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_a_second_writer_is_refused_naming_the_holder_and_readers_need_no_lock(write_config):
+    import os
+
+    sweep, _ = laid_out(write_config())
+    with store.writer_lock(sweep.output, "--out", echo=pytest.fail):
+        lock = store.lock_path(sweep.output)
+        holder = json.loads(lock.read_text())
+        assert holder["pid"] == os.getpid()
+        with pytest.raises(ValueError, match=rf"^--out: '{re.escape(str(sweep.output))}' is being written by another "
+                                             rf"hte-sweep run \(pid {os.getpid()} on host [^ ]+, since 20"):
+            with store.writer_lock(sweep.output, "--out"):
+                pass
+        assert bool((xr.open_zarr(sweep.output).status == STATUS_NOT_COMPUTED).all())  # lock-free reader
+        assert store.read_state(sweep.output) is not None
+    assert not lock.exists()  # released: nothing is left next to the store
+    with store.writer_lock(sweep.output, echo=pytest.fail):
+        pass
+
+
+def test_a_lock_left_by_a_killed_run_is_taken_over_with_a_note(write_config):
+    import socket
+
+    sweep, _ = laid_out(write_config())
+    lock = store.lock_path(sweep.output)
+    pid = dead_pid()
+    lock.write_text(json.dumps({"pid": pid, "host": socket.gethostname(), "since": "2026-01-01T00:00:00+00:00"}))
+    notes = []
+    with store.writer_lock(sweep.output, echo=notes.append):
+        assert json.loads(lock.read_text())["pid"] != pid
+    assert notes == [f"note: taking over the lock of '{sweep.output}' that an earlier run left (pid {pid} on "
+                     f"host {socket.gethostname()}, since 2026-01-01T00:00:00+00:00; it is no longer running)"]
+
+
+def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkeypatch):
+    import errno
+    import fcntl
+    import socket
+
+    def no_flock(fd, operation):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_flock)
+    sweep, _ = laid_out(write_config())
+    lock = store.lock_path(sweep.output)
+    with store.writer_lock(sweep.output):
+        with pytest.raises(ValueError, match=r"is being written by another hte-sweep run \(pid \d+ on host"):
+            with store.writer_lock(sweep.output):
+                pass
+    assert not lock.exists()
+    # A record of a process gone from this host is taken over; one of another host is not.
+    lock.write_text(json.dumps({"pid": dead_pid(), "host": socket.gethostname(), "since": "then"}))
+    notes = []
+    with store.writer_lock(sweep.output, echo=notes.append):
+        pass
+    assert len(notes) == 1 and "no longer running" in notes[0]
+    lock.write_text(json.dumps({"pid": 1, "host": "elsewhere.example", "since": "then"}))
+    with pytest.raises(ValueError, match=r"\(pid 1 on host elsewhere.example, since then\); wait for it"):
+        with store.writer_lock(sweep.output):
+            pass
+
+
+@pytest.mark.parametrize("options", [(), ("--overwrite",)], ids=["resume", "overwrite"])
+def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_completes(
+        options, tmp_path, tmp_path_factory, killable_reference, dask_scheduler):
+    from hte_sweep.sweep.faults import PAUSE_VARIABLE
+
+    from .reliability import (HTE_SWEEP, KILLABLE_NAME, assert_same_store, batches_done, run_sweep, started,
+                              wait_until, write_killable_config)
+
+    out = tmp_path / f"{KILLABLE_NAME}.zarr"
+    release = tmp_path_factory.mktemp("release") / "go"
+    command = ("run", write_killable_config(tmp_path), "--out", out, "--scheduler", dask_scheduler)
+    # The first run holds at its first batch write until the second run has been refused.
+    with started(HTE_SWEEP + command, env={PAUSE_VARIABLE: f"write:{release}"}) as first:
+        wait_until(lambda: (out / "zarr.json").exists(), first, what="the store's layout")
+        code, stdout, stderr = run_sweep(*command, *options, timeout=60)
+        assert first.running() and not batches_done(out).any()
+        release.touch()
+        assert code == 2 and stdout == "", (stdout, stderr)
+        assert re.fullmatch(rf"error: --out: '{re.escape(str(out))}' is being written by another hte-sweep run "
+                            rf"\(pid {first.pid} on host [^ ]+, since [^)]+\); wait for it to end or stop it "
+                            r"\(its lock: '.*'\)\n", stderr), stderr
+        code, stdout, stderr = first.finish(180)
+    assert code == 0, stderr
+    assert "done: 48 cases;" in stdout
+    assert_same_store(out, killable_reference)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{KILLABLE_NAME}.yaml", f"{KILLABLE_NAME}.zarr"]
+
+
+# --- checksums -------------------------------------------------------------------------
+
+
+def flip_a_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+def a_chunk_of(store_path: Path, name: str) -> Path:
+    """The first chunk file of ``name``: for a result, that of the first grid point."""
+    return sorted(p for p in (store_path / name / "c").rglob("*") if p.is_file())[0]
+
+
+@pytest.fixture(scope="module")
+def finished_killable(tmp_path_factory, dask_scheduler):
+    """A finished store of the reliability tests' sweep; each test copies it."""
+    from .reliability import KILLABLE_NAME, run_sweep, write_killable_config
+
+    directory = tmp_path_factory.mktemp("finished")
+    out = directory / f"{KILLABLE_NAME}.zarr"
+    code, _, err = run_sweep("run", write_killable_config(directory), "--out", out, "--scheduler", dask_scheduler)
+    assert code == 0, err
+    return out
+
+
+def copy_of(store_path: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    from .reliability import write_killable_config
+
+    target = tmp_path / store_path.name
+    shutil.copytree(store_path, target)
+    write_killable_config(tmp_path)
+    return target
+
+
+def test_every_array_carries_a_crc32c_checksum(finished_killable):
+    for meta in finished_killable.rglob("zarr.json"):
+        info = json.loads(meta.read_text())
+        if info.get("node_type") == "array":
+            assert [c["name"] for c in info["codecs"]][-2:] == ["zstd", "crc32c"], meta
+    assert store.damaged_chunks(finished_killable) == []
+
+
+@pytest.mark.parametrize("name", ["energy", "status", "sweep/batch_done"])
+def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tmp_path):
+    damaged = copy_of(finished_killable, tmp_path)
+    chunk = a_chunk_of(damaged, name)
+    flip_a_byte(chunk)
+    index = chunk.relative_to(damaged / name / "c").as_posix()
+    assert store.damaged_chunks(damaged) == [f"{name}/c/{index}"]
+    if name == "sweep/batch_done":
+        return  # no reader of the dataset reads the flags
+    for command in (["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"],
+                    ["plot", str(damaged), "--out", str(tmp_path / "figures"), "--at", "frequency=20",
+                     "amplitude=100", "tool_mass=2"]):
+        result = CliRunner().invoke(main, command)
+        assert result.exit_code == 1, result.output
+        assert isinstance(result.exception, SystemExit)
+        assert result.stderr == (f"error: STORE: {damaged}: chunk c/{index} of variable {name} fails its checksum "
+                                 "(a damaged file); running the store's sweep again computes it anew\n")
+
+
+@pytest.mark.parametrize("name", ["energy", "status", "work", "sweep/batch_done"])
+def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
+        name, finished_killable, tmp_path, killable_reference, dask_scheduler):
+    from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
+
+    damaged = copy_of(finished_killable, tmp_path)
+    chunk = a_chunk_of(damaged, name)
+    flip_a_byte(chunk)
+    index = chunk.relative_to(damaged / name / "c").as_posix()
+    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
+                               "--scheduler", dask_scheduler)
+    assert code == 0, err
+    if name == "sweep/batch_done":
+        assert (f"note: the completion flag of batch {index} fails its checksum (a damaged file): the batch is "
+                "computed again") in out
+    else:
+        assert re.search(rf"note: chunk c/{index} of variable {name} fails its checksum \(a damaged file\): "
+                         r"batch \d+ is computed again\n", out), out
+    assert "resuming: 23 of 24 batches" in out
+    assert store.damaged_chunks(damaged) == []
+    assert_same_store(damaged, killable_reference)
+
+
+def test_a_damaged_coordinate_refuses_the_resume_in_one_line(finished_killable, tmp_path, dask_scheduler):
+    from .reliability import KILLABLE_NAME, run_sweep
+
+    damaged = copy_of(finished_killable, tmp_path)
+    flip_a_byte(a_chunk_of(damaged, "frequency"))
+    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
+                               "--scheduler", dask_scheduler)
+    assert code == 1 and out == "", out
+    assert err == (f"error: --out: '{damaged}': chunk c/0 of frequency fails its checksum (a damaged file); use "
+                   "--overwrite to compute the store again\n")
+    report = CliRunner().invoke(main, ["report", str(damaged)])
+    assert report.exit_code == 1
+    assert report.stderr.startswith(f"error: STORE: {damaged}: chunk c/0 of frequency fails its checksum")
+
+
+def test_a_full_disk_during_a_batch_write_is_one_line_and_the_run_resumes(write_config, dask_scheduler, monkeypatch):
+    import errno
+
+    config = write_config(batch_size=4)
+    sweep = load(config)
+    set_key = LocalStore.set
+    writes = []
+
+    async def filling_up(self, key, value):  # the third batch's results find the disk full
+        if key.startswith("work/c/"):
+            writes.append(key)
+            if len(writes) > 2:
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return await set_key(self, key, value)
+
+    monkeypatch.setattr(LocalStore, "set", filling_up)
+    result = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
+    assert result.exit_code == 1, result.output
+    assert isinstance(result.exception, SystemExit)
+    assert re.fullmatch(rf"error: output: cannot write batch \d+ to '{re.escape(str(sweep.output))}': No space left "
+                        r"on device; \d+ of 32 cases are in the store, run the same command again to resume\n",
+                        result.stderr), result.stderr
+    monkeypatch.undo()
+    resumed = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
+    assert resumed.exit_code == 0, resumed.output
+    assert "done: 32 cases" in resumed.stdout
+    assert bool((xr.open_zarr(sweep.output).status == STATUS_OK).all())

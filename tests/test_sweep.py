@@ -219,3 +219,63 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
     assert f"done: 24 cases ({n_cases} done before this run); " in out
     assert chunk_files_of_batches(sweep.output, sweep_plan, done) == finished_chunks
     assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))
+
+
+# --- nothing is touched before everything that can fail has been done ------------------
+
+
+def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_ready(
+        write_config, dask_scheduler, monkeypatch):
+    from hte_sweep.kernels import codegen
+    from hte_sweep.kernels.codegen import KernelSourceError
+
+    first = run(write_config("study"), dask_scheduler)
+    before = files(first.output)
+    other = write_config("other", duration=1.0, output=str(first.output))
+
+    def broken(*args, **kwargs):
+        raise KernelSourceError("integrator rk4: 'u9' in line 'u10 = u9' is neither a row, ...")
+
+    monkeypatch.setattr(codegen, "source", broken)  # as a kernel that fails to generate would
+    with pytest.raises(KernelSourceError):
+        run(other, dask_scheduler, overwrite=True)
+    assert files(first.output) == before
+    monkeypatch.undo()
+    monkeypatch.setattr(sweeps, "CONNECT_SECONDS", 1)
+    with pytest.raises(ValueError, match=r"^--scheduler: cannot connect to a dask scheduler at 'tcp://127.0.0.1:9'"):
+        run(other, "tcp://127.0.0.1:9", overwrite=True)  # nothing listens on port 9 (discard)
+    assert files(first.output) == before
+    assert not list(first.output.parent.glob(".*"))  # no lock or layout left beside it
+
+
+def test_overwrite_through_a_symbolic_link_replaces_the_store_it_points_to(write_config, dask_scheduler, tmp_path):
+    real = run(write_config("study"), dask_scheduler).output
+    link = tmp_path / "link.zarr"
+    link.symlink_to(real.name)
+    other = write_config("other", duration=1.0, output=str(link))
+    result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler, "--overwrite",
+                                       "--no-amplitude-scaling"])
+    assert result.exit_code == 0, result.output
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert_bitwise(real, reference(duration=1.0))
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_sigterm_stops_the_run_as_ctrl_c_does(write_config):
+    config = write_config("term", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
+                          batch_size=3, cluster={"workers": 1})
+    sweep = load(config)
+    sweep_plan = sweeps.make_plan(sweep, True)
+    with started(HTE_SWEEP + ("run", config)) as run:
+        wait_until(lambda: batches_done(sweep.output).sum() >= 1, run, what="the first batch")
+        run.signal_group(signal.SIGTERM)  # as a batch system ends a job: to the whole process group
+        code, out, err = run.finish(60)
+    assert code == 143, err
+    assert "Traceback" not in err and "leaked" not in err, err
+    done = np.flatnonzero(batches_done(sweep.output))
+    n_cases = sum(sweep_plan.batches[i].n_cases for i in done)
+    assert f"terminated (SIGTERM): {n_cases} of 24 cases; " in err and "run the same command again to resume" in err
+    code, out, err = run_sweep("run", config)
+    assert code == 0, err
+    assert f"done: 24 cases ({n_cases} done before this run); " in out
+    assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))

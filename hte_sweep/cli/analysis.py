@@ -9,11 +9,14 @@ import math
 import os
 import re
 import warnings
+from pathlib import Path
 
 import click
 import xarray as xr
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS
+from ..errors import EnvironmentFailure
+from ..paths import check_output_path
 from ..variables import validate
 from ..yamlio import brief
 from .base import UserError
@@ -41,6 +44,9 @@ def open_store(path: str) -> xr.Dataset:
             warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
             ds = xr.open_zarr(path)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
+        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) else None
+        if damage is not None:  # a damaged coordinate, named
+            raise damage from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
     missing = [d for d in (*GRID_DIMS, "kind") if d not in ds.dims]
@@ -77,6 +83,29 @@ def parse_at(values) -> dict[str, float]:
     return at
 
 
+def _reading(path: str, action):
+    """``action()``, which reads the store at ``path``; a chunk that fails its checksum (a damaged
+    file) becomes one line naming the variable and the chunk (exit status 1)."""
+    try:
+        return action()
+    except (ValueError, RuntimeError):  # what zarr's crc32c codec and the decompressors raise
+        damage = _damage(path)
+        if damage is None:
+            raise
+        raise damage from None
+
+
+def _damage(path: str) -> EnvironmentFailure | None:
+    """The failure to report if chunks of the store at ``path`` fail their checksum, else None."""
+    from ..sweep.store import damaged_chunks, describe_damage
+
+    damaged = damaged_chunks(Path(path))
+    if not damaged:
+        return None
+    return EnvironmentFailure(f"STORE: {path}: {describe_damage(damaged)} fails its checksum (a damaged "
+                              "file); running the store's sweep again computes it anew")
+
+
 def _at_options(command):
     command = click.option("--at", "at", multiple=True, metavar="KEY=VALUE", help=AT_HELP)(command)
     return click.argument("more_at", nargs=-1, metavar="[KEY=VALUE]...")(command)
@@ -110,7 +139,7 @@ def report(store, more_at, at, output_format):
         raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
     point = parse_at(at + more_at)
     ds = open_store(store)
-    result = build_report(ds, store, **_resolve_at(grid_point, ds, point))
+    result = _reading(store, lambda: build_report(ds, store, **_resolve_at(grid_point, ds, point)))
     if output_format == "csv":
         for note in result.notes:
             click.echo(f"note: {note}", err=True)
@@ -133,11 +162,16 @@ def plot(store, more_at, at, out_dir):
 
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")
+    check_output_path(out_dir, "--out", what="a directory")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     point = parse_at(at + more_at)
     ds = open_store(store)
-    files, notes = write_figures(ds, out_dir, **_resolve_at(match_point, ds, point))
+    try:
+        files, notes = _reading(store, lambda: write_figures(ds, out_dir, **_resolve_at(match_point, ds, point)))
+    except OSError as exc:  # a read-only or full file system under DIR
+        where = f" {exc.filename}" if exc.filename else ""
+        raise UserError(f"--out: cannot write the figures to {out_dir}:{where} {exc.strerror or exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
     for path in files:

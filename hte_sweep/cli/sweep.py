@@ -5,13 +5,15 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
 import click
 
 
-EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C
+EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C (128 + SIGINT)
+EXIT_TERMINATED = 143  # ... and by SIGTERM (128 + 15)
 
 config_argument = click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
 out_option = click.option("--out", type=click.Path(path_type=Path), metavar="PATH",
@@ -35,8 +37,10 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling):
     summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:
-        click.echo(f"interrupted: {summary.describe()}; run the same command again to resume", err=True)
-        sys.exit(EXIT_INTERRUPTED)
+        terminated = summary.stopped_by == signal.SIGTERM
+        what = "terminated (SIGTERM)" if terminated else "interrupted"
+        click.echo(f"{what}: {summary.describe()}; run the same command again to resume", err=True)
+        sys.exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
     click.echo(f"done: {summary.describe()}")
 
 

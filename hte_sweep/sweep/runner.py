@@ -13,10 +13,12 @@ batches in flight.
 from __future__ import annotations
 
 import logging
+import re
 import signal
 import threading
 import time
 import uuid
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,9 +26,15 @@ from pathlib import Path
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
+from ..api import dt_note
+from ..cases import GRID_DIMS
 from ..config import Sweep
-from ..dataset import dataset_attrs
-from ..variables import BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL
+from ..dataset import COORD_ATTRS, dataset_attrs
+from ..errors import EnvironmentFailure
+from ..integrators import TimeStepping
+from ..kernels import codegen
+from ..variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL,
+                         VARIABLES)
 from . import faults, store
 from .plan import AMPLITUDE_AXIS, Plan, plan
 from .progress import Progress
@@ -58,6 +66,7 @@ class RunSummary:
     seconds: float  # wall time of this run
     output: Path
     failed_by_status: dict  # status code -> cases in the store that failed with it
+    stopped_by: int | None = None  # the signal that stopped the run (SIGINT, SIGTERM), if one did
 
     @property
     def cases_failed(self) -> int:
@@ -95,16 +104,17 @@ def cluster_size(sweep: Sweep) -> tuple[int, int]:
 
 def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
     """The state of an existing store that this run may resume or replace; refuses any other."""
-    state = store.read_state(sweep.output)
+    key = sweep.output_key
+    state = store.read_state(sweep.output, key)
     if state is None or overwrite:
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
-        raise ValueError(f"output: {str(sweep.output)!r} holds results of a different config "
+        raise ValueError(f"{key}: {str(sweep.output)!r} holds results of a different config "
                          f"(config_hash {state.attrs.get('config_hash', '?')[:12]}, this config "
                          f"{sweep.config_hash[:12]}); use --overwrite to replace it or --out for another store")
     if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
         made = "with" if state.attrs.get("amplitude_scaling") else "without"
-        raise ValueError(f"output: {str(sweep.output)!r} was made {made} amplitude scaling; "
+        raise ValueError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
                          "run it the same way to resume, or use --overwrite to replace it")
     return state
 
@@ -114,54 +124,127 @@ def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
         sweep.study.integrator.name, sweep.duration, dt_setting=str(sweep.dt),
         config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
+        **({"dt_note": note} if (note := dt_note(sweep.study)) else {}),
     )
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # Ctrl-C, and what a batch system or `kill` sends
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is: the run stops and leaves a resumable store."""
+
+    signum = signal.SIGTERM
+
+
+_stops: list[int] = []  # the stop signals received during this run, first first
+
+
+def _raise_stop(signum, frame):
+    """The handler of the stop signals. The exception it raises can land where Python ignores it
+    (in an object's ``__del__``), so the signal is also recorded for :func:`_check_stop`."""
+    _stops.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _check_stop() -> None:
+    """Stop now if a stop signal came whose exception was lost."""
+    if _stops:
+        raise Terminated() if _stops[0] == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _set_handlers(handler) -> dict:
+    return {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
+
+
+def _restore_handlers(previous: dict) -> None:
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
+
+
+@contextmanager
+def _stopping_on_sigterm():
+    """SIGTERM in this block stops the run as Ctrl-C does (:class:`Terminated`)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @contextmanager
 def _ignoring_ctrl_c():
-    """Ctrl-C is ignored in this block, and by the worker processes started in it: a terminal
-    sends it to the whole process group, but only the client should handle it (by closing the
-    cluster, which must not itself be cut short, and leaving a resumable store)."""
+    """Ctrl-C and SIGTERM are ignored in this block, and by the worker processes started in it:
+    a terminal or a batch system sends them to the whole process group, but only the client
+    should handle them (by closing the cluster, which must not itself be cut short, and leaving
+    a resumable store); workers that died of them would leave semaphores behind."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = _set_handlers(signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        _restore_handlers(previous)
 
 
 @contextmanager
 def _deferring_ctrl_c():
-    """A Ctrl-C pressed in this block takes effect at its end: a batch being written (a few
+    """A Ctrl-C (or SIGTERM) in this block takes effect at its end: a batch being written (a few
     tens of milliseconds) is written and recorded whole, and counted in the summary."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     pressed = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
+    previous = _set_handlers(lambda signum, frame: pressed.append(signum))
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        _restore_handlers(previous)
     if pressed:
-        raise KeyboardInterrupt
+        _stops.extend(pressed)
+        _check_stop()
+
+
+@contextmanager
+def _quiet_distributed():
+    """dask's own log lines off in this block: a lost scheduler is logged with tracebacks while the
+    client tries to reconnect, and the run reports it in one line itself."""
+    # dask configures levels logger by logger (distributed.client has its own), so set each.
+    names = ["distributed"] + [name for name in logging.root.manager.loggerDict if name.startswith("distributed.")]
+    loggers = [logging.getLogger(name) for name in names]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 @contextmanager
 def connect(sweep: Sweep, scheduler: str | None = None):
     """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
     config's ``cluster.address``, or else a local cluster that is closed on exit."""
-    address = scheduler or sweep.config.cluster.address
+    key, address = scheduler_address(sweep, scheduler)
     if address:
-        key = "--scheduler" if scheduler else "cluster.address"
-        try:
-            client = Client(address, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
-        with client:
-            yield client, f"scheduler {address}"
+        probe_scheduler(address, key)
+        with _quiet_distributed():
+            try:
+                client = Client(address, timeout=f"{CONNECT_SECONDS}s")
+            except (OSError, TimeoutError) as exc:
+                raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
+            try:
+                with client:
+                    yield client, f"scheduler {address}"
+            except (OSError, TimeoutError, CancelledError) as exc:  # closing a client whose scheduler is gone
+                if not client.status.startswith("clos"):
+                    raise
+                raise _SchedulerLost(str(exc)) from None
         return
     workers, threads = cluster_size(sweep)
     with _ignoring_ctrl_c():
@@ -178,6 +261,125 @@ def connect(sweep: Sweep, scheduler: str | None = None):
             cluster.close()
 
 
+CONNECT_SECONDS = 10  # to connect to a scheduler and hear it answer
+
+
+class _SchedulerLost(Exception):
+    """The connection to the scheduler broke while the run was under way."""
+
+
+def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, str | None]:
+    """The key and the checked address of the scheduler to run on (``--scheduler`` or
+    ``cluster.address``), or ``(key, None)`` for a local cluster. ValueError naming the key for an
+    address that is not ``tcp://HOST:PORT`` (``HOST:PORT`` means tcp).
+
+    >>> from hte_sweep.config import parse
+    >>> text = "models: [iso10068_2012_model1]\\ndirections: [z]\\nfrequency: 30\\namplitude: 1\\ntool_mass: 1\\nduration: 1\\n"
+    >>> scheduler_address(parse(text, name="s"), "10.0.0.5:8786")
+    ('--scheduler', 'tcp://10.0.0.5:8786')
+    >>> scheduler_address(parse(text, name="s"), "tls://10.0.0.5:8786")
+    Traceback (most recent call last):
+    ...
+    ValueError: --scheduler: 'tls://10.0.0.5:8786': only tcp:// addresses are supported (a tls:// scheduler needs security settings that hte-sweep does not take)
+    """
+    key = "--scheduler" if scheduler is not None else "cluster.address"
+    address = scheduler if scheduler is not None else sweep.config.cluster.address
+    if address is None:
+        return key, None
+    shown = repr(address) if len(address) <= 80 else repr(address[:77] + "...")
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
+        needs = "security" if scheme == "tls" else "transport"
+        raise ValueError(f"{key}: {shown}: only tcp:// addresses are supported (a {scheme}:// scheduler "
+                         f"needs {needs} settings that hte-sweep does not take)")
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host or "/" in rest or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{key}: {shown}: expected tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    return key, f"tcp://{host}:{port}"
+
+
+def probe_scheduler(address: str, key: str, timeout: float | None = None) -> None:
+    """Connect to ``address`` and ask who is there, all within ``timeout`` seconds; ValueError
+    naming ``key`` unless a dask scheduler answers. (Something else that accepts the connection,
+    such as a web server, would otherwise keep the client waiting for ever.)"""
+    import asyncio
+
+    from distributed.comm import connect as open_comm
+
+    timeout = CONNECT_SECONDS if timeout is None else timeout
+
+    async def identity():
+        comm = await open_comm(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), timeout))
+    except (TimeoutError, asyncio.TimeoutError):
+        raise ValueError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
+                         "(is it one, and is it running?)") from None
+    except OSError as exc:
+        raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
+    except (MemoryError, ValueError, TypeError, KeyError, EOFError) as exc:  # bytes that are not dask's
+        raise ValueError(f"{key}: what answers at {address!r} is not a dask scheduler (it sent what dask "
+                         f"cannot read: {type(exc).__name__})") from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise ValueError(f"{key}: what answers at {address!r} is not a dask scheduler (it says it is "
+                         f"{kind or 'nothing dask knows'})")
+
+
+def check_kernels(sweep: Sweep) -> None:
+    """Generate (and compile as Python) the source of every kernel the sweep needs: what can fail
+    in kernel generation fails here, before any store is touched. Numba compiles on the workers."""
+    method = sweep.study.integrator
+    if not isinstance(method, TimeStepping):
+        return
+    seen = set()
+    for model in sweep.grid.models:
+        for direction in sweep.grid.directions:
+            chain = sweep.library.chain(model, direction)
+            kernel = (chain.n_points, chain.force_point)
+            if kernel not in seen:
+                seen.add(kernel)
+                compile(codegen.source(method, sweep.study.forcing, *kernel), "<kernel>", "exec")
+
+
+def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.ndarray:
+    """The batches of a store being resumed that are done and intact: a batch whose completion flag
+    or any of whose result chunks fails its checksum is recorded not done and computed again.
+    A damaged coordinate refuses the store (EnvironmentFailure)."""
+    key, path = sweep.output_key, sweep.output
+    done = state.done.copy()
+    for index in state.damaged_flags:
+        echo(f"note: the completion flag of batch {index} fails its checksum (a damaged file): "
+             "the batch is computed again")
+    coords = [name for name in COORD_ATTRS if (path / name / "zarr.json").exists()]
+    damaged_coords = store.damaged_chunks(path, coords)
+    if damaged_coords:
+        raise EnvironmentFailure(f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
+                                 "checksum (a damaged file); use --overwrite to compute the store again")
+    redo = set()
+    for chunk in store.damaged_chunks(path, list(VARIABLES)):
+        index = [int(i) for i in chunk.split("/c/", 1)[1].split("/")]
+        corner = [i * sweep_plan.chunks[d] for i, d in zip(index, GRID_DIMS)]
+        batch = next(b for b in sweep_plan.batches
+                     if all(a <= c < z for a, c, z in zip(b.start, corner, b.stop)))
+        echo(f"note: {store.describe_damage([chunk])} fails its checksum (a damaged file): "
+             f"batch {batch.index} is computed again")
+        redo.add(batch.index)
+    redo = sorted(i for i in redo if done[i])
+    if redo:
+        store.reset_batches(path, redo)
+        done[redo] = False
+    return done
+
+
 def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
         amplitude_scaling: bool = True, progress=None, echo=print) -> RunSummary:
     """Compute the batches of ``sweep`` missing from its store, writing each as it finishes.
@@ -188,9 +390,23 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
     resumes with the same call.
     """
     started = time.perf_counter()
+    address_key, address = scheduler_address(sweep, scheduler)  # a bad address fails before anything
     sweep_plan = make_plan(sweep, amplitude_scaling)
+    check_kernels(sweep)
+    _stops.clear()
+    with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_sigterm():
+        return _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
+                           address_key, address)
+
+
+def _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
+                address_key, address) -> RunSummary:
+    """:func:`run` once it holds the store's lock."""
     state = check_output(sweep, amplitude_scaling, overwrite)
-    done = state.done if state is not None and not overwrite else np.zeros(len(sweep_plan.batches), bool)
+    if state is not None and not overwrite:
+        done = repair(sweep, sweep_plan, state, echo)
+    else:
+        done = np.zeros(len(sweep_plan.batches), bool)
     finished = [b for b in sweep_plan.batches if done[b.index]]
     pending = sorted((b for b in sweep_plan.batches if not done[b.index]), key=lambda b: -b.work)
     n_amplitudes = sweep.grid.shape[AMPLITUDE_AXIS]
@@ -202,6 +418,7 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
         echo(f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
              f"({sum(b.n_cases for b in finished)} cases) already done")
     written = []  # batches this run has written, kept whatever stops it
+    stopped_by = None
     try:
         if pending:
             with connect(sweep, scheduler) as (client, where):
@@ -214,12 +431,24 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
                 progress = progress or Progress(sweep.grid.size, sweep_plan.work,
                                                 sum(b.n_cases for b in finished), sum(b.work for b in finished))
                 _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
-    except KeyboardInterrupt:
-        pass  # closing the client dropped the batches in flight; the summary tells what is done
+    except KeyboardInterrupt as exc:
+        # Closing the client dropped the batches in flight; the summary tells what is done.
+        stopped_by = getattr(exc, "signum", signal.SIGINT)
+    except _SchedulerLost as exc:
+        where = f"the dask scheduler at {address}" if address else "the local cluster's scheduler"
+        done_cases = sum(b.n_cases for b in finished + written)
+        reason = str(exc) or "connection closed"
+        raise EnvironmentFailure(f"{address_key if address else 'cluster'}: lost {where} ({reason}); "
+                                 f"{done_cases} of {sweep.grid.size} cases are in the store, run the same "
+                                 "command again to resume") from None
+    except EnvironmentFailure as exc:
+        done_cases = sum(b.n_cases for b in finished + written)
+        raise EnvironmentFailure(f"{exc}; {done_cases} of {sweep.grid.size} cases are in the store, run the "
+                                 "same command again to resume") from None
     failed = {} if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
     return RunSummary(sweep.grid.size, sum(b.n_cases for b in finished + written),
                       sum(b.n_cases for b in finished), sum(b.work for b in written),
-                      time.perf_counter() - started, sweep.output, failed)
+                      time.perf_counter() - started, sweep.output, failed, stopped_by)
 
 
 def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending, progress, written: list):
@@ -235,11 +464,19 @@ def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending,
     try:
         for future in as_completed(futures):
             batch = futures.pop(future)
-            results = future.result()
+            try:
+                results = future.result()
+            except (CancelledError, OSError, TimeoutError) as exc:
+                if future.status == "error":  # the task itself failed: a bug, with its traceback
+                    raise
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                reason = re.sub(r"^in <[^>]*>: ", "", reason)  # dask's description of its connection
+                raise _SchedulerLost(reason.removesuffix(".")) from None
             with _deferring_ctrl_c():
-                store.write_batch(sweep.output, batch, results)
+                store.write_batch(sweep.output, batch, results, sweep.output_key)
                 written.append(batch)
             progress.update(batch.n_cases, batch.work)
+            _check_stop()
         faults.reached("finish")
     finally:
         progress.close()
