@@ -1,26 +1,196 @@
 """What ``hte-sweep validate`` prints: the grid, its work, an estimated run time, the store's state.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
+
+The run time is estimated from a calibration on this machine (:func:`calibrate`),
+not from nominal costs:
+
+- every kernel the sweep needs is compiled (or loaded from the disk cache),
+  and the time that takes is measured; the run then finds it in the cache;
+- each kernel is run on one full tile of 8 cases for some thousands of steps,
+  which gives its cost per tile and step (a tile costs the same however many of
+  its lanes hold cases, so a group of 3 cases costs as much as one of 8);
+- ``engine.compute`` of a few cases of one step each gives the cost per case
+  besides the steps (packing, the end of the energy sums, the derived variables);
+- one batch of the plan's largest shape is written to a scratch store, which
+  gives the client's cost per batch (the client writes the batches one at a time).
+
+The compute of a batch is then the sum over its groups of cases (same kernel
+and step count) of tiles x steps x the cost per tile-step, plus its cases x
+the cost per case; batches run in parallel on the workers' threads, no faster
+than the largest batch, while the client writes them one after the other.
 """
 
 from __future__ import annotations
 
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
 import numpy as np
 
+from ..cases import GRID_DIMS, Grid
 from ..config import Sweep
+from ..integrators import TimeStepping
+from ..kernels import codegen, lanes
+from ..variables import VARIABLES, empty_results, extra_sizes
 from . import store
-from .plan import AMPLITUDE_AXIS, Plan
+from .plan import AMPLITUDE_AXIS, Batch, Plan
 from .progress import format_seconds
-from .runner import cluster_size, make_plan, plural
+from .runner import cluster_size, make_plan, plural, store_attrs
 
 CLUSTER_START_SECONDS = 5.0  # local cluster start and stop, imports, store layout
+CALIBRATION_SECONDS = 0.02  # of kernel running per measurement
+CACHED_SECONDS = 1.5  # a kernel that takes less than this to get was loaded from the disk cache
+SAMPLE_CASES = 32  # cases of the per-case measurement
 
 
-def core_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
-    """Nominal compute time of the whole plan on one core, from the integrator's cost per case."""
-    total = sweep.study.integrator.core_seconds(sweep.steps, sweep.study.points())
-    # Scaling runs one amplitude of each combination; steps and points do not depend on it.
-    return total if sweep_plan.reference is None else total / sweep.grid.shape[AMPLITUDE_AXIS]
+@dataclass
+class Calibration:
+    """Costs measured on this machine; see the module docstring."""
+
+    kernel_seconds: dict = field(default_factory=dict)  # (points, force point) -> compile or load [s]
+    tile_step_seconds: dict = field(default_factory=dict)  # (points, force point) -> per tile and step [s]
+    case_seconds: float = 0.0  # per case, besides its steps
+    batch_write_seconds: float = 0.0  # per batch written by the client
+
+    @property
+    def compile_seconds(self) -> float:
+        return sum(self.kernel_seconds.values())
+
+    @property
+    def compiled_now(self) -> bool:
+        return any(s >= CACHED_SECONDS for s in self.kernel_seconds.values())
+
+
+def _kernels(sweep: Sweep) -> dict[tuple[int, int], tuple[str, str]]:
+    """(points, force point) of every kernel the sweep needs -> a (model, direction) that uses it."""
+    found = {}
+    for model in sweep.grid.models:
+        for direction in sweep.grid.directions:
+            chain = sweep.library.chain(model, direction)
+            found.setdefault((chain.n_points, chain.force_point), (model, direction))
+    return found
+
+
+def _best_of(repeats: int, action) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        started = time.perf_counter()
+        action()
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
+def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
+    """Measure the costs of the module docstring for ``sweep`` on this machine (a few seconds, plus
+    the compile time of kernels not in the disk cache)."""
+    study, grid = sweep.study, sweep.grid
+    calibration = Calibration()
+    method = study.integrator
+    if isinstance(method, TimeStepping):
+        for (p, fp), (model, direction) in _kernels(sweep).items():
+            started = time.perf_counter()
+            codegen.kernel(method, study.forcing, p, fp)
+            calibration.kernel_seconds[(p, fp)] = time.perf_counter() - started
+            system = study.library.system(model, direction, float(grid.tool_mass[0]))
+            frequency = float(np.median(grid.frequency))
+            dt = 1.0 / (frequency * method.steps_per_period)
+            par = lanes.pack(method, study.forcing, [system] * codegen.TILE, np.full(codegen.TILE, frequency),
+                             np.ones(codegen.TILE), dt)
+            n_steps = 1024
+            while True:
+                run = lanes.Run(method, study.forcing, par, p, fp, dt, n_steps)
+                seconds = _best_of(1, lambda: lanes.advance(run))
+                if seconds >= CALIBRATION_SECONDS or n_steps >= 1 << 24:
+                    break
+                n_steps *= 4
+            calibration.tile_step_seconds[(p, fp)] = _best_of(3, lambda: lanes.advance(run)) / n_steps
+    from ..engine import compute
+
+    index = np.arange(min(SAMPLE_CASES, grid.size))
+    cases = study.cases(index)
+    one_step = np.ones(len(index), dtype=np.int64)
+    calibration.case_seconds = _best_of(2, lambda: compute(study, cases, one_step, threads=1)) / len(index)
+    calibration.batch_write_seconds = _batch_write_seconds(sweep, sweep_plan)
+    return calibration
+
+
+def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
+    """Time to write the plan's largest batch to a scratch store of its own shape."""
+    largest = max(sweep_plan.batches, key=lambda b: b.n_cases)
+    region = largest.region()
+    axes = sweep.grid.axes
+    grid = Grid(*(axes[d][region[d]] for d in GRID_DIMS))
+    sizes = extra_sizes(sweep.n_point)
+    results = {name: np.ones(grid.shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype)
+               for name, var in VARIABLES.items()}
+    batch = Batch(0, (0,) * len(GRID_DIMS), grid.shape, grid.size, 0)
+    with tempfile.TemporaryDirectory(prefix="hte-sweep-calibration-") as scratch:
+        path = Path(scratch) / "scratch.zarr"
+        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), dict(zip(GRID_DIMS, grid.shape)), 1)
+        return _best_of(2, lambda: store.write_batch(path, batch, results))
+
+
+def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> np.ndarray:
+    """Compute time of every batch of ``sweep_plan`` on one thread [s]."""
+    study, grid = sweep.study, sweep.grid
+    kernel_ids = {}
+    kernel_of = np.empty((len(grid.models), len(grid.directions)), dtype=np.int64)
+    for i, model in enumerate(grid.models):
+        for j, direction in enumerate(grid.directions):
+            chain = sweep.library.chain(model, direction)
+            kernel_of[i, j] = kernel_ids.setdefault((chain.n_points, chain.force_point), len(kernel_ids))
+    per_tile_step = np.zeros(len(kernel_ids))
+    for key, k in kernel_ids.items():
+        per_tile_step[k] = calibration.tile_step_seconds.get(key, 0.0)
+    stepping = isinstance(study.integrator, TimeStepping)
+    out = np.empty(len(sweep_plan.batches))
+    for n, batch in enumerate(sweep_plan.batches):
+        region = [slice(a, b) for a, b in zip(batch.start, batch.stop)]
+        amplitudes = batch.shape[AMPLITUDE_AXIS] if sweep_plan.reference is None else 1
+        cases = batch.n_cases // batch.shape[AMPLITUDE_AXIS] * amplitudes
+        seconds = cases * calibration.case_seconds
+        if stepping:
+            # Steps do not depend on the amplitude: the study's table has that axis of length 1.
+            steps = study.steps[tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1:])]
+            kernel = np.broadcast_to(kernel_of[region[0], region[1]][:, :, None, None, None], steps.shape)
+            groups, lanes_per_group = np.unique(np.stack([kernel.ravel(), steps.ravel()]), axis=1,
+                                                return_counts=True)
+            tiles = np.ceil(lanes_per_group * amplitudes / codegen.TILE)
+            seconds += float(np.sum(tiles * groups[1] * per_tile_step[groups[0]]))
+        out[n] = seconds
+    return out
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A run's estimated wall time and its parts [s]."""
+
+    wall: float
+    compute: float  # on one thread, every batch
+    largest_batch: float
+    writing: float  # the client's batch writes
+    compile: float  # still to be paid by the workers
+
+
+def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estimate:
+    """The wall time of running ``sweep_plan`` on the sweep's cluster (its whole plan, as a new store)."""
+    per_batch = batch_seconds(sweep, sweep_plan, calibration)
+    writing = len(sweep_plan.batches) * calibration.batch_write_seconds
+    if sweep.config.cluster.address:
+        slots, start = None, 0.0
+        # The workers of another machine compile what this one has just compiled, once per machine.
+        compile_ = calibration.compile_seconds
+    else:
+        workers, threads = cluster_size(sweep)
+        slots, start, compile_ = workers * threads, CLUSTER_START_SECONDS, 0.0  # cached now, for the run
+    compute = float(per_batch.sum())
+    largest = float(per_batch.max(initial=0.0))
+    parallel = compute if slots is None else max(compute / slots, largest)
+    return Estimate(max(parallel, writing) + start + compile_, compute, largest, writing, compile_)
 
 
 def describe(sweep: Sweep) -> list[str]:
@@ -31,26 +201,56 @@ def describe(sweep: Sweep) -> list[str]:
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]
+    from ..api import dt_note
+
+    note = dt_note(sweep.study)
+    if note:
+        lines.append(note)
     address = sweep.config.cluster.address
     workers, threads = cluster_size(sweep)
+    scaled = make_plan(sweep, True)
+    calibration = calibrate(sweep, scaled)
+    lines += _calibration_lines(calibration, bool(address))
     for scaling in (True, False):
-        p = make_plan(sweep, scaling)
+        # Scaling changes the work of a batch, never its region: one plan serves both.
+        p = scaled if scaling else replace(scaled, reference=None, batches=tuple(
+            replace(b, work=b.work * b.shape[AMPLITUDE_AXIS]) for b in scaled.batches))
         runs = g.size if p.reference is None else g.size // g.shape[AMPLITUDE_AXIS]
         how = "with amplitude scaling" if scaling else "without amplitude scaling"
-        cores = core_seconds(sweep, p)
+        e = estimate(sweep, p, calibration)
         if address:
-            when = f"about {format_seconds(cores)} of one core's time"
+            when = (f"about {format_seconds(e.compute)} of one core's time, the largest batch "
+                    f"{format_seconds(e.largest_batch)}, plus {format_seconds(e.compile)} to compile kernels "
+                    "on each worker machine without them cached")
         else:
-            when = (f"about {format_seconds(cores / (workers * threads) + CLUSTER_START_SECONDS)} on "
-                    f"{plural(workers, 'worker')} x {plural(threads, 'thread')}")
+            when = f"about {format_seconds(e.wall)} on {plural(workers, 'worker')} x {plural(threads, 'thread')}"
         lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps in "
                      f"{plural(len(p.batches), 'batch', 'batches')}; {when}")
     lines.append(f"output: {sweep.output} ({_output_state(sweep)})")
     return lines
 
 
+def _calibration_lines(c: Calibration, remote: bool) -> list[str]:
+    lines = []
+    if c.kernel_seconds:
+        how = "compiled" if c.compiled_now else "loaded from the disk cache"
+        where = "; the run finds them cached" if not remote else ""
+        lines.append(f"kernels: {plural(len(c.kernel_seconds), 'kernel')} {how} in "
+                     f"{c.compile_seconds:.1f} s{where}")
+        tiles = ", ".join(f"{s * 1e9 / codegen.TILE:.3g} ns per case-step ({p} points)"
+                          for (p, _), s in sorted(c.tile_step_seconds.items()))
+        lines.append(f"estimated from a calibration run on this machine: {tiles} in full tiles of "
+                     f"{codegen.TILE} cases, {c.case_seconds * 1e3:.2g} ms per case besides its steps, "
+                     f"{c.batch_write_seconds:.2g} s per batch written")
+    else:
+        lines.append(f"estimated from a calibration run on this machine: {c.case_seconds * 1e3:.2g} ms per "
+                     f"case, {c.batch_write_seconds:.2g} s per batch written")
+    return lines
+
+
 def _output_state(sweep: Sweep) -> str:
-    state = store.read_state(sweep.output)  # refuses a path that is not a sweep store, as run does
+    # Refuses a path that is not a sweep store, as run does; takes no lock (it only reads).
+    state = store.read_state(sweep.output, sweep.output_key)
     if state is None:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:

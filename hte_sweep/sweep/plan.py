@@ -96,8 +96,10 @@ def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool
     chunks = _chunks(steps, target)
     starts = [np.arange(0, n, chunks[d]) for d, n in zip(GRID_DIMS, grid.shape)]
     cell_work = steps
-    for axis, at in enumerate(starts):
-        cell_work = np.add.reduceat(cell_work, at, axis=axis)
+    # The axes that shrink most first: ``steps`` is a broadcast view (the amplitude axis shares
+    # one value), and summing it in grid order would first copy it whole, one value per case.
+    for axis in sorted(range(len(starts)), key=lambda a: len(starts[a]) / steps.shape[a]):
+        cell_work = np.add.reduceat(cell_work, starts[axis], axis=axis)
     boxes = _bisect(cell_work, (0,) * len(GRID_DIMS), cell_work.shape, target)
     reference = reference_amplitude(grid) if amplitude_scaling else None
     batches = []

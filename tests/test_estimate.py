@@ -1,0 +1,90 @@
+"""What ``hte-sweep validate`` prints: a run time estimated from a calibration on this machine, and
+planning that holds one value per case in memory nowhere, so that huge grids validate quickly."""
+
+import time
+import tracemalloc
+
+import numpy as np
+from click.testing import CliRunner
+
+from hte_sweep.cli import main
+from hte_sweep.config import parse
+from hte_sweep.engine import compute
+from hte_sweep.sweep.estimate import Calibration, batch_seconds, calibrate, estimate
+from hte_sweep.sweep.runner import make_plan
+
+from .conftest import MODEL1, MODEL2
+
+# Two cases of many fine steps, of two kernels (2 and 3 points): each runs alone in a tile of 8.
+FINE = f"""
+models: [{MODEL1}, {MODEL2}]
+directions: [z]
+frequency: 30
+amplitude: 200
+tool_mass: 5
+duration: 2
+dt: 1.0e-5
+integrator: exact
+"""
+
+
+def test_the_estimate_is_calibrated_against_the_kernels_as_they_run(tmp_path):
+    sweep = parse(FINE + f"output: {tmp_path / 'fine.zarr'}\n", name="fine")
+    sweep_plan = make_plan(sweep, True)
+    calibration = calibrate(sweep, sweep_plan)
+    assert set(calibration.tile_step_seconds) == {(2, 1), (3, 2)}
+    estimated = float(batch_seconds(sweep, sweep_plan, calibration).sum())
+    compute(sweep.study, threads=1)  # warm
+    started = time.perf_counter()
+    compute(sweep.study, threads=1)
+    measured = time.perf_counter() - started
+    # A per-case-step figure (7 ns per point) would give a sixth of it: a lone case pays for 8 lanes.
+    assert measured / 2.5 < estimated < measured * 2.5, (estimated, measured)
+
+
+def test_validate_says_how_the_estimate_was_made(tmp_path):
+    config = tmp_path / "fine.yaml"
+    config.write_text(FINE + f"output: {tmp_path / 'fine.zarr'}\n")
+    result = CliRunner().invoke(main, ["validate", str(config)])
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert lines[3].startswith("  kernels: 2 kernels ") and " in " in lines[3]
+    assert lines[4].startswith("  estimated from a calibration run on this machine: ")
+    assert "ns per case-step (2 points)" in lines[4] and "ns per case-step (3 points) in full tiles of 8 cases" in lines[4]
+    assert "per batch written" in lines[4]
+    assert not (tmp_path / "fine.zarr").exists()
+
+
+def test_the_estimate_counts_tiles_not_cases_and_the_largest_batch():
+    sweep = parse(FINE, name="fine")
+    sweep_plan = make_plan(sweep, True)
+    one = Calibration(tile_step_seconds={(2, 1): 1e-7, (3, 2): 1e-7}, case_seconds=0.0, batch_write_seconds=0.0)
+    steps = sweep.study.steps.ravel()
+    assert np.allclose(batch_seconds(sweep, sweep_plan, one).sum(), 1e-7 * steps.sum())  # two tiles of one case
+    e = estimate(sweep, sweep_plan, one)
+    assert e.largest_batch == e.compute  # one batch: the second worker idles
+    assert np.isclose(e.wall - 5.0, e.compute)
+
+
+def test_planning_a_huge_grid_holds_no_value_per_case():
+    # 3 million cases; one int64 per case would be 24 MB.
+    sweep = parse(f"""
+models: [{MODEL1}, {MODEL2}]
+directions: [x, y, z]
+frequency: {{start: 10, stop: 500, num: 250}}
+amplitude: {{start: 1, stop: 400, num: 1000}}
+tool_mass: [2, 6]
+duration: 300
+""", name="huge")
+    assert sweep.grid.size == 3_000_000
+    calibration = Calibration(tile_step_seconds={(2, 1): 1e-7, (3, 2): 1e-7}, case_seconds=1e-5,
+                              batch_write_seconds=0.03)
+    tracemalloc.start()
+    try:
+        sweep_plan = make_plan(sweep, True)
+        e = estimate(sweep, sweep_plan, calibration)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert e.wall > 0 and len(sweep_plan.batches) > 1000
+    assert peak < 8e6, f"{peak / 1e6:.0f} MB"
