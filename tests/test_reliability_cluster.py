@@ -161,7 +161,7 @@ def test_an_address_that_is_not_a_dask_scheduler_is_refused_within_seconds(tmp_p
         started_at = time.monotonic()
         code, stdout, stderr = run_sweep("run", config, "--scheduler", f"tcp://{LOCALHOST}:{port}", timeout=90)
         took = time.monotonic() - started_at
-    assert code == 2 and stdout.count("\n") <= 1, (stdout, stderr)
+    assert code == 2 and stdout == "", (stdout, stderr)
     assert stderr == (f"error: --scheduler: nothing at 'tcp://{LOCALHOST}:{port}' answered as a dask scheduler "
                       "within 10 s (is it one, and is it running?)\n")
     assert took < 40

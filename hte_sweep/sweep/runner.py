@@ -163,16 +163,17 @@ def _restore_handlers(previous: dict) -> None:
 
 
 @contextmanager
-def _stopping_on_sigterm():
-    """SIGTERM in this block stops the run as Ctrl-C does (:class:`Terminated`)."""
+def _stopping_on_signals():
+    """SIGTERM in this block stops the run as Ctrl-C does (:class:`Terminated`); both are
+    recorded for :func:`_check_stop`."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    previous = _set_handlers(_raise_stop)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        _restore_handlers(previous)
 
 
 @contextmanager
@@ -229,10 +230,10 @@ def _quiet_distributed():
 @contextmanager
 def connect(sweep: Sweep, scheduler: str | None = None):
     """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
-    config's ``cluster.address``, or else a local cluster that is closed on exit."""
+    config's ``cluster.address`` (which :func:`probe_scheduler` should have checked), or else a
+    local cluster that is closed on exit."""
     key, address = scheduler_address(sweep, scheduler)
     if address:
-        probe_scheduler(address, key)
         with _quiet_distributed():
             try:
                 client = Client(address, timeout=f"{CONNECT_SECONDS}s")
@@ -393,8 +394,10 @@ def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
     address_key, address = scheduler_address(sweep, scheduler)  # a bad address fails before anything
     sweep_plan = make_plan(sweep, amplitude_scaling)
     check_kernels(sweep)
+    if address:
+        probe_scheduler(address, address_key)  # before the store is locked or touched
     _stops.clear()
-    with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_sigterm():
+    with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_signals():
         return _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
                            address_key, address)
 
