@@ -23,7 +23,8 @@ from .integrators import SteadyState
 from .kernels import codegen, energy, lanes
 from .models import System
 from .study import Study
-from .variables import BLANKED_STATUSES, VARIABLES, case_status, empty_results
+from .variables import (BLANKED_STATUSES, VARIABLES, case_status, empty_results, from_kernel_amplitude,
+                        kernel_amplitude)
 
 
 def default_threads() -> int:
@@ -87,14 +88,15 @@ def compute(study: Study, cases: Cases | None = None, steps: np.ndarray | None =
         for (p, fp, n_steps), idx in groups.items():
             h = study.duration / n_steps
             group = [systems[n] for n in idx]
-            par = lanes.pack(method, study.forcing, group, cases.frequency[idx], cases.amplitude[idx], h)
+            par = lanes.pack(method, study.forcing, group, cases.frequency[idx],
+                             kernel_amplitude(cases.amplitude[idx]), h)
             runs.append(lanes.Run(method, study.forcing, par, p, fp, h, n_steps))
             members.append((idx, group))
         for run, (idx, group), state in zip(runs, members, lanes.advance_many(runs, threads)):
             force, dforce = study.forcing.end_force(state, lanes.parameter_rows(run))
             out = energy.finish(state, group, force, dforce, run.dt)
             out["dt"] = np.full(len(idx), run.dt)
-            _store(res, idx, out)
+            _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
     _finish(res, CaseBlock(study, cases, systems))
     return res
 

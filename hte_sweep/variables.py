@@ -198,6 +198,35 @@ def case_status(results: dict[str, np.ndarray]) -> np.ndarray:
     return np.where(preset > STATUS_OK, preset, status).astype(np.int8)
 
 
+# Amplitudes [N] at which the kernels run a case as it is: their energy sums multiply several
+# quantities of order F0^2 (one division per step for all the sums), which over- or underflows
+# well outside this range (the built-in models at 10-500 Hz lose digits or fail below 1e-24 N and
+# above 1e34 N). A case beyond it is run at 1 N and its results scaled by F0^2, as amplitude
+# scaling does: exact for these linear models, and bitwise unchanged within the range.
+KERNEL_AMPLITUDES = (1e-15, 1e15)
+
+
+def kernel_amplitude(amplitude: np.ndarray) -> np.ndarray:
+    """The amplitude at which a kernel runs each case: its own, or 1 N outside :data:`KERNEL_AMPLITUDES`."""
+    amplitude = np.asarray(amplitude, dtype=float)
+    low, high = KERNEL_AMPLITUDES
+    return np.where((amplitude == 0) | ((amplitude >= low) & (amplitude <= high)), amplitude, 1.0)
+
+
+def from_kernel_amplitude(out: dict[str, np.ndarray], amplitude: np.ndarray) -> dict[str, np.ndarray]:
+    """Integrator outputs ``out`` (case axis first) of cases run at :func:`kernel_amplitude`, at ``amplitude``."""
+    amplitude = np.asarray(amplitude, dtype=float)
+    factor = np.where(kernel_amplitude(amplitude) == amplitude, 1.0, amplitude)
+    if np.all(factor == 1.0):
+        return out
+    scaled = {}
+    for name, values in out.items():
+        values = np.asarray(values)
+        f = factor.reshape((-1,) + (1,) * (values.ndim - 1))
+        scaled[name] = np.where(f == 1.0, values, scale_to_amplitude(VARIABLES[name], values, f, np.zeros_like(f, bool)))
+    return scaled
+
+
 def scaled_nonfinite(results: dict[str, np.ndarray]) -> np.ndarray:
     """Cases of scaled ``results`` (grid-shaped, the amplitude axis in place) that scaling left with a
     non-finite value although their status counts them computed: they must be computed directly."""

@@ -140,3 +140,18 @@ def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_sched
     assert report.exit_code == 0, report.output
     assert (f"2 of 6 cases failed with status 3 (no steady state: singular dynamic stiffness): undamped z at "
             f"{resonance:g} Hz/200 N/5 kg, {resonance:g} Hz/200 N/5 kg" in report.stdout)
+
+
+def test_a_force_far_from_1_newton_is_computed_right_or_failed():
+    # The kernels' sums over- or underflow for F0 beyond about 1e34 N or below 1e-24 N: such a
+    # case runs at 1 N and is scaled, so it is right (1e-40, 1e40, 1e100 N) or, where the
+    # energies themselves exceed float64 (1e200 N), failed.
+    grid = dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0], tool_mass=[5.0], duration=0.2)
+    for integrator in ("rk4", "exact"):
+        ds = simulate(amplitude=[1e-40, 1e40, 1e100, 1e200], integrator=integrator, **grid)
+        assert (ds.status.sel(amplitude=[1e-40, 1e40, 1e100]) == STATUS_OK).all(), integrator
+        assert (ds.status.sel(amplitude=1e200) == STATUS_NONFINITE).all(), integrator
+        expected = simulate(amplitude=1.0, integrator=integrator, **grid).energy.isel(amplitude=0)
+        for a in (1e-40, 1e40, 1e100):
+            got = ds.energy.sel(amplitude=a) / (a * a)
+            np.testing.assert_allclose(got, expected, rtol=1e-12, err_msg=f"{integrator} {a:g}")
