@@ -165,6 +165,12 @@ def test_single_model_store_reports_energies_only(tmp_path):
     assert "Table 2" not in result.stdout and len(table_rows(result.stdout, {MODEL1})) == 4
 
 
+def test_a_store_path_with_a_nul_byte_gives_one_line_and_exit_2():
+    result = run("report", "results/a\0b.zarr")
+    assert result.exit_code == 2
+    assert result.stderr == "error: STORE: 'results/a\\x00b.zarr' holds a NUL byte, which no file name may hold\n"
+
+
 def test_not_a_store_gives_one_line_and_exit_2(tmp_path):
     (tmp_path / "plain.txt").write_text("not a store")
     for path, reason in [(tmp_path / "absent.zarr", "no such file or directory"),

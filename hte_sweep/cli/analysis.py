@@ -36,6 +36,8 @@ def open_store(path: str) -> xr.Dataset:
     ...
     hte_sweep.cli.base.UserError: STORE: no/such/store.zarr: no such file or directory
     """
+    if "\0" in path:
+        raise UserError(f"STORE: {path!r} holds a NUL byte, which no file name may hold")
     if not os.path.exists(path):
         raise UserError(f"STORE: {path}: no such file or directory")
     try:
