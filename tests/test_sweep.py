@@ -241,7 +241,7 @@ def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_r
         run(other, dask_scheduler, overwrite=True)
     assert files(first.output) == before
     monkeypatch.undo()
-    monkeypatch.setattr(sweeps, "CONNECT_SECONDS", 1)
+    monkeypatch.setattr(sweeps, "CONNECT_SECONDS", 3)
     with pytest.raises(ValueError, match=r"^--scheduler: cannot connect to a dask scheduler at 'tcp://127.0.0.1:9'"):
         run(other, "tcp://127.0.0.1:9", overwrite=True)  # nothing listens on port 9 (discard)
     assert files(first.output) == before

@@ -312,7 +312,9 @@ def probe_scheduler(address: str, key: str, timeout: float | None = None) -> Non
     timeout = CONNECT_SECONDS if timeout is None else timeout
 
     async def identity():
-        comm = await open_comm(address, timeout=timeout)
+        # Connecting gives up first (a refused or unreachable address: OSError), waiting for the
+        # answer last (something that accepts the connection and says nothing: TimeoutError).
+        comm = await open_comm(address, timeout=0.7 * timeout)
         try:
             await comm.write({"op": "identity", "reply": True})
             return await comm.read()
