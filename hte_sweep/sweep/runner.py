@@ -212,10 +212,13 @@ def _deferring_ctrl_c():
 
 @contextmanager
 def _quiet_distributed():
-    """dask's own log lines off in this block: a lost scheduler is logged with tracebacks while the
-    client tries to reconnect, and the run reports it in one line itself."""
+    """The log lines of dask and of the event loop under it off in this block: a lost scheduler, or
+    a cluster closed on Ctrl-C with batches in flight, is logged with tracebacks, and the run
+    reports what happened in one line itself."""
     # dask configures levels logger by logger (distributed.client has its own), so set each.
-    names = ["distributed"] + [name for name in logging.root.manager.loggerDict if name.startswith("distributed.")]
+    roots = ("distributed", "tornado", "asyncio")
+    names = list(roots) + [name for name in logging.root.manager.loggerDict if name.startswith(
+        tuple(f"{root}." for root in roots))]
     loggers = [logging.getLogger(name) for name in names]
     levels = [logger.level for logger in loggers]
     for logger in loggers:
@@ -255,10 +258,10 @@ def connect(sweep: Sweep, scheduler: str | None = None):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
                                dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
-        with Client(cluster) as client:
+        with _quiet_distributed(), Client(cluster) as client:
             yield client, f"local cluster of {plural(workers, 'worker')} x {plural(threads, 'thread')}"
     finally:
-        with _ignoring_ctrl_c():
+        with _ignoring_ctrl_c(), _quiet_distributed():
             cluster.close()
 
 
