@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .forcing import SINE, Forcing
+from .yamlio import brief
 
 GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
 NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
@@ -29,7 +30,7 @@ LABEL_DIMS = ("model", "direction", "forcing")
 
 
 def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    arr = np.atleast_1d(_numbers(name, values)).ravel()
     if arr.size == 0:
         raise ValueError(f"{name}: must not be empty")
     for x in arr:
@@ -39,8 +40,20 @@ def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
             must = "zero or positive" if allow_zero else "positive"
             raise ValueError(f"{name}: must be {must}, got {float(x)!r}")
     if len(np.unique(arr)) != arr.size:
-        raise ValueError(f"{name}: values must be distinct, got {arr.tolist()}")
+        raise ValueError(f"{name}: values must be distinct, got {brief(arr.tolist())}")
     return arr
+
+
+def _numbers(name: str, values) -> np.ndarray:
+    """``values`` as floats; ValueError naming ``name`` for anything that is not a real number (True too)."""
+    arr = np.asarray(values, dtype=object if isinstance(values, (list, tuple)) else None)
+    if arr.dtype.kind in "iuf":
+        return arr.astype(float)
+    for v in arr.ravel():
+        v = v.item() if isinstance(v, np.generic) else v
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{name}: expected a number, got {brief(v)}")
+    return arr.astype(float)
 
 
 def _labels(name: str, values) -> tuple[str, ...]:
@@ -49,9 +62,9 @@ def _labels(name: str, values) -> tuple[str, ...]:
         raise ValueError(f"{name}: must not be empty")
     for v in items:
         if not isinstance(v, str):
-            raise ValueError(f"{name}: expected names, got {v!r}")
+            raise ValueError(f"{name}: expected names, got {brief(v)}")
     if len(set(items)) != len(items):
-        raise ValueError(f"{name}: names must be distinct, got {list(items)}")
+        raise ValueError(f"{name}: names must be distinct, got {brief(list(items))}")
     return items
 
 

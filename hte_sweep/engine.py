@@ -26,7 +26,8 @@ from .integrators import SteadyState
 from .kernels import codegen, energy, lanes
 from .models import System
 from .study import StepPlan, Study
-from .variables import STATUS_NONFINITE, STATUS_OK, VARIABLES, empty_results
+from .variables import (BLANKED_STATUSES, VARIABLES, case_status, empty_results, from_kernel_amplitude,
+                        kernel_amplitude)
 
 
 WHOLE_SEGMENT_STEPS = 1 << 17  # steps between progress reports of a run of the whole duration
@@ -114,7 +115,8 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
         h = study.duration / n_steps
         group = [systems[n] for n in idx]
         run = lanes.Lanes(method, cases.forcing[idx[0]], p, fp,
-                          lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx], cases.amplitude[idx], h))
+                          lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx],
+                                     kernel_amplitude(cases.amplitude[idx]), h))
         members.append((idx, group, run, h, n_steps))
     # In segments, each starting where the last stopped (the same steps as one call), to report.
     longest = max((item[4] for item in members), default=0)
@@ -132,14 +134,14 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
         out = energy.finish(state, group, force, dforce, h, run.forcing.start_force(params))
         out["dt"] = np.full(len(idx), h)
         out["simulated_time"] = np.full(len(idx), study.duration)
-        _store(res, idx, out)
+        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
 
     def periodic_group(item, inner_threads):
         p, fp, _, idx = item
         sub = plan.map(lambda a: a[idx])
         return idx, periodic.run(method, cases.forcing[idx], [systems[n] for n in idx], cases.frequency[idx],
-                                 cases.amplitude[idx], sub, study.duration, study.steady_state == "auto",
-                                 inner_threads, progress)
+                                 kernel_amplitude(cases.amplitude[idx]), sub, study.duration,
+                                 study.steady_state == "auto", inner_threads, progress)
 
     if len(repeating) >= threads > 1:
         # Many kernels: each group's loop on a thread of its own (the kernels release the GIL).
@@ -148,7 +150,7 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     else:
         done = [periodic_group(item, threads) for item in repeating]
     for idx, out in done:
-        _store(res, idx, out)
+        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
 
 
 def _store(res, idx, out):
@@ -162,17 +164,12 @@ def _store(res, idx, out):
 
 
 def _finish(res, block: CaseBlock):
-    """Derive the registry's derived variables, then mark non-finite cases failed and blank them."""
+    """Derive the registry's derived variables, then set every case's status and blank the failed."""
     for var in VARIABLES.values():
         if var.derive is not None:
             res[var.name] = var.derive(res, block)
-    checked = [v for v in VARIABLES.values() if v.nan_when_failed and "point" not in v.dims]
-    finite = np.ones(len(block.cases), dtype=bool)
-    for var in checked:
-        values = res[var.name].reshape(len(block.cases), -1)
-        finite &= np.all(np.isfinite(values), axis=1)
-    bad = ~finite
-    res["status"] = np.where(bad, STATUS_NONFINITE, STATUS_OK).astype(np.int8)
+    res["status"] = case_status(res)
+    bad = np.isin(res["status"], BLANKED_STATUSES)
     for var in VARIABLES.values():
         if var.nan_when_failed:
             res[var.name][bad] = np.nan

@@ -18,6 +18,7 @@ array([[ 51000., -50000.],
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -26,9 +27,15 @@ from pathlib import Path
 import numpy as np
 
 from . import yamlio
+from .yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
 BUILTIN_FILE = "iso10068_2012.yaml"
+# Most points of reduction in one direction of a model. A kernel is straight-line code whose
+# length grows as the square of the point count, and numba's compile time faster still: on a
+# 2-core Xeon (README, "Models") 12 points compile in 15 s (rk4) to 28 s (exact), 16 points in
+# 29 s to 125 s, 20 points in 76 s and more; 200 points exceed Python's parser.
+MAX_POINTS = 12
 
 
 class ModelError(ValueError):
@@ -127,16 +134,30 @@ class ModelLibrary:
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
-            raise ValueError(f"models: unknown model {model!r}; known: {', '.join(self.models)}")
+            raise ValueError(f"models: unknown model {brief(model)}; known: {', '.join(self.models)}")
         dirs = self.models[model]
         if direction not in dirs:
             raise ValueError(
-                f"directions: model {model!r} has no direction {direction!r}; it has {', '.join(dirs)}"
+                f"directions: model {brief(model)} has no direction {brief(direction)}; it has {', '.join(dirs)}"
             )
         return dirs[direction]
 
     def system(self, model: str, direction: str, tool_mass: float) -> System:
         return assemble(self.chain(model, direction), tool_mass)
+
+    def eigenvalues(self, model: str, direction: str, tool_masses) -> np.ndarray:
+        """Eigenvalues of the systems of ``model`` and ``direction`` with each of ``tool_masses``,
+        shape (len(tool_masses), 2 n): :meth:`System.eigenvalues` of each, in one batched call."""
+        chain = self.chain(model, direction)
+        base = assemble(chain, 0.0)
+        n = chain.n_points
+        masses = np.repeat(base.mass[None, :], len(tool_masses), axis=0)
+        masses[:, chain.tool_point] += np.asarray(tool_masses, dtype=float)
+        a = np.zeros((len(tool_masses), 2 * n, 2 * n))
+        a[:, :n, n:] = np.eye(n)
+        a[:, n:, :n] = -base.stiffness[None] / masses[:, :, None]
+        a[:, n:, n:] = -base.damping[None] / masses[:, :, None]
+        return np.linalg.eigvals(a)
 
     def n_points(self, model: str) -> int:
         return max(ch.n_points for ch in self.models[model].values())
@@ -144,21 +165,21 @@ class ModelLibrary:
     def merged(self, other: "ModelLibrary") -> "ModelLibrary":
         clash = set(self.models) & set(other.models)
         if clash:
-            raise ModelError(f"model {sorted(clash)[0]!r}: defined twice")
+            raise ModelError(f"model {brief(sorted(clash)[0])}: defined twice")
         return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions},
                             {**self.labels, **other.labels})
 
 
 def _number(value, where: str, *, positive: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ModelError(f"{where}: expected a number, got {value!r}")
+        raise ModelError(f"{where}: expected a number, got {brief(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ModelError(f"{where}: must be finite, got {value!r}")
+        raise ModelError(f"{where}: must be finite, got {brief(value)}")
     if positive and x <= 0:
-        raise ModelError(f"{where}: must be positive, got {value!r}")
+        raise ModelError(f"{where}: must be positive, got {brief(value)}")
     if not positive and x < 0:
-        raise ModelError(f"{where}: must be non-negative, got {value!r}")
+        raise ModelError(f"{where}: must be non-negative, got {brief(value)}")
     return x
 
 
@@ -167,12 +188,12 @@ def _point_index(value, n: int, where: str, *, allow_ground: bool) -> int:
         return -1
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= n:
         choices = f"1..{n}" + (" or 'ground'" if allow_ground else "")
-        raise ModelError(f"{where}: expected a point {choices}, got {value!r}")
+        raise ModelError(f"{where}: expected a point {choices}, got {brief(value)}")
     return value - 1
 
 
 def _parse_chain(model: str, direction: str, spec) -> Chain:
-    where = f"model {model!r}, direction {direction!r}"
+    where = f"model {brief(model)}, direction {brief(direction)}"
     if not isinstance(spec, dict):
         raise ModelError(f"{where}: expected a mapping, got {type(spec).__name__}")
     allowed = {"points", "elements", "tool_point", "force_point"}
@@ -185,11 +206,14 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     points = spec["points"]
     if not isinstance(points, list) or not points:
         raise ModelError(f"{where}, points: expected a non-empty list of points")
+    if len(points) > MAX_POINTS:
+        raise ModelError(f"{where}, points: {len(points)} points; a direction may have at most {MAX_POINTS} "
+                         f"(its kernels' generation and compile time grow steeply with the point count)")
     masses = []
     for p, point in enumerate(points, start=1):
         pw = f"{where}, points[{p}].mass"
         if not isinstance(point, dict) or set(point) != {"mass"}:
-            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {point!r}")
+            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {brief(point)}")
         parts = point["mass"] if isinstance(point["mass"], list) else [point["mass"]]
         if not parts:
             raise ModelError(f"{pw}: empty list")
@@ -202,14 +226,14 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     for e, el in enumerate(elements_spec, start=1):
         ew = f"{where}, elements[{e}]"
         if not isinstance(el, dict) or set(el) != {"between", "k", "c"}:
-            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {el!r}")
+            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {brief(el)}")
         between = el["between"]
         if not isinstance(between, list) or len(between) != 2:
-            raise ModelError(f"{ew}.between: expected two points, got {between!r}")
+            raise ModelError(f"{ew}.between: expected two points, got {brief(between)}")
         a = _point_index(between[0], n, f"{ew}.between", allow_ground=True)
         b = _point_index(between[1], n, f"{ew}.between", allow_ground=True)
         if a == b:
-            raise ModelError(f"{ew}.between: joins a point to itself: {between!r}")
+            raise ModelError(f"{ew}.between: joins a point to itself: {brief(between)}")
         if a < 0:
             a, b = b, a
         k = _number(el["k"], f"{ew}.k", positive=False)
@@ -232,7 +256,34 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     floating = [p + 1 for p in range(n) if p not in grounded]
     if floating:
         raise ModelError(f"{where}, elements: point {floating[0]} has no path to ground")
-    return Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+    chain = Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+    _check_representable(chain, where)
+    return chain
+
+
+def _check_representable(chain: Chain, where: str) -> None:
+    """Refuse a chain whose matrices (M^-1 K, M^-1 C, without a tool: a tool only makes M larger)
+    or eigenvalues float64 cannot hold, naming the point or field."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        system = assemble(chain, 0.0)
+        for name, matrix, unit in (("k", system.stiffness, "N/m"), ("c", system.damping, "N s/m")):
+            if not np.all(np.isfinite(matrix)):
+                point = int(np.argmin(np.all(np.isfinite(matrix), axis=1))) + 1
+                raise ModelError(f"{where}, elements: the {name} of the elements at point {point} sum to more "
+                                 f"than float64 holds ({unit})")
+            ratio = matrix / system.mass[:, None]
+            if not np.all(np.isfinite(ratio)):
+                point = int(np.argmin(np.all(np.isfinite(ratio), axis=1)))
+                raise ModelError(f"{where}, points[{point + 1}].mass: {system.mass[point]:g} kg against "
+                                 f"{name} = {np.abs(matrix[point]).max():g} {unit}: {name} / mass is not "
+                                 "representable as a float64")
+        try:
+            finite = bool(np.all(np.isfinite(system.eigenvalues())))
+        except np.linalg.LinAlgError:
+            finite = False
+    if not finite:
+        raise ModelError(f"{where}, elements: the eigenvalues of the chain are not representable as float64 "
+                         "(stiffness and damping far too large for its masses)")
 
 
 def parse_library(data, source: str = "<data>") -> ModelLibrary:
@@ -242,19 +293,19 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
     lib = ModelLibrary()
     for name, spec in data["models"].items():
         if not isinstance(name, str) or not name:
-            raise ModelError(f"{source}: models: model names must be non-empty strings, got {name!r}")
+            raise ModelError(f"{source}: models: model names must be non-empty strings, got {brief(name)}")
         if not isinstance(spec, dict) or "directions" not in spec:
-            raise ModelError(f"model {name!r}, directions: missing")
+            raise ModelError(f"model {brief(name)}, directions: missing")
         extra = set(spec) - {"directions", "description", "label"}
         if extra:
-            raise ModelError(f"model {name!r}, {sorted(extra)[0]}: unknown field")
+            raise ModelError(f"model {brief(name)}, {sorted(extra)[0]}: unknown field")
         dirs = spec["directions"]
         if not isinstance(dirs, dict) or not dirs:
-            raise ModelError(f"model {name!r}, directions: expected a mapping of x, y, z")
+            raise ModelError(f"model {brief(name)}, directions: expected a mapping of x, y, z")
         chains = {}
         for d, cspec in dirs.items():
             if d not in DIRECTIONS:
-                raise ModelError(f"model {name!r}, directions: unknown direction {d!r}; use x, y, z")
+                raise ModelError(f"model {brief(name)}, directions: unknown direction {brief(d)}; use x, y, z")
             chains[d] = _parse_chain(name, d, cspec)
         lib.models[name] = chains
         lib.descriptions[name] = str(spec.get("description", ""))
@@ -269,10 +320,7 @@ def load_model_file(path: str | Path) -> ModelLibrary:
     """Read and validate a user model file of the built-in file's form."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelError(f"model_files: cannot read {str(path)!r}: {exc.strerror}") from None
-    try:
+        text = yamlio.read_file(path, "model_files")
         data = yamlio.load(text, f"model_files: {str(path)!r}")
     except ValueError as exc:
         raise ModelError(str(exc)) from None
@@ -287,7 +335,9 @@ def builtin_library() -> ModelLibrary:
 
 
 def library(model_files=()) -> ModelLibrary:
-    """Built-in models plus those of ``model_files``."""
+    """Built-in models plus those of ``model_files`` (a list of paths, or one path)."""
+    if isinstance(model_files, (str, bytes, os.PathLike)):
+        model_files = [model_files]
     lib = builtin_library()
     for path in model_files:
         lib = lib.merged(load_model_file(path))

@@ -32,7 +32,9 @@ from . import integrators
 from .cases import GRID_DIMS, Cases, Grid
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
+from .integrators.base import StepCountError
 from .models import DIRECTIONS, ModelLibrary, library as load_library
+from .yamlio import brief
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
@@ -43,6 +45,7 @@ STEADY_STATE = ("auto", "off")
 # sum agree to this (relative); the rest of its whole periods then add the last one's increments.
 STEADY_TOLERANCE = 1e-10
 CHECK_PERIODS = 8  # periods between checks of a lane; it runs at most this many past its steady state
+MAX_CASE_STEPS = 10**18  # steps summed over every case: within int64
 # ISO 10068:2012 states its models for 10 to 500 Hz; outside, they run but are not validated.
 ISO10068_RANGE = (10.0, 500.0)
 ISO10068_PREFIX = "iso10068_"
@@ -68,9 +71,9 @@ def check_duration(duration) -> float:
     ValueError: duration: must be a positive number of seconds, got 0
     """
     if not _is_number(duration):
-        raise ValueError(f"duration: expected a number of seconds, got {duration!r}")
+        raise ValueError(f"duration: expected a number of seconds, got {brief(duration)}")
     if not math.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration: must be a positive number of seconds, got {duration!r}")
+        raise ValueError(f"duration: must be a positive number of seconds, got {brief(duration)}")
     return float(duration)
 
 
@@ -78,12 +81,12 @@ def check_dt(dt) -> str | float:
     """``"auto"`` or a step in seconds; ValueError otherwise."""
     if isinstance(dt, str):
         if dt != "auto":
-            raise ValueError(f"dt: expected a number of seconds or 'auto', got {dt!r}")
+            raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
         return dt
     if not _is_number(dt):
-        raise ValueError(f"dt: expected a number of seconds or 'auto', got {dt!r}")
+        raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
     if not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt: must be a positive number of seconds or 'auto', got {dt!r}")
+        raise ValueError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
     return float(dt)
 
 
@@ -126,6 +129,12 @@ class Study:
     n_point: int  # the point axis of the results: the largest point count of the models
     steady_state: str
     plan: StepPlan | None  # arrays of grid shape with the amplitude axis of length 1
+    warning: str | None = None  # of a ValidityRangeWarning, for the caller to give once every check passed
+
+    def warn(self) -> None:
+        """Give the study's :class:`ValidityRangeWarning`, if it has one."""
+        if self.warning:
+            warnings.warn(self.warning, ValidityRangeWarning, stacklevel=3)
 
     def cases(self, index=None) -> Cases:
         return self.grid.cases(index)
@@ -180,7 +189,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     dt = check_dt(dt)
     steady_state = check_steady_state(steady_state)
     if not isinstance(check_stability, bool):
-        raise ValueError(f"check_stability: expected true or false, got {check_stability!r}")
+        raise ValueError(f"check_stability: expected true or false, got {brief(check_stability)}")
     lib = library if library is not None else load_library(model_files)
     waveforms = forcings.parse(forcing, base, single=single_forcing)
     grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
@@ -189,20 +198,23 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
                          f"a sweep holds at most {MAX_CASES:,}")
     for m in grid.models:
         if m not in lib.models:
-            raise ValueError(f"models: unknown model {m!r}; known: {', '.join(lib.names())}")
+            raise ValueError(f"models: unknown model {brief(m)}; known: {', '.join(lib.names())}")
         for d in grid.directions:
             if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
+                raise ValueError(f"directions: unknown direction {brief(d)}; use {', '.join(DIRECTIONS)}")
             lib.chain(m, d)
     grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
-    outside = validity_warning(grid)
-    if outside:
-        warnings.warn(outside, ValidityRangeWarning, stacklevel=3)
     n_point = max(lib.n_points(m) for m in grid.models)
-    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None)
-    return replace(study, plan=plan_steps(study))
+    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None,
+                  validity_warning(grid))
+    plan = plan_steps(study)
+    total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
+    if total > MAX_CASE_STEPS:
+        raise ValueError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
+                         f"{MAX_CASE_STEPS:.0e}")
+    return replace(study, plan=plan)
 
 
 def validity_warning(grid: Grid) -> str | None:
@@ -301,9 +313,14 @@ def plan_steps(study: Study) -> StepPlan:
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
+            every_eigenvalue = study.library.eigenvalues(model, direction, grid.tool_mass)
             for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = study.library.system(model, direction, float(tool_mass)).eigenvalues()
-                n = method.steps(eigenvalues, highest, study.duration, dt)
+                eigenvalues = every_eigenvalue[k]
+                try:
+                    n = method.steps(eigenvalues, highest, study.duration, dt)
+                except StepCountError as exc:
+                    where = f"models: model {chain.model}, direction {direction}, tool_mass {tool_mass:g} kg: "
+                    raise ValueError(where + str(exc) if exc.stiff else str(exc)) from None
                 expected = n.astype(float)
                 if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
                     limit = method.max_stable_dt(eigenvalues)

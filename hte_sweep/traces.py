@@ -55,6 +55,7 @@ def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float 
                          dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off")
     if isinstance(spec.integrator, SteadyState):
         raise ValueError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
+    spec.warn()
     (case_forcing,) = spec.grid.forcings
     system = spec.library.system(model, direction, float(tool_mass))
     plan = spec.case_plan([0])

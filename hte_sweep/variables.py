@@ -31,16 +31,39 @@ from .cases import GRID_DIMS
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
+# The status of a case: the only list of the codes (README, "Dataset schema"). A code
+# above 0 is a failed case: the analysis leaves it out of every sum and D_K.
 STATUS_OK = 0
 STATUS_NONFINITE = 1
+STATUS_RESIDUAL = 2
+STATUS_NO_STEADY_STATE = 3
 STATUS_NOT_COMPUTED = -1
+# |balance_residual| above this is not a solution. The defaults keep it below 1e-6; the
+# coarsest explicit dt allowed (8 steps per period) keeps stable runs of the built-in models
+# below 0.04 (rk4), 0.02 (newmark) and 3e-4 (exact); a diverging run exceeds it by far.
+BALANCE_RESIDUAL_BOUND = 0.1
 STATUS_CODES = {
     STATUS_OK: "ok",
-    STATUS_NONFINITE: "the state became non-finite (unstable model or step); energies are NaN",
+    STATUS_NONFINITE: "the state became non-finite (unstable model or step, or a force too large for "
+                      "float64); energies are NaN",
+    STATUS_RESIDUAL: f"the energy balance residual exceeds {BALANCE_RESIDUAL_BOUND:g} in magnitude (the "
+                     "integration diverged or its step is far too coarse); the numbers are kept, not to be "
+                     "trusted",
+    STATUS_NO_STEADY_STATE: "no steady state: the dynamic stiffness K - w^2 M + i w C is singular to working "
+                            "precision (an undamped model at or next to a natural frequency); energies are NaN",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
 # The codes as CF flags (flag_values / flag_meanings of ``status``): one word each.
-STATUS_FLAGS = {STATUS_NOT_COMPUTED: "not_computed", STATUS_OK: "ok", STATUS_NONFINITE: "non_finite"}
+STATUS_FLAGS = {STATUS_NOT_COMPUTED: "not_computed", STATUS_OK: "ok", STATUS_NONFINITE: "non_finite",
+                STATUS_RESIDUAL: "diverged", STATUS_NO_STEADY_STATE: "no_steady_state"}
+# The same in a few words, for notes and summaries.
+STATUS_BRIEF = {
+    STATUS_NONFINITE: "non-finite: unstable model or step",
+    STATUS_RESIDUAL: f"energy balance residual above {BALANCE_RESIDUAL_BOUND:g}: diverged",
+    STATUS_NO_STEADY_STATE: "no steady state: singular dynamic stiffness",
+    STATUS_NOT_COMPUTED: "not computed yet",
+}
+BLANKED_STATUSES = (STATUS_NONFINITE, STATUS_NO_STEADY_STATE)  # whose energies are NaN
 
 
 @dataclass(frozen=True)
@@ -139,14 +162,91 @@ def schema_table() -> str:
 
 def scale_to_amplitude(variable: Variable, values: np.ndarray, factor: np.ndarray,
                        zero_force: np.ndarray) -> np.ndarray:
-    """``values`` at a reference amplitude, at amplitudes ``factor`` times it (broadcasting)."""
+    """``values`` at a reference amplitude, at amplitudes ``factor`` times it (broadcasting).
+
+    Where ``factor ** power`` over- or underflows but the scaled value itself
+    does not, the factor is applied one power at a time. A scaled value can
+    still be non-finite (a true value beyond float64); :func:`scaled_nonfinite`
+    finds those cases, which a sweep computes directly instead.
+
+    >>> energy = VARIABLES["work"]
+    >>> scale_to_amplitude(energy, np.array([1e-300]), np.array([1e200]), np.array([False])).tolist()
+    [1e+100]
+    """
     if variable.amplitude_power == 0:
         scaled = np.broadcast_to(values, np.broadcast_shapes(values.shape, factor.shape)).copy()
     else:
-        scaled = values * factor ** variable.amplitude_power
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            scaled = values * factor ** variable.amplitude_power
+            lost = ~np.isfinite(scaled) | ((scaled == 0) & (values != 0) & (factor != 0))
+            if np.any(lost):
+                stepwise = values
+                for _ in range(variable.amplitude_power):
+                    stepwise = stepwise * factor
+                scaled = np.where(lost, stepwise, scaled)
     if variable.at_zero_force is not None:
         scaled[np.broadcast_to(zero_force, scaled.shape)] = variable.at_zero_force
     return scaled
+
+
+def case_status(results: dict[str, np.ndarray]) -> np.ndarray:
+    """The status of every case of flat ``results``, once the derived variables are in.
+
+    A failure code that the integrator has set already (e.g. no steady state)
+    stands; otherwise a case is non-finite if a variable checked for it
+    (``nan_when_failed``, not per point) is not finite, else failed on its
+    energy balance if abs(balance_residual) > :data:`BALANCE_RESIDUAL_BOUND`, else ok.
+    """
+    n_cases = len(results["status"])
+    finite = np.ones(n_cases, dtype=bool)
+    for var in VARIABLES.values():
+        if var.nan_when_failed and "point" not in var.dims:
+            finite &= np.all(np.isfinite(results[var.name].reshape(n_cases, -1)), axis=1)
+    with np.errstate(invalid="ignore"):
+        diverged = np.abs(results["balance_residual"]) > BALANCE_RESIDUAL_BOUND
+    status = np.where(~finite, STATUS_NONFINITE, np.where(diverged, STATUS_RESIDUAL, STATUS_OK))
+    preset = np.asarray(results["status"])
+    return np.where(preset > STATUS_OK, preset, status).astype(np.int8)
+
+
+# Amplitudes [N] at which the kernels run a case as it is: their energy sums multiply several
+# quantities of order F0^2 (one division per step for all the sums), which over- or underflows
+# well outside this range (the built-in models at 10-500 Hz lose digits or fail below 1e-24 N and
+# above 1e34 N). A case beyond it is run at 1 N and its results scaled by F0^2, as amplitude
+# scaling does: exact for these linear models, and bitwise unchanged within the range.
+KERNEL_AMPLITUDES = (1e-15, 1e15)
+
+
+def kernel_amplitude(amplitude: np.ndarray) -> np.ndarray:
+    """The amplitude at which a kernel runs each case: its own, or 1 N outside :data:`KERNEL_AMPLITUDES`."""
+    amplitude = np.asarray(amplitude, dtype=float)
+    low, high = KERNEL_AMPLITUDES
+    return np.where((amplitude == 0) | ((amplitude >= low) & (amplitude <= high)), amplitude, 1.0)
+
+
+def from_kernel_amplitude(out: dict[str, np.ndarray], amplitude: np.ndarray) -> dict[str, np.ndarray]:
+    """Integrator outputs ``out`` (case axis first) of cases run at :func:`kernel_amplitude`, at ``amplitude``."""
+    amplitude = np.asarray(amplitude, dtype=float)
+    factor = np.where(kernel_amplitude(amplitude) == amplitude, 1.0, amplitude)
+    if np.all(factor == 1.0):
+        return out
+    scaled = {}
+    for name, values in out.items():
+        values = np.asarray(values)
+        f = factor.reshape((-1,) + (1,) * (values.ndim - 1))
+        scaled[name] = np.where(f == 1.0, values, scale_to_amplitude(VARIABLES[name], values, f, np.zeros_like(f, bool)))
+    return scaled
+
+
+def scaled_nonfinite(results: dict[str, np.ndarray]) -> np.ndarray:
+    """Cases of scaled ``results`` (grid-shaped, the amplitude axis in place) that scaling left with a
+    non-finite value although their status counts them computed: they must be computed directly."""
+    status = results["status"]
+    bad = np.zeros(status.shape, dtype=bool)
+    for var in VARIABLES.values():  # as case_status checks them
+        if var.nan_when_failed and var.amplitude_power and "point" not in var.dims:
+            bad |= ~np.all(np.isfinite(results[var.name].reshape(status.shape + (-1,))), axis=-1)
+    return bad & ~np.isin(status, BLANKED_STATUSES)
 
 
 def _energy(results, block):
@@ -192,6 +292,7 @@ register(Variable("simulated_time", (), np.float64, "s", "time simulated",
                   "time simulated from rest: the duration, or less where the periodic steady state was "
                   "extrapolated (NaN for `harmonic`)", amplitude_power=0, nan_when_failed=False))
 register(Variable("status", (), np.int8, "1", "case status",
-                  "0 ok; 1 the state became non-finite (energies NaN); -1 not computed yet "
-                  "(an interrupted sweep); CF flags in flag_values and flag_meanings",
+                  "0 ok; 1 the state became non-finite (energies NaN); 2 \\|balance_residual\\| above 0.1 "
+                  "(diverged); 3 no steady state (`harmonic`: singular dynamic stiffness; energies NaN); -1 not "
+                  "computed yet (an interrupted sweep); CF flags in flag_values and flag_meanings",
                   amplitude_power=0, nan_when_failed=False))

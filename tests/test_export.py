@@ -71,7 +71,7 @@ def test_netcdf_holds_the_dataset(store, dataset, tmp_path):
     assert back.attrs["Conventions"] == "CF-1.10"
     assert [str(m) for m in back.model.values] == [MODEL1, MODEL2]
     assert back.status.dtype == np.int8 and back.status.attrs["flag_values"].dtype == np.int8
-    assert back.status.attrs["flag_meanings"] == "not_computed ok non_finite"
+    assert back.status.attrs["flag_meanings"] == "not_computed ok non_finite diverged no_steady_state"
     for name in dataset.data_vars:
         np.testing.assert_array_equal(back[name].values, dataset[name].values)
 

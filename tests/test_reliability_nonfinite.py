@@ -1,7 +1,10 @@
-"""A case that goes non-finite is a result, not a crash: status 1 and NaN energies for it, every
-other case as if it had run alone, and the summary says how many failed."""
+"""A case that fails is a result, not a crash and never a wrong number marked ok: status 1 and NaN
+energies where the state goes non-finite, status 2 where it diverges but stays finite, status 3 where
+``harmonic`` has no steady state, and a scaled amplitude beyond float64 computed directly; every other
+case as if it had run alone, and the summary says how many failed."""
 
 import numpy as np
+import pytest
 import xarray as xr
 import yaml
 from click.testing import CliRunner
@@ -9,9 +12,11 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.cli import main
 from hte_sweep.config import load
-from hte_sweep.variables import STATUS_NONFINITE, STATUS_OK
+from hte_sweep.analysis import status_notes
+from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_OK,
+                                 STATUS_RESIDUAL)
 
-from .conftest import MODEL1
+from .conftest import MODEL1, MODEL2
 
 # A light point on a stiff spring to ground: |lambda| about 1e5 /s, so RK4 at dt = 5e-4 s
 # (|lambda| dt about 50, far beyond its stability limit of 2.8) blows up within a few steps.
@@ -53,3 +58,100 @@ def test_unstable_cases_fail_alone_and_are_counted(tmp_path, dask_scheduler):
     again = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
     assert again.exit_code == 0
     assert "done: 16 cases (16 done before this run), 8 failed (status 1:" in again.stdout
+
+
+# --- wrong numbers are never marked ok --------------------------------------------------
+
+UNDAMPED_MODEL = {"models": {"undamped": {"directions": {"z": {
+    "points": [{"mass": 1.0}, {"mass": 0.5}],
+    "elements": [{"between": ["ground", 1], "k": 1000, "c": 0}, {"between": [1, 2], "k": 5000, "c": 0}],
+    "tool_point": 2, "force_point": 2}}}}}
+
+
+def run_config(tmp_path, scheduler, name, **settings):
+    """``hte-sweep run`` of a config of ``settings`` on ``scheduler``: the result and the store, loaded."""
+    config = tmp_path / f"{name}.yaml"
+    config.write_text(yaml.safe_dump({**settings, "output": str(tmp_path / f"{name}.zarr")}))
+    result = CliRunner().invoke(main, ["run", str(config), "--scheduler", scheduler])
+    assert result.exit_code == 0, result.output
+    return result, xr.open_zarr(tmp_path / f"{name}.zarr", chunks=None).load()
+
+
+def test_a_case_that_diverges_but_stays_finite_fails_on_its_energy_balance(tmp_path, dask_scheduler):
+    # Model 2 at dt = 2 ms (its stability limit is 1.08 ms in x, beyond 2 ms in y), 0.2 s: x and z
+    # reach 1e48 J and more with residuals of 1e28 and more, all finite; y is stable.
+    grid = dict(models=[MODEL2], directions=["x", "y", "z"], frequency=[30.0], amplitude=[200.0],
+                tool_mass=[5.0], duration=0.2, dt=0.002, check_stability=False)
+    result, ds = run_config(tmp_path, dask_scheduler, "diverged", **grid)
+    assert ("done: 3 cases, 2 failed (status 2: energy balance residual above 0.1, the integration diverged); "
+            in result.stdout)
+    assert ds.status.squeeze().values.tolist() == [STATUS_RESIDUAL, STATUS_OK, STATUS_RESIDUAL]
+    diverged = ds.sel(model=MODEL2, direction=["x", "z"])
+    assert np.isfinite(diverged.energy).all() and (np.abs(diverged.balance_residual) > 1e20).all()
+    assert np.abs(ds.balance_residual.sel(direction="y")).item() < BALANCE_RESIDUAL_BOUND
+    alone = simulate(**{k: v for k, v in grid.items() if k != "check_stability"} | {"dt": 0.001})
+    assert (alone.status == STATUS_OK).all()  # a stable step gives ok everywhere
+    notes = status_notes(ds)
+    assert notes == [f"2 of 3 cases failed with status 2 (energy balance residual above 0.1: diverged): "
+                     f"{MODEL2} x, z"]
+
+
+@pytest.mark.parametrize("amplitude, ok", [
+    ([1e-160, 200.0], [True, True]),     # scaling 1e-160 N to 200 N: a factor of 4e324, beyond float64
+    ([1.0, 1e200], [True, False]),       # energies of 1e400 J at 1e200 N
+    ([200.0, 1e-160, 1e150], [True, True, True]),
+])
+def test_scaled_amplitudes_beyond_float64_are_computed_directly_or_failed(tmp_path, dask_scheduler, amplitude, ok):
+    grid = dict(models=[MODEL1], directions=["x", "z"], frequency=[30.0], amplitude=amplitude, tool_mass=[5.0],
+                duration=1.0, integrator="harmonic")
+    _, ds = run_config(tmp_path, dask_scheduler, "extreme", **grid)
+    by_amplitude = ds.status.transpose("amplitude", ...).values.reshape(len(amplitude), -1)
+    assert [bool(row.all()) for row in (by_amplitude == STATUS_OK)] == ok
+    assert [bool(row.all()) for row in (by_amplitude == STATUS_NONFINITE)] == [not k for k in ok]
+    for name in ENERGIES:
+        values = ds[name].transpose("amplitude", ...).values.reshape(len(amplitude), -1)
+        for row, good in zip(values, ok):
+            assert np.isfinite(row).all() if good else np.isnan(row).all(), name
+    # Against the closed form at each amplitude in turn, computed where it is representable.
+    unit = simulate(**{**grid, "amplitude": 1.0})
+    for a, good in zip(amplitude, ok):
+        if good and a >= 1e-100:
+            expected = unit.energy.isel(amplitude=0).values * a * a
+            assert np.allclose(ds.energy.sel(amplitude=a).values, expected, rtol=1e-12, atol=0), a
+
+
+def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_scheduler):
+    from hte_sweep.models import library
+
+    (tmp_path / "undamped.yaml").write_text(yaml.safe_dump(UNDAMPED_MODEL))
+    system = library([tmp_path / "undamped.yaml"]).system("undamped", "z", 5.0)
+    resonance = float(np.abs(system.eigenvalues().imag).min() / (2 * np.pi))  # 1.8436... Hz
+    frequency = [resonance, float(f"{resonance:.12g}"), 3.0]  # at, within rounding of, and off resonance
+    grid = dict(models=["undamped", MODEL1], model_files=["undamped.yaml"], directions=["z"], frequency=frequency,
+                amplitude=[200.0], tool_mass=[5.0], duration=300, integrator="harmonic")
+    result, ds = run_config(tmp_path, dask_scheduler, "resonance", **grid)
+    assert ("done: 6 cases, 2 failed (status 3: no steady state, singular dynamic stiffness, energies NaN); "
+            in result.stdout)
+    assert ds.status.sel(model="undamped").squeeze().values.tolist() == [STATUS_NO_STEADY_STATE] * 2 + [STATUS_OK]
+    assert (ds.status.sel(model=MODEL1) == STATUS_OK).all()
+    assert np.isnan(ds.energy.sel(model="undamped").isel(frequency=[0, 1])).all()
+    assert np.isfinite(ds.energy.sel(model="undamped", frequency=3.0)).all()
+    report = CliRunner().invoke(main, ["report", str(tmp_path / "resonance.zarr"), "--at", "frequency=3"])
+    assert report.exit_code == 0, report.output
+    assert (f"2 of 6 cases failed with status 3 (no steady state: singular dynamic stiffness): undamped z at "
+            f"{resonance:g} Hz/200 N/5 kg, {resonance:g} Hz/200 N/5 kg" in report.stdout)
+
+
+def test_a_force_far_from_1_newton_is_computed_right_or_failed():
+    # The kernels' sums over- or underflow for F0 beyond about 1e34 N or below 1e-24 N: such a
+    # case runs at 1 N and is scaled, so it is right (1e-40, 1e40, 1e100 N) or, where the
+    # energies themselves exceed float64 (1e200 N), failed.
+    grid = dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0], tool_mass=[5.0], duration=0.2)
+    for integrator in ("rk4", "exact"):
+        ds = simulate(amplitude=[1e-40, 1e40, 1e100, 1e200], integrator=integrator, **grid)
+        assert (ds.status.sel(amplitude=[1e-40, 1e40, 1e100]) == STATUS_OK).all(), integrator
+        assert (ds.status.sel(amplitude=1e200) == STATUS_NONFINITE).all(), integrator
+        expected = simulate(amplitude=1.0, integrator=integrator, **grid).energy.isel(amplitude=0)
+        for a in (1e-40, 1e40, 1e100):
+            got = ds.energy.sel(amplitude=a) / (a * a)
+            np.testing.assert_allclose(got, expected, rtol=1e-12, err_msg=f"{integrator} {a:g}")

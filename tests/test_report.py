@@ -134,6 +134,9 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
      "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz"),
     (("--at", "freq=10"), "error: --at: unknown key 'freq'; use frequency, amplitude, tool_mass"),
     (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
+    (("--at", "frequency=nan", "amplitude=100"), "error: --at: frequency: expected a finite number, got 'nan'"),
+    (("--at", "frequency=10", "amplitude=inf"), "error: --at: amplitude: expected a finite number, got 'inf'"),
+    (("--at", "frequency=-Infinity"), "error: --at: frequency: expected a finite number, got '-Infinity'"),
     (("--at", "frequency"), "error: --at: expected KEY=VALUE, got 'frequency'"),
     (("--at", "frequency=10", "frequency=10"), "error: --at: frequency given twice"),
     (("--format", "xml"), "error: --format: unknown 'xml'; choose one of text, markdown, csv, json, html"),
@@ -166,6 +169,12 @@ def test_single_model_store_reports_energies_only(tmp_path):
     assert result.exit_code == 0, result.output
     assert "Note: D_K needs two models; the store has one" in result.stdout
     assert "Table 2" not in result.stdout and len(table_rows(result.stdout, {MODEL1})) == 4
+
+
+def test_a_store_path_with_a_nul_byte_gives_one_line_and_exit_2():
+    result = run("report", "results/a\0b.zarr")
+    assert result.exit_code == 2
+    assert result.stderr == "error: STORE: 'results/a\\x00b.zarr' holds a NUL byte, which no file name may hold\n"
 
 
 def test_not_a_store_gives_one_line_and_exit_2(tmp_path):

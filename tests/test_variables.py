@@ -65,8 +65,8 @@ def test_datasets_follow_the_cf_conventions(tmp_path):
     ds = seed_dataset(directions="z")
     assert ds.attrs["Conventions"] == "CF-1.10"
     status = ds["status"].attrs
-    assert status["flag_values"] == sorted(STATUS_CODES) == [-1, 0, 1]
-    assert status["flag_meanings"] == "not_computed ok non_finite"
+    assert status["flag_values"] == sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
+    assert status["flag_meanings"] == "not_computed ok non_finite diverged no_steady_state"
     for name, var in VARIABLES.items():
         attrs = ds[name].attrs
         # A long_name names the quantity; its formula, if any, is in the description.
@@ -76,4 +76,33 @@ def test_datasets_follow_the_cf_conventions(tmp_path):
     assert "sum of the three kinds" in ds["input_energy"].attrs["description"]
     stored = xr.open_zarr(write_store(ds, tmp_path / "s.zarr"))
     assert stored.attrs["Conventions"] == "CF-1.10"
-    assert list(stored["status"].attrs["flag_values"]) == [-1, 0, 1]
+    assert list(stored["status"].attrs["flag_values"]) == [-1, 0, 1, 2, 3]
+
+
+def test_case_status_codes_come_from_the_registry():
+    from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_CODES, STATUS_NO_STEADY_STATE,
+                                     STATUS_NONFINITE, STATUS_OK, STATUS_RESIDUAL, case_status)
+
+    assert sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
+    res = empty_results(4, 2)
+    for name in ("work", "dissipated", "stored_energy", "input_energy"):
+        res[name][:] = 1.0
+    res["energy"][:] = 1.0
+    res["balance_residual"][:] = [0.0, 2 * BALANCE_RESIDUAL_BOUND, -1e97, 0.0]
+    res["work"][3] = np.inf
+    assert case_status(res).tolist() == [STATUS_OK, STATUS_RESIDUAL, STATUS_RESIDUAL, STATUS_NONFINITE]
+    res["status"][0] = STATUS_NO_STEADY_STATE  # set by the integrator: it stands
+    assert case_status(res).tolist()[0] == STATUS_NO_STEADY_STATE
+    ds = hte_sweep.simulate(integrator="harmonic", directions="z")
+    for code, meaning in STATUS_CODES.items():
+        assert f"{code}: {meaning}" in ds.attrs["status_codes"]
+
+
+def test_scaling_applies_the_factor_stepwise_where_its_square_would_over_or_underflow():
+    from hte_sweep.variables import scale_to_amplitude
+
+    work = VARIABLES["work"]
+    got = scale_to_amplitude(work, np.array([[1e-300], [1e300], [3.0]]), np.array([1e200, 1e-200, 0.5]),
+                             np.zeros(3, bool))
+    np.testing.assert_allclose(np.diag(got), [1e100, 1e-100, 0.75], rtol=1e-15)
+    assert np.isinf(scale_to_amplitude(work, np.array([1.0]), np.array([1e200]), np.zeros(1, bool))).all()

@@ -9,12 +9,16 @@ import math
 import os
 import re
 import warnings
+from pathlib import Path
 
 import click
 import xarray as xr
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS
+from ..errors import EnvironmentFailure
+from ..paths import check_output_path
 from ..variables import validate
+from ..yamlio import brief
 from .base import UserError
 
 # What the report and the figures read; checked against the registry of variables.
@@ -35,6 +39,8 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
     ...
     hte_sweep.cli.base.UserError: STORE: no/such/store.zarr: no such file or directory
     """
+    if "\0" in path:
+        raise UserError(f"STORE: {path!r} holds a NUL byte, which no file name may hold")
     if not os.path.exists(path):
         raise UserError(f"STORE: {path}: no such file or directory")
     try:
@@ -43,6 +49,9 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
             warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
             ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
+        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) else None
+        if damage is not None:  # a damaged coordinate, named
+            raise damage from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
     missing = [d for d in (*GRID_DIMS, "kind") if d not in ds.dims]
@@ -65,15 +74,17 @@ def parse_at(values) -> dict[str, float]:
     for token in (t for value in values for t in re.split(r"[,\s]+", value.strip()) if t):
         key, sep, text = token.partition("=")
         if not sep:
-            raise UserError(f"--at: expected KEY=VALUE, got {token!r}")
+            raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
         if key not in NUMERIC_DIMS:
-            raise UserError(f"--at: unknown key {key!r}; use {', '.join(NUMERIC_DIMS)}")
+            raise UserError(f"--at: unknown key {brief(key)}; use {', '.join(NUMERIC_DIMS)}")
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:
             at[key] = float(text)
         except ValueError:
-            raise UserError(f"--at: {key}: expected a number, got {text!r}") from None
+            raise UserError(f"--at: {key}: expected a number, got {brief(text)}") from None
+        if not math.isfinite(at[key]):  # nan would match the first grid value
+            raise UserError(f"--at: {key}: expected a finite number, got {brief(text)}")
     return at
 
 
@@ -94,6 +105,29 @@ def parse_hours(text: str) -> float:
     if not math.isfinite(hours) or hours <= 0:
         raise UserError(f"--hours: must be a positive, finite number of hours, got {text!r}")
     return hours
+
+
+def _reading(path: str, action):
+    """``action()``, which reads the store at ``path``; a chunk that fails its checksum (a damaged
+    file) becomes one line naming the variable and the chunk (exit status 1)."""
+    try:
+        return action()
+    except (ValueError, RuntimeError):  # what zarr's crc32c codec and the decompressors raise
+        damage = _damage(path)
+        if damage is None:
+            raise
+        raise damage from None
+
+
+def _damage(path: str) -> EnvironmentFailure | None:
+    """The failure to report if chunks of the store at ``path`` fail their checksum, else None."""
+    from ..sweep.store import damaged_chunks, describe_damage
+
+    damaged = damaged_chunks(Path(path))
+    if not damaged:
+        return None
+    return EnvironmentFailure(f"STORE: {path}: {describe_damage(damaged)} fails its checksum (a damaged "
+                              "file); running the store's sweep again computes it anew")
 
 
 def _at_options(command):
@@ -169,7 +203,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     point = parse_at(at + more_at)
     check_out_file(out_path)
     ds = open_store(store, dask=False)
-    result = build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point))
+    result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
     if output_format in ("csv", "html"):
         for note in result.notes:
             click.echo(f"note: {note}", err=True)
@@ -220,13 +254,19 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
 
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")
+    check_output_path(out_dir, "--out", what="a directory")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     formats = check_formats(formats)
     dpi = parse_dpi(dpi_text)
     point = parse_at(at + more_at)
     ds = open_store(store, dask=False)
-    files, notes = write_figures(ds, out_dir, formats, dpi, **_resolve_at(match_point, ds, point))
+    try:
+        files, notes = _reading(store, lambda: write_figures(ds, out_dir, formats, dpi,
+                                                             **_resolve_at(match_point, ds, point)))
+    except OSError as exc:  # a read-only or full file system under DIR
+        where = f" {exc.filename}" if exc.filename else ""
+        raise UserError(f"--out: cannot write the figures to {out_dir}:{where} {exc.strerror or exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
     for path in files:
