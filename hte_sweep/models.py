@@ -6,6 +6,13 @@ A model defines, per direction, a chain of points of reduction (masses)
 joined by spring-damper elements. The assembler adds the tool mass to the
 tool point and returns the matrices of ``M u'' + C u' + K u = F(t) e_force``.
 
+Every coefficient of a chain has a name: the masses ``m1, m2, ...`` in the
+order of the points (each mass of a point's list counts, so model 2's tool
+point holds ``m3`` and ``m4``), the elements' stiffness and damping ``k1, c1,
+k2, c2, ...`` in element order, unless the model file names them (``name:``
+on a point or an element). :meth:`Chain.scaled` multiplies named
+coefficients by factors; a factor of 1.0 leaves every number as it is.
+
 >>> lib = builtin_library()
 >>> system = lib.system("iso10068_2012_model1", "z", tool_mass=5.0)
 >>> system.mass
@@ -13,12 +20,18 @@ array([1.2458, 5.0742])
 >>> system.stiffness
 array([[ 51000., -50000.],
        [-50000.,  50000.]])
+>>> [c.name for c in lib.chain("iso10068_2012_model2", "z").coefficients()]
+['m1', 'm2', 'm3', 'm4', 'k1', 'c1', 'k2', 'c2', 'k3', 'c3', 'k4', 'c4']
+>>> float(lib.system("iso10068_2012_model1", "z", 5.0, {"k2": 1.3}).stiffness[1, 1])
+65000.0
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -29,6 +42,8 @@ from . import yamlio
 
 DIRECTIONS = ("x", "y", "z")
 BUILTIN_FILE = "iso10068_2012.yaml"
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # a coefficient's name: safe in keys and dataset dims
+KINDS = {"mass": "kg", "stiffness": "N/m", "damping": "N s/m"}  # kind of coefficient -> units
 
 
 class ModelError(ValueError):
@@ -43,11 +58,31 @@ class Element:
     j: int
     k: float
     c: float
+    k_name: str = ""
+    c_name: str = ""
+
+
+@dataclass(frozen=True)
+class Coefficient:
+    """A named coefficient of a chain: a mass, or an element's stiffness or damping."""
+
+    name: str
+    kind: str  # "mass", "stiffness" or "damping"
+    value: float
+    where: str  # "point 3", or the element's ends: "ground-1", "1-2"
+
+    @property
+    def units(self) -> str:
+        return KINDS[self.kind]
 
 
 @dataclass(frozen=True)
 class Chain:
-    """One direction of one model: masses, elements, tool and force points (0-based)."""
+    """One direction of one model: masses, elements, tool and force points (0-based).
+
+    ``masses`` is each point's mass (the sum of its list), ``point_masses``
+    the masses as listed, ``mass_names`` their names.
+    """
 
     model: str
     direction: str
@@ -55,10 +90,51 @@ class Chain:
     elements: tuple[Element, ...]
     tool_point: int
     force_point: int
+    point_masses: tuple[tuple[float, ...], ...] = ()
+    mass_names: tuple[tuple[str, ...], ...] = ()
 
     @property
     def n_points(self) -> int:
         return len(self.masses)
+
+    def coefficients(self) -> tuple[Coefficient, ...]:
+        """Every coefficient: the masses in point order, then k and c of each element in turn."""
+        out = [Coefficient(name, "mass", value, f"point {p + 1}")
+               for p, (names, values) in enumerate(zip(self.mass_names, self.point_masses))
+               for name, value in zip(names, values)]
+        for e in self.elements:
+            where = f"ground-{e.i + 1}" if e.j < 0 else f"{e.i + 1}-{e.j + 1}"
+            out += [Coefficient(e.k_name, "stiffness", e.k, where), Coefficient(e.c_name, "damping", e.c, where)]
+        return tuple(out)
+
+    def scaled(self, scales: Mapping[str, float]) -> "Chain":
+        """This chain with the coefficients named in ``scales`` multiplied by their factors.
+
+        A point's mass is the sum of its scaled masses, added in the order of
+        the model file as when it was read, so a factor of 1.0 (or none)
+        gives the same numbers bitwise, and a factor s gives those of a model
+        file whose value is ``value * s``. ValueError for an unknown name, a
+        factor that is negative or not finite, or a mass factor of 0.
+        """
+        names = {c.name: c for c in self.coefficients()}
+        for name, factor in scales.items():
+            where = f"model {self.model!r}, direction {self.direction!r}, {name}"
+            if name not in names:
+                raise ValueError(f"{where}: no such coefficient; it has {', '.join(names)}")
+            if not math.isfinite(factor) or factor < 0 or (factor == 0 and names[name].kind == "mass"):
+                must = "positive (a mass)" if names[name].kind == "mass" else "zero or positive"
+                raise ValueError(f"{where}: a scale factor must be {must}, got {factor!r}")
+        if not scales:
+            return self
+
+        def scale(name, value):
+            return value * scales[name] if name in scales else value
+
+        point_masses = tuple(tuple(scale(n, m) for n, m in zip(names_, parts))
+                             for names_, parts in zip(self.mass_names, self.point_masses))
+        elements = tuple(replace(e, k=scale(e.k_name, e.k), c=scale(e.c_name, e.c)) for e in self.elements)
+        return replace(self, masses=np.array([sum(parts) for parts in point_masses]), elements=elements,
+                       point_masses=point_masses)
 
 
 @dataclass(frozen=True)
@@ -86,8 +162,11 @@ class System:
         return np.linalg.eigvals(a)
 
 
-def assemble(chain: Chain, tool_mass: float) -> System:
-    """Build M, C, K of ``chain`` with a rigid tool of ``tool_mass`` kg at its tool point."""
+def assemble(chain: Chain, tool_mass: float, scales: Mapping[str, float] | None = None) -> System:
+    """Build M, C, K of ``chain`` with a rigid tool of ``tool_mass`` kg at its tool point, its
+    coefficients named in ``scales`` multiplied by their factors (:meth:`Chain.scaled`)."""
+    if scales:
+        chain = chain.scaled(scales)
     n = chain.n_points
     mass = np.array(chain.masses, dtype=float)
     mass[chain.tool_point] += tool_mass
@@ -126,8 +205,9 @@ class ModelLibrary:
             )
         return dirs[direction]
 
-    def system(self, model: str, direction: str, tool_mass: float) -> System:
-        return assemble(self.chain(model, direction), tool_mass)
+    def system(self, model: str, direction: str, tool_mass: float,
+               scales: Mapping[str, float] | None = None) -> System:
+        return assemble(self.chain(model, direction), tool_mass, scales)
 
     def n_points(self, model: str) -> int:
         return max(ch.n_points for ch in self.models[model].values())
@@ -175,15 +255,30 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     points = spec["points"]
     if not isinstance(points, list) or not points:
         raise ModelError(f"{where}, points: expected a non-empty list of points")
-    masses = []
+    masses, point_masses, mass_names = [], [], []
+    names = _Names()
     for p, point in enumerate(points, start=1):
         pw = f"{where}, points[{p}].mass"
-        if not isinstance(point, dict) or set(point) != {"mass"}:
-            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}}, got {point!r}")
+        if not isinstance(point, dict) or "mass" not in point or not set(point) <= {"mass", "name"}:
+            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}} or {{mass: <kg>, name: <name>}}, "
+                             f"got {point!r}")
         parts = point["mass"] if isinstance(point["mass"], list) else [point["mass"]]
         if not parts:
             raise ModelError(f"{pw}: empty list")
-        masses.append(sum(_number(m, pw, positive=True) for m in parts))
+        values = tuple(_number(m, pw, positive=True) for m in parts)
+        given = point.get("name")
+        if given is not None and not isinstance(point["mass"], list):
+            given = [given]
+        if given is not None and (not isinstance(given, list) or len(given) != len(values)):
+            raise ModelError(f"{where}, points[{p}].name: expected one name per mass ({len(values)}), got "
+                             f"{point['name']!r}")
+        owners = [f"points[{p}].mass"] if len(values) == 1 else [f"points[{p}].mass[{q}]"
+                                                                  for q in range(1, len(values) + 1)]
+        mass_names.append(tuple(names.take(f"m{names.masses + 1}", None if given is None else given[q],
+                                           f"{where}, points[{p}].name", owners[q], mass=True)
+                                for q in range(len(values))))
+        point_masses.append(values)
+        masses.append(sum(values))
     n = len(masses)
     elements_spec = spec["elements"]
     if not isinstance(elements_spec, list) or not elements_spec:
@@ -191,8 +286,9 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     elements = []
     for e, el in enumerate(elements_spec, start=1):
         ew = f"{where}, elements[{e}]"
-        if not isinstance(el, dict) or set(el) != {"between", "k", "c"}:
-            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}}, got {el!r}")
+        if not isinstance(el, dict) or not {"between", "k", "c"} <= set(el) <= {"between", "k", "c", "name"}:
+            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}} and optionally "
+                             f"name: {{k: <name>, c: <name>}}, got {el!r}")
         between = el["between"]
         if not isinstance(between, list) or len(between) != 2:
             raise ModelError(f"{ew}.between: expected two points, got {between!r}")
@@ -204,7 +300,12 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
             a, b = b, a
         k = _number(el["k"], f"{ew}.k", positive=False)
         c = _number(el["c"], f"{ew}.c", positive=False)
-        elements.append(Element(a, b, k, c))
+        given = el.get("name", {})
+        if not isinstance(given, dict) or not set(given) <= {"k", "c"}:
+            raise ModelError(f"{ew}.name: expected {{k: <name>, c: <name>}} (either may be left out), got {given!r}")
+        k_name = names.take(f"k{e}", given.get("k"), f"{ew}.name.k", f"elements[{e}].k")
+        c_name = names.take(f"c{e}", given.get("c"), f"{ew}.name.c", f"elements[{e}].c")
+        elements.append(Element(a, b, k, c, k_name, c_name))
     tool = _point_index(spec["tool_point"], n, f"{where}, tool_point", allow_ground=False)
     force = _point_index(spec["force_point"], n, f"{where}, force_point", allow_ground=False)
     # Every point must reach ground through elements that carry k or c;
@@ -222,7 +323,27 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     floating = [p + 1 for p in range(n) if p not in grounded]
     if floating:
         raise ModelError(f"{where}, elements: point {floating[0]} has no path to ground")
-    return Chain(model, direction, np.array(masses), tuple(elements), tool, force)
+    return Chain(model, direction, np.array(masses), tuple(elements), tool, force, tuple(point_masses),
+                 tuple(mass_names))
+
+
+class _Names:
+    """The coefficient names of one chain as they are read: by position, unless given."""
+
+    def __init__(self):
+        self.taken: dict[str, str] = {}  # name -> the field that gave it, or the coefficient it is the default of
+        self.masses = 0
+
+    def take(self, default: str, given, field: str, owner: str, mass: bool = False) -> str:
+        """The name of the coefficient ``owner`` (e.g. ``elements[2].k``): ``given``, or else ``default``."""
+        self.masses += mass
+        if given is not None and (not isinstance(given, str) or not NAME_PATTERN.fullmatch(given)):
+            raise ModelError(f"{field}: a name is a letter followed by letters, digits or _, got {given!r}")
+        name = default if given is None else given
+        if name in self.taken:
+            raise ModelError(f"{field}: two coefficients named {name!r}: {self.taken[name]} and {owner}")
+        self.taken[name] = owner
+        return name
 
 
 def parse_library(data, source: str = "<data>") -> ModelLibrary:

@@ -110,3 +110,86 @@ def test_model_file_reads_yaml_1_2_numbers_and_refuses_repeated_keys(tmp_path):
     path.write_text("models:\n  a: {}\n  a: {}\n")
     with pytest.raises(ModelError, match="key 'a' given twice"):
         load_model_file(path)
+
+
+# --- coefficient names ---------------------------------------------------------------
+
+
+def test_coefficient_names_follow_the_article(lib):
+    # docs/physics.md, section 1.3: model 2's tool point carries m3 and m4; elements k1, c1 ... k4, c4.
+    names = [c.name for c in lib.chain(MODEL2, "y").coefficients()]
+    assert names == ["m1", "m2", "m3", "m4", "k1", "c1", "k2", "c2", "k3", "c3", "k4", "c4"]
+    values = {c.name: c.value for c in lib.chain(MODEL2, "y").coefficients()}
+    assert (values["m3"], values["m4"], values["k3"], values["c4"]) == (0.0060, 0.0028, 4907.0, 14.3)
+    assert [c.name for c in lib.chain(MODEL1, "x").coefficients()] == ["m1", "m2", "k1", "c1", "k2", "c2"]
+    kinds = {c.name: (c.kind, c.units, c.where) for c in lib.chain(MODEL1, "z").coefficients()}
+    assert kinds["m2"] == ("mass", "kg", "point 2") and kinds["c1"] == ("damping", "N s/m", "ground-1")
+    assert kinds["k2"] == ("stiffness", "N/m", "1-2")
+
+
+def test_a_model_file_may_name_its_coefficients(tmp_path):
+    data = _one_chain(points=[{"mass": 1.0, "name": "palm"}, {"mass": [0.5, 0.25], "name": ["m_a", "m_b"]}],
+                      elements=[{"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "k_arm"}},
+                                {"between": [1, 2], "k": 5, "c": 0.5, "name": {"k": "kw", "c": "cw"}}])
+    chain = parse_library(data).chain("mine", "z")
+    assert [c.name for c in chain.coefficients()] == ["palm", "m_a", "m_b", "k_arm", "c1", "kw", "cw"]
+    np.testing.assert_array_equal(chain.masses, [1.0, 0.75])
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"points": [{"mass": 1.0, "name": "m2"}, {"mass": 0.5}]},
+     "points[2].name: two coefficients named 'm2': points[1].mass and points[2].mass"),
+    ({"points": [{"mass": 1.0, "name": "1x"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
+    ({"points": [{"mass": 1.0}, {"mass": [0.5, 0.1], "name": ["a"]}]}, "points[2].name: expected one name per mass"),
+    ({"points": [{"mass": 1.0, "name": "m:1"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
+    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "c2"}},
+                   {"between": [1, 2], "k": 5, "c": 0.5}]},
+     "elements[2].name.c: two coefficients named 'c2': elements[1].k and elements[2].c"),
+    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1, "name": "k"},
+                   {"between": [1, 2], "k": 5, "c": 0.5}]}, "elements[1].name: expected {k: <name>, c: <name>}"),
+])
+def test_bad_coefficient_names_are_refused(change, message):
+    with pytest.raises(ModelError) as err:
+        parse_library(_one_chain(**change))
+    assert "model 'mine', direction 'z'" in str(err.value) and message in str(err.value)
+
+
+def test_scaled_chain_scales_named_coefficients_only(lib):
+    base = lib.system(MODEL2, "z", 5.0)
+    same = lib.system(MODEL2, "z", 5.0, {"k2": 1.0, "m4": 1.0})
+    for a, b in ((base.mass, same.mass), (base.stiffness, same.stiffness), (base.damping, same.damping)):
+        assert a.tobytes() == b.tobytes()
+    s = lib.system(MODEL2, "z", 5.0, {"m4": 2.0, "c3": 0.0, "k1": 1.5})
+    np.testing.assert_array_equal(s.mass, [1.1252, 0.0769, 0.0200 + 0.0100 * 2.0 + 5.0])
+    assert s.damping[0, 2] == 0.0 and s.damping[0, 0] == 111.5 + 39.3
+    assert s.stiffness[0, 0] == 1000 * 1.5 + 12000 + 43635
+    assert [e.c for e in s.elements] == [111.5, 39.3, 0.0, 121.0]
+
+
+@pytest.mark.parametrize("scales, message", [
+    ({"m5": 1.1}, "m5: no such coefficient"),
+    ({"m1": 0.0}, "m1: a scale factor must be positive (a mass)"),
+    ({"k1": -0.5}, "k1: a scale factor must be zero or positive"),
+    ({"c1": float("inf")}, "c1: a scale factor must be zero or positive"),
+])
+def test_bad_scale_factors_are_refused(lib, scales, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        lib.system(MODEL2, "z", 5.0, scales)
+
+
+def test_models_command_lists_coefficients_per_direction():
+    from click.testing import CliRunner
+
+    from hte_sweep.cli import main
+
+    result = CliRunner().invoke(main, ["models", MODEL2])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert lines[0].startswith(f"{MODEL2}: ")
+    assert lines[1].split() == ["coefficient", "kind", "where", "units", "x", "y", "z"]
+    assert lines[5].split() == ["m4", "mass", "point", "3", "kg", "0.01", "0.0028", "0.01"]
+    assert lines[12].split() == ["k4", "stiffness", "2-3", "N/m", "8000", "17943", "174542"]
+    csv_text = CliRunner().invoke(main, ["models", "--format", "csv"]).output
+    assert f"{MODEL1},z,k2,stiffness,1-2,50000.0,N/m" in csv_text.splitlines()
+    bad = CliRunner().invoke(main, ["models", "model3"])
+    assert bad.exit_code == 2 and bad.stderr.startswith("error: MODEL: unknown model 'model3'")
