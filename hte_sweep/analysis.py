@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from .cases import GRID_DIMS, NUMERIC_DIMS
+from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
 from .dataset import COORD_ATTRS
 from .variables import STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK
 
@@ -34,6 +34,17 @@ RELATIVE_TOLERANCE = 5e-3
 ABSOLUTE_TOLERANCE = 1e-12
 
 UNITS = {dim: COORD_ATTRS[dim]["units"] for dim in NUMERIC_DIMS}
+
+
+def units(dim: str) -> str:
+    """The units of a numeric grid dim ("" for a scale factor)."""
+    return UNITS.get(dim, "")
+
+
+def point_dims(ds) -> tuple[str, ...]:
+    """The dims of a grid point: frequency, amplitude, tool_mass and the scale dims of ``ds``
+    (a sensitivity study's samples are not grid points)."""
+    return NUMERIC_DIMS + tuple(d for d in grid_dims_of(ds)[len(GRID_DIMS):] if d != SAMPLE_DIM)
 
 
 def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
@@ -148,10 +159,10 @@ def format_values(values, units: str = "", limit: int = 8) -> str:
 def point_label(point: dict[str, float]) -> str:
     """A grid point for a message.
 
-    >>> point_label({"frequency": 30.0, "amplitude": 200.0})
-    'frequency = 30 Hz, amplitude = 200 N'
+    >>> point_label({"frequency": 30.0, "amplitude": 200.0, "scale_k2": 1.3})
+    'frequency = 30 Hz, amplitude = 200 N, scale_k2 = 1.3'
     """
-    return ", ".join(f"{dim} = {value:g} {UNITS[dim]}" for dim, value in point.items())
+    return ", ".join(f"{dim} = {value:g} {units(dim)}".rstrip() for dim, value in point.items())
 
 
 def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
@@ -171,12 +182,13 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     tolerance = RELATIVE_TOLERANCE * max(abs(value), abs(coords[nearest])) + ABSOLUTE_TOLERANCE
     if abs(coords[nearest] - value) > tolerance:
         raise ValueError(f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
-                         f"available: {format_values(coords, UNITS[dim])}")
+                         f"available: {format_values(coords, units(dim))}")
     return float(coords[nearest])
 
 
-def match_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, float]:
-    """Exact coordinates of the values ``at``, each matched by :func:`match_coordinate`.
+def match_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
+    """Exact coordinates of the values ``at`` along ``dims`` (default :func:`point_dims`), each matched
+    by :func:`match_coordinate`.
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
@@ -187,14 +199,16 @@ def match_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, flo
     ...
     ValueError: mass: not a grid dimension here; use frequency, amplitude, tool_mass
     """
+    dims = point_dims(ds) if dims is None else dims
     for key in at:
         if key not in dims:
             raise ValueError(f"{key}: not a grid dimension here; use {', '.join(dims)}")
     return {key: match_coordinate(ds, key, value) for key, value in at.items()}
 
 
-def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, float]:
-    """Exact coordinates of one grid point along ``dims``, from values ``at`` and defaults.
+def grid_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
+    """Exact coordinates of one grid point along ``dims`` (default :func:`point_dims`: frequency,
+    amplitude, tool_mass and any scale dims), from values ``at`` and defaults.
 
     A dim not in ``at`` defaults to its only value; if it has several, a
     ValueError lists them. Values are matched by :func:`match_coordinate`.
@@ -208,6 +222,7 @@ def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, floa
     ...
     ValueError: several grid points; choose frequency from 10, 30 Hz (e.g. frequency=10)
     """
+    dims = point_dims(ds) if dims is None else dims
     matched = match_point(ds, dims, **at)
     point, open_dims = {}, []
     for dim in dims:
@@ -218,14 +233,15 @@ def grid_point(ds: xr.Dataset, dims=NUMERIC_DIMS, **at: float) -> dict[str, floa
         else:
             open_dims.append(dim)
     if open_dims:
-        choices = " and ".join(f"{d} from {format_values(ds.indexes[d], UNITS[d])}" for d in open_dims)
+        choices = " and ".join(f"{d} from {format_values(ds.indexes[d], units(d))}" for d in open_dims)
         example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
         raise ValueError(f"several grid points; choose {choices} (e.g. {example})")
     return point
 
 
 def select_point(ds, **at: float):
-    """``ds`` (a Dataset or DataArray) at one (frequency, amplitude, tool_mass), as in :func:`grid_point`.
+    """``ds`` (a Dataset or DataArray) at one (frequency, amplitude, tool_mass and scale factors), as in
+    :func:`grid_point`.
 
     The grid dims become scalar coordinates; nothing is loaded.
 
@@ -246,10 +262,11 @@ def cases_with_status(ds: xr.Dataset, code: int) -> pd.DataFrame:
     >>> cases_with_status(ds, STATUS_NOT_COMPUTED).to_dict("records")
     [{'model': 'iso10068_2012_model2', 'direction': 'z', 'forcing': 'sine', 'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}]
     """
-    status = ds["status"].transpose(*GRID_DIMS)
+    dims = grid_dims_of(ds)
+    status = ds["status"].transpose(*dims)
     flat = np.flatnonzero(np.asarray((status == code).values))
     index = np.unravel_index(flat, status.shape)
-    return pd.DataFrame({dim: ds.indexes[dim].to_numpy()[i] for dim, i in zip(GRID_DIMS, index)})
+    return pd.DataFrame({dim: ds.indexes[dim].to_numpy()[i] for dim, i in zip(dims, index)})
 
 
 def missing_cases(ds: xr.Dataset) -> pd.DataFrame:
@@ -269,7 +286,8 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     >>> describe_cases(ds, missing_cases(ds))
     'iso10068_2012_model1 y at 30 Hz/200 N/5 kg; iso10068_2012_model2 y, z at all 2 grid points'
     """
-    n_grid = int(np.prod([ds.sizes[d] for d in NUMERIC_DIMS]))
+    point = NUMERIC_DIMS + grid_dims_of(ds)[len(GRID_DIMS):]
+    n_grid = int(np.prod([ds.sizes[d] for d in point]))
     by = ["model", "direction"] + (["forcing"] if ds.sizes.get("forcing", 1) > 1 else [])
     whole, parts = {}, []
     listed = 0
@@ -281,7 +299,9 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
         if listed >= limit:
             parts.append(f"{model} {direction} at {len(group)} grid points")
             continue
-        points = [f"{r.frequency:g} Hz/{r.amplitude:g} N/{r.tool_mass:g} kg" for r in group.itertuples()]
+        scales = point[len(NUMERIC_DIMS):]
+        points = [f"{r['frequency']:g} Hz/{r['amplitude']:g} N/{r['tool_mass']:g} kg"
+                  + "".join(f"/{d} {r[d]:g}" for d in scales) for _, r in group.iterrows()]
         shown = points[:limit - listed]
         listed += len(shown)
         more = f" and {len(points) - len(shown)} more" if len(points) > len(shown) else ""
@@ -300,7 +320,7 @@ def status_notes(ds: xr.Dataset) -> list[str]:
     >>> status_notes(ds)
     ['1 of 4 cases not computed yet (status -1; an interrupted run?): iso10068_2012_model2 z']
     """
-    n_cases = int(np.prod([ds.sizes[d] for d in GRID_DIMS]))
+    n_cases = int(np.prod([ds.sizes[d] for d in grid_dims_of(ds)]))
     notes = []
     for code, what in ((STATUS_NOT_COMPUTED, "not computed yet (status -1; an interrupted run?)"),
                        (STATUS_NONFINITE, "non-finite (status 1; unstable model or step)")):

@@ -15,7 +15,8 @@ from .models import DIRECTIONS
 
 def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
              tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
-             model_files=(), forcing=None, steady_state: str = "auto", threads: int | None = None) -> xr.Dataset:
+             model_files=(), forcing=None, steady_state: str = "auto", parameters=None,
+             threads: int | None = None) -> xr.Dataset:
     """Energies of every combination of the grid arguments, as a labelled dataset.
 
     Each grid argument takes a scalar or a list; the result is their full
@@ -26,17 +27,26 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     case is driven by F0 sin(2 pi f t), the waveform "sine". With
     ``steady_state="auto"`` a case stops stepping once it is periodic and
     its remaining whole periods are added (README, "Periodic steady state");
-    "off" steps through the whole duration. Runs in this process on
-    ``threads`` threads (default: all cores).
+    "off" steps through the whole duration. ``parameters`` maps keys
+    ``COEF``, ``MODEL:COEF`` or ``MODEL:DIRECTION:COEF`` (coefficient names as
+    ``hte-sweep models`` lists them) to scale factors, a number or a list;
+    each key becomes a dim ``scale_<key>`` (``:`` written ``__``) after
+    ``tool_mass``, 1.0 being the model's own value (README, "Coefficient
+    scales and sensitivity"). Runs in this process on ``threads`` threads
+    (default: all cores).
 
     >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0,
     ...               integrator="harmonic")
     >>> ds.energy.sel(kind="dissipation").item() > 0
     True
+    >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
+    ...               parameters={"k2": [1.0, 1.3]})
+    >>> ds.energy.dims[-2:], ds.scale_k2.attrs["unscaled_value"]
+    (('scale_k2', 'kind'), 50000.0)
     """
     spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
                        integrator=integrator, dt=dt, model_files=model_files, forcing=forcing,
-                       single_forcing=True, steady_state=steady_state)
+                       single_forcing=True, steady_state=steady_state, parameters=parameters)
     results = compute(spec, threads=threads)
     attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt),
                           steady_state=spec.steady_state)

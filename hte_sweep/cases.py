@@ -3,7 +3,11 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 A :class:`Grid` holds one axis per grid dimension; its cases are the full
-Cartesian product in C order over :data:`GRID_DIMS`.
+Cartesian product in C order over its :attr:`~Grid.dims`: the fixed
+:data:`GRID_DIMS`, then its scale dims (:class:`ScaleAxis`), whose
+coordinates multiply named model coefficients. Code that needs a grid's
+dims asks the grid (or, for a dataset, :func:`grid_dims_of`); the positions
+of the fixed dims, such as the amplitude axis, are the same in every grid.
 
 >>> grid = Grid(models=("iso10068_2012_model1",), directions=("x", "z"),
 ...             frequency=[30.0], amplitude=[100.0, 200.0], tool_mass=[5.0])
@@ -12,6 +16,18 @@ Cartesian product in C order over :data:`GRID_DIMS`.
 >>> cases = grid.cases()
 >>> cases.direction.tolist(), cases.amplitude.tolist(), cases.forcing[0].name
 (['x', 'x', 'z', 'z'], [100.0, 200.0, 100.0, 200.0], 'sine')
+
+With a scale dim (the config key ``parameters``, resolved against the
+models by :func:`hte_sweep.study.build`):
+
+>>> k2 = ScaleAxis.cartesian("iso10068_2012_model1:z:k2", [1.0, 1.3],
+...                          (Target("iso10068_2012_model1", "z", "k2", "stiffness", 50000.0),))
+>>> grid = Grid(("iso10068_2012_model1",), ("x", "z"), [30.0], [200.0], [5.0], scales=(k2,))
+>>> grid.dims[-1], grid.shape
+('scale_iso10068_2012_model1__z__k2', (1, 2, 1, 1, 1, 1, 2))
+>>> cases = grid.cases()
+>>> [grid.case_scales(m, d, row) for m, d, row in zip(cases.model, cases.direction, cases.scales)]
+[(), (), (('k2', 1.0),), (('k2', 1.3),)]
 """
 
 from __future__ import annotations
@@ -23,9 +39,80 @@ import numpy as np
 
 from .forcing import SINE, Forcing
 
-GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
+GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")  # first in every grid
 NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
 LABEL_DIMS = ("model", "direction", "forcing")
+SCALE_PREFIX = "scale_"
+SAMPLE_DIM = "sample"  # the scale dim of a sensitivity study: one coordinate per sample
+PARAMETER_DIM = "parameter"  # the parameters of the sample dim (not a grid dim)
+
+
+def scale_dim(key: str) -> str:
+    """The dataset dim of a ``parameters`` key: ``scale_`` and the key, each ``:`` written ``__``.
+
+    >>> scale_dim("k2"), scale_dim("iso10068_2012_model1:z:k2")
+    ('scale_k2', 'scale_iso10068_2012_model1__z__k2')
+    """
+    return SCALE_PREFIX + key.replace(":", "__")
+
+
+def is_scale_dim(dim) -> bool:
+    return isinstance(dim, str) and (dim.startswith(SCALE_PREFIX) or dim == SAMPLE_DIM)
+
+
+def grid_dims_of(ds) -> tuple[str, ...]:
+    """The grid dims of a results dataset (or of a variable): :data:`GRID_DIMS`, then its scale dims,
+    in the order of its ``status`` variable where it has one."""
+    dims = ds["status"].dims if hasattr(ds, "data_vars") and "status" in ds.data_vars else ds.dims
+    return GRID_DIMS + tuple(d for d in dims if is_scale_dim(d))
+
+
+@dataclass(frozen=True)
+class Target:
+    """A coefficient that a scale key multiplies: model, direction, coefficient name, its kind and value."""
+
+    model: str
+    direction: str
+    coefficient: str
+    kind: str  # "mass", "stiffness" or "damping"
+    value: float
+
+    def label(self) -> str:
+        return f"{self.model}:{self.direction}:{self.coefficient}"
+
+
+@dataclass(frozen=True)
+class ScaleAxis:
+    """A grid dimension whose coordinates scale model coefficients.
+
+    Column q of ``factors`` (one row per coordinate) multiplies every
+    coefficient of ``targets[q]``, those that ``keys[q]`` names. An axis of
+    the config key ``parameters`` has one key, and its factors are its
+    coordinates; the sample axis of a sensitivity study (dim ``sample``)
+    has a column per parameter and the sample numbers 0, 1, ... as its
+    coordinates.
+    """
+
+    dim: str
+    keys: tuple[str, ...]
+    factors: np.ndarray  # (coordinates, keys)
+    targets: tuple[tuple[Target, ...], ...]  # per key
+
+    @classmethod
+    def cartesian(cls, key: str, values, targets) -> "ScaleAxis":
+        values = np.asarray(values, dtype=float).reshape(-1, 1)
+        return cls(scale_dim(key), (key,), values, (tuple(targets),))
+
+    @classmethod
+    def samples(cls, keys, factors, targets) -> "ScaleAxis":
+        return cls(SAMPLE_DIM, tuple(keys), np.asarray(factors, dtype=float), tuple(tuple(t) for t in targets))
+
+    @property
+    def coordinate(self) -> np.ndarray:
+        return np.arange(len(self.factors)) if self.dim == SAMPLE_DIM else self.factors[:, 0]
+
+    def __len__(self) -> int:
+        return len(self.factors)
 
 
 def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
@@ -65,8 +152,9 @@ class Grid:
     amplitude: np.ndarray
     tool_mass: np.ndarray
     forcings: tuple[Forcing, ...]
+    scales: tuple[ScaleAxis, ...]
 
-    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,)):
+    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=()):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
         object.__setattr__(self, "frequency", _axis("frequency", frequency))
@@ -75,6 +163,24 @@ class Grid:
         forcings = tuple(forcings)
         _labels("forcing", [f.name for f in forcings])
         object.__setattr__(self, "forcings", forcings)
+        scales = tuple(scales)
+        if scales:
+            _labels("scale dims", [a.dim for a in scales])
+        object.__setattr__(self, "scales", scales)
+        # Per (model, direction): the columns of a case's scale row that apply, and the coefficients they scale.
+        applying: dict[tuple[str, str], list[tuple[int, str]]] = {}
+        column = 0
+        for axis in scales:
+            for targets in axis.targets:
+                for t in targets:
+                    applying.setdefault((t.model, t.direction), []).append((column, t.coefficient))
+                column += 1
+        object.__setattr__(self, "_applying", {k: sorted(v, key=lambda cv: cv[1]) for k, v in applying.items()})
+
+    @property
+    def dims(self) -> tuple[str, ...]:
+        """The grid dims: :data:`GRID_DIMS`, then the scale dims."""
+        return GRID_DIMS + tuple(a.dim for a in self.scales)
 
     @property
     def axes(self) -> dict[str, np.ndarray]:
@@ -86,7 +192,27 @@ class Grid:
             "frequency": self.frequency,
             "amplitude": self.amplitude,
             "tool_mass": self.tool_mass,
+            **{a.dim: a.coordinate for a in self.scales},
         }
+
+    @property
+    def scale_keys(self) -> tuple[str, ...]:
+        """The key of every column of a case's scale row."""
+        return tuple(k for a in self.scales for k in a.keys)
+
+    def scaled_dims(self, model: str, direction: str) -> tuple[int, ...]:
+        """Positions in :attr:`dims` of the scale dims that change the chain of (model, direction)."""
+        out, column = [], 0
+        columns = {c for c, _ in self._applying.get((model, direction), ())}
+        for n, axis in enumerate(self.scales):
+            if columns & set(range(column, column + len(axis.keys))):
+                out.append(len(GRID_DIMS) + n)
+            column += len(axis.keys)
+        return tuple(out)
+
+    def case_scales(self, model: str, direction: str, row) -> tuple[tuple[str, float], ...]:
+        """(coefficient, factor) pairs that a case's scale ``row`` applies to its chain, by name."""
+        return tuple((name, float(row[c])) for c, name in self._applying.get((model, direction), ()))
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -103,13 +229,17 @@ class Grid:
         axes = self.axes
         axes["forcing"] = np.empty(len(self.forcings), dtype=object)
         axes["forcing"][:] = self.forcings
-        return Cases(*(axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)))
+        fixed = [axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)]
+        rows = [axis.factors[sub[len(GRID_DIMS) + n]] for n, axis in enumerate(self.scales)]
+        scales = np.hstack(rows) if rows else np.empty((len(flat), 0))
+        return Cases(*fixed, scales=scales)
 
 
 @dataclass(frozen=True)
 class Cases:
     """One entry per case: model and direction names, the forcing (a :class:`~hte_sweep.forcing.Forcing`),
-    frequency [Hz], amplitude [N], tool mass [kg]."""
+    frequency [Hz], amplitude [N], tool mass [kg], and its row of scale factors (one column per key
+    of the grid's scale dims; :meth:`Grid.case_scales` says which apply to the case's chain)."""
 
     model: np.ndarray
     direction: np.ndarray
@@ -117,9 +247,14 @@ class Cases:
     frequency: np.ndarray
     amplitude: np.ndarray
     tool_mass: np.ndarray
+    scales: np.ndarray = None  # (cases, keys)
+
+    def __post_init__(self):
+        if self.scales is None:
+            object.__setattr__(self, "scales", np.empty((len(self.frequency), 0)))
 
     def __len__(self) -> int:
         return len(self.frequency)
 
     def take(self, index) -> "Cases":
-        return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS))
+        return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS), scales=self.scales[index])

@@ -5,7 +5,7 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
 ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
 ``integrator``, ``dt``, ``check_stability``, ``forcing``, ``steady_state``,
-``output``, ``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
+``parameters``, ``sensitivity``, ``output``, ``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
 their values; what the values mean is checked where ``simulate()`` checks
 it too, by :func:`hte_sweep.study.build`. Every problem is raised as one
 ``ValueError("<key>: <what is wrong>")`` before anything runs or is
@@ -159,6 +159,8 @@ class Config(_Strict):
     check_stability: Any = True
     forcing: Any = None
     steady_state: Any = "auto"
+    parameters: dict[str, Axis] = {}
+    sensitivity: Any = None
     output: Annotated[str, Field(min_length=1)] | None = None
     cluster: Cluster = Cluster()
     batch_size: Count = DEFAULT_BATCH_SIZE
@@ -234,11 +236,13 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
+    parameters = {key: _axis_values(axis) for key, axis in config.parameters.items()}
     spec = study.build(config.models, config.directions,
                        *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
                        duration=config.duration, integrator=config.integrator, dt=config.dt,
                        check_stability=config.check_stability, forcing=config.forcing, base=base,
-                       steady_state=config.steady_state if steady_state is None else steady_state, library=lib)
+                       steady_state=config.steady_state if steady_state is None else steady_state, library=lib,
+                       parameters=parameters)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
@@ -250,6 +254,9 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         "forcing": {w.name: w.definition() for w in grid.forcings}, "steady_state": spec.steady_state,
         "hte_sweep_version": __version__,
     }
+    if grid.scales:  # a config without them hashes as before
+        material["scales"] = [{"dim": a.dim, "keys": list(a.keys), "factors": a.factors.tolist(),
+                               "targets": [[t.label() for t in ts] for ts in a.targets]} for a in grid.scales]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
     return Sweep(config, text, name, spec, output, digest)
 
@@ -289,6 +296,9 @@ def _first_error(exc: ValidationError) -> str:
     if loc and loc[0] in NUMERIC_DIMS and len(loc) > 1:
         parent = FORMS.get(loc[1]) if len(loc) == 3 else None
         loc = (loc[0],) + loc[2:]  # drop the form tag (number, list, range, third_octave)
+    elif loc and loc[0] == "parameters" and len(loc) > 2:
+        parent = FORMS.get(loc[2]) if len(loc) == 4 else None
+        loc = loc[:2] + loc[3:]
     key = ""
     for part in loc:
         key += f"[{part}]" if isinstance(part, int) else (f".{part}" if key else str(part))

@@ -16,7 +16,8 @@ from datetime import datetime, timezone
 import numpy as np
 import xarray as xr
 
-from .cases import GRID_DIMS, Grid
+from .cases import PARAMETER_DIM, SAMPLE_DIM, Grid, ScaleAxis
+from .models import KINDS as KINDS_UNITS
 from .variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 
 COORD_ATTRS = {
@@ -40,7 +41,57 @@ def _coords(grid: Grid, n_point: int) -> dict:
     values["direction"] = np.array(grid.directions, dtype=object)
     values["kind"] = np.array(KINDS, dtype=object)
     values["point"] = np.arange(1, n_point + 1)
-    return {d: (d, v, COORD_ATTRS[d]) for d, v in values.items()}
+    attrs = {**COORD_ATTRS, **{a.dim: scale_attrs(a) for a in grid.scales}}
+    coords = {d: (d, v, attrs[d]) for d, v in values.items()}
+    for axis in grid.scales:
+        if axis.dim == SAMPLE_DIM:
+            coords.update(sample_coords(axis))
+    return coords
+
+
+def _targets_text(targets) -> str:
+    return ", ".join(t.label() for t in targets)
+
+
+def _unscaled(targets) -> tuple[float, str] | None:
+    """(value, units) of the coefficients ``targets`` where they are one value, else None."""
+    values = {t.value for t in targets}
+    return (targets[0].value, KINDS_UNITS[targets[0].kind]) if len(values) == 1 else None
+
+
+def scale_attrs(axis: ScaleAxis) -> dict:
+    """The attributes of a scale dim's coordinate: what it scales and, where that is one value, the
+    unscaled value."""
+    if axis.dim == SAMPLE_DIM:
+        return {"long_name": "sample of the sensitivity study",
+                "description": "the scale factors of sample s are sample_scale[s, :], one per parameter"}
+    (key,), (targets,) = axis.keys, axis.targets
+    attrs = {"units": "1", "long_name": f"scale factor of {key}", "key": key,
+             "coefficients": _targets_text(targets),
+             "description": "1.0 is the model's own value; the factor multiplies every coefficient listed"}
+    unscaled = _unscaled(targets)
+    if unscaled is not None:
+        attrs["unscaled_value"], attrs["unscaled_units"] = unscaled
+    return attrs
+
+
+def sample_coords(axis: ScaleAxis) -> dict:
+    """The coordinates of a sample dim: ``parameter`` (the keys), the sample matrix ``sample_scale``
+    (sample, parameter), and per parameter the coefficients it scales and their unscaled value (NaN
+    where they differ)."""
+    unscaled = [_unscaled(t) for t in axis.targets]
+    return {
+        PARAMETER_DIM: (PARAMETER_DIM, np.array(axis.keys, dtype=object),
+                        {"long_name": "parameter of the sensitivity study (a scale key)"}),
+        "sample_scale": ((SAMPLE_DIM, PARAMETER_DIM), axis.factors,
+                         {"units": "1", "long_name": "scale factor of each parameter in each sample",
+                          "description": "rows in the order of SALib.sample.sobol.sample; "
+                                         "SALib.analyze.sobol.analyze needs the results in this order"}),
+        "parameter_coefficients": (PARAMETER_DIM, np.array([_targets_text(t) for t in axis.targets], dtype=object),
+                                   {"long_name": "the coefficients that the parameter scales"}),
+        "parameter_unscaled_value": (PARAMETER_DIM, np.array([u[0] if u else np.nan for u in unscaled]),
+                                     {"long_name": "unscaled value of the coefficients (NaN where they differ)"}),
+    }
 
 
 def forcing_components(grid: Grid) -> str:
@@ -72,7 +123,7 @@ def to_dataset(grid: Grid, results: dict[str, np.ndarray], attrs: dict) -> xr.Da
     data_vars = {}
     for name, var in VARIABLES.items():
         arr = np.asarray(results[name], dtype=var.dtype)
-        data_vars[name] = (GRID_DIMS + var.dims, arr.reshape(grid.shape + arr.shape[1:]), var.attrs())
+        data_vars[name] = (grid.dims + var.dims, arr.reshape(grid.shape + arr.shape[1:]), var.attrs())
     return xr.Dataset(data_vars, coords=_coords(grid, n_point), attrs=attrs)
 
 
@@ -83,7 +134,7 @@ def template(grid: Grid, n_point: int, attrs: dict, chunks: dict | None = None) 
     sizes = extra_sizes(n_point)
     data_vars = {}
     for name, var in VARIABLES.items():
-        dims = GRID_DIMS + var.dims
+        dims = grid.dims + var.dims
         shape = grid.shape + tuple(sizes[d] for d in var.dims)
         if chunks is None:
             arr = np.full(shape, var.fill_value, dtype=var.dtype)

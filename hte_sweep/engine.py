@@ -43,13 +43,15 @@ class CaseBlock:
 
 
 def systems_of(study: Study, cases: Cases) -> list[System]:
-    """The assembled system of every case, each distinct (model, direction, tool mass) built once."""
+    """The assembled system of every case, each distinct (model, direction, tool mass, scale factors
+    that apply to the chain) built once."""
     built: dict[tuple, System] = {}
     out = []
-    for model, direction, tool_mass in zip(cases.model, cases.direction, cases.tool_mass):
-        key = (model, direction, float(tool_mass))
+    grid = study.grid
+    for model, direction, tool_mass, row in zip(cases.model, cases.direction, cases.tool_mass, cases.scales):
+        key = (model, direction, float(tool_mass), grid.case_scales(model, direction, row))
         if key not in built:
-            built[key] = study.library.system(*key)
+            built[key] = study.library.system(model, direction, key[2], dict(key[3]))
         out.append(built[key])
     return out
 

@@ -37,6 +37,7 @@ else linear. Cases not computed leave gaps (lines) or "n/a" (bars).
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, LogLocator, ScalarFormatter
 
 from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
-                       match_point, model_pairs, point_label, status_notes)
+                       match_point, model_pairs, point_dims, point_label, status_notes)
+from .cases import SCALE_PREFIX
 from .measures import ACTION_VALUE, LIMIT_VALUE, MEASURES
 from .models import DIRECTIONS
 from .variables import KINDS, STATUS_NOT_COMPUTED
@@ -99,14 +101,20 @@ def _has_data(values) -> bool:
     return bool(np.isfinite(np.asarray(values, dtype=float)).any())
 
 
+def _scale_key(dim: str) -> str:
+    return dim[len(SCALE_PREFIX):].replace("__", ":")
+
+
 def _point_text(point: dict[str, float]) -> str:
     symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
-    return ", ".join(f"{symbols[d]} = {v:g} {UNITS[d]}" for d, v in point.items())
+    return ", ".join(f"{symbols[d]} = {v:g} {UNITS[d]}" if d in symbols else f"{_scale_key(d)} $\\times$ {v:g}"
+                     for d, v in point.items())
 
 
 def _point_tag(point: dict[str, float]) -> str:
     letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
-    return "_".join(f"{letters[d]}{v:g}{UNITS[d]}" for d, v in point.items())
+    return "_".join(f"{letters[d]}{v:g}{UNITS[d]}" if d in letters else f"{d[len(SCALE_PREFIX):]}x{v:g}"
+                    for d, v in point.items())
 
 
 def _bars(ax, positions, values, width, **style):
@@ -447,9 +455,9 @@ def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], lis
     """Write every figure of ``ds`` to ``out_dir``; returns (files written, notes).
 
     ``at`` picks the grid point of the bar figures (frequency, amplitude,
-    tool_mass; a dim with one value needs none) and the slices of the
-    figures versus frequency (amplitude, tool_mass; default: each
-    combination). Notes say what was skipped and which cases are missing.
+    tool_mass and any scale dims; a dim with one value needs none) and the
+    slices of the figures versus frequency (amplitude, tool_mass, scale
+    dims; default: each combination). Notes say what was skipped and which cases are missing.
     Only the slice of a figure is read from a lazy dataset.
     """
     out_dir = Path(out_dir)
@@ -475,10 +483,9 @@ def write_figures(ds: xr.Dataset, out_dir, **at: float) -> tuple[list[Path], lis
         notes.append(f"figures versus frequency skipped: the store has a single frequency "
                      f"({float(ds.indexes['frequency'][0]):g} Hz)")
         return files, notes
-    amplitudes, tool_masses = ([at[d]] if d in at else [float(v) for v in ds.indexes[d]]
-                               for d in ("amplitude", "tool_mass"))
-    for amplitude in amplitudes:
-        for tool_mass in tool_masses:
-            files += _frequency_figures(ds, out_dir, pairs, {"amplitude": amplitude, "tool_mass": tool_mass},
-                                        notes)
+    # One set per (amplitude, tool mass, scale factors), or for those given.
+    sliced = [d for d in point_dims(ds) if d != "frequency"]
+    values = [[at[d]] if d in at else [float(v) for v in ds.indexes[d]] for d in sliced]
+    for combination in itertools.product(*values):
+        files += _frequency_figures(ds, out_dir, pairs, dict(zip(sliced, combination)), notes)
     return files, notes

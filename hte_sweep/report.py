@@ -36,9 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from .analysis import (ALL_KINDS, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, grid_point,
-                       model_pairs, point_label, status_notes)
-from .cases import NUMERIC_DIMS
+from .analysis import (ALL_KINDS, TOTAL_DIRECTION, dk, energy_with_sums, grid_point, model_pairs,
+                       point_label, status_notes, units)
 from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
                        exposure)
 from .models import DIRECTIONS
@@ -330,9 +329,9 @@ def _render_csv(report: Report) -> str:
     """Tidy rows: energies of every model once, then D_K of every pair."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    point_columns = [f"{report.point[d]:g}" for d in NUMERIC_DIMS]
+    point_columns = [f"{value:g}" for value in report.point.values()]
     writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units",
-                     *NUMERIC_DIMS])
+                     *report.point])
     energy = report.energy
     for forcing in report.forcings:
         for model in energy.model.values:
@@ -406,7 +405,7 @@ def _render_json(report: Report) -> str:
         "store": report.source,
         **report.attrs,
         "grid_point": report.point,
-        "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%",
+        "units": {**{d: units(d) or "1" for d in report.point}, "energy": "J", "dk": "%",
                   **{name: VARIABLES[name].units for name in MEASURES}, **EXPOSURE_UNITS},
         "kinds": {ALL_KINDS: "inertia + dissipation + elasticity (energy input)"},
         "directions": {TOTAL_DIRECTION: "sum over the directions"},

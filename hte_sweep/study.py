@@ -16,6 +16,15 @@ planning them again.
 ((1, 1, 1, 2, 1, 1), 'rk4')
 >>> study.case_steps().tolist()  # 30 and 60 whole periods of 128 steps
 [3840, 7680]
+
+``parameters`` maps keys ``COEF``, ``MODEL:COEF`` or ``MODEL:DIRECTION:COEF``
+to scale factors; each key becomes a scale dim of the grid, after
+``tool_mass``:
+
+>>> study = build(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
+...               parameters={"k2": [0.8, 1.0, 1.25]})
+>>> study.grid.dims[-1], study.grid.shape
+('scale_k2', (1, 1, 1, 1, 1, 1, 3))
 """
 
 from __future__ import annotations
@@ -28,16 +37,17 @@ import numpy as np
 
 from . import forcing as forcings
 from . import integrators
-from .cases import GRID_DIMS, Cases, Grid
+from .cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, _axis, scale_dim
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
-from .models import DIRECTIONS, ModelLibrary, library as load_library
+from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, library as load_library
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 # Bounds that keep a typo from asking for more memory than any machine has.
 MAX_CASES = 100_000_000
 STEADY_STATE = ("auto", "off")
+MAX_SCALE_KEYS = 30  # scaled coefficients of a study (parameters and sensitivity together)
 # A lane is in its periodic steady state once three consecutive per-period increments of every
 # sum agree to this (relative); the rest of its whole periods then add the last one's increments.
 STEADY_TOLERANCE = 1e-10
@@ -155,14 +165,16 @@ class Study:
 def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
           duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
           forcing=None, single_forcing: bool = False, base: Path = Path("."), steady_state="auto",
-          library: ModelLibrary | None = None) -> Study:
+          library: ModelLibrary | None = None, parameters=None, samples: ScaleAxis | None = None) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
     ``forcing`` is a mapping of waveform names to definitions (README,
     "Waveforms"; None: the sine alone); with ``single_forcing`` it may also
     be one definition. Its files are found relative to ``base``.
     ``library`` replaces the models of ``model_files`` (a config has loaded
-    them already).
+    them already). ``parameters`` maps scale keys to scale factors
+    (:func:`scale_axes`); ``samples`` is the sample axis of a sensitivity
+    study (:mod:`hte_sweep.sensitivity`), the last grid dim.
     """
     method = integrators.get(integrator)
     duration = check_duration(duration)
@@ -173,9 +185,6 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     lib = library if library is not None else load_library(model_files)
     waveforms = forcings.parse(forcing, base, single=single_forcing)
     grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
-    if grid.size > MAX_CASES:
-        raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
-                         f"a sweep holds at most {MAX_CASES:,}")
     for m in grid.models:
         if m not in lib.models:
             raise ValueError(f"models: unknown model {m!r}; known: {', '.join(lib.names())}")
@@ -183,11 +192,132 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
             if d not in DIRECTIONS:
                 raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
             lib.chain(m, d)
+    axes = scale_axes(parameters, lib, grid.models, grid.directions)
+    if samples is not None:
+        axes += (samples,)
+    check_scales(axes)
+    if axes:
+        grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
+    if grid.size > MAX_CASES:
+        raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
+                         f"a sweep holds at most {MAX_CASES:,}")
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None)
     return replace(study, plan=plan_steps(study))
+
+
+def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "parameters") -> tuple[Target, ...]:
+    """The coefficients that a scale key names among the study's models and directions.
+
+    ``COEF`` names that coefficient of every model and direction that has
+    it, ``MODEL:COEF`` those of one model, ``MODEL:DIRECTION:COEF`` one.
+    ValueError (``<where>.<key>: ...``) for a key of another form, an
+    unknown model or direction, one the study does not have, or a
+    coefficient that none of the chains named has.
+
+    >>> lib = load_library()
+    >>> [t.label() for t in resolve_targets("m4", lib, BUILTIN_MODELS, ("x", "z"))]
+    ['iso10068_2012_model2:x:m4', 'iso10068_2012_model2:z:m4']
+    >>> resolve_targets("iso10068_2012_model1:m4", lib, BUILTIN_MODELS, ("z",))
+    Traceback (most recent call last):
+    ...
+    ValueError: parameters.iso10068_2012_model1:m4: model iso10068_2012_model1 has no coefficient 'm4' (in z); it has m1, m2, k1, c1, k2, c2
+    """
+    at = f"{where}.{key}"
+    if not isinstance(key, str):
+        raise ValueError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
+    parts = key.split(":")
+    if len(parts) > 3 or not all(parts) or not NAME_PATTERN.fullmatch(parts[-1]):
+        raise ValueError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
+                         "hte-sweep models lists them)")
+    coefficient, chosen_models, chosen_directions = parts[-1], list(models), list(directions)
+    if len(parts) >= 2:
+        model = parts[0]
+        if model not in lib.models:
+            raise ValueError(f"{at}: unknown model {model!r}; known: {', '.join(lib.names())}")
+        if model not in models:
+            raise ValueError(f"{at}: model {model!r} is not one of the study's models ({', '.join(models)})")
+        chosen_models = [model]
+    if len(parts) == 3:
+        direction = parts[1]
+        if direction not in DIRECTIONS:
+            raise ValueError(f"{at}: unknown direction {direction!r}; use {', '.join(DIRECTIONS)}")
+        if direction not in directions:
+            raise ValueError(f"{at}: direction {direction!r} is not one of the study's directions "
+                             f"({', '.join(directions)})")
+        chosen_directions = [direction]
+    targets = []
+    for m in chosen_models:
+        for d in chosen_directions:
+            for c in lib.chain(m, d).coefficients():
+                if c.name == coefficient:
+                    targets.append(Target(m, d, c.name, c.kind, c.value))
+    if not targets:
+        names = list(dict.fromkeys(c.name for m in chosen_models for d in chosen_directions
+                                   for c in lib.chain(m, d).coefficients()))
+        owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
+        owner_has = "has no" if len(parts) >= 2 else "has a"
+        raise ValueError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)}); "
+                         f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}")
+    return tuple(targets)
+
+
+def scale_axes(parameters, lib: ModelLibrary, models, directions) -> tuple[ScaleAxis, ...]:
+    """The scale dims of ``parameters`` (key -> scale factors: a number or a list of distinct,
+    finite, non-negative numbers; positive where the key names a mass), in the order given."""
+    if parameters is None:
+        return ()
+    if not isinstance(parameters, dict):
+        raise ValueError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
+                         f"to scale factors, got {parameters!r}")
+    axes = []
+    for key, values in parameters.items():
+        targets = resolve_targets(key, lib, models, directions)
+        if isinstance(values, (str, bool)) or (isinstance(values, (list, tuple))
+                                              and any(isinstance(v, (str, bool)) for v in values)):
+            raise ValueError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
+                             f"got {values!r}")
+        try:
+            factors = _axis(f"parameters.{key}", values, allow_zero=True)
+        except (TypeError, ValueError) as exc:
+            message = str(exc) if str(exc).startswith("parameters.") else f"parameters.{key}: expected scale " \
+                f"factors (a number, a list or a range), got {values!r}"
+            raise ValueError(message) from None
+        axes.append(ScaleAxis.cartesian(key, factors, targets))
+    return tuple(axes)
+
+
+def check_scales(axes) -> None:
+    """Refuse a mass scaled by a factor that is not positive, a coefficient that two keys scale,
+    two keys with one dim name, and more scale keys than :data:`MAX_SCALE_KEYS`."""
+    owner: dict[tuple, str] = {}
+    dims: dict[str, str] = {}
+    where = {a.dim: ("sensitivity.parameters" if a.dim == SAMPLE_DIM else "parameters") for a in axes}
+    n_keys = sum(len(a.keys) for a in axes)
+    if n_keys > MAX_SCALE_KEYS:
+        raise ValueError(f"parameters: {n_keys} coefficients scaled; at most {MAX_SCALE_KEYS}")
+    for axis in axes:
+        for q, (key, targets) in enumerate(zip(axis.keys, axis.targets)):
+            at = f"{where[axis.dim]}.{key}"
+            if axis.dim != SAMPLE_DIM:
+                dim = scale_dim(key)
+                if dim in dims:
+                    raise ValueError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
+                                     "another way")
+                dims[dim] = key
+            masses = [t for t in targets if t.kind == "mass"]
+            low = float(np.min(axis.factors[:, q])) if len(axis) else 1.0
+            if masses and low <= 0:
+                raise ValueError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
+                                 f"positive, got {low:g}")
+            for t in targets:
+                name = (t.model, t.direction, t.coefficient)
+                if name in owner:
+                    raise ValueError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
+                                     "a coefficient takes one key")
+                owner[name] = at
 
 
 def _check_periodic(grid: Grid, method) -> None:
@@ -219,7 +349,7 @@ def plan_steps(study: Study) -> StepPlan:
     whole periods (see :class:`StepPlan`); an explicit dt, a force that is
     not periodic and a steady-state method run the duration in equal steps.
     Eigenvalues and stability limits are computed once per system (model,
-    direction, tool mass). Refuses an explicit dt that gives fewer than
+    direction, tool mass and the scale factors that apply to the chain). Refuses an explicit dt that gives fewer than
     :data:`~hte_sweep.integrators.MIN_STEPS_PER_PERIOD` steps per period of
     the highest forcing frequency, or that lies outside the integrator's
     stability region.
@@ -244,35 +374,58 @@ def plan_steps(study: Study) -> StepPlan:
             for f, fundamental in enumerate(grid.frequency):
                 found = waveform.harmonics(float(fundamental))
                 periods[w, f] = 0.0 if found is None else 1.0 / found[0]
+    n_fixed = len(GRID_DIMS)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
+            varying = grid.scaled_dims(model, direction)  # the scale dims that change this chain
             for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = study.library.system(model, direction, float(tool_mass)).eigenvalues()
-                n = method.steps(eigenvalues, highest, study.duration, dt)
-                expected = n.astype(float)
-                if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
-                    limit = method.max_stable_dt(eigenvalues)
-                    if study.duration / n.min() > limit:
-                        raise ValueError(
-                            f"dt: {dt:g} s is outside the stability region of {method.name} for model "
-                            f"{chain.model}, direction {direction}, tool_mass {tool_mass:g} kg; the largest "
-                            f"stable dt is {limit:.4g} s")
-                m = np.zeros(highest.shape, dtype=np.int64)
-                if periodic and np.any(periods > 0):
-                    has = periods > 0
-                    m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
-                    whole, rest = whole_periods(study.duration, periods[has])
-                    n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
-                    expected[has] = n[has]
-                    if study.steady_state == "auto":
-                        settle = settling_periods(eigenvalues, periods[has])
-                        expected[has] = np.minimum(whole, settle) * m[has] + np.where(rest > 0, m[has], 0)
-                steps[i, j, :, :, 0, k] = n
-                period_steps[i, j, :, :, 0, k] = m
-                period[i, j, :, :, 0, k] = np.where(m > 0, periods, 0.0)
-                work[i, j, :, :, 0, k] = expected
+                for index in np.ndindex(*(grid.shape[d] for d in varying)):
+                    row = [np.zeros(len(a.keys)) for a in grid.scales]
+                    for d, position in zip(varying, index):
+                        row[d - n_fixed] = grid.scales[d - n_fixed].factors[position]
+                    scales = grid.case_scales(model, direction, np.concatenate(row) if row else ())
+                    n, m, expected = _system_steps(study, chain, float(tool_mass), dict(scales), highest,
+                                                   periods, periodic)
+                    at = [i, j, slice(None), slice(None), 0, k] + [slice(None)] * len(grid.scales)
+                    for d, position in zip(varying, index):
+                        at[d] = position
+                    # The (forcing, frequency) values, broadcast over the scale dims that do not change the chain.
+                    block = (...,) + (None,) * (len(grid.scales) - len(varying))
+                    steps[tuple(at)] = n[block]
+                    period_steps[tuple(at)] = m[block]
+                    period[tuple(at)] = np.where(m > 0, periods, 0.0)[block]
+                    work[tuple(at)] = expected[block]
     return StepPlan(steps, period_steps, period, work)
+
+
+def _system_steps(study: Study, chain, tool_mass: float, scales: dict, highest, periods, periodic):
+    """(steps, steps per period, expected steps) of one system for every (forcing, frequency)."""
+    method, dt = study.integrator, study.dt
+    system = study.library.system(chain.model, chain.direction, tool_mass, scales)
+    time_stepping = isinstance(method, TimeStepping)
+    eigenvalues = system.eigenvalues() if time_stepping else None
+    n = method.steps(eigenvalues, highest, study.duration, dt)
+    expected = n.astype(float)
+    if dt != "auto" and study.check_stability and time_stepping:
+        limit = method.max_stable_dt(eigenvalues)
+        if study.duration / n.min() > limit:
+            scaled = "".join(f", {name} x {factor:g}" for name, factor in sorted(scales.items()))
+            raise ValueError(
+                f"dt: {dt:g} s is outside the stability region of {method.name} for model "
+                f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
+                f"stable dt is {limit:.4g} s")
+    m = np.zeros(highest.shape, dtype=np.int64)
+    if periodic and np.any(periods > 0):
+        has = periods > 0
+        m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
+        whole, rest = whole_periods(study.duration, periods[has])
+        n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
+        expected[has] = n[has]
+        if study.steady_state == "auto":
+            settle = settling_periods(eigenvalues, periods[has])
+            expected[has] = np.minimum(whole, settle) * m[has] + np.where(rest > 0, m[has], 0)
+    return n, m, expected
 
 
 def whole_periods(duration: float, period):

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import measures
-from .cases import GRID_DIMS
+from .cases import grid_dims_of
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
@@ -46,7 +46,7 @@ class Variable:
     """One result variable of the dataset schema (README, "Dataset schema")."""
 
     name: str
-    dims: tuple[str, ...]  # after the grid dims
+    dims: tuple[str, ...]  # after the grid dims (the fixed ones, then any scale dims)
     dtype: type
     units: str
     long_name: str
@@ -102,13 +102,14 @@ def validate(ds, names=None) -> None:
     ...
     ValueError: energy: missing (energy of the direction, J)
     """
+    grid_dims = grid_dims_of(ds)
     for name in names if names is not None else VARIABLES:
         var = VARIABLES[name]
         if name not in ds.data_vars:
             raise ValueError(f"{name}: missing ({var.long_name}, {var.units})")
         got = ds[name]
-        if got.dims != GRID_DIMS + var.dims:
-            raise ValueError(f"{name}: dims {got.dims}, expected {GRID_DIMS + var.dims}")
+        if got.dims != grid_dims + var.dims:
+            raise ValueError(f"{name}: dims {got.dims}, expected {grid_dims + var.dims}")
         if got.dtype != var.dtype:
             raise ValueError(f"{name}: dtype {got.dtype}, expected {np.dtype(var.dtype)}")
         if got.attrs.get("units") != var.units:

@@ -129,7 +129,7 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
          "100, 200 N (e.g. frequency=10 amplitude=100)"),
     (("--at", "frequency=20", "amplitude=100"),
      "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz"),
-    (("--at", "freq=10"), "error: --at: unknown key 'freq'; use frequency, amplitude, tool_mass"),
+    (("--at", "freq=10"), "error: --at: unknown key 'freq'; use frequency, amplitude, tool_mass or a scale dim (scale_<key>)"),
     (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
     (("--at", "frequency"), "error: --at: expected KEY=VALUE, got 'frequency'"),
     (("--at", "frequency=10", "frequency=10"), "error: --at: frequency given twice"),

@@ -13,13 +13,14 @@ import warnings
 import click
 import xarray as xr
 
-from ..cases import GRID_DIMS, NUMERIC_DIMS
+from ..cases import GRID_DIMS, NUMERIC_DIMS, SCALE_PREFIX
 from ..variables import validate
 from .base import UserError
 
 # What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
-AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg]; "
+AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg] "
+           "or a scale dim (scale_<key>); "
            "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
            "values match the nearest grid value within 0.5 %")
 
@@ -63,8 +64,9 @@ def parse_at(values) -> dict[str, float]:
         key, sep, text = token.partition("=")
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {token!r}")
-        if key not in NUMERIC_DIMS:
-            raise UserError(f"--at: unknown key {key!r}; use {', '.join(NUMERIC_DIMS)}")
+        if key not in NUMERIC_DIMS and not key.startswith(SCALE_PREFIX):
+            raise UserError(f"--at: unknown key {key!r}; use {', '.join(NUMERIC_DIMS)} or a scale dim "
+                            f"({SCALE_PREFIX}<key>)")
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:

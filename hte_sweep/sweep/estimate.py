@@ -27,7 +27,8 @@ def describe(sweep: Sweep) -> list[str]:
     """The lines of ``hte-sweep validate``."""
     g = sweep.grid
     names = (("model",), ("direction",), ("waveform",), ("frequency", "frequencies"), ("amplitude",),
-             ("tool mass", "tool masses"))
+             ("tool mass", "tool masses")) + tuple(
+        ("sample",) if a.dim == "sample" else (f"value of {a.dim}", f"values of {a.dim}") for a in g.scales)
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]

@@ -9,7 +9,8 @@ steps of the cases it runs ("case-steps"); a step costs about the same in
 every case of an integrator, so equal work means equal run time.
 
 Chunks hold one model, one direction, one forcing, one frequency, every
-amplitude and a block of tool masses. :func:`plan` bisects the grid of chunks, always at the
+amplitude and a block of tool masses (and one value of each scale dim, or,
+in a sensitivity study, a block of samples and one tool mass). :func:`plan` bisects the grid of chunks, always at the
 cut that halves the work best, until each piece has at most the work of
 ``batch_size`` average cases; cheap low-frequency cases therefore travel in
 larger batches than expensive high-frequency ones.
@@ -38,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cases import GRID_DIMS, Grid
+from ..cases import GRID_DIMS, SAMPLE_DIM, Grid
 
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 TOOL_MASS_AXIS = GRID_DIMS.index("tool_mass")
@@ -53,13 +54,14 @@ class Batch:
     stop: tuple[int, ...]
     n_cases: int
     work: int  # case-steps the batch runs
+    dims: tuple[str, ...] = GRID_DIMS  # the grid's dims
 
     @property
     def shape(self) -> tuple[int, ...]:
         return tuple(b - a for a, b in zip(self.start, self.stop))
 
     def region(self) -> dict[str, slice]:
-        return {d: slice(a, b) for d, a, b in zip(GRID_DIMS, self.start, self.stop)}
+        return {d: slice(a, b) for d, a, b in zip(self.dims, self.start, self.stop)}
 
 
 @dataclass(frozen=True)
@@ -90,34 +92,36 @@ def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool
     """
     steps = np.asarray(steps, dtype=np.int64)
     target = steps.sum() * batch_size / grid.size
-    chunks = _chunks(steps, target)
-    starts = [np.arange(0, n, chunks[d]) for d, n in zip(GRID_DIMS, grid.shape)]
+    chunks = _chunks(steps, target, grid.dims)
+    starts = [np.arange(0, n, chunks[d]) for d, n in zip(grid.dims, grid.shape)]
     cell_work = steps
     for axis, at in enumerate(starts):
         cell_work = np.add.reduceat(cell_work, at, axis=axis)
-    boxes = _bisect(cell_work, (0,) * len(GRID_DIMS), cell_work.shape, target)
+    boxes = _bisect(cell_work, (0,) * len(grid.dims), cell_work.shape, target)
     reference = reference_amplitude(grid) if amplitude_scaling else None
     batches = []
     for n, (lo, hi) in enumerate(boxes):
         start = tuple(int(at[i]) for at, i in zip(starts, lo))
-        stop = tuple(min(i * chunks[d], size) for d, i, size in zip(GRID_DIMS, hi, grid.shape))
+        stop = tuple(min(i * chunks[d], size) for d, i, size in zip(grid.dims, hi, grid.shape))
         region = steps[tuple(slice(a, b) for a, b in zip(start, stop))]
         work = int(region.sum())
         if reference is not None:  # one amplitude of each; steps do not depend on the amplitude
             work //= region.shape[AMPLITUDE_AXIS]
-        batches.append(Batch(n, start, stop, region.size, work))
+        batches.append(Batch(n, start, stop, region.size, work, grid.dims))
     return Plan(grid, chunks, tuple(batches), reference)
 
 
-def _chunks(steps: np.ndarray, target: float) -> dict[str, int]:
-    """One chunk per model, direction and frequency with every amplitude; tool masses in blocks
-    small enough that the most expensive chunk stays within a batch's work."""
-    n_mass = steps.shape[TOOL_MASS_AXIS]
-    column = steps.sum(axis=(AMPLITUDE_AXIS, TOOL_MASS_AXIS))
-    pieces = min(n_mass, max(1, math.ceil(column.max() / target)))
-    chunks = dict.fromkeys(GRID_DIMS, 1)
+def _chunks(steps: np.ndarray, target: float, dims=GRID_DIMS) -> dict[str, int]:
+    """One chunk per model, direction, frequency (and value of a scale dim) with every amplitude; tool
+    masses, or the samples of a sensitivity study, in blocks small enough that the most expensive chunk
+    stays within a batch's work."""
+    blocked = dims.index(SAMPLE_DIM) if SAMPLE_DIM in dims else TOOL_MASS_AXIS
+    n_block = steps.shape[blocked]
+    column = steps.sum(axis=(AMPLITUDE_AXIS, blocked))
+    pieces = min(n_block, max(1, math.ceil(column.max() / target)))
+    chunks = dict.fromkeys(dims, 1)
     chunks["amplitude"] = steps.shape[AMPLITUDE_AXIS]
-    chunks["tool_mass"] = math.ceil(n_mass / pieces)
+    chunks[dims[blocked]] = math.ceil(n_block / pieces)
     return chunks
 
 

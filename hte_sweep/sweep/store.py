@@ -34,7 +34,7 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from ..cases import GRID_DIMS, Grid
+from ..cases import Grid
 from ..dataset import template
 from ..variables import STATUS_NONFINITE, VARIABLES
 from . import faults
@@ -158,7 +158,7 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray]) -> Non
     which does not see the flags, can count on the results of every case
     whose status is set.
     """
-    data = {name: (GRID_DIMS + var.dims, np.asarray(results[name], dtype=var.dtype))
+    data = {name: (batch.dims + var.dims, np.asarray(results[name], dtype=var.dtype))
             for name, var in VARIABLES.items()}
     ds = xr.Dataset(data)
     region = batch.region()
