@@ -210,6 +210,11 @@ class Grid:
             column += len(axis.keys)
         return tuple(out)
 
+    def applied_columns(self, model: str, direction: str) -> tuple[tuple[int, str], ...]:
+        """(column of a case's scale row, coefficient name) of every scale that applies to the chain of
+        (model, direction), by coefficient name."""
+        return tuple(self._applying.get((model, direction), ()))
+
     def case_scales(self, model: str, direction: str, row) -> tuple[tuple[str, float], ...]:
         """(coefficient, factor) pairs that a case's scale ``row`` applies to its chain, by name."""
         return tuple((name, float(row[c])) for c, name in self._applying.get((model, direction), ()))

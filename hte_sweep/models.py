@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -116,25 +116,31 @@ class Chain:
         file whose value is ``value * s``. ValueError for an unknown name, a
         factor that is negative or not finite, or a mass factor of 0.
         """
-        names = {c.name: c for c in self.coefficients()}
-        for name, factor in scales.items():
-            where = f"model {self.model!r}, direction {self.direction!r}, {name}"
-            if name not in names:
-                raise ValueError(f"{where}: no such coefficient; it has {', '.join(names)}")
-            if not math.isfinite(factor) or factor < 0 or (factor == 0 and names[name].kind == "mass"):
-                must = "positive (a mass)" if names[name].kind == "mass" else "zero or positive"
-                raise ValueError(f"{where}: a scale factor must be {must}, got {factor!r}")
         if not scales:
             return self
+        masses = {name for names in self.mass_names for name in names}
+        for name, factor in scales.items():
+            if name in masses and math.isfinite(factor) and factor > 0:
+                continue
+            if name not in masses and math.isfinite(factor) and factor >= 0 and any(
+                    name in (e.k_name, e.c_name) for e in self.elements):
+                continue
+            where = f"model {self.model!r}, direction {self.direction!r}, {name}"
+            known = [c.name for c in self.coefficients()]
+            if name not in known:
+                raise ValueError(f"{where}: no such coefficient; it has {', '.join(known)}")
+            must = "positive (a mass)" if name in masses else "zero or positive"
+            raise ValueError(f"{where}: a scale factor must be {must}, got {factor!r}")
 
         def scale(name, value):
             return value * scales[name] if name in scales else value
 
-        point_masses = tuple(tuple(scale(n, m) for n, m in zip(names_, parts))
-                             for names_, parts in zip(self.mass_names, self.point_masses))
-        elements = tuple(replace(e, k=scale(e.k_name, e.k), c=scale(e.c_name, e.c)) for e in self.elements)
-        return replace(self, masses=np.array([sum(parts) for parts in point_masses]), elements=elements,
-                       point_masses=point_masses)
+        point_masses = tuple(tuple(scale(n, m) for n, m in zip(names, parts))
+                             for names, parts in zip(self.mass_names, self.point_masses))
+        elements = tuple(Element(e.i, e.j, scale(e.k_name, e.k), scale(e.c_name, e.c), e.k_name, e.c_name)
+                         for e in self.elements)
+        return Chain(self.model, self.direction, np.array([sum(parts) for parts in point_masses]), elements,
+                     self.tool_point, self.force_point, point_masses, self.mass_names)
 
 
 @dataclass(frozen=True)
@@ -183,6 +189,47 @@ def assemble(chain: Chain, tool_mass: float, scales: Mapping[str, float] | None 
             k[e.i, e.j] -= e.k
             k[e.j, e.i] -= e.k
     return System(mass, c, k, chain.force_point, chain.elements, chain.tool_point)
+
+
+def assemble_stack(chain: Chain, tool_mass: float, scales: Mapping[str, np.ndarray], n_systems: int):
+    """(mass (S, n), damping (S, n, n), stiffness (S, n, n)) of ``n_systems`` scalings of ``chain`` at
+    once, ``scales`` giving each named coefficient's factor per system: the numbers of
+    :func:`assemble` of each, bitwise, computed in the same order."""
+    def scale(name, value):
+        return value * np.asarray(scales[name], dtype=float) if name in scales else value
+
+    n = chain.n_points
+    mass = np.empty((n_systems, n))
+    for p, (names, parts) in enumerate(zip(chain.mass_names, chain.point_masses)):
+        total = 0
+        for name, value in zip(names, parts):
+            total = total + scale(name, value)
+        mass[:, p] = total
+    mass[:, chain.tool_point] += tool_mass
+    c = np.zeros((n_systems, n, n))
+    k = np.zeros((n_systems, n, n))
+    for e in chain.elements:
+        ec, ek = scale(e.c_name, e.c), scale(e.k_name, e.k)
+        c[:, e.i, e.i] += ec
+        k[:, e.i, e.i] += ek
+        if e.j >= 0:
+            c[:, e.j, e.j] += ec
+            k[:, e.j, e.j] += ek
+            c[:, e.i, e.j] -= ec
+            c[:, e.j, e.i] -= ec
+            k[:, e.i, e.j] -= ek
+            k[:, e.j, e.i] -= ek
+    return mass, c, k
+
+
+def eigenvalues_stack(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
+    """:meth:`System.eigenvalues` of a stack of systems (S, 2n)."""
+    s, n = mass.shape
+    a = np.zeros((s, 2 * n, 2 * n))
+    a[:, :n, n:] = np.eye(n)
+    a[:, n:, :n] = -stiffness / mass[:, :, None]
+    a[:, n:, n:] = -damping / mass[:, :, None]
+    return np.linalg.eigvals(a)
 
 
 @dataclass

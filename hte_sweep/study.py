@@ -40,7 +40,8 @@ from . import integrators
 from .cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, _axis, scale_dim
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
-from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, library as load_library
+from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
+from .models import library as load_library
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
@@ -185,13 +186,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     lib = library if library is not None else load_library(model_files)
     waveforms = forcings.parse(forcing, base, single=single_forcing)
     grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
-    for m in grid.models:
-        if m not in lib.models:
-            raise ValueError(f"models: unknown model {m!r}; known: {', '.join(lib.names())}")
-        for d in grid.directions:
-            if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
-            lib.chain(m, d)
+    check_models(grid.models, grid.directions, lib)
     axes = scale_axes(parameters, lib, grid.models, grid.directions)
     if samples is not None:
         axes += (samples,)
@@ -206,6 +201,17 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     n_point = max(lib.n_points(m) for m in grid.models)
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None)
     return replace(study, plan=plan_steps(study))
+
+
+def check_models(models, directions, lib: ModelLibrary) -> None:
+    """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
+    for m in models:
+        if m not in lib.models:
+            raise ValueError(f"models: unknown model {m!r}; known: {', '.join(lib.names())}")
+        for d in directions:
+            if d not in DIRECTIONS:
+                raise ValueError(f"directions: unknown direction {d!r}; use {', '.join(DIRECTIONS)}")
+            lib.chain(m, d)
 
 
 def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "parameters") -> tuple[Target, ...]:
@@ -374,38 +380,56 @@ def plan_steps(study: Study) -> StepPlan:
             for f, fundamental in enumerate(grid.frequency):
                 found = waveform.harmonics(float(fundamental))
                 periods[w, f] = 0.0 if found is None else 1.0 / found[0]
+    whole = whole_periods(study.duration, periods[periods > 0]) if np.any(periods > 0) else None
     n_fixed = len(GRID_DIMS)
+    time_stepping = isinstance(method, TimeStepping)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
-            varying = grid.scaled_dims(model, direction)  # the scale dims that change this chain
+            # The scale dims that change this chain (a steady-state method's steps depend on no system).
+            varying = grid.scaled_dims(model, direction) if time_stepping else ()
+            shape_varying = tuple(grid.shape[d] for d in varying)
+            combos = list(np.ndindex(*shape_varying))
+            rows = np.zeros((len(combos), len(grid.scale_keys)))
+            if combos and varying:
+                at_dim = np.unravel_index(np.arange(len(combos)), shape_varying)
+                column = np.cumsum([0] + [len(a.keys) for a in grid.scales])
+                for d, index in zip(varying, at_dim):
+                    n_axis = d - n_fixed
+                    rows[:, column[n_axis]:column[n_axis + 1]] = grid.scales[n_axis].factors[index]
+            scales = {name: rows[:, c] for c, name in grid.applied_columns(model, direction)}
+            # Where the results of the combinations go: the grid's scale dims, 1 where they do not apply.
+            placed = [1] * len(grid.scales)
+            for d in varying:
+                placed[d - n_fixed] = grid.shape[d]
             for k, tool_mass in enumerate(grid.tool_mass):
-                for index in np.ndindex(*(grid.shape[d] for d in varying)):
-                    row = [np.zeros(len(a.keys)) for a in grid.scales]
-                    for d, position in zip(varying, index):
-                        row[d - n_fixed] = grid.scales[d - n_fixed].factors[position]
-                    scales = grid.case_scales(model, direction, np.concatenate(row) if row else ())
-                    n, m, expected = _system_steps(study, chain, float(tool_mass), dict(scales), highest,
-                                                   periods, periodic)
-                    at = [i, j, slice(None), slice(None), 0, k] + [slice(None)] * len(grid.scales)
-                    for d, position in zip(varying, index):
-                        at[d] = position
-                    # The (forcing, frequency) values, broadcast over the scale dims that do not change the chain.
-                    block = (...,) + (None,) * (len(grid.scales) - len(varying))
-                    steps[tuple(at)] = n[block]
-                    period_steps[tuple(at)] = m[block]
-                    period[tuple(at)] = np.where(m > 0, periods, 0.0)[block]
-                    work[tuple(at)] = expected[block]
+                eigenvalues = [None] * len(combos)
+                if time_stepping:
+                    eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
+                results = [_system_steps(study, chain, float(tool_mass), {name: float(f[c]) for name, f in scales.items()},
+                                         eigenvalues[c], highest, periods, periodic, whole)
+                           for c in range(len(combos))]
+                for target, values in zip((steps, period_steps, work), zip(*results)):
+                    # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
+                    stacked = np.moveaxis(np.stack(values), 0, -1).reshape(highest.shape + tuple(placed))
+                    target[i, j, :, :, 0, k] = stacked
+                m = np.moveaxis(np.stack([r[1] for r in results]), 0, -1).reshape(highest.shape + tuple(placed))
+                period[i, j, :, :, 0, k] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
     return StepPlan(steps, period_steps, period, work)
 
 
-def _system_steps(study: Study, chain, tool_mass: float, scales: dict, highest, periods, periodic):
-    """(steps, steps per period, expected steps) of one system for every (forcing, frequency)."""
+def _system_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
+                  whole):
+    """(steps, steps per period, expected steps) of one system (the ``eigenvalues`` of ``chain`` with
+    ``tool_mass`` and ``scales``; None for a steady-state method) for every (forcing, frequency);
+    ``whole`` is :func:`whole_periods` of the periods that are not 0."""
     method, dt = study.integrator, study.dt
-    system = study.library.system(chain.model, chain.direction, tool_mass, scales)
     time_stepping = isinstance(method, TimeStepping)
-    eigenvalues = system.eigenvalues() if time_stepping else None
-    n = method.steps(eigenvalues, highest, study.duration, dt)
+    has = periods > 0
+    if periodic and np.all(has):
+        n = np.zeros(highest.shape, dtype=np.int64)  # every count comes from the periods below
+    else:
+        n = method.steps(eigenvalues, highest, study.duration, dt)
     expected = n.astype(float)
     if dt != "auto" and study.check_stability and time_stepping:
         limit = method.max_stable_dt(eigenvalues)
@@ -416,10 +440,9 @@ def _system_steps(study: Study, chain, tool_mass: float, scales: dict, highest, 
                 f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
                 f"stable dt is {limit:.4g} s")
     m = np.zeros(highest.shape, dtype=np.int64)
-    if periodic and np.any(periods > 0):
-        has = periods > 0
+    if periodic and np.any(has):
         m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
-        whole, rest = whole_periods(study.duration, periods[has])
+        whole, rest = whole
         n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
         expected[has] = n[has]
         if study.steady_state == "auto":
