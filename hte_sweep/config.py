@@ -176,6 +176,7 @@ class Sweep:
     study: study.Study
     output: Path
     config_hash: str
+    sensitivity: Any = None  # the checked ``sensitivity`` section (hte_sweep.sensitivity.Sensitivity), or None
 
     @property
     def grid(self) -> Grid:
@@ -237,12 +238,19 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         msg = str(exc)
         raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
     parameters = {key: _axis_values(axis) for key, axis in config.parameters.items()}
+    spec_sensitivity = samples = None
+    if config.sensitivity is not None:
+        from . import sensitivity
+
+        study.check_models(config.models, config.directions, lib)
+        spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
+        samples = spec_sensitivity.axis()
     spec = study.build(config.models, config.directions,
                        *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
                        duration=config.duration, integrator=config.integrator, dt=config.dt,
                        check_stability=config.check_stability, forcing=config.forcing, base=base,
                        steady_state=config.steady_state if steady_state is None else steady_state, library=lib,
-                       parameters=parameters)
+                       parameters=parameters, samples=samples)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     _check_writable(output, "--out" if out is not None else "output")
@@ -255,10 +263,11 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         "hte_sweep_version": __version__,
     }
     if grid.scales:  # a config without them hashes as before
-        material["scales"] = [{"dim": a.dim, "keys": list(a.keys), "factors": a.factors.tolist(),
+        material["scales"] = [{"dim": a.dim, "keys": list(a.keys),
+                               "factors": hashlib.sha256(np.ascontiguousarray(a.factors).tobytes()).hexdigest(),
                                "targets": [[t.label() for t in ts] for ts in a.targets]} for a in grid.scales]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
-    return Sweep(config, text, name, spec, output, digest)
+    return Sweep(config, text, name, spec, output, digest, spec_sensitivity)
 
 
 def _axis_values(axis) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot, impedance, models.
+"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, impedance, models.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -17,6 +17,7 @@ from .analysis import plot, report
 from .base import Group
 from .measures import impedance_command
 from .models import models_command
+from .sensitivity import sensitivity_command
 from .sweep import run_command, validate_command
 
 
@@ -26,5 +27,6 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, report, plot, impedance_command, models_command):
+for command in (run_command, validate_command, sensitivity_command, report, plot, impedance_command,
+                models_command):
     main.add_command(command)

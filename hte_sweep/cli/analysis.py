@@ -13,7 +13,7 @@ import warnings
 import click
 import xarray as xr
 
-from ..cases import GRID_DIMS, NUMERIC_DIMS, SCALE_PREFIX
+from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
 from ..variables import validate
 from .base import UserError
 
@@ -51,6 +51,20 @@ def open_store(path: str) -> xr.Dataset:
     except ValueError as exc:
         raise UserError(f"STORE: {path}: not an hte-sweep results store ({exc})") from None
     return ds
+
+
+def _sensitivity_indices(store: str, ds: xr.Dataset) -> xr.Dataset:
+    """The Sobol indices of the sensitivity store at ``store``; UserError where they are not there yet."""
+    from ..analysis import status_notes
+    from ..sensitivity import read_indices
+
+    indices = read_indices(store)
+    if indices is None:
+        notes = status_notes(ds)
+        why = f" ({notes[0].split(':')[0]})" if notes else ""
+        raise UserError(f"STORE: {store}: the sensitivity indices are not in the store yet{why}; run "
+                        "hte-sweep sensitivity CONFIG again to finish it")
+    return indices
 
 
 def parse_at(values) -> dict[str, float]:
@@ -135,6 +149,13 @@ def report(store, more_at, at, output_format, hours_text):
     hours = parse_hours(hours_text)
     point = parse_at(at + more_at)
     ds = open_store(store)
+    if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
+        from .. import sensitivity_report
+
+        indices = _sensitivity_indices(store, ds)
+        click.echo(sensitivity_report.render(sensitivity_report.build(
+            indices, store, **_resolve_at(grid_point, indices, point)), output_format), nl=False)
+        return
     result = build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point))
     if output_format == "csv":
         for note in result.notes:
@@ -162,7 +183,13 @@ def plot(store, more_at, at, out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     point = parse_at(at + more_at)
     ds = open_store(store)
-    files, notes = write_figures(ds, out_dir, **_resolve_at(match_point, ds, point))
+    if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
+        from ..sensitivity_plots import write_figures as write_sensitivity_figures
+
+        indices = _sensitivity_indices(store, ds)
+        files, notes = write_sensitivity_figures(indices, out_dir, **_resolve_at(match_point, indices, point))
+    else:
+        files, notes = write_figures(ds, out_dir, **_resolve_at(match_point, ds, point))
     for note in notes:
         click.echo(f"note: {note}", err=True)
     for path in files:

@@ -35,6 +35,8 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, s
     from ..sweep import run
 
     sweep = load(config, out=out, steady_state=steady_state)
+    if sweep.sensitivity is not None:
+        raise ValueError(f"sensitivity: {config} is a sensitivity study; run it with hte-sweep sensitivity {config}")
     summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:

@@ -32,6 +32,8 @@ def describe(sweep: Sweep) -> list[str]:
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]
+    if getattr(sweep, "sensitivity", None) is not None:
+        lines.append(sweep.sensitivity.describe())
     address = sweep.config.cluster.address
     workers, threads = cluster_size(sweep)
     for scaling in (True, False):

@@ -1,0 +1,48 @@
+"""``hte-sweep sensitivity``: a Sobol sensitivity study from a config's ``sensitivity`` section.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .base import UserError
+from .sweep import EXIT_INTERRUPTED, config_argument, out_option
+
+
+@click.command("sensitivity")
+@config_argument
+@out_option
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Run on the dask scheduler at ADDRESS; overrides the config's cluster.")
+@click.option("--overwrite", is_flag=True, help="Replace a store made from a different config.")
+@click.option("--steady-state", type=click.Choice(["auto", "off"]), default=None,
+              help="auto: stop stepping a case once it is periodic (the default); off: step through "
+                   "the whole duration. Overrides the config's steady_state.")
+def sensitivity_command(config: Path, out, scheduler, overwrite, steady_state):
+    """Run the samples of CONFIG's sensitivity study into its store, then its Sobol indices.
+
+    The Saltelli sample of the section's parameters is a dim ``sample`` of
+    the sweep: it runs, resumes and reports progress as ``hte-sweep run``
+    does. Once every sample is in the store, the first-order, total and
+    second-order indices of every output are written to the store's group
+    ``sensitivity``; ``hte-sweep report`` and ``hte-sweep plot`` show them.
+    Run again to resume an interrupted study.
+    """
+    from ..config import load
+    from ..sensitivity import run
+
+    sweep = load(config, out=out, steady_state=steady_state)
+    if sweep.sensitivity is None:
+        raise UserError("sensitivity: missing; hte-sweep sensitivity needs a config with a sensitivity section "
+                        "(hte-sweep run runs the others)")
+    click.echo(sweep.sensitivity.describe())
+    summary, _ = run(sweep, scheduler=scheduler, overwrite=overwrite, echo=click.echo)
+    if summary.interrupted:
+        click.echo(f"interrupted: {summary.describe()}; run the same command again to resume", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    click.echo(f"done: {summary.describe()}; hte-sweep report {summary.output} prints the indices")
