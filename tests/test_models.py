@@ -193,3 +193,19 @@ def test_models_command_lists_coefficients_per_direction():
     assert f"{MODEL1},z,k2,stiffness,1-2,50000.0,N/m" in csv_text.splitlines()
     bad = CliRunner().invoke(main, ["models", "model3"])
     assert bad.exit_code == 2 and bad.stderr.startswith("error: MODEL: unknown model 'model3'")
+
+
+def test_stacked_assembly_is_bitwise_that_of_each_system(lib):
+    from hte_sweep.models import assemble_stack, eigenvalues_stack
+
+    rng = np.random.default_rng(3)
+    chain = lib.chain(MODEL2, "z")
+    scales = {"m3": rng.uniform(0.8, 1.2, 5), "m4": rng.uniform(0.8, 1.2, 5), "k2": rng.uniform(0, 2, 5),
+              "c4": rng.uniform(0, 2, 5)}
+    mass, damping, stiffness = assemble_stack(chain, 5.0, scales, 5)
+    eigenvalues = eigenvalues_stack(mass, damping, stiffness)
+    for n in range(5):
+        one = assemble(chain, 5.0, {name: float(f[n]) for name, f in scales.items()})
+        assert mass[n].tobytes() == one.mass.tobytes()
+        assert damping[n].tobytes() == one.damping.tobytes() and stiffness[n].tobytes() == one.stiffness.tobytes()
+        np.testing.assert_allclose(np.sort_complex(eigenvalues[n]), np.sort_complex(one.eigenvalues()), rtol=1e-12)

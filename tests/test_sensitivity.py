@@ -202,6 +202,34 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]
 
 
+class StopAfter:
+    """A progress display that presses Ctrl-C once ``n`` batches are written."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def update(self, cases, work):
+        self.n -= 1
+        if self.n == 0:
+            raise KeyboardInterrupt
+
+    def close(self):
+        pass
+
+
+def test_an_interrupted_study_resumes_to_the_indices_of_an_uninterrupted_one(tmp_path, dask_scheduler):
+    path = study_config(tmp_path, batch_size=16, sensitivity={
+        "parameters": {"c2": [0.8, 1.2], f"{MODEL2}:z:m1": [0.9, 1.1]}, "samples": 16, "seed": 3})
+    sweep = load(path)
+    stopped, written = sensitivity.run(sweep, scheduler=dask_scheduler, progress=StopAfter(2), echo=lambda _: None)
+    assert stopped.interrupted and not written and sensitivity.read_indices(sweep.output) is None
+    resumed, written = sensitivity.run(sweep, scheduler=dask_scheduler, echo=lambda _: None)
+    assert not resumed.interrupted and written and resumed.cases_before == stopped.cases_done > 0
+    found, expected = sensitivity.read_indices(sweep.output), indices_of(path)
+    for name in sensitivity.INDICES:
+        assert found[name].squeeze().values.tobytes() == expected[name].values.tobytes(), name
+
+
 def test_report_of_a_sensitivity_store_without_its_indices_says_so(tmp_path, dask_scheduler):
     from hte_sweep.sweep import run
 
