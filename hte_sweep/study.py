@@ -403,51 +403,52 @@ def plan_steps(study: Study) -> StepPlan:
             for d in varying:
                 placed[d - n_fixed] = grid.shape[d]
             for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = [None] * len(combos)
+                eigenvalues = None
                 if time_stepping:
                     eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
-                results = [_system_steps(study, chain, float(tool_mass), {name: float(f[c]) for name, f in scales.items()},
-                                         eigenvalues[c], highest, periods, periodic, whole)
-                           for c in range(len(combos))]
-                for target, values in zip((steps, period_steps, work), zip(*results)):
+                results = _systems_steps(study, chain, float(tool_mass), scales, eigenvalues, highest, periods,
+                                         periodic, whole)
+                for target, values in zip((steps, period_steps, work), results):
                     # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
-                    stacked = np.moveaxis(np.stack(values), 0, -1).reshape(highest.shape + tuple(placed))
-                    target[i, j, :, :, 0, k] = stacked
-                m = np.moveaxis(np.stack([r[1] for r in results]), 0, -1).reshape(highest.shape + tuple(placed))
+                    target[i, j, :, :, 0, k] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
+                m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
                 period[i, j, :, :, 0, k] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
     return StepPlan(steps, period_steps, period, work)
 
 
-def _system_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
-                  whole):
-    """(steps, steps per period, expected steps) of one system (the ``eigenvalues`` of ``chain`` with
-    ``tool_mass`` and ``scales``; None for a steady-state method) for every (forcing, frequency);
+def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
+                   whole):
+    """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
+    ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
+    ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
     ``whole`` is :func:`whole_periods` of the periods that are not 0."""
     method, dt = study.integrator, study.dt
-    time_stepping = isinstance(method, TimeStepping)
+    each = [None] if eigenvalues is None else list(eigenvalues)
     has = periods > 0
     if periodic and np.all(has):
-        n = np.zeros(highest.shape, dtype=np.int64)  # every count comes from the periods below
+        n = np.zeros((len(each),) + highest.shape, dtype=np.int64)  # every count comes from the periods below
     else:
-        n = method.steps(eigenvalues, highest, study.duration, dt)
+        n = np.stack([method.steps(ev, highest, study.duration, dt) for ev in each])
     expected = n.astype(float)
-    if dt != "auto" and study.check_stability and time_stepping:
-        limit = method.max_stable_dt(eigenvalues)
-        if study.duration / n.min() > limit:
-            scaled = "".join(f", {name} x {factor:g}" for name, factor in sorted(scales.items()))
-            raise ValueError(
-                f"dt: {dt:g} s is outside the stability region of {method.name} for model "
-                f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
-                f"stable dt is {limit:.4g} s")
-    m = np.zeros(highest.shape, dtype=np.int64)
+    if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
+        for c, ev in enumerate(each):
+            limit = method.max_stable_dt(ev)
+            if study.duration / n[c].min() > limit:
+                scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
+                raise ValueError(
+                    f"dt: {dt:g} s is outside the stability region of {method.name} for model "
+                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
+                    f"stable dt is {limit:.4g} s")
+    m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):
-        m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
-        whole, rest = whole
-        n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
-        expected[has] = n[has]
+        m[:, has] = np.stack([method.period_steps(ev, highest[has], periods[has]) for ev in each])
+        count, rest = whole
+        last = np.where(rest > 0, m[:, has], 0)
+        n[:, has] = count * m[:, has] + last
+        expected[:, has] = n[:, has]
         if study.steady_state == "auto":
-            settle = settling_periods(eigenvalues, periods[has])
-            expected[has] = np.minimum(whole, settle) * m[has] + np.where(rest > 0, m[has], 0)
+            settle = settling_periods(np.asarray(eigenvalues), periods[has])
+            expected[:, has] = np.minimum(count, settle) * m[:, has] + last
     return n, m, expected
 
 
@@ -469,10 +470,18 @@ def settling_periods(eigenvalues: np.ndarray, period) -> np.ndarray:
     """The periods after which a system with ``eigenvalues`` is expected to be periodic to
     :data:`STEADY_TOLERANCE`: the slowest decay e^(-sigma t) reaches it (measured on the built-in
     systems: the per-period increments agree to 1e-10 at sigma t = 23 = ln 1e10), rounded up to a
-    check; without decay, never (a very large number)."""
-    moving = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(np.abs(eigenvalues).max(), 1.0)]
-    sigma = -moving.real.max() if moving.size else 0.0
-    if sigma <= 0:
-        return np.full(np.shape(period), np.iinfo(np.int64).max // 4)
-    periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma * np.asarray(period, dtype=float)))
-    return (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)
+    check; without decay, never (a very large number). ``eigenvalues`` may be a stack (systems,
+    eigenvalues): then one row of periods per system."""
+    stack = np.atleast_2d(eigenvalues)
+    size = np.abs(stack)
+    moving = size > 1e-9 * np.maximum(size.max(axis=1), 1.0)[:, None]
+    slowest = np.where(moving, stack.real, -np.inf).max(axis=1)
+    sigma = np.where(moving.any(axis=1), -slowest, 0.0)
+    period = np.asarray(period, dtype=float)
+    never = np.iinfo(np.int64).max // 4
+    out = np.full((len(stack),) + period.shape, never, dtype=np.int64)
+    decays = sigma > 0
+    if np.any(decays):
+        periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma[decays].reshape((-1,) + (1,) * period.ndim) * period))
+        out[decays] = (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)
+    return out if np.ndim(eigenvalues) == 2 else out[0]

@@ -119,3 +119,20 @@ def test_an_undamped_model_never_settles_and_runs_without_error(tmp_path):
 
 def test_chunks_grow_by_a_quarter():
     assert [next_chunk(d) for d in (0, 8, 31, 32, 64, 320)] == [8, 8, 8, 8, 16, 80]
+
+
+def test_settling_periods_of_a_stack_are_those_of_each_system():
+    from hte_sweep.models import builtin_library
+    from hte_sweep.study import settling_periods
+
+    lib = builtin_library()
+    systems = [lib.system(m, d, mass) for m in ("iso10068_2012_model1", "iso10068_2012_model2")
+               for d in ("x", "z") for mass in (1.0, 8.0)]
+    eigenvalues = np.stack([s.eigenvalues() for s in systems[4:]])  # one point count: model 2
+    periods = np.array([1 / 30, 1 / 500])
+    stacked = settling_periods(eigenvalues, periods)
+    assert stacked.shape == (len(eigenvalues), 2)
+    for row, one in zip(stacked, eigenvalues):
+        assert row.tolist() == settling_periods(one, periods).tolist()
+    undamped = np.array([[1j, -1j, 0.0, 0.0]])
+    assert settling_periods(undamped, periods)[0, 0] == np.iinfo(np.int64).max // 4

@@ -9,8 +9,9 @@ steps of the cases it runs ("case-steps"); a step costs about the same in
 every case of an integrator, so equal work means equal run time.
 
 Chunks hold one model, one direction, one forcing, one frequency, every
-amplitude and a block of tool masses (and one value of each scale dim, or,
-in a sensitivity study, a block of samples and one tool mass). :func:`plan` bisects the grid of chunks, always at the
+amplitude and a block of tool masses, and one value of each scale dim (in
+a sensitivity study: one tool mass and a block of samples). :func:`plan`
+bisects the grid of chunks, always at the
 cut that halves the work best, until each piece has at most the work of
 ``batch_size`` average cases; cheap low-frequency cases therefore travel in
 larger batches than expensive high-frequency ones.
