@@ -181,3 +181,20 @@ def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
     names = sorted(p.name for p in out.glob("*.png"))
     assert "dk_by_kind_f30Hz_F200N_m5kg_k2x1.3.png" in names
     assert "dk_vs_frequency_F200N_m5kg_k2x1.3.png" in names and "dk_vs_frequency_F200N_m5kg_k2x1.png" not in names
+
+
+def test_the_readme_examples_of_parameters_and_sensitivity_are_valid_configs():
+    import re
+
+    from hte_sweep.config import parse
+
+    from .test_readme import section
+
+    blocks = re.findall(r"```yaml\n(.*?)```", section("scales"), re.S)
+    assert len(blocks) == 2
+    base = f"models: [{MODEL1}, {MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\n" \
+           "duration: 1\nintegrator: harmonic\n"
+    scaled = parse(base + blocks[0], name="readme")
+    assert scaled.grid.dims[6:] == (K2_DIM, "scale_m4") and scaled.grid.shape[6:] == (3, 4)
+    study = parse(base + blocks[1], name="readme")
+    assert study.grid.dims[-1] == "sample" and study.sensitivity.n_rows == 1024 * 6
