@@ -3,7 +3,9 @@
 Internal: not part of the public API (see :mod:`hte_sweep`); the command `hte-sweep export` writes with it.
 
 :func:`tidy_columns` names the columns of the CSV table: one row per case,
-the grid dims (with each model's human-readable label), then every result
+the grid dims (with each model's human-readable label; a scale dim
+``scale_<key>`` as its factor; ``sample`` as its number and the factor of
+every parameter, ``scale_<parameter>``), then every result
 variable of the registry (:mod:`hte_sweep.variables`), a column per kind for
 ``energy`` and per kind and point for ``energy_point``, each name ending in
 its units (``energy_inertia_J``, ``weighted_acceleration_m_per_s2``). A
@@ -40,7 +42,7 @@ import pandas as pd
 import xarray as xr
 
 from .analysis import model_labels
-from .cases import GRID_DIMS, NUMERIC_DIMS
+from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
 from .dataset import COORD_ATTRS
 from .variables import VARIABLES
 
@@ -84,27 +86,45 @@ def _value_columns(ds: xr.Dataset) -> list[tuple[str, str, dict]]:
     return columns
 
 
+def _scale_columns(ds: xr.Dataset) -> list[str]:
+    """The columns of the scale dims: each ``scale_*`` dim; for ``sample``, the sample number and the
+    scale factor of every parameter (``scale_`` and its key, as a ``parameters`` dim is named)."""
+    columns = []
+    for dim in grid_dims_of(ds)[len(GRID_DIMS):]:
+        columns.append(dim)
+        if dim == SAMPLE_DIM:
+            columns += [scale_dim(str(p)) for p in ds.indexes["parameter"]]
+    return columns
+
+
 def tidy_columns(ds: xr.Dataset) -> list[str]:
     """The CSV table's column names (see the module docstring)."""
     grid = ["model", "model_label", "direction", "forcing"]
     grid += [f"{d}{units_suffix(COORD_ATTRS[d]['units'])}" for d in NUMERIC_DIMS]
-    return grid + [column for column, _, _ in _value_columns(ds)]
+    return grid + _scale_columns(ds) + [column for column, _, _ in _value_columns(ds)]
 
 
 def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
     """The CSV table of ``ds`` (all of it, in memory) as a DataFrame, one row per case in C order."""
     ds = ds.compute()
     labels = model_labels(ds)
+    dims = grid_dims_of(ds)
     flat = {}
-    grid_values = np.meshgrid(*(ds.indexes[d].to_numpy() for d in GRID_DIMS), indexing="ij")
-    for dim, values in zip(GRID_DIMS, grid_values):
+    grid_values = np.meshgrid(*(ds.indexes[d].to_numpy() for d in dims), indexing="ij")
+    for dim, values in zip(dims, grid_values):
         flat[dim] = values.ravel()
     frame = {"model": flat["model"].astype(str), "model_label": [labels[str(m)] for m in flat["model"]],
              "direction": flat["direction"].astype(str), "forcing": flat["forcing"].astype(str)}
     for dim in NUMERIC_DIMS:
         frame[f"{dim}{units_suffix(COORD_ATTRS[dim]['units'])}"] = flat[dim].astype(float)
+    for dim in dims[len(GRID_DIMS):]:
+        frame[dim] = flat[dim]
+        if dim == SAMPLE_DIM:
+            factors = ds["sample_scale"].sel(sample=flat[dim]).values
+            for q, parameter in enumerate(ds.indexes["parameter"]):
+                frame[scale_dim(str(parameter))] = factors[:, q]
     for column, name, where in _value_columns(ds):
-        frame[column] = ds[name].sel(where).transpose(*GRID_DIMS).values.ravel()
+        frame[column] = ds[name].sel(where).transpose(*dims).values.ravel()
     return pd.DataFrame(frame, columns=tidy_columns(ds))
 
 
@@ -112,8 +132,9 @@ def _blocks(ds: xr.Dataset):
     """Selections of ``ds`` along its leading grid dims, each of at most about CELLS_PER_BLOCK values."""
     per_case = sum(int(np.prod([ds.sizes[d] for d in VARIABLES[n].dims])) for n in VARIABLES if n in ds)
     selections = [{}]
-    for dim in GRID_DIMS:
-        size = int(np.prod([ds.sizes[d] for d in GRID_DIMS[GRID_DIMS.index(dim):]])) * per_case
+    dims = grid_dims_of(ds)
+    for dim in dims:
+        size = int(np.prod([ds.sizes[d] for d in dims[dims.index(dim):]])) * per_case
         if size <= CELLS_PER_BLOCK:
             break
         selections = [{**s, dim: [value]} for s in selections for value in ds.indexes[dim]]
@@ -148,10 +169,10 @@ def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` ready for ``to_netcdf``: no zarr encodings, labels as Python strings, the CF flags of
     ``status`` of its own dtype (CF asks flag_values to be of the variable's type)."""
     out = ds.drop_encoding()
-    for dim in ("model", "direction", "forcing", "kind"):
-        if dim in out.coords:
-            out = out.assign_coords({dim: (dim, np.array([str(v) for v in out.indexes[dim]], dtype=object),
-                                           out[dim].attrs)})
+    for name, coord in out.coords.items():
+        if coord.dtype.kind in "OUS":
+            text = np.array([str(v) for v in coord.values.ravel()], dtype=object).reshape(coord.shape)
+            out = out.assign_coords({name: (coord.dims, text, coord.attrs)})
     if "status" in out and "flag_values" in out["status"].attrs:
         status = out["status"]
         out["status"] = status.assign_attrs(flag_values=np.asarray(status.attrs["flag_values"], dtype=status.dtype))

@@ -70,7 +70,8 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
 from .analysis import (ALL_KINDS, SUM_OF_KINDS, TOTAL_DIRECTION, UNITS, default_point, dk, energy_with_sums,
-                       model_labels, model_pairs, status_notes)
+                       model_labels, model_pairs, point_dims, status_notes, units)
+from .cases import SCALE_PREFIX
 from .measures import ACTION_VALUE, LIMIT_VALUE, MEASURES
 from .models import DIRECTIONS
 from .variables import KINDS, STATUS_NOT_COMPUTED
@@ -114,8 +115,9 @@ class Plot:
     labels: dict[str, str]
     pairs: list[tuple[str, str]]
     forcings: list[str]
-    run: str                         # "rk4, T = 300 s"
+    run: str                         # "rk4, T = 300 s" and the scale factors drawn, for every title
     notes: list[str] = field(default_factory=list)
+    scales: dict[str, float] = field(default_factory=dict)  # the coefficient scale dims' values drawn
 
     @property
     def several_forcings(self) -> bool:
@@ -183,12 +185,17 @@ def _has_data(values) -> bool:
 
 
 def _tag(values: dict[str, float]) -> str:
+    """A file name's part for grid values: ``_f30Hz_F200N_m5kg``, a scale dim as ``_k2x1.2``."""
     letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
-    return "".join(f"_{letters[d]}{v:g}{UNITS[d]}" for d, v in values.items())
+    return "".join(f"_{letters[d]}{v:g}{UNITS[d]}" if d in letters else f"_{d[len(SCALE_PREFIX):]}x{v:g}"
+                   for d, v in values.items())
 
 
 def _value_text(dim: str, value: float) -> str:
+    """A grid value in a title: ``$f$ = 30 Hz``, a scale dim as ``k2 $\\times$ 1.2``."""
     symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
+    if dim not in symbols:
+        return f"{dim[len(SCALE_PREFIX):].replace('__', ':')} $\\times$ {value:g}"
     return f"{symbols[dim]} = {value:g} {UNITS[dim]}"
 
 
@@ -784,17 +791,20 @@ def prepare(ds: xr.Dataset, **at: float) -> Plot:
     read once: every frequency, tool mass and waveform at the point's amplitude."""
     point, defaulted = default_point(ds, **at)
     names = ["energy", "status"] + [n for n in MEASURES if n in ds.data_vars]
-    data = ds[names].sel(amplitude=point["amplitude"]).compute()
+    fixed = {"amplitude": point["amplitude"]} | {d: point[d] for d in point_dims(ds) if d not in UNITS}
+    data = ds[names].sel(fixed).compute()
     notes = status_notes(ds)
     if defaulted:
-        chosen = ", ".join(f"{d} = {point[d]:g} {UNITS[d]}" for d in defaulted)
+        chosen = ", ".join(f"{d} = {point[d]:g} {units(d)}".rstrip() for d in defaulted)
         notes.append(f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg): {chosen}; "
                      "choose another with --at")
     duration, integrator = ds.attrs.get("duration"), ds.attrs.get("integrator")
+    scales = {d: point[d] for d in point_dims(ds) if d not in UNITS}
     run = ", ".join(([str(integrator)] if integrator else []) +
-                    ([f"T = {duration:g} s"] if isinstance(duration, (int, float)) else []))
+                    ([f"T = {duration:g} s"] if isinstance(duration, (int, float)) else []) +
+                    [_value_text(d, v) for d, v in scales.items()])
     return Plot(data, point, model_labels(ds), model_pairs(ds), [str(f) for f in ds.indexes["forcing"]],
-                run, notes)
+                run, notes, scales)
 
 
 def figures(p: Plot):
@@ -867,10 +877,11 @@ def write_figures(ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI,
                   **at: float) -> tuple[list[Path], list[str]]:
     """Write every figure of ``ds`` to ``out_dir`` in ``formats`` (png, svg, pdf); returns (files, notes).
 
-    ``at`` picks the grid point (frequency, amplitude, tool_mass; see
-    :func:`~hte_sweep.analysis.default_point`). Notes say what was skipped,
-    which cases are missing and which point was chosen. Only the point's
-    amplitude is read from a lazy dataset.
+    ``at`` picks the grid point (frequency, amplitude, tool_mass and any
+    coefficient scale dims; see :func:`~hte_sweep.analysis.default_point`).
+    Notes say what was skipped, which cases are missing and which point was
+    chosen. Only the point's amplitude (and scale factors) is read from a
+    lazy dataset.
     """
     formats = check_formats(formats)
     out_dir = Path(out_dir)
@@ -878,5 +889,5 @@ def write_figures(ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI,
     p = prepare(ds, **at)
     files: list[Path] = []
     for stem, figure in figures(p):
-        files += _save(figure, out_dir, stem, formats, dpi)
+        files += _save(figure, out_dir, stem + _tag(p.scales), formats, dpi)
     return files, p.notes

@@ -41,8 +41,8 @@ import numpy as np
 import xarray as xr
 
 from .analysis import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, UNITS,
-                       dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_label,
-                       status_notes)
+                       dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_dims,
+                       point_label, status_notes, units)
 from .cases import NUMERIC_DIMS
 from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
                        exposure)
@@ -340,9 +340,9 @@ def _render_csv(report: Report) -> str:
     """Tidy rows: energies of every model once, then D_K of every pair."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    point_columns = [f"{report.point[d]:g}" for d in NUMERIC_DIMS]
+    point_columns = [f"{value:g}" for value in report.point.values()]
     writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units",
-                     *NUMERIC_DIMS])
+                     *report.point])
     energy = report.energy
     for forcing in report.forcings:
         for model in energy.model.values:
@@ -416,7 +416,7 @@ def _render_json(report: Report) -> str:
         "store": report.source,
         **report.attrs,
         "grid_point": report.point,
-        "units": {**{d: UNITS[d] for d in NUMERIC_DIMS}, "energy": "J", "dk": "%",
+        "units": {**{d: units(d) or "1" for d in report.point}, "energy": "J", "dk": "%",
                   **{name: VARIABLES[name].units for name in MEASURES}, **EXPOSURE_UNITS},
         "kinds": {ALL_KINDS: f"inertia + dissipation + elasticity: the {SUM_OF_KINDS} (not input_energy, "
                              f"the {INPUT_ENERGY_TEXT})"},
@@ -500,14 +500,14 @@ def _definition_html(ds: xr.Dataset, report: Report) -> str:
                      "Cartesian product):</p>")
     rows = [["model", ", ".join(f"{m} ({labels[m]})" for m in labels), ""],
             ["direction", ", ".join(str(d) for d in ds.indexes["direction"]), ""]]
-    rows += [[dim, format_values(ds.indexes[dim], limit=40), UNITS[dim]] for dim in NUMERIC_DIMS]
+    rows += [[dim, format_values(ds.indexes[dim], limit=40), units(dim)] for dim in point_dims(ds)]
     rows.append(["forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items()), ""])
     for key, label in (("duration", "duration [s]"), ("integrator", "integrator"), ("dt_setting", "dt"),
                        ("steady_state", "steady_state")):
         if key in ds.attrs:
             value = ds.attrs[key]
             rows.append([label, f"{value:g}" if isinstance(value, float) else str(value), ""])
-    n_cases = int(np.prod([ds.sizes[d] for d in ("model", "direction", "forcing", *NUMERIC_DIMS)]))
+    n_cases = int(np.prod([ds.sizes[d] for d in ("model", "direction", "forcing", *point_dims(ds))]))
     parts.append(_html_table(["grid", "values", "units"], rows))
     parts.append(f"<p>{n_cases:,} cases.</p>")
     return "\n".join(parts)

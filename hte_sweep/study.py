@@ -16,6 +16,15 @@ planning them again.
 ((1, 1, 1, 2, 1, 1), 'rk4')
 >>> study.case_steps().tolist()  # 30 and 60 whole periods of 128 steps
 [3840, 7680]
+
+``parameters`` maps keys ``COEF``, ``MODEL:COEF`` or ``MODEL:DIRECTION:COEF``
+to scale factors; each key becomes a scale dim of the grid, after
+``tool_mass``:
+
+>>> study = build(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
+...               parameters={"k2": [0.8, 1.0, 1.25]})
+>>> study.grid.dims[-1], study.grid.shape
+('scale_k2', (1, 1, 1, 1, 1, 1, 3))
 """
 
 from __future__ import annotations
@@ -29,11 +38,12 @@ import numpy as np
 
 from . import forcing as forcings
 from . import integrators
-from .cases import GRID_DIMS, Cases, Grid
+from .cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, _axis, scale_dim
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
-from .integrators.base import StepCountError
-from .models import DIRECTIONS, ModelLibrary, library as load_library
+from .integrators.base import MAX_STEPS, StepCountError
+from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
+from .models import library as load_library
 from .yamlio import brief
 
 BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
@@ -41,6 +51,7 @@ AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 # Bounds that keep a typo from asking for more memory than any machine has.
 MAX_CASES = 100_000_000
 STEADY_STATE = ("auto", "off")
+MAX_SCALE_KEYS = 30  # scaled coefficients of a study (parameters and sensitivity together)
 # A lane is in its periodic steady state once three consecutive per-period increments of every
 # sum agree to this (relative); the rest of its whole periods then add the last one's increments.
 STEADY_TOLERANCE = 1e-10
@@ -175,14 +186,16 @@ class Study:
 def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
           duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
           forcing=None, single_forcing: bool = False, base: Path = Path("."), steady_state="auto",
-          library: ModelLibrary | None = None) -> Study:
+          library: ModelLibrary | None = None, parameters=None, samples: ScaleAxis | None = None) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
     ``forcing`` is a mapping of waveform names to definitions (README,
     "Waveforms"; None: the sine alone); with ``single_forcing`` it may also
     be one definition. Its files are found relative to ``base``.
     ``library`` replaces the models of ``model_files`` (a config has loaded
-    them already).
+    them already). ``parameters`` maps scale keys to scale factors
+    (:func:`scale_axes`); ``samples`` is the sample axis of a sensitivity
+    study (:mod:`hte_sweep.sensitivity`), the last grid dim.
     """
     method = integrators.get(integrator)
     duration = check_duration(duration)
@@ -193,16 +206,16 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     lib = library if library is not None else load_library(model_files)
     waveforms = forcings.parse(forcing, base, single=single_forcing)
     grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
+    check_models(grid.models, grid.directions, lib)
+    axes = scale_axes(parameters, lib, grid.models, grid.directions)
+    if samples is not None:
+        axes += (samples,)
+    check_scales(axes)
+    if axes:
+        grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
     if grid.size > MAX_CASES:
         raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
                          f"a sweep holds at most {MAX_CASES:,}")
-    for m in grid.models:
-        if m not in lib.models:
-            raise ValueError(f"models: unknown model {brief(m)}; known: {', '.join(lib.names())}")
-        for d in grid.directions:
-            if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {brief(d)}; use {', '.join(DIRECTIONS)}")
-            lib.chain(m, d)
     grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
@@ -256,6 +269,129 @@ def validity_warning(grid: Grid) -> str | None:
             f"The models ({', '.join(iso)}) run there, but are not validated")
 
 
+def check_models(models, directions, lib: ModelLibrary) -> None:
+    """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
+    for m in models:
+        if m not in lib.models:
+            raise ValueError(f"models: unknown model {brief(m)}; known: {', '.join(lib.names())}")
+        for d in directions:
+            if d not in DIRECTIONS:
+                raise ValueError(f"directions: unknown direction {brief(d)}; use {', '.join(DIRECTIONS)}")
+            lib.chain(m, d)
+
+
+def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "parameters") -> tuple[Target, ...]:
+    """The coefficients that a scale key names among the study's models and directions.
+
+    ``COEF`` names that coefficient of every model and direction that has
+    it, ``MODEL:COEF`` those of one model, ``MODEL:DIRECTION:COEF`` one.
+    ValueError (``<where>.<key>: ...``) for a key of another form, an
+    unknown model or direction, one the study does not have, or a
+    coefficient that none of the chains named has.
+
+    >>> lib = load_library()
+    >>> [t.label() for t in resolve_targets("m4", lib, BUILTIN_MODELS, ("x", "z"))]
+    ['iso10068_2012_model2:x:m4', 'iso10068_2012_model2:z:m4']
+    >>> resolve_targets("iso10068_2012_model1:m4", lib, BUILTIN_MODELS, ("z",))
+    Traceback (most recent call last):
+    ...
+    ValueError: parameters.iso10068_2012_model1:m4: model iso10068_2012_model1 has no coefficient 'm4' (in z); it has m1, m2, k1, c1, k2, c2
+    """
+    at = f"{where}.{key}"
+    if not isinstance(key, str):
+        raise ValueError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
+    parts = key.split(":")
+    if len(parts) > 3 or not all(parts) or not NAME_PATTERN.fullmatch(parts[-1]):
+        raise ValueError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
+                         "hte-sweep models lists them)")
+    coefficient, chosen_models, chosen_directions = parts[-1], list(models), list(directions)
+    if len(parts) >= 2:
+        model = parts[0]
+        if model not in lib.models:
+            raise ValueError(f"{at}: unknown model {model!r}; known: {', '.join(lib.names())}")
+        if model not in models:
+            raise ValueError(f"{at}: model {model!r} is not one of the study's models ({', '.join(models)})")
+        chosen_models = [model]
+    if len(parts) == 3:
+        direction = parts[1]
+        if direction not in DIRECTIONS:
+            raise ValueError(f"{at}: unknown direction {direction!r}; use {', '.join(DIRECTIONS)}")
+        if direction not in directions:
+            raise ValueError(f"{at}: direction {direction!r} is not one of the study's directions "
+                             f"({', '.join(directions)})")
+        chosen_directions = [direction]
+    targets = []
+    for m in chosen_models:
+        for d in chosen_directions:
+            for c in lib.chain(m, d).coefficients():
+                if c.name == coefficient:
+                    targets.append(Target(m, d, c.name, c.kind, c.value))
+    if not targets:
+        names = list(dict.fromkeys(c.name for m in chosen_models for d in chosen_directions
+                                   for c in lib.chain(m, d).coefficients()))
+        owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
+        owner_has = "has no" if len(parts) >= 2 else "has a"
+        raise ValueError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)}); "
+                         f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}")
+    return tuple(targets)
+
+
+def scale_axes(parameters, lib: ModelLibrary, models, directions) -> tuple[ScaleAxis, ...]:
+    """The scale dims of ``parameters`` (key -> scale factors: a number or a list of distinct,
+    finite, non-negative numbers; positive where the key names a mass), in the order given."""
+    if parameters is None:
+        return ()
+    if not isinstance(parameters, dict):
+        raise ValueError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
+                         f"to scale factors, got {parameters!r}")
+    axes = []
+    for key, values in parameters.items():
+        targets = resolve_targets(key, lib, models, directions)
+        if isinstance(values, (str, bool)) or (isinstance(values, (list, tuple))
+                                              and any(isinstance(v, (str, bool)) for v in values)):
+            raise ValueError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
+                             f"got {values!r}")
+        try:
+            factors = _axis(f"parameters.{key}", values, allow_zero=True)
+        except (TypeError, ValueError) as exc:
+            message = str(exc) if str(exc).startswith("parameters.") else f"parameters.{key}: expected scale " \
+                f"factors (a number, a list or a range), got {values!r}"
+            raise ValueError(message) from None
+        axes.append(ScaleAxis.cartesian(key, factors, targets))
+    return tuple(axes)
+
+
+def check_scales(axes) -> None:
+    """Refuse a mass scaled by a factor that is not positive, a coefficient that two keys scale,
+    two keys with one dim name, and more scale keys than :data:`MAX_SCALE_KEYS`."""
+    owner: dict[tuple, str] = {}
+    dims: dict[str, str] = {}
+    where = {a.dim: ("sensitivity.parameters" if a.dim == SAMPLE_DIM else "parameters") for a in axes}
+    n_keys = sum(len(a.keys) for a in axes)
+    if n_keys > MAX_SCALE_KEYS:
+        raise ValueError(f"parameters: {n_keys} coefficients scaled; at most {MAX_SCALE_KEYS}")
+    for axis in axes:
+        for q, (key, targets) in enumerate(zip(axis.keys, axis.targets)):
+            at = f"{where[axis.dim]}.{key}"
+            if axis.dim != SAMPLE_DIM:
+                dim = scale_dim(key)
+                if dim in dims:
+                    raise ValueError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
+                                     "another way")
+                dims[dim] = key
+            masses = [t for t in targets if t.kind == "mass"]
+            low = float(np.min(axis.factors[:, q])) if len(axis) else 1.0
+            if masses and low <= 0:
+                raise ValueError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
+                                 f"positive, got {low:g}")
+            for t in targets:
+                name = (t.model, t.direction, t.coefficient)
+                if name in owner:
+                    raise ValueError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
+                                     "a coefficient takes one key")
+                owner[name] = at
+
+
 def _check_periodic(grid: Grid, method) -> None:
     """A steady-state method needs every force periodic: components at multiples of one fundamental."""
     for waveform in grid.forcings:
@@ -285,7 +421,7 @@ def plan_steps(study: Study) -> StepPlan:
     whole periods (see :class:`StepPlan`); an explicit dt, a force that is
     not periodic and a steady-state method run the duration in equal steps.
     Eigenvalues and stability limits are computed once per system (model,
-    direction, tool mass). Refuses an explicit dt that gives fewer than
+    direction, tool mass and the scale factors that apply to the chain). Refuses an explicit dt that gives fewer than
     :data:`~hte_sweep.integrators.MIN_STEPS_PER_PERIOD` steps per period of
     the highest forcing frequency, or that lies outside the integrator's
     stability region.
@@ -310,40 +446,92 @@ def plan_steps(study: Study) -> StepPlan:
             for f, fundamental in enumerate(grid.frequency):
                 found = waveform.harmonics(float(fundamental))
                 periods[w, f] = 0.0 if found is None else 1.0 / found[0]
+    whole = None  # more whole periods than MAX_STEPS: the steps of the first system are refused below
+    if np.any(periods > 0) and study.duration / periods[periods > 0].min() <= MAX_STEPS:
+        whole = whole_periods(study.duration, periods[periods > 0])
+    n_fixed = len(GRID_DIMS)
+    time_stepping = isinstance(method, TimeStepping)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
             chain = study.library.chain(model, direction)
-            every_eigenvalue = study.library.eigenvalues(model, direction, grid.tool_mass)
+            # The scale dims that change this chain (a steady-state method's steps depend on no system).
+            varying = grid.scaled_dims(model, direction) if time_stepping else ()
+            shape_varying = tuple(grid.shape[d] for d in varying)
+            combos = list(np.ndindex(*shape_varying))
+            rows = np.zeros((len(combos), len(grid.scale_keys)))
+            if combos and varying:
+                at_dim = np.unravel_index(np.arange(len(combos)), shape_varying)
+                column = np.cumsum([0] + [len(a.keys) for a in grid.scales])
+                for d, index in zip(varying, at_dim):
+                    n_axis = d - n_fixed
+                    rows[:, column[n_axis]:column[n_axis + 1]] = grid.scales[n_axis].factors[index]
+            scales = {name: rows[:, c] for c, name in grid.applied_columns(model, direction)}
+            # Where the results of the combinations go: the grid's scale dims, 1 where they do not apply.
+            placed = [1] * len(grid.scales)
+            for d in varying:
+                placed[d - n_fixed] = grid.shape[d]
             for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = every_eigenvalue[k]
-                try:
-                    n = method.steps(eigenvalues, highest, study.duration, dt)
-                except StepCountError as exc:
-                    where = f"models: model {chain.model}, direction {direction}, tool_mass {tool_mass:g} kg: "
-                    raise ValueError(where + str(exc) if exc.stiff else str(exc)) from None
-                expected = n.astype(float)
-                if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
-                    limit = method.max_stable_dt(eigenvalues)
-                    if study.duration / n.min() > limit:
-                        raise ValueError(
-                            f"dt: {dt:g} s is outside the stability region of {method.name} for model "
-                            f"{chain.model}, direction {direction}, tool_mass {tool_mass:g} kg; the largest "
-                            f"stable dt is {limit:.4g} s")
-                m = np.zeros(highest.shape, dtype=np.int64)
-                if periodic and np.any(periods > 0):
-                    has = periods > 0
-                    m[has] = method.period_steps(eigenvalues, highest[has], periods[has])
-                    whole, rest = whole_periods(study.duration, periods[has])
-                    n[has] = whole * m[has] + np.where(rest > 0, m[has], 0)
-                    expected[has] = n[has]
-                    if study.steady_state == "auto":
-                        settle = settling_periods(eigenvalues, periods[has])
-                        expected[has] = np.minimum(whole, settle) * m[has] + np.where(rest > 0, m[has], 0)
-                steps[i, j, :, :, 0, k] = n
-                period_steps[i, j, :, :, 0, k] = m
-                period[i, j, :, :, 0, k] = np.where(m > 0, periods, 0.0)
-                work[i, j, :, :, 0, k] = expected
+                eigenvalues = None
+                if time_stepping:
+                    eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
+                results = _systems_steps(study, chain, float(tool_mass), scales, eigenvalues, highest, periods,
+                                         periodic, whole)
+                for target, values in zip((steps, period_steps, work), results):
+                    # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
+                    target[i, j, :, :, 0, k] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
+                m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
+                period[i, j, :, :, 0, k] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
     return StepPlan(steps, period_steps, period, work)
+
+
+def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
+                   whole):
+    """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
+    ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
+    ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
+    ``whole`` is :func:`whole_periods` of the periods that are not 0."""
+    method, dt = study.integrator, study.dt
+    each = [None] if eigenvalues is None else list(eigenvalues)
+    has = periods > 0
+
+    def steps_of(c):
+        try:
+            return method.steps(each[c], highest, study.duration, dt)
+        except StepCountError as exc:
+            scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
+            where = f"models: model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            raise ValueError(where + str(exc) if exc.stiff else str(exc)) from None
+
+    if periodic and np.all(has):
+        n = np.zeros((len(each),) + highest.shape, dtype=np.int64)  # every count comes from the periods below
+    else:
+        n = np.stack([steps_of(c) for c in range(len(each))])
+    expected = n.astype(float)
+    if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
+        for c, ev in enumerate(each):
+            limit = method.max_stable_dt(ev)
+            if study.duration / n[c].min() > limit:
+                scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
+                raise ValueError(
+                    f"dt: {dt:g} s is outside the stability region of {method.name} for model "
+                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
+                    f"stable dt is {limit:.4g} s")
+    m = np.zeros(n.shape, dtype=np.int64)
+    if periodic and np.any(has):
+        for c, ev in enumerate(each):
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                ideal = study.duration / method.auto_dt(ev, highest[has])
+            if not np.all(ideal <= MAX_STEPS):
+                steps_of(c)  # raises: names what takes too many steps
+        m[:, has] = np.stack([method.period_steps(ev, highest[has], periods[has]) for ev in each])
+        count, rest = whole
+        last = np.where(rest > 0, m[:, has], 0)
+        n[:, has] = count * m[:, has] + last
+        expected[:, has] = n[:, has]
+        if study.steady_state == "auto":
+            settle = settling_periods(np.asarray(eigenvalues), periods[has])
+            expected[:, has] = np.minimum(count, settle) * m[:, has] + last
+    return n, m, expected
 
 
 def whole_periods(duration: float, period):
@@ -364,10 +552,18 @@ def settling_periods(eigenvalues: np.ndarray, period) -> np.ndarray:
     """The periods after which a system with ``eigenvalues`` is expected to be periodic to
     :data:`STEADY_TOLERANCE`: the slowest decay e^(-sigma t) reaches it (measured on the built-in
     systems: the per-period increments agree to 1e-10 at sigma t = 23 = ln 1e10), rounded up to a
-    check; without decay, never (a very large number)."""
-    moving = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(np.abs(eigenvalues).max(), 1.0)]
-    sigma = -moving.real.max() if moving.size else 0.0
-    if sigma <= 0:
-        return np.full(np.shape(period), np.iinfo(np.int64).max // 4)
-    periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma * np.asarray(period, dtype=float)))
-    return (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)
+    check; without decay, never (a very large number). ``eigenvalues`` may be a stack (systems,
+    eigenvalues): then one row of periods per system."""
+    stack = np.atleast_2d(eigenvalues)
+    size = np.abs(stack)
+    moving = size > 1e-9 * np.maximum(size.max(axis=1), 1.0)[:, None]
+    slowest = np.where(moving, stack.real, -np.inf).max(axis=1)
+    sigma = np.where(moving.any(axis=1), -slowest, 0.0)
+    period = np.asarray(period, dtype=float)
+    never = np.iinfo(np.int64).max // 4
+    out = np.full((len(stack),) + period.shape, never, dtype=np.int64)
+    decays = sigma > 0
+    if np.any(decays):
+        periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma[decays].reshape((-1,) + (1,) * period.ndim) * period))
+        out[decays] = (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)
+    return out if np.ndim(eigenvalues) == 2 else out[0]

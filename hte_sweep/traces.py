@@ -42,22 +42,27 @@ def _segments(total: int, call: int, every: int):
 
 def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float = 200.0, tool_mass: float = 5.0,
           duration: float = 1.0, integrator: str = "rk4", dt="auto", forcing=None, model_files=(),
-          every: int = 16) -> xr.Dataset:
+          every: int = 16, parameters=None) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
     C_ii v_i^2, K_ii u_i v_i) and ``cumulative_energy`` (kind, point: INE_i, DIS_i, ELA_i so far).
 
-    The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform.
+    The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform and
+    ``parameters`` maps each scale key to one scale factor.
     """
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise ValueError(f"every: expected a whole number of steps >= 1, got {every!r}")
     spec = studies.build(model, direction, frequency, amplitude, tool_mass, duration=duration, integrator=integrator,
-                         dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off")
+                         dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off",
+                         parameters=parameters)
+    if spec.grid.size != 1:
+        raise ValueError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
     if isinstance(spec.integrator, SteadyState):
         raise ValueError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
     spec.warn()
     (case_forcing,) = spec.grid.forcings
-    system = spec.library.system(model, direction, float(tool_mass))
+    scales = dict(spec.grid.case_scales(model, direction, spec.cases([0]).scales[0]))
+    system = spec.library.system(model, direction, float(tool_mass), scales)
     plan = spec.case_plan([0])
     method, p, fp = spec.integrator, system.n_points, system.force_point
     m = int(plan.period_steps[0])
@@ -128,7 +133,9 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
         attrs={"model": model, "direction": direction, "frequency": float(spec.grid.frequency[0]),
                "amplitude": float(spec.grid.amplitude[0]), "tool_mass": float(spec.grid.tool_mass[0]),
                "forcing": spec.grid.forcings[0].name, "integrator": spec.integrator.name,
-               "duration": spec.duration},
+               "duration": spec.duration,
+               **{f"scale {key}": float(axis.factors[0, q]) for axis in spec.grid.scales
+                  for q, key in enumerate(axis.keys)}},
     )
     return ds
 

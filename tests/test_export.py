@@ -85,3 +85,31 @@ def test_bad_options_give_one_line_and_exit_2(store, args, message):
     assert result.exit_code == 2
     (line,) = result.stderr.splitlines()
     assert line.startswith(message)
+
+
+def test_scale_dims_are_columns_and_netcdf_holds_the_sample_coordinates(tmp_path):
+    import yaml
+
+    from hte_sweep.config import load
+    from hte_sweep.dataset import dataset_attrs, to_dataset
+    from hte_sweep.engine import compute
+
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump({
+        "models": [MODEL1, MODEL2], "directions": ["z"], "frequency": 30, "amplitude": 200, "tool_mass": 5,
+        "duration": 300, "integrator": "harmonic", "parameters": {"c1": [1.0, 2.0]},
+        "sensitivity": {"parameters": {"k1": [0.5, 2.0], f"{MODEL2}:c2": [0.8, 1.2]}, "samples": 16}}, sort_keys=False))
+    spec = load(path).study
+    ds = to_dataset(spec.grid, compute(spec), dataset_attrs(spec.integrator.name, spec.duration, spec.grid))
+    frame = export.tidy_frame(ds)
+    assert len(frame) == ds.status.size == 2 * 2 * ds.sizes["sample"]
+    assert list(frame.columns[7:11]) == ["scale_c1", "sample", "scale_k1", f"scale_{MODEL2}__c2"]
+    row = frame[(frame.model == MODEL2) & (frame.scale_c1 == 2.0) & (frame["sample"] == 3)].iloc[0]
+    case = ds.sel(model=MODEL2, scale_c1=2.0, sample=3).squeeze()
+    assert row["scale_k1"] == ds.sample_scale.sel(sample=3, parameter="k1").item()
+    assert row["energy_dissipation_J"] == case.energy.sel(kind="dissipation").item()
+    out, _ = export.write_netcdf(ds, tmp_path / "study.nc")
+    back = xr.open_dataset(out).load()
+    assert [str(p) for p in back.parameter.values] == ["k1", f"{MODEL2}:c2"]
+    np.testing.assert_array_equal(back.sample_scale.values, ds.sample_scale.values)
+    np.testing.assert_array_equal(back.energy.values, ds.energy.values)

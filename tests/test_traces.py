@@ -87,3 +87,33 @@ def test_a_bad_case_is_one_line(write_config, tmp_path, case, message):
     (line,) = result.stderr.splitlines()
     assert line.startswith(f"error: {message}"), line
     assert not (tmp_path / "t").exists()
+
+
+def test_a_scaled_case_is_the_case_of_a_model_with_that_coefficient(tmp_path):
+    # k2 of model 1, z, scaled by 1.3 through `parameters`, and written into a model file by hand.
+    model_file = tmp_path / "stiffer.yaml"
+    model_file.write_text(
+        "models:\n  stiffer:\n    directions:\n      z:\n"
+        "        points: [{mass: 1.2458}, {mass: 0.0742}]\n"
+        "        elements:\n          - {between: [ground, 1], k: 1000, c: 108.1}\n"
+        f"          - {{between: [1, 2], k: {50000 * 1.3!r}, c: 142.4}}\n"
+        "        tool_point: 2\n        force_point: 2\n")
+    scaled = hte_sweep.trace(MODEL1, "z", duration=0.5, every=25, parameters={"k2": 1.3})
+    by_hand = hte_sweep.trace("stiffer", "z", duration=0.5, every=25, model_files=[model_file])
+    np.testing.assert_allclose(scaled.cumulative_energy.values, by_hand.cumulative_energy.values, rtol=1e-13)
+    assert scaled.attrs["scale k2"] == 1.3
+    with pytest.raises(ValueError, match="parameters: a trace takes one scale factor per key"):
+        hte_sweep.trace(MODEL1, "z", duration=0.1, parameters={"k2": [1.0, 1.3]})
+
+
+def test_the_command_picks_the_scale_factor_of_the_case(write_config, tmp_path):
+    config = write_config(models=[MODEL1], directions=["z"], frequency=30, amplitude=200, tool_mass=5, duration=0.3,
+                          parameters={"k2": [1.0, 1.3]})
+    out = tmp_path / "traces"
+    result = CliRunner().invoke(main, ["trace", str(config), "--case", "scale_k2=1.3", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    (store,) = out.glob("*_k2x1.3.zarr")
+    direct = hte_sweep.trace(MODEL1, "z", duration=0.3, parameters={"k2": 1.3})
+    np.testing.assert_array_equal(xr.open_zarr(store).cumulative_energy.values, direct.cumulative_energy.values)
+    bad = CliRunner().invoke(main, ["trace", str(config), "--case", "frequency=30", "--out", str(out)])
+    assert bad.exit_code == 2 and "--case: scale_k2: the config has several; choose one of 1, 1.3" in bad.stderr

@@ -39,6 +39,9 @@ def synthetic_results(grid: Grid, n_point: int) -> dict[str, np.ndarray]:
     res["energy_point"][grid.cases().model == grid.models[0], :, 2:] = np.nan  # model 1 has two points
     res["energy"] = np.nansum(res["energy_point"], axis=-1)
     res["status"] = np.zeros(n, dtype=np.int8)
+    for name, var in VARIABLES.items():  # the other per-case measures, whatever the registry holds
+        if name not in res and not var.dims:
+            res[name] = rng.lognormal(0.0, 2.0, n).astype(var.dtype)
     return res
 
 

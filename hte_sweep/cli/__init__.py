@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, report, plot, export, impedance, trace.
+"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, models, trace.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -21,6 +21,8 @@ from .analysis import plot, report
 from .base import Group
 from .export import export_command
 from .measures import impedance_command
+from .models import models_command
+from .sensitivity import sensitivity_command
 from .sweep import run_command, validate_command
 from .trace import trace_command
 
@@ -50,5 +52,6 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, report, plot, export_command, impedance_command, trace_command):
+for command in (run_command, validate_command, sensitivity_command, report, plot, export_command, impedance_command,
+                models_command, trace_command):
     main.add_command(command)

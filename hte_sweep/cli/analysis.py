@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 import xarray as xr
 
-from ..cases import GRID_DIMS, NUMERIC_DIMS
+from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
 from ..errors import EnvironmentFailure
 from ..paths import check_output_path
 from ..variables import validate
@@ -23,7 +23,8 @@ from .base import UserError
 
 # What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
-AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg]; "
+AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg] "
+           "or a scale dim (scale_<key>); "
            "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
            "values match the nearest grid value within 0.5 %")
 
@@ -64,6 +65,20 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
     return ds
 
 
+def _sensitivity_indices(store: str, ds: xr.Dataset) -> xr.Dataset:
+    """The Sobol indices of the sensitivity store at ``store``; UserError where they are not there yet."""
+    from ..analysis import status_notes
+    from ..sensitivity import read_indices
+
+    indices = read_indices(store)
+    if indices is None:
+        notes = status_notes(ds)
+        why = f" ({notes[0].split(':')[0]})" if notes else ""
+        raise UserError(f"STORE: {store}: the sensitivity indices are not in the store yet{why}; run "
+                        "hte-sweep sensitivity CONFIG again to finish it")
+    return indices
+
+
 def parse_at(values) -> dict[str, float]:
     """KEY=VALUE tokens (each may hold several, separated by commas or spaces) as a dict.
 
@@ -75,8 +90,9 @@ def parse_at(values) -> dict[str, float]:
         key, sep, text = token.partition("=")
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
-        if key not in NUMERIC_DIMS:
-            raise UserError(f"--at: unknown key {brief(key)}; use {', '.join(NUMERIC_DIMS)}")
+        if key not in NUMERIC_DIMS and not key.startswith(SCALE_PREFIX):
+            raise UserError(f"--at: unknown key {brief(key)}; use {', '.join(NUMERIC_DIMS)} or a scale dim "
+                            f"({SCALE_PREFIX}<key>)")
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:
@@ -203,6 +219,16 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     point = parse_at(at + more_at)
     check_out_file(out_path)
     ds = open_store(store, dask=False)
+    if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
+        from .. import sensitivity_report
+
+        indices = _sensitivity_indices(store, ds)
+        if output_format not in sensitivity_report.FORMATS:
+            raise UserError(f"--format: a sensitivity store reports as {', '.join(sensitivity_report.FORMATS)}, "
+                            f"not {output_format}")
+        write_out(sensitivity_report.render(sensitivity_report.build(
+            indices, store, **_resolve_at(grid_point, indices, point)), output_format), out_path)
+        return
     result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
     if output_format in ("csv", "html"):
         for note in result.notes:
@@ -262,8 +288,15 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
     point = parse_at(at + more_at)
     ds = open_store(store, dask=False)
     try:
-        files, notes = _reading(store, lambda: write_figures(ds, out_dir, formats, dpi,
-                                                             **_resolve_at(match_point, ds, point)))
+        if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
+            from ..sensitivity_plots import write_figures as write_sensitivity_figures
+
+            indices = _sensitivity_indices(store, ds)
+            files, notes = write_sensitivity_figures(indices, out_dir, formats, dpi,
+                                                     **_resolve_at(match_point, indices, point))
+        else:
+            files, notes = _reading(store, lambda: write_figures(ds, out_dir, formats, dpi,
+                                                                 **_resolve_at(match_point, ds, point)))
     except OSError as exc:  # a read-only or full file system under DIR
         where = f" {exc.filename}" if exc.filename else ""
         raise UserError(f"--out: cannot write the figures to {out_dir}:{where} {exc.strerror or exc}") from None

@@ -10,7 +10,9 @@ import warnings
 from pathlib import Path
 
 import click
+import numpy as np
 
+from ..cases import is_scale_dim
 from .base import UserError
 
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
@@ -27,8 +29,9 @@ def parse_case(text: str) -> dict[str, str]:
         key, sep, value = token.partition("=")
         if not sep or not value:
             raise UserError(f"--case: expected KEY=VALUE, got {token!r}")
-        if key not in CASE_KEYS:
-            raise UserError(f"--case: unknown key {key!r}; use {', '.join(CASE_KEYS)}")
+        if key not in CASE_KEYS and not is_scale_dim(key):
+            raise UserError(f"--case: unknown key {key!r}; use {', '.join(CASE_KEYS)} or a scale dim of the "
+                            "config (scale_<key>, sample)")
         if key in case:
             raise UserError(f"--case: {key} given twice")
         case[key] = value
@@ -67,8 +70,9 @@ def _number(name: str, given: str | None, values) -> float:
 @click.command("trace")
 @click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--case", "case_text", required=True, metavar="KEY=VALUE,...",
-              help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg]; "
-                   "a key with one value in the config may be left out")
+              help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg] "
+                   "and the config's scale dims (scale_<key>, sample); a key with one value in the config "
+                   "may be left out")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="directory for the trace (zarr) and its figure (PNG)")
 @click.option("--every", default=16, show_default=True, type=click.IntRange(min=1),
@@ -86,12 +90,24 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     forcing_name = _pick("forcing", case.get("forcing"), [f.name for f in grid.forcings])
     waveform = next(f for f in grid.forcings if f.name == forcing_name)
     point = {dim: _number(dim, case.get(dim), getattr(grid, dim)) for dim in ("frequency", "amplitude", "tool_mass")}
+    unknown = [k for k in case if is_scale_dim(k) and k not in (a.dim for a in grid.scales)]
+    if unknown:
+        raise UserError(f"--case: {unknown[0]}: not a scale dim of the config; "
+                        f"it has {', '.join(a.dim for a in grid.scales) or 'none'}")
+    parameters, tag = {}, ""
+    for axis in grid.scales:  # the factors of the chosen coordinate of every scale dim
+        at = _number(axis.dim, case.get(axis.dim), axis.coordinate)
+        row = int(np.argmin(np.abs(axis.coordinate - at)))
+        parameters.update({key: float(axis.factors[row, q]) for q, key in enumerate(axis.keys)
+                           if any((t.model, t.direction) == (model, direction) for t in axis.targets[q])})
+        tag += f"_sample{at:g}" if axis.dim == "sample" else f"_{axis.dim.removeprefix('scale_')}x{at:g}"
     model_files = [Path(p) if Path(p).is_absolute() else config.parent / p for p in sweep.config.model_files]
     ds = trace(model, direction, duration=sweep.duration, integrator=sweep.study.integrator.name, dt=sweep.dt,
-               forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every, **point)
+               forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every,
+               parameters=parameters or None, **point)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = (f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
-            f"m{point['tool_mass']:g}kg")
+            f"m{point['tool_mass']:g}kg{tag}")
     store = out_dir / f"{stem}.zarr"
     with warnings.catch_warnings():
         # zarr's note that consolidated metadata is not in the format 3 specification yet.

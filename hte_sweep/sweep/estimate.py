@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cases import GRID_DIMS, Grid
 from ..config import Sweep
 from ..integrators import TimeStepping
 from ..study import StepPlan
@@ -129,16 +128,14 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
     """Time to write the plan's largest batch to a scratch store of its own shape."""
     largest = max(sweep_plan.batches, key=lambda b: b.n_cases)
     region = largest.region()
-    axes = sweep.grid.axes
-    grid = Grid(*(axes[d][region[d]] for d in ("model", "direction", "frequency", "amplitude", "tool_mass")),
-                forcings=sweep.grid.forcings[region["forcing"]])
+    grid = sweep.grid.region(region)
     sizes = extra_sizes(sweep.n_point)
     results = {name: np.ones(grid.shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype)
                for name, var in VARIABLES.items()}
-    batch = Batch(0, (0,) * len(GRID_DIMS), grid.shape, grid.size, 0)
+    batch = Batch(0, (0,) * len(grid.dims), grid.shape, grid.size, 0, grid.dims)
     with tempfile.TemporaryDirectory(prefix="hte-sweep-calibration-") as scratch:
         path = Path(scratch) / "scratch.zarr"
-        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), dict(zip(GRID_DIMS, grid.shape)), 1)
+        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), dict(zip(grid.dims, grid.shape)), 1)
         return _best_of(2, lambda: store.write_batch(path, batch, results))
 
 
@@ -167,7 +164,7 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
             # Steps do not depend on the amplitude: the study's plan has that axis of length 1.
             at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1:])
             steps, m, work = study.plan.steps[at], study.plan.period_steps[at], study.plan.work[at]
-            kernel = np.broadcast_to(kernel_of[region[0], region[1], region[2]][:, :, :, None, None, None],
+            kernel = np.broadcast_to(kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)],
                                      steps.shape)
             whole = m == 0
             # A run of the whole duration: lanes of one kernel and step count share tiles throughout.
@@ -215,7 +212,8 @@ def describe(sweep: Sweep) -> list[str]:
     """The lines of ``hte-sweep validate``."""
     g = sweep.grid
     names = (("model",), ("direction",), ("waveform",), ("frequency", "frequencies"), ("amplitude",),
-             ("tool mass", "tool masses"))
+             ("tool mass", "tool masses")) + tuple(
+        ("sample",) if a.dim == "sample" else (f"value of {a.dim}", f"values of {a.dim}") for a in g.scales)
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]
@@ -224,6 +222,8 @@ def describe(sweep: Sweep) -> list[str]:
     note = dt_note(sweep.study)
     if note:
         lines.append(note)
+    if getattr(sweep, "sensitivity", None) is not None:
+        lines.append(sweep.sensitivity.describe())
     address = sweep.config.cluster.address
     workers, threads = cluster_size(sweep)
     scaled = make_plan(sweep, True)

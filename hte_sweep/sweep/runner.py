@@ -27,7 +27,6 @@ import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
 from ..api import dt_note
-from ..cases import GRID_DIMS
 from ..config import Sweep
 from ..dataset import COORD_ATTRS, dataset_attrs
 from ..errors import EnvironmentFailure
@@ -377,7 +376,7 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     redo = set()
     for chunk in store.damaged_chunks(path, list(VARIABLES)):
         index = [int(i) for i in chunk.split("/c/", 1)[1].split("/")]
-        corner = [i * sweep_plan.chunks[d] for i, d in zip(index, GRID_DIMS)]
+        corner = [i * sweep_plan.chunks[d] for i, d in zip(index, sweep_plan.grid.dims)]
         batch = next(b for b in sweep_plan.batches
                      if all(a <= c < z for a, c, z in zip(b.start, corner, b.stop)))
         echo(f"note: {store.describe_damage([chunk])} fails its checksum (a damaged file): "

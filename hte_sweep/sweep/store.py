@@ -46,7 +46,7 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from ..cases import GRID_DIMS, Grid
+from ..cases import Grid
 from ..dataset import template
 from ..errors import EnvironmentFailure
 from ..variables import STATUS_OK, VARIABLES
@@ -408,7 +408,7 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
     whose status is set. A write that fails (a full disk) raises
     :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
     """
-    data = {name: (GRID_DIMS + var.dims, np.asarray(results[name], dtype=var.dtype))
+    data = {name: (batch.dims + var.dims, np.asarray(results[name], dtype=var.dtype))
             for name, var in VARIABLES.items()}
     ds = xr.Dataset(data)
     region = batch.region()
