@@ -118,7 +118,9 @@ def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_
 @pytest.mark.parametrize("killed", [1, 2], ids=["one-of-two-workers", "both-workers"])
 def test_lost_workers_are_replaced_and_the_sweep_completes(killed, tmp_path, killable_reference):
     out = tmp_path / f"{KILLABLE_NAME}.zarr"
-    with started(HTE_SWEEP + ("run", write_killable_config(tmp_path), "--out", out)) as run:
+    # A sized cluster runs on worker processes, even for a sweep this small.
+    config = write_killable_config(tmp_path, "cluster: {workers: 2}\n")
+    with started(HTE_SWEEP + ("run", config, "--out", out)) as run:
         wait_until(lambda: batches_done(out).sum() >= 1, run, what="the first batch")
         # The worker processes of the local cluster, each started by its nanny (multiprocessing spawn).
         # One lost leaves the other to carry on; both lost loses every batch in flight and every
@@ -132,4 +134,5 @@ def test_lost_workers_are_replaced_and_the_sweep_completes(killed, tmp_path, kil
         code, stdout, stderr = run.finish(180)
     assert code == 0, stderr
     assert f"done: {KILLABLE_CASES} cases;" in stdout
-    assert_same_store(out, killable_reference)
+    # The reference ran on the in-process cluster: the numbers are the same bit for bit.
+    assert_same_store(out, killable_reference, ignore_attrs=("created", "config_text", "config_hash"))

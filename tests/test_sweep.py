@@ -280,3 +280,28 @@ def test_sigterm_stops_the_run_as_ctrl_c_does(write_config):
     assert code == 0, err
     assert f"done: 24 cases ({n_cases} done before this run); " in out
     assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))
+
+
+# --- the local cluster a run starts ------------------------------------------------------
+
+
+def test_a_small_sweep_runs_on_threads_in_process_and_gives_the_same_store(write_config):
+    small = write_config("small")
+    code, out, err = run_sweep("run", small)
+    assert code == 0, err
+    assert "running on a local in-process cluster of 1 worker x 2 threads; dashboard http://127.0.0.1:" in out
+    sized = write_config("sized", cluster={"workers": 2})
+    code, out, err = run_sweep("run", sized)
+    assert code == 0, err
+    assert "running on a local cluster of 2 workers x 1 thread; dashboard http://127.0.0.1:" in out
+    a, b = (xr.open_zarr(p, chunks=None).load() for p in (load(small).output, load(sized).output))
+    for name in VARIABLES:
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+
+
+def test_the_cluster_follows_the_expected_work_and_the_config(write_config):
+    sweep = load(write_config())
+    assert sweeps.local_cluster_shape(sweep, sweeps.IN_PROCESS_WORK) == (1, 2, False)
+    assert sweeps.local_cluster_shape(sweep, sweeps.IN_PROCESS_WORK + 1) == (2, 1, True)
+    sized = load(write_config("sized", cluster={"threads_per_worker": 1}))
+    assert sweeps.local_cluster_shape(sized, 1) == (2, 1, True)

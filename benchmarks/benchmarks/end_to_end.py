@@ -95,3 +95,103 @@ class MidSizeSweep:
 
     def time_run(self):
         run_mid_size(self.tmp / "mid_size.zarr")
+
+
+# Model 2 (the kernels' three-point case, as KernelThroughput) x 3 directions x 15
+# third-octave bands 20-500 Hz x 8 tool masses = 360 cases at one amplitude, every
+# one stepped through 100 s: about 7e8 case-steps, some 15 s of both cores.
+THROUGHPUT_CONFIG = """\
+models: [iso10068_2012_model2]
+directions: [x, y, z]
+frequency: {third_octave: [20, 500]}
+amplitude: 200
+tool_mass: {start: 1, stop: 8, num: 8}
+duration: 100
+integrator: rk4
+steady_state: "off"
+"""
+KERNEL_CASES = 4096  # a full batch of lanes: the kernels' best rate
+
+
+class SweepThroughput:
+    """Case-steps per second of a sweep that steps every case through its whole duration, over the
+    rate of the kernel alone on two threads, both measured in one run (the machine is shared)."""
+
+    number = 1
+    repeat = 1
+    warmup_time = 0
+    timeout = 600
+    unit = "sweep rate / kernel rate"
+    tmp = None
+
+    def setup(self):
+        config, _ = sweep_engine()
+        from .common import KernelBatch
+
+        self.tmp = Path(tempfile.mkdtemp())
+        self.job = config.parse(THROUGHPUT_CONFIG, name="throughput", out=self.tmp / "throughput.zarr")
+        self.kernel = KernelBatch("rk4", KERNEL_CASES)
+        self.kernel.check_against_steady_state()
+        self.kernel_steps = 2000
+        self.kernel.advance(self.kernel_steps, 2)  # warm
+
+    def teardown(self):
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def _kernel_rate(self) -> float:
+        import time
+
+        best = float("inf")
+        for _ in range(3):
+            start = time.perf_counter()
+            self.kernel.advance(self.kernel_steps, 2)
+            best = min(best, time.perf_counter() - start)
+        return KERNEL_CASES * self.kernel_steps / best
+
+    def track_off_over_kernel(self):
+        _, sweep = sweep_engine()
+        before = self._kernel_rate()
+        summary = sweep.run(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
+        after = self._kernel_rate()
+        if summary.cases_done != self.job.grid.size:
+            raise AssertionError(f"throughput sweep: {summary.cases_done} of {self.job.grid.size} cases done")
+        stored = xr.open_zarr(summary.output)
+        if not np.all(stored.status == 0) or not np.all(stored.simulated_time == self.job.duration):
+            raise AssertionError("throughput sweep: a case failed or did not run its whole duration")
+        return summary.case_steps_per_second / max(before, after)
+
+
+SEED_CONFIG = (Path(__file__).resolve().parents[2] / "configs" / "seed.yaml")
+
+
+class SeedSweep:
+    """``hte_sweep.sweep.run`` of configs/seed.yaml into a new store, on the cluster it chooses."""
+
+    number = 1
+    repeat = (1, 5, 30.0)
+    warmup_time = 0
+    tmp = None
+
+    def setup(self):
+        config, _ = sweep_engine()
+        self.tmp = Path(tempfile.mkdtemp())
+        self.config = config
+        self.n = 0
+        job = config.load(SEED_CONFIG, out=self.tmp / "check.zarr")
+        _, sweep = sweep_engine()
+        sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
+        stored = xr.open_zarr(job.output).load()
+        direct = simulate(duration=job.duration)
+        for name in VARIABLES:
+            require_close(f"seed sweep store vs simulate: {name}", stored[name], direct[name], AGREEMENT_WITH_SIMULATE)
+
+    def teardown(self):
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def time_run(self):
+        _, sweep = sweep_engine()
+        self.n += 1
+        job = self.config.load(SEED_CONFIG, out=self.tmp / f"run{self.n}.zarr")
+        sweep.run(job, progress=SilentProgress(), echo=lambda line: None)

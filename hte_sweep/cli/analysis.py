@@ -10,9 +10,9 @@ import os
 import re
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import xarray as xr
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
 from ..errors import EnvironmentFailure
@@ -20,6 +20,9 @@ from ..paths import check_output_path
 from ..variables import validate
 from ..yamlio import brief
 from .base import UserError
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 # What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
@@ -48,6 +51,8 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
         with warnings.catch_warnings():
             # A store written without consolidated metadata opens fine; xarray's warning is noise here.
             warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
+            import xarray as xr  # here: ``hte-sweep run`` needs none of it
+
             ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
         damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) else None

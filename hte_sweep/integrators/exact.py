@@ -14,7 +14,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 from ..kernels.terms import accel
 from .base import TimeStepping
@@ -28,6 +27,8 @@ def system_matrix(kh, chat) -> np.ndarray:
 @lru_cache(maxsize=4096)
 def _transition(a_bytes: bytes, n: int, dt: float) -> np.ndarray:
     # Cases of a batch often share a system and dt; expm is the costly part of packing.
+    import scipy.linalg  # here: every command imports the registry of integrators
+
     return scipy.linalg.expm(np.frombuffer(a_bytes).reshape(n, n) * dt)
 
 

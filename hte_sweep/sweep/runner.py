@@ -13,6 +13,7 @@ batches in flight.
 from __future__ import annotations
 
 import logging
+import math
 import re
 import signal
 import threading
@@ -23,6 +24,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import dask
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
@@ -41,6 +43,11 @@ from .worker import BatchJob, KernelWarmup, compute_batch, run_region
 
 DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
 DEFAULT_THREADS_PER_WORKER = 1
+# A sweep expected to run at most this many case-steps (about 20 s of two cores) runs on an
+# in-process cluster of threads, unless the config sizes the cluster: the kernels release the
+# GIL, and worker processes cost seconds to start and stop and each loads every kernel. A
+# longer sweep runs on worker processes, which a crash or a leak cannot take down with the run.
+IN_PROCESS_WORK = 10**9
 
 
 # What the summary says of each failure status (the registry's STATUS_CODES in full).
@@ -98,9 +105,19 @@ def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
 
 
 def cluster_size(sweep: Sweep) -> tuple[int, int]:
-    """Workers and threads per worker of the local cluster."""
+    """Workers and threads per worker of the local cluster of worker processes."""
     c = sweep.config.cluster
     return c.workers or DEFAULT_WORKERS, c.threads_per_worker or DEFAULT_THREADS_PER_WORKER
+
+
+def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
+    """``(workers, threads per worker, processes)`` of the local cluster for ``work`` case-steps:
+    one in-process worker with a thread per core for a small sweep whose config does not size the
+    cluster, else worker processes (:func:`cluster_size`)."""
+    c = sweep.config.cluster
+    if work <= IN_PROCESS_WORK and c.workers is None and c.threads_per_worker is None:
+        return 1, DEFAULT_WORKERS * DEFAULT_THREADS_PER_WORKER, False
+    return (*cluster_size(sweep), True)
 
 
 def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
@@ -233,10 +250,10 @@ def _quiet_distributed():
 
 
 @contextmanager
-def connect(sweep: Sweep, scheduler: str | None = None):
+def connect(sweep: Sweep, scheduler: str | None = None, work: float = math.inf):
     """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
     config's ``cluster.address`` (which :func:`probe_scheduler` should have checked), or else a
-    local cluster that is closed on exit."""
+    local cluster for ``work`` case-steps (:func:`local_cluster_shape`) that is closed on exit."""
     key, address = scheduler_address(sweep, scheduler)
     if address:
         with _quiet_distributed():
@@ -252,16 +269,21 @@ def connect(sweep: Sweep, scheduler: str | None = None):
                     raise
                 raise _SchedulerLost(str(exc)) from None
         return
-    workers, threads = cluster_size(sweep)
+    workers, threads, processes = local_cluster_shape(sweep, work)
     with _ignoring_ctrl_c():
         # silence_logs: a Ctrl-C cancels the batches in flight, which workers would log as warnings.
         # The dashboard listens on this machine only, like the scheduler and workers of a local
         # cluster (":0" would open it on every interface).
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=processes,
+                               dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR)
+    kind = "local cluster" if processes else "local in-process cluster"
+    # An in-process scheduler's address names this machine's public interface, which the
+    # dashboard's link would take; the dashboard listens on 127.0.0.1 only.
+    link = {} if processes else {"distributed.dashboard.link": "{scheme}://127.0.0.1:{port}/status"}
     try:
-        with _quiet_distributed(), Client(cluster) as client:
-            yield client, f"local cluster of {plural(workers, 'worker')} x {plural(threads, 'thread')}"
+        with _quiet_distributed(), dask.config.set(link), Client(cluster) as client:
+            yield client, f"{kind} of {plural(workers, 'worker')} x {plural(threads, 'thread')}"
     finally:
         with _ignoring_ctrl_c(), _quiet_distributed():
             cluster.close()
@@ -432,7 +454,7 @@ def _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, 
     stopped_by = None
     try:
         if pending:
-            with connect(sweep, scheduler) as (client, where):
+            with connect(sweep, scheduler, sum(b.work for b in pending)) as (client, where):
                 echo(f"running on a {where}; dashboard {client.dashboard_link}")
                 if state is not None and overwrite:
                     store.remove(sweep.output)
