@@ -1,7 +1,9 @@
 """hte-sweep: batch parameter sweeps of energy flow in human-tool systems.
 
-The public API is what this package exports (``__all__``): ``simulate``,
-``dk`` and the analysis helpers, the vibration measures ``wh``, ``exposure``,
+The public API is what this package exports (``__all__``): ``simulate``
+(a grid in this process), ``run`` (a sweep from a config into its zarr
+store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
+analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, the warning category
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
 registries that extensions plug into, :mod:`hte_sweep.integrators`,
@@ -26,6 +28,7 @@ except PackageNotFoundError:  # running from a source tree
 # faster without loading xarray before they need it.
 _LAZY = {
     "simulate": ".api",
+    "run": ".runs",
     "trace": ".traces",
     "dk": ".analysis",
     "energy_with_sums": ".analysis",

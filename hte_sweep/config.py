@@ -214,15 +214,16 @@ class Sweep:
         return self.study.dt
 
 
-def load(path, out=None, steady_state=None) -> Sweep:
+def load(path, out=None, steady_state=None, out_key: str = "--out") -> Sweep:
     """Read and validate the config file at ``path``; ``out`` overrides its ``output`` and
-    ``steady_state`` its ``steady_state``."""
+    ``steady_state`` its ``steady_state``; messages about ``out`` name it ``out_key``."""
     path = Path(path)
     text = yamlio.read_file(path, "config")
-    return parse(text, name=path.stem, base=path.parent, out=out, steady_state=steady_state)
+    return parse(text, name=path.stem, base=path.parent, out=out, steady_state=steady_state, out_key=out_key)
 
 
-def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=None) -> Sweep:
+def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=None,
+          out_key: str = "--out") -> Sweep:
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
     data = yamlio.load(text, "config")
     if data is None:
@@ -233,10 +234,11 @@ def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=N
         config = Config.model_validate(data)
     except ValidationError as exc:
         raise ValueError(_first_error(exc)) from None
-    return resolve(config, text, name, base, out, steady_state)
+    return resolve(config, text, name, base, out, steady_state, out_key)
 
 
-def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None) -> Sweep:
+def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None,
+            out_key: str = "--out") -> Sweep:
     """Check the keys against each other, the model library, the step size and the output."""
     model_paths = [Path(p) if Path(p).is_absolute() else base / p for p in config.model_files]
     try:
@@ -260,7 +262,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
                        parameters=parameters, samples=samples)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
-    output_key = "--out" if out is not None else "output"
+    output_key = out_key if out is not None else "output"
     _check_writable(output, output_key)
     # check_stability is left out: it decides whether a config runs, never what it computes.
     material = {

@@ -233,10 +233,14 @@ def _quiet_distributed():
 
 
 @contextmanager
-def connect(sweep: Sweep, scheduler: str | None = None):
-    """A dask client and a description of where it runs: the scheduler at ``scheduler`` or the
-    config's ``cluster.address`` (which :func:`probe_scheduler` should have checked), or else a
-    local cluster that is closed on exit."""
+def connect(sweep: Sweep, scheduler: str | None = None, client: Client | None = None):
+    """A dask client and a description of where it runs: ``client`` as it is (left open), the
+    scheduler at ``scheduler`` or the config's ``cluster.address`` (which :func:`probe_scheduler`
+    should have checked), or else a local cluster that is closed on exit."""
+    if client is not None:
+        with _quiet_distributed():
+            yield client, f"client of the scheduler {client.scheduler.address}"
+        return
     key, address = scheduler_address(sweep, scheduler)
     if address:
         with _quiet_distributed():
@@ -389,28 +393,39 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     return done
 
 
-def run(sweep: Sweep, *, scheduler: str | None = None, overwrite: bool = False,
+def run(sweep: Sweep, *, scheduler: str | None = None, client: Client | None = None, overwrite: bool = False,
         amplitude_scaling: bool = True, progress=None, echo=print) -> RunSummary:
     """Compute the batches of ``sweep`` missing from its store, writing each as it finishes.
 
+    ``client``, a connected :class:`distributed.Client`, is used as it is and
+    left open (``scheduler`` and the config's ``cluster`` are then not used).
     ``progress`` (default: a :class:`~hte_sweep.progress.Progress` on stderr)
-    gets ``update(cases, case_steps)`` per finished batch and ``close()``.
+    gets ``update(cases, case_steps)`` per finished batch and ``close()``; a
+    class is made as ``Progress`` is, once the cases already done are known.
     Ctrl-C stops the run: the summary says ``interrupted`` and the store
     resumes with the same call.
     """
     started = time.perf_counter()
-    address_key, address = scheduler_address(sweep, scheduler)  # a bad address fails before anything
+    if client is not None:
+        if not isinstance(client, Client):
+            raise ValueError(f"client: expected a distributed.Client, got {type(client).__name__}")
+        if client.asynchronous or client.status != "running":
+            state = "asynchronous" if client.asynchronous else client.status
+            raise ValueError(f"client: the dask client is {state}; a running synchronous client is needed")
+        address_key, address = "client", client.scheduler.address
+    else:
+        address_key, address = scheduler_address(sweep, scheduler)  # a bad address fails before anything
     sweep_plan = make_plan(sweep, amplitude_scaling)
     check_kernels(sweep)
-    if address:
+    if address and client is None:
         probe_scheduler(address, address_key)  # before the store is locked or touched
     _stops.clear()
     with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_signals():
-        return _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
-                           address_key, address)
+        return _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started,
+                           sweep_plan, address_key, address)
 
 
-def _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
+def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
                 address_key, address) -> RunSummary:
     """:func:`run` once it holds the store's lock."""
     state = check_output(sweep, amplitude_scaling, overwrite)
@@ -432,15 +447,17 @@ def _run_locked(sweep, scheduler, overwrite, amplitude_scaling, progress, echo, 
     stopped_by = None
     try:
         if pending:
-            with connect(sweep, scheduler) as (client, where):
+            with connect(sweep, scheduler, client) as (client, where):
                 echo(f"running on a {where}; dashboard {client.dashboard_link}")
                 if state is not None and overwrite:
                     store.remove(sweep.output)
                 if state is None or overwrite:
                     store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, amplitude_scaling),
                                  sweep_plan.chunks, len(sweep_plan.batches))
-                progress = progress or Progress(sweep.grid.size, sweep_plan.work,
-                                                sum(b.n_cases for b in finished), sum(b.work for b in finished))
+                if progress is None or isinstance(progress, type):
+                    progress = (progress or Progress)(sweep.grid.size, sweep_plan.work,
+                                                      sum(b.n_cases for b in finished),
+                                                      sum(b.work for b in finished))
                 _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
     except KeyboardInterrupt as exc:
         # Closing the client dropped the batches in flight; the summary tells what is done.
