@@ -54,7 +54,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     >>> client = Client(processes=False)                          # doctest: +SKIP
     >>> ds = hte_sweep.run("configs/seed.yaml", "results/seed.zarr",
     ...                    client=client)                         # doctest: +SKIP
-    >>> hte_sweep.dk(ds).sel(direction="total", kind="all").item()  # doctest: +SKIP
+    >>> float(hte_sweep.dk(ds).sel(direction="total", kind="all"))     # doctest: +SKIP
     """
     import xarray as xr
 
@@ -185,10 +185,15 @@ class _NoProgress:
 
 
 class _NotebookProgress:
-    """The cases done as a :mod:`tqdm.auto` bar (a widget in Jupyter)."""
+    """The cases done as a :mod:`tqdm.auto` bar: a widget where ipywidgets is installed, else text."""
 
     def __init__(self, total_cases: int, total_work: int, done_cases: int = 0, done_work: int = 0):
-        from tqdm.auto import tqdm
+        from importlib.util import find_spec
+
+        if find_spec("ipywidgets") is not None:
+            from tqdm.auto import tqdm
+        else:  # tqdm.auto would warn, then fall back to the same text bar
+            from tqdm import tqdm
 
         self.bar = tqdm(total=total_cases, initial=done_cases, unit="cases", desc="sweep")
 
