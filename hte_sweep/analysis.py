@@ -23,6 +23,7 @@ import xarray as xr
 
 from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
 from .dataset import COORD_ATTRS
+from .errors import hint
 from .variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
@@ -118,7 +119,8 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     models = [str(m) for m in ds.indexes["model"]]
     for key, name in (("numerator", numerator), ("denominator", denominator)):
         if name not in models:
-            raise ValueError(f"{key}: model {name!r} is not in the dataset; models: {', '.join(models)}")
+            raise ValueError(f"{key}: model {name!r} is not in the dataset"
+                             + hint(name, models, f"models: {', '.join(models)}"))
     energy = energy_with_sums(ds)
     upper = energy.sel(model=numerator, drop=True)
     lower = energy.sel(model=denominator, drop=True)
@@ -232,12 +234,12 @@ def match_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
     >>> match_point(ds, mass=5)
     Traceback (most recent call last):
     ...
-    ValueError: mass: not a grid dimension here; use frequency, amplitude, tool_mass
+    ValueError: mass: not a grid dimension here; did you mean 'tool_mass'? (use frequency, amplitude, tool_mass)
     """
     dims = point_dims(ds) if dims is None else dims
     for key in at:
         if key not in dims:
-            raise ValueError(f"{key}: not a grid dimension here; use {', '.join(dims)}")
+            raise ValueError(f"{key}: not a grid dimension here" + hint(key, dims, f"use {', '.join(dims)}"))
     return {key: match_coordinate(ds, key, value) for key, value in at.items()}
 
 

@@ -31,6 +31,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -40,6 +41,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from . import __version__, integrators, paths, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
+from .errors import close_match, hint
 from .models import ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
@@ -329,14 +331,16 @@ def _describe(err: dict, parent) -> str:
     if kind == "missing":
         return "missing (a required key)"
     if kind == "extra_forbidden":
-        allowed = ", ".join(parent.model_fields) if parent is not None else ""
-        return "unknown key" + (f"; allowed: {allowed}" if allowed else "")
+        if parent is None:
+            return "unknown key"
+        return "unknown key" + hint(err["loc"][-1], parent.model_fields, f"allowed: {', '.join(parent.model_fields)}")
     if kind == "value_error":
         return str(ctx.get("error", err["msg"]))
     if kind.endswith("_type") and kind[: -len("_type")] in ARTICLE:
         return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got}"
     if kind == "literal_error":
-        return f"expected {ctx['expected']}, got {got}"
+        match = close_match(err.get("input"), re.findall(r"'([^']*)'", str(ctx["expected"])))
+        return f"expected {ctx['expected']}, got {got}" + (f"; did you mean {match!r}?" if match else "")
     if kind == "greater_than":
         return f"must be greater than {ctx['gt']}, got {got}"
     if kind == "greater_than_equal":

@@ -1,4 +1,4 @@
-"""The failures that the command line reports in one line, besides bad input.
+"""The failures that the command line reports in one line, and the hints their messages give.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -7,10 +7,46 @@ Bad input (a config, an option, a path that cannot be used) is a
 of the environment that the input could not have prevented (a full disk, a
 lost scheduler, a damaged store file) is an :class:`EnvironmentFailure` and
 exits with status 1. Anything else is a bug and keeps its traceback.
+
+An unknown name in a message is followed by :func:`hint`: the choice it
+most likely misspells, if one is close, and what the choices are.
 """
 
 from __future__ import annotations
 
+import difflib
+
 
 class EnvironmentFailure(Exception):
     """The environment failed (disk, network, damaged files): ``"<key>: <what happened>"``, exit status 1."""
+
+
+def close_match(given, choices) -> str | None:
+    """The one of ``choices`` that ``given`` most likely misspells, or None.
+
+    >>> close_match("integrater", ["models", "integrator", "dt"])
+    'integrator'
+    >>> close_match("euler", ["rk4", "newmark", "exact", "harmonic"]) is None
+    True
+    """
+    if not isinstance(given, str):
+        return None
+    choices = [str(c) for c in choices]
+    matches = difflib.get_close_matches(given, choices, n=1)
+    if not matches:  # a case slip ("Z", "RK4") is below difflib's cutoff for short names
+        matches = [c for c in choices if c.lower() == given.lower()][:1]
+    return matches[0] if matches else None
+
+
+def hint(given, choices, listing: str) -> str:
+    """``"; did you mean 'x'? (<listing>)"`` if ``given`` is close to one of ``choices``, else ``"; <listing>"``.
+
+    ``listing`` says what there is (``"allowed: a, b"``); it ends a message.
+
+    >>> "unknown key" + hint("integrater", ["integrator", "dt"], "allowed: integrator, dt")
+    "unknown key; did you mean 'integrator'? (allowed: integrator, dt)"
+    >>> "unknown key" + hint("zzz", ["integrator", "dt"], "allowed: integrator, dt")
+    'unknown key; allowed: integrator, dt'
+    """
+    match = close_match(given, choices)
+    return f"; did you mean {match!r}? ({listing})" if match is not None else f"; {listing}"

@@ -33,6 +33,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter
 
+from .errors import hint
+
 DPI = 150
 FIGSIZE = (8.0, 6.4)               # inches; 1200 x 960 pixels at DPI
 FORMATS = ("png", "svg", "pdf")
@@ -146,7 +148,7 @@ def impedance_figures(ds, out_dir, formats=("png",)) -> list[Path]:
         raise ValueError(f"formats: empty; choose from {', '.join(FORMATS)}")
     for fmt in formats:
         if fmt not in FORMATS:
-            raise ValueError(f"formats: unknown format {fmt!r}; choose from {', '.join(FORMATS)}")
+            raise ValueError(f"formats: unknown format {fmt!r}" + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)}"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []

@@ -40,9 +40,11 @@ from pathlib import Path
 import numpy as np
 
 from . import yamlio
+from .errors import hint
 from .yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
+MODEL_FIELDS = ("directions", "description", "label")  # of a model in a model file
 BUILTIN_FILE = "iso10068_2012.yaml"
 # Most points of reduction in one direction of a model. A kernel is straight-line code whose
 # length grows as the square of the point count, and numba's compile time faster still: on a
@@ -135,7 +137,7 @@ class Chain:
             where = f"model {self.model!r}, direction {self.direction!r}, {name}"
             known = [c.name for c in self.coefficients()]
             if name not in known:
-                raise ValueError(f"{where}: no such coefficient; it has {', '.join(known)}")
+                raise ValueError(f"{where}: no such coefficient" + hint(name, known, f"it has {', '.join(known)}"))
             must = "positive (a mass)" if name in masses else "zero or positive"
             raise ValueError(f"{where}: a scale factor must be {must}, got {factor!r}")
 
@@ -260,12 +262,13 @@ class ModelLibrary:
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
-            raise ValueError(f"models: unknown model {brief(model)}; known: {', '.join(self.models)}")
+            raise ValueError(f"models: unknown model {brief(model)}"
+                             + hint(model, self.models, f"known: {', '.join(self.models)}"))
         dirs = self.models[model]
         if direction not in dirs:
             raise ValueError(
-                f"directions: model {brief(model)} has no direction {brief(direction)}; it has {', '.join(dirs)}"
-            )
+                f"directions: model {brief(model)} has no direction {brief(direction)}"
+                + hint(direction, dirs, f"it has {', '.join(dirs)}"))
         return dirs[direction]
 
     def system(self, model: str, direction: str, tool_mass: float,
@@ -312,7 +315,8 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     allowed = {"points", "elements", "tool_point", "force_point"}
     for key in spec:
         if key not in allowed:
-            raise ModelError(f"{where}, {key}: unknown field; allowed: {', '.join(sorted(allowed))}")
+            raise ModelError(f"{where}, {key}: unknown field"
+                             + hint(key, sorted(allowed), f"allowed: {', '.join(sorted(allowed))}"))
     for key in sorted(allowed):
         if key not in spec:
             raise ModelError(f"{where}, {key}: missing")
@@ -450,16 +454,18 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
             raise ModelError(f"{source}: models: model names must be non-empty strings, got {brief(name)}")
         if not isinstance(spec, dict) or "directions" not in spec:
             raise ModelError(f"model {brief(name)}, directions: missing")
-        extra = set(spec) - {"directions", "description", "label"}
+        extra = set(spec) - set(MODEL_FIELDS)
         if extra:
-            raise ModelError(f"model {brief(name)}, {sorted(extra)[0]}: unknown field")
+            raise ModelError(f"model {brief(name)}, {sorted(extra)[0]}: unknown field"
+                             + hint(sorted(extra)[0], MODEL_FIELDS, f"allowed: {', '.join(MODEL_FIELDS)}"))
         dirs = spec["directions"]
         if not isinstance(dirs, dict) or not dirs:
             raise ModelError(f"model {brief(name)}, directions: expected a mapping of x, y, z")
         chains = {}
         for d, cspec in dirs.items():
             if d not in DIRECTIONS:
-                raise ModelError(f"model {brief(name)}, directions: unknown direction {brief(d)}; use x, y, z")
+                raise ModelError(f"model {brief(name)}, directions: unknown direction {brief(d)}"
+                                 + hint(d, DIRECTIONS, "use x, y, z"))
             chains[d] = _parse_chain(name, d, cspec)
         lib.models[name] = chains
         lib.descriptions[name] = str(spec.get("description", ""))

@@ -60,6 +60,7 @@ import numpy as np
 import xarray as xr
 
 from .cases import PARAMETER_DIM, SAMPLE_DIM, ScaleAxis, Target, grid_dims_of
+from .errors import hint
 
 GROUP = "sensitivity"
 MIN_SAMPLES = 16
@@ -146,7 +147,7 @@ def parse(section, lib, models, directions) -> Sensitivity:
         raise ValueError(f"sensitivity: expected a mapping with {', '.join(KEYS)}, got {section!r}")
     for key in section:
         if key not in KEYS:
-            raise ValueError(f"sensitivity.{key}: unknown key; allowed: {', '.join(KEYS)}")
+            raise ValueError(f"sensitivity.{key}: unknown key" + hint(key, KEYS, f"allowed: {', '.join(KEYS)}"))
     for key in ("parameters", "samples"):
         if key not in section:
             raise ValueError(f"sensitivity.{key}: missing (a required key)")
@@ -192,8 +193,8 @@ def parse(section, lib, models, directions) -> Sensitivity:
         raise ValueError(f"sensitivity.outputs: expected a list of outputs, got {outputs!r}")
     for n, name in enumerate(outputs):
         if name not in QUANTITIES:
-            raise ValueError(f"sensitivity.outputs[{n}]: unknown output {name!r}; choose from "
-                             f"{', '.join(QUANTITIES)}")
+            raise ValueError(f"sensitivity.outputs[{n}]: unknown output {name!r}"
+                             + hint(name, QUANTITIES, f"choose from {', '.join(QUANTITIES)}"))
         if not QUANTITIES[name][0] and per_model_only:
             raise ValueError(f"sensitivity.outputs[{n}]: {name} compares two models; the study has one")
     if len(set(outputs)) != len(outputs):
@@ -205,8 +206,8 @@ def parse(section, lib, models, directions) -> Sensitivity:
             raise ValueError(f"sensitivity.pair: expected [NUMERATOR, DENOMINATOR], two models, got {pair!r}")
         for m in pair:
             if m not in models:
-                raise ValueError(f"sensitivity.pair: model {m!r} is not one of the study's models "
-                                 f"({', '.join(models)})")
+                raise ValueError(f"sensitivity.pair: model {m!r} is not one of the study's models"
+                                 + hint(m, models, f"they are {', '.join(models)}"))
         pair = tuple(pair)
     elif not per_model_only:
         from .analysis import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR

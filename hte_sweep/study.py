@@ -41,6 +41,7 @@ from . import integrators
 from .cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, _axis, scale_dim
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
+from .errors import close_match, hint
 from .integrators.base import MAX_STEPS, StepCountError
 from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
 from .models import library as load_library
@@ -103,7 +104,8 @@ def check_dt(dt) -> str | float:
 
 def check_steady_state(value) -> str:
     if value not in STEADY_STATE:
-        raise ValueError(f"steady_state: expected 'auto' or 'off', got {value!r}")
+        raise ValueError(f"steady_state: expected 'auto' or 'off', got {value!r}"
+                         + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"))
     return value
 
 
@@ -273,10 +275,12 @@ def check_models(models, directions, lib: ModelLibrary) -> None:
     """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
     for m in models:
         if m not in lib.models:
-            raise ValueError(f"models: unknown model {brief(m)}; known: {', '.join(lib.names())}")
+            raise ValueError(f"models: unknown model {brief(m)}"
+                             + hint(m, lib.names(), f"known: {', '.join(lib.names())}"))
         for d in directions:
             if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {brief(d)}; use {', '.join(DIRECTIONS)}")
+                raise ValueError(f"directions: unknown direction {brief(d)}"
+                                 + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
             lib.chain(m, d)
 
 
@@ -308,14 +312,15 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
     if len(parts) >= 2:
         model = parts[0]
         if model not in lib.models:
-            raise ValueError(f"{at}: unknown model {model!r}; known: {', '.join(lib.names())}")
+            raise ValueError(f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}"))
         if model not in models:
-            raise ValueError(f"{at}: model {model!r} is not one of the study's models ({', '.join(models)})")
+            raise ValueError(f"{at}: model {model!r} is not one of the study's models"
+                             + hint(model, models, f"they are {', '.join(models)}"))
         chosen_models = [model]
     if len(parts) == 3:
         direction = parts[1]
         if direction not in DIRECTIONS:
-            raise ValueError(f"{at}: unknown direction {direction!r}; use {', '.join(DIRECTIONS)}")
+            raise ValueError(f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
         if direction not in directions:
             raise ValueError(f"{at}: direction {direction!r} is not one of the study's directions "
                              f"({', '.join(directions)})")
@@ -331,8 +336,8 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
                                    for c in lib.chain(m, d).coefficients()))
         owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
         owner_has = "has no" if len(parts) >= 2 else "has a"
-        raise ValueError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)}); "
-                         f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}")
+        raise ValueError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
+                         + hint(coefficient, names, f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}"))
     return tuple(targets)
 
 

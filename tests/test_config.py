@@ -87,7 +87,7 @@ def test_every_other_key():
 
 
 @pytest.mark.parametrize("keys, expected", [
-    ({"frequncy": "30"}, "frequncy: unknown key; allowed: models, model_files, directions, frequency,"),
+    ({"frequncy": "30"}, "frequncy: unknown key; did you mean 'frequency'? (allowed: models, model_files, directions, frequency,"),
     ({"duration": None}, "duration: missing (a required key)"),
     ({"models": MODEL1}, f"models: expected a list, got '{MODEL1}'"),
     ({"models": "[]"}, "models: must not be empty"),
@@ -112,7 +112,7 @@ def test_every_other_key():
     ({"frequency": "{start: -1, stop: 10, num: 3, spacing: log}"},
      "frequency: log spacing needs positive start and stop"),
     ({"frequency": "{start: 1, stop: 10, num: 3, step: 1}"},
-     "frequency.step: unknown key; allowed: start, stop, num, spacing"),
+     "frequency.step: unknown key; did you mean 'stop'? (allowed: start, stop, num, spacing)"),
     ({"frequency": "{start: 10, stop: 0, num: 3}"}, "frequency: must be positive, got 0.0"),
     ({"frequency": "{third_octave: [10]}"}, "frequency.third_octave: expected 2 values, got [10]"),
     ({"frequency": "{third_octave: [0, 500]}"}, "frequency.third_octave[0]: must be greater than 0"),
@@ -147,6 +147,42 @@ def test_errors_name_the_key(keys, expected):
     assert message.startswith(expected), message
     assert "\n" not in message
 
+
+
+@pytest.mark.parametrize("keys, expected", [
+    ({"integrater": "rk4"}, "integrater: unknown key; did you mean 'integrator'? (allowed: models, model_files,"),
+    ({"cluster": "{workres: 2}"}, "cluster.workres: unknown key; did you mean 'workers'? "
+                                  "(allowed: workers, threads_per_worker, address)"),
+    ({"amplitude": "{start: 1, stop: 2, nmu: 2}"}, "amplitude.nmu: unknown key; did you mean 'num'? "
+                                                   "(allowed: start, stop, num, spacing)"),
+    ({"amplitude": "{start: 1, stop: 2, num: 2, spacing: lin}"},
+     "amplitude.spacing: expected 'linear' or 'log', got 'lin'; did you mean 'linear'?"),
+    ({"models": "[iso10068_2012_modl1]"}, f"models: unknown model 'iso10068_2012_modl1'; did you mean '{MODEL1}'? "
+                                          f"(known: {MODEL1}, {MODEL2})"),
+    ({"directions": "[Z]"}, "directions: unknown direction 'Z'; did you mean 'z'? (use x, y, z)"),
+    ({"integrator": "newmarc"}, "integrator: unknown 'newmarc'; did you mean 'newmark'? "
+                                "(choose one of rk4, newmark, exact, harmonic)"),
+    ({"steady_state": "of"}, "steady_state: expected 'auto' or 'off', got 'of'; did you mean 'off'?"),
+    ({"forcing": "{w: {components: [{ratoi: 1}]}}"},
+     "forcing.w.components[0].ratoi: unknown key; did you mean 'ratio'? (allowed: ratio, hz, amplitude, phase)"),
+    ({"forcing": "{w: {component: []}}"},
+     "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file)"),
+    ({"parameters": "{k_2: 1.1}"}, "parameters.k_2: no model of the study has a coefficient 'k_2' (in z); "
+                                   "did you mean 'k2'? (they have m1, m2, k1, c1, k2, c2)"),
+    ({"parameters": f"{{'{MODEL1}:zz:k2': 1.1}}"},
+     f"parameters.{MODEL1}:zz:k2: unknown direction 'zz'; did you mean 'z'? (use x, y, z)"),
+    ({"sensitivity": "{parameters: {k2: [0.9, 1.1]}, sampels: 16}"},
+     "sensitivity.sampels: unknown key; did you mean 'samples'? (allowed: "),
+])
+def test_a_misspelt_name_gets_a_suggestion(keys, expected):
+    message = error_of(**keys)
+    assert message.startswith(expected), message
+    assert "\n" not in message
+
+
+def test_no_suggestion_when_nothing_is_close():
+    assert error_of(zzzz="1").startswith("zzzz: unknown key; allowed: models, ")
+    assert error_of(integrator="euler") == "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic"
 
 def test_explicit_dt_gives_eight_steps_per_period_of_the_highest_frequency():
     # 25 Hz: a period of 0.04 s, so 8 steps need dt <= 0.005 s; "auto" and "harmonic" have no such limit.

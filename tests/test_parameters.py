@@ -125,7 +125,7 @@ def test_zero_stiffness_and_damping_are_allowed():
 @pytest.mark.parametrize("text, message", [
     ("{k9: 1.1}", "parameters.k9: no model of the study has a coefficient 'k9'"),
     ("{k2: {start: 1, stop: 2}}", "parameters.k2.num: missing (a required key)"),
-    ("{k2: {start: 1, stop: 2, num: 3, step: 1}}", "parameters.k2.step: unknown key; allowed: start, stop, num, spacing"),
+    ("{k2: {start: 1, stop: 2, num: 3, step: 1}}", "parameters.k2.step: unknown key; did you mean 'stop'? (allowed: start, stop, num, spacing)"),
     ("{k2: [1, x]}", "parameters.k2[1]: expected a number, got 'x'"),
     ("[k2]", "parameters: expected a mapping"),
 ])

@@ -172,7 +172,7 @@ def test_the_map_has_a_colour_bar_per_row_centred_on_100_percent(sweep):
     (lambda tmp: (tmp, "--out", tmp / "f"), "error: STORE: {tmp}: not a zarr store"),
     (lambda tmp: (tmp,), "error: --out: required; the directory to write the figures to"),
     (lambda tmp: (tmp, "--out", tmp / "f", "--format", "jpg"),
-     "error: --format: unknown 'jpg'; choose from png, svg, pdf (several separated by commas)"),
+     "error: --format: unknown 'jpg'; did you mean 'png'? (choose from png, svg, pdf (several separated by commas))"),
     (lambda tmp: (tmp, "--out", tmp / "f", "--dpi", "5000"), "error: --dpi: must be a number from 20 to 1200"),
 ])
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, make_args, message):

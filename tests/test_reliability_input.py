@@ -60,7 +60,7 @@ CATALOGUE = [
     bad("yaml-list", "config: expected a mapping of keys, got list", text="- models\n- directions\n"),
     bad("yaml-empty", "config: the file is empty", text=""),
     # Keys.
-    bad("unknown-key", "frequncy: unknown key; allowed: models, model_files,", frequncy="30"),
+    bad("unknown-key", "frequncy: unknown key; did you mean 'frequency'? (allowed: models, model_files,", frequncy="30"),
     bad("unknown-nested-key", "cluster.nodes: unknown key; allowed: workers,", cluster="{nodes: 2}"),
     bad("unknown-range-key", "frequency.step: unknown key", frequency="{start: 10, stop: 80, num: 3, step: 5}"),
     bad("missing-key", "duration: missing (a required key)", duration=None),
@@ -95,7 +95,7 @@ CATALOGUE = [
     bad("infinite-amplitude", "amplitude[1]: must be finite, got inf", amplitude="[100, .inf]"),
     bad("infinite-range-stop", "frequency.stop: must be finite, got inf", frequency="{start: 10, stop: .inf, num: 3}"),
     # Unknown names.
-    bad("unknown-model", "models: unknown model 'iso10068_2012_model3'; known:", models="[iso10068_2012_model3]"),
+    bad("unknown-model", "models: unknown model 'iso10068_2012_model3'; did you mean 'iso10068_2012_model2'? (known:", models="[iso10068_2012_model3]"),
     bad("unknown-direction", "directions: unknown direction 'w'; use x, y, z", directions="[x, w]"),
     bad("unknown-integrator", "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic",
         integrator="euler"),

@@ -132,7 +132,8 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
          "100, 200 N (e.g. frequency=10 amplitude=100)"),
     (("--at", "frequency=20", "amplitude=100"),
      "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz"),
-    (("--at", "freq=10"), "error: --at: unknown key 'freq'; use frequency, amplitude, tool_mass or a scale dim (scale_<key>)"),
+    (("--at", "freq=10"), "error: --at: unknown key 'freq'; did you mean 'frequency'? "
+                           "(use frequency, amplitude, tool_mass or a scale dim (scale_<key>))"),
     (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
     (("--at", "frequency=nan", "amplitude=100"), "error: --at: frequency: expected a finite number, got 'nan'"),
     (("--at", "frequency=10", "amplitude=inf"), "error: --at: amplitude: expected a finite number, got 'inf'"),

@@ -257,7 +257,7 @@ BAD = [
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 8}, "sensitivity.samples: must be a power of two, at least 16"),
     ({"parameters": {"k2": [0.8, 1.2]}}, "sensitivity.samples: missing"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "outputs": ["energy_all", "energy"]},
-     "sensitivity.outputs[1]: unknown output 'energy'; choose from energy_inertia,"),
+     "sensitivity.outputs[1]: unknown output 'energy'; did you mean 'energy_all'? (choose from energy_inertia,"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "seed": -1}, "sensitivity.seed: expected a whole number"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "rounds": 2}, "sensitivity.rounds: unknown key"),
 ]

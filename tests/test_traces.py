@@ -79,6 +79,10 @@ def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
     (f"model={MODEL2},direction=z,frequency=50,amplitude=250,tool_mass=6", "--case: frequency=50: not a value"),
     (f"model={MODEL2},direction=z,frequency=80,amplitude=250,mass=6", "--case: unknown key 'mass'"),
     (f"model={MODEL2},direction=z,frequency=x,amplitude=250,tool_mass=6", "--case: frequency: expected a number"),
+    (f"model={MODEL2},direction=z,frequency=80,amplitude=250,tool_mas=6",
+     "--case: unknown key 'tool_mas'; did you mean 'tool_mass'? (use model, direction,"),
+    (f"model={MODEL2}x,direction=z,frequency=80,amplitude=250,tool_mass=6",
+     f"--case: model={MODEL2}x: not in the config; did you mean '{MODEL2}'? (choose one of {MODEL1}, {MODEL2})"),
 ])
 def test_a_bad_case_is_one_line(write_config, tmp_path, case, message):
     result = CliRunner().invoke(main, ["trace", str(write_config(duration=0.2)), "--case", case,

@@ -15,7 +15,7 @@ import click
 import xarray as xr
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
-from ..errors import EnvironmentFailure
+from ..errors import EnvironmentFailure, hint
 from ..paths import check_output_path
 from ..variables import validate
 from ..yamlio import brief
@@ -91,8 +91,8 @@ def parse_at(values) -> dict[str, float]:
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
         if key not in NUMERIC_DIMS and not key.startswith(SCALE_PREFIX):
-            raise UserError(f"--at: unknown key {brief(key)}; use {', '.join(NUMERIC_DIMS)} or a scale dim "
-                            f"({SCALE_PREFIX}<key>)")
+            raise UserError(f"--at: unknown key {brief(key)}"
+                            + hint(key, NUMERIC_DIMS, f"use {', '.join(NUMERIC_DIMS)} or a scale dim ({SCALE_PREFIX}<key>)"))
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:
@@ -214,7 +214,8 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     from ..report import FORMATS, build_report, render, render_html
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+        raise UserError(f"--format: unknown {output_format!r}"
+                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     hours = parse_hours(hours_text)
     point = parse_at(at + more_at)
     check_out_file(out_path)

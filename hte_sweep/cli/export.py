@@ -9,6 +9,7 @@ import os
 
 import click
 
+from ..errors import hint
 from .analysis import check_out_file, open_store
 from .base import UserError
 
@@ -30,7 +31,8 @@ def export_command(store, output_format, out_path):
     from ..export import FORMATS, default_path, write_csv, write_netcdf
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+        raise UserError(f"--format: unknown {output_format!r}"
+                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     check_out_file(out_path)
     ds = open_store(store)
     path = out_path or str(default_path(store, output_format))

@@ -11,6 +11,7 @@ import re
 
 import click
 
+from ..errors import hint
 from .base import UserError
 
 DEFAULT_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
@@ -96,7 +97,8 @@ def impedance_command(models, directions, frequency, points, model_files, output
     from ..measures_plots import impedance_csv, impedance_figures
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+        raise UserError(f"--format: unknown {output_format!r}"
+                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     if out_dir and os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     names = split_names(models, DEFAULT_MODELS)

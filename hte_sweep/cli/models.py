@@ -10,6 +10,7 @@ import io
 
 import click
 
+from ..errors import hint
 from .base import UserError
 
 FORMATS = ("text", "csv")
@@ -86,7 +87,8 @@ def models_command(names, model_files, output_format):
     from ..models import library
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}; choose one of {', '.join(FORMATS)}")
+        raise UserError(f"--format: unknown {output_format!r}"
+                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     try:
         lib = library(model_files)
     except ValueError as exc:
@@ -94,6 +96,6 @@ def models_command(names, model_files, output_format):
         raise UserError(message if message.startswith("model_files:") else f"--model-file: {message}") from None
     for name in names:
         if name not in lib.models:
-            raise UserError(f"MODEL: unknown model {name!r}; known: {', '.join(lib.names())}")
+            raise UserError(f"MODEL: unknown model {name!r}" + hint(name, lib.names(), f"known: {', '.join(lib.names())}"))
     chosen = list(dict.fromkeys(names)) or lib.names()
     click.echo(_text(lib, chosen) if output_format == "text" else _csv(lib, chosen), nl=False)

@@ -13,6 +13,7 @@ import click
 import numpy as np
 
 from ..cases import is_scale_dim
+from ..errors import hint
 from .base import UserError
 
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
@@ -30,8 +31,8 @@ def parse_case(text: str) -> dict[str, str]:
         if not sep or not value:
             raise UserError(f"--case: expected KEY=VALUE, got {token!r}")
         if key not in CASE_KEYS and not is_scale_dim(key):
-            raise UserError(f"--case: unknown key {key!r}; use {', '.join(CASE_KEYS)} or a scale dim of the "
-                            "config (scale_<key>, sample)")
+            raise UserError(f"--case: unknown key {key!r}" + hint(key, CASE_KEYS, f"use {', '.join(CASE_KEYS)} or a "
+                                                                     "scale dim of the config (scale_<key>, sample)"))
         if key in case:
             raise UserError(f"--case: {key} given twice")
         case[key] = value
@@ -45,7 +46,8 @@ def _pick(name: str, given: str | None, choices) -> str:
             return choices[0]
         raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(choices)}")
     if given not in choices:
-        raise UserError(f"--case: {name}={given}: not in the config; choose one of {', '.join(choices)}")
+        raise UserError(f"--case: {name}={given}: not in the config"
+                        + hint(given, choices, f"choose one of {', '.join(choices)}"))
     return given
 
 
@@ -92,8 +94,9 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     point = {dim: _number(dim, case.get(dim), getattr(grid, dim)) for dim in ("frequency", "amplitude", "tool_mass")}
     unknown = [k for k in case if is_scale_dim(k) and k not in (a.dim for a in grid.scales)]
     if unknown:
-        raise UserError(f"--case: {unknown[0]}: not a scale dim of the config; "
-                        f"it has {', '.join(a.dim for a in grid.scales) or 'none'}")
+        dims = [a.dim for a in grid.scales]
+        raise UserError(f"--case: {unknown[0]}: not a scale dim of the config"
+                        + hint(unknown[0], dims, f"it has {', '.join(dims) or 'none'}"))
     parameters, tag = {}, ""
     for axis in grid.scales:  # the factors of the chosen coordinate of every scale dim
         at = _number(axis.dim, case.get(axis.dim), axis.coordinate)

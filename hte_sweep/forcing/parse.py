@@ -24,6 +24,7 @@ import io
 import math
 from pathlib import Path
 
+from ..errors import hint
 from .sinusoids import SINE, Component, Sinusoids
 
 DEFINITION_KEYS = ("components", "file")
@@ -51,7 +52,8 @@ def _component(spec, where: str) -> Component:
         raise ValueError(f"{where}: expected a mapping such as {{ratio: 1, amplitude: 1, phase: 0}}, got {spec!r}")
     for key in spec:
         if key not in COMPONENT_KEYS:
-            raise ValueError(f"{where}.{key}: unknown key; allowed: {', '.join(COMPONENT_KEYS)}")
+            raise ValueError(f"{where}.{key}: unknown key"
+                             + hint(key, COMPONENT_KEYS, f"allowed: {', '.join(COMPONENT_KEYS)}"))
     if ("ratio" in spec) == ("hz" in spec):
         raise ValueError(f"{where}: give either ratio (a multiple of the case's frequency) or hz "
                          "(an absolute frequency), " + ("not both" if "ratio" in spec else "one of them"))
@@ -120,7 +122,8 @@ def waveform(name, spec, base: Path = Path(".")) -> Sinusoids:
         raise ValueError(f"{where}: expected a mapping with components or file, got {spec!r}")
     for key in spec:
         if key not in DEFINITION_KEYS:
-            raise ValueError(f"{where}.{key}: unknown key; allowed: {', '.join(DEFINITION_KEYS)}")
+            raise ValueError(f"{where}.{key}: unknown key"
+                             + hint(key, DEFINITION_KEYS, f"allowed: {', '.join(DEFINITION_KEYS)}"))
     if ("components" in spec) == ("file" in spec):
         raise ValueError(f"{where}: give either components or file" + (", not both" if spec else ""))
     if "file" in spec:

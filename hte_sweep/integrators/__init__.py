@@ -18,6 +18,7 @@ ValueError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harm
 
 from __future__ import annotations
 
+from ..errors import hint
 from .base import MIN_STEPS_PER_PERIOD, Integrator, SteadyState, TimeStepping
 from .exact import Exact
 from .harmonic import Harmonic
@@ -43,7 +44,8 @@ def names() -> tuple[str, ...]:
 def get(name) -> Integrator:
     """The integrator called ``name``; ValueError naming the choices if there is none."""
     if not isinstance(name, str) or name not in INTEGRATORS:
-        raise ValueError(f"integrator: unknown {name!r}; choose one of {', '.join(INTEGRATORS)}")
+        raise ValueError(f"integrator: unknown {name!r}"
+                         + hint(name, INTEGRATORS, f"choose one of {', '.join(INTEGRATORS)}"))
     return INTEGRATORS[name]
 
 
