@@ -191,6 +191,31 @@ def load(text: str, what: str):
     except (RepeatedKeyError, YamlLimitError) as exc:
         raise ValueError(f"{what}: {exc}") from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark else ""
-        raise ValueError(f"{what}: not valid YAML{at}") from None
+        raise ValueError(f"{what}: not valid YAML{_reason(exc)}") from None
+
+
+def _reason(exc: yaml.YAMLError) -> str:
+    """``" at line 3: mapping values are not allowed here"``: where and why, in one line.
+
+    >>> load("a: [1, 2\\nb: 3\\n", "config")
+    Traceback (most recent call last):
+    ...
+    ValueError: config: not valid YAML at line 2: expected ',' or ']', but got ':' (in the flow sequence from line 1)
+    """
+    mark = getattr(exc, "problem_mark", None)
+    text = f" at line {mark.line + 1}" if mark else ""
+    problem = getattr(exc, "problem", None)
+    if not problem:
+        return text
+    problem = " ".join(str(problem).split())
+    if len(problem) > 2 * BRIEF_CHARS:  # a tag or an alias name may be long
+        problem = problem[: 2 * BRIEF_CHARS - 4] + "..."
+    text += f": {problem}"
+    if "'\\t'" in problem:
+        text += " (indent with spaces; YAML does not allow tabs there)"
+    context, at = getattr(exc, "context", None), getattr(exc, "context_mark", None)
+    started = re.fullmatch(r"while (?:parsing|scanning) an? (.+)", context or "")
+    if started and at is not None and at.line != getattr(mark, "line", None):
+        # "while parsing a flow sequence": where the unclosed bracket, quote or block began
+        text += f" (in the {started[1]} from line {at.line + 1})"
+    return text

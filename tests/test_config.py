@@ -201,7 +201,7 @@ def test_check_stability_false_lets_an_unstable_rk4_dt_through():
 
 
 def test_malformed_files():
-    with pytest.raises(ValueError, match=r"^config: not valid YAML at line 2$"):
+    with pytest.raises(ValueError, match=r"^config: not valid YAML at line 2: mapping values are not allowed here$"):
         parse("models: [a]\nduration: 1: 2\n", name="bad")
     with pytest.raises(ValueError, match=r"^config: expected a mapping of keys, got list$"):
         parse("- 1\n- 2\n", name="bad")

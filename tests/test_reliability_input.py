@@ -54,7 +54,8 @@ def bad(case_id, expected, *, ends="", text=None, model=None, options=OUT_STORE,
 
 CATALOGUE = [
     # Not a config at all.
-    bad("yaml-malformed", "config: not valid YAML at line 2", text=f"models: [{MODEL1}\ndirections: [x]\n"),
+    bad("yaml-malformed", "config: not valid YAML at line 2: expected ',' or ']', but got ':' (in the flow sequence "
+        "from line 1)", text=f"models: [{MODEL1}\ndirections: [x]\n"),
     bad("yaml-key-twice", "config: key 'duration' given twice (again at line 7)",
         text=config_text() + "duration: 300\n"),
     bad("yaml-list", "config: expected a mapping of keys, got list", text="- models\n- directions\n"),

@@ -159,3 +159,36 @@ def test_messages_never_quote_a_whole_value():
         with pytest.raises(ValueError) as exc:
             parse(text, name="p")
         assert len(str(exc.value)) < 300 and "\n" not in str(exc.value), str(exc.value)[:300]
+
+
+# --- why a file is not YAML ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("a: 1\nb: c: d\n", "config: not valid YAML at line 2: mapping values are not allowed here"),
+    ("a: [1, 2\n", "config: not valid YAML at line 2: expected ',' or ']', but got '<stream end>' "
+                   "(in the flow sequence from line 1)"),
+    ("a: 1\nb: 'text\n", "config: not valid YAML at line 3: found unexpected end of stream "
+                         "(in the quoted scalar from line 2)"),
+    ("a:\n\t- 1\n", "config: not valid YAML at line 2: found character '\\t' that cannot start any token "
+                    "(indent with spaces; YAML does not allow tabs there)"),
+    ("a: *nowhere\n", "config: not valid YAML at line 1: found undefined alias 'nowhere'"),
+])
+def test_a_yaml_syntax_error_says_where_and_why(text, expected):
+    with pytest.raises(ValueError) as exc:
+        yamlio.load(text, "config")
+    assert str(exc.value) == expected
+
+
+def test_the_reason_stays_short_and_on_one_line():
+    with pytest.raises(ValueError) as exc:
+        yamlio.load("a: !!" + "x" * 5000 + " 1\n", "config")
+    message = str(exc.value)
+    assert message.startswith("config: not valid YAML at line 1: could not determine a constructor for the tag")
+    assert "\n" not in message and len(message) < 200
+
+
+def test_the_command_line_gives_the_reason(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(BASE + "tool_mass: 5: 6\n")
+    assert cli_error("run", path) == "error: config: not valid YAML at line 6: mapping values are not allowed here\n"
