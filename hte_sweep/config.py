@@ -264,7 +264,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     output_key = "--out" if out is not None else "output"
     _check_writable(output, output_key)
-    # check_stability is left out: it decides whether a config runs, never what it computes.
+    # HASH_IGNORES: check_stability decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
         "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
@@ -279,6 +279,83 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
     spec.warn()  # every check has passed
     return Sweep(config, text, name, spec, output, digest, output_key, spec_sensitivity)
+
+
+# Keys of a config that its hash leaves out: where it runs, where it writes, whether it may run.
+HASH_IGNORES = ("check_stability", "cluster", "output")
+
+
+def differences(attrs, sweep: Sweep) -> str:
+    """What makes the config of a store (its attributes ``attrs``: ``config_text``, the
+    ``steady_state`` it ran with, ``hte_sweep_version``) hash differently from ``sweep``'s:
+    ``"differs in: duration, frequency"``, in the keys that the hash covers, compared after their
+    defaults and ranges are resolved.
+
+    >>> sweep = parse("models: [iso10068_2012_model1]\\ndirections: [z]\\nfrequency: [10, 20]\\n"
+    ...               "amplitude: 1\\ntool_mass: 5\\nduration: 1\\ncluster: {workers: 2}\\n", name="p")
+    >>> differences({"config_text": "models: [iso10068_2012_model1]\\ndirections: [z]\\nduration: 2\\n"
+    ...              "frequency: {start: 10, stop: 20, num: 2}\\namplitude: 1\\ntool_mass: 5\\n"}, sweep)
+    'differs in: duration'
+    """
+    parts = []
+    stored_text, stored_version = attrs.get("config_text"), attrs.get("hte_sweep_version")
+    if stored_text is None:
+        parts.append("the store keeps no config text to compare")
+    else:
+        before, now = _hashed_content(stored_text), _hashed_content(sweep.text)
+        resolved = before is not None and now is not None
+        if not resolved:  # a config that no longer validates is compared as written
+            before, now = _hashed_content(stored_text, resolve=False), _hashed_content(sweep.text, resolve=False)
+        if before is not None and now is not None and (resolved or "steady_state" in attrs):
+            # --steady-state may have overridden the config's key, in either run
+            before["steady_state"] = attrs.get("steady_state", before.get("steady_state"))
+            now["steady_state"] = sweep.study.steady_state
+        keys = _differing(before, now) if before is not None and now is not None else []
+        if keys:
+            parts.append("differs in: " + ", ".join(keys))
+    if stored_version is not None and stored_version != __version__:
+        parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
+    if not parts:
+        parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
+                     f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
+                     f"{sweep.config_hash[:12]} now")
+    return "; ".join(parts)
+
+
+def _hashed_content(text: str, resolve: bool = True):
+    """The mapping of config ``text`` as the hash sees it (with ``resolve``: defaults filled in, axes
+    as their values), or None if it is not a mapping or, with ``resolve``, does not validate."""
+    try:
+        data = yamlio.load(text, "config")
+    except ValueError:
+        return None
+    if not isinstance(data, dict):
+        return None
+    if not resolve:
+        return {key: value for key, value in data.items() if key not in HASH_IGNORES}
+    try:
+        config = Config.model_validate(data)
+    except ValidationError:
+        return None
+    content = config.model_dump(mode="json", exclude={*HASH_IGNORES, *NUMERIC_DIMS, "parameters"})
+    for dim in NUMERIC_DIMS:
+        content[dim] = _axis_values(getattr(config, dim)).tolist()
+    content["parameters"] = {key: _axis_values(axis).tolist() for key, axis in config.parameters.items()}
+    return content
+
+
+def _differing(before, now, prefix: str = "") -> list[str]:
+    """The dotted key paths at which two mappings differ (a list compares as one value)."""
+    if not (isinstance(before, dict) and isinstance(now, dict)):
+        return [] if before == now else [prefix or "config"]
+    out = []
+    for key in list(before) + [k for k in now if k not in before]:
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if key not in before or key not in now:
+            out.append(path)
+        else:
+            out += _differing(before[key], now[key], path)
+    return out
 
 
 def _axis_values(axis) -> np.ndarray:

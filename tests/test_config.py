@@ -7,7 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
-from hte_sweep.config import DEFAULT_BATCH_SIZE, load, parse, third_octave_centres
+from hte_sweep import __version__
+from hte_sweep.config import DEFAULT_BATCH_SIZE, differences, load, parse, third_octave_centres
 from hte_sweep.study import build
 
 from .conftest import MODEL1, MODEL2
@@ -297,3 +298,42 @@ def test_grids_too_large_for_memory_are_refused_before_anything_is_built():
     with pytest.raises(ValueError, match=r"^grid: 400,000,000 cases"):
         parse(base.replace("amplitude: 1", "amplitude: {start: 1, stop: 2, num: 400}")
               + "frequency: {start: 10, stop: 20, num: 1000000}\n", name="big")
+
+
+# --- what a store's config differs in ------------------------------------------------
+
+
+def stored(**keys) -> dict:
+    """The attributes of a store made by this version from BASE with ``keys``."""
+    return {"config_text": config_text(**keys), "hte_sweep_version": __version__}
+
+
+@pytest.mark.parametrize("store_keys, keys, expected", [
+    ({"duration": "2"}, {}, "differs in: duration"),
+    ({"frequency": "[30, 40]", "amplitude": "100"}, {}, "differs in: frequency, amplitude"),
+    ({"forcing": "{w: {components: [{ratio: 1}, {ratio: 3, amplitude: 0.5}]}}"},
+     {"forcing": "{w: {components: [{ratio: 1}, {ratio: 3, amplitude: 0.2}]}}"}, "differs in: forcing.w.components"),
+    ({"parameters": "{k2: [1, 1.1]}"}, {"parameters": "{k2: [1, 1.2], c2: 1.1}"},
+     "differs in: parameters.k2, parameters.c2"),
+    ({"integrator": "newmark"}, {}, "differs in: integrator"),
+    # Keys the hash leaves out are never named, and a key given as its default or a range given as
+    # its values is no difference.
+    ({"duration": "2", "cluster": "{workers: 2}", "output": "x.zarr", "check_stability": "false"},
+     {"cluster": "{address: 'tcp://h:1'}"}, "differs in: duration"),
+    ({"duration": "2", "integrator": "rk4", "frequency": "{start: 30, stop: 40, num: 2}"},
+     {"frequency": "[30, 40]"}, "differs in: duration"),
+])
+def test_differences_name_the_keys_the_hash_covers(store_keys, keys, expected):
+    assert differences(stored(**store_keys), parse(config_text(**keys), name="p")) == expected
+
+
+def test_differences_beyond_the_keys():
+    sweep = parse(config_text(), name="p")
+    assert differences({**stored(), "hte_sweep_version": "0.0.1"}, sweep) \
+        == f"made by hte-sweep 0.0.1, this is {__version__}"
+    assert differences({**stored(duration="2"), "hte_sweep_version": "0.0.1"}, sweep) \
+        == f"differs in: duration; made by hte-sweep 0.0.1, this is {__version__}"
+    assert differences({}, sweep) == "the store keeps no config text to compare"
+    assert differences(stored(), parse(config_text(), name="p", steady_state="off")) == "differs in: steady_state"
+    # A store whose config no longer validates is compared as written.
+    assert differences(stored(frequency="{start: 30, stop: 40, nmu: 2}"), sweep) == "differs in: frequency"

@@ -161,11 +161,18 @@ def test_store_of_another_config_is_refused_and_kept(write_config, dask_schedule
     first = run(write_config("study"), dask_scheduler)
     before = files(first.output)
     other = write_config("other", duration=1.0, output=str(first.output))
-    with pytest.raises(ValueError, match=r"^output: .* holds results of a different config .*--overwrite"):
+    with pytest.raises(ValueError, match=r"^output: .* holds results of a different config "
+                                         r"\(differs in: duration\); use --overwrite"):
         run(other, dask_scheduler)
     result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler])
     assert result.exit_code == 2
     assert result.stderr.startswith("error: output: ") and result.stderr.count("\n") == 1
+    # where it runs is not what it computes: the store of "study" resumes with other workers
+    assert run(write_config("study", cluster={"workers": 1}), dask_scheduler).work == 0
+    validated = CliRunner().invoke(main, ["validate", str(other)])
+    assert validated.exit_code == 0, validated.output
+    assert f"output: {first.output} (holds results of a different config (differs in: duration): run refuses " \
+           "it without --overwrite)" in validated.stdout
     with pytest.raises(ValueError, match=r"^output: .* was made with amplitude scaling"):
         run(write_config("study"), dask_scheduler, amplitude_scaling=False)
     assert files(first.output) == before

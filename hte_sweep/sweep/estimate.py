@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Sweep
+from ..config import Sweep, differences
 from ..integrators import TimeStepping
 from ..study import StepPlan
 from ..kernels import codegen, lanes
@@ -274,5 +274,6 @@ def _output_state(sweep: Sweep) -> str:
     if state is None:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:
-        return "holds results of a different config: run refuses it without --overwrite"
+        why = differences(state.attrs, sweep)
+        return f"holds results of a different config ({why}): run refuses it without --overwrite"
     return f"{int(np.sum(state.done))} of {len(state.done)} batches done"

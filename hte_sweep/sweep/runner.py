@@ -27,7 +27,7 @@ import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
 from ..api import dt_note
-from ..config import Sweep
+from ..config import Sweep, differences
 from ..dataset import COORD_ATTRS, dataset_attrs
 from ..errors import EnvironmentFailure
 from ..integrators import TimeStepping
@@ -110,9 +110,9 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
     if state is None or overwrite:
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
-        raise ValueError(f"{key}: {str(sweep.output)!r} holds results of a different config "
-                         f"(config_hash {state.attrs.get('config_hash', '?')[:12]}, this config "
-                         f"{sweep.config_hash[:12]}); use --overwrite to replace it or --out for another store")
+        why = differences(state.attrs, sweep)
+        raise ValueError(f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
+                         "use --overwrite to replace it or --out for another store")
     if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
         made = "with" if state.attrs.get("amplitude_scaling") else "without"
         raise ValueError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
