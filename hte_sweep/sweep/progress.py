@@ -9,10 +9,25 @@ different rates of cases per second.
 
 from __future__ import annotations
 
+import os
+import shutil
 import sys
 import time
 
 from tqdm import tqdm
+
+
+# The size of a terminal that reports none (0 x 0: a serial console, some containers' ttys),
+# where tqdm's dynamic width would draw nothing.
+FALLBACK_SIZE = (80, 24)
+
+
+def terminal_size(stream) -> tuple[int, int]:
+    """Columns and lines that the terminal of ``stream`` reports (0 where it reports none)."""
+    try:
+        return tuple(os.get_terminal_size(stream.fileno()))
+    except (AttributeError, OSError, ValueError):  # no file descriptor, or not a terminal's
+        return tuple(shutil.get_terminal_size((0, 0)))
 
 
 def format_seconds(seconds: float) -> str:
@@ -43,8 +58,13 @@ class Progress:
         self.bar = None
         if self.stream.isatty():
             # tqdm's own ETA counts cases; the postfix holds the estimate from the work.
+            columns, lines = terminal_size(self.stream)
+            if columns > 0 and lines > 0:
+                size = {"dynamic_ncols": True}
+            else:
+                size = {"ncols": columns or FALLBACK_SIZE[0], "nrows": lines or FALLBACK_SIZE[1]}
             self.bar = tqdm(total=total_cases, initial=done_cases, unit=" cases", file=self.stream,
-                            dynamic_ncols=True, bar_format="{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                            **size, bar_format="{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
                                                           "cases [{elapsed}, {rate_fmt}{postfix}]")
             self.bar.set_postfix_str("ETA ?")
 
