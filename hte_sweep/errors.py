@@ -2,11 +2,13 @@
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
-Bad input (a config, an option, a path that cannot be used) is a
-``ValueError("<key>: <what is wrong>")`` and exits with status 2. A failure
-of the environment that the input could not have prevented (a full disk, a
-lost scheduler, a damaged store file) is an :class:`EnvironmentFailure` and
-exits with status 1. Anything else is a bug and keeps its traceback.
+Bad input (a config, an option, a path that cannot be used) is an
+:class:`InputError` (a ``ValueError``), ``"<key>: <what is wrong>"``, and
+exits with status 2. A failure of the environment that the input could not
+have prevented (a full disk, a lost scheduler, a damaged store file) is an
+:class:`EnvironmentFailure` and exits with status 1. Anything else, a plain
+``ValueError`` included, is a bug: it keeps its traceback, is followed by a
+line asking to report it, and exits with status 1.
 
 An unknown name in a message is followed by :func:`hint`: the choice it
 most likely misspells, if one is close, and what the choices are.
@@ -15,6 +17,15 @@ most likely misspells, if one is close, and what the choices are.
 from __future__ import annotations
 
 import difflib
+
+
+class InputError(ValueError):
+    """The input is wrong (a config, an option, a file it names): ``"<key>: <what is wrong>"``, exit status 2.
+
+    A ``ValueError``, so code that catches those (and the public API's
+    callers) sees no change; the command line shows only this kind, with
+    :class:`EnvironmentFailure`, as one line without a traceback.
+    """
 
 
 class EnvironmentFailure(Exception):

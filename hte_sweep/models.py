@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from . import yamlio
-from .errors import hint
+from .errors import InputError, hint
 from .yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
@@ -55,7 +55,7 @@ NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")  # a coefficient's name: saf
 KINDS = {"mass": "kg", "stiffness": "N/m", "damping": "N s/m"}  # kind of coefficient -> units
 
 
-class ModelError(ValueError):
+class ModelError(InputError):
     """A model definition is malformed; the message names model, direction and field."""
 
 

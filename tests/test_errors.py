@@ -1,8 +1,14 @@
-"""The hints of error messages: a close match among the choices, or the choices alone."""
+"""The kinds of failure and how the command line reports them; the hints of error messages."""
 
 import pytest
+from click.testing import CliRunner
 
-from hte_sweep.errors import close_match, hint
+from hte_sweep import __version__
+from hte_sweep.cli import main
+from hte_sweep.errors import EnvironmentFailure, InputError, close_match, hint
+from hte_sweep.sweep import runner
+
+REPORT_LINE = f"hte-sweep {__version__}: this is a bug; please report it with the command and config that gave it"
 
 
 @pytest.mark.parametrize("given, choices, expected", [
@@ -22,3 +28,50 @@ def test_hint_puts_the_listing_in_brackets_after_a_suggestion():
         == "; did you mean 'workers'? (allowed: workers, address)"
     assert hint("nodes", ("workers", "address"), "allowed: workers, address") == "; allowed: workers, address"
 
+
+def test_input_error_is_a_value_error_and_environment_failure_is_not():
+    assert issubclass(InputError, ValueError)
+    assert not issubclass(EnvironmentFailure, ValueError)
+
+
+def test_bad_input_is_an_input_error(write_config):
+    from hte_sweep.config import load
+
+    with pytest.raises(InputError, match=r"^frequncy: unknown key; did you mean 'frequency'\?"):
+        load(write_config(frequncy=30))
+    with pytest.raises(InputError, match=r"^config: not valid YAML at line 1"):
+        from hte_sweep.config import parse
+        parse("a: b: c\n", name="bad")
+
+
+def test_bad_config_is_one_line_and_exit_status_2(write_config):
+    result = CliRunner().invoke(main, ["run", str(write_config(frequncy=30))])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: frequncy: unknown key; did you mean 'frequency'?")
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+
+
+def test_an_internal_value_error_is_a_bug_with_its_traceback(write_config, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("batch sizes disagree")  # a plain ValueError from deep inside: not the user's fault
+
+    monkeypatch.setattr(runner, "make_plan", broken)
+    config = write_config()
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 1
+    lines = result.stderr.splitlines()
+    assert lines[0] == "Traceback (most recent call last):"
+    assert "in broken" in result.stderr
+    assert lines[-2] == "ValueError: batch sizes disagree"
+    assert lines[-1] == REPORT_LINE
+    assert not any(line.startswith("error: ") for line in lines)
+
+
+def test_an_environment_failure_stays_one_line_and_exit_status_1(write_config, monkeypatch):
+    def full(*args, **kwargs):
+        raise EnvironmentFailure("output: cannot write batch 0: No space left on device")
+
+    monkeypatch.setattr(runner, "make_plan", full)
+    result = CliRunner().invoke(main, ["run", str(write_config())])
+    assert result.exit_code == 1
+    assert result.stderr == "error: output: cannot write batch 0: No space left on device\n"

@@ -3,7 +3,9 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 Every expected failure (bad config, bad store, bad option) is reported as
-one line ``error: <key>: <what is wrong>`` on stderr with exit status 2; a
+one line ``error: <key>: <what is wrong>`` on stderr with exit status 2, a
+failure of the environment likewise with exit status 1, and anything else,
+a bug, as its traceback and a line asking to report it, exit status 1; a
 warning about the study (frequencies outside ISO 10068's range of
 validity) as one line ``warning: <what>``, and the command goes on.
 The commands import what they use when they run: every dask worker process

@@ -1,4 +1,5 @@
-"""What every command shares: user errors as one line and exit status 2, environment failures exit 1.
+"""What every command shares: user errors as one line and exit status 2, environment failures exit 1,
+and a bug's traceback with a line asking to report it.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 """
@@ -6,13 +7,16 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 from __future__ import annotations
 
 import sys
+import traceback
 
 import click
 
-from ..errors import EnvironmentFailure
+from .. import __version__
+from ..errors import EnvironmentFailure, InputError
 
 EXIT_USAGE = 2
 EXIT_ENVIRONMENT = 1
+EXIT_BUG = 1
 
 
 class UserError(Exception):
@@ -24,15 +28,26 @@ def fail(message: str, status: int = EXIT_USAGE):
     sys.exit(status)
 
 
+def report_bug() -> None:
+    """The traceback of the exception being handled, then a line asking to report it; exit status 1."""
+    traceback.print_exc()
+    click.echo(f"hte-sweep {__version__}: this is a bug; please report it with the command and config "
+               "that gave it", err=True)
+    sys.exit(EXIT_BUG)
+
+
 class Group(click.Group):
-    """A command group that turns :class:`UserError` and ValueError (bad input, exit status 2) and
-    :class:`~hte_sweep.errors.EnvironmentFailure` (exit status 1) into one line."""
+    """A command group that turns :class:`UserError` and :class:`~hte_sweep.errors.InputError` (bad
+    input, exit status 2) and :class:`~hte_sweep.errors.EnvironmentFailure` (exit status 1) into one
+    line; any other exception, a plain ValueError included, is a bug (:func:`report_bug`)."""
 
     def main(self, *args, **kwargs):
         kwargs.setdefault("standalone_mode", True)
         try:
             return super().main(*args, **kwargs)
-        except (UserError, ValueError) as exc:
+        except (UserError, InputError) as exc:
             fail(str(exc))
         except EnvironmentFailure as exc:
             fail(str(exc), EXIT_ENVIRONMENT)
+        except Exception:  # anything else is a bug (KeyboardInterrupt and SystemExit are not Exceptions)
+            report_bug()
