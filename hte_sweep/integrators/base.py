@@ -23,6 +23,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..errors import InputError
+
 # Fewest steps per forcing period that an explicit dt may give: the energy
 # integrals resolve one sign change of a point's power per step, and the
 # powers change sign four times per period; 8 leaves a step to spare for each.
@@ -36,7 +38,7 @@ MAX_STEPS = 10**12
 DEFAULT_DURATION, DEFAULT_FREQUENCY = 300.0, 30.0  # for telling which key a step count is due to
 
 
-class StepCountError(ValueError):
+class StepCountError(InputError):
     """A case would take more than :data:`MAX_STEPS` steps; ``stiff`` when the step is bound by the
     system's fastest eigenvalue (the caller names the model), else by the forcing or ``dt``."""
 

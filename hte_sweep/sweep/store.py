@@ -48,7 +48,7 @@ import zarr
 
 from ..cases import Grid
 from ..dataset import template
-from ..errors import EnvironmentFailure
+from ..errors import EnvironmentFailure, InputError
 from ..variables import STATUS_OK, VARIABLES
 from . import faults
 from .plan import Batch
@@ -244,9 +244,9 @@ def _write_holder(fd: int) -> None:
     os.fsync(fd)
 
 
-def _busy(path: Path, key: str, holder: Holder | None, lock: Path) -> ValueError:
+def _busy(path: Path, key: str, holder: Holder | None, lock: Path) -> InputError:
     who = holder.describe() if holder else "another process"
-    return ValueError(f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
+    return InputError(f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
                       f"wait for it to end or stop it (its lock: {str(lock)!r})")
 
 
