@@ -23,7 +23,7 @@ import xarray as xr
 
 from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
 from .dataset import COORD_ATTRS
-from .errors import hint
+from .errors import InputError, hint
 from .variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
 
 ALL_KINDS = "all"
@@ -119,7 +119,7 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     models = [str(m) for m in ds.indexes["model"]]
     for key, name in (("numerator", numerator), ("denominator", denominator)):
         if name not in models:
-            raise ValueError(f"{key}: model {name!r} is not in the dataset"
+            raise InputError(f"{key}: model {name!r} is not in the dataset"
                              + hint(name, models, f"models: {', '.join(models)}"))
     energy = energy_with_sums(ds)
     upper = energy.sel(model=numerator, drop=True)
@@ -212,13 +212,13 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     >>> match_coordinate(ds, "frequency", 20)
     Traceback (most recent call last):
     ...
-    ValueError: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz
+    hte_sweep.errors.InputError: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz
     """
     coords = ds.indexes[dim].to_numpy(dtype=float)
     nearest = int(np.argmin(np.abs(coords - value)))
     tolerance = RELATIVE_TOLERANCE * max(abs(value), abs(coords[nearest])) + ABSOLUTE_TOLERANCE
     if abs(coords[nearest] - value) > tolerance:
-        raise ValueError(f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
+        raise InputError(f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
                          f"available: {format_values(coords, units(dim))}")
     return float(coords[nearest])
 
@@ -234,12 +234,12 @@ def match_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
     >>> match_point(ds, mass=5)
     Traceback (most recent call last):
     ...
-    ValueError: mass: not a grid dimension here; did you mean 'tool_mass'? (use frequency, amplitude, tool_mass)
+    hte_sweep.errors.InputError: mass: not a grid dimension here; did you mean 'tool_mass'? (use frequency, amplitude, tool_mass)
     """
     dims = point_dims(ds) if dims is None else dims
     for key in at:
         if key not in dims:
-            raise ValueError(f"{key}: not a grid dimension here" + hint(key, dims, f"use {', '.join(dims)}"))
+            raise InputError(f"{key}: not a grid dimension here" + hint(key, dims, f"use {', '.join(dims)}"))
     return {key: match_coordinate(ds, key, value) for key, value in at.items()}
 
 
@@ -257,7 +257,7 @@ def grid_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
     >>> grid_point(ds)
     Traceback (most recent call last):
     ...
-    ValueError: several grid points; choose frequency from 10, 30 Hz (e.g. frequency=10)
+    hte_sweep.errors.InputError: several grid points; choose frequency from 10, 30 Hz (e.g. frequency=10)
     """
     dims = point_dims(ds) if dims is None else dims
     matched = match_point(ds, dims, **at)
@@ -272,7 +272,7 @@ def grid_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
     if open_dims:
         choices = " and ".join(f"{d} from {format_values(ds.indexes[d], units(d))}" for d in open_dims)
         example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
-        raise ValueError(f"several grid points; choose {choices} (e.g. {example})")
+        raise InputError(f"several grid points; choose {choices} (e.g. {example})")
     return point
 
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .forcing import SINE, Forcing
 from .yamlio import brief
 
@@ -119,15 +120,15 @@ class ScaleAxis:
 def _axis(name: str, values, *, allow_zero: bool = False) -> np.ndarray:
     arr = np.atleast_1d(_numbers(name, values)).ravel()
     if arr.size == 0:
-        raise ValueError(f"{name}: must not be empty")
+        raise InputError(f"{name}: must not be empty")
     for x in arr:
         if not math.isfinite(x):
-            raise ValueError(f"{name}: must be finite, got {float(x)!r}")
+            raise InputError(f"{name}: must be finite, got {float(x)!r}")
         if x < 0 or (x == 0 and not allow_zero):
             must = "zero or positive" if allow_zero else "positive"
-            raise ValueError(f"{name}: must be {must}, got {float(x)!r}")
+            raise InputError(f"{name}: must be {must}, got {float(x)!r}")
     if len(np.unique(arr)) != arr.size:
-        raise ValueError(f"{name}: values must be distinct, got {brief(arr.tolist())}")
+        raise InputError(f"{name}: values must be distinct, got {brief(arr.tolist())}")
     return arr
 
 
@@ -139,19 +140,19 @@ def _numbers(name: str, values) -> np.ndarray:
     for v in arr.ravel():
         v = v.item() if isinstance(v, np.generic) else v
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{name}: expected a number, got {brief(v)}")
+            raise InputError(f"{name}: expected a number, got {brief(v)}")
     return arr.astype(float)
 
 
 def _labels(name: str, values) -> tuple[str, ...]:
     items = (values,) if isinstance(values, str) else tuple(values)
     if not items:
-        raise ValueError(f"{name}: must not be empty")
+        raise InputError(f"{name}: must not be empty")
     for v in items:
         if not isinstance(v, str):
-            raise ValueError(f"{name}: expected names, got {brief(v)}")
+            raise InputError(f"{name}: expected names, got {brief(v)}")
     if len(set(items)) != len(items):
-        raise ValueError(f"{name}: names must be distinct, got {brief(list(items))}")
+        raise InputError(f"{name}: names must be distinct, got {brief(list(items))}")
     return items
 
 

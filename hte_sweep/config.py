@@ -41,7 +41,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from . import __version__, integrators, paths, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
-from .errors import close_match, hint
+from .errors import InputError, close_match, hint
 from .models import ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
@@ -85,14 +85,14 @@ class Range(_Strict):
     def _one_value_needs_one_limit(cls, num, info):
         start, stop = info.data.get("start"), info.data.get("stop")
         if num == 1 and start is not None and stop is not None and start != stop:
-            raise ValueError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
+            raise InputError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
                              "give num of at least 2, or a single number")
         return num
 
     @model_validator(mode="after")
     def _log_needs_positive_limits(self):
         if self.spacing == "log" and (self.start <= 0 or self.stop <= 0):
-            raise ValueError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
+            raise InputError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
         return self
 
     def values(self) -> np.ndarray:
@@ -110,9 +110,9 @@ class ThirdOctave(_Strict):
     def _some_centre_between(self):
         low, high = self.third_octave
         if low > high:
-            raise ValueError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
+            raise InputError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
         if third_octave_centres(low, high).size == 0:
-            raise ValueError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
+            raise InputError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
         return self
 
     def values(self) -> np.ndarray:
@@ -150,7 +150,7 @@ class Cluster(_Strict):
     @model_validator(mode="after")
     def _address_or_local(self):
         if self.address is not None and (self.workers is not None or self.threads_per_worker is not None):
-            raise ValueError("give either address (an existing scheduler) or workers and "
+            raise InputError("give either address (an existing scheduler) or workers and "
                              "threads_per_worker (a local cluster), not both")
         return self
 
@@ -228,13 +228,13 @@ def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=N
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
     data = yamlio.load(text, "config")
     if data is None:
-        raise ValueError("config: the file is empty; expected a mapping of keys")
+        raise InputError("config: the file is empty; expected a mapping of keys")
     if not isinstance(data, dict):
-        raise ValueError(f"config: expected a mapping of keys, got {type(data).__name__}")
+        raise InputError(f"config: expected a mapping of keys, got {type(data).__name__}")
     try:
         config = Config.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(_first_error(exc)) from None
+        raise InputError(_first_error(exc)) from None
     return resolve(config, text, name, base, out, steady_state)
 
 
@@ -245,7 +245,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         lib = library(model_paths)
     except ValueError as exc:
         msg = str(exc)
-        raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
+        raise InputError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
     parameters = {key: _axis_values(axis) for key, axis in config.parameters.items()}
     spec_sensitivity = samples = None
     if config.sensitivity is not None:
@@ -366,15 +366,15 @@ def _check_writable(output: Path, key: str) -> None:
     paths.check_output_path(output, key)
     if output.exists():
         if not output.is_dir():
-            raise ValueError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
+            raise InputError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
         if not os.access(output, os.W_OK | os.X_OK):
-            raise ValueError(f"{key}: {str(output)!r} is not writable")
+            raise InputError(f"{key}: {str(output)!r} is not writable")
         return
     parent = output.absolute().parent
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{key}: cannot create {str(output)!r}: {str(parent)!r} is not a writable directory")
+        raise InputError(f"{key}: cannot create {str(output)!r}: {str(parent)!r} is not a writable directory")
 
 
 # --- one line per validation error ----------------------------------------------

@@ -44,6 +44,7 @@ import xarray as xr
 from .analysis import model_labels
 from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
 from .dataset import COORD_ATTRS
+from .errors import InputError
 from .variables import VARIABLES
 
 FORMATS = ("csv", "netcdf")
@@ -162,7 +163,7 @@ def netcdf_engine() -> tuple[str, str]:
     for engine, module, file_format in NETCDF_ENGINES:
         if importlib.util.find_spec(module) is not None:
             return engine, file_format
-    raise ValueError("--format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
+    raise InputError("--format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
 
 
 def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:

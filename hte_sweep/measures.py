@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .models import DIRECTIONS, assemble, library
 
 # ISO 8041-1 W_h: corner frequencies [Hz] and quality factors.
@@ -72,9 +73,9 @@ def _is_number(value) -> bool:
 
 def _non_negative(value, where: str) -> float:
     if not _is_number(value) or not math.isfinite(float(value)):
-        raise ValueError(f"{where}: expected a finite number, got {value!r}")
+        raise InputError(f"{where}: expected a finite number, got {value!r}")
     if value < 0:
-        raise ValueError(f"{where}: must be non-negative, got {value!r}")
+        raise InputError(f"{where}: must be non-negative, got {value!r}")
     return float(value)
 
 
@@ -83,19 +84,19 @@ def _frequencies(frequency, where: str = "frequency") -> np.ndarray:
     try:
         f = np.asarray(frequency, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected a number or an array of numbers [Hz], got {frequency!r}") from None
+        raise InputError(f"{where}: expected a number or an array of numbers [Hz], got {frequency!r}") from None
     if f.size == 0:
-        raise ValueError(f"{where}: no values given")
+        raise InputError(f"{where}: no values given")
     bad = ~(np.isfinite(f) & (f > 0))
     if bad.any():
         value = float(f[bad].flat[0])
-        raise ValueError(f"{where}: must be positive and finite [Hz], got {value!r}")
+        raise InputError(f"{where}: must be positive and finite [Hz], got {value!r}")
     return f
 
 
 def _hours(value, where: str = "hours") -> float:
     if not _is_number(value) or not math.isfinite(float(value)) or float(value) <= 0:
-        raise ValueError(f"{where}: must be a positive, finite number of hours, got {value!r}")
+        raise InputError(f"{where}: must be a positive, finite number of hours, got {value!r}")
     return float(value)
 
 
@@ -119,7 +120,7 @@ def wh(frequency):
     >>> wh(0.0)
     Traceback (most recent call last):
     ...
-    ValueError: frequency: must be positive and finite [Hz], got 0.0
+    hte_sweep.errors.InputError: frequency: must be positive and finite [Hz], got 0.0
     """
     f = _frequencies(frequency)
     s = 2j * np.pi * f
@@ -356,30 +357,30 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
     >>> exposure(ds.sel(direction=["x", "z"]))
     Traceback (most recent call last):
     ...
-    ValueError: ds: weighted_acceleration has no direction 'y' (it has x, z); a_hv needs x, y and z
+    hte_sweep.errors.InputError: ds: weighted_acceleration has no direction 'y' (it has x, z); a_hv needs x, y and z
     """
     import xarray as xr
 
     if not isinstance(ds, xr.Dataset):
-        raise ValueError(f"ds: expected an xarray Dataset, got {type(ds).__name__}")
+        raise InputError(f"ds: expected an xarray Dataset, got {type(ds).__name__}")
     hours = _hours(hours)
     name = "weighted_acceleration"
     if name not in ds.data_vars:
         have = ", ".join(map(str, ds.data_vars)) or "none"
-        raise ValueError(f"ds: no variable {name!r} (the W_h-weighted rms acceleration a_hw [m/s^2]); "
+        raise InputError(f"ds: no variable {name!r} (the W_h-weighted rms acceleration a_hw [m/s^2]); "
                          f"it has: {have}")
     a_hw = ds[name]
     if "direction" not in a_hw.dims:
-        raise ValueError(f"ds: {name} has no 'direction' dimension; its dims are {', '.join(map(str, a_hw.dims))}")
+        raise InputError(f"ds: {name} has no 'direction' dimension; its dims are {', '.join(map(str, a_hw.dims))}")
     present = [str(d) for d in a_hw["direction"].values]
     for d in DIRECTIONS:
         if present.count(d) != 1:
             have = "it has " + ", ".join(present) if present else "it has none"
             what = f"no direction {d!r}" if d not in present else f"direction {d!r} {present.count(d)} times"
-            raise ValueError(f"ds: {name} has {what} ({have}); a_hv needs x, y and z")
+            raise InputError(f"ds: {name} has {what} ({have}); a_hv needs x, y and z")
     xyz = a_hw.sel(direction=list(DIRECTIONS))
     if not _is_lazy(xyz) and bool((xyz < 0).any()):
-        raise ValueError(f"ds: {name} has negative values; an rms acceleration is >= 0")
+        raise InputError(f"ds: {name} has negative values; an rms acceleration is >= 0")
     a_hv = np.sqrt((xyz ** 2).sum("direction", skipna=False))
     with np.errstate(divide="ignore"):
         to_action = REFERENCE_HOURS * (ACTION_VALUE / a_hv) ** 2
@@ -435,24 +436,24 @@ def daily_exposure(operations) -> DailyExposure:
     >>> daily_exposure([(4.0, 2.0), (8.0, -0.5)])
     Traceback (most recent call last):
     ...
-    ValueError: operations[1].hours: must be a positive, finite number of hours, got -0.5
+    hte_sweep.errors.InputError: operations[1].hours: must be a positive, finite number of hours, got -0.5
     """
     if isinstance(operations, (str, bytes)) or not hasattr(operations, "__len__"):
-        raise ValueError(f"operations: expected a list of (a_hv [m/s^2], hours), got {operations!r}")
+        raise InputError(f"operations: expected a list of (a_hv [m/s^2], hours), got {operations!r}")
     if len(operations) == 0:
-        raise ValueError("operations: empty; give at least one (a_hv [m/s^2], hours)")
+        raise InputError("operations: empty; give at least one (a_hv [m/s^2], hours)")
     partial, total_hours = [], 0.0
     for i, op in enumerate(operations):
         try:
             a_hv, hours = op
         except (TypeError, ValueError):
-            raise ValueError(f"operations[{i}]: expected (a_hv [m/s^2], hours), got {op!r}") from None
+            raise InputError(f"operations[{i}]: expected (a_hv [m/s^2], hours), got {op!r}") from None
         a_hv = _non_negative(a_hv, f"operations[{i}].a_hv")
         hours = _hours(hours, f"operations[{i}].hours")
         partial.append(a_hv * math.sqrt(hours / REFERENCE_HOURS))
         total_hours += hours
     if total_hours > 24.0:
-        raise ValueError(f"operations: the hours add up to {total_hours:g}, more than a day (24 h)")
+        raise InputError(f"operations: the hours add up to {total_hours:g}, more than a day (24 h)")
     return DailyExposure(math.sqrt(math.fsum(p * p for p in partial)), tuple(partial), total_hours)
 
 
@@ -461,16 +462,16 @@ def daily_exposure(operations) -> DailyExposure:
 def _names(value, where: str) -> list[str]:
     names = [value] if isinstance(value, str) else value
     if not hasattr(names, "__iter__"):
-        raise ValueError(f"{where}: expected a name or a list of names, got {value!r}")
+        raise InputError(f"{where}: expected a name or a list of names, got {value!r}")
     names = list(names)
     if not names:
-        raise ValueError(f"{where}: empty")
+        raise InputError(f"{where}: empty")
     for name in names:
         if not isinstance(name, str):
-            raise ValueError(f"{where}: expected names, got {name!r}")
+            raise InputError(f"{where}: expected names, got {name!r}")
     duplicate = next((n for n in names if names.count(n) > 1), None)
     if duplicate is not None:
-        raise ValueError(f"{where}: {duplicate!r} given twice")
+        raise InputError(f"{where}: {duplicate!r} given twice")
     return names
 
 
@@ -486,10 +487,10 @@ def driving_point_impedance(system, point: int, frequency) -> np.ndarray:
     """
     n = system.n_points
     if isinstance(point, bool) or not isinstance(point, numbers.Integral) or not 0 <= point < n:
-        raise ValueError(f"point: expected a point index 0..{n - 1}, got {point!r}")
+        raise InputError(f"point: expected a point index 0..{n - 1}, got {point!r}")
     f = np.atleast_1d(_frequencies(frequency))
     if f.ndim != 1:
-        raise ValueError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
+        raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
     w = 2.0 * np.pi * f
     dynamic = (system.stiffness[None] - w[:, None, None] ** 2 * np.diag(system.mass)[None]
                + 1j * w[:, None, None] * system.damping[None])
@@ -530,7 +531,7 @@ def impedance(models=("iso10068_2012_model1", "iso10068_2012_model2"), direction
     directions = _names(directions, "directions")
     f = np.geomspace(10.0, 500.0, 200) if frequency is None else np.atleast_1d(_frequencies(frequency))
     if f.ndim != 1:
-        raise ValueError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
+        raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
     if isinstance(model_files, (str, os.PathLike)):
         model_files = [model_files]
     lib = library(model_files)

@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter
 
-from .errors import hint
+from .errors import InputError, hint
 
 DPI = 150
 FIGSIZE = (8.0, 6.4)               # inches; 1200 x 960 pixels at DPI
@@ -54,12 +54,12 @@ def _check(ds):
     import xarray as xr
 
     if not isinstance(ds, xr.Dataset):
-        raise ValueError(f"ds: expected the xarray Dataset of measures.impedance, got {type(ds).__name__}")
+        raise InputError(f"ds: expected the xarray Dataset of measures.impedance, got {type(ds).__name__}")
     if "impedance" not in ds.data_vars:
-        raise ValueError("ds: no variable 'impedance'; expected the dataset of measures.impedance")
+        raise InputError("ds: no variable 'impedance'; expected the dataset of measures.impedance")
     dims = tuple(ds["impedance"].dims)
     if sorted(dims) != sorted(("model", "direction", "frequency")):
-        raise ValueError(f"ds: impedance has dims {dims}; expected model, direction, frequency")
+        raise InputError(f"ds: impedance has dims {dims}; expected model, direction, frequency")
     return ds.transpose("model", "direction", "frequency")
 
 
@@ -145,10 +145,10 @@ def impedance_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     ds = _check(ds)
     formats = [formats] if isinstance(formats, str) else list(formats)
     if not formats:
-        raise ValueError(f"formats: empty; choose from {', '.join(FORMATS)}")
+        raise InputError(f"formats: empty; choose from {', '.join(FORMATS)}")
     for fmt in formats:
         if fmt not in FORMATS:
-            raise ValueError(f"formats: unknown format {fmt!r}" + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)}"))
+            raise InputError(f"formats: unknown format {fmt!r}" + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)}"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []

@@ -137,9 +137,9 @@ class Chain:
             where = f"model {self.model!r}, direction {self.direction!r}, {name}"
             known = [c.name for c in self.coefficients()]
             if name not in known:
-                raise ValueError(f"{where}: no such coefficient" + hint(name, known, f"it has {', '.join(known)}"))
+                raise InputError(f"{where}: no such coefficient" + hint(name, known, f"it has {', '.join(known)}"))
             must = "positive (a mass)" if name in masses else "zero or positive"
-            raise ValueError(f"{where}: a scale factor must be {must}, got {factor!r}")
+            raise InputError(f"{where}: a scale factor must be {must}, got {factor!r}")
 
         def scale(name, value):
             return value * scales[name] if name in scales else value
@@ -262,11 +262,11 @@ class ModelLibrary:
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
-            raise ValueError(f"models: unknown model {brief(model)}"
+            raise InputError(f"models: unknown model {brief(model)}"
                              + hint(model, self.models, f"known: {', '.join(self.models)}"))
         dirs = self.models[model]
         if direction not in dirs:
-            raise ValueError(
+            raise InputError(
                 f"directions: model {brief(model)} has no direction {brief(direction)}"
                 + hint(direction, dirs, f"it has {', '.join(dirs)}"))
         return dirs[direction]

@@ -15,6 +15,7 @@ import errno
 import os
 from pathlib import Path
 
+from .errors import InputError
 from .yamlio import brief
 
 # File system types that hold no files of their own (Linux): writes fail or mean something else.
@@ -71,38 +72,38 @@ def check_output_path(path, key: str, what: str = "a zarr store") -> Path:
     text = os.fspath(path)
     shown = brief(text, PATH_CHARS)
     if "\0" in text:
-        raise ValueError(f"{key}: {shown} holds a NUL byte, which no file name may hold")
+        raise InputError(f"{key}: {shown} holds a NUL byte, which no file name may hold")
     if not text:
-        raise ValueError(f"{key}: the path is empty")
+        raise InputError(f"{key}: the path is empty")
     absolute = Path(os.path.abspath(text))
     name_max = _name_max(absolute)
     for part in absolute.parts[1:]:
         size = len(os.fsencode(part))
         extra = SIBLING_EXTRA if part == absolute.name else 0
         if size + extra > name_max:
-            raise ValueError(f"{key}: the file name {brief(part, 40)} is {size} bytes long; at most "
+            raise InputError(f"{key}: the file name {brief(part, 40)} is {size} bytes long; at most "
                              f"{name_max - extra} are possible here")
     try:
         real = absolute.resolve()
     except RuntimeError:  # Python < 3.13: "Symlink loop from ..."
-        raise ValueError(f"{key}: {shown} is a symbolic link loop") from None
+        raise InputError(f"{key}: {shown} is a symbolic link loop") from None
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise ValueError(f"{key}: {shown} is a symbolic link loop") from None
-        raise ValueError(f"{key}: {shown}: {exc.strerror}") from None
+            raise InputError(f"{key}: {shown} is a symbolic link loop") from None
+        raise InputError(f"{key}: {shown}: {exc.strerror}") from None
     try:
         os.stat(real)
     except FileNotFoundError:
         pass
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise ValueError(f"{key}: {shown} is a symbolic link loop") from None
+            raise InputError(f"{key}: {shown} is a symbolic link loop") from None
         if exc.errno == errno.ENAMETOOLONG:
-            raise ValueError(f"{key}: {shown}: the path is too long") from None
+            raise InputError(f"{key}: {shown}: the path is too long") from None
         if exc.errno not in (errno.ENOTDIR, errno.EACCES):
-            raise ValueError(f"{key}: {shown}: {exc.strerror}") from None
+            raise InputError(f"{key}: {shown}: {exc.strerror}") from None
     mount = filesystem_of(real)
     if mount is not None and mount[1] in PSEUDO_FILESYSTEMS:
-        raise ValueError(f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
+        raise InputError(f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
                          "system, which holds no files; choose a directory on a disk")
     return real

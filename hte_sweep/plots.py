@@ -72,7 +72,7 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocat
 from .analysis import (ALL_KINDS, SUM_OF_KINDS, TOTAL_DIRECTION, UNITS, default_point, dk, energy_with_sums,
                        model_labels, model_pairs, point_dims, status_notes, units)
 from .cases import SCALE_PREFIX
-from .errors import hint
+from .errors import InputError, hint
 from .measures import ACTION_VALUE, LIMIT_VALUE, MEASURES
 from .models import DIRECTIONS
 from .variables import KINDS, STATUS_NOT_COMPUTED
@@ -770,10 +770,10 @@ def check_formats(formats) -> list[str]:
         formats = [f.strip() for f in formats.split(",") if f.strip()]
     formats = list(formats)
     if not formats:
-        raise ValueError(f"--format: empty; choose from {', '.join(FORMATS)}")
+        raise InputError(f"--format: empty; choose from {', '.join(FORMATS)}")
     for fmt in formats:
         if fmt not in FORMATS:
-            raise ValueError(f"--format: unknown {fmt!r}"
+            raise InputError(f"--format: unknown {fmt!r}"
                              + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)} (several separated by commas)"))
     return formats
 

@@ -44,7 +44,7 @@ from .analysis import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_
                        dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_dims,
                        point_label, status_notes, units)
 from .cases import NUMERIC_DIMS
-from .errors import hint
+from .errors import InputError, hint
 from .measures import (ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, MEASURES, REFERENCE_HOURS, _hours,
                        exposure)
 from .models import DIRECTIONS
@@ -182,7 +182,7 @@ def render(report: Report, output_format: str = "text") -> str:
     if output_format == "html":
         raise ValueError("render: html needs the dataset; use render_html(report, ds)")
     if output_format not in renderers:
-        raise ValueError(f"--format: unknown {output_format!r}"
+        raise InputError(f"--format: unknown {output_format!r}"
                         + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     return renderers[output_format](report)
 

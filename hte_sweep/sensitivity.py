@@ -60,7 +60,7 @@ import numpy as np
 import xarray as xr
 
 from .cases import PARAMETER_DIM, SAMPLE_DIM, ScaleAxis, Target, grid_dims_of
-from .errors import hint
+from .errors import InputError, hint
 
 GROUP = "sensitivity"
 MIN_SAMPLES = 16
@@ -144,69 +144,69 @@ def parse(section, lib, models, directions) -> Sensitivity:
     from .study import resolve_targets
 
     if not isinstance(section, dict):
-        raise ValueError(f"sensitivity: expected a mapping with {', '.join(KEYS)}, got {section!r}")
+        raise InputError(f"sensitivity: expected a mapping with {', '.join(KEYS)}, got {section!r}")
     for key in section:
         if key not in KEYS:
-            raise ValueError(f"sensitivity.{key}: unknown key" + hint(key, KEYS, f"allowed: {', '.join(KEYS)}"))
+            raise InputError(f"sensitivity.{key}: unknown key" + hint(key, KEYS, f"allowed: {', '.join(KEYS)}"))
     for key in ("parameters", "samples"):
         if key not in section:
-            raise ValueError(f"sensitivity.{key}: missing (a required key)")
+            raise InputError(f"sensitivity.{key}: missing (a required key)")
     parameters = section["parameters"]
     if not isinstance(parameters, dict) or not parameters:
-        raise ValueError("sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF or "
+        raise InputError("sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF or "
                          f"MODEL:DIRECTION:COEF) to bounds [low, high], got {parameters!r}")
     if len(parameters) > MAX_PARAMETERS:
-        raise ValueError(f"sensitivity.parameters: {len(parameters)} parameters; at most {MAX_PARAMETERS}")
+        raise InputError(f"sensitivity.parameters: {len(parameters)} parameters; at most {MAX_PARAMETERS}")
     keys, bounds, targets = [], [], []
     for key, bound in parameters.items():
         found = resolve_targets(key, lib, models, directions, where="sensitivity.parameters")
         at = f"sensitivity.parameters.{key}"
         if not isinstance(bound, list) or len(bound) != 2 or not all(_is_number(b) for b in bound):
-            raise ValueError(f"{at}: expected bounds [low, high] of the scale factor, got {bound!r}")
+            raise InputError(f"{at}: expected bounds [low, high] of the scale factor, got {bound!r}")
         low, high = (float(b) for b in bound)
         if not (math.isfinite(low) and math.isfinite(high)):
-            raise ValueError(f"{at}: bounds must be finite, got {bound!r}")
+            raise InputError(f"{at}: bounds must be finite, got {bound!r}")
         if low >= high:
-            raise ValueError(f"{at}: low must be below high, got {bound!r}")
+            raise InputError(f"{at}: low must be below high, got {bound!r}")
         masses = [t for t in found if t.kind == "mass"]
         if masses and low <= 0:
-            raise ValueError(f"{at}: scales a mass ({masses[0].label()}): its low bound must be positive, "
+            raise InputError(f"{at}: scales a mass ({masses[0].label()}): its low bound must be positive, "
                              f"got {low:g}")
         if low < 0:
-            raise ValueError(f"{at}: a scale factor cannot be negative, got low {low:g}")
+            raise InputError(f"{at}: a scale factor cannot be negative, got low {low:g}")
         keys.append(key)
         bounds.append((low, high))
         targets.append(found)
     samples = section["samples"]
     if isinstance(samples, bool) or not isinstance(samples, int):
-        raise ValueError(f"sensitivity.samples: expected a whole number (a power of two), got {samples!r}")
+        raise InputError(f"sensitivity.samples: expected a whole number (a power of two), got {samples!r}")
     if samples < MIN_SAMPLES or samples & (samples - 1):
-        raise ValueError(f"sensitivity.samples: must be a power of two, at least {MIN_SAMPLES}, got {samples}")
+        raise InputError(f"sensitivity.samples: must be a power of two, at least {MIN_SAMPLES}, got {samples}")
     seed = section.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"sensitivity.seed: expected a whole number, 0 or more, got {seed!r}")
+        raise InputError(f"sensitivity.seed: expected a whole number, 0 or more, got {seed!r}")
     outputs = section.get("outputs")
     per_model_only = len(models) < 2
     if outputs is None:
         outputs = [q for q, (per_model, _, _) in QUANTITIES.items() if per_model or not per_model_only]
     if not isinstance(outputs, list) or not outputs:
-        raise ValueError(f"sensitivity.outputs: expected a list of outputs, got {outputs!r}")
+        raise InputError(f"sensitivity.outputs: expected a list of outputs, got {outputs!r}")
     for n, name in enumerate(outputs):
         if name not in QUANTITIES:
-            raise ValueError(f"sensitivity.outputs[{n}]: unknown output {name!r}"
+            raise InputError(f"sensitivity.outputs[{n}]: unknown output {name!r}"
                              + hint(name, QUANTITIES, f"choose from {', '.join(QUANTITIES)}"))
         if not QUANTITIES[name][0] and per_model_only:
-            raise ValueError(f"sensitivity.outputs[{n}]: {name} compares two models; the study has one")
+            raise InputError(f"sensitivity.outputs[{n}]: {name} compares two models; the study has one")
     if len(set(outputs)) != len(outputs):
-        raise ValueError(f"sensitivity.outputs: each output once, got {outputs}")
+        raise InputError(f"sensitivity.outputs: each output once, got {outputs}")
     pair = section.get("pair")
     if pair is not None:
         if (not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(m, str) for m in pair)
                 or pair[0] == pair[1]):
-            raise ValueError(f"sensitivity.pair: expected [NUMERATOR, DENOMINATOR], two models, got {pair!r}")
+            raise InputError(f"sensitivity.pair: expected [NUMERATOR, DENOMINATOR], two models, got {pair!r}")
         for m in pair:
             if m not in models:
-                raise ValueError(f"sensitivity.pair: model {m!r} is not one of the study's models"
+                raise InputError(f"sensitivity.pair: model {m!r} is not one of the study's models"
                                  + hint(m, models, f"they are {', '.join(models)}"))
         pair = tuple(pair)
     elif not per_model_only:

@@ -41,7 +41,7 @@ from . import integrators
 from .cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, _axis, scale_dim
 from .forcing import MAX_HARMONIC
 from .integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
-from .errors import close_match, hint
+from .errors import InputError, close_match, hint
 from .integrators.base import MAX_STEPS, StepCountError
 from .models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
 from .models import library as load_library
@@ -80,12 +80,12 @@ def check_duration(duration) -> float:
     >>> check_duration(0)
     Traceback (most recent call last):
     ...
-    ValueError: duration: must be a positive number of seconds, got 0
+    hte_sweep.errors.InputError: duration: must be a positive number of seconds, got 0
     """
     if not _is_number(duration):
-        raise ValueError(f"duration: expected a number of seconds, got {brief(duration)}")
+        raise InputError(f"duration: expected a number of seconds, got {brief(duration)}")
     if not math.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration: must be a positive number of seconds, got {brief(duration)}")
+        raise InputError(f"duration: must be a positive number of seconds, got {brief(duration)}")
     return float(duration)
 
 
@@ -93,18 +93,18 @@ def check_dt(dt) -> str | float:
     """``"auto"`` or a step in seconds; ValueError otherwise."""
     if isinstance(dt, str):
         if dt != "auto":
-            raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
+            raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
         return dt
     if not _is_number(dt):
-        raise ValueError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
+        raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
     if not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
+        raise InputError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
     return float(dt)
 
 
 def check_steady_state(value) -> str:
     if value not in STEADY_STATE:
-        raise ValueError(f"steady_state: expected 'auto' or 'off', got {value!r}"
+        raise InputError(f"steady_state: expected 'auto' or 'off', got {value!r}"
                          + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"))
     return value
 
@@ -204,7 +204,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     dt = check_dt(dt)
     steady_state = check_steady_state(steady_state)
     if not isinstance(check_stability, bool):
-        raise ValueError(f"check_stability: expected true or false, got {brief(check_stability)}")
+        raise InputError(f"check_stability: expected true or false, got {brief(check_stability)}")
     lib = library if library is not None else load_library(model_files)
     waveforms = forcings.parse(forcing, base, single=single_forcing)
     grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
@@ -216,7 +216,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     if axes:
         grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
     if grid.size > MAX_CASES:
-        raise ValueError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
+        raise InputError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
                          f"a sweep holds at most {MAX_CASES:,}")
     grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
     if isinstance(method, SteadyState):
@@ -227,7 +227,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     plan = plan_steps(study)
     total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
     if total > MAX_CASE_STEPS:
-        raise ValueError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
+        raise InputError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
                          f"{MAX_CASE_STEPS:.0e}")
     return replace(study, plan=plan)
 
@@ -275,11 +275,11 @@ def check_models(models, directions, lib: ModelLibrary) -> None:
     """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
     for m in models:
         if m not in lib.models:
-            raise ValueError(f"models: unknown model {brief(m)}"
+            raise InputError(f"models: unknown model {brief(m)}"
                              + hint(m, lib.names(), f"known: {', '.join(lib.names())}"))
         for d in directions:
             if d not in DIRECTIONS:
-                raise ValueError(f"directions: unknown direction {brief(d)}"
+                raise InputError(f"directions: unknown direction {brief(d)}"
                                  + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
             lib.chain(m, d)
 
@@ -299,30 +299,30 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
     >>> resolve_targets("iso10068_2012_model1:m4", lib, BUILTIN_MODELS, ("z",))
     Traceback (most recent call last):
     ...
-    ValueError: parameters.iso10068_2012_model1:m4: model iso10068_2012_model1 has no coefficient 'm4' (in z); it has m1, m2, k1, c1, k2, c2
+    hte_sweep.errors.InputError: parameters.iso10068_2012_model1:m4: model iso10068_2012_model1 has no coefficient 'm4' (in z); it has m1, m2, k1, c1, k2, c2
     """
     at = f"{where}.{key}"
     if not isinstance(key, str):
-        raise ValueError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
+        raise InputError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
     parts = key.split(":")
     if len(parts) > 3 or not all(parts) or not NAME_PATTERN.fullmatch(parts[-1]):
-        raise ValueError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
+        raise InputError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
                          "hte-sweep models lists them)")
     coefficient, chosen_models, chosen_directions = parts[-1], list(models), list(directions)
     if len(parts) >= 2:
         model = parts[0]
         if model not in lib.models:
-            raise ValueError(f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}"))
+            raise InputError(f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}"))
         if model not in models:
-            raise ValueError(f"{at}: model {model!r} is not one of the study's models"
+            raise InputError(f"{at}: model {model!r} is not one of the study's models"
                              + hint(model, models, f"they are {', '.join(models)}"))
         chosen_models = [model]
     if len(parts) == 3:
         direction = parts[1]
         if direction not in DIRECTIONS:
-            raise ValueError(f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
+            raise InputError(f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
         if direction not in directions:
-            raise ValueError(f"{at}: direction {direction!r} is not one of the study's directions "
+            raise InputError(f"{at}: direction {direction!r} is not one of the study's directions "
                              f"({', '.join(directions)})")
         chosen_directions = [direction]
     targets = []
@@ -336,7 +336,7 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
                                    for c in lib.chain(m, d).coefficients()))
         owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
         owner_has = "has no" if len(parts) >= 2 else "has a"
-        raise ValueError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
+        raise InputError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
                          + hint(coefficient, names, f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}"))
     return tuple(targets)
 
@@ -347,21 +347,21 @@ def scale_axes(parameters, lib: ModelLibrary, models, directions) -> tuple[Scale
     if parameters is None:
         return ()
     if not isinstance(parameters, dict):
-        raise ValueError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
+        raise InputError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
                          f"to scale factors, got {parameters!r}")
     axes = []
     for key, values in parameters.items():
         targets = resolve_targets(key, lib, models, directions)
         if isinstance(values, (str, bool)) or (isinstance(values, (list, tuple))
                                               and any(isinstance(v, (str, bool)) for v in values)):
-            raise ValueError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
+            raise InputError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
                              f"got {values!r}")
         try:
             factors = _axis(f"parameters.{key}", values, allow_zero=True)
         except (TypeError, ValueError) as exc:
             message = str(exc) if str(exc).startswith("parameters.") else f"parameters.{key}: expected scale " \
                 f"factors (a number, a list or a range), got {values!r}"
-            raise ValueError(message) from None
+            raise InputError(message) from None
         axes.append(ScaleAxis.cartesian(key, factors, targets))
     return tuple(axes)
 
@@ -374,25 +374,25 @@ def check_scales(axes) -> None:
     where = {a.dim: ("sensitivity.parameters" if a.dim == SAMPLE_DIM else "parameters") for a in axes}
     n_keys = sum(len(a.keys) for a in axes)
     if n_keys > MAX_SCALE_KEYS:
-        raise ValueError(f"parameters: {n_keys} coefficients scaled; at most {MAX_SCALE_KEYS}")
+        raise InputError(f"parameters: {n_keys} coefficients scaled; at most {MAX_SCALE_KEYS}")
     for axis in axes:
         for q, (key, targets) in enumerate(zip(axis.keys, axis.targets)):
             at = f"{where[axis.dim]}.{key}"
             if axis.dim != SAMPLE_DIM:
                 dim = scale_dim(key)
                 if dim in dims:
-                    raise ValueError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
+                    raise InputError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
                                      "another way")
                 dims[dim] = key
             masses = [t for t in targets if t.kind == "mass"]
             low = float(np.min(axis.factors[:, q])) if len(axis) else 1.0
             if masses and low <= 0:
-                raise ValueError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
+                raise InputError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
                                  f"positive, got {low:g}")
             for t in targets:
                 name = (t.model, t.direction, t.coefficient)
                 if name in owner:
-                    raise ValueError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
+                    raise InputError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
                                      "a coefficient takes one key")
                 owner[name] = at
 
@@ -402,7 +402,7 @@ def _check_periodic(grid: Grid, method) -> None:
     for waveform in grid.forcings:
         for f in grid.frequency:
             if waveform.harmonics(float(f)) is None:
-                raise ValueError(
+                raise InputError(
                     f"forcing.{waveform.name}: its components have no common period at frequency {f:g} Hz "
                     f"(their frequencies are not whole multiples, at most {MAX_HARMONIC}, of one fundamental); "
                     f"integrator {method.name} needs a periodic force: use a time-stepping integrator")
@@ -436,7 +436,7 @@ def plan_steps(study: Study) -> StepPlan:
     if dt != "auto" and isinstance(method, TimeStepping):
         per_period = 1.0 / (dt * top)
         if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
-            raise ValueError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
+            raise InputError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
                              f"highest frequency{where}; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
                              f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * top):.4g} s)")
     shape = list(grid.shape)
@@ -505,7 +505,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
         except StepCountError as exc:
             scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
             where = f"models: model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
-            raise ValueError(where + str(exc) if exc.stiff else str(exc)) from None
+            raise InputError(where + str(exc) if exc.stiff else str(exc)) from None
 
     if periodic and np.all(has):
         n = np.zeros((len(each),) + highest.shape, dtype=np.int64)  # every count comes from the periods below
@@ -517,7 +517,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
             limit = method.max_stable_dt(ev)
             if study.duration / n[c].min() > limit:
                 scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
-                raise ValueError(
+                raise InputError(
                     f"dt: {dt:g} s is outside the stability region of {method.name} for model "
                     f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
                     f"stable dt is {limit:.4g} s")

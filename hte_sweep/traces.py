@@ -19,6 +19,7 @@ import numpy as np
 import xarray as xr
 
 from . import study as studies
+from .errors import InputError
 from .integrators import SteadyState
 from .kernels import energy, lanes
 from .periodic import OFF_CHUNK_PERIODS
@@ -51,14 +52,14 @@ def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float 
     ``parameters`` maps each scale key to one scale factor.
     """
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise ValueError(f"every: expected a whole number of steps >= 1, got {every!r}")
+        raise InputError(f"every: expected a whole number of steps >= 1, got {every!r}")
     spec = studies.build(model, direction, frequency, amplitude, tool_mass, duration=duration, integrator=integrator,
                          dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off",
                          parameters=parameters)
     if spec.grid.size != 1:
-        raise ValueError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
+        raise InputError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
     if isinstance(spec.integrator, SteadyState):
-        raise ValueError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
+        raise InputError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
     spec.warn()
     (case_forcing,) = spec.grid.forcings
     scales = dict(spec.grid.case_scales(model, direction, spec.cases([0]).scales[0]))

@@ -28,6 +28,7 @@ import numpy as np
 
 from . import measures
 from .cases import grid_dims_of
+from .errors import InputError
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
@@ -132,20 +133,20 @@ def validate(ds, names=None) -> None:
     >>> validate(xr.Dataset(), ["energy"])
     Traceback (most recent call last):
     ...
-    ValueError: energy: missing (energy of the direction per kind, J)
+    hte_sweep.errors.InputError: energy: missing (energy of the direction per kind, J)
     """
     grid_dims = grid_dims_of(ds)
     for name in names if names is not None else VARIABLES:
         var = VARIABLES[name]
         if name not in ds.data_vars:
-            raise ValueError(f"{name}: missing ({var.long_name}, {var.units})")
+            raise InputError(f"{name}: missing ({var.long_name}, {var.units})")
         got = ds[name]
         if got.dims != grid_dims + var.dims:
-            raise ValueError(f"{name}: dims {got.dims}, expected {grid_dims + var.dims}")
+            raise InputError(f"{name}: dims {got.dims}, expected {grid_dims + var.dims}")
         if got.dtype != var.dtype:
-            raise ValueError(f"{name}: dtype {got.dtype}, expected {np.dtype(var.dtype)}")
+            raise InputError(f"{name}: dtype {got.dtype}, expected {np.dtype(var.dtype)}")
         if got.attrs.get("units") != var.units:
-            raise ValueError(f"{name}: units {got.attrs.get('units')!r}, expected {var.units!r}")
+            raise InputError(f"{name}: units {got.attrs.get('units')!r}, expected {var.units!r}")
 
 
 def schema_table() -> str:

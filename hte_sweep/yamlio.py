@@ -24,6 +24,8 @@ import stat
 
 import yaml
 
+from .errors import InputError
+
 MAX_FILE_BYTES = 1_000_000  # a config or model file; the built-in model file is 3 kB
 MAX_DEPTH = 64  # nesting levels of mappings and lists; a model file needs 8
 MAX_ALIAS_VALUES = 100_000  # values that aliases may add by repeating what their anchors hold
@@ -157,41 +159,41 @@ def read_file(path, what: str) -> str:
         # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it.
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
-        raise ValueError(f"{what}: cannot read {name}: {exc.strerror}") from None
+        raise InputError(f"{what}: cannot read {name}: {exc.strerror}") from None
     except ValueError:  # a NUL byte in the path
-        raise ValueError(f"{what}: cannot read {name}: the path holds a NUL byte") from None
+        raise InputError(f"{what}: cannot read {name}: the path holds a NUL byte") from None
     mode = os.fstat(fd).st_mode
     if not stat.S_ISREG(mode):
         os.close(fd)
         kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
-        raise ValueError(f"{what}: cannot read {name}: {kind}")
+        raise InputError(f"{what}: cannot read {name}: {kind}")
     with os.fdopen(fd, "rb") as f:
         try:
             data = f.read(MAX_FILE_BYTES + 1)
         except OSError as exc:
-            raise ValueError(f"{what}: cannot read {name}: {exc.strerror}") from None
+            raise InputError(f"{what}: cannot read {name}: {exc.strerror}") from None
     if len(data) > MAX_FILE_BYTES:
-        raise ValueError(f"{what}: {name} is larger than {MAX_FILE_BYTES:,} bytes, the most a config "
+        raise InputError(f"{what}: {name} is larger than {MAX_FILE_BYTES:,} bytes, the most a config "
                          "or model file may hold")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
-        raise ValueError(f"{what}: {name} is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}); "
+        raise InputError(f"{what}: {name} is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}); "
                          "save it as UTF-8") from None
 
 
 def load(text: str, what: str):
     """Parse ``text``; errors name ``what`` (``config``, a model file) and the line."""
     if len(text) > MAX_FILE_BYTES:
-        raise ValueError(f"{what}: larger than {MAX_FILE_BYTES:,} characters, the most a config or model "
+        raise InputError(f"{what}: larger than {MAX_FILE_BYTES:,} characters, the most a config or model "
                          "file may hold")
     try:
         return yaml.load(text, Loader=Loader)
     except (RepeatedKeyError, YamlLimitError) as exc:
-        raise ValueError(f"{what}: {exc}") from None
+        raise InputError(f"{what}: {exc}") from None
     except yaml.YAMLError as exc:
-        raise ValueError(f"{what}: not valid YAML{_reason(exc)}") from None
+        raise InputError(f"{what}: not valid YAML{_reason(exc)}") from None
 
 
 def _reason(exc: yaml.YAMLError) -> str:
@@ -200,7 +202,7 @@ def _reason(exc: yaml.YAMLError) -> str:
     >>> load("a: [1, 2\\nb: 3\\n", "config")
     Traceback (most recent call last):
     ...
-    ValueError: config: not valid YAML at line 2: expected ',' or ']', but got ':' (in the flow sequence from line 1)
+    hte_sweep.errors.InputError: config: not valid YAML at line 2: expected ',' or ']', but got ':' (in the flow sequence from line 1)
     """
     mark = getattr(exc, "problem_mark", None)
     text = f" at line {mark.line + 1}" if mark else ""

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from ..errors import InputError
+
 
 EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C (128 + SIGINT)
 EXIT_TERMINATED = 143  # ... and by SIGTERM (128 + 15)
@@ -38,7 +40,7 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, s
 
     sweep = load(config, out=out, steady_state=steady_state)
     if sweep.sensitivity is not None:
-        raise ValueError(f"sensitivity: {config} is a sensitivity study; run it with hte-sweep sensitivity {config}")
+        raise InputError(f"sensitivity: {config} is a sensitivity study; run it with hte-sweep sensitivity {config}")
     summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:

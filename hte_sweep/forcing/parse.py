@@ -14,7 +14,7 @@ wrong>")``.
 >>> parse({"bad": {"components": [{"ratio": 0}]}})
 Traceback (most recent call last):
 ...
-ValueError: forcing.bad.components[0].ratio: must be positive, got 0
+hte_sweep.errors.InputError: forcing.bad.components[0].ratio: must be positive, got 0
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import io
 import math
 from pathlib import Path
 
-from ..errors import hint
+from ..errors import InputError, hint
 from .sinusoids import SINE, Component, Sinusoids
 
 DEFINITION_KEYS = ("components", "file")
@@ -36,26 +36,26 @@ CUSTOM = "custom"  # the name of a single waveform given to simulate() without o
 
 def _number(value, where: str, *, positive: bool = False, non_negative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}: expected a number, got {value!r}")
+        raise InputError(f"{where}: expected a number, got {value!r}")
     x = float(value)
     if not math.isfinite(x):
-        raise ValueError(f"{where}: must be finite, got {value!r}")
+        raise InputError(f"{where}: must be finite, got {value!r}")
     if positive and x <= 0:
-        raise ValueError(f"{where}: must be positive, got {value!r}")
+        raise InputError(f"{where}: must be positive, got {value!r}")
     if non_negative and x < 0:
-        raise ValueError(f"{where}: must be zero or positive, got {value!r}")
+        raise InputError(f"{where}: must be zero or positive, got {value!r}")
     return x
 
 
 def _component(spec, where: str) -> Component:
     if not isinstance(spec, dict):
-        raise ValueError(f"{where}: expected a mapping such as {{ratio: 1, amplitude: 1, phase: 0}}, got {spec!r}")
+        raise InputError(f"{where}: expected a mapping such as {{ratio: 1, amplitude: 1, phase: 0}}, got {spec!r}")
     for key in spec:
         if key not in COMPONENT_KEYS:
-            raise ValueError(f"{where}.{key}: unknown key"
+            raise InputError(f"{where}.{key}: unknown key"
                              + hint(key, COMPONENT_KEYS, f"allowed: {', '.join(COMPONENT_KEYS)}"))
     if ("ratio" in spec) == ("hz" in spec):
-        raise ValueError(f"{where}: give either ratio (a multiple of the case's frequency) or hz "
+        raise InputError(f"{where}: give either ratio (a multiple of the case's frequency) or hz "
                          "(an absolute frequency), " + ("not both" if "ratio" in spec else "one of them"))
     ratio = _number(spec["ratio"], f"{where}.ratio", positive=True) if "ratio" in spec else None
     hz = _number(spec["hz"], f"{where}.hz", positive=True) if "hz" in spec else None
@@ -67,41 +67,41 @@ def _component(spec, where: str) -> Component:
 def _csv_components(path: Path, where: str) -> list[Component]:
     try:
         if path.stat().st_size > MAX_FILE_BYTES:
-            raise ValueError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES:,} bytes")
+            raise InputError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES:,} bytes")
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ValueError(f"{where}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
+        raise InputError(f"{where}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
-        raise ValueError(f"{where}: {str(path)!r} is not UTF-8 text") from None
+        raise InputError(f"{where}: {str(path)!r} is not UTF-8 text") from None
     rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1)
             if any(cell.strip() for cell in row)]
     if not rows:
-        raise ValueError(f"{where}: {str(path)!r} is empty; expected a header row and one row per component")
+        raise InputError(f"{where}: {str(path)!r} is empty; expected a header row and one row per component")
     line, header = rows[0]
     header = [cell.strip() for cell in header]
     unknown = [h for h in header if h not in CSV_COLUMNS]
     if unknown:
         looks_numeric = all(_is_number_text(h) for h in header)
         what = ("has no header row" if looks_numeric else f"line {line}: unknown column {unknown[0]!r}")
-        raise ValueError(f"{where}: {str(path)!r} {what}; expected the columns ratio or hz, amplitude and "
+        raise InputError(f"{where}: {str(path)!r} {what}; expected the columns ratio or hz, amplitude and "
                          "optionally phase")
     if "amplitude" not in header or ("ratio" in header) == ("hz" in header) or len(set(header)) != len(header):
-        raise ValueError(f"{where}: {str(path)!r} line {line}: expected the columns ratio or hz, amplitude "
+        raise InputError(f"{where}: {str(path)!r} line {line}: expected the columns ratio or hz, amplitude "
                          f"and optionally phase, got {', '.join(header)}")
     components = []
     for line, row in rows[1:]:
         if len(row) != len(header):
-            raise ValueError(f"{where}: {str(path)!r} line {line}: expected {len(header)} cells, got {len(row)}")
+            raise InputError(f"{where}: {str(path)!r} line {line}: expected {len(header)} cells, got {len(row)}")
         values = {}
         for column, cell in zip(header, row):
             try:
                 values[column] = float(cell)
             except ValueError:
-                raise ValueError(f"{where}: {str(path)!r} line {line}, column {column}: expected a number, "
+                raise InputError(f"{where}: {str(path)!r} line {line}, column {column}: expected a number, "
                                  f"got {cell.strip()[:40]!r}") from None
         components.append(_component(values, f"{where}: {str(path)!r} line {line}"))
     if not components:
-        raise ValueError(f"{where}: {str(path)!r} has a header but no components")
+        raise InputError(f"{where}: {str(path)!r} has a header but no components")
     return components
 
 
@@ -116,27 +116,27 @@ def _is_number_text(text: str) -> bool:
 def waveform(name, spec, base: Path = Path(".")) -> Sinusoids:
     """The waveform ``name`` of definition ``spec``; a ``file`` is found relative to ``base``."""
     if not isinstance(name, str) or not name:
-        raise ValueError(f"forcing: waveform names must be non-empty strings, got {name!r}")
+        raise InputError(f"forcing: waveform names must be non-empty strings, got {name!r}")
     where = f"forcing.{name}"
     if not isinstance(spec, dict):
-        raise ValueError(f"{where}: expected a mapping with components or file, got {spec!r}")
+        raise InputError(f"{where}: expected a mapping with components or file, got {spec!r}")
     for key in spec:
         if key not in DEFINITION_KEYS:
-            raise ValueError(f"{where}.{key}: unknown key"
+            raise InputError(f"{where}.{key}: unknown key"
                              + hint(key, DEFINITION_KEYS, f"allowed: {', '.join(DEFINITION_KEYS)}"))
     if ("components" in spec) == ("file" in spec):
-        raise ValueError(f"{where}: give either components or file" + (", not both" if spec else ""))
+        raise InputError(f"{where}: give either components or file" + (", not both" if spec else ""))
     if "file" in spec:
         if not isinstance(spec["file"], str) or not spec["file"]:
-            raise ValueError(f"{where}.file: expected a file name, got {spec['file']!r}")
+            raise InputError(f"{where}.file: expected a file name, got {spec['file']!r}")
         path = Path(spec["file"])
         components = _csv_components(path if path.is_absolute() else base / path, f"{where}.file")
     else:
         listed = spec["components"]
         if not isinstance(listed, list):
-            raise ValueError(f"{where}.components: expected a list of components, got {listed!r}")
+            raise InputError(f"{where}.components: expected a list of components, got {listed!r}")
         if not listed:
-            raise ValueError(f"{where}.components: must not be empty")
+            raise InputError(f"{where}.components: must not be empty")
         components = [_component(c, f"{where}.components[{k}]") for k, c in enumerate(listed)]
     return Sinusoids(name, tuple(components))
 
@@ -155,7 +155,7 @@ def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Sinusoids
             and not any(isinstance(v, dict) for v in spec.values()):
         spec = {CUSTOM: spec}
     if not isinstance(spec, dict):
-        raise ValueError(f"forcing: expected a mapping of waveform names to definitions, got {spec!r}")
+        raise InputError(f"forcing: expected a mapping of waveform names to definitions, got {spec!r}")
     if not spec:
-        raise ValueError("forcing: must not be empty")
+        raise InputError("forcing: must not be empty")
     return tuple(waveform(name, definition, base) for name, definition in spec.items())

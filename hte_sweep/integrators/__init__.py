@@ -13,12 +13,12 @@ with one class (see :mod:`.base` for the interface) and one
 >>> get("euler")
 Traceback (most recent call last):
 ...
-ValueError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic
+hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic
 """
 
 from __future__ import annotations
 
-from ..errors import hint
+from ..errors import InputError, hint
 from .base import MIN_STEPS_PER_PERIOD, Integrator, SteadyState, TimeStepping
 from .exact import Exact
 from .harmonic import Harmonic
@@ -44,7 +44,7 @@ def names() -> tuple[str, ...]:
 def get(name) -> Integrator:
     """The integrator called ``name``; ValueError naming the choices if there is none."""
     if not isinstance(name, str) or name not in INTEGRATORS:
-        raise ValueError(f"integrator: unknown {name!r}"
+        raise InputError(f"integrator: unknown {name!r}"
                          + hint(name, INTEGRATORS, f"choose one of {', '.join(INTEGRATORS)}"))
     return INTEGRATORS[name]
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..variables import STATUS_NO_STEADY_STATE
 from .base import SteadyState
 
@@ -145,7 +146,7 @@ class Harmonic(SteadyState):
             omega_squared = (2 * np.pi * highest) ** 2
         if not np.all(omega_squared < MAX_OMEGA_SQUARED):
             worst = float(np.max(highest))
-            raise ValueError(f"frequency: {worst:g} Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness "
+            raise InputError(f"frequency: {worst:g} Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness "
                              f"K - w^2 M + i w C too large for float64 (at most {np.sqrt(MAX_OMEGA_SQUARED) / (2 * np.pi):.3g} Hz)")
         return super().steps(eigenvalues, highest_frequency, duration, dt)
 

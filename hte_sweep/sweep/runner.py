@@ -29,7 +29,7 @@ from distributed import Client, LocalCluster, as_completed
 from ..api import dt_note
 from ..config import Sweep, differences
 from ..dataset import COORD_ATTRS, dataset_attrs
-from ..errors import EnvironmentFailure
+from ..errors import EnvironmentFailure, InputError
 from ..integrators import TimeStepping
 from ..kernels import codegen
 from ..variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL,
@@ -111,11 +111,11 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
         why = differences(state.attrs, sweep)
-        raise ValueError(f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
+        raise InputError(f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
                          "use --overwrite to replace it or --out for another store")
     if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
         made = "with" if state.attrs.get("amplitude_scaling") else "without"
-        raise ValueError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
+        raise InputError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
                          "run it the same way to resume, or use --overwrite to replace it")
     return state
 
@@ -243,7 +243,7 @@ def connect(sweep: Sweep, scheduler: str | None = None):
             try:
                 client = Client(address, timeout=f"{CONNECT_SECONDS}s")
             except (OSError, TimeoutError) as exc:
-                raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
+                raise InputError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
             try:
                 with client:
                     yield client, f"scheduler {address}"
@@ -286,7 +286,7 @@ def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, 
     >>> scheduler_address(parse(text, name="s"), "tls://10.0.0.5:8786")
     Traceback (most recent call last):
     ...
-    ValueError: --scheduler: 'tls://10.0.0.5:8786': only tcp:// addresses are supported (a tls:// scheduler needs security settings that hte-sweep does not take)
+    hte_sweep.errors.InputError: --scheduler: 'tls://10.0.0.5:8786': only tcp:// addresses are supported (a tls:// scheduler needs security settings that hte-sweep does not take)
     """
     key = "--scheduler" if scheduler is not None else "cluster.address"
     address = scheduler if scheduler is not None else sweep.config.cluster.address
@@ -298,11 +298,11 @@ def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, 
         scheme, rest = "tcp", address
     if scheme != "tcp":
         needs = "security" if scheme == "tls" else "transport"
-        raise ValueError(f"{key}: {shown}: only tcp:// addresses are supported (a {scheme}:// scheduler "
+        raise InputError(f"{key}: {shown}: only tcp:// addresses are supported (a {scheme}:// scheduler "
                          f"needs {needs} settings that hte-sweep does not take)")
     host, colon, port = rest.rpartition(":")
     if not colon or not host or "/" in rest or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"{key}: {shown}: expected tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+        raise InputError(f"{key}: {shown}: expected tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
     return key, f"tcp://{host}:{port}"
 
 
@@ -329,16 +329,16 @@ def probe_scheduler(address: str, key: str, timeout: float | None = None) -> Non
     try:
         reply = asyncio.run(asyncio.wait_for(identity(), timeout))
     except (TimeoutError, asyncio.TimeoutError):
-        raise ValueError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
+        raise InputError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
                          "(is it one, and is it running?)") from None
     except OSError as exc:
-        raise ValueError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
+        raise InputError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
     except (MemoryError, ValueError, TypeError, KeyError, EOFError) as exc:  # bytes that are not dask's
-        raise ValueError(f"{key}: what answers at {address!r} is not a dask scheduler (it sent what dask "
+        raise InputError(f"{key}: what answers at {address!r} is not a dask scheduler (it sent what dask "
                          f"cannot read: {type(exc).__name__})") from None
     kind = reply.get("type") if isinstance(reply, dict) else None
     if kind != "Scheduler":
-        raise ValueError(f"{key}: what answers at {address!r} is not a dask scheduler (it says it is "
+        raise InputError(f"{key}: what answers at {address!r} is not a dask scheduler (it says it is "
                          f"{kind or 'nothing dask knows'})")
 
 

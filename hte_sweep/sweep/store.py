@@ -106,10 +106,10 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
             attrs = dict(root.attrs)
             flags = root[BATCH_DONE]
     except (FileNotFoundError, KeyError, ValueError, TypeError):
-        raise ValueError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
+        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
                          "choose another output") from None
     if "config_hash" not in attrs:
-        raise ValueError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; "
+        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; "
                          "choose another output")
     try:
         return StoreState(attrs, np.asarray(flags[:]) == 1)
@@ -292,7 +292,7 @@ def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
     except (FileExistsError, FileNotFoundError):  # another run created or removed it: the caller retries
         raise
     except OSError as exc:
-        raise ValueError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
+        raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
                          f"{exc.strerror}") from None
 
 
@@ -397,7 +397,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
         building.rename(real_path(path))
     except OSError as exc:
         shutil.rmtree(building, ignore_errors=True)
-        raise ValueError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
+        raise InputError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
 
 
 def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: str = "output") -> None:
