@@ -31,6 +31,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -40,6 +41,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from . import __version__, integrators, paths, study, yamlio
 from .cases import NUMERIC_DIMS, Grid
+from .errors import InputError, close_match, hint
 from .models import ModelLibrary, library
 
 DEFAULT_BATCH_SIZE = 256
@@ -83,14 +85,14 @@ class Range(_Strict):
     def _one_value_needs_one_limit(cls, num, info):
         start, stop = info.data.get("start"), info.data.get("stop")
         if num == 1 and start is not None and stop is not None and start != stop:
-            raise ValueError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
+            raise InputError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
                              "give num of at least 2, or a single number")
         return num
 
     @model_validator(mode="after")
     def _log_needs_positive_limits(self):
         if self.spacing == "log" and (self.start <= 0 or self.stop <= 0):
-            raise ValueError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
+            raise InputError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
         return self
 
     def values(self) -> np.ndarray:
@@ -108,9 +110,9 @@ class ThirdOctave(_Strict):
     def _some_centre_between(self):
         low, high = self.third_octave
         if low > high:
-            raise ValueError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
+            raise InputError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
         if third_octave_centres(low, high).size == 0:
-            raise ValueError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
+            raise InputError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
         return self
 
     def values(self) -> np.ndarray:
@@ -148,7 +150,7 @@ class Cluster(_Strict):
     @model_validator(mode="after")
     def _address_or_local(self):
         if self.address is not None and (self.workers is not None or self.threads_per_worker is not None):
-            raise ValueError("give either address (an existing scheduler) or workers and "
+            raise InputError("give either address (an existing scheduler) or workers and "
                              "threads_per_worker (a local cluster), not both")
         return self
 
@@ -227,13 +229,13 @@ def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=N
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
     data = yamlio.load(text, "config")
     if data is None:
-        raise ValueError("config: the file is empty; expected a mapping of keys")
+        raise InputError("config: the file is empty; expected a mapping of keys")
     if not isinstance(data, dict):
-        raise ValueError(f"config: expected a mapping of keys, got {type(data).__name__}")
+        raise InputError(f"config: expected a mapping of keys, got {type(data).__name__}")
     try:
         config = Config.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(_first_error(exc)) from None
+        raise InputError(_first_error(exc)) from None
     return resolve(config, text, name, base, out, steady_state, out_key)
 
 
@@ -245,7 +247,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         lib = library(model_paths)
     except ValueError as exc:
         msg = str(exc)
-        raise ValueError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
+        raise InputError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
     parameters = {key: _axis_values(axis) for key, axis in config.parameters.items()}
     spec_sensitivity = samples = None
     if config.sensitivity is not None:
@@ -264,7 +266,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     output_key = out_key if out is not None else "output"
     _check_writable(output, output_key)
-    # check_stability is left out: it decides whether a config runs, never what it computes.
+    # HASH_IGNORES: check_stability decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
         "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
@@ -281,6 +283,83 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     return Sweep(config, text, name, spec, output, digest, output_key, spec_sensitivity)
 
 
+# Keys of a config that its hash leaves out: where it runs, where it writes, whether it may run.
+HASH_IGNORES = ("check_stability", "cluster", "output")
+
+
+def differences(attrs, sweep: Sweep) -> str:
+    """What makes the config of a store (its attributes ``attrs``: ``config_text``, the
+    ``steady_state`` it ran with, ``hte_sweep_version``) hash differently from ``sweep``'s:
+    ``"differs in: duration, frequency"``, in the keys that the hash covers, compared after their
+    defaults and ranges are resolved.
+
+    >>> sweep = parse("models: [iso10068_2012_model1]\\ndirections: [z]\\nfrequency: [10, 20]\\n"
+    ...               "amplitude: 1\\ntool_mass: 5\\nduration: 1\\ncluster: {workers: 2}\\n", name="p")
+    >>> differences({"config_text": "models: [iso10068_2012_model1]\\ndirections: [z]\\nduration: 2\\n"
+    ...              "frequency: {start: 10, stop: 20, num: 2}\\namplitude: 1\\ntool_mass: 5\\n"}, sweep)
+    'differs in: duration'
+    """
+    parts = []
+    stored_text, stored_version = attrs.get("config_text"), attrs.get("hte_sweep_version")
+    if stored_text is None:
+        parts.append("the store keeps no config text to compare")
+    else:
+        before, now = _hashed_content(stored_text), _hashed_content(sweep.text)
+        resolved = before is not None and now is not None
+        if not resolved:  # a config that no longer validates is compared as written
+            before, now = _hashed_content(stored_text, resolve=False), _hashed_content(sweep.text, resolve=False)
+        if before is not None and now is not None and (resolved or "steady_state" in attrs):
+            # --steady-state may have overridden the config's key, in either run
+            before["steady_state"] = attrs.get("steady_state", before.get("steady_state"))
+            now["steady_state"] = sweep.study.steady_state
+        keys = _differing(before, now) if before is not None and now is not None else []
+        if keys:
+            parts.append("differs in: " + ", ".join(keys))
+    if stored_version is not None and stored_version != __version__:
+        parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
+    if not parts:
+        parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
+                     f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
+                     f"{sweep.config_hash[:12]} now")
+    return "; ".join(parts)
+
+
+def _hashed_content(text: str, resolve: bool = True):
+    """The mapping of config ``text`` as the hash sees it (with ``resolve``: defaults filled in, axes
+    as their values), or None if it is not a mapping or, with ``resolve``, does not validate."""
+    try:
+        data = yamlio.load(text, "config")
+    except ValueError:
+        return None
+    if not isinstance(data, dict):
+        return None
+    if not resolve:
+        return {key: value for key, value in data.items() if key not in HASH_IGNORES}
+    try:
+        config = Config.model_validate(data)
+    except ValidationError:
+        return None
+    content = config.model_dump(mode="json", exclude={*HASH_IGNORES, *NUMERIC_DIMS, "parameters"})
+    for dim in NUMERIC_DIMS:
+        content[dim] = _axis_values(getattr(config, dim)).tolist()
+    content["parameters"] = {key: _axis_values(axis).tolist() for key, axis in config.parameters.items()}
+    return content
+
+
+def _differing(before, now, prefix: str = "") -> list[str]:
+    """The dotted key paths at which two mappings differ (a list compares as one value)."""
+    if not (isinstance(before, dict) and isinstance(now, dict)):
+        return [] if before == now else [prefix or "config"]
+    out = []
+    for key in list(before) + [k for k in now if k not in before]:
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if key not in before or key not in now:
+            out.append(path)
+        else:
+            out += _differing(before[key], now[key], path)
+    return out
+
+
 def _axis_values(axis) -> np.ndarray:
     return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
 
@@ -289,15 +368,15 @@ def _check_writable(output: Path, key: str) -> None:
     paths.check_output_path(output, key)
     if output.exists():
         if not output.is_dir():
-            raise ValueError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
+            raise InputError(f"{key}: {str(output)!r} exists and is not a directory (a zarr store)")
         if not os.access(output, os.W_OK | os.X_OK):
-            raise ValueError(f"{key}: {str(output)!r} is not writable")
+            raise InputError(f"{key}: {str(output)!r} is not writable")
         return
     parent = output.absolute().parent
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{key}: cannot create {str(output)!r}: {str(parent)!r} is not a writable directory")
+        raise InputError(f"{key}: cannot create {str(output)!r}: {str(parent)!r} is not a writable directory")
 
 
 # --- one line per validation error ----------------------------------------------
@@ -331,14 +410,16 @@ def _describe(err: dict, parent) -> str:
     if kind == "missing":
         return "missing (a required key)"
     if kind == "extra_forbidden":
-        allowed = ", ".join(parent.model_fields) if parent is not None else ""
-        return "unknown key" + (f"; allowed: {allowed}" if allowed else "")
+        if parent is None:
+            return "unknown key"
+        return "unknown key" + hint(err["loc"][-1], parent.model_fields, f"allowed: {', '.join(parent.model_fields)}")
     if kind == "value_error":
         return str(ctx.get("error", err["msg"]))
     if kind.endswith("_type") and kind[: -len("_type")] in ARTICLE:
         return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got}"
     if kind == "literal_error":
-        return f"expected {ctx['expected']}, got {got}"
+        match = close_match(err.get("input"), re.findall(r"'([^']*)'", str(ctx["expected"])))
+        return f"expected {ctx['expected']}, got {got}" + (f"; did you mean {match!r}?" if match else "")
     if kind == "greater_than":
         return f"must be greater than {ctx['gt']}, got {got}"
     if kind == "greater_than_equal":

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from . import config as configs
+from .errors import InputError
 
 TEXT_NAME = "sweep"  # the default store of config text or a mapping: results/sweep.zarr
 
@@ -62,7 +63,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
 
     sweep = _sweep(config, store)
     if sweep.sensitivity is not None:
-        raise ValueError("sensitivity: the config is a sensitivity study; run it with "
+        raise InputError("sensitivity: the config is a sensitivity study; run it with "
                          "hte-sweep sensitivity CONFIG")
     show = _show(verbose)
     bar = None if progress else _NoProgress()
@@ -71,8 +72,8 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     try:
         summary = runner.run(sweep, client=client, overwrite=overwrite,
                              progress=bar, echo=show)
-    except ValueError as exc:
-        raise ValueError(_python_wording(str(exc))) from None
+    except InputError as exc:
+        raise InputError(_python_wording(str(exc))) from None
     if summary.interrupted:
         raise KeyboardInterrupt(f"interrupted: {summary.describe()}; call run again to resume")
     if verbose:
@@ -85,16 +86,16 @@ def _sweep(config, store) -> configs.Sweep:
     if isinstance(config, Path) or (isinstance(config, str) and "\n" not in config):
         try:
             return configs.load(config, out=store, out_key="store")
-        except ValueError as exc:
+        except InputError as exc:
             if isinstance(config, str) and ": " in config and not Path(config).exists():
-                raise ValueError(f"{exc} (a str without a newline is the path of a config file; "
+                raise InputError(f"{exc} (a str without a newline is the path of a config file; "
                                  "YAML text needs a newline)") from None
             raise
     if isinstance(config, str):
         return configs.parse(config, name=TEXT_NAME, base=Path.cwd(), out=store, out_key="store")
     if isinstance(config, Mapping):
         return configs.parse(_yaml_text(config), name=TEXT_NAME, base=Path.cwd(), out=store, out_key="store")
-    raise ValueError(f"config: expected the path of a config file, YAML text or a mapping, "
+    raise InputError(f"config: expected the path of a config file, YAML text or a mapping, "
                      f"got {type(config).__name__}")
 
 
@@ -119,7 +120,7 @@ def _yaml_text(mapping: Mapping) -> str:
     text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     try:
         same = yamlio.load(text, "config") == data
-    except ValueError:
+    except InputError:
         same = False
     if not same:
         # PyYAML quotes for YAML 1.1, which the configs are not read as (``0o17`` is a number in 1.2):
@@ -136,7 +137,7 @@ def _plain(value, key: str):
         plain = {}
         for k, v in value.items():
             if not isinstance(k, str):
-                raise ValueError(f"{key}: keys must be strings, got {k!r}")
+                raise InputError(f"{key}: keys must be strings, got {k!r}")
             plain[k] = _plain(v, k if key == "config" else f"{key}.{k}")
         return plain
     if isinstance(value, (list, tuple, np.ndarray)):
@@ -146,10 +147,10 @@ def _plain(value, key: str):
     if isinstance(value, Path):
         return str(value)
     if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"{key}: must be finite, got {value!r}")
+        raise InputError(f"{key}: must be finite, got {value!r}")
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
-    raise ValueError(f"{key}: expected a number, a string, a list or a mapping, got {type(value).__name__}")
+    raise InputError(f"{key}: expected a number, a string, a list or a mapping, got {type(value).__name__}")
 
 
 def _python_wording(message: str) -> str:

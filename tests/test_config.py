@@ -7,7 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
-from hte_sweep.config import DEFAULT_BATCH_SIZE, load, parse, third_octave_centres
+from hte_sweep import __version__
+from hte_sweep.config import DEFAULT_BATCH_SIZE, differences, load, parse, third_octave_centres
 from hte_sweep.study import build
 
 from .conftest import MODEL1, MODEL2
@@ -87,7 +88,7 @@ def test_every_other_key():
 
 
 @pytest.mark.parametrize("keys, expected", [
-    ({"frequncy": "30"}, "frequncy: unknown key; allowed: models, model_files, directions, frequency,"),
+    ({"frequncy": "30"}, "frequncy: unknown key; did you mean 'frequency'? (allowed: models, model_files, directions, frequency,"),
     ({"duration": None}, "duration: missing (a required key)"),
     ({"models": MODEL1}, f"models: expected a list, got '{MODEL1}'"),
     ({"models": "[]"}, "models: must not be empty"),
@@ -112,7 +113,7 @@ def test_every_other_key():
     ({"frequency": "{start: -1, stop: 10, num: 3, spacing: log}"},
      "frequency: log spacing needs positive start and stop"),
     ({"frequency": "{start: 1, stop: 10, num: 3, step: 1}"},
-     "frequency.step: unknown key; allowed: start, stop, num, spacing"),
+     "frequency.step: unknown key; did you mean 'stop'? (allowed: start, stop, num, spacing)"),
     ({"frequency": "{start: 10, stop: 0, num: 3}"}, "frequency: must be positive, got 0.0"),
     ({"frequency": "{third_octave: [10]}"}, "frequency.third_octave: expected 2 values, got [10]"),
     ({"frequency": "{third_octave: [0, 500]}"}, "frequency.third_octave[0]: must be greater than 0"),
@@ -148,6 +149,42 @@ def test_errors_name_the_key(keys, expected):
     assert "\n" not in message
 
 
+
+@pytest.mark.parametrize("keys, expected", [
+    ({"integrater": "rk4"}, "integrater: unknown key; did you mean 'integrator'? (allowed: models, model_files,"),
+    ({"cluster": "{workres: 2}"}, "cluster.workres: unknown key; did you mean 'workers'? "
+                                  "(allowed: workers, threads_per_worker, address)"),
+    ({"amplitude": "{start: 1, stop: 2, nmu: 2}"}, "amplitude.nmu: unknown key; did you mean 'num'? "
+                                                   "(allowed: start, stop, num, spacing)"),
+    ({"amplitude": "{start: 1, stop: 2, num: 2, spacing: lin}"},
+     "amplitude.spacing: expected 'linear' or 'log', got 'lin'; did you mean 'linear'?"),
+    ({"models": "[iso10068_2012_modl1]"}, f"models: unknown model 'iso10068_2012_modl1'; did you mean '{MODEL1}'? "
+                                          f"(known: {MODEL1}, {MODEL2})"),
+    ({"directions": "[Z]"}, "directions: unknown direction 'Z'; did you mean 'z'? (use x, y, z)"),
+    ({"integrator": "newmarc"}, "integrator: unknown 'newmarc'; did you mean 'newmark'? "
+                                "(choose one of rk4, newmark, exact, harmonic)"),
+    ({"steady_state": "of"}, "steady_state: expected 'auto' or 'off', got 'of'; did you mean 'off'?"),
+    ({"forcing": "{w: {components: [{ratoi: 1}]}}"},
+     "forcing.w.components[0].ratoi: unknown key; did you mean 'ratio'? (allowed: ratio, hz, amplitude, phase)"),
+    ({"forcing": "{w: {component: []}}"},
+     "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file)"),
+    ({"parameters": "{k_2: 1.1}"}, "parameters.k_2: no model of the study has a coefficient 'k_2' (in z); "
+                                   "did you mean 'k2'? (they have m1, m2, k1, c1, k2, c2)"),
+    ({"parameters": f"{{'{MODEL1}:zz:k2': 1.1}}"},
+     f"parameters.{MODEL1}:zz:k2: unknown direction 'zz'; did you mean 'z'? (use x, y, z)"),
+    ({"sensitivity": "{parameters: {k2: [0.9, 1.1]}, sampels: 16}"},
+     "sensitivity.sampels: unknown key; did you mean 'samples'? (allowed: "),
+])
+def test_a_misspelt_name_gets_a_suggestion(keys, expected):
+    message = error_of(**keys)
+    assert message.startswith(expected), message
+    assert "\n" not in message
+
+
+def test_no_suggestion_when_nothing_is_close():
+    assert error_of(zzzz="1").startswith("zzzz: unknown key; allowed: models, ")
+    assert error_of(integrator="euler") == "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic"
+
 def test_explicit_dt_gives_eight_steps_per_period_of_the_highest_frequency():
     # 25 Hz: a period of 0.04 s, so 8 steps need dt <= 0.005 s; "auto" and "harmonic" have no such limit.
     for integrator in ("rk4", "newmark", "exact"):
@@ -165,7 +202,7 @@ def test_check_stability_false_lets_an_unstable_rk4_dt_through():
 
 
 def test_malformed_files():
-    with pytest.raises(ValueError, match=r"^config: not valid YAML at line 2$"):
+    with pytest.raises(ValueError, match=r"^config: not valid YAML at line 2: mapping values are not allowed here$"):
         parse("models: [a]\nduration: 1: 2\n", name="bad")
     with pytest.raises(ValueError, match=r"^config: expected a mapping of keys, got list$"):
         parse("- 1\n- 2\n", name="bad")
@@ -261,3 +298,42 @@ def test_grids_too_large_for_memory_are_refused_before_anything_is_built():
     with pytest.raises(ValueError, match=r"^grid: 400,000,000 cases"):
         parse(base.replace("amplitude: 1", "amplitude: {start: 1, stop: 2, num: 400}")
               + "frequency: {start: 10, stop: 20, num: 1000000}\n", name="big")
+
+
+# --- what a store's config differs in ------------------------------------------------
+
+
+def stored(**keys) -> dict:
+    """The attributes of a store made by this version from BASE with ``keys``."""
+    return {"config_text": config_text(**keys), "hte_sweep_version": __version__}
+
+
+@pytest.mark.parametrize("store_keys, keys, expected", [
+    ({"duration": "2"}, {}, "differs in: duration"),
+    ({"frequency": "[30, 40]", "amplitude": "100"}, {}, "differs in: frequency, amplitude"),
+    ({"forcing": "{w: {components: [{ratio: 1}, {ratio: 3, amplitude: 0.5}]}}"},
+     {"forcing": "{w: {components: [{ratio: 1}, {ratio: 3, amplitude: 0.2}]}}"}, "differs in: forcing.w.components"),
+    ({"parameters": "{k2: [1, 1.1]}"}, {"parameters": "{k2: [1, 1.2], c2: 1.1}"},
+     "differs in: parameters.k2, parameters.c2"),
+    ({"integrator": "newmark"}, {}, "differs in: integrator"),
+    # Keys the hash leaves out are never named, and a key given as its default or a range given as
+    # its values is no difference.
+    ({"duration": "2", "cluster": "{workers: 2}", "output": "x.zarr", "check_stability": "false"},
+     {"cluster": "{address: 'tcp://h:1'}"}, "differs in: duration"),
+    ({"duration": "2", "integrator": "rk4", "frequency": "{start: 30, stop: 40, num: 2}"},
+     {"frequency": "[30, 40]"}, "differs in: duration"),
+])
+def test_differences_name_the_keys_the_hash_covers(store_keys, keys, expected):
+    assert differences(stored(**store_keys), parse(config_text(**keys), name="p")) == expected
+
+
+def test_differences_beyond_the_keys():
+    sweep = parse(config_text(), name="p")
+    assert differences({**stored(), "hte_sweep_version": "0.0.1"}, sweep) \
+        == f"made by hte-sweep 0.0.1, this is {__version__}"
+    assert differences({**stored(duration="2"), "hte_sweep_version": "0.0.1"}, sweep) \
+        == f"differs in: duration; made by hte-sweep 0.0.1, this is {__version__}"
+    assert differences({}, sweep) == "the store keeps no config text to compare"
+    assert differences(stored(), parse(config_text(), name="p", steady_state="off")) == "differs in: steady_state"
+    # A store whose config no longer validates is compared as written.
+    assert differences(stored(frequency="{start: 30, stop: 40, nmu: 2}"), sweep) == "differs in: frequency"
