@@ -39,9 +39,12 @@ from ..variables import VARIABLES, empty_results, extra_sizes
 from . import store
 from .plan import AMPLITUDE_AXIS, Batch, Plan
 from .progress import format_seconds
-from .runner import cluster_size, make_plan, plural, store_attrs
+from .runner import local_cluster_shape, make_plan, plural, store_attrs
 
-CLUSTER_START_SECONDS = 5.0  # local cluster start and stop, imports, store layout
+# Imports, the local cluster's start and stop and the store's layout: with worker processes
+# (each loading the kernels), and in-process.
+CLUSTER_START_SECONDS = 5.0
+IN_PROCESS_START_SECONDS = 2.0
 CALIBRATION_SECONDS = 0.02  # of kernel running per measurement
 CACHED_SECONDS = 1.5  # a kernel that takes less than this to get was loaded from the disk cache
 SAMPLE_CASES = 32  # cases of the per-case measurement
@@ -200,8 +203,9 @@ def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estima
         # The workers of another machine compile what this one has just compiled, once per machine.
         compile_ = calibration.compile_seconds
     else:
-        workers, threads = cluster_size(sweep)
-        slots, start, compile_ = workers * threads, CLUSTER_START_SECONDS, 0.0  # cached now, for the run
+        workers, threads, processes = local_cluster_shape(sweep, sweep_plan.work)
+        start = CLUSTER_START_SECONDS if processes else IN_PROCESS_START_SECONDS
+        slots, compile_ = workers * threads, 0.0  # cached now, for the run
     compute = float(per_batch.sum())
     largest = float(per_batch.max(initial=0.0))
     parallel = compute if slots is None else max(compute / slots, largest)
@@ -225,7 +229,6 @@ def describe(sweep: Sweep) -> list[str]:
     if getattr(sweep, "sensitivity", None) is not None:
         lines.append(sweep.sensitivity.describe())
     address = sweep.config.cluster.address
-    workers, threads = cluster_size(sweep)
     scaled = make_plan(sweep, True)
     calibration = calibrate(sweep, scaled)
     lines += _calibration_lines(calibration, bool(address))
@@ -241,7 +244,9 @@ def describe(sweep: Sweep) -> list[str]:
                     f"{format_seconds(e.largest_batch)}, plus {format_seconds(e.compile)} to compile kernels "
                     "on each worker machine without them cached")
         else:
-            when = f"about {format_seconds(e.wall)} on {plural(workers, 'worker')} x {plural(threads, 'thread')}"
+            workers, threads, processes = local_cluster_shape(sweep, p.work)
+            where = "" if processes else "in-process "
+            when = f"about {format_seconds(e.wall)} on {plural(workers, where + 'worker')} x {plural(threads, 'thread')}"
         full = float(sweep.steps.sum()) / (1 if p.reference is None else g.shape[AMPLITUDE_AXIS])
         without = f" ({full:.3g} without the periodic steady state)" if full > p.work else ""
         lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps{without} in "
