@@ -10,7 +10,8 @@ from click.testing import CliRunner
 from hte_sweep.cli import main
 from hte_sweep.config import parse
 from hte_sweep.engine import compute
-from hte_sweep.sweep.estimate import Calibration, batch_seconds, calibrate, estimate
+from hte_sweep.sweep.estimate import (CLUSTER_START_SECONDS, IN_PROCESS_START_SECONDS, Calibration, batch_seconds,
+                                      calibrate, estimate)
 from hte_sweep.sweep.runner import make_plan
 
 from .conftest import MODEL1, MODEL2
@@ -63,7 +64,10 @@ def test_the_estimate_counts_tiles_not_cases_and_the_largest_batch():
     assert np.allclose(batch_seconds(sweep, sweep_plan, one).sum(), 1e-7 * steps.sum())  # two tiles of one case
     e = estimate(sweep, sweep_plan, one)
     assert e.largest_batch == e.compute  # one batch: the second worker idles
-    assert np.isclose(e.wall - 5.0, e.compute)
+    # A sweep this small runs on the in-process cluster, which starts faster than worker processes.
+    assert np.isclose(e.wall - IN_PROCESS_START_SECONDS, e.compute)
+    sized = parse(FINE + "cluster: {workers: 2}\n", name="fine")
+    assert np.isclose(estimate(sized, sweep_plan, one).wall - CLUSTER_START_SECONDS, e.compute)
 
 
 def test_planning_a_huge_grid_holds_no_value_per_case():
