@@ -166,15 +166,16 @@ def assert_same_store(got: Path, expected: Path, ignore_attrs=("created",)) -> N
     assert store_digest(got, ignore_attrs) == store_digest(expected, ignore_attrs)
 
 
-def chunk_files_of_batches(store: Path, plan: Plan, batches) -> dict[str, tuple[int, int]]:
-    """``path -> (mtime_ns, size)`` of every chunk file of the results that lies in one of ``batches``."""
+def chunks_of_batches(store_path: Path, plan: Plan, batches) -> dict[str, str]:
+    """``array/i/j/... -> SHA-256`` of the encoded bytes of every stored result chunk that lies in one
+    of ``batches`` (chunks of many batches share a shard file, which every batch write replaces)."""
+    from hte_sweep.sweep import store
+
     wanted = [plan.batches[i] for i in batches]
     found = {}
-    for f in store.rglob("*"):
-        parts = f.relative_to(store).parts
-        if not f.is_file() or parts[0] not in VARIABLES or parts[1] != "c" or _is_zarr_temporary(f):
-            continue
-        corner = [int(i) * plan.chunks[d] for i, d in zip(parts[2:], GRID_DIMS)]
-        if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
-            found[f.relative_to(store).as_posix()] = (f.stat().st_mtime_ns, f.stat().st_size)
+    for name in VARIABLES:
+        for coords, data in store.stored_chunks(store_path, name).items():
+            corner = [i * plan.chunks[d] for i, d in zip(coords, GRID_DIMS)]
+            if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
+                found[f"{name}/{'/'.join(map(str, coords))}"] = hashlib.sha256(data).hexdigest()
     return found

@@ -22,7 +22,7 @@ from hte_sweep.config import load, parse
 from hte_sweep.variables import STATUS_NOT_COMPUTED
 
 from .reliability import (HTE_SWEEP, KILLABLE_CASES, KILLABLE_CONFIG, KILLABLE_NAME, assert_same_store,
-                          batches_done, chunk_files_of_batches, killed_at, run_sweep, started, wait_until,
+                          batches_done, chunks_of_batches, killed_at, run_sweep, started, wait_until,
                           write_killable_config)
 
 def plan_of(out):
@@ -99,7 +99,7 @@ def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_
     kill(command, out)
     done = np.flatnonzero(batches_done(out))
     plan = plan_of(out)
-    finished_chunks = chunk_files_of_batches(out, plan, done)
+    finished_chunks = chunks_of_batches(out, plan, done)
 
     code, stdout, stderr = run_sweep(*command)
     assert code == 0, stderr
@@ -109,7 +109,11 @@ def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_
     else:
         assert "resuming" not in stdout
     assert f"done: {KILLABLE_CASES} cases" in stdout
-    assert chunk_files_of_batches(out, plan, done) == finished_chunks  # never computed or written again
+    # The batches recorded done are not computed again, and their chunks are kept byte for byte.
+    pending_work = sum(b.work for b in plan.batches if b.index not in done)
+    assert f"{pending_work:.3g} case-steps at" in stdout
+    assert chunks_of_batches(out, plan, done) == finished_chunks
+    assert len(finished_chunks) >= done.size
     assert_same_store(out, killable_reference)
     # Nothing is left of a half-built layout or a half-deleted store.
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{KILLABLE_NAME}.yaml", f"{KILLABLE_NAME}.zarr"]

@@ -258,15 +258,27 @@ def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_complete
 # --- checksums -------------------------------------------------------------------------
 
 
-def flip_a_byte(path: Path) -> None:
+def flip_a_byte(path: Path, at: int | None = None) -> None:
+    """Flip a bit of the byte at ``at`` (default: the middle one) of the file at ``path``."""
     data = bytearray(path.read_bytes())
-    data[len(data) // 2] ^= 0x10
+    data[len(data) // 2 if at is None else at] ^= 0x10
     path.write_bytes(bytes(data))
 
 
-def a_chunk_of(store_path: Path, name: str) -> Path:
-    """The first chunk file of ``name``: for a result, that of the first grid point."""
+def the_file_of(store_path: Path, name: str) -> Path:
+    """The first chunk or shard file of ``name``: for a result, that of the first grid point."""
     return sorted(p for p in (store_path / name / "c").rglob("*") if p.is_file())[0]
+
+
+def damage_a_chunk(store_path: Path, name: str) -> tuple[str, str]:
+    """Flip a byte inside the first stored chunk of ``name`` (found by its bytes in its shard file):
+    the chunk's coordinates ``i/j/...`` and its shard file ``c/...``."""
+    coords, data = sorted(store.stored_chunks(store_path, name).items())[0]
+    shard = the_file_of(store_path, name)
+    offset = shard.read_bytes().find(data)
+    assert offset >= 0
+    flip_a_byte(shard, offset + len(data) // 2)
+    return "/".join(map(str, coords)), shard.relative_to(store_path / name).as_posix()
 
 
 @pytest.fixture(scope="module")
@@ -292,21 +304,60 @@ def copy_of(store_path: Path, tmp_path: Path) -> Path:
     return target
 
 
-def test_every_array_carries_a_crc32c_checksum(finished_killable):
+def codec_names(codecs) -> list[str]:
+    return [c["name"] for c in codecs]
+
+
+def test_every_chunk_and_shard_index_carries_a_crc32c_checksum(finished_killable):
+    sharded = set()
     for meta in finished_killable.rglob("zarr.json"):
         info = json.loads(meta.read_text())
-        if info.get("node_type") == "array":
-            assert [c["name"] for c in info["codecs"]][-2:] == ["zstd", "crc32c"], meta
+        if info.get("node_type") != "array":
+            continue
+        codecs = info["codecs"]
+        if codec_names(codecs) == ["sharding_indexed"]:
+            sharded.add(meta.parent.relative_to(finished_killable).as_posix())
+            codecs, index = codecs[0]["configuration"]["codecs"], codecs[0]["configuration"]["index_codecs"]
+            assert codec_names(index)[-1] == "crc32c", meta
+        assert codec_names(codecs)[-2:] == ["zstd", "crc32c"], meta
+    assert sharded == set(VARIABLES) | {"sweep/batch_done"}  # coordinates are one chunk each
     assert store.damaged_chunks(finished_killable) == []
+
+
+def count_files(path: Path) -> int:
+    return sum(1 for p in path.rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("config", ["seed", "grid"])
+def test_a_store_has_a_few_tens_of_files(config, tmp_path):
+    # Every batch of the repository's configs written (with made-up results), as a run does.
+    sweep = load(README.parent / "configs" / f"{config}.yaml", out=tmp_path / f"{config}.zarr")
+    plan = make_plan(sweep, amplitude_scaling=True)
+    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks,
+                 len(plan.batches))
+    for batch in plan.batches:
+        store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point))
+    n_arrays = len(list(sweep.output.rglob("zarr.json")))
+    assert (config == "grid") == (len(plan.batches) > 10)
+    assert count_files(sweep.output) <= 2 * n_arrays <= 50  # metadata and one shard (or chunk) each
+    assert bool((xr.open_zarr(sweep.output).status == STATUS_OK).all())
+    assert store.read_state(sweep.output).done.all()
+
+
+def made_up_results(batch, n_point: int, value: float = 1.5) -> dict[str, np.ndarray]:
+    results = {}
+    for name, var in VARIABLES.items():
+        shape = batch.shape + tuple({"kind": 3, "point": n_point}[d] for d in var.dims)
+        results[name] = np.full(shape, STATUS_OK if var.dtype == np.int8 else value, dtype=var.dtype)
+    return results
 
 
 @pytest.mark.parametrize("name", ["energy", "status", "sweep/batch_done"])
 def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tmp_path):
     damaged = copy_of(finished_killable, tmp_path)
-    chunk = a_chunk_of(damaged, name)
-    flip_a_byte(chunk)
-    index = chunk.relative_to(damaged / name / "c").as_posix()
-    assert store.damaged_chunks(damaged) == [f"{name}/c/{index}"]
+    coords, shard = damage_a_chunk(damaged, name)
+    (found,) = store.damaged_chunks(damaged)
+    assert (found.array, found.file, "/".join(map(str, found.chunk))) == (name, shard, coords)
     if name == "sweep/batch_done":
         return  # no reader of the dataset reads the flags
     for command in (["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"],
@@ -315,8 +366,22 @@ def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tm
         result = CliRunner().invoke(main, command)
         assert result.exit_code == 1, result.output
         assert isinstance(result.exception, SystemExit)
-        assert result.stderr == (f"error: STORE: {damaged}: chunk c/{index} of variable {name} fails its checksum "
-                                 "(a damaged file); running the store's sweep again computes it anew\n")
+        assert result.stderr == (f"error: STORE: {damaged}: chunk {coords} in shard {shard} of variable {name} fails "
+                                 "its checksum (a damaged file); running the store's sweep again computes it anew\n")
+
+
+def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
+    damaged = copy_of(finished_killable, tmp_path)
+    shard = the_file_of(damaged, "energy")
+    flip_a_byte(shard, shard.stat().st_size - 10)  # the index is at the end of the shard
+    file = shard.relative_to(damaged / "energy").as_posix()
+    (found,) = store.damaged_chunks(damaged)
+    assert (found.array, found.file, found.chunk) == ("energy", file, None)
+    result = CliRunner().invoke(main, ["report", str(damaged), "--at", "frequency=20", "amplitude=100",
+                                       "tool_mass=2"])
+    assert result.exit_code == 1, result.output
+    assert result.stderr == (f"error: STORE: {damaged}: the index of shard {file} of variable energy fails its "
+                             "checksum (a damaged file); running the store's sweep again computes it anew\n")
 
 
 @pytest.mark.parametrize("name", ["energy", "status", "work", "sweep/batch_done"])
@@ -325,29 +390,90 @@ def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
     from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
 
     damaged = copy_of(finished_killable, tmp_path)
-    chunk = a_chunk_of(damaged, name)
-    flip_a_byte(chunk)
-    index = chunk.relative_to(damaged / name / "c").as_posix()
+    coords, shard = damage_a_chunk(damaged, name)
     code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
                                "--scheduler", dask_scheduler)
     assert code == 0, err
     if name == "sweep/batch_done":
-        assert (f"note: the completion flag of batch {index} fails its checksum (a damaged file): the batch is "
+        assert (f"note: the completion flag of batch {coords} fails its checksum (a damaged file): the batch is "
                 "computed again") in out
     else:
-        assert re.search(rf"note: chunk c/{index} of variable {name} fails its checksum \(a damaged file\): "
-                         r"batch \d+ is computed again\n", out), out
+        assert re.search(rf"note: chunk {coords} in shard {shard} of variable {name} fails its checksum \(a damaged "
+                         r"file\): batch \d+ is computed again\n", out), out
     n_batches = len(store.read_state(damaged).done)
     assert f"resuming: {n_batches - 1} of {n_batches} batches" in out
     assert store.damaged_chunks(damaged) == []
     assert_same_store(damaged, killable_reference)
 
 
+@pytest.mark.parametrize("name", ["energy", "sweep/batch_done"])
+def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_again(
+        name, finished_killable, tmp_path, killable_reference, dask_scheduler):
+    from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
+
+    damaged = copy_of(finished_killable, tmp_path)
+    shard = the_file_of(damaged, name)
+    flip_a_byte(shard, shard.stat().st_size - 10)
+    file = shard.relative_to(damaged / name).as_posix()
+    n_batches = len(store.read_state(damaged).done)
+    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
+                               "--scheduler", dask_scheduler)
+    assert code == 0, err
+    if name == "sweep/batch_done":
+        assert (f"note: the index of shard {file} of sweep/batch_done fails its checksum (a damaged file): the "
+                f"completion flags of batches 0-{n_batches - 1} are lost, those batches are computed again\n") in out
+    else:  # the sweep's one shard of energy holds every batch
+        assert (f"note: the index of shard {file} of variable energy fails its checksum (a damaged file): batches "
+                f"{', '.join(map(str, range(n_batches)))} are computed again\n") in out
+    assert "resuming" not in out and "done: 48 cases;" in out
+    assert store.damaged_chunks(damaged) == []
+    assert_same_store(damaged, killable_reference)
+
+
+def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, monkeypatch):
+    from hte_sweep.sweep import runner
+
+    monkeypatch.setattr(store, "MIN_SHARD_CASES", 1)
+    monkeypatch.setattr(store, "SHARD_BATCHES", 2)
+    monkeypatch.setattr(store, "FLAG_SHARD", 4)
+    sweep, plan = laid_out(write_config(batch_size=1))
+    for batch in plan.batches:
+        store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
+    shards = sorted(p for p in (sweep.output / "energy" / "c").rglob("*") if p.is_file())
+    assert len(shards) > 2 and len(list((sweep.output / "sweep" / "batch_done" / "c").iterdir())) > 1
+    energy = xr.open_zarr(sweep.output).energy.values
+    # A chunk inside one shard, the index of another.
+    coords, _ = damage_a_chunk(sweep.output, "work")
+    flip_a_byte(shards[-1], shards[-1].stat().st_size - 10)
+    damage = store.damaged_chunks(sweep.output)
+    assert [(d.array, d.chunk is None) for d in damage] == [("energy", True), ("work", False)]
+    in_shard = [b.index for b in plan.batches if all(
+        a < z and lo < b_ for a, b_, lo, z in zip(b.start, b.stop, damage[0].start, damage[0].stop))]
+    in_chunk = [b.index for b in plan.batches if all(a <= c < z for a, c, z in zip(
+        b.start, (int(i) * plan.chunks[d] for i, d in zip(coords.split("/"), GRID_DIMS)), b.stop))]
+    assert 0 < len(in_shard) < len(plan.batches) and len(in_chunk) == 1
+    notes = []
+    done = runner.repair(sweep, plan, store.read_state(sweep.output), notes.append)
+    assert sorted(np.flatnonzero(~done)) == sorted(set(in_shard) | set(in_chunk))
+    assert len(notes) == 2 and not shards[-1].exists()  # deleted: nothing of it can be read
+    assert store.read_state(sweep.output).done.tolist() == done.tolist()
+    ds = xr.open_zarr(sweep.output)
+    for batch in plan.batches:  # the batches kept read as written
+        if done[batch.index]:
+            np.testing.assert_array_equal(ds.energy.isel(batch.region()).values, energy[
+                tuple(batch.region().values())])
+    for batch in plan.batches:
+        if not done[batch.index]:
+            store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
+    assert store.damaged_chunks(sweep.output) == []
+    np.testing.assert_array_equal(xr.open_zarr(sweep.output).energy.values, energy)
+
+
 def test_a_damaged_coordinate_refuses_the_resume_in_one_line(finished_killable, tmp_path, dask_scheduler):
     from .reliability import KILLABLE_NAME, run_sweep
 
     damaged = copy_of(finished_killable, tmp_path)
-    flip_a_byte(a_chunk_of(damaged, "frequency"))
+    flip_a_byte(the_file_of(damaged, "frequency"))
     code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
                                "--scheduler", dask_scheduler)
     assert code == 1 and out == "", out

@@ -361,31 +361,43 @@ def check_kernels(sweep: Sweep) -> None:
 
 def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.ndarray:
     """The batches of a store being resumed that are done and intact: a batch whose completion flag
-    or any of whose result chunks fails its checksum is recorded not done and computed again.
-    A damaged coordinate refuses the store (EnvironmentFailure)."""
+    or any of whose result chunks fails its checksum is recorded not done and computed again; a
+    shard whose index fails its checksum (its chunks cannot be found) is deleted once its batches
+    are recorded not done. A damaged coordinate refuses the store (EnvironmentFailure)."""
     key, path = sweep.output_key, sweep.output
     done = state.done.copy()
-    for index in state.damaged_flags:
-        echo(f"note: the completion flag of batch {index} fails its checksum (a damaged file): "
-             "the batch is computed again")
+    for damage in state.flag_damage:
+        first, last = damage.start[0], damage.stop[0] - 1
+        if damage.chunk is not None:
+            echo(f"note: the completion flag of batch {first} fails its checksum (a damaged file): "
+                 "the batch is computed again")
+        else:  # its flags are lost, and the shard cannot be written to until it is gone
+            echo(f"note: {damage.describe()} fails its checksum (a damaged file): the completion flags of "
+                 f"batches {first}-{last} are lost, those batches are computed again")
+            store.delete_shard(path, damage)
     coords = [name for name in COORD_ATTRS if (path / name / "zarr.json").exists()]
     damaged_coords = store.damaged_chunks(path, coords)
     if damaged_coords:
         raise EnvironmentFailure(f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
                                  "checksum (a damaged file); use --overwrite to compute the store again")
-    redo = set()
-    for chunk in store.damaged_chunks(path, list(VARIABLES)):
-        index = [int(i) for i in chunk.split("/c/", 1)[1].split("/")]
-        corner = [i * sweep_plan.chunks[d] for i, d in zip(index, sweep_plan.grid.dims)]
-        batch = next(b for b in sweep_plan.batches
-                     if all(a <= c < z for a, c, z in zip(b.start, corner, b.stop)))
-        echo(f"note: {store.describe_damage([chunk])} fails its checksum (a damaged file): "
-             f"batch {batch.index} is computed again")
-        redo.add(batch.index)
+    redo, lost_shards = set(), []
+    n_grid = len(sweep_plan.grid.dims)
+    for damage in store.damaged_chunks(path, list(VARIABLES)):
+        batches = [b.index for b in sweep_plan.batches
+                   if all(a < hi and lo < z for a, z, lo, hi in zip(b.start, b.stop, damage.start[:n_grid],
+                                                                    damage.stop[:n_grid]))]
+        which = f"batch {batches[0]} is" if len(batches) == 1 else \
+            f"batches {', '.join(map(str, batches))} are"
+        echo(f"note: {damage.describe()} fails its checksum (a damaged file): {which} computed again")
+        redo.update(batches)
+        if damage.chunk is None:
+            lost_shards.append(damage)
     redo = sorted(i for i in redo if done[i])
     if redo:
         store.reset_batches(path, redo)
         done[redo] = False
+    for damage in lost_shards:
+        store.delete_shard(path, damage)  # once its batches are recorded not done
     return done
 
 

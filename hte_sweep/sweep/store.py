@@ -7,20 +7,30 @@ dataset of :func:`hte_sweep.dataset.template` (every case "not computed")
 with chunks aligned to the batches, and a group ``sweep`` holding
 ``batch_done``, one int8 flag per batch in a chunk of its own. A finished
 batch is written to its region, then its flag is set; a batch counts as done
-only by its flag, never by which chunk files exist (zarr skips chunks that
-hold only the fill value).
+only by its flag, never by which chunks exist (zarr skips chunks that hold
+only the fill value).
+
+Chunks are stored in shards (zarr's sharding codec): one file holds the
+chunks of many batches (:func:`shard_shape`), so a store has a few files per
+array instead of one per chunk. Writing a batch rewrites the shards it lies
+in: zarr reads the shard, replaces the batch's chunks, keeps the others'
+bytes as they were and writes the whole shard again.
 
 A run killed at any moment leaves a store that the next run resumes: the
-layout appears at its path complete or not at all, zarr writes every file by
-renaming a finished temporary file into place, the metadata is written (and
+layout appears at its path complete or not at all, zarr's ``LocalStore``
+writes every file (a shard too) to a temporary and renames it into place,
+so a shard on disk is always one that was written whole, holding the chunks
+of every batch recorded before it; the metadata is written (and
 consolidated) once, by the layout, and a batch whose flag is not set is
 simply computed and written again.
 
-Every array is written with a CRC32C checksum after its compression
-(zarr's ``crc32c`` codec), so a damaged chunk file fails to decode instead
-of giving wrong numbers; :func:`damaged_chunks` finds such files. One run at
-a time writes a store: :func:`writer_lock` holds an OS lock on a file next
-to it for the whole run.
+Every chunk is written with a CRC32C checksum after its compression
+(zarr's ``crc32c`` codec), and so is the index of every shard, so damaged
+data fails to decode instead of giving wrong numbers; :func:`damaged_chunks`
+finds the chunks (or shard indices) that fail. A resumed run computes the
+batches of damaged chunks again (a shard whose index is damaged is deleted
+first: none of its chunks can be found). One run at a time writes a store:
+:func:`writer_lock` holds an OS lock on a file next to it for the whole run.
 
 ``xr.open_zarr(path)`` gives the dataset of the schema; the ``sweep`` group
 is not part of it.
@@ -31,6 +41,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import json
+import math
 import os
 import platform
 import shutil
@@ -49,7 +60,7 @@ import zarr
 from ..cases import Grid
 from ..dataset import template
 from ..errors import EnvironmentFailure
-from ..variables import STATUS_OK, VARIABLES
+from ..variables import STATUS_OK, VARIABLES, extra_sizes
 from . import faults
 from .plan import Batch
 
@@ -84,7 +95,7 @@ class StoreState:
 
     attrs: dict
     done: np.ndarray  # bool, one per batch
-    damaged_flags: tuple[int, ...] = ()  # batches whose flag fails its checksum (counted not done)
+    flag_damage: tuple = ()  # Damage of completion flags that fail their checksum (counted not done)
 
 
 def is_vacant(path: Path) -> bool:
@@ -95,8 +106,9 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
     """The state of the sweep store at ``path``; None if nothing is there.
 
     Raises ValueError naming ``key`` if ``path`` holds something else than a
-    sweep store. A completion flag whose chunk fails its checksum counts as
-    not done (and is listed in ``damaged_flags``): its batch is computed again.
+    sweep store. A completion flag whose chunk (or shard index) fails its
+    checksum counts as not done (and is in ``flag_damage``): its batch is
+    computed again.
     """
     if is_vacant(path):
         return None
@@ -113,67 +125,199 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
                          "choose another output")
     try:
         return StoreState(attrs, np.asarray(flags[:]) == 1)
-    except ValueError:  # a flag's chunk fails its checksum
-        damaged = tuple(int(chunk.rsplit("/", 1)[1]) for chunk in damaged_chunks(path, [BATCH_DONE]))
-        if not damaged:
+    except ValueError:  # a flag's chunk or shard index fails its checksum
+        damage = tuple(damaged_chunks(path, [BATCH_DONE]))
+        if not damage:
             raise
+    lost = np.zeros(flags.shape, dtype=bool)
+    for d in damage:
+        lost[d.start[0]:d.stop[0]] = True
     done = np.zeros(flags.shape, dtype=bool)
-    start = 0
-    for stop in (*damaged, flags.shape[0]):  # read around the damaged flags, one chunk each
-        if stop > start:
-            done[start:stop] = np.asarray(flags[start:stop]) == 1
-        start = stop + 1
-    return StoreState(attrs, done, damaged)
+    edges = np.flatnonzero(np.diff(np.concatenate(([True], lost, [True])).astype(np.int8)))
+    for start, stop in zip(edges[::2], edges[1::2]):  # read around the damaged flags
+        done[start:stop] = np.asarray(flags[start:stop]) == 1
+    return StoreState(attrs, done, damage)
 
 
-# --- checksums -----------------------------------------------------------------------
+# --- chunks, shards and checksums ----------------------------------------------------
 
-# Every array of a store is written with a CRC32C checksum after its compression (zarr's
-# crc32c codec): a damaged chunk file fails to decode with "Stored and computed checksum do
-# not match" instead of giving wrong numbers.
+# A shard holds the chunks of about this many batches: writing a batch rewrites its shards, so
+# a run writes each byte about half this many times over (at page cache speed), for a store of
+# a few files per array.
+SHARD_BATCHES = 8
+MIN_SHARD_CASES = 1 << 14  # below this a shard is small enough to rewrite at every batch
+MAX_SHARD_BYTES = 64 << 20  # of the largest variable, before compression
+FLAG_SHARD = 1024  # completion flags per shard: a flag set rewrites about 30 kB
+
+
+def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes: int) -> dict[str, int]:
+    """The shard of each grid dimension: whole chunks, grown from the last dimension to the first
+    until a shard holds about :data:`SHARD_BATCHES` batches' cases (at least
+    :data:`MIN_SHARD_CASES`, at most :data:`MAX_SHARD_BYTES` of ``case_bytes`` each).
+
+    >>> shard_shape(("a", "b", "c"), (4, 10, 6), {"a": 1, "b": 1, "c": 3}, 80, 8)
+    {'a': 4, 'b': 10, 'c': 6}
+    >>> shard_shape(("a", "b", "c"), (4, 1000, 60), {"a": 1, "b": 1, "c": 30}, 1000, 8)
+    {'a': 1, 'b': 273, 'c': 60}
+    """
+    cases = math.prod(shape)
+    budget = max(MIN_SHARD_CASES, SHARD_BATCHES * cases / max(n_batches, 1))
+    budget = max(1, min(budget, MAX_SHARD_BYTES // max(case_bytes, 1)))
+    shard = {d: chunks[d] for d in dims}
+    held = math.prod(shard.values())
+    for d, n in reversed(tuple(zip(dims, shape))):
+        n_chunks = -(-n // chunks[d])
+        factor = max(1, min(n_chunks, int(budget // held)))
+        shard[d] = min(chunks[d] * factor, n) if factor == n_chunks else chunks[d] * factor
+        held *= factor
+        if factor < n_chunks:
+            break
+    return shard
+
+
+# Every chunk of a store is written with a CRC32C checksum after its compression (zarr's crc32c
+# codec), and every shard index with one (the sharding codec's default): a damaged file fails
+# to decode with "Stored and computed checksum do not match" instead of giving wrong numbers.
 def _compressors():
     return [zarr.codecs.ZstdCodec(level=0), zarr.codecs.Crc32cCodec()]
 
 
-def damaged_chunks(path: Path, arrays=None) -> list[str]:
-    """Chunk files of the store at ``path`` that fail their CRC32C checksum, as ``<array>/c/<i>/<j>/...``
-    relative to the store, in sorted order; only the arrays named in ``arrays`` if given.
+@dataclass(frozen=True, order=True)
+class Damage:
+    """Stored data that fails its checksum: a chunk, or the index of a shard (whose chunks are
+    then all lost), of the array ``array``; ``start``/``stop`` is the region of the array it held."""
+
+    array: str  # e.g. "energy", "sweep/batch_done"
+    file: str  # the file, relative to the array: "c/0/0/0/0/0/0"
+    chunk: tuple[int, ...] | None  # the chunk's grid coordinates; None for a shard's index
+    start: tuple[int, ...]
+    stop: tuple[int, ...]
+    sharded: bool = False
+
+    def describe(self) -> str:
+        """``chunk 0/1/0/0/0/0 in shard c/0/0/0/0/0/0 of variable energy``."""
+        of = f"{'variable ' if self.array in VARIABLES else ''}{self.array}"
+        if self.chunk is None:
+            return f"the index of shard {self.file} of {of}"
+        if not self.sharded:
+            return f"chunk {self.file} of {of}"
+        return f"chunk {'/'.join(map(str, self.chunk))} in shard {self.file} of {of}"
+
+
+def _crc_ok(data) -> bool:
+    import google_crc32c
+
+    return len(data) >= 4 and google_crc32c.value(bytes(data[:-4])) == int.from_bytes(data[-4:], "little")
+
+
+def _array_meta(path: Path, name: str) -> dict | None:
+    try:
+        meta = json.loads((path / name / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return meta if meta.get("node_type") == "array" else None
+
+
+def _codec_names(codecs) -> list:
+    return [c.get("name") if isinstance(c, dict) else c for c in codecs or ()]
+
+
+def _chunk_files(path: Path, name: str):
+    """The chunk (or shard) files of the array ``name``: (file relative to the array, grid coordinates)."""
+    chunks = path / name / "c"
+    for file in sorted(chunks.rglob("*")) if chunks.is_dir() else ():
+        if not file.is_file() or file.suffix == ".partial":  # a temporary of a write cut short
+            continue
+        rel = file.relative_to(chunks)
+        try:
+            yield file, f"c/{rel.as_posix()}", tuple(int(i) for i in rel.parts)
+        except ValueError:
+            continue
+
+
+def _inspect(path: Path, name: str):
+    """(Damage or None, coordinates, encoded bytes) of every stored chunk of the array ``name``
+    written with the crc32c codec: a shard's chunks one by one, found by its index; a shard whose
+    index fails its checksum once, with coordinates None."""
+    meta = _array_meta(path, name)
+    if meta is None:
+        return
+    shape = tuple(meta["shape"])
+    outer = tuple(meta["chunk_grid"]["configuration"]["chunk_shape"])
+    codecs = meta.get("codecs", [])
+    sharding = codecs[0] if len(codecs) == 1 and _codec_names(codecs) == ["sharding_indexed"] else None
+    if sharding is None:
+        if _codec_names(codecs)[-1:] != ["crc32c"]:
+            return
+        for file, rel, coords in _chunk_files(path, name):
+            data = file.read_bytes()
+            start = tuple(c * s for c, s in zip(coords, outer))
+            damage = None if _crc_ok(data) else Damage(name, rel, coords, start, _stop(start, outer, shape))
+            yield damage, coords, data
+        return
+    config = sharding["configuration"]
+    inner = tuple(config["chunk_shape"])
+    if _codec_names(config.get("codecs"))[-1:] != ["crc32c"]:
+        return
+    per_shard = tuple(o // i for o, i in zip(outer, inner))
+    index_size = 16 * math.prod(per_shard) + 4  # uint64 offset and length per chunk, then its crc32c
+    at_start = config.get("index_location", "end") == "start"
+    for file, rel, coords in _chunk_files(path, name):
+        data = memoryview(file.read_bytes())
+        index = data[:index_size] if at_start else data[len(data) - index_size:]
+        start = tuple(c * s for c, s in zip(coords, outer))
+        if len(data) < index_size or not _crc_ok(index):
+            yield Damage(name, rel, None, start, _stop(start, outer, shape), True), None, None
+            continue
+        entries = np.frombuffer(index[:-4], dtype="<u8").reshape(per_shard + (2,))
+        for local in np.ndindex(*per_shard):
+            offset, length = (int(v) for v in entries[local])
+            if offset == length == 2**64 - 1:  # not stored: the fill value
+                continue
+            chunk = tuple(c * p + i for c, p, i in zip(coords, per_shard, local))
+            first = tuple(c * s for c, s in zip(chunk, inner))
+            piece = data[offset:offset + length]
+            ok = offset + length <= len(data) and _crc_ok(piece)
+            yield (None if ok else Damage(name, rel, chunk, first, _stop(first, inner, shape), True)), \
+                chunk, bytes(piece)
+
+
+def _stop(start, size, shape) -> tuple[int, ...]:
+    return tuple(min(a + s, n) for a, s, n in zip(start, size, shape))
+
+
+def _array_names(path: Path) -> list[str]:
+    return sorted(meta.parent.relative_to(path).as_posix() for meta in path.rglob("zarr.json") if meta.parent != path)
+
+
+def damaged_chunks(path: Path, arrays=None) -> list[Damage]:
+    """The chunks and shard indices of the store at ``path`` that fail their CRC32C checksum, in
+    sorted order; only those of the arrays named in ``arrays`` if given.
 
     Reads every chunk file of those arrays (at disk speed; the checksum itself costs about a
     second per 10 GB); arrays written without the crc32c codec are skipped.
     """
-    import google_crc32c
-
     path = Path(path)
     found = []
-    names = arrays if arrays is not None else sorted(
-        meta.parent.relative_to(path).as_posix() for meta in path.rglob("zarr.json") if meta.parent != path)
-    for name in names:
-        try:
-            meta = json.loads((path / name / "zarr.json").read_text())
-        except (OSError, ValueError):
-            continue
-        codecs = [c.get("name") if isinstance(c, dict) else None for c in meta.get("codecs", [])]
-        if meta.get("node_type") != "array" or not codecs or codecs[-1] != "crc32c":
-            continue
-        chunks = path / name / "c"
-        for chunk in sorted(chunks.rglob("*")) if chunks.is_dir() else ():
-            if not chunk.is_file() or chunk.suffix == ".partial":  # a temporary of a write cut short
-                continue
-            data = chunk.read_bytes()
-            if len(data) < 4 or google_crc32c.value(data[:-4]) != int.from_bytes(data[-4:], "little"):
-                found.append(chunk.relative_to(path).as_posix())
-    return found
+    for name in arrays if arrays is not None else _array_names(path):
+        found.extend(damage for damage, _, _ in _inspect(path, name) if damage is not None)
+    return sorted(found)
 
 
-def describe_damage(chunks: list[str], limit: int = 3) -> str:
-    """``chunk c/0/1/0/0/0/0 of variable energy`` (and how many more), for a message."""
-    parts = []
-    for chunk in chunks[:limit]:
-        name, _, index = chunk.partition("/c/")
-        parts.append(f"chunk c/{index} of {'variable ' if name in VARIABLES else ''}{name}")
-    more = f" and {len(chunks) - limit} more" if len(chunks) > limit else ""
-    return ", ".join(parts) + more
+def stored_chunks(path: Path, name: str) -> dict[tuple[int, ...], bytes]:
+    """The encoded bytes of every intact stored chunk of the array ``name``, by grid coordinates."""
+    return {coords: data for damage, coords, data in _inspect(Path(path), name) if damage is None}
+
+
+def describe_damage(damage: list[Damage], limit: int = 3) -> str:
+    """``chunk 0/1/0/0/0/0 in shard c/0/0/0/0/0/0 of variable energy`` (and how many more), for a message."""
+    more = f" and {len(damage) - limit} more" if len(damage) > limit else ""
+    return ", ".join(d.describe() for d in damage[:limit]) + more
+
+
+def delete_shard(path: Path, damage: Damage) -> None:
+    """Delete the shard file of ``damage`` (one whose index is lost): its region reads as not computed."""
+    (Path(path) / damage.array / damage.file).unlink(missing_ok=True)
 
 
 # --- where things are ----------------------------------------------------------------
@@ -380,18 +524,27 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     building = _building(path)
     for leftover in (building, _removing(path)):
         shutil.rmtree(leftover, ignore_errors=True)
-    ds = template(grid, n_point, attrs, chunks=chunks)
+    sizes = extra_sizes(n_point)
+    case_bytes = max(np.dtype(var.dtype).itemsize * math.prod(sizes[d] for d in var.dims) for var in VARIABLES.values())
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes)
+    ds = template(grid, n_point, attrs, chunks=shards)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {name: {"fill_value": var.fill_value, "compressors": _compressors()} for name, var in VARIABLES.items()}
+    encoding = {}
+    for name, var in VARIABLES.items():
+        extra = tuple(sizes[d] for d in var.dims)
+        encoding[name] = {"fill_value": var.fill_value, "compressors": _compressors(),
+                          "chunks": tuple(chunks[d] for d in grid.dims) + extra,
+                          "shards": tuple(shards[d] for d in grid.dims) + extra}
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
             ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
             faults.reached("layout")
             group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
-            # One chunk per flag: setting a flag rewrites that flag's file only.
-            done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,), dtype="int8",
-                                      fill_value=0, dimension_names=("batch",), compressors=_compressors())
+            # One chunk per flag, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
+            done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,),
+                                      shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
+                                      dimension_names=("batch",), compressors=_compressors())
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
         consolidate(building)
         building.rename(real_path(path))
