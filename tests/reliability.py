@@ -29,7 +29,7 @@ from hte_sweep.sweep.faults import FAULT_VARIABLE
 
 from .conftest import MODEL1, MODEL2
 
-HTE_SWEEP = (sys.executable, "-c", "from hte_sweep.cli import main; main()")
+HTE_SWEEP = (sys.executable, "-c", "from hte_sweep.cli import entry; entry()")  # as the script runs
 DASK_SCHEDULER = (sys.executable, "-m", "distributed.cli.dask_scheduler")
 DASK_WORKER = (sys.executable, "-m", "distributed.cli.dask_worker")
 

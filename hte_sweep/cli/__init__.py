@@ -15,6 +15,9 @@ script) and needs none of it.
 
 from __future__ import annotations
 
+import atexit
+import os
+import sys
 import warnings
 
 import click
@@ -57,3 +60,25 @@ def main():
 for command in (run_command, validate_command, sensitivity_command, report, plot, export_command, impedance_command,
                 models_command, trace_command):
     main.add_command(command)
+
+
+def entry():
+    """The ``hte-sweep`` script: :func:`main`, then an exit that skips the interpreter's teardown.
+
+    Once a command has ended, every store is written and closed; tearing down numba, LLVM and
+    dask's thread pools would still take about a second. The exit handlers run as usual.
+    """
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        print(code, file=sys.stderr)
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    os._exit(code)
