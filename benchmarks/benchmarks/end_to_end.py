@@ -99,14 +99,14 @@ class MidSizeSweep:
 
 # Model 2 (the kernels' three-point case, as KernelThroughput) x 3 directions x 15
 # third-octave bands 20-500 Hz x 8 tool masses = 360 cases at one amplitude, every
-# one stepped through 100 s: about 7e8 case-steps, some 15 s of both cores.
+# one stepped through 300 s: about 2.2e9 case-steps, some 15 s of both cores.
 THROUGHPUT_CONFIG = """\
 models: [iso10068_2012_model2]
 directions: [x, y, z]
 frequency: {third_octave: [20, 500]}
 amplitude: 200
 tool_mass: {start: 1, stop: 8, num: 8}
-duration: 100
+duration: 300
 integrator: rk4
 steady_state: "off"
 """

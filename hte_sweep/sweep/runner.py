@@ -43,11 +43,12 @@ from .worker import BatchJob, KernelWarmup, compute_batch, run_region
 
 DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
 DEFAULT_THREADS_PER_WORKER = 1
-# A sweep expected to run at most this many case-steps (about 20 s of two cores) runs on an
-# in-process cluster of threads, unless the config sizes the cluster: the kernels release the
-# GIL, and worker processes cost seconds to start and stop and each loads every kernel. A
-# longer sweep runs on worker processes, which a crash or a leak cannot take down with the run.
-IN_PROCESS_WORK = 10**9
+# A sweep expected to run at most this many case-steps (about 2 minutes of two cores) runs on
+# an in-process cluster of threads, unless the config sizes the cluster: the kernels release the
+# GIL, and worker processes cost seconds to start and stop (each imports the package and loads
+# every kernel), 20 % of a 20 s sweep. A longer sweep, where that is lost in the run time, runs
+# on worker processes, which a crash or a leak cannot take down with the run.
+IN_PROCESS_WORK = 10**10
 
 
 # What the summary says of each failure status (the registry's STATUS_CODES in full).
