@@ -179,8 +179,8 @@ def main():
                         help="simulated seconds per case for every method (default 1; scipy RK45 takes "
                              "1-2 s of wall time per case-second here)")
     parser.add_argument("--batch", type=int, default=4096, help="cases of the batched hte-sweep run, rounded up to a multiple of 6 (default 4096)")
-    parser.add_argument("--batch-duration", type=float, default=10.0,
-                        help="simulated seconds per case of the batched run (default 10)")
+    parser.add_argument("--batch-duration", type=float, default=SEED_DURATION,
+                        help="simulated seconds per case of the batched run (default 300, the article's)")
     args = parser.parse_args()
     duration = args.duration
 
@@ -219,7 +219,7 @@ def main():
 
     for d in durations:
         wall, ds = best_of(3, lambda: simulate(**SEED, duration=d, integrator="rk4"))
-        flat = ds.stack(case=("model", "direction", "frequency", "amplitude", "tool_mass")).transpose("case", ...)
+        flat = ds.stack(case=ds.input_energy.dims).transpose("case", ...)  # every grid dim
         e = [flat.energy_point.values[n] for n in range(n_cases)]
         e = [x[:, ~np.isnan(x[0])] for x in e]
         rows.append(("hte-sweep simulate, rk4", d, n_cases, wall, max_rel_error(e, flat.input_energy.values,
