@@ -128,18 +128,35 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
 
 
 def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
-    """Time to write the plan's largest batch to a scratch store of its own shape."""
+    """Time to write the plan's largest batch, in a scratch store of the region of its shards: the
+    mean of a write into empty shards and one into shards already full (a batch's write rewrites
+    every shard it touches, and a run's shards fill as it goes)."""
     largest = max(sweep_plan.batches, key=lambda b: b.n_cases)
-    region = largest.region()
-    grid = sweep.grid.region(region)
+    g = sweep.grid
+    shards = store.shard_shape(g.dims, g.shape, sweep_plan.chunks, len(sweep_plan.batches),
+                               store.case_bytes(sweep.n_point))
+    first = tuple(a // shards[d] * shards[d] for d, a in zip(g.dims, largest.start))
+    last = tuple(min(-(-b // shards[d]) * shards[d], n) for d, b, n in zip(g.dims, largest.stop, g.shape))
+    grid = g.region({d: slice(a, b) for d, a, b in zip(g.dims, first, last)})
     sizes = extra_sizes(sweep.n_point)
-    results = {name: np.ones(grid.shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype)
-               for name, var in VARIABLES.items()}
-    batch = Batch(0, (0,) * len(grid.dims), grid.shape, grid.size, 0, grid.dims)
+
+    def results(shape):
+        return {name: np.ones(shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype)
+                for name, var in VARIABLES.items()}
+
+    start = tuple(a - f for a, f in zip(largest.start, first))
+    stop = tuple(b - f for b, f in zip(largest.stop, first))
+    batch = Batch(0, start, stop, largest.n_cases, 0, g.dims)
     with tempfile.TemporaryDirectory(prefix="hte-sweep-calibration-") as scratch:
         path = Path(scratch) / "scratch.zarr"
-        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), dict(zip(grid.dims, grid.shape)), 1)
-        return _best_of(2, lambda: store.write_batch(path, batch, results))
+        # One batch in the layout: the scratch store's shards are the whole region, as the real ones.
+        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), sweep_plan.chunks, 1)
+        batch_results = results(batch.shape)
+        into_empty = _best_of(1, lambda: store.write_batch(path, batch, batch_results))
+        store.write_batch(path, Batch(0, (0,) * len(g.dims), grid.shape, grid.size, 0, g.dims),
+                          results(grid.shape))
+        into_full = _best_of(2, lambda: store.write_batch(path, batch, batch_results))
+        return (into_empty + into_full) / 2
 
 
 def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> np.ndarray:
@@ -198,6 +215,7 @@ def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estima
     """The wall time of running ``sweep_plan`` on the sweep's cluster (its whole plan, as a new store)."""
     per_batch = batch_seconds(sweep, sweep_plan, calibration)
     writing = len(sweep_plan.batches) * calibration.batch_write_seconds
+    processes = True
     if sweep.config.cluster.address:
         slots, start = None, 0.0
         # The workers of another machine compile what this one has just compiled, once per machine.
@@ -209,6 +227,9 @@ def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estima
     compute = float(per_batch.sum())
     largest = float(per_batch.max(initial=0.0))
     parallel = compute if slots is None else max(compute / slots, largest)
+    if slots is not None and not processes:
+        # In-process, the client's writes and the workers' Python share one interpreter lock.
+        return Estimate(parallel + writing + start, compute, largest, writing, compile_)
     return Estimate(max(parallel, writing) + start + compile_, compute, largest, writing, compile_)
 
 

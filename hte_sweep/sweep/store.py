@@ -150,6 +150,12 @@ MAX_SHARD_BYTES = 64 << 20  # of the largest variable, before compression
 FLAG_SHARD = 1024  # completion flags per shard: a flag set rewrites about 30 kB
 
 
+def case_bytes(n_point: int) -> int:
+    """Bytes of one case in the largest variable, before compression."""
+    sizes = extra_sizes(n_point)
+    return max(np.dtype(var.dtype).itemsize * math.prod(sizes[d] for d in var.dims) for var in VARIABLES.values())
+
+
 def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes: int) -> dict[str, int]:
     """The shard of each grid dimension: whole chunks, grown from the last dimension to the first
     until a shard holds about :data:`SHARD_BATCHES` batches' cases (at least
@@ -525,8 +531,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     for leftover in (building, _removing(path)):
         shutil.rmtree(leftover, ignore_errors=True)
     sizes = extra_sizes(n_point)
-    case_bytes = max(np.dtype(var.dtype).itemsize * math.prod(sizes[d] for d in var.dims) for var in VARIABLES.values())
-    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes)
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
     encoding = {}
