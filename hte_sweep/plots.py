@@ -365,14 +365,20 @@ def _line_style(color, marker: str = "o", **extra) -> dict:
     return {"color": color, "marker": marker, "markersize": 2.5, "linewidth": 1.3, **extra}
 
 
+def _forcing_series(p: Plot, at: str) -> tuple[list, str, str]:
+    """A line per waveform at the chosen value of the grid dim ``at``; the legend's title and the
+    title's note of that value."""
+    value = p.point[at]
+    series = [Series(w, {"forcing": w, at: value}, _line_style(FORCING_COLORS[i % 6],
+                                                               linestyle=FORCING_STYLES[i % 4], label=w))
+              for i, w in enumerate(p.forcings)]
+    return series, "forcing waveform", f"; {_value_text(at, value)}"
+
+
 def dk_frequency_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: str) -> Figure:
     """Figure 1: D_K versus frequency; ``values`` is :func:`~hte_sweep.analysis.dk` at one amplitude."""
     if p.several_forcings:
-        m = p.point["tool_mass"]
-        series = [Series(f, {"forcing": f, "tool_mass": m}, _line_style(FORCING_COLORS[i % 6],
-                                                                         linestyle=FORCING_STYLES[i % 4], label=f))
-                  for i, f in enumerate(p.forcings)]
-        legend, fixed = "forcing waveform", f"; {_value_text('tool_mass', m)}"
+        series, legend, fixed = _forcing_series(p, "tool_mass")
     else:
         masses = _subsample(values.tool_mass.values, p.point["tool_mass"], MAX_LINES)
         series = [Series(f"{m:g} kg", {"forcing": p.forcings[0], "tool_mass": m},
@@ -388,11 +394,7 @@ def dk_frequency_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
 def dk_tool_mass_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: str) -> Figure:
     """Figure 2: D_K versus tool mass, a line for each of a few frequencies (or per waveform)."""
     if p.several_forcings:
-        f = p.point["frequency"]
-        series = [Series(w, {"forcing": w, "frequency": f}, _line_style(FORCING_COLORS[i % 6],
-                                                                         linestyle=FORCING_STYLES[i % 4], label=w))
-                  for i, w in enumerate(p.forcings)]
-        legend, fixed = "forcing waveform", f"; {_value_text('frequency', f)}"
+        series, legend, fixed = _forcing_series(p, "frequency")
     else:
         freqs = _subsample(values.frequency.values, p.point["frequency"], MAX_FREQUENCY_LINES, geometric=True)
         series = [Series(f"{f:g} Hz", {"forcing": p.forcings[0], "frequency": f},

@@ -179,3 +179,18 @@ def chunks_of_batches(store_path: Path, plan: Plan, batches) -> dict[str, str]:
             if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
                 found[f"{name}/{'/'.join(map(str, coords))}"] = hashlib.sha256(data).hexdigest()
     return found
+
+
+class StopAfter:
+    """A progress display that presses Ctrl-C once ``n`` batches are written."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def update(self, cases, work):
+        self.n -= 1
+        if self.n == 0:
+            raise KeyboardInterrupt
+
+    def close(self):
+        pass

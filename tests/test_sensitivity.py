@@ -17,6 +17,7 @@ from hte_sweep.dataset import dataset_attrs, to_dataset
 from hte_sweep.engine import compute
 
 from .conftest import MODEL1, MODEL2
+from .reliability import StopAfter
 
 HARMONIC = dict(frequency=30, amplitude=200, tool_mass=5, duration=300, integrator="harmonic")
 
@@ -200,21 +201,6 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     figures = CliRunner().invoke(main, ["plot", str(store), "--out", str(tmp_path / "figures")])
     assert figures.exit_code == 0, figures.output
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]
-
-
-class StopAfter:
-    """A progress display that presses Ctrl-C once ``n`` batches are written."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def update(self, cases, work):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt
-
-    def close(self):
-        pass
 
 
 def test_an_interrupted_study_resumes_to_the_indices_of_an_uninterrupted_one(tmp_path, dask_scheduler):

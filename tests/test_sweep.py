@@ -19,7 +19,7 @@ from hte_sweep.config import load
 from hte_sweep.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 from .conftest import TINY_SWEEP
-from .reliability import HTE_SWEEP, batches_done, chunks_of_batches, run_sweep, started, wait_until
+from .reliability import HTE_SWEEP, StopAfter, batches_done, chunks_of_batches, run_sweep, started, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 ENERGIES = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
@@ -52,21 +52,6 @@ def files(path: Path) -> dict[str, tuple[int, int]]:
     """Relative path -> (mtime_ns, size) of every file under ``path``."""
     return {str(f.relative_to(path)): (f.stat().st_mtime_ns, f.stat().st_size)
             for f in path.rglob("*") if f.is_file()}
-
-
-class StopAfter:
-    """A progress display that presses Ctrl-C once ``n`` batches are written."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def update(self, cases, work):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt
-
-    def close(self):
-        pass
 
 
 # --- plans -------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -140,8 +141,6 @@ class SweepThroughput:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
     def _kernel_rate(self) -> float:
-        import time
-
         best = float("inf")
         for _ in range(3):
             start = time.perf_counter()
@@ -174,13 +173,11 @@ class SeedSweep:
     tmp = None
 
     def setup(self):
-        config, _ = sweep_engine()
+        self.config, self.sweep = sweep_engine()
         self.tmp = Path(tempfile.mkdtemp())
-        self.config = config
         self.n = 0
-        job = config.load(SEED_CONFIG, out=self.tmp / "check.zarr")
-        _, sweep = sweep_engine()
-        sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
+        job = self.config.load(SEED_CONFIG, out=self.tmp / "check.zarr")
+        self.sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
         stored = xr.open_zarr(job.output).load()
         direct = simulate(duration=job.duration)
         for name in VARIABLES:
@@ -191,7 +188,6 @@ class SeedSweep:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
     def time_run(self):
-        _, sweep = sweep_engine()
         self.n += 1
         job = self.config.load(SEED_CONFIG, out=self.tmp / f"run{self.n}.zarr")
-        sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
+        self.sweep.run(job, progress=SilentProgress(), echo=lambda line: None)

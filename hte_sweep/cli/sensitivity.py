@@ -11,18 +11,16 @@ from pathlib import Path
 import click
 
 from .base import UserError
-from .sweep import EXIT_INTERRUPTED, config_argument, out_option
+from .sweep import (EXIT_INTERRUPTED, config_argument, out_option, overwrite_option, scheduler_option,
+                    steady_state_option)
 
 
 @click.command("sensitivity")
 @config_argument
 @out_option
-@click.option("--scheduler", metavar="ADDRESS",
-              help="Run on the dask scheduler at ADDRESS; overrides the config's cluster.")
-@click.option("--overwrite", is_flag=True, help="Replace a store made from a different config.")
-@click.option("--steady-state", type=click.Choice(["auto", "off"]), default=None,
-              help="auto: stop stepping a case once it is periodic (the default); off: step through "
-                   "the whole duration. Overrides the config's steady_state.")
+@scheduler_option
+@overwrite_option
+@steady_state_option
 def sensitivity_command(config: Path, out, scheduler, overwrite, steady_state):
     """Run the samples of CONFIG's sensitivity study into its store, then its Sobol indices.
 

@@ -20,19 +20,23 @@ EXIT_TERMINATED = 143  # ... and by SIGTERM (128 + 15)
 config_argument = click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
 out_option = click.option("--out", type=click.Path(path_type=Path), metavar="PATH",
                           help="Zarr store to write; overrides the config's output.")
+scheduler_option = click.option("--scheduler", metavar="ADDRESS",
+                                help="Run on the dask scheduler at ADDRESS; overrides the config's cluster.")
+overwrite_option = click.option("--overwrite", is_flag=True, help="Replace a store made from a different config.")
+steady_state_option = click.option(
+    "--steady-state", type=click.Choice(["auto", "off"]), default=None,
+    help="auto: stop stepping a case once it is periodic (the default); off: step through "
+         "the whole duration. Overrides the config's steady_state.")
 
 
 @click.command("run")
 @config_argument
 @out_option
-@click.option("--scheduler", metavar="ADDRESS",
-              help="Run on the dask scheduler at ADDRESS; overrides the config's cluster.")
-@click.option("--overwrite", is_flag=True, help="Replace a store made from a different config.")
+@scheduler_option
+@overwrite_option
 @click.option("--no-amplitude-scaling", is_flag=True,
               help="Run every amplitude instead of scaling one per combination by F0^2.")
-@click.option("--steady-state", type=click.Choice(["auto", "off"]), default=None,
-              help="auto: stop stepping a case once it is periodic (the default); off: step through "
-                   "the whole duration. Overrides the config's steady_state.")
+@steady_state_option
 def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, steady_state):
     """Run the sweep of CONFIG into its zarr store; run again to resume an interrupted sweep."""
     from ..config import load
