@@ -146,7 +146,10 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
                                  study.steady_state == "auto", inner_threads, progress)
 
     if len(repeating) >= threads > 1:
-        # Many kernels: each group's loop on a thread of its own (the kernels release the GIL).
+        # Many kernels: each group's loop on a thread of its own (the kernels release the GIL),
+        # the longest first, so that it does not start late: a group takes about as long as its
+        # slowest lane's expected work per tile.
+        repeating.sort(key=lambda item: -np.ceil(len(item[3]) / codegen.TILE) * plan.work[item[3]].max())
         with ThreadPoolExecutor(threads) as pool:
             done = list(pool.map(lambda item: periodic_group(item, 1), repeating))
     else:

@@ -23,6 +23,8 @@ its numbers do not depend on the other lanes of a call.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .kernels import energy, lanes
@@ -32,7 +34,8 @@ from .study import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
 OFF_CHUNK_PERIODS = 256  # periods per call with the steady state off: only the call overhead counts
 
 
-def _scale_rows(names) -> tuple[np.ndarray, np.ndarray]:
+@lru_cache(maxsize=64)
+def _scale_rows(names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """For every sum, the rows whose per-period increments give the size its own is compared with:
     itself for the non-negative sums, G_ii and G_jj (their geometric mean) for a Gram cross term,
     the input for the signed work."""
@@ -53,7 +56,7 @@ def _scale_rows(names) -> tuple[np.ndarray, np.ndarray]:
 def run_chunk(current: Lanes, chunk: int, m: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
     """Run ``chunk`` (>= 4) periods of ``m`` steps; which lanes are then periodic, and every sum's
     increment over the last period (``[sum, lane]``, in the order of the layout's sums)."""
-    names = current.layout.sums
+    names = tuple(current.layout.sums)
     current.run((chunk - 3) * m, threads)
     at = [current.block(names)]
     for k in range(chunk - 3, chunk):
