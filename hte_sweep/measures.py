@@ -286,7 +286,10 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
             per_key[name][lo:hi] = np.bincount(owner, weights=weights * term[where], minlength=hi - lo)
     for name in MEASURES:
         values = per_key[name][inverse.ravel()]
-        out[name] = amplitude * amplitude * values if name == "absorbed_power" else amplitude * np.sqrt(values)
+        # A power beyond float64 (a force far beyond any tool's) is inf, without a warning:
+        # the energies of such a case overflow too and its status says so.
+        with np.errstate(over="ignore"):
+            out[name] = amplitude * (amplitude * values) if name == "absorbed_power" else amplitude * np.sqrt(values)
     return out
 
 
