@@ -485,6 +485,9 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
         if pending:
             with connect(sweep, scheduler, client, sum(b.work for b in pending)) as (client, where):
                 echo(f"running on a {where}; dashboard {client.dashboard_link}")
+                # The store is laid out while the first batches compute (none is written before).
+                # Should that fail, the futures are dropped with this frame, which cancels them.
+                futures = _submit(client, sweep, sweep_plan, pending)
                 if state is not None and overwrite:
                     store.remove(sweep.output)
                 if state is None or overwrite:
@@ -494,7 +497,7 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
                     progress = (progress or Progress)(sweep.grid.size, sweep_plan.work,
                                                       sum(b.n_cases for b in finished),
                                                       sum(b.work for b in finished))
-                _compute_into_store(client, sweep, sweep_plan, pending, progress, written)
+                _write_as_completed(futures, sweep, progress, written)
     except KeyboardInterrupt as exc:
         # Closing the client dropped the batches in flight; the summary tells what is done.
         stopped_by = getattr(exc, "signum", signal.SIGINT)
@@ -515,18 +518,23 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
                       time.perf_counter() - started, sweep.output, failed, stopped_by)
 
 
-def _compute_into_store(client: Client, sweep: Sweep, sweep_plan: Plan, pending, progress, written: list):
-    """Submit ``pending`` batches and write each to the store as it finishes (appending it to ``written``)."""
+def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
+    """Submit the ``pending`` batches, largest first; their futures, each mapped to its batch."""
     client.register_plugin(KernelWarmup(sweep.study))
     # The job (a few kB) travels in every task rather than scattered once: scattered data
     # dies with the workers that hold it, a task's arguments are resubmitted with it to
     # whichever worker replaces them. Each task carries its batch's planned steps.
     job = BatchJob(sweep.study.without_steps(), sweep_plan.reference)
     run_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
-    futures = {client.submit(compute_batch, job, b.start, b.stop, _batch_steps(sweep, job, b),
-                             priority=b.work, key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
+    return {client.submit(compute_batch, job, b.start, b.stop, _batch_steps(sweep, job, b),
+                          priority=b.work, key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
+
+
+def _write_as_completed(futures: dict, sweep: Sweep, progress, written: list) -> None:
+    """Write each batch of ``futures`` to the store as it finishes, appending it to ``written`` and
+    removing its future from ``futures``."""
     try:
-        for future in as_completed(futures):
+        for future in as_completed(list(futures)):
             batch = futures.pop(future)
             try:
                 results = future.result()

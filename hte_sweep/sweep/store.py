@@ -54,7 +54,6 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 import zarr
 
 from ..cases import Grid
@@ -566,15 +565,19 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
     whose status is set. A write that fails (a full disk) raises
     :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
     """
-    data = {name: (batch.dims + var.dims, np.asarray(results[name], dtype=var.dtype))
-            for name, var in VARIABLES.items()}
-    ds = xr.Dataset(data)
-    region = batch.region()
+    region = tuple(slice(a, b) for a, b in zip(batch.start, batch.stop))
+    # The arrays are written as zarr arrays: the values are stored as they are (every float
+    # variable's fill value is NaN, status has none), which is what xarray would write.
+    order = [name for name in VARIABLES if name != "status"] + ["status"]
     try:
-        ds.drop_vars("status").to_zarr(path, region=region, mode="r+", consolidated=False)
-        ds[["status"]].to_zarr(path, region=region, mode="r+", consolidated=False)
-        faults.reached("write")
-        zarr.open_array(path, path=BATCH_DONE, mode="r+")[batch.index] = 1
+        # Encoding the inner chunks in batches of 64 instead of one by one takes about a quarter
+        # off the write of a batch of some 30 chunks per variable (measured with zarr 3.1.6).
+        with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64}):
+            group = zarr.open_group(path, mode="r+")
+            for name in order:
+                group[name][region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
+            faults.reached("write")
+            group[BATCH_DONE][batch.index] = 1
     except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
         raise EnvironmentFailure(f"{key}: cannot write batch {batch.index} to {str(path)!r}: "
                                  f"{exc.strerror or exc}") from None
