@@ -112,11 +112,17 @@ integrator: rk4
 steady_state: "off"
 """
 KERNEL_CASES = 4096  # a full batch of lanes: the kernels' best rate
+# The kernel's reference runs just before and just after the sweep, each about a quarter of its
+# work, so that the reference covers seconds of the same stretch of time as the sweep. (The best
+# of a few 50 ms runs picks the machine's quietest moments and measured up to 1.5x a rate the
+# kernel keeps over seconds.)
+REFERENCE_SHARE = 0.25
 
 
 class SweepThroughput:
-    """Case-steps per second of a sweep that steps every case through its whole duration, over the
-    rate of the kernel alone on two threads, both measured in one run (the machine is shared)."""
+    """Case-steps per second of a sweep that steps every case through its whole duration, wall
+    clock from the call to its return (cluster start and store writes included), over the rate of
+    the kernel alone on two threads, measured over seconds just before and just after it."""
 
     number = 1
     repeat = 1
@@ -133,32 +139,31 @@ class SweepThroughput:
         self.job = config.parse(THROUGHPUT_CONFIG, name="throughput", out=self.tmp / "throughput.zarr")
         self.kernel = KernelBatch("rk4", KERNEL_CASES)
         self.kernel.check_against_steady_state()
-        self.kernel_steps = 2000
-        self.kernel.advance(self.kernel_steps, 2)  # warm
+        work = float(np.sum(self.job.study.case_steps()))
+        self.kernel_steps = max(2000, round(REFERENCE_SHARE * work / KERNEL_CASES))
+        self.kernel.advance(2000, 2)  # warm
 
     def teardown(self):
         if self.tmp is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
-    def _kernel_rate(self) -> float:
-        best = float("inf")
-        for _ in range(3):
-            start = time.perf_counter()
-            self.kernel.advance(self.kernel_steps, 2)
-            best = min(best, time.perf_counter() - start)
-        return KERNEL_CASES * self.kernel_steps / best
+    def _kernel_seconds(self) -> float:
+        start = time.perf_counter()
+        self.kernel.advance(self.kernel_steps, 2)
+        return time.perf_counter() - start
 
     def track_off_over_kernel(self):
         _, sweep = sweep_engine()
-        before = self._kernel_rate()
+        before = self._kernel_seconds()
         summary = sweep.run(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
-        after = self._kernel_rate()
+        after = self._kernel_seconds()
         if summary.cases_done != self.job.grid.size:
             raise AssertionError(f"throughput sweep: {summary.cases_done} of {self.job.grid.size} cases done")
         stored = xr.open_zarr(summary.output)
         if not np.all(stored.status == 0) or not np.all(stored.simulated_time == self.job.duration):
             raise AssertionError("throughput sweep: a case failed or did not run its whole duration")
-        return summary.case_steps_per_second / max(before, after)
+        kernel_rate = 2 * KERNEL_CASES * self.kernel_steps / (before + after)
+        return summary.case_steps_per_second / kernel_rate
 
 
 SEED_CONFIG = (Path(__file__).resolve().parents[2] / "configs" / "seed.yaml")
