@@ -30,20 +30,26 @@ def best_of(rounds, *calls):
 
 
 class SeedSteadyState:
-    """``simulate`` of the seed study (rk4, defaults, 300 s) with the steady state off over on."""
+    """``simulate`` of the seed study (rk4, defaults, 300 s) with the steady state off over on; and of
+    the seed study at 64 frequencies of 25-35 Hz (384 cases), where the fixed cost of a call and the
+    one slowest case weigh less."""
 
     unit = "ratio"
     timeout = 300
+    params = ["seed", "seed at 64 frequencies"]
+    param_names = ["grid"]
+    GRIDS = {"seed": SEED, "seed at 64 frequencies": {**SEED, "frequency": np.linspace(25.0, 35.0, 64)}}
 
-    def setup(self):
-        self.auto = lambda: simulate(**SEED, duration=SEED_DURATION)
-        self.off = lambda: simulate(**SEED, duration=SEED_DURATION, steady_state="off")
+    def setup(self, grid):
+        kwargs = self.GRIDS[grid]
+        self.auto = lambda: simulate(**kwargs, duration=SEED_DURATION)
+        self.off = lambda: simulate(**kwargs, duration=SEED_DURATION, steady_state="off")
         auto, off = self.auto(), self.off()
         for name in ("energy_point", "input_energy", "work", "dissipated", "stored_energy"):
-            require_close(f"seed study, steady state auto vs off: {name}", auto[name], off[name], AGREEMENT_WITH_OFF)
+            require_close(f"{grid}, steady state auto vs off: {name}", auto[name], off[name], AGREEMENT_WITH_OFF)
 
-    def track_off_over_auto(self):
-        auto, off = best_of(ROUNDS, self.auto, self.off)
+    def track_off_over_auto(self, grid):
+        auto, off = best_of(ROUNDS if grid == "seed" else 2, self.auto, self.off)
         return off / auto
 
 
