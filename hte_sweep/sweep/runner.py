@@ -5,9 +5,9 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 :func:`run` plans the batches (:mod:`.plan`), checks that an
 existing store belongs to the same config, starts a local cluster or
 connects to a scheduler, submits the batches not yet done (largest first, so
-that no worker is left with a long batch at the end) and writes each batch
-to the store as soon as it finishes: a crash or Ctrl-C loses only the
-batches in flight.
+that no worker is left with a long batch at the end), lays out a new store
+while they start, and writes each batch to the store as soon as it
+finishes: a crash or Ctrl-C loses only the batches in flight.
 """
 
 from __future__ import annotations
