@@ -405,10 +405,6 @@ def read_indices(path) -> xr.Dataset | None:
         return xr.open_zarr(path, group=GROUP, consolidated=False)
 
 
-def has_samples(ds: xr.Dataset) -> bool:
-    return SAMPLE_DIM in ds.dims
-
-
 def write_indices(path, values: xr.Dataset) -> None:
     """Write the indices as the group ``sensitivity`` of the store at ``path`` (replacing any there),
     then mark them complete and consolidate the store's metadata again."""

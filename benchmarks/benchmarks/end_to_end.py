@@ -113,9 +113,8 @@ steady_state: "off"
 """
 KERNEL_CASES = 4096  # a full batch of lanes: the kernels' best rate
 # The kernel's reference runs just before and just after the sweep, each about a quarter of its
-# work, so that the reference covers seconds of the same stretch of time as the sweep. (The best
-# of a few 50 ms runs picks the machine's quietest moments and measured up to 1.5x a rate the
-# kernel keeps over seconds.)
+# work, so that it covers seconds of the same stretch of time as the sweep: single 50 ms runs of
+# it ranged over 1.2-1.96e8 case-steps/s within a minute.
 REFERENCE_SHARE = 0.25
 
 
