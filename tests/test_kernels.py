@@ -8,6 +8,8 @@ test_naive.py.
 """
 
 import re
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -166,3 +168,22 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     packed = len(re.findall(r"\bvfmadd\w*pd\b", asm))
     scalar = len(re.findall(r"\bvfmadd\w*sd\b", asm))
     assert packed > 50 and scalar < packed / 10, (packed, scalar)
+
+
+def test_threads_that_first_need_one_kernel_load_it_once(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
+    codegen.clear_cache()
+    rk4 = integrators.get("rk4")
+    start = threading.Barrier(3)
+
+    def load(_):
+        start.wait()
+        return codegen.kernel(rk4, SINE, 2, 1)
+
+    try:
+        with ThreadPoolExecutor(3) as pool:
+            kernels = list(pool.map(load, range(3)))
+    finally:
+        codegen.clear_cache()
+    assert kernels[0] is kernels[1] is kernels[2]
+    assert sorted(p.suffix for p in (tmp_path / "kernels").iterdir() if p.is_file()) == [".py"]

@@ -39,6 +39,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -260,6 +261,7 @@ def _cache_dir() -> Path:
 
 
 _COMPILED: dict[tuple, object] = {}
+_COMPILING = threading.Lock()
 
 
 def kernel(integrator, forcing, p: int, fp: int):
@@ -268,6 +270,13 @@ def kernel(integrator, forcing, p: int, fp: int):
     key = (integrator.name, forcing.kernel_key(), p, fp)
     if key in _COMPILED:
         return _COMPILED[key]
+    with _COMPILING:  # threads of one process that need a kernel load it once
+        if key not in _COMPILED:
+            _COMPILED[key] = _load(integrator, forcing, p, fp)
+    return _COMPILED[key]
+
+
+def _load(integrator, forcing, p: int, fp: int):
     text = source(integrator, forcing, p, fp)
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
     name = f"hte_kernel_{integrator.name}_{forcing.kernel_key()}_p{p}_f{fp}_{digest}"
@@ -280,7 +289,6 @@ def kernel(integrator, forcing, p: int, fp: int):
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    _COMPILED[key] = module.kernel
     return module.kernel
 
 
