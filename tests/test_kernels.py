@@ -170,6 +170,23 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     assert packed > 50 and scalar < packed / 10, (packed, scalar)
 
 
+def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
+    # Unaligned 512-bit spills straddle cache lines; how many did depended on the calling thread's stack.
+    monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
+    codegen.clear_cache()
+    rk4 = integrators.get("rk4")
+    try:
+        kern = codegen.kernel(rk4, SINE, 3, 2)
+        rows = len(codegen.layout(rk4, SINE, 3).rows)
+        kern(np.zeros(rows * codegen.TILE), 1, 0, 1)
+        asm = kern.inspect_asm(kern.signatures[0])
+    finally:
+        codegen.clear_cache()
+    assert re.search(r"\band\w*\s+\$-64,\s*%rsp", asm)
+    moves = re.findall(r"\b(vmov\w+)\s+%zmm\d+,\s*-?\d*\(%r[sb]p\)", asm)
+    assert moves and not [m for m in moves if m.startswith("vmovu")], sorted(set(moves))
+
+
 def test_threads_that_first_need_one_kernel_load_it_once(tmp_path, monkeypatch):
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
     codegen.clear_cache()

@@ -10,6 +10,12 @@ such guarantee and is not used.
 ``prefer_wide_vectors()`` asks LLVM to vectorise the calling function at the
 full 512-bit width on CPUs where it would otherwise stop at 256 bits (its
 default tuning for recent AVX-512 parts); elsewhere it has no effect.
+
+``align_stack_to_vectors()`` aligns the calling function's stack frame to
+64 bytes. A kernel spills vector registers to its frame, and the frame
+otherwise sits wherever the caller's stack pointer left it: spills that
+straddle cache lines made the same kernel about 20 % slower on one thread
+than on another.
 """
 
 from llvmlite import ir
@@ -39,6 +45,18 @@ def prefer_wide_vectors(typingctx):
     def codegen(context, builder, signature, args):
         # A string attribute llvmlite does not list; added to the set directly.
         set.add(builder.function.attributes, PREFER_VECTOR_WIDTH)
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
+VECTOR_BYTES = 64  # one 512-bit register
+
+
+@intrinsic
+def align_stack_to_vectors(typingctx):
+    def codegen(context, builder, signature, args):
+        builder.function.attributes.alignstack = VECTOR_BYTES
         return context.get_dummy_value()
 
     return types.none(), codegen
