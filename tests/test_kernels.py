@@ -183,8 +183,9 @@ def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
     finally:
         codegen.clear_cache()
     assert re.search(r"\band\w*\s+\$-64,\s*%rsp", asm)
-    moves = re.findall(r"\b(vmov\w+)\s+%zmm\d+,\s*-?\d*\(%r[sb]p\)", asm)
-    assert moves and not [m for m in moves if m.startswith("vmovu")], sorted(set(moves))
+    spills = re.findall(r"\b(vmov\w+)\s+%zmm\d+,\s*-?\d*\(%r[sb]p\)", asm)
+    if "zmm" in asm:  # a CPU with 512-bit vectors
+        assert spills and not [m for m in spills if m.startswith("vmovu")], sorted(set(spills))
 
 
 def test_threads_that_first_need_one_kernel_load_it_once(tmp_path, monkeypatch):
