@@ -7,6 +7,7 @@ sections 4-7 and 10). The naive reference of tests/naive.py is in
 test_naive.py.
 """
 
+import platform
 import re
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -23,6 +24,9 @@ from hte_sweep.study import build
 from hte_sweep.variables import STATUS_NONFINITE, STATUS_OK
 
 from .conftest import MODEL1, MODEL2, SEED, max_rel
+
+x86_64_only = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"),
+                                 reason="reads x86-64 assembly")
 
 SEED_DURATION = 300.0
 ENERGY_KEYS = ("energy_point", "input_energy", "work", "dissipated")
@@ -154,6 +158,7 @@ def test_harmonic_matches_closed_form_power(lib):
     assert out["work"] == pytest.approx(out["dissipated"], rel=1e-12)
 
 
+@x86_64_only
 def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
     codegen.clear_cache()
@@ -170,6 +175,7 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     assert packed > 50 and scalar < packed / 10, (packed, scalar)
 
 
+@x86_64_only
 def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
     # Unaligned 512-bit spills straddle cache lines; how many did depended on the calling thread's stack.
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
