@@ -116,12 +116,16 @@ KERNEL_CASES = 4096  # a full batch of lanes: the kernels' best rate
 # work, so that it covers seconds of the same stretch of time as the sweep: single 50 ms runs of
 # it ranged over 1.2-1.96e8 case-steps/s within a minute.
 REFERENCE_SHARE = 0.25
+# Single sweeps measured 0.77-0.97 of the kernel within a day (other jobs share the cores): the
+# median of three, each against the kernel's runs on either side of it.
+SWEEP_ROUNDS = 3
 
 
 class SweepThroughput:
     """Case-steps per second of a sweep that steps every case through its whole duration, wall
     clock from the call to its return (cluster start and store writes included), over the rate of
-    the kernel alone on two threads, measured over seconds just before and just after it."""
+    the kernel alone on two threads, measured over seconds just before and just after it; the
+    median of :data:`SWEEP_ROUNDS` such sweeps, run in turn with the kernel's runs."""
 
     number = 1
     repeat = 1
@@ -153,16 +157,19 @@ class SweepThroughput:
 
     def track_off_over_kernel(self):
         _, sweep = sweep_engine()
-        before = self._kernel_seconds()
-        summary = sweep.run(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
-        after = self._kernel_seconds()
-        if summary.cases_done != self.job.grid.size:
-            raise AssertionError(f"throughput sweep: {summary.cases_done} of {self.job.grid.size} cases done")
-        stored = xr.open_zarr(summary.output)
-        if not np.all(stored.status == 0) or not np.all(stored.simulated_time == self.job.duration):
-            raise AssertionError("throughput sweep: a case failed or did not run its whole duration")
-        kernel_rate = 2 * KERNEL_CASES * self.kernel_steps / (before + after)
-        return summary.case_steps_per_second / kernel_rate
+        kernel_seconds = [self._kernel_seconds()]
+        ratios = []
+        for _ in range(SWEEP_ROUNDS):
+            summary = sweep.run(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
+            kernel_seconds.append(self._kernel_seconds())
+            if summary.cases_done != self.job.grid.size:
+                raise AssertionError(f"throughput sweep: {summary.cases_done} of {self.job.grid.size} cases done")
+            stored = xr.open_zarr(summary.output)
+            if not np.all(stored.status == 0) or not np.all(stored.simulated_time == self.job.duration):
+                raise AssertionError("throughput sweep: a case failed or did not run its whole duration")
+            kernel_rate = 2 * KERNEL_CASES * self.kernel_steps / (kernel_seconds[-2] + kernel_seconds[-1])
+            ratios.append(summary.case_steps_per_second / kernel_rate)
+        return float(np.median(ratios))
 
 
 SEED_CONFIG = (Path(__file__).resolve().parents[2] / "configs" / "seed.yaml")
