@@ -158,18 +158,24 @@ def test_harmonic_matches_closed_form_power(lib):
     assert out["work"] == pytest.approx(out["dissipated"], rel=1e-12)
 
 
-@x86_64_only
-def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
+def rk4_assembly(tmp_path, monkeypatch, p: int, fp: int) -> str:
+    """The assembly of the rk4 kernel on ``p`` points, compiled afresh (numba shows none for a
+    kernel loaded from its disk cache)."""
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
     codegen.clear_cache()
     rk4 = integrators.get("rk4")
     try:
-        kern = codegen.kernel(rk4, SINE, 2, 1)
-        rows = len(codegen.layout(rk4, SINE, 2).rows)
+        kern = codegen.kernel(rk4, SINE, p, fp)
+        rows = len(codegen.layout(rk4, SINE, p).rows)
         kern(np.zeros(rows * codegen.TILE), 1, 0, 1)
-        asm = kern.inspect_asm(kern.signatures[0])
+        return kern.inspect_asm(kern.signatures[0])
     finally:
         codegen.clear_cache()
+
+
+@x86_64_only
+def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
+    asm = rk4_assembly(tmp_path, monkeypatch, 2, 1)
     packed = len(re.findall(r"\bvfmadd\w*pd\b", asm))
     scalar = len(re.findall(r"\bvfmadd\w*sd\b", asm))
     assert packed > 50 and scalar < packed / 10, (packed, scalar)
@@ -178,16 +184,7 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
 @x86_64_only
 def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
     # Unaligned 512-bit spills straddle cache lines; how many did depended on the calling thread's stack.
-    monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
-    codegen.clear_cache()
-    rk4 = integrators.get("rk4")
-    try:
-        kern = codegen.kernel(rk4, SINE, 3, 2)
-        rows = len(codegen.layout(rk4, SINE, 3).rows)
-        kern(np.zeros(rows * codegen.TILE), 1, 0, 1)
-        asm = kern.inspect_asm(kern.signatures[0])
-    finally:
-        codegen.clear_cache()
+    asm = rk4_assembly(tmp_path, monkeypatch, 3, 2)
     assert re.search(r"\band\w*\s+\$-64,\s*%rsp", asm)
     spills = re.findall(r"\b(vmov\w+)\s+%zmm\d+,\s*-?\d*\(%r[sb]p\)", asm)
     if "zmm" in asm:  # a CPU with 512-bit vectors
