@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from hte_sweep import integrators
-from hte_sweep.engine import compute
-from hte_sweep.integrators import TimeStepping
-from hte_sweep.study import build
+from hte_sweep.engine import integrators
+from hte_sweep.results.compute import compute
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.study.build import build
 
 MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 ENERGIES = ("energy_point", "input_energy", "work", "dissipated")

@@ -33,8 +33,8 @@ import scipy
 from scipy.integrate import solve_ivp
 
 from hte_sweep import simulate
-from hte_sweep.engine import compile_kernels, compute
-from hte_sweep.study import build
+from hte_sweep.results.compute import compile_kernels, compute
+from hte_sweep.study.build import build
 
 SEED = dict(models=("iso10068_2012_model1", "iso10068_2012_model2"), directions=("x", "y", "z"),
             frequency=30.0, amplitude=200.0, tool_mass=5.0)

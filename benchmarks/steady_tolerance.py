@@ -1,6 +1,6 @@
 """What the periodic steady state's tolerance costs in accuracy and saves in steps.
 
-For tolerances around the default (``hte_sweep.study.STEADY_TOLERANCE``),
+For tolerances around the default (``hte_sweep.engine.periodic.STEADY_TOLERANCE``),
 runs both models, x/y/z, 10-500 Hz, 1 and 8 kg tools, 300 s (rk4, dt auto)
 with the steady state on and prints the largest relative difference of any
 energy from the same grid with ``steady_state="off"``, per frequency, and
@@ -20,7 +20,9 @@ import time
 
 import numpy as np
 
-from hte_sweep import periodic, simulate, study
+from hte_sweep import simulate
+from hte_sweep.engine import periodic
+from hte_sweep.study import build as study
 
 KEYS = ("energy_point", "input_energy", "work", "dissipated", "stored_energy")
 FREQUENCIES = (10.0, 30.0, 100.0, 250.0, 500.0)
@@ -40,7 +42,7 @@ def main():
     print(f"reference: steady_state='off' ({time.perf_counter() - start:.1f} s)")
     print("tolerance  largest difference  per frequency " + " ".join(f"{f:>7g}" for f in FREQUENCIES)
           + "  mean simulated [s]")
-    default = study.STEADY_TOLERANCE
+    default = periodic.STEADY_TOLERANCE
     try:
         for tolerance in (default / 10, default, default * 10, default * 100):
             periodic.STEADY_TOLERANCE = tolerance  # the module's check reads its own name

@@ -6,8 +6,8 @@ store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, the warning category
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
-registries that extensions plug into, :mod:`hte_sweep.integrators`,
-:mod:`hte_sweep.forcing` and :mod:`hte_sweep.variables`. Every other module is internal.
+registries that extensions plug into, ``hte_sweep.integrators``,
+``hte_sweep.forcing`` and ``hte_sweep.variables``. Every other module is internal.
 
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")  # the seed study, steady state
@@ -27,23 +27,29 @@ except PackageNotFoundError:  # running from a source tree
 # Imported on first use: worker processes and the command line start
 # faster without loading xarray before they need it.
 _LAZY = {
-    "simulate": ".api",
-    "run": ".runs",
-    "trace": ".traces",
-    "dk": ".analysis",
-    "energy_with_sums": ".analysis",
-    "grid_point": ".analysis",
-    "select_point": ".analysis",
-    "missing_cases": ".analysis",
-    "status_notes": ".analysis",
-    "validate": ".variables",
-    "wh": ".measures",
-    "exposure": ".measures",
-    "daily_exposure": ".measures",
-    "impedance": ".measures",
-    "ValidityRangeWarning": ".study",
+    "simulate": ".inprocess",
+    "run": ".sweep.python_api",
+    "trace": ".tracing",
+    "dk": ".analysis.ratios",
+    "energy_with_sums": ".analysis.ratios",
+    "grid_point": ".analysis.ratios",
+    "select_point": ".analysis.ratios",
+    "missing_cases": ".analysis.ratios",
+    "status_notes": ".analysis.ratios",
+    "validate": ".results.variables",
+    "wh": ".results.measures",
+    "exposure": ".analysis.exposure",
+    "daily_exposure": ".analysis.exposure",
+    "impedance": ".analysis.impedance",
+    "ValidityRangeWarning": ".study.build",
 }
-_SUBMODULES = ("analysis", "forcing", "integrators", "variables")
+# The registries that extensions plug into (and the helpers of D_K), by their public names.
+_SUBMODULES = {
+    "analysis": ".analysis",
+    "forcing": ".engine.forcing",
+    "integrators": ".engine.integrators",
+    "variables": ".results.variables",
+}
 
 __all__ = [*_LAZY, *_SUBMODULES, "__version__"]
 
@@ -52,5 +58,5 @@ def __getattr__(name):
     if name in _LAZY:
         return getattr(import_module(_LAZY[name], __name__), name)
     if name in _SUBMODULES:
-        return import_module(f".{name}", __name__)
+        return import_module(_SUBMODULES[name], __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

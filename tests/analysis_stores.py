@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 
 import hte_sweep
-from hte_sweep.variables import VARIABLES
+from hte_sweep.results.variables import VARIABLES
 
 SEED_POINT = dict(frequency=30.0, amplitude=200.0, tool_mass=5.0)
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from hte_sweep.cases import Grid
-from hte_sweep.models import builtin_library
+from hte_sweep.study.cases import Grid
+from hte_sweep.study.models import builtin_library
 
 MODEL1 = "iso10068_2012_model1"
 MODEL2 = "iso10068_2012_model2"

@@ -23,8 +23,8 @@ import xarray as xr
 import zarr
 
 from hte_sweep.sweep.plan import Plan
-from hte_sweep.cases import GRID_DIMS
-from hte_sweep.variables import VARIABLES
+from hte_sweep.study.cases import GRID_DIMS
+from hte_sweep.results.variables import VARIABLES
 from hte_sweep.sweep.faults import FAULT_VARIABLE
 
 from .conftest import MODEL1, MODEL2

@@ -6,7 +6,7 @@ import pytest
 import xarray as xr
 
 import hte_sweep
-from hte_sweep.analysis import (describe_cases, dk, energy_with_sums, grid_point, match_coordinate,
+from hte_sweep.analysis.ratios import (describe_cases, dk, energy_with_sums, grid_point, match_coordinate,
                                 missing_cases, model_pairs, select_point, status_notes)
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store

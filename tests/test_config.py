@@ -8,8 +8,8 @@ from click.testing import CliRunner
 
 from hte_sweep.cli import main
 from hte_sweep import __version__
-from hte_sweep.config import DEFAULT_BATCH_SIZE, differences, load, parse, third_octave_centres
-from hte_sweep.study import build
+from hte_sweep.study.config import DEFAULT_BATCH_SIZE, differences, load, parse, third_octave_centres
+from hte_sweep.study.build import build
 
 from .conftest import MODEL1, MODEL2
 
@@ -290,7 +290,7 @@ def test_cli_error_is_one_line_exit_2_and_creates_nothing(tmp_path):
 
 
 def test_grids_too_large_for_memory_are_refused_before_anything_is_built():
-    from hte_sweep.config import parse
+    from hte_sweep.study.config import parse
 
     base = "models: [iso10068_2012_model1]\ndirections: [x]\namplitude: 1\ntool_mass: 1\nduration: 1\n"
     with pytest.raises(ValueError, match=r"^frequency.num: input should be less than or equal to 1000000"):

@@ -35,12 +35,12 @@ def test_input_error_is_a_value_error_and_environment_failure_is_not():
 
 
 def test_bad_input_is_an_input_error(write_config):
-    from hte_sweep.config import load
+    from hte_sweep.study.config import load
 
     with pytest.raises(InputError, match=r"^frequncy: unknown key; did you mean 'frequency'\?"):
         load(write_config(frequncy=30))
     with pytest.raises(InputError, match=r"^config: not valid YAML at line 1"):
-        from hte_sweep.config import parse
+        from hte_sweep.study.config import parse
         parse("a: b: c\n", name="bad")
 
 

@@ -8,8 +8,8 @@ import numpy as np
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
-from hte_sweep.config import parse
-from hte_sweep.engine import compute
+from hte_sweep.study.config import parse
+from hte_sweep.results.compute import compute
 from hte_sweep.sweep.estimate import (CLUSTER_START_SECONDS, IN_PROCESS_START_SECONDS, Calibration, batch_seconds,
                                       calibrate, estimate)
 from hte_sweep.sweep.runner import make_plan

@@ -7,7 +7,7 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner
 
-from hte_sweep import export
+from hte_sweep.outputs import export
 from hte_sweep.cli import main
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
@@ -90,9 +90,9 @@ def test_bad_options_give_one_line_and_exit_2(store, args, message):
 def test_scale_dims_are_columns_and_netcdf_holds_the_sample_coordinates(tmp_path):
     import yaml
 
-    from hte_sweep.config import load
-    from hte_sweep.dataset import dataset_attrs, to_dataset
-    from hte_sweep.engine import compute
+    from hte_sweep.study.config import load
+    from hte_sweep.results.dataset import dataset_attrs, to_dataset
+    from hte_sweep.results.compute import compute
 
     path = tmp_path / "study.yaml"
     path.write_text(yaml.safe_dump({

@@ -13,12 +13,12 @@ import pytest
 from click.testing import CliRunner
 
 import hte_sweep
-from hte_sweep import integrators
+from hte_sweep.engine import integrators
 from hte_sweep.cli import main
-from hte_sweep.config import load, parse
-from hte_sweep.forcing import SINE, Component, Sinusoids
-from hte_sweep.integrators import TimeStepping
-from hte_sweep.integrators.harmonic import TrigPolynomial, mean_abs_product, period_mean_abs_product
+from hte_sweep.study.config import load, parse
+from hte_sweep.engine.forcing import SINE, Component, Sinusoids
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.engine.integrators.harmonic import TrigPolynomial, mean_abs_product, period_mean_abs_product
 
 from . import naive as nv
 from .conftest import MODEL1, MODEL2

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hte_sweep.integrators.harmonic import mean_abs_product, mean_product, steady_phasors
+from hte_sweep.engine.integrators.harmonic import mean_abs_product, mean_product, steady_phasors
 
 
 @pytest.mark.parametrize("x, y", [(1.0 + 0j, 1.0 + 0j), (2 + 1j, -0.3 + 0.7j), (1j, 1.0 + 0j), (0.5 - 2j, 3 + 0.1j)])

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 import hte_sweep
-from hte_sweep import integrators
-from hte_sweep.forcing import SINE
-from hte_sweep.integrators import TimeStepping
-from hte_sweep.integrators.rk4 import RK4
-from hte_sweep.kernels import codegen
-from hte_sweep.kernels.codegen import KernelSourceError
-from hte_sweep.kernels.terms import accel
+from hte_sweep.engine import integrators
+from hte_sweep.engine.forcing import SINE
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.engine.integrators.rk4 import RK4
+from hte_sweep.engine.kernels import codegen
+from hte_sweep.engine.kernels.codegen import KernelSourceError
+from hte_sweep.engine.kernels.terms import accel
 
 from .test_kernels import convergence_order
 

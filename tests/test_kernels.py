@@ -15,13 +15,13 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from hte_sweep import integrators
-from hte_sweep.engine import compute
-from hte_sweep.forcing import SINE
-from hte_sweep.integrators import TimeStepping
-from hte_sweep.kernels import codegen
-from hte_sweep.study import build
-from hte_sweep.variables import STATUS_NONFINITE, STATUS_OK
+from hte_sweep.engine import integrators
+from hte_sweep.results.compute import compute
+from hte_sweep.engine.forcing import SINE
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.engine.kernels import codegen
+from hte_sweep.study.build import build
+from hte_sweep.results.variables import STATUS_NONFINITE, STATUS_OK
 
 from .conftest import MODEL1, MODEL2, SEED, max_rel
 

@@ -14,13 +14,14 @@ import yaml
 from scipy import signal
 
 import hte_sweep
-from hte_sweep.engine import compute
-from hte_sweep.measures import MEASURES, case_measures, driving_point_impedance, wh_squared
-from hte_sweep.measures_plots import impedance_csv, impedance_figures
-from hte_sweep.models import assemble, library
-from hte_sweep.study import build
+from hte_sweep.results.compute import compute
+from hte_sweep.analysis.impedance import driving_point_impedance
+from hte_sweep.results.measures import MEASURES, case_measures, wh_squared
+from hte_sweep.outputs.measures_plots import impedance_csv, impedance_figures
+from hte_sweep.study.models import assemble, library
+from hte_sweep.study.build import build
 from hte_sweep.sweep.worker import scale_to_amplitudes
-from hte_sweep.variables import STATUS_NONFINITE, VARIABLES
+from hte_sweep.results.variables import STATUS_NONFINITE, VARIABLES
 
 from . import naive
 from .conftest import MODEL1, MODEL2
@@ -315,7 +316,7 @@ def test_an_undamped_chain_absorbs_nothing_and_has_no_steady_state_at_resonance(
         "points": [{"mass": 0.5}], "elements": [{"between": ["ground", 1], "k": w0 * w0, "c": 0}],
         "tool_point": 1, "force_point": 1}}}})
     system = lib.system("undamped", "z", 0.5)
-    sine = hte_sweep.forcing.SINE
+    sine = hte_sweep.engine.forcing.SINE
     got = case_measures([system] * 2, [sine] * 2, [1.0, 3.0], [10.0, 10.0])
     assert all(math.isnan(got[name][0]) for name in MEASURES)
     assert got["tool_acceleration_rms"][1] == pytest.approx(10.0 / (1.0 - 1.0 / 9.0) / math.sqrt(2), rel=1e-12)
@@ -699,7 +700,7 @@ def test_impedance_figures_write_pngs(builtin_dpmi, tmp_path):
 
 
 def test_impedance_figures_refuse_bad_input(builtin_dpmi, tmp_path):
-    with pytest.raises(ValueError, match=r"^formats: unknown format 'jpg'"):
+    with pytest.raises(ValueError, match=r"^formats: unknown 'jpg'"):
         impedance_figures(builtin_dpmi, tmp_path, formats=("jpg",))
     with pytest.raises(ValueError, match=r"^ds: "):
         impedance_figures(builtin_dpmi.drop_vars("impedance"), tmp_path)

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 import hte_sweep
 from hte_sweep.cli import main
-from hte_sweep.measures import MEASURES
+from hte_sweep.results.measures import MEASURES
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
@@ -160,7 +160,7 @@ def test_plot_draws_the_measures_versus_frequency_of_every_waveform_in_one_figur
     assert [p.rsplit("/", 1)[1] for p in measures] == ["measures_vs_frequency_F200N_m5kg.png"]
     image = matplotlib.image.imread(measures[0])
     assert image.shape[:2] == (1050, 1650) and np.ptp(image[..., :3]) > 0.5
-    from hte_sweep import plots
+    from hte_sweep.outputs import plots
 
     figure = next(f for s, f in plots.figures(plots.prepare(ds)) if s.startswith("measures"))
     legend = [t.get_text() for t in figure.legends[0].get_texts()]

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hte_sweep.models import ModelError, assemble, builtin_library, load_model_file, parse_library
+from hte_sweep.study.models import ModelError, assemble, builtin_library, load_model_file, parse_library
 
 from .conftest import MODEL1, MODEL2
 
@@ -116,8 +116,8 @@ def test_models_have_human_readable_labels(tmp_path):
     import json
 
     import hte_sweep
-    from hte_sweep.analysis import model_labels
-    from hte_sweep.models import ModelError, builtin_library, load_model_file
+    from hte_sweep.analysis.ratios import model_labels
+    from hte_sweep.study.models import ModelError, builtin_library, load_model_file
 
     lib = builtin_library()
     assert lib.label("iso10068_2012_model1") == "ISO 10068:2012 model 1"
@@ -225,7 +225,7 @@ def test_models_command_lists_coefficients_per_direction():
 
 
 def test_stacked_assembly_is_bitwise_that_of_each_system(lib):
-    from hte_sweep.models import assemble_stack, eigenvalues_stack
+    from hte_sweep.study.models import assemble_stack, eigenvalues_stack
 
     rng = np.random.default_rng(3)
     chain = lib.chain(MODEL2, "z")

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hte_sweep import integrators
-from hte_sweep.integrators import TimeStepping
+from hte_sweep.engine import integrators
+from hte_sweep.engine.integrators import TimeStepping
 
 from . import naive as nv
 

@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 from hte_sweep import simulate
 from hte_sweep.cli import main
-from hte_sweep.config import load
+from hte_sweep.study.config import load
 from hte_sweep.sweep import runner
-from hte_sweep.variables import VARIABLES
+from hte_sweep.results.variables import VARIABLES
 
 from .analysis_stores import write_store
 from .conftest import MODEL1, MODEL2, TINY_SWEEP
@@ -24,7 +24,7 @@ SHORT = dict(frequency=30.0, amplitude=200.0, tool_mass=5.0, duration=2.0)
 
 
 def builtin_models() -> dict:
-    return yaml.safe_load(resources.files("hte_sweep").joinpath("data", "iso10068_2012.yaml").read_text())
+    return yaml.safe_load(resources.files("hte_sweep.study").joinpath("data", "iso10068_2012.yaml").read_text())
 
 
 def assert_same_results(a: xr.Dataset, b: xr.Dataset):
@@ -152,7 +152,7 @@ def test_config_parameters_take_the_forms_of_the_other_axes(write_config):
 def test_sweep_with_scale_dims_equals_simulate_bitwise(write_config, dask_scheduler):
     parameters = {"k2": [0.8, 1.25], f"{MODEL2}:x:m4": [1.0, 3.0]}
     path = write_config("scaled", parameters=parameters, batch_size=3)
-    summary = runner.run(load(path), scheduler=dask_scheduler, echo=lambda _: None, amplitude_scaling=False)
+    summary = runner.run_sweep(load(path), scheduler=dask_scheduler, echo=lambda _: None, amplitude_scaling=False)
     assert not summary.interrupted and summary.cases_done == 128
     got = xr.open_zarr(summary.output)
     expected = simulate(**TINY_SWEEP, parameters=parameters)
@@ -186,7 +186,7 @@ def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
 def test_the_readme_examples_of_parameters_and_sensitivity_are_valid_configs():
     import re
 
-    from hte_sweep.config import parse
+    from hte_sweep.study.config import parse
 
     from .test_readme import section
 

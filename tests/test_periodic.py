@@ -10,9 +10,9 @@ import pytest
 import yaml
 
 import hte_sweep
-from hte_sweep.engine import compute
-from hte_sweep.periodic import next_chunk
-from hte_sweep.study import build
+from hte_sweep.results.compute import compute
+from hte_sweep.engine.periodic import next_chunk
+from hte_sweep.study.build import build
 
 from .conftest import MODEL1, MODEL2
 
@@ -122,8 +122,8 @@ def test_chunks_grow_by_a_quarter():
 
 
 def test_settling_periods_of_a_stack_are_those_of_each_system():
-    from hte_sweep.models import builtin_library
-    from hte_sweep.study import settling_periods
+    from hte_sweep.study.models import builtin_library
+    from hte_sweep.study.build import settling_periods
 
     lib = builtin_library()
     systems = [lib.system(m, d, mass) for m in ("iso10068_2012_model1", "iso10068_2012_model2")

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hte_sweep import plots
+from hte_sweep.outputs import plots
 from hte_sweep.cli import main
-from hte_sweep.plots import BAR_FIGSIZE, figure_pixels
+from hte_sweep.outputs.plots import BAR_FIGSIZE, figure_pixels
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2

@@ -36,13 +36,13 @@ def generated_table(name: str) -> str:
 
 
 def test_schema_table_is_the_registry_of_variables():
-    from hte_sweep.variables import schema_table
+    from hte_sweep.results.variables import schema_table
 
     assert generated_table("variables") == schema_table()
 
 
 def test_integrator_table_is_the_registry_of_integrators():
-    from hte_sweep.integrators import table
+    from hte_sweep.engine.integrators import table
 
     assert generated_table("integrators") == table()
 
@@ -62,8 +62,9 @@ def test_modules_outside_the_public_api_say_they_are_internal():
 
     import hte_sweep
 
-    public = {"hte_sweep"} | {f"hte_sweep.{name}" for name in hte_sweep.__all__}
-    public |= {"hte_sweep.integrators.base", "hte_sweep.forcing.base"}  # the interfaces to implement
+    public = {"hte_sweep", "hte_sweep.analysis", "hte_sweep.analysis.ratios", "hte_sweep.engine.forcing", "hte_sweep.engine.integrators",
+              "hte_sweep.results.variables"}  # the package and the registries it exports as submodules
+    public |= {"hte_sweep.engine.integrators.base", "hte_sweep.engine.forcing.base"}  # the interfaces to implement
     for module in pkgutil.walk_packages(hte_sweep.__path__, "hte_sweep."):
         doc = importlib.import_module(module.name).__doc__ or ""
         assert ("Internal:" in doc) == (module.name not in public), module.name
@@ -71,7 +72,7 @@ def test_modules_outside_the_public_api_say_they_are_internal():
 
 def test_nothing_points_outside_the_repository():
     root = README.parent
-    files = [README, *root.glob("docs/*.md"), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/data/*"),
+    files = [README, *root.glob("docs/*.md"), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/study/data/*"),
              *root.glob("tests/*.py"), *root.glob("benchmarks/**/*.py"), *root.glob("configs/*")]
     for path in files:
         text = path.read_text()

@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 from distributed import Client
 
-from hte_sweep.variables import STATUS_NOT_COMPUTED, VARIABLES
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 from .reliability import (DASK_SCHEDULER, DASK_WORKER, HTE_SWEEP, KILLABLE_CASES, KILLABLE_NAME,
                           assert_same_store, started, write_killable_config)

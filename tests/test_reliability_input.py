@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from hte_sweep.sweep import runner as sweeps
 from hte_sweep.cli import main
-from hte_sweep.config import load
+from hte_sweep.study.config import load
 
 from .conftest import MODEL1, MODEL2
 from .reliability import run_sweep, tree_digest
@@ -210,7 +210,7 @@ def existing_store(tmp_path_factory, dask_scheduler):
     directory = tmp_path_factory.mktemp("existing")
     config = directory / "study.yaml"
     config.write_text(config_text())
-    summary = sweeps.run(load(config, out=directory / "study.zarr"), scheduler=dask_scheduler, echo=lambda _: None)
+    summary = sweeps.run_sweep(load(config, out=directory / "study.zarr"), scheduler=dask_scheduler, echo=lambda _: None)
     assert not summary.interrupted
     return summary.output
 

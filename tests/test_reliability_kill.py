@@ -18,8 +18,8 @@ import xarray as xr
 
 from hte_sweep.sweep import store
 from hte_sweep.sweep import runner as sweeps
-from hte_sweep.config import load, parse
-from hte_sweep.variables import STATUS_NOT_COMPUTED
+from hte_sweep.study.config import load, parse
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED
 
 from .reliability import (HTE_SWEEP, KILLABLE_CASES, KILLABLE_CONFIG, KILLABLE_NAME, assert_same_store,
                           batches_done, chunks_of_batches, killed_at, run_sweep, started, wait_until,

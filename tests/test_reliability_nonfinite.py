@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 from hte_sweep import simulate
 from hte_sweep.cli import main
-from hte_sweep.config import load
-from hte_sweep.analysis import status_notes
-from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_OK,
+from hte_sweep.study.config import load
+from hte_sweep.analysis.ratios import status_notes
+from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_OK,
                                  STATUS_RESIDUAL)
 
 from .conftest import MODEL1, MODEL2
@@ -121,7 +121,7 @@ def test_scaled_amplitudes_beyond_float64_are_computed_directly_or_failed(tmp_pa
 
 
 def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_scheduler):
-    from hte_sweep.models import library
+    from hte_sweep.study.models import library
 
     (tmp_path / "undamped.yaml").write_text(yaml.safe_dump(UNDAMPED_MODEL))
     system = library([tmp_path / "undamped.yaml"]).system("undamped", "z", 5.0)

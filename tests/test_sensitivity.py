@@ -10,11 +10,13 @@ import yaml
 from click.testing import CliRunner
 from scipy import integrate
 
-from hte_sweep import sensitivity
+from hte_sweep.analysis import sobol
+from hte_sweep.study import sensitivity
+from hte_sweep.analysis import sensitivity_study
 from hte_sweep.cli import main
-from hte_sweep.config import load
-from hte_sweep.dataset import dataset_attrs, to_dataset
-from hte_sweep.engine import compute
+from hte_sweep.study.config import load
+from hte_sweep.results.dataset import dataset_attrs, to_dataset
+from hte_sweep.results.compute import compute
 
 from .conftest import MODEL1, MODEL2
 from .reliability import StopAfter
@@ -41,7 +43,7 @@ def samples_in_process(path) -> tuple[xr.Dataset, sensitivity.Sensitivity]:
 
 def indices_of(path) -> xr.Dataset:
     ds, spec = samples_in_process(path)
-    return sensitivity.indices(ds, spec).squeeze(["forcing", "frequency", "amplitude", "tool_mass"])
+    return sobol.indices(ds, spec).squeeze(["forcing", "frequency", "amplitude", "tool_mass"])
 
 
 # --- independent references --------------------------------------------------------------
@@ -129,7 +131,7 @@ def test_indices_are_reproducible_for_a_seed(tmp_path):
     first = indices_of(study_config(tmp_path, "a", sensitivity=section))
     again = indices_of(study_config(tmp_path, "b", sensitivity=section))
     other = indices_of(study_config(tmp_path, "c", sensitivity={**section, "seed": 12}))
-    for name in sensitivity.INDICES:
+    for name in sobol.INDICES:
         assert first[name].values.tobytes() == again[name].values.tobytes(), name
     assert not np.array_equal(first.ST.values, other.ST.values)
 
@@ -149,7 +151,7 @@ def test_the_sample_is_salibs_in_its_order_and_a_shuffled_one_is_refused(tmp_pat
     assert lib_k1 == f"{MODEL1}:z:k1, {MODEL2}:z:k1"
     shuffled = ds.isel(sample=np.r_[1, 0, 2:96])
     with pytest.raises(ValueError, match="not in SALib's order"):
-        sensitivity.indices(shuffled.assign_coords(sample=np.arange(96)), spec)
+        sobol.indices(shuffled.assign_coords(sample=np.arange(96)), spec)
 
 
 # --- the store, the commands ------------------------------------------------------------
@@ -165,9 +167,9 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     store = tmp_path / "study.zarr"
     ds = xr.open_zarr(store)
     assert ds.energy.dims == ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", "sample", "kind")
-    found = sensitivity.read_indices(store)
+    found = sensitivity_study.read_indices(store)
     expected = indices_of(path)
-    for name in sensitivity.INDICES:
+    for name in sobol.INDICES:
         assert found[name].squeeze().values.tobytes() == expected[name].values.tobytes(), name
     assert found.attrs["samples"] == 16 and found.attrs["seed"] == 1
     # The README's example reads them.
@@ -188,7 +190,7 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     path.write_text(yaml.safe_dump(config))
     fewer = CliRunner().invoke(main, ["sensitivity", str(path), "--scheduler", dask_scheduler])
     assert fewer.exit_code == 0 and "indices: written" in fewer.output and "(192 done before this run)" in fewer.output
-    assert sensitivity.read_indices(store).output.values.tolist() == ["dk_all"]
+    assert sensitivity_study.read_indices(store).output.values.tolist() == ["dk_all"]
 
     report = CliRunner().invoke(main, ["report", str(store)])
     assert report.exit_code == 0, report.output
@@ -197,7 +199,7 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     assert "model1:k2" in line and "model2:k4" in line
     doc = json.loads(CliRunner().invoke(main, ["report", str(store), "--format", "json"]).output)
     st = doc["outputs"][0]["indices"][f"{MODEL1}:z:k2"]["ST"]
-    assert st == float(sensitivity.read_indices(store).ST.sel(output="dk_all", parameter=f"{MODEL1}:z:k2").squeeze())
+    assert st == float(sensitivity_study.read_indices(store).ST.sel(output="dk_all", parameter=f"{MODEL1}:z:k2").squeeze())
     figures = CliRunner().invoke(main, ["plot", str(store), "--out", str(tmp_path / "figures")])
     assert figures.exit_code == 0, figures.output
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]
@@ -207,17 +209,17 @@ def test_an_interrupted_study_resumes_to_the_indices_of_an_uninterrupted_one(tmp
     path = study_config(tmp_path, batch_size=16, sensitivity={
         "parameters": {"c2": [0.8, 1.2], f"{MODEL2}:z:m1": [0.9, 1.1]}, "samples": 16, "seed": 3})
     sweep = load(path)
-    stopped, written = sensitivity.run(sweep, scheduler=dask_scheduler, progress=StopAfter(2), echo=lambda _: None)
-    assert stopped.interrupted and not written and sensitivity.read_indices(sweep.output) is None
-    resumed, written = sensitivity.run(sweep, scheduler=dask_scheduler, echo=lambda _: None)
+    stopped, written = sensitivity_study.run_sensitivity(sweep, scheduler=dask_scheduler, progress=StopAfter(2), echo=lambda _: None)
+    assert stopped.interrupted and not written and sensitivity_study.read_indices(sweep.output) is None
+    resumed, written = sensitivity_study.run_sensitivity(sweep, scheduler=dask_scheduler, echo=lambda _: None)
     assert not resumed.interrupted and written and resumed.cases_before == stopped.cases_done > 0
-    found, expected = sensitivity.read_indices(sweep.output), indices_of(path)
-    for name in sensitivity.INDICES:
+    found, expected = sensitivity_study.read_indices(sweep.output), indices_of(path)
+    for name in sobol.INDICES:
         assert found[name].squeeze().values.tobytes() == expected[name].values.tobytes(), name
 
 
 def test_report_of_a_sensitivity_store_without_its_indices_says_so(tmp_path, dask_scheduler):
-    from hte_sweep.sweep import run
+    from hte_sweep.sweep.runner import run_sweep as run
 
     path = study_config(tmp_path, sensitivity={"parameters": {"k2": [0.8, 1.2]}, "samples": 16})
     run(load(path), scheduler=dask_scheduler, echo=lambda _: None)   # the samples, not the indices
@@ -288,6 +290,6 @@ def test_dk_outputs_need_two_models_and_run_needs_no_sensitivity_section(tmp_pat
 
 
 def load_library():
-    from hte_sweep.models import builtin_library
+    from hte_sweep.study.models import builtin_library
 
     return builtin_library()

@@ -13,10 +13,10 @@ from click.testing import CliRunner
 from zarr.storage import LocalStore
 
 from hte_sweep.sweep import store
-from hte_sweep.cases import GRID_DIMS
+from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.cli import main
-from hte_sweep.config import load, parse
-from hte_sweep.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
+from hte_sweep.study.config import load, parse
+from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
 from hte_sweep.sweep.runner import make_plan, store_attrs
 
 from .conftest import TINY_SWEEP
@@ -146,7 +146,7 @@ def test_readme_sweep_section_examples(write_config, dask_scheduler, tmp_path, m
 
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs a procfs, where nothing can be created")
 def test_a_store_that_cannot_be_created_is_a_one_line_error():
-    from hte_sweep.cases import Grid
+    from hte_sweep.study.cases import Grid
 
     grid = Grid(["iso10068_2012_model1"], ["x"], [30.0], [1.0], [1.0])
     with pytest.raises(ValueError, match=r"^output: cannot create '/proc/hte-sweep-test.zarr': "):

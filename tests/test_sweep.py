@@ -13,10 +13,10 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.sweep import runner as sweeps
 from hte_sweep.sweep.plan import plan
-from hte_sweep.cases import GRID_DIMS, Grid
+from hte_sweep.study.cases import GRID_DIMS, Grid
 from hte_sweep.cli import main
-from hte_sweep.config import load
-from hte_sweep.variables import STATUS_NOT_COMPUTED, VARIABLES
+from hte_sweep.study.config import load
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 from .conftest import TINY_SWEEP
 from .reliability import HTE_SWEEP, StopAfter, batches_done, chunks_of_batches, run_sweep, started, wait_until
@@ -30,7 +30,7 @@ def quiet(_message):
 
 
 def run(config, scheduler, **options):
-    return sweeps.run(load(config), scheduler=scheduler, echo=quiet, **options)
+    return sweeps.run_sweep(load(config), scheduler=scheduler, echo=quiet, **options)
 
 
 def reference(**keys) -> xr.Dataset:
@@ -222,8 +222,8 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
 
 def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_ready(
         write_config, dask_scheduler, monkeypatch):
-    from hte_sweep.kernels import codegen
-    from hte_sweep.kernels.codegen import KernelSourceError
+    from hte_sweep.engine.kernels import codegen
+    from hte_sweep.engine.kernels.codegen import KernelSourceError
 
     first = run(write_config("study"), dask_scheduler)
     before = files(first.output)

@@ -6,9 +6,9 @@ import xarray as xr
 from click.testing import CliRunner
 
 import hte_sweep
-from hte_sweep import integrators
+from hte_sweep.engine import integrators
 from hte_sweep.cli import main
-from hte_sweep.integrators import TimeStepping
+from hte_sweep.engine.integrators import TimeStepping
 
 from .conftest import MODEL1, MODEL2
 

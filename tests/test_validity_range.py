@@ -8,8 +8,8 @@ from click.testing import CliRunner
 
 import hte_sweep
 from hte_sweep.cli import main
-from hte_sweep.config import parse
-from hte_sweep.study import ValidityRangeWarning, validity_warning
+from hte_sweep.study.config import parse
+from hte_sweep.study.build import ValidityRangeWarning, validity_warning
 
 from .conftest import MODEL1, MODEL2
 
@@ -37,7 +37,7 @@ def test_inside_the_range_or_without_an_iso_model_there_is_no_warning(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         hte_sweep.simulate(directions="z", frequency=[10.0, 500.0], integrator="harmonic")
-    from hte_sweep.cases import Grid
+    from hte_sweep.study.cases import Grid
 
     assert validity_warning(Grid(["my_model"], ["z"], [1.0, 5000.0], [1.0], [1.0])) is None
 

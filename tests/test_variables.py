@@ -5,9 +5,9 @@ import pytest
 import xarray as xr
 
 import hte_sweep
-from hte_sweep.cases import GRID_DIMS
+from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.sweep.worker import scale_to_amplitudes
-from hte_sweep.variables import VARIABLES, Variable, empty_results, register, validate
+from hte_sweep.results.variables import VARIABLES, Variable, empty_results, register, validate
 
 from .analysis_stores import seed_dataset, write_store
 
@@ -60,7 +60,7 @@ def test_a_name_is_registered_once():
 
 
 def test_datasets_follow_the_cf_conventions(tmp_path):
-    from hte_sweep.variables import STATUS_CODES
+    from hte_sweep.results.variables import STATUS_CODES
 
     ds = seed_dataset(directions="z")
     assert ds.attrs["Conventions"] == "CF-1.10"
@@ -80,7 +80,7 @@ def test_datasets_follow_the_cf_conventions(tmp_path):
 
 
 def test_case_status_codes_come_from_the_registry():
-    from hte_sweep.variables import (BALANCE_RESIDUAL_BOUND, STATUS_CODES, STATUS_NO_STEADY_STATE,
+    from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_CODES, STATUS_NO_STEADY_STATE,
                                      STATUS_NONFINITE, STATUS_OK, STATUS_RESIDUAL, case_status)
 
     assert sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
@@ -99,7 +99,7 @@ def test_case_status_codes_come_from_the_registry():
 
 
 def test_scaling_applies_the_factor_stepwise_where_its_square_would_over_or_underflow():
-    from hte_sweep.variables import scale_to_amplitude
+    from hte_sweep.results.variables import scale_to_amplitude
 
     work = VARIABLES["work"]
     got = scale_to_amplitude(work, np.array([[1e-300], [1e300], [3.0]]), np.array([1e200, 1e-200, 0.5]),

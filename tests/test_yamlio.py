@@ -8,9 +8,9 @@ import time
 import pytest
 from click.testing import CliRunner
 
-from hte_sweep import yamlio
+from hte_sweep.study import yamlio
 from hte_sweep.cli import main
-from hte_sweep.config import load, parse
+from hte_sweep.study.config import load, parse
 
 from .conftest import MODEL1
 

@@ -8,8 +8,8 @@ import tempfile
 
 import numpy as np
 
-from hte_sweep.engine import compute
-from hte_sweep.study import build
+from hte_sweep.results.compute import compute
+from hte_sweep.study.build import build
 
 from .common import SEED, TIME_STEPPING, require_close
 
@@ -17,8 +17,8 @@ from .common import SEED, TIME_STEPPING, require_close
 # them; prints the compile time and the energies as JSON.
 COMPILE_AND_RUN = """
 import json, sys, time
-from hte_sweep.engine import compile_kernels, compute
-from hte_sweep.study import build
+from hte_sweep.results.compute import compile_kernels, compute
+from hte_sweep.study.build import build
 integrator, duration, seed = sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3])
 study = build(**seed, duration=duration, integrator=integrator)
 start = time.perf_counter()

@@ -3,7 +3,7 @@
 Every benchmark checks its numbers in ``setup`` before anything is timed,
 so that a fast but wrong kernel or engine fails the suite instead of
 winning it. The references are independent of the code being timed: the
-closed-form steady state (:mod:`hte_sweep.integrators.harmonic`), the
+closed-form steady state (:mod:`hte_sweep.engine.integrators.harmonic`), the
 physics of the start-up transient (docs/physics.md, section 6) and the
 matrix-exponential discretisation.
 """
@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from hte_sweep import integrators
-from hte_sweep.forcing import SINE
-from hte_sweep.integrators import TimeStepping
-from hte_sweep.integrators.harmonic import steady_phasors
-from hte_sweep.kernels import energy, lanes
-from hte_sweep.models import builtin_library
+from hte_sweep.engine import integrators
+from hte_sweep.engine.forcing import SINE
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.engine.integrators.harmonic import steady_phasors
+from hte_sweep.engine.kernels import energy, lanes
+from hte_sweep.study.models import builtin_library
 
 # The benchmarks' parametrisations: every registered time-stepping integrator.
 TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstance(m, TimeStepping)]

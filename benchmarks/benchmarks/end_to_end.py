@@ -36,11 +36,12 @@ AGREEMENT_WITH_SIMULATE = 1e-9
 def sweep_engine():
     """``(config, sweep)`` modules of the sweep engine; NotImplementedError (asv: skip) without them."""
     try:
-        from hte_sweep import config, sweep
+        from hte_sweep.study import config
+        from hte_sweep.sweep import runner as sweep
     except ImportError as exc:
         raise NotImplementedError(f"the sweep engine is not importable: {exc}") from None
-    if not (hasattr(config, "parse") and hasattr(sweep, "run")):
-        raise NotImplementedError("the sweep engine has no config.parse or sweep.run")
+    if not (hasattr(config, "parse") and hasattr(sweep, "run_sweep")):
+        raise NotImplementedError("the sweep engine has no config.parse or sweep.run_sweep")
     return config, sweep
 
 
@@ -55,7 +56,7 @@ class SilentProgress:
 def run_mid_size(out: Path):
     config, sweep = sweep_engine()
     job = config.parse(MID_SIZE_CONFIG, name="mid_size", out=out)
-    return job, sweep.run(job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
+    return job, sweep.run_sweep(job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
 
 
 class MidSizeSweep:
@@ -160,7 +161,7 @@ class SweepThroughput:
         kernel_seconds = [self._kernel_seconds()]
         ratios = []
         for _ in range(SWEEP_ROUNDS):
-            summary = sweep.run(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
+            summary = sweep.run_sweep(self.job, overwrite=True, progress=SilentProgress(), echo=lambda line: None)
             kernel_seconds.append(self._kernel_seconds())
             if summary.cases_done != self.job.grid.size:
                 raise AssertionError(f"throughput sweep: {summary.cases_done} of {self.job.grid.size} cases done")
@@ -176,7 +177,7 @@ SEED_CONFIG = (Path(__file__).resolve().parents[2] / "configs" / "seed.yaml")
 
 
 class SeedSweep:
-    """``hte_sweep.sweep.run`` of configs/seed.yaml into a new store, on the cluster it chooses."""
+    """``hte_sweep.sweep.runner.run_sweep`` of configs/seed.yaml into a new store, on the cluster it chooses."""
 
     number = 1
     repeat = (1, 5, 30.0)
@@ -188,7 +189,7 @@ class SeedSweep:
         self.tmp = Path(tempfile.mkdtemp())
         self.n = 0
         job = self.config.load(SEED_CONFIG, out=self.tmp / "check.zarr")
-        self.sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
+        self.sweep.run_sweep(job, progress=SilentProgress(), echo=lambda line: None)
         stored = xr.open_zarr(job.output).load()
         direct = simulate(duration=job.duration)
         for name in VARIABLES:
@@ -201,4 +202,4 @@ class SeedSweep:
     def time_run(self):
         self.n += 1
         job = self.config.load(SEED_CONFIG, out=self.tmp / f"run{self.n}.zarr")
-        self.sweep.run(job, progress=SilentProgress(), echo=lambda line: None)
+        self.sweep.run_sweep(job, progress=SilentProgress(), echo=lambda line: None)

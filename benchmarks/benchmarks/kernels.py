@@ -2,7 +2,7 @@
 
 import time
 
-from hte_sweep.kernels.codegen import TILE
+from hte_sweep.engine.kernels.codegen import TILE
 
 from .common import TIME_STEPPING, KernelBatch
 

@@ -6,10 +6,10 @@ import time
 import numpy as np
 from scipy import signal
 
-from hte_sweep.engine import CaseBlock, systems_of
-from hte_sweep.integrators.harmonic import steady_phasors
-from hte_sweep.measures import MEASURES, block_measures
-from hte_sweep.study import build
+from hte_sweep.results.compute import CaseBlock, systems_of
+from hte_sweep.engine.integrators.harmonic import steady_phasors
+from hte_sweep.results.measures import MEASURES, block_measures
+from hte_sweep.study.build import build
 
 from .common import SEED, require_close
 
@@ -70,7 +70,7 @@ class MeasuresCost:
 
     def track_us_per_case(self, grid):
         """The three derive functions of the registry on one block of every case of the grid."""
-        from hte_sweep.variables import VARIABLES
+        from hte_sweep.results.variables import VARIABLES
 
         derives = [VARIABLES[name].derive for name in MEASURES]
         best = float("inf")

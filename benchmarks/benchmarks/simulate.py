@@ -3,8 +3,8 @@
 import numpy as np
 
 from hte_sweep import simulate
-from hte_sweep.engine import compile_kernels
-from hte_sweep.study import build
+from hte_sweep.results.compute import compile_kernels
+from hte_sweep.study.build import build
 
 from .common import SEED, SEED_DURATION, TIME_STEPPING, require_close
 

@@ -6,9 +6,9 @@ import time
 import numpy as np
 
 from hte_sweep import simulate
-from hte_sweep.engine import compute, systems_of
-from hte_sweep.kernels import lanes
-from hte_sweep.study import build
+from hte_sweep.results.compute import compute, systems_of
+from hte_sweep.engine.kernels import lanes
+from hte_sweep.study.build import build
 
 from .common import SEED, SEED_DURATION, require_close
 

@@ -2,7 +2,7 @@
 
 import time
 
-from hte_sweep.forcing import SINE, Component, Sinusoids
+from hte_sweep.engine.forcing import SINE, Component, Sinusoids
 
 from .common import TIME_STEPPING, KernelBatch
 

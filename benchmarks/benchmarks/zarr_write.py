@@ -10,9 +10,9 @@ import xarray as xr
 import zarr
 from zarr.errors import UnstableSpecificationWarning
 
-from hte_sweep.cases import Grid
-from hte_sweep.dataset import dataset_attrs, to_dataset
-from hte_sweep.variables import VARIABLES
+from hte_sweep.study.cases import Grid
+from hte_sweep.results.dataset import dataset_attrs, to_dataset
+from hte_sweep.results.variables import VARIABLES
 
 from .end_to_end import sweep_engine
 

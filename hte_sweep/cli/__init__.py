@@ -22,14 +22,14 @@ import warnings
 
 import click
 
-from .analysis import plot, report
-from .base import Group
-from .export import export_command
-from .measures import impedance_command
-from .models import models_command
-from .sensitivity import sensitivity_command
-from .sweep import run_command, validate_command
-from .trace import trace_command
+from hte_sweep.cli.analysis import plot, report
+from hte_sweep.cli.base import Group
+from hte_sweep.cli.export import export_command
+from hte_sweep.cli.measures import impedance_command
+from hte_sweep.cli.models import models_command
+from hte_sweep.cli.sensitivity import sensitivity_command
+from hte_sweep.cli.sweep import run_command, validate_command
+from hte_sweep.cli.trace import trace_command
 
 
 class _Main(Group):
@@ -40,7 +40,7 @@ class _Main(Group):
             previous = warnings.showwarning
 
             def show(message, category, filename, lineno, file=None, line=None):
-                from ..study import ValidityRangeWarning
+                from hte_sweep.study.build import ValidityRangeWarning
 
                 if issubclass(category, ValidityRangeWarning):
                     click.echo(f"warning: {message}", err=True)

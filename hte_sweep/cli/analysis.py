@@ -14,12 +14,12 @@ from typing import TYPE_CHECKING
 
 import click
 
-from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
-from ..errors import EnvironmentFailure, hint
-from ..paths import check_output_path
-from ..variables import validate
-from ..yamlio import brief
-from .base import UserError
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
+from hte_sweep.errors import EnvironmentFailure, hint
+from hte_sweep.study.paths import check_output_path
+from hte_sweep.results.variables import validate
+from hte_sweep.study.yamlio import brief
+from hte_sweep.cli.base import UserError
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -72,8 +72,8 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
 
 def _sensitivity_indices(store: str, ds: xr.Dataset) -> xr.Dataset:
     """The Sobol indices of the sensitivity store at ``store``; UserError where they are not there yet."""
-    from ..analysis import status_notes
-    from ..sensitivity import read_indices
+    from hte_sweep.analysis.ratios import status_notes
+    from hte_sweep.analysis.sensitivity_study import read_indices
 
     indices = read_indices(store)
     if indices is None:
@@ -142,7 +142,7 @@ def _reading(path: str, action):
 
 def _damage(path: str) -> EnvironmentFailure | None:
     """The failure to report if chunks of the store at ``path`` fail their checksum, else None."""
-    from ..sweep.store import damaged_chunks, describe_damage
+    from hte_sweep.sweep.store import damaged_chunks, describe_damage
 
     damaged = damaged_chunks(Path(path))
     if not damaged:
@@ -215,8 +215,8 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     study's definition, these tables, the figures, the failures and the
     provenance.
     """
-    from ..analysis import grid_point
-    from ..report import FORMATS, build_report, render, render_html
+    from hte_sweep.analysis.ratios import grid_point
+    from hte_sweep.outputs.report import FORMATS, build_report, render, render_html
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}"
@@ -226,7 +226,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     check_out_file(out_path)
     ds = open_store(store, dask=False)
     if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
-        from .. import sensitivity_report
+        from hte_sweep.outputs import sensitivity_report
 
         indices = _sensitivity_indices(store, ds)
         if output_format not in sensitivity_report.FORMATS:
@@ -281,21 +281,21 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
     to the article's 30 Hz, 200 N, 5 kg. D_K does not depend on the
     amplitude, so one amplitude is drawn.
     """
-    from ..analysis import match_point
-    from ..plots import check_formats, write_figures
+    from hte_sweep.analysis.ratios import match_point
+    from hte_sweep.outputs.plots import check_formats, write_figures
 
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")
     check_output_path(out_dir, "--out", what="a directory")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
-    formats = check_formats(formats)
+    formats = check_formats(formats, "--format")
     dpi = parse_dpi(dpi_text)
     point = parse_at(at + more_at)
     ds = open_store(store, dask=False)
     try:
         if SAMPLE_DIM in ds.dims:  # a sensitivity study: its indices
-            from ..sensitivity_plots import write_figures as write_sensitivity_figures
+            from hte_sweep.outputs.sensitivity_plots import write_figures as write_sensitivity_figures
 
             indices = _sensitivity_indices(store, ds)
             files, notes = write_sensitivity_figures(indices, out_dir, formats, dpi,

@@ -11,8 +11,8 @@ import traceback
 
 import click
 
-from .. import __version__
-from ..errors import EnvironmentFailure, InputError
+from hte_sweep import __version__
+from hte_sweep.errors import EnvironmentFailure, InputError
 
 EXIT_USAGE = 2
 EXIT_ENVIRONMENT = 1

@@ -9,9 +9,9 @@ import os
 
 import click
 
-from ..errors import hint
-from .analysis import check_out_file, open_store
-from .base import UserError
+from hte_sweep.errors import hint
+from hte_sweep.cli.analysis import check_out_file, open_store
+from hte_sweep.cli.base import UserError
 
 
 @click.command("export")
@@ -28,7 +28,7 @@ def export_command(store, output_format, out_path):
     name ending in its units (energy_inertia_J). Cases not computed yet
     have empty cells.
     """
-    from ..export import FORMATS, default_path, write_csv, write_netcdf
+    from hte_sweep.outputs.export import FORMATS, default_path, write_csv, write_netcdf
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}"

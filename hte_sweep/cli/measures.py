@@ -11,8 +11,8 @@ import re
 
 import click
 
-from ..errors import hint
-from .base import UserError
+from hte_sweep.errors import hint
+from hte_sweep.cli.base import UserError
 
 DEFAULT_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 DEFAULT_FREQUENCY = "10:500"   # Hz: the range ISO 10068:2012 states its models for
@@ -81,7 +81,7 @@ def parse_frequency(text: str, points_text: str):
 @click.option("--points", "points", default=str(DEFAULT_POINTS), show_default=True, metavar="N",
               help="frequencies in LO:HI")
 @click.option("--model-file", "model_files", multiple=True, metavar="PATH",
-              help="a model file of the form of hte_sweep/data/iso10068_2012.yaml (repeatable)")
+              help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)")
 @click.option("--format", "output_format", default="figures", show_default=True, metavar="figures|csv",
               help="figures: dpmi_<direction>.png and .svg in DIR; csv: the table, on stdout or as DIR/dpmi.csv")
 @click.option("--out", "out_dir", metavar="DIR", help="directory for the files (created if needed)")
@@ -93,8 +93,8 @@ def impedance_command(models, directions, frequency, points, model_files, output
     per direction with every model on one axis, or a CSV table of Z, |Z|,
     its phase and the apparent mass.
     """
-    from ..measures import impedance
-    from ..measures_plots import impedance_csv, impedance_figures
+    from hte_sweep.analysis.impedance import impedance
+    from hte_sweep.outputs.measures_plots import impedance_csv, impedance_figures
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}"

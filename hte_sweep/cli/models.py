@@ -10,8 +10,8 @@ import io
 
 import click
 
-from ..errors import hint
-from .base import UserError
+from hte_sweep.errors import hint
+from hte_sweep.cli.base import UserError
 
 FORMATS = ("text", "csv")
 
@@ -20,7 +20,7 @@ def coefficient_rows(lib, model: str) -> tuple[list[str], list[list[str]]]:
     """(directions, rows) of one model: a row per coefficient name (name, kind, where, units, a value
     per direction; "-" where a direction lacks it), in the order of the model's first direction.
 
-    >>> from hte_sweep.models import builtin_library
+    >>> from hte_sweep.study.models import builtin_library
     >>> directions, rows = coefficient_rows(builtin_library(), "iso10068_2012_model1")
     >>> directions, rows[4]
     (['x', 'y', 'z'], ['k2', 'stiffness', '1-2', 'N/m', '0', '17648', '50000'])
@@ -73,7 +73,7 @@ def _csv(lib, models) -> str:
 @click.command("models")
 @click.argument("names", nargs=-1, metavar="[MODEL]...")
 @click.option("--model-file", "model_files", multiple=True, metavar="PATH",
-              help="a model file of the form of hte_sweep/data/iso10068_2012.yaml (repeatable)")
+              help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)")
 @click.option("--format", "output_format", default="text", show_default=True, metavar="text|csv",
               help="text: a table per model; csv: one row per model, direction and coefficient")
 def models_command(names, model_files, output_format):
@@ -84,7 +84,7 @@ def models_command(names, model_files, output_format):
     unless a model file names them; these are the names that the config
     keys ``parameters`` and ``sensitivity`` scale.
     """
-    from ..models import library
+    from hte_sweep.study.models import library
 
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}"

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import click
 
-from .base import UserError
-from .sweep import (EXIT_INTERRUPTED, config_argument, out_option, overwrite_option, scheduler_option,
-                    steady_state_option)
+from hte_sweep.cli.base import UserError
+from hte_sweep.cli.sweep import (EXIT_INTERRUPTED, config_argument, out_option, overwrite_option, scheduler_option, steady_state_option)
 
 
 @click.command("sensitivity")
@@ -31,15 +30,15 @@ def sensitivity_command(config: Path, out, scheduler, overwrite, steady_state):
     ``sensitivity``; ``hte-sweep report`` and ``hte-sweep plot`` show them.
     Run again to resume an interrupted study.
     """
-    from ..config import load
-    from ..sensitivity import run
+    from hte_sweep.study.config import load
+    from hte_sweep.analysis.sensitivity_study import run_sensitivity
 
     sweep = load(config, out=out, steady_state=steady_state)
     if sweep.sensitivity is None:
         raise UserError("sensitivity: missing; hte-sweep sensitivity needs a config with a sensitivity section "
                         "(hte-sweep run runs the others)")
     click.echo(sweep.sensitivity.describe())
-    summary, _ = run(sweep, scheduler=scheduler, overwrite=overwrite, echo=click.echo)
+    summary, _ = run_sensitivity(sweep, scheduler=scheduler, overwrite=overwrite, echo=click.echo)
     if summary.interrupted:
         click.echo(f"interrupted: {summary.describe()}; run the same command again to resume", err=True)
         sys.exit(EXIT_INTERRUPTED)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from ..errors import InputError
+from hte_sweep.errors import InputError
 
 
 EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C (128 + SIGINT)
@@ -39,13 +39,13 @@ steady_state_option = click.option(
 @steady_state_option
 def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, steady_state):
     """Run the sweep of CONFIG into its zarr store; run again to resume an interrupted sweep."""
-    from ..config import load
-    from ..sweep import run
+    from hte_sweep.study.config import load
+    from hte_sweep.sweep.runner import run_sweep
 
     sweep = load(config, out=out, steady_state=steady_state)
     if sweep.sensitivity is not None:
         raise InputError(f"sensitivity: {config} is a sensitivity study; run it with hte-sweep sensitivity {config}")
-    summary = run(sweep, scheduler=scheduler, overwrite=overwrite,
+    summary = run_sweep(sweep, scheduler=scheduler, overwrite=overwrite,
                          amplitude_scaling=not no_amplitude_scaling, echo=click.echo)
     if summary.interrupted:
         terminated = summary.stopped_by == signal.SIGTERM
@@ -60,8 +60,8 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, s
 @out_option
 def validate_command(config: Path, out):
     """Check CONFIG and print its cases, work and estimated run time, without running it."""
-    from ..config import load
-    from ..sweep.estimate import describe
+    from hte_sweep.study.config import load
+    from hte_sweep.sweep.estimate import describe
 
     sweep = load(config, out=out)
     click.echo(f"{config}: valid")

@@ -12,9 +12,9 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ..cases import is_scale_dim
-from ..errors import hint
-from .base import UserError
+from hte_sweep.study.cases import is_scale_dim
+from hte_sweep.errors import hint
+from hte_sweep.cli.base import UserError
 
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
 
@@ -81,8 +81,9 @@ def _number(name: str, given: str | None, values) -> float:
               help="steps between samples")
 def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     """One case of CONFIG over time: u, v, a, the force, powers and cumulative energies."""
-    from ..config import load
-    from ..traces import trace, trace_figure
+    from hte_sweep.study.config import load
+    from hte_sweep.outputs.trace_figure import trace_figure
+    from hte_sweep.tracing import trace
 
     sweep = load(config)
     grid = sweep.grid

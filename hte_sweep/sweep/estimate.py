@@ -31,15 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Sweep, differences
-from ..integrators import TimeStepping
-from ..study import StepPlan
-from ..kernels import codegen, lanes
-from ..variables import VARIABLES, empty_results, extra_sizes
-from . import store
-from .plan import AMPLITUDE_AXIS, Batch, Plan
-from .progress import format_seconds
-from .runner import local_cluster_shape, make_plan, plural, store_attrs
+from hte_sweep.study.config import Sweep, differences
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.study.build import StepPlan
+from hte_sweep.engine.kernels import codegen
+from hte_sweep.engine.kernels import lanes
+from hte_sweep.results.variables import VARIABLES, empty_results, extra_sizes
+from hte_sweep.sweep import store
+from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
+from hte_sweep.sweep.progress import format_seconds
+from hte_sweep.sweep.runner import local_cluster_shape, make_plan, plural, store_attrs
 
 # Imports, the local cluster's start and stop and the store's layout: with worker processes
 # (each loading the kernels), and in-process.
@@ -116,7 +117,7 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
                     break
                 n_steps *= 4
             calibration.tile_step_seconds[key] = _best_of(3, tile_run) / n_steps
-    from ..engine import compute
+    from hte_sweep.results.compute import compute
 
     index = np.arange(min(SAMPLE_CASES, grid.size))
     cases = study.cases(index)
@@ -242,9 +243,8 @@ def describe(sweep: Sweep) -> list[str]:
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [f"grid: {counts} = {plural(g.size, 'case')}",
              f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]
-    from ..api import dt_note
 
-    note = dt_note(sweep.study)
+    note = sweep.study.dt_note()
     if note:
         lines.append(note)
     if getattr(sweep, "sensitivity", None) is not None:

@@ -22,7 +22,7 @@ grid's nonzero one nearest 1 N) and the worker scales the results to the others
 and start at rest, so every energy is exactly quadratic in F0.
 
 >>> import numpy as np
->>> from hte_sweep.cases import Grid
+>>> from hte_sweep.study.cases import Grid
 >>> grid = Grid(["m"], ["x", "z"], [10.0, 20.0, 40.0], [100.0, 200.0], [5.0])
 >>> steps = np.broadcast_to(np.array([1, 2, 4])[None, None, None, :, None, None] * 1000, grid.shape)
 >>> for batch in plan(grid, steps, batch_size=4, amplitude_scaling=True).batches:
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cases import GRID_DIMS, SAMPLE_DIM, Grid
+from hte_sweep.study.cases import GRID_DIMS, SAMPLE_DIM, Grid
 
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 TOOL_MASS_AXIS = GRID_DIMS.index("tool_mass")

@@ -28,20 +28,19 @@ import dask
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from ..api import dt_note
-from ..config import Sweep, differences
-from ..dataset import COORD_ATTRS, dataset_attrs
-from ..errors import EnvironmentFailure, InputError
-from ..integrators import TimeStepping
-from ..kernels import codegen
-from ..variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL,
-                         VARIABLES)
-from . import faults, store
-from .plan import AMPLITUDE_AXIS, Plan, plan
-from .progress import Progress
-from .worker import BatchJob, KernelWarmup, compute_batch, run_region
+from hte_sweep.study.config import Sweep, differences
+from hte_sweep.results.compute import default_threads
+from hte_sweep.results.dataset import COORD_ATTRS, dataset_attrs
+from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.engine.kernels import codegen
+from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL, VARIABLES)
+from hte_sweep.sweep import faults
+from hte_sweep.sweep import store
+from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan
+from hte_sweep.sweep.progress import Progress
+from hte_sweep.sweep.worker import BatchJob, KernelWarmup, compute_batch, run_region
 
-DEFAULT_WORKERS = 2  # this machine has 2 cores; the kernels use one core per thread
 DEFAULT_THREADS_PER_WORKER = 1
 # A sweep expected to run at most this many case-steps (about 2 minutes of two cores) runs on
 # an in-process cluster of threads, unless the config sizes the cluster: the kernels release the
@@ -108,7 +107,8 @@ def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
 def cluster_size(sweep: Sweep) -> tuple[int, int]:
     """Workers and threads per worker of the local cluster of worker processes."""
     c = sweep.config.cluster
-    return c.workers or DEFAULT_WORKERS, c.threads_per_worker or DEFAULT_THREADS_PER_WORKER
+    # One single-threaded worker per core by default: the kernels use one core per thread.
+    return c.workers or default_threads(), c.threads_per_worker or DEFAULT_THREADS_PER_WORKER
 
 
 def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
@@ -117,7 +117,7 @@ def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
     cluster, else worker processes (:func:`cluster_size`)."""
     c = sweep.config.cluster
     if work <= IN_PROCESS_WORK and c.workers is None and c.threads_per_worker is None:
-        return 1, DEFAULT_WORKERS * DEFAULT_THREADS_PER_WORKER, False
+        return 1, default_threads(), False
     return (*cluster_size(sweep), True)
 
 
@@ -144,7 +144,7 @@ def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
         steady_state=sweep.study.steady_state,
         config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
-        **({"dt_note": note} if (note := dt_note(sweep.study)) else {}),
+        **({"dt_note": note} if (note := sweep.study.dt_note()) else {}),
     )
 
 
@@ -307,7 +307,7 @@ def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, 
     ``cluster.address``), or ``(key, None)`` for a local cluster. ValueError naming the key for an
     address that is not ``tcp://HOST:PORT`` (``HOST:PORT`` means tcp).
 
-    >>> from hte_sweep.config import parse
+    >>> from hte_sweep.study.config import parse
     >>> text = "models: [iso10068_2012_model1]\\ndirections: [z]\\nfrequency: 30\\namplitude: 1\\ntool_mass: 1\\nduration: 1\\n"
     >>> scheduler_address(parse(text, name="s"), "10.0.0.5:8786")
     ('--scheduler', 'tcp://10.0.0.5:8786')
@@ -429,7 +429,7 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     return done
 
 
-def run(sweep: Sweep, *, scheduler: str | None = None, client: Client | None = None, overwrite: bool = False,
+def run_sweep(sweep: Sweep, *, scheduler: str | None = None, client: Client | None = None, overwrite: bool = False,
         amplitude_scaling: bool = True, progress=None, echo=print) -> RunSummary:
     """Compute the batches of ``sweep`` missing from its store, writing each as it finishes.
 

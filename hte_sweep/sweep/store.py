@@ -3,7 +3,7 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 The layout is written once, from the full grid, before any case runs: the
-dataset of :func:`hte_sweep.dataset.template` (every case "not computed")
+dataset of :func:`hte_sweep.results.dataset.template` (every case "not computed")
 with chunks aligned to the batches, and a group ``sweep`` holding
 ``batch_done``, one int8 flag per batch in a chunk of its own. A finished
 batch is written to its region, then its flag is set; a batch counts as done
@@ -56,12 +56,12 @@ from pathlib import Path
 import numpy as np
 import zarr
 
-from ..cases import Grid
-from ..dataset import template
-from ..errors import EnvironmentFailure, InputError
-from ..variables import STATUS_OK, VARIABLES, extra_sizes
-from . import faults
-from .plan import Batch
+from hte_sweep.study.cases import Grid
+from hte_sweep.results.dataset import template
+from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.results.variables import STATUS_OK, VARIABLES, extra_sizes
+from hte_sweep.sweep import faults
+from hte_sweep.sweep.plan import Batch
 
 SWEEP_GROUP = "sweep"
 BATCH_DONE = f"{SWEEP_GROUP}/batch_done"

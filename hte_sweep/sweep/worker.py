@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 from distributed import WorkerPlugin
 
-from ..cases import Grid
-from ..engine import compile_kernels, compute
-from ..study import StepPlan, Study
-from ..variables import VARIABLES, scale_to_amplitude, scaled_nonfinite
-from .plan import AMPLITUDE_AXIS
+from hte_sweep.study.cases import Grid
+from hte_sweep.results.compute import compile_kernels, compute
+from hte_sweep.study.build import StepPlan, Study
+from hte_sweep.results.variables import VARIABLES, scale_to_amplitude, scaled_nonfinite
+from hte_sweep.sweep.plan import AMPLITUDE_AXIS
 
 
 @dataclass(frozen=True)

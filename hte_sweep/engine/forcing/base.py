@@ -1,0 +1,99 @@
+"""The interface of a forcing: what drives the tool point of a case.
+
+A forcing is F(t) = F0 w(t), F0 the case's ``amplitude`` and w a waveform
+that may depend on the case's ``frequency`` (its fundamental). It gives:
+
+- for planning: its highest frequency, which fixes the step size;
+- for the kernels: the per-case rows it adds (:meth:`Forcing.param_rows`,
+  :meth:`Forcing.parameters`), the state it carries from node to node
+  (:meth:`Forcing.node_rows`), the lines that re-evaluate that state exactly
+  (:meth:`Forcing.resync_lines`) and the lines that advance it over a step
+  and give F and dF/dt at the nodes (:meth:`Forcing.step_lines`);
+- for the steady state: its phasors, one per sinusoidal component.
+
+Kernel lines follow :mod:`hte_sweep.engine.kernels.codegen`'s conventions: rows by
+their names, and after :meth:`Forcing.step_lines` the names ``force0``,
+``dforce0`` (F and dF/dt at node n), ``forcem`` (F at the middle of the
+step), ``force1``, ``dforce1`` (at node n + 1).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+FORCE_NAMES = ("force0", "dforce0", "forcem", "force1", "dforce1")
+
+
+class Forcing(ABC):
+    """A force F0 w(t) on the force point; see the module docstring."""
+
+    name: str
+
+    @abstractmethod
+    def highest_frequency(self, frequency):
+        """Highest frequency [Hz] in the force of cases of fundamental ``frequency`` (array-like)."""
+
+    @abstractmethod
+    def steady_components(self, frequency: float, amplitude: float) -> list[tuple[float, complex]]:
+        """``[(omega_k, F_k)]``: the force is sum_k Im(F_k e^{i omega_k t}), omega in rad/s."""
+
+    @abstractmethod
+    def harmonics(self, frequency: float) -> tuple[float, tuple[int, ...]] | None:
+        """``(f0, n)``, component k at n_k f0 [Hz] (in the order of :meth:`steady_components`),
+        or None where the force is not periodic."""
+
+    @abstractmethod
+    def definition(self) -> dict:
+        """What defines the forcing, as its config gives it (recorded in the results)."""
+
+    @abstractmethod
+    def kernel_key(self) -> str:
+        """What the generated kernel depends on (e.g. the number of components)."""
+
+    @abstractmethod
+    def param_rows(self) -> list[str]:
+        """Rows of per-case constants."""
+
+    @abstractmethod
+    def parameters(self, frequency: float, amplitude: float, dt: float) -> dict[str, float]:
+        """Values of :meth:`param_rows` for one case."""
+
+    @abstractmethod
+    def node_rows(self) -> list[tuple[str, str, str]]:
+        """State rows as ``(row, name at node n, name at node n + 1)``."""
+
+    @abstractmethod
+    def resync_lines(self) -> list[str]:
+        """Lines that set every node-n name of :meth:`node_rows` exactly at node ``n`` (from ``dt``, ``n``).
+
+        They also set the state at the start of a run from rest (``n = 0``).
+        """
+
+    @abstractmethod
+    def step_lines(self) -> list[str]:
+        """Lines that give the node-(n + 1) state and the force names of the module docstring."""
+
+    @abstractmethod
+    def node_force_lines(self) -> list[str]:
+        """Lines that give ``force0`` and ``dforce0`` from the node-n state alone (also part of
+        :meth:`step_lines`); the kernels use them to start from rest with F(0) != 0."""
+
+    @abstractmethod
+    def phase_names(self) -> list[tuple[str, str, str, str]]:
+        """Per sinusoidal component: names of sin and cos of its phase at node n and node n + 1
+        (``(sin_n, cos_n, sin_n1, cos_n1)``), for integrators that carry steady-state terms."""
+
+    @abstractmethod
+    def kernel_components(self, frequency: float, amplitude: float) -> list[tuple[float, float]]:
+        """``[(omega_k, a_k)]`` in the order of :meth:`phase_names`: component k of the force is
+        a_k sin(phase_k), and phase_k advances at omega_k."""
+
+    @abstractmethod
+    def end_force(self, state: dict[str, np.ndarray], params: dict[str, np.ndarray]):
+        """``(F, dF/dt)`` per lane from the final node rows ``state`` and the parameter rows ``params``."""
+
+    @abstractmethod
+    def start_force(self, params: dict[str, np.ndarray]) -> np.ndarray:
+        """F at t = 0 per lane, from the parameter rows."""

@@ -1,0 +1,71 @@
+"""The registry of integrators: the only list of them.
+
+The command line's choices, config validation, step planning, the cost
+model of run-time estimates, the README's table and the tests'
+parametrisations all read :data:`INTEGRATORS`. An integrator is one module
+with one class (see :mod:`.base` for the interface) and one
+:func:`register` line here; code outside the package may register its own.
+
+>>> names()
+('rk4', 'newmark', 'exact', 'harmonic')
+>>> get("rk4").order
+4
+>>> get("euler")
+Traceback (most recent call last):
+...
+hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic
+"""
+
+from __future__ import annotations
+
+from hte_sweep.errors import InputError, hint
+from hte_sweep.engine.integrators.base import MIN_STEPS_PER_PERIOD, Integrator, SteadyState, TimeStepping
+from hte_sweep.engine.integrators.exact import Exact
+from hte_sweep.engine.integrators.harmonic import Harmonic
+from hte_sweep.engine.integrators.newmark import Newmark
+from hte_sweep.engine.integrators.rk4 import RK4
+
+INTEGRATORS: dict[str, Integrator] = {}
+DEFAULT = "rk4"
+
+
+def register(integrator: Integrator) -> Integrator:
+    """Make ``integrator`` available by its name."""
+    if integrator.name in INTEGRATORS:
+        raise ValueError(f"integrator {integrator.name!r} is registered already")
+    INTEGRATORS[integrator.name] = integrator
+    return integrator
+
+
+def names() -> tuple[str, ...]:
+    return tuple(INTEGRATORS)
+
+
+def get(name) -> Integrator:
+    """The integrator called ``name``; ValueError naming the choices if there is none."""
+    if not isinstance(name, str) or name not in INTEGRATORS:
+        raise InputError(f"integrator: unknown {name!r}"
+                         + hint(name, INTEGRATORS, f"choose one of {', '.join(INTEGRATORS)}"))
+    return INTEGRATORS[name]
+
+
+def table() -> str:
+    """The README's table of integrators, from the registry.
+
+    >>> print(table().splitlines()[2])
+    | `rk4` (default) | classical fixed-step Runge-Kutta, explicit | 4 |
+    """
+    lines = ["| `integrator` | what it is | order |", "|---|---|---|"]
+    for name, method in INTEGRATORS.items():
+        label = f"`{name}`" + (" (default)" if name == DEFAULT else "")
+        lines.append(f"| {label} | {method.summary} | {method.order if method.order is not None else '-'} |")
+    return "\n".join(lines)
+
+
+register(RK4())
+register(Newmark())
+register(Exact())
+register(Harmonic())
+
+__all__ = ["INTEGRATORS", "DEFAULT", "MIN_STEPS_PER_PERIOD", "Integrator", "SteadyState", "TimeStepping",
+           "get", "names", "register", "table"]

@@ -1,0 +1,72 @@
+"""``simulate``: the in-process Python entry point for notebooks and tests.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import xarray as xr
+
+from hte_sweep.engine import integrators
+from hte_sweep.study import build as study
+from hte_sweep.results.dataset import dataset_attrs, to_dataset
+from hte_sweep.results.compute import compute
+from hte_sweep.study.models import DIRECTIONS
+
+
+def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
+             tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
+             model_files=(), forcing=None, steady_state: str = "auto", parameters=None,
+             threads: int | None = None, progress: bool = False) -> xr.Dataset:
+    """Energies of every combination of the grid arguments, as a labelled dataset.
+
+    Each grid argument takes a scalar or a list; the result is their full
+    Cartesian product with the dims model, direction, forcing, frequency,
+    amplitude, tool_mass (see README, "Dataset schema"). ``forcing`` maps
+    waveform names to definitions, as the config key does (README,
+    "Waveforms"), or is one definition, named "custom"; by default every
+    case is driven by F0 sin(2 pi f t), the waveform "sine". With
+    ``steady_state="auto"`` a case stops stepping once it is periodic and
+    its remaining whole periods are added (README, "Periodic steady state");
+    "off" steps through the whole duration. ``parameters`` maps keys
+    ``COEF``, ``MODEL:COEF`` or ``MODEL:DIRECTION:COEF`` (coefficient names as
+    ``hte-sweep models`` lists them) to scale factors, a number or a list;
+    each key becomes a dim ``scale_<key>`` (``:`` written ``__``) after
+    ``tool_mass``, 1.0 being the model's own value (README, "Coefficient
+    scales and sensitivity"). Runs in this process on ``threads`` threads
+    (default: all cores); ``progress=True`` shows a bar of the case-steps
+    done (in a notebook or on a terminal).
+
+    >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0,
+    ...               integrator="harmonic")
+    >>> ds.energy.sel(kind="dissipation").item() > 0
+    True
+    >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
+    ...               parameters={"k2": [1.0, 1.3]})
+    >>> ds.energy.dims[-2:], ds.scale_k2.attrs["unscaled_value"]
+    (('scale_k2', 'kind'), 50000.0)
+    """
+    spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
+                       integrator=integrator, dt=dt, model_files=model_files, forcing=forcing,
+                       single_forcing=True, steady_state=steady_state, parameters=parameters)
+    spec.warn()
+    if progress:
+        from tqdm.auto import tqdm
+
+        with tqdm(total=int(np.ceil(spec.work).sum()), unit="case-steps", unit_scale=True,
+                  desc="simulate", ncols=None if shutil.get_terminal_size().columns else 80) as bar:
+            results = compute(spec, threads=threads, progress=bar.update)
+            bar.n = bar.total  # the expected work is an estimate: end the bar full
+            bar.refresh()
+    else:
+        results = compute(spec, threads=threads)
+    attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt),
+                          steady_state=spec.steady_state)
+    note = spec.dt_note()
+    if note:
+        attrs["dt_note"] = note
+    return to_dataset(spec.grid, results, attrs)
+

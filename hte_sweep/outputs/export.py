@@ -1,0 +1,204 @@
+"""A results dataset as a tidy CSV table or a NetCDF file.
+
+Internal: not part of the public API (see :mod:`hte_sweep`); the command `hte-sweep export` writes with it.
+
+:func:`tidy_columns` names the columns of the CSV table: one row per case,
+the grid dims (with each model's human-readable label; a scale dim
+``scale_<key>`` as its factor; ``sample`` as its number and the factor of
+every parameter, ``scale_<parameter>``), then every result
+variable of the registry (:mod:`hte_sweep.results.variables`), a column per kind for
+``energy`` and per kind and point for ``energy_point``, each name ending in
+its units (``energy_inertia_J``, ``weighted_acceleration_m_per_s2``). A
+value that is not there (a case not computed yet, a point a model does not
+have) is an empty cell. :func:`write_csv` writes it a block of cases at a
+time, so a store larger than memory exports too.
+
+:func:`write_netcdf` writes the whole dataset with xarray's ``to_netcdf``,
+with the first engine installed of netCDF4, h5netcdf (both NETCDF4) and
+scipy (NETCDF3, 64-bit offsets; a dependency of hte-sweep, so always
+there): labels become character arrays there, the point coordinate int32,
+and ``status`` keeps its int8 codes with their CF ``flag_values``.
+
+>>> import hte_sweep
+>>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
+>>> tidy_columns(ds)[:8]
+['model', 'model_label', 'direction', 'forcing', 'frequency_Hz', 'amplitude_N', 'tool_mass_kg', 'energy_inertia_J']
+>>> frame = tidy_frame(ds)
+>>> frame.shape
+(2, 30)
+>>> float(round(frame.loc[1, "energy_elasticity_J"], 2))
+8906.23
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from hte_sweep.analysis.ratios import model_labels
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
+from hte_sweep.results.dataset import COORD_ATTRS
+from hte_sweep.errors import InputError
+from hte_sweep.results.variables import VARIABLES
+
+FORMATS = ("csv", "netcdf")
+SUFFIXES = {"csv": ".csv", "netcdf": ".nc"}
+# (engine, module, format), in order of preference
+NETCDF_ENGINES = (("netcdf4", "netCDF4", "NETCDF4"), ("h5netcdf", "h5netcdf", "NETCDF4"),
+                  ("scipy", "scipy", "NETCDF3_64BIT"))
+CELLS_PER_BLOCK = 2_000_000   # values read at once by write_csv
+
+
+def units_suffix(units: str) -> str:
+    """The units as the end of a column name.
+
+    >>> units_suffix("m/s^2"), units_suffix("J"), units_suffix("1")
+    ('_m_per_s2', '_J', '')
+    """
+    if units in ("", "1"):
+        return ""
+    return "_" + units.replace("/", "_per_").replace("^", "").replace(" ", "_")
+
+
+def _value_columns(ds: xr.Dataset) -> list[tuple[str, str, dict]]:
+    """(column, variable, selection) of every result value of a case, in the registry's order."""
+    columns = []
+    for name, var in VARIABLES.items():
+        if name not in ds.data_vars:
+            continue
+        suffix = units_suffix(var.units)
+        if var.dims == ():
+            columns.append((f"{name}{suffix}", name, {}))
+        elif var.dims == ("kind",):
+            columns += [(f"{name}_{k}{suffix}", name, {"kind": k}) for k in ds.indexes["kind"]]
+        elif var.dims == ("kind", "point"):
+            columns += [(f"{name}_{k}_{int(p)}{suffix}", name, {"kind": k, "point": p})
+                        for k in ds.indexes["kind"] for p in ds.indexes["point"]]
+        else:  # a registered variable of other dims: one column per combination
+            for index in np.ndindex(*(ds.sizes[d] for d in var.dims)):
+                where = {d: ds.indexes[d][i] for d, i in zip(var.dims, index)}
+                columns.append(("_".join([name, *map(str, where.values())]) + suffix, name, where))
+    return columns
+
+
+def _scale_columns(ds: xr.Dataset) -> list[str]:
+    """The columns of the scale dims: each ``scale_*`` dim; for ``sample``, the sample number and the
+    scale factor of every parameter (``scale_`` and its key, as a ``parameters`` dim is named)."""
+    columns = []
+    for dim in grid_dims_of(ds)[len(GRID_DIMS):]:
+        columns.append(dim)
+        if dim == SAMPLE_DIM:
+            columns += [scale_dim(str(p)) for p in ds.indexes["parameter"]]
+    return columns
+
+
+def tidy_columns(ds: xr.Dataset) -> list[str]:
+    """The CSV table's column names (see the module docstring)."""
+    grid = ["model", "model_label", "direction", "forcing"]
+    grid += [f"{d}{units_suffix(COORD_ATTRS[d]['units'])}" for d in NUMERIC_DIMS]
+    return grid + _scale_columns(ds) + [column for column, _, _ in _value_columns(ds)]
+
+
+def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
+    """The CSV table of ``ds`` (all of it, in memory) as a DataFrame, one row per case in C order."""
+    ds = ds.compute()
+    labels = model_labels(ds)
+    dims = grid_dims_of(ds)
+    flat = {}
+    grid_values = np.meshgrid(*(ds.indexes[d].to_numpy() for d in dims), indexing="ij")
+    for dim, values in zip(dims, grid_values):
+        flat[dim] = values.ravel()
+    frame = {"model": flat["model"].astype(str), "model_label": [labels[str(m)] for m in flat["model"]],
+             "direction": flat["direction"].astype(str), "forcing": flat["forcing"].astype(str)}
+    for dim in NUMERIC_DIMS:
+        frame[f"{dim}{units_suffix(COORD_ATTRS[dim]['units'])}"] = flat[dim].astype(float)
+    for dim in dims[len(GRID_DIMS):]:
+        frame[dim] = flat[dim]
+        if dim == SAMPLE_DIM:
+            factors = ds["sample_scale"].sel(sample=flat[dim]).values
+            for q, parameter in enumerate(ds.indexes["parameter"]):
+                frame[scale_dim(str(parameter))] = factors[:, q]
+    for column, name, where in _value_columns(ds):
+        frame[column] = ds[name].sel(where).transpose(*dims).values.ravel()
+    return pd.DataFrame(frame, columns=tidy_columns(ds))
+
+
+def _blocks(ds: xr.Dataset):
+    """Selections of ``ds`` along its leading grid dims, each of at most about CELLS_PER_BLOCK values."""
+    per_case = sum(int(np.prod([ds.sizes[d] for d in VARIABLES[n].dims])) for n in VARIABLES if n in ds)
+    selections = [{}]
+    dims = grid_dims_of(ds)
+    for dim in dims:
+        size = int(np.prod([ds.sizes[d] for d in dims[dims.index(dim):]])) * per_case
+        if size <= CELLS_PER_BLOCK:
+            break
+        selections = [{**s, dim: [value]} for s in selections for value in ds.indexes[dim]]
+    return selections
+
+
+def write_csv(ds: xr.Dataset, path) -> Path:
+    """The tidy table of ``ds`` as CSV at ``path`` (written whole, then renamed into place)."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as handle:
+            csv.writer(handle, lineterminator="\n").writerow(tidy_columns(ds))
+            for selection in _blocks(ds):
+                tidy_frame(ds.sel(selection)).to_csv(handle, header=False, index=False, lineterminator="\n")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def netcdf_engine() -> tuple[str, str]:
+    """(engine, file format) of the first NetCDF writer installed; scipy's always is."""
+    for engine, module, file_format in NETCDF_ENGINES:
+        if importlib.util.find_spec(module) is not None:
+            return engine, file_format
+    raise InputError("--format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
+
+
+def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` ready for ``to_netcdf``: no zarr encodings, labels as Python strings, the CF flags of
+    ``status`` of its own dtype (CF asks flag_values to be of the variable's type)."""
+    out = ds.drop_encoding()
+    for name, coord in out.coords.items():
+        if coord.dtype.kind in "OUS":
+            text = np.array([str(v) for v in coord.values.ravel()], dtype=object).reshape(coord.shape)
+            out = out.assign_coords({name: (coord.dims, text, coord.attrs)})
+    if "status" in out and "flag_values" in out["status"].attrs:
+        status = out["status"]
+        out["status"] = status.assign_attrs(flag_values=np.asarray(status.attrs["flag_values"], dtype=status.dtype))
+    return out
+
+
+def write_netcdf(ds: xr.Dataset, path) -> tuple[Path, str]:
+    """``ds`` as a NetCDF file at ``path`` (written whole, then renamed into place); returns (path, engine)."""
+    path = Path(path)
+    engine, file_format = netcdf_engine()
+    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    try:
+        netcdf_dataset(ds).to_netcdf(tmp, engine=engine, format=file_format)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path, engine
+
+
+def default_path(store, output_format: str) -> Path:
+    """Beside the store, its name with the format's suffix: results/grid.zarr -> results/grid.nc.
+
+    >>> default_path("results/grid.zarr/", "csv")
+    PosixPath('results/grid.csv')
+    """
+    store = Path(os.path.normpath(str(store)))
+    return store.with_suffix(SUFFIXES[output_format])

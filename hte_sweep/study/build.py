@@ -1,0 +1,563 @@
+"""The front door: one validated specification of what to compute, with its steps planned once.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+:func:`build` checks every input and returns a :class:`Study`: the grid of
+cases, the models, the integrator and forcing, the duration, and the time
+steps of every case. ``simulate()`` builds one from its arguments and the
+YAML config from its keys (:mod:`hte_sweep.study.config`), so both refuse the
+same inputs with the same messages (``ValueError("<key>: <what is
+wrong>")``), and the sweep's workers receive the planned steps rather than
+planning them again.
+
+>>> study = build(models="iso10068_2012_model1", directions="z", frequency=[30.0, 60.0],
+...               amplitude=200.0, tool_mass=5.0, duration=1.0)
+>>> study.grid.shape, study.integrator.name
+((1, 1, 1, 2, 1, 1), 'rk4')
+>>> study.case_steps().tolist()  # 30 and 60 whole periods of 128 steps
+[3840, 7680]
+
+``parameters`` maps keys ``COEF``, ``MODEL:COEF`` or ``MODEL:DIRECTION:COEF``
+to scale factors; each key becomes a scale dim of the grid, after
+``tool_mass``:
+
+>>> study = build(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
+...               parameters={"k2": [0.8, 1.0, 1.25]})
+>>> study.grid.dims[-1], study.grid.shape
+('scale_k2', (1, 1, 1, 1, 1, 1, 3))
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from hte_sweep.engine import forcing as forcings
+from hte_sweep.engine import integrators
+from hte_sweep.study.cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, axis_values, scale_dim
+from hte_sweep.engine.forcing import MAX_HARMONIC
+from hte_sweep.engine.integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
+from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
+from hte_sweep.errors import InputError, close_match, hint
+from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
+from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
+from hte_sweep.study.models import library as load_library
+from hte_sweep.study.yamlio import brief
+
+BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
+AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
+# Bounds that keep a typo from asking for more memory than any machine has.
+MAX_CASES = 100_000_000
+STEADY_STATE = ("auto", "off")
+MAX_SCALE_KEYS = 30  # scaled coefficients of a study (parameters and sensitivity together)
+MAX_CASE_STEPS = 10**18  # steps summed over every case: within int64
+# ISO 10068:2012 states its models for 10 to 500 Hz; outside, they run but are not validated.
+ISO10068_RANGE = (10.0, 500.0)
+ISO10068_PREFIX = "iso10068_"
+
+
+class ValidityRangeWarning(UserWarning):
+    """A study drives an ISO 10068 model at frequencies outside the standard's range of validity, 10-500 Hz.
+
+    Only a warning: the models run there, but the standard does not vouch for them.
+    """
+
+
+def _is_number(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def check_duration(duration) -> float:
+    """``duration`` as seconds; ValueError unless a positive finite number.
+
+    >>> check_duration(0)
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: duration: must be a positive number of seconds, got 0
+    """
+    if not _is_number(duration):
+        raise InputError(f"duration: expected a number of seconds, got {brief(duration)}")
+    if not math.isfinite(duration) or duration <= 0:
+        raise InputError(f"duration: must be a positive number of seconds, got {brief(duration)}")
+    return float(duration)
+
+
+def check_dt(dt) -> str | float:
+    """``"auto"`` or a step in seconds; ValueError otherwise."""
+    if isinstance(dt, str):
+        if dt != "auto":
+            raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
+        return dt
+    if not _is_number(dt):
+        raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
+    if not math.isfinite(dt) or dt <= 0:
+        raise InputError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
+    return float(dt)
+
+
+def check_steady_state(value) -> str:
+    if value not in STEADY_STATE:
+        raise InputError(f"steady_state: expected 'auto' or 'off', got {value!r}"
+                         + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"))
+    return value
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """The steps of cases (arrays of one shape).
+
+    ``period_steps`` > 0: the force is periodic with ``period`` [s] and a
+    case runs whole periods of that many steps (dt = period / period_steps),
+    then the rest of the duration in ``period_steps`` shorter steps; 0: it
+    runs the duration in ``steps`` equal steps. ``steps`` are those of the
+    whole duration, ``work`` those expected with the periodic steady state.
+    """
+
+    steps: np.ndarray
+    period_steps: np.ndarray
+    period: np.ndarray
+    work: np.ndarray
+
+    def map(self, f) -> "StepPlan":
+        return StepPlan(*(f(a) for a in (self.steps, self.period_steps, self.period, self.work)))
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated specification: what to compute and with how many steps per case."""
+
+    grid: Grid
+    library: ModelLibrary
+    integrator: integrators.Integrator
+    duration: float
+    dt: str | float  # the setting: "auto" or seconds
+    check_stability: bool
+    n_point: int  # the point axis of the results: the largest point count of the models
+    steady_state: str
+    plan: StepPlan | None  # arrays of grid shape with the amplitude axis of length 1
+    warning: str | None = None  # of a ValidityRangeWarning, for the caller to give once every check passed
+
+    def warn(self) -> None:
+        """Give the study's :class:`ValidityRangeWarning`, if it has one."""
+        if self.warning:
+            warnings.warn(self.warning, ValidityRangeWarning, stacklevel=3)
+
+    def cases(self, index=None) -> Cases:
+        return self.grid.cases(index)
+
+    def case_plan(self, index=None) -> StepPlan:
+        """The plan of the cases at flat C-order ``index`` (default: every case), flat."""
+        def flat(a):
+            full = np.broadcast_to(a, self.grid.shape).reshape(-1)
+            return full if index is None else full[np.asarray(index, dtype=np.int64)]
+        return self.plan.map(flat)
+
+    def case_steps(self, index=None) -> np.ndarray:
+        """Steps of the whole duration of the cases at flat C-order ``index`` (default: every case)."""
+        return self.case_plan(index).steps
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps of the whole duration of every case, grid shape (a broadcast view)."""
+        return np.broadcast_to(self.plan.steps, self.grid.shape)
+
+    @property
+    def work(self) -> np.ndarray:
+        """Expected steps of every case with the steady state, grid shape (a broadcast view)."""
+        return np.broadcast_to(self.plan.work, self.grid.shape)
+
+    def points(self) -> np.ndarray:
+        """Point count of every case's chain, grid shape (a broadcast view)."""
+        per_chain = np.array([[self.library.chain(m, d).n_points for d in self.grid.directions]
+                              for m in self.grid.models])
+        return np.broadcast_to(per_chain.reshape(per_chain.shape + (1,) * (len(self.grid.shape) - 2)),
+                               self.grid.shape)
+
+    def dt_note(self) -> str | None:
+        """The note of :func:`~hte_sweep.engine.integrators.base.explicit_dt_note` for a time-stepping study."""
+        if not isinstance(self.integrator, TimeStepping):
+            return None
+        return explicit_dt_note(self.dt, self.duration)
+
+    def without_steps(self) -> "Study":
+        """This study without its step plan: what a sweep's worker needs besides its batch's plan."""
+        return replace(self, plan=None)
+
+
+def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
+          duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
+          forcing=None, single_forcing: bool = False, base: Path = Path("."), steady_state="auto",
+          library: ModelLibrary | None = None, parameters=None, samples: ScaleAxis | None = None) -> Study:
+    """Check every input and plan the steps; see the module docstring.
+
+    ``forcing`` is a mapping of waveform names to definitions (README,
+    "Waveforms"; None: the sine alone); with ``single_forcing`` it may also
+    be one definition. Its files are found relative to ``base``.
+    ``library`` replaces the models of ``model_files`` (a config has loaded
+    them already). ``parameters`` maps scale keys to scale factors
+    (:func:`scale_axes`); ``samples`` is the sample axis of a sensitivity
+    study (:mod:`hte_sweep.study.sensitivity`), the last grid dim.
+    """
+    method = integrators.get(integrator)
+    duration = check_duration(duration)
+    dt = check_dt(dt)
+    steady_state = check_steady_state(steady_state)
+    if not isinstance(check_stability, bool):
+        raise InputError(f"check_stability: expected true or false, got {brief(check_stability)}")
+    lib = library if library is not None else load_library(model_files)
+    waveforms = forcings.parse(forcing, base, single=single_forcing)
+    grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
+    check_models(grid.models, grid.directions, lib)
+    axes = scale_axes(parameters, lib, grid.models, grid.directions)
+    if samples is not None:
+        axes += (samples,)
+    check_scales(axes)
+    if axes:
+        grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
+    if grid.size > MAX_CASES:
+        raise InputError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
+                         f"a sweep holds at most {MAX_CASES:,}")
+    grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
+    if isinstance(method, SteadyState):
+        _check_periodic(grid, method)
+    n_point = max(lib.n_points(m) for m in grid.models)
+    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None,
+                  validity_warning(grid))
+    plan = plan_steps(study)
+    total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
+    if total > MAX_CASE_STEPS:
+        raise InputError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
+                         f"{MAX_CASE_STEPS:.0e}")
+    return replace(study, plan=plan)
+
+
+def validity_warning(grid: Grid) -> str | None:
+    """What of ``grid`` lies outside ISO 10068's 10-500 Hz for its ISO 10068 models, in one line; None if nothing.
+
+    The frequencies of the grid are checked, and the components of each waveform at them.
+
+    >>> grid = Grid(["iso10068_2012_model1"], ["z"], [5.0, 30.0, 630.0, 800.0], [1.0], [5.0])
+    >>> print(validity_warning(grid))
+    frequencies outside 10-500 Hz, ISO 10068:2012's range of validity: frequency 5, 630, 800 Hz. The models (iso10068_2012_model1) run there, but are not validated
+    """
+    iso = [m for m in grid.models if m.startswith(ISO10068_PREFIX)]
+    if not iso:
+        return None
+    low, high = ISO10068_RANGE
+    tolerance = 1e-9
+    parts = []
+    fundamentals = [float(f) for f in grid.frequency if not low * (1 - tolerance) <= f <= high * (1 + tolerance)]
+    if fundamentals:
+        shown, count = [f"{f:g}" for f in fundamentals], ""
+        if len(shown) > 8:
+            shown, count = shown[:6] + ["..."] + shown[-2:], f" ({len(fundamentals)} values)"
+        parts.append(f"frequency {', '.join(shown)} Hz{count}")
+    for waveform in grid.forcings:
+        # Components beyond the fundamentals named already: harmonics above 500 Hz, an absolute frequency.
+        component_freqs = np.array([omega / (2 * math.pi) for f in grid.frequency
+                                    for omega, _ in waveform.steady_components(float(f), 1.0)], dtype=float)
+        inside = (component_freqs >= low * (1 - tolerance)) & (component_freqs <= high * (1 + tolerance))
+        named = np.isclose(component_freqs[:, None], np.array(fundamentals + [np.nan])[None, :],
+                           rtol=tolerance).any(axis=1)
+        spread = component_freqs[~inside & ~named]
+        if spread.size:
+            where = (f"from {spread.min():.4g} to {spread.max():.4g} Hz" if spread.min() != spread.max()
+                     else f"at {spread.min():.4g} Hz")
+            parts.append(f"forcing.{waveform.name} components {where}")
+    if not parts:
+        return None
+    return (f"frequencies outside {low:g}-{high:g} Hz, ISO 10068:2012's range of validity: {'; '.join(parts)}. "
+            f"The models ({', '.join(iso)}) run there, but are not validated")
+
+
+def check_models(models, directions, lib: ModelLibrary) -> None:
+    """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
+    for m in models:
+        if m not in lib.models:
+            raise InputError(f"models: unknown model {brief(m)}"
+                             + hint(m, lib.names(), f"known: {', '.join(lib.names())}"))
+        for d in directions:
+            if d not in DIRECTIONS:
+                raise InputError(f"directions: unknown direction {brief(d)}"
+                                 + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
+            lib.chain(m, d)
+
+
+def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "parameters") -> tuple[Target, ...]:
+    """The coefficients that a scale key names among the study's models and directions.
+
+    ``COEF`` names that coefficient of every model and direction that has
+    it, ``MODEL:COEF`` those of one model, ``MODEL:DIRECTION:COEF`` one.
+    ValueError (``<where>.<key>: ...``) for a key of another form, an
+    unknown model or direction, one the study does not have, or a
+    coefficient that none of the chains named has.
+
+    >>> lib = load_library()
+    >>> [t.label() for t in resolve_targets("m4", lib, BUILTIN_MODELS, ("x", "z"))]
+    ['iso10068_2012_model2:x:m4', 'iso10068_2012_model2:z:m4']
+    >>> resolve_targets("iso10068_2012_model1:m4", lib, BUILTIN_MODELS, ("z",))
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: parameters.iso10068_2012_model1:m4: model iso10068_2012_model1 has no coefficient 'm4' (in z); it has m1, m2, k1, c1, k2, c2
+    """
+    at = f"{where}.{key}"
+    if not isinstance(key, str):
+        raise InputError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
+    parts = key.split(":")
+    if len(parts) > 3 or not all(parts) or not NAME_PATTERN.fullmatch(parts[-1]):
+        raise InputError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
+                         "hte-sweep models lists them)")
+    coefficient, chosen_models, chosen_directions = parts[-1], list(models), list(directions)
+    if len(parts) >= 2:
+        model = parts[0]
+        if model not in lib.models:
+            raise InputError(f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}"))
+        if model not in models:
+            raise InputError(f"{at}: model {model!r} is not one of the study's models"
+                             + hint(model, models, f"they are {', '.join(models)}"))
+        chosen_models = [model]
+    if len(parts) == 3:
+        direction = parts[1]
+        if direction not in DIRECTIONS:
+            raise InputError(f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
+        if direction not in directions:
+            raise InputError(f"{at}: direction {direction!r} is not one of the study's directions "
+                             f"({', '.join(directions)})")
+        chosen_directions = [direction]
+    targets = []
+    for m in chosen_models:
+        for d in chosen_directions:
+            for c in lib.chain(m, d).coefficients():
+                if c.name == coefficient:
+                    targets.append(Target(m, d, c.name, c.kind, c.value))
+    if not targets:
+        names = list(dict.fromkeys(c.name for m in chosen_models for d in chosen_directions
+                                   for c in lib.chain(m, d).coefficients()))
+        owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
+        owner_has = "has no" if len(parts) >= 2 else "has a"
+        raise InputError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
+                         + hint(coefficient, names, f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}"))
+    return tuple(targets)
+
+
+def scale_axes(parameters, lib: ModelLibrary, models, directions) -> tuple[ScaleAxis, ...]:
+    """The scale dims of ``parameters`` (key -> scale factors: a number or a list of distinct,
+    finite, non-negative numbers; positive where the key names a mass), in the order given."""
+    if parameters is None:
+        return ()
+    if not isinstance(parameters, dict):
+        raise InputError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
+                         f"to scale factors, got {parameters!r}")
+    axes = []
+    for key, values in parameters.items():
+        targets = resolve_targets(key, lib, models, directions)
+        if isinstance(values, (str, bool)) or (isinstance(values, (list, tuple))
+                                              and any(isinstance(v, (str, bool)) for v in values)):
+            raise InputError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
+                             f"got {values!r}")
+        try:
+            factors = axis_values(f"parameters.{key}", values, allow_zero=True)
+        except (TypeError, ValueError) as exc:
+            message = str(exc) if str(exc).startswith("parameters.") else f"parameters.{key}: expected scale " \
+                f"factors (a number, a list or a range), got {values!r}"
+            raise InputError(message) from None
+        axes.append(ScaleAxis.cartesian(key, factors, targets))
+    return tuple(axes)
+
+
+def check_scales(axes) -> None:
+    """Refuse a mass scaled by a factor that is not positive, a coefficient that two keys scale,
+    two keys with one dim name, and more scale keys than :data:`MAX_SCALE_KEYS`."""
+    owner: dict[tuple, str] = {}
+    dims: dict[str, str] = {}
+    where = {a.dim: ("sensitivity.parameters" if a.dim == SAMPLE_DIM else "parameters") for a in axes}
+    n_keys = sum(len(a.keys) for a in axes)
+    if n_keys > MAX_SCALE_KEYS:
+        raise InputError(f"parameters: {n_keys} coefficients scaled; at most {MAX_SCALE_KEYS}")
+    for axis in axes:
+        for q, (key, targets) in enumerate(zip(axis.keys, axis.targets)):
+            at = f"{where[axis.dim]}.{key}"
+            if axis.dim != SAMPLE_DIM:
+                dim = scale_dim(key)
+                if dim in dims:
+                    raise InputError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
+                                     "another way")
+                dims[dim] = key
+            masses = [t for t in targets if t.kind == "mass"]
+            low = float(np.min(axis.factors[:, q])) if len(axis) else 1.0
+            if masses and low <= 0:
+                raise InputError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
+                                 f"positive, got {low:g}")
+            for t in targets:
+                name = (t.model, t.direction, t.coefficient)
+                if name in owner:
+                    raise InputError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
+                                     "a coefficient takes one key")
+                owner[name] = at
+
+
+def _check_periodic(grid: Grid, method) -> None:
+    """A steady-state method needs every force periodic: components at multiples of one fundamental."""
+    for waveform in grid.forcings:
+        for f in grid.frequency:
+            if waveform.harmonics(float(f)) is None:
+                raise InputError(
+                    f"forcing.{waveform.name}: its components have no common period at frequency {f:g} Hz "
+                    f"(their frequencies are not whole multiples, at most {MAX_HARMONIC}, of one fundamental); "
+                    f"integrator {method.name} needs a periodic force: use a time-stepping integrator")
+
+
+def _highest(grid: Grid):
+    """The highest forcing frequency of every (forcing, frequency), and where the highest of all is."""
+    table = np.array([np.atleast_1d(w.highest_frequency(grid.frequency)) for w in grid.forcings], dtype=float)
+    w, f = np.unravel_index(int(np.argmax(table)), table.shape)
+    waveform, fundamental = grid.forcings[w], float(grid.frequency[f])
+    component_freqs = [float(c) for c, _ in waveform.steady_components(fundamental, 1.0)]
+    k = int(np.argmax(component_freqs))
+    where = f" (forcing {waveform.name}, component {k + 1})" if len(component_freqs) > 1 else ""
+    return table, float(table.max()), where
+
+
+def plan_steps(study: Study) -> StepPlan:
+    """The steps of every case, grid shape with the amplitude axis of length 1 (they do not depend on F0).
+
+    With dt="auto" a time-stepping integrator runs a periodic force in
+    whole periods (see :class:`StepPlan`); an explicit dt, a force that is
+    not periodic and a steady-state method run the duration in equal steps.
+    Eigenvalues and stability limits are computed once per system (model,
+    direction, tool mass and the scale factors that apply to the chain). Refuses an explicit dt that gives fewer than
+    :data:`~hte_sweep.engine.integrators.MIN_STEPS_PER_PERIOD` steps per period of
+    the highest forcing frequency, or that lies outside the integrator's
+    stability region.
+    """
+    grid, method, dt = study.grid, study.integrator, study.dt
+    highest, top, where = _highest(grid)
+    if dt != "auto" and isinstance(method, TimeStepping):
+        per_period = 1.0 / (dt * top)
+        if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
+            raise InputError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
+                             f"highest frequency{where}; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
+                             f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * top):.4g} s)")
+    shape = list(grid.shape)
+    shape[AMPLITUDE_AXIS] = 1
+    steps, period_steps = np.empty(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)
+    period, work = np.zeros(shape), np.empty(shape)
+    # The common period of every (forcing, frequency); 0 where there is none or it is not used.
+    periodic = dt == "auto" and isinstance(method, TimeStepping)
+    periods = np.zeros(highest.shape)
+    if periodic:
+        for w, waveform in enumerate(grid.forcings):
+            for f, fundamental in enumerate(grid.frequency):
+                found = waveform.harmonics(float(fundamental))
+                periods[w, f] = 0.0 if found is None else 1.0 / found[0]
+    whole = None  # more whole periods than MAX_STEPS: the steps of the first system are refused below
+    if np.any(periods > 0) and study.duration / periods[periods > 0].min() <= MAX_STEPS:
+        whole = whole_periods(study.duration, periods[periods > 0])
+    n_fixed = len(GRID_DIMS)
+    time_stepping = isinstance(method, TimeStepping)
+    for i, model in enumerate(grid.models):
+        for j, direction in enumerate(grid.directions):
+            chain = study.library.chain(model, direction)
+            # The scale dims that change this chain (a steady-state method's steps depend on no system).
+            varying = grid.scaled_dims(model, direction) if time_stepping else ()
+            shape_varying = tuple(grid.shape[d] for d in varying)
+            combos = list(np.ndindex(*shape_varying))
+            rows = np.zeros((len(combos), len(grid.scale_keys)))
+            if combos and varying:
+                at_dim = np.unravel_index(np.arange(len(combos)), shape_varying)
+                column = np.cumsum([0] + [len(a.keys) for a in grid.scales])
+                for d, index in zip(varying, at_dim):
+                    n_axis = d - n_fixed
+                    rows[:, column[n_axis]:column[n_axis + 1]] = grid.scales[n_axis].factors[index]
+            scales = {name: rows[:, c] for c, name in grid.applied_columns(model, direction)}
+            # Where the results of the combinations go: the grid's scale dims, 1 where they do not apply.
+            placed = [1] * len(grid.scales)
+            for d in varying:
+                placed[d - n_fixed] = grid.shape[d]
+            for k, tool_mass in enumerate(grid.tool_mass):
+                eigenvalues = None
+                if time_stepping:
+                    eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
+                results = _systems_steps(study, chain, float(tool_mass), scales, eigenvalues, highest, periods,
+                                         periodic, whole)
+                for target, values in zip((steps, period_steps, work), results):
+                    # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
+                    target[i, j, :, :, 0, k] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
+                m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
+                period[i, j, :, :, 0, k] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
+    return StepPlan(steps, period_steps, period, work)
+
+
+def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
+                   whole):
+    """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
+    ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
+    ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
+    ``whole`` is :func:`whole_periods` of the periods that are not 0."""
+    method, dt = study.integrator, study.dt
+    each = [None] if eigenvalues is None else list(eigenvalues)
+    has = periods > 0
+
+    def steps_of(c):
+        try:
+            return method.steps(each[c], highest, study.duration, dt)
+        except StepCountError as exc:
+            scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
+            where = f"models: model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            raise InputError(where + str(exc) if exc.stiff else str(exc)) from None
+
+    if periodic and np.all(has):
+        n = np.zeros((len(each),) + highest.shape, dtype=np.int64)  # every count comes from the periods below
+    else:
+        n = np.stack([steps_of(c) for c in range(len(each))])
+    expected = n.astype(float)
+    if dt != "auto" and study.check_stability and isinstance(method, TimeStepping):
+        for c, ev in enumerate(each):
+            limit = method.max_stable_dt(ev)
+            if study.duration / n[c].min() > limit:
+                scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
+                raise InputError(
+                    f"dt: {dt:g} s is outside the stability region of {method.name} for model "
+                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
+                    f"stable dt is {limit:.4g} s")
+    m = np.zeros(n.shape, dtype=np.int64)
+    if periodic and np.any(has):
+        for c, ev in enumerate(each):
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                ideal = study.duration / method.auto_dt(ev, highest[has])
+            if not np.all(ideal <= MAX_STEPS):
+                steps_of(c)  # raises: names what takes too many steps
+        m[:, has] = np.stack([method.period_steps(ev, highest[has], periods[has]) for ev in each])
+        count, rest = whole
+        last = np.where(rest > 0, m[:, has], 0)
+        n[:, has] = count * m[:, has] + last
+        expected[:, has] = n[:, has]
+        if study.steady_state == "auto":
+            settle = settling_periods(np.asarray(eigenvalues), periods[has])
+            expected[:, has] = np.minimum(count, settle) * m[:, has] + last
+    return n, m, expected
+
+
+def settling_periods(eigenvalues: np.ndarray, period) -> np.ndarray:
+    """The periods after which a system with ``eigenvalues`` is expected to be periodic to
+    :data:`STEADY_TOLERANCE`: the slowest decay e^(-sigma t) reaches it (measured on the built-in
+    systems: the per-period increments agree to 1e-10 at sigma t = 23 = ln 1e10), rounded up to a
+    check; without decay, never (a very large number). ``eigenvalues`` may be a stack (systems,
+    eigenvalues): then one row of periods per system."""
+    stack = np.atleast_2d(eigenvalues)
+    size = np.abs(stack)
+    moving = size > 1e-9 * np.maximum(size.max(axis=1), 1.0)[:, None]
+    slowest = np.where(moving, stack.real, -np.inf).max(axis=1)
+    sigma = np.where(moving.any(axis=1), -slowest, 0.0)
+    period = np.asarray(period, dtype=float)
+    never = np.iinfo(np.int64).max // 4
+    out = np.full((len(stack),) + period.shape, never, dtype=np.int64)
+    decays = sigma > 0
+    if np.any(decays):
+        periods = np.ceil(np.log(1 / STEADY_TOLERANCE) / (sigma[decays].reshape((-1,) + (1,) * period.ndim) * period))
+        out[decays] = (np.ceil(periods / CHECK_PERIODS) * CHECK_PERIODS).astype(np.int64)
+    return out if np.ndim(eigenvalues) == 2 else out[0]

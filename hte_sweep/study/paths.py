@@ -1,0 +1,109 @@
+"""Checks of an output path a user gives, made before anything is created, opened or started.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+:func:`check_output_path` refuses, naming the key that gave the path
+(``output``, ``--out``), a path that no file system can hold (a NUL byte, a
+name or path too long), a symbolic link loop, and a path on a pseudo file
+system such as ``/proc`` or ``/sys``, where nothing can be written whatever
+the permissions say (root may pass every permission check there).
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+from pathlib import Path
+
+from hte_sweep.errors import InputError
+from hte_sweep.study.yamlio import brief
+
+# File system types that hold no files of their own (Linux): writes fail or mean something else.
+PSEUDO_FILESYSTEMS = frozenset({
+    "proc", "sysfs", "devtmpfs", "devpts", "cgroup", "cgroup2", "debugfs", "tracefs", "securityfs",
+    "pstore", "bpf", "configfs", "fusectl", "mqueue", "binfmt_misc", "autofs", "efivarfs", "nsfs",
+    "rpc_pipefs", "hugetlbfs", "selinuxfs",
+})
+MOUNT_TABLE = "/proc/self/mountinfo"
+# A store's name gets a prefix and suffix for the files next to it: ".<name>.removing" is the longest.
+SIBLING_EXTRA = len("..removing")
+PATH_CHARS = 160  # of a path quoted in a message
+
+
+def _name_max(path: Path) -> int:
+    """The longest file name (bytes) in the directory of ``path`` or its nearest existing ancestor."""
+    for parent in (path, *path.parents):
+        try:
+            return os.pathconf(parent, "PC_NAME_MAX")
+        except (OSError, ValueError):
+            continue
+    return 255
+
+
+def _mounts() -> list[tuple[str, str]]:
+    """(mount point, file system type) of every mount, from the mount table; [] where there is none."""
+    try:
+        with open(MOUNT_TABLE, encoding="utf-8", errors="replace") as table:
+            lines = table.read().splitlines()
+    except OSError:
+        return []
+    mounts = []
+    for line in lines:
+        left, sep, right = line.partition(" - ")
+        fields, rest = left.split(), right.split()
+        if sep and len(fields) >= 5 and rest:
+            mounts.append((fields[4].replace("\\040", " "), rest[0]))
+    return mounts
+
+
+def filesystem_of(path: Path) -> tuple[str, str] | None:
+    """(mount point, type) of the file system that holds ``path`` (absolute, resolved), if known."""
+    best = None
+    for point, kind in _mounts():
+        inside = path == Path(point) or Path(point) in path.parents
+        if inside and (best is None or len(point) >= len(best[0])):
+            best = (point, kind)
+    return best
+
+
+def check_output_path(path, key: str, what: str = "a zarr store") -> Path:
+    """``path`` made absolute with its symbolic links resolved; ValueError naming ``key`` if no
+    ``what`` can be created there. Whether the place is writable is checked by the caller."""
+    text = os.fspath(path)
+    shown = brief(text, PATH_CHARS)
+    if "\0" in text:
+        raise InputError(f"{key}: {shown} holds a NUL byte, which no file name may hold")
+    if not text:
+        raise InputError(f"{key}: the path is empty")
+    absolute = Path(os.path.abspath(text))
+    name_max = _name_max(absolute)
+    for part in absolute.parts[1:]:
+        size = len(os.fsencode(part))
+        extra = SIBLING_EXTRA if part == absolute.name else 0
+        if size + extra > name_max:
+            raise InputError(f"{key}: the file name {brief(part, 40)} is {size} bytes long; at most "
+                             f"{name_max - extra} are possible here")
+    try:
+        real = absolute.resolve()
+    except RuntimeError:  # Python < 3.13: "Symlink loop from ..."
+        raise InputError(f"{key}: {shown} is a symbolic link loop") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{key}: {shown} is a symbolic link loop") from None
+        raise InputError(f"{key}: {shown}: {exc.strerror}") from None
+    try:
+        os.stat(real)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{key}: {shown} is a symbolic link loop") from None
+        if exc.errno == errno.ENAMETOOLONG:
+            raise InputError(f"{key}: {shown}: the path is too long") from None
+        if exc.errno not in (errno.ENOTDIR, errno.EACCES):
+            raise InputError(f"{key}: {shown}: {exc.strerror}") from None
+    mount = filesystem_of(real)
+    if mount is not None and mount[1] in PSEUDO_FILESYSTEMS:
+        raise InputError(f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
+                         "system, which holds no files; choose a directory on a disk")
+    return real

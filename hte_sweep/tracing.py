@@ -1,0 +1,142 @@
+"""The motion of one case over time: u, v, a, the force, each point's powers and cumulative energies.
+
+Internal: not part of the public API (see :mod:`hte_sweep`); :func:`trace` is exported there.
+
+The trace comes from the kernels the sweeps use, stepped exactly as
+``simulate(..., steady_state="off")`` steps the case (the same calls, the
+same restarts), and stopped every ``every`` steps to read the state and the
+sums; its last cumulative energies are therefore those of the case.
+
+>>> import hte_sweep
+>>> tr = hte_sweep.trace("iso10068_2012_model1", "z", frequency=30.0, duration=0.5, every=64)
+>>> tr.cumulative_energy.dims, tr.sizes["time"]
+(('time', 'kind', 'point'), 31)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from hte_sweep.study import build as studies
+from hte_sweep.errors import InputError
+from hte_sweep.engine.integrators import SteadyState
+from hte_sweep.engine.kernels import energy
+from hte_sweep.engine.kernels import lanes
+from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS
+from hte_sweep.engine.periodic import whole_periods
+from hte_sweep.results.variables import KINDS
+
+
+def _segments(total: int, call: int, every: int):
+    """``(n_start, n_steps)`` of the kernel calls: calls of ``call`` steps (each from step 0), cut
+    into samples every ``every`` steps."""
+    done = 0
+    while done < total:
+        length = min(call, total - done)
+        k = 0
+        while k < length:
+            step = min(every, length - k)
+            yield k, step
+            k += step
+        done += length
+
+
+def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float = 200.0, tool_mass: float = 5.0,
+          duration: float = 1.0, integrator: str = "rk4", dt="auto", forcing=None, model_files=(),
+          every: int = 16, parameters=None) -> xr.Dataset:
+    """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
+    ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
+    C_ii v_i^2, K_ii u_i v_i) and ``cumulative_energy`` (kind, point: INE_i, DIS_i, ELA_i so far).
+
+    The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform and
+    ``parameters`` maps each scale key to one scale factor.
+    """
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise InputError(f"every: expected a whole number of steps >= 1, got {every!r}")
+    spec = studies.build(model, direction, frequency, amplitude, tool_mass, duration=duration, integrator=integrator,
+                         dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off",
+                         parameters=parameters)
+    if spec.grid.size != 1:
+        raise InputError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
+    if isinstance(spec.integrator, SteadyState):
+        raise InputError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
+    spec.warn()
+    (case_forcing,) = spec.grid.forcings
+    scales = dict(spec.grid.case_scales(model, direction, spec.cases([0]).scales[0]))
+    system = spec.library.system(model, direction, float(tool_mass), scales)
+    plan = spec.case_plan([0])
+    method, p, fp = spec.integrator, system.n_points, system.force_point
+    m = int(plan.period_steps[0])
+    if m:
+        period = float(plan.period[0])
+        whole, rest = whole_periods(spec.duration, period)
+        stages = [(period / m, whole * m, OFF_CHUNK_PERIODS * m)]
+        if rest > 0:
+            stages.append((rest / m, m, m))
+    else:
+        n_steps = int(plan.steps[0])
+        stages = [(spec.duration / n_steps, n_steps, n_steps)]
+    run = lanes.Lanes(method, case_forcing, p, fp,
+                      lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0]))
+    start_force = case_forcing.start_force(run.params())
+    samples, times, t = [], [], 0.0
+    samples.append(_sample(run, system, stages[0][0], stages[0][0], start_force))
+    times.append(0.0)
+    for k, (h, total, call) in enumerate(stages):
+        if k:
+            # The duration's partial last period, in shorter steps from the period boundary.
+            state = run.state()
+            force, dforce = case_forcing.end_force(state, run.params())
+            energy.switch_step(state, [system], force, dforce, stages[k - 1][0], h)
+            run = lanes.Lanes(method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency,
+                                                                       amplitude, h))
+            run.set_rows(state)
+        for n_start, n in _segments(total, call, every):
+            run.run(n, 1, n_start)
+            t += n * h
+            samples.append(_sample(run, system, h, stages[0][0], start_force))
+            times.append(t)
+    return _dataset(spec, system, np.array(times), samples, model, direction)
+
+
+def _sample(run: lanes.Lanes, system, h: float, h_start: float, start_force) -> dict:
+    state = run.state()
+    force, dforce = run.forcing.end_force(state, run.params())
+    sums = energy.finish(state, [system], force, dforce, h, start_force, dt_start=h_start)
+    p = system.n_points
+    u, v, a = (np.array([state[f"{q}{i}"][0] for i in range(p)]) for q in "uva")
+    power = np.stack([system.mass * a * v, np.diag(system.damping) * v**2, np.diag(system.stiffness) * u * v])
+    return {"u": u, "v": v, "a": a, "force": float(force[0]), "power": power,
+            "cumulative_energy": sums["energy_point"][0]}
+
+
+def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
+    def stack(name):
+        return np.stack([s[name] for s in samples])
+
+    point = np.arange(1, system.n_points + 1)
+    ds = xr.Dataset(
+        {
+            "u": (("time", "point"), stack("u"), {"units": "m", "long_name": "displacement"}),
+            "v": (("time", "point"), stack("v"), {"units": "m/s", "long_name": "velocity"}),
+            "a": (("time", "point"), stack("a"), {"units": "m/s2", "long_name": "acceleration"}),
+            "force": (("time",), stack("force"), {"units": "N", "long_name": "force on the force point"}),
+            "power": (("time", "kind", "point"), stack("power"),
+                      {"units": "W", "long_name": "power per point",
+                       "description": "M_ii a_i v_i, C_ii v_i^2, K_ii u_i v_i (signed)"}),
+            "cumulative_energy": (("time", "kind", "point"), stack("cumulative_energy"),
+                                  {"units": "J", "long_name": "energy per point so far",
+                                   "description": "INE_i, DIS_i, ELA_i from t = 0"}),
+        },
+        coords={"time": ("time", times, {"units": "s", "long_name": "time"}),
+                "kind": ("kind", np.array(KINDS, dtype=object)),
+                "point": ("point", point, {"long_name": "point of reduction"})},
+        attrs={"model": model, "direction": direction, "frequency": float(spec.grid.frequency[0]),
+               "amplitude": float(spec.grid.amplitude[0]), "tool_mass": float(spec.grid.tool_mass[0]),
+               "forcing": spec.grid.forcings[0].name, "integrator": spec.integrator.name,
+               "duration": spec.duration,
+               **{f"scale {key}": float(axis.factors[0, q]) for axis in spec.grid.scales
+                  for q, key in enumerate(axis.keys)}},
+    )
+    return ds
