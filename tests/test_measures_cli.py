@@ -225,10 +225,10 @@ def test_impedance_bad_input_gives_one_line_and_exit_2(args, message):
 
 
 def test_readme_example_of_the_measures_runs(capsys):
-    from .test_readme import python_blocks, section
+    from .docs_text import python_blocks, section
 
     (code,) = python_blocks(section("measures"))
-    exec(compile(code, "README.md (measures)", "exec"), {})
+    exec(compile(code, "docs (measures)", "exec"), {})
     out = capsys.readouterr().out
     assert "3.162 (2.0, 2.0, 1.414" in out and "True" in out
     assert "iso10068_2012_model2" in out and "241.0" in out   # |Z| of model 2 z at 500 Hz

@@ -89,13 +89,10 @@ def test_builtin_library_parses():
     assert builtin_library().descriptions[MODEL2]
 
 
-def test_readme_model_example_is_a_valid_model_file(tmp_path):
-    from pathlib import Path
+def test_the_documented_model_example_is_a_valid_model_file(tmp_path):
+    from .docs_text import section, yaml_blocks
 
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    section = readme[readme.index("## Models"):]
-    block = section[section.index("```yaml") + len("```yaml"):]
-    block = block[: block.index("```")]
+    block = yaml_blocks(section("models"))[0]
     path = tmp_path / "my_models.yaml"
     path.write_text(block)
     s = load_model_file(path).system("my_model", "z", tool_mass=1.0)

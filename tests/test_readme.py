@@ -2,37 +2,18 @@ import re
 from pathlib import Path
 
 from .analysis_stores import seed_dataset, write_store
-
-README = Path(__file__).resolve().parents[1] / "README.md"
-
-
-def section(name: str) -> str:
-    text = README.read_text()
-    match = re.search(rf"<!-- section: {name} -->\n(.*?)<!-- end section: {name} -->", text, re.S)
-    assert match, f"README has no section {name!r}"
-    return match.group(1)
-
-
-def python_blocks(text: str) -> list[str]:
-    return re.findall(r"```python\n(.*?)```", text, re.S)
+from .docs_text import README, ROOT, generated_table, pages, python_blocks, section
 
 
 def test_analysis_example_runs_on_a_store(tmp_path, monkeypatch, capsys):
     (code,) = python_blocks(section("analysis"))
     monkeypatch.chdir(tmp_path)
     write_store(seed_dataset(frequency=[10.0, 30.0, 100.0]), Path("results") / "grid.zarr")
-    exec(compile(code, "README.md (analysis)", "exec"), {})
+    exec(compile(code, "docs (analysis)", "exec"), {})
     out = capsys.readouterr().out
     assert "('direction', 'forcing', 'frequency', 'amplitude', 'tool_mass', 'kind')" in out
     assert "146.85" in out  # D_K of the total energy input at the seed point
     assert "Empty DataFrame" in out  # no missing cases in a complete store
-
-
-def generated_table(name: str) -> str:
-    text = README.read_text()
-    match = re.search(rf"<!-- table: {name} [^>]*-->\n(.*?)\n<!-- end table: {name} -->", text, re.S)
-    assert match, f"README has no generated table {name!r}"
-    return match.group(1)
 
 
 def test_schema_table_is_the_registry_of_variables():
@@ -48,7 +29,7 @@ def test_integrator_table_is_the_registry_of_integrators():
 
 
 def test_every_path_of_the_organisation_section_exists():
-    root = README.parent
+    root = ROOT
     paths = re.findall(r"`([\w/]+(?:\.py|/))`", section("organisation"))
     assert len(paths) > 15
     for path in paths:
@@ -70,10 +51,18 @@ def test_modules_outside_the_public_api_say_they_are_internal():
 
 
 def test_nothing_points_outside_the_repository():
-    root = README.parent
-    files = [README, *root.glob("docs/*.md"), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/data/*"),
+    root = ROOT
+    files = [*pages(), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/data/*"),
              *root.glob("tests/*.py"), *root.glob("benchmarks/**/*.py"), *root.glob("configs/*")]
     for path in files:
         text = path.read_text()
+        if path.parent == root / "docs":  # a link between pages is relative to docs/
+            text = re.sub(r"\]\(physics\.md(#[\w-]*)?\)", "]", text)
         for cited in re.findall(r"\b([\w/]*physics\.md)", text):
             assert cited == "docs/physics.md", (path, cited)
+
+
+def test_every_link_between_pages_finds_its_page():
+    for path in pages():
+        for target in re.findall(r"\]\(([^)#\s]+\.md)(?:#[\w-]*)?\)", path.read_text()):
+            assert (path.parent / target).is_file(), (path.name, target)

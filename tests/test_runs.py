@@ -127,14 +127,14 @@ def test_a_closed_client_is_refused_before_anything_is_written(tmp_path):
 def test_the_readme_example_runs(tmp_path, monkeypatch):
     import shutil
 
-    from .test_readme import README, python_blocks, section
+    from .docs_text import ROOT, python_blocks, section
 
     (code,) = [block for block in python_blocks(section("python-api")) if "hte_sweep.run(" in block]
     monkeypatch.chdir(tmp_path)
     (tmp_path / "configs").mkdir()
-    shutil.copy(README.parent / "configs" / "seed.yaml", tmp_path / "configs")
+    shutil.copy(ROOT / "configs" / "seed.yaml", tmp_path / "configs")
     namespace = {}
-    exec(compile(code, "README.md (python-api)", "exec"), namespace)
+    exec(compile(code, "docs (python-api)", "exec"), namespace)
     try:
         assert (namespace["ds"].status.values == 0).all() and (tmp_path / "results" / "seed.zarr").is_dir()
     finally:

@@ -170,14 +170,14 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     for name in sensitivity.INDICES:
         assert found[name].squeeze().values.tobytes() == expected[name].values.tobytes(), name
     assert found.attrs["samples"] == 16 and found.attrs["seed"] == 1
-    # The README's example reads them.
-    from .test_readme import python_blocks, section
+    # The documented example reads them.
+    from .docs_text import python_blocks, section
 
     (code,) = python_blocks(section("scales"))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "sensitivity.zarr").symlink_to(store)
-    exec(compile(code, "README.md (scales)", "exec"), {})
+    exec(compile(code, "docs (scales)", "exec"), {})
     assert f"{MODEL1}:z:k2" in capsys.readouterr().out
     # Run again: nothing to do.
     again = CliRunner().invoke(main, ["sensitivity", str(path), "--scheduler", dask_scheduler])

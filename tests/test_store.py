@@ -102,7 +102,7 @@ def test_what_read_state_accepts(tmp_path):
         store.read_state(tmp_path / "plain.zarr")
 
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_scheduler):
@@ -132,15 +132,16 @@ def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_schedul
     assert zarr.open_array(sweep.output / "sweep" / "batch_done", mode="r")[:].all()
 
 
-def test_readme_sweep_section_examples(write_config, dask_scheduler, tmp_path, monkeypatch, capsys):
-    section = re.search(r"<!-- section: sweep -->(.*?)<!-- end section: sweep -->", README.read_text(), re.S)[1]
-    (example_config,) = re.findall(r"```yaml\n(.*?)```", section, re.S)
+def test_the_sweep_and_store_examples(write_config, dask_scheduler, tmp_path, monkeypatch, capsys):
+    from .docs_text import python_blocks, section, yaml_blocks
+
+    (example_config,) = yaml_blocks(section("sweep"))
     assert parse(example_config, name="grid").grid.shape == (2, 3, 1, 18, 4, 8)
     monkeypatch.chdir(tmp_path)
     config = write_config("grid", output="results/grid.zarr")
     assert CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler]).exit_code == 0
-    (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
-    exec(compile(code, "README.md (sweep)", "exec"), {})
+    (code,) = python_blocks(section("store"))
+    exec(compile(code, "docs (store)", "exec"), {})
     assert "duration: 0.5" in capsys.readouterr().out
 
 
@@ -331,7 +332,7 @@ def count_files(path: Path) -> int:
 @pytest.mark.parametrize("config", ["seed", "grid"])
 def test_a_store_has_a_few_tens_of_files(config, tmp_path):
     # Every batch of the repository's configs written (with made-up results), as a run does.
-    sweep = load(README.parent / "configs" / f"{config}.yaml", out=tmp_path / f"{config}.zarr")
+    sweep = load(ROOT / "configs" / f"{config}.yaml", out=tmp_path / f"{config}.zarr")
     plan = make_plan(sweep, amplitude_scaling=True)
     store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks,
                  len(plan.batches))
