@@ -4,6 +4,11 @@ docs_dir: docs
 exclude_docs: |
   /_ext/
 strict: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 
 theme:
   name: material

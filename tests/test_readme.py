@@ -66,3 +66,10 @@ def test_every_link_between_pages_finds_its_page():
     for path in pages():
         for target in re.findall(r"\]\(([^)#\s]+\.md)(?:#[\w-]*)?\)", path.read_text()):
             assert (path.parent / target).is_file(), (path.name, target)
+
+
+def test_the_readme_links_every_page_and_the_site_lists_it():
+    linked = set(re.findall(r"\]\(docs/([\w-]+\.md)", README.read_text()))
+    nav = set(re.findall(r":\s+([\w-]+\.md)\s*$", (ROOT / "mkdocs.yml").read_text(), re.M))
+    pages_ = {path.name for path in pages()[1:]}
+    assert linked == pages_ and nav == pages_, (pages_ - linked, pages_ - nav)
