@@ -173,12 +173,49 @@ def rk4_assembly(tmp_path, monkeypatch, p: int, fp: int) -> str:
         codegen.clear_cache()
 
 
+def fma_counts(asm: str) -> tuple[int, int]:
+    """(packed, scalar) fused multiply-adds in a kernel's assembly."""
+    return len(re.findall(r"\bvfmadd\w*pd\b", asm)), len(re.findall(r"\bvfmadd\w*sd\b", asm))
+
+
+# A kernel that did not vectorise across its lanes has (almost) no packed FMAs. One that did keeps a
+# few scalar ones where the vector width is narrower than the tile: (76, 0) with 512-bit vectors,
+# (68, 8) with 256-bit ones.
+def vectorised(packed: int, scalar: int) -> bool:
+    return packed > 50 and scalar < packed / 5
+
+
 @x86_64_only
 def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
-    asm = rk4_assembly(tmp_path, monkeypatch, 2, 1)
-    packed = len(re.findall(r"\bvfmadd\w*pd\b", asm))
-    scalar = len(re.findall(r"\bvfmadd\w*sd\b", asm))
-    assert packed > 50 and scalar < packed / 10, (packed, scalar)
+    packed, scalar = fma_counts(rk4_assembly(tmp_path, monkeypatch, 2, 1))
+    assert vectorised(packed, scalar), (packed, scalar)
+
+
+@x86_64_only
+@pytest.mark.parametrize("cpu", ["haswell", "x86-64-v4"])
+def test_kernel_vectorises_across_lanes_for_avx2_and_avx512_targets(tmp_path, cpu):
+    # The same check with the kernel compiled for another x86-64 CPU than this one (numba's
+    # NUMBA_CPU_NAME), so that it holds on AVX2 and AVX-512 hosts alike wherever it runs.
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, re, sys\n"
+        "import numpy as np\n"
+        "from hte_sweep.engine import integrators\n"
+        "from hte_sweep.engine.forcing import SINE\n"
+        "from hte_sweep.engine.kernels import codegen\n"
+        "rk4 = integrators.get('rk4')\n"
+        "kern = codegen.kernel(rk4, SINE, 2, 1)\n"
+        "kern(np.zeros(len(codegen.layout(rk4, SINE, 2).rows) * codegen.TILE), 1, 0, 1)\n"
+        "print(json.dumps(kern.inspect_asm(kern.signatures[0])))\n"
+    )
+    env = {**os.environ, "NUMBA_CPU_NAME": cpu, "HTE_SWEEP_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    packed, scalar = fma_counts(json.loads(out.stdout.strip().splitlines()[-1]))
+    assert vectorised(packed, scalar), (cpu, packed, scalar)
 
 
 @x86_64_only
