@@ -73,13 +73,13 @@ def kill_while_finishing(command, out):
 
 
 def kill_while_replacing(command, out):
-    """``--overwrite`` is deleting the store of another config that was at the output."""
+    """``--overwrite`` has put its layout in place and is deleting the store of another config."""
     other = parse(KILLABLE_CONFIG.replace("duration: 10", "duration: 5"), name=KILLABLE_NAME, out=out)
     other_plan = sweeps.make_plan(other, True)
     store.layout(out, other.grid, other.n_point, sweeps.store_attrs(other, True), other_plan.chunks,
                  len(other_plan.batches))
     killed_at("remove", *command)
-    assert not out.exists() and (out.parent / f".{out.name}.removing").is_dir()
+    assert (out / "zarr.json").exists() and (out.parent / f".{out.name}.removing").is_dir()
 
 
 @pytest.mark.parametrize("kill, cluster, options", [

@@ -466,6 +466,7 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
     """:func:`run` once it holds the store's lock."""
     state = check_output(sweep, amplitude_scaling, overwrite)
     if state is not None and not overwrite:
+        store.clear_leftovers(sweep.output)  # of a run killed while replacing the store
         done = repair(sweep, sweep_plan, state, echo)
     else:
         done = np.zeros(len(sweep_plan.batches), bool)
@@ -488,11 +489,9 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
                 # The store is laid out while the first batches compute (none is written before).
                 # Should that fail, the futures are dropped with this frame, which cancels them.
                 futures = _submit(client, sweep, sweep_plan, pending)
-                if state is not None and overwrite:
-                    store.remove(sweep.output)
                 if state is None or overwrite:
                     store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, amplitude_scaling),
-                                 sweep_plan.chunks, len(sweep_plan.batches))
+                                 sweep_plan.chunks, len(sweep_plan.batches), replace=state is not None)
                 if progress is None or isinstance(progress, type):
                     progress = (progress or Progress)(sweep.grid.size, sweep_plan.work,
                                                       sum(b.n_cases for b in finished),

@@ -173,7 +173,9 @@ def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes:
     for d, n in reversed(tuple(zip(dims, shape))):
         n_chunks = -(-n // chunks[d])
         factor = max(1, min(n_chunks, int(budget // held)))
-        shard[d] = min(chunks[d] * factor, n) if factor == n_chunks else chunks[d] * factor
+        # Whole chunks even where that passes the end of the grid: zarr needs a shard to be a
+        # multiple of its chunk in every dim, not the array to be a multiple of its shard.
+        shard[d] = chunks[d] * factor
         held *= factor
         if factor < n_chunks:
             break
@@ -505,40 +507,56 @@ def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> None:
     raise _busy(path, key, None, lock)
 
 
-def remove(path: Path) -> None:
-    """Delete the sweep store at ``path`` (read_state has confirmed what it is).
+def clear_leftovers(path: Path) -> None:
+    """Delete what a killed run left next to ``path``: a half-built layout, a replaced store."""
+    for leftover in (_building(path), _removing(path)):
+        shutil.rmtree(leftover, ignore_errors=True)
 
-    The store is first moved aside in one rename, so that a run killed while
-    deleting leaves ``path`` empty, never half a store that would be refused
-    as "not an hte-sweep store".
-    """
+
+def _replace(building: Path, path: Path) -> None:
+    """Put the layout ``building`` at ``path`` in place of the store there (read_state has confirmed
+    what it is). The old store is moved aside in one rename and back should the second fail, so
+    that a run killed or failing at any moment leaves one of the two stores whole at ``path``."""
     aside = _removing(path)
     shutil.rmtree(aside, ignore_errors=True)
     real_path(path).rename(aside)
+    try:
+        building.rename(real_path(path))
+    except BaseException:
+        aside.rename(real_path(path))
+        raise
     faults.reached("remove")
-    shutil.rmtree(aside)
+    shutil.rmtree(aside, ignore_errors=True)
 
 
-def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int) -> None:
+def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches: int) -> dict[str, dict]:
+    """``{"chunks", "shards"}`` of each result variable's array in the layout (the grid dims, then its own)."""
+    sizes = extra_sizes(n_point)
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
+    blocks = {}
+    for name, var in VARIABLES.items():
+        extra = tuple(sizes[d] for d in var.dims)
+        blocks[name] = {"chunks": tuple(chunks[d] for d in grid.dims) + extra,
+                        "shards": tuple(shards[d] for d in grid.dims) + extra}
+    return blocks
+
+
+def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int,
+           replace: bool = False) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
-    never holds half a layout. What a killed run left of an earlier layout or
-    removal of this store is deleted first.
+    never holds half a layout; with ``replace``, the store at ``path`` is
+    replaced only once the new layout is whole, and kept if it cannot be
+    built. What a killed run left of an earlier layout or removal of this
+    store is deleted first, and nothing is left of a layout that fails.
     """
     building = _building(path)
-    for leftover in (building, _removing(path)):
-        shutil.rmtree(leftover, ignore_errors=True)
-    sizes = extra_sizes(n_point)
+    clear_leftovers(path)
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
-    # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {}
-    for name, var in VARIABLES.items():
-        extra = tuple(sizes[d] for d in var.dims)
-        encoding[name] = {"fill_value": var.fill_value, "compressors": _compressors(),
-                          "chunks": tuple(chunks[d] for d in grid.dims) + extra,
-                          "shards": tuple(shards[d] for d in grid.dims) + extra}
+    encoding = {name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+                for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()}
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
@@ -551,10 +569,16 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
                                       dimension_names=("batch",), compressors=_compressors())
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
         consolidate(building)
-        building.rename(real_path(path))
+        if replace:
+            _replace(building, path)
+        else:
+            building.rename(real_path(path))
     except OSError as exc:
         shutil.rmtree(building, ignore_errors=True)
         raise InputError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
+    except BaseException:
+        shutil.rmtree(building, ignore_errors=True)
+        raise
 
 
 def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: str = "output") -> None:

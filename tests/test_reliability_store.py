@@ -1,0 +1,110 @@
+"""What a store survives: every grid's layout, a replacement that fails, lost or damaged files, and the
+writer's lock against links, races and reused pids."""
+
+import errno
+import itertools
+import re
+
+import pytest
+import zarr
+from click.testing import CliRunner
+
+from hte_sweep.cli import main
+from hte_sweep.config import load, parse
+from hte_sweep.sweep import store
+from hte_sweep.sweep.runner import make_plan
+from hte_sweep.variables import VARIABLES, extra_sizes
+
+from .conftest import MODEL1, MODEL2
+from .reliability import tree_digest
+
+# --- the layout of any grid --------------------------------------------------------------
+
+# A block of tool masses that does not divide their number (ceil(n / pieces)) used to give a shard
+# of the whole axis, which zarr refuses as not a multiple of its chunk.
+SCAN = list(itertools.product(("30", "{third_octave: [10, 500]}"), (2, 3, 5, 7, 8, 13, 20, 50, 100),
+                              (8, 64, 256)))
+
+
+def scan_config(frequency: str, masses: int, batch_size: int) -> str:
+    return (f"models: [{MODEL1}, {MODEL2}]\ndirections: [x, y, z]\nfrequency: {frequency}\namplitude: 100\n"
+            f"tool_mass: {{start: 1, stop: 8, num: {masses}}}\nduration: 1\nbatch_size: {batch_size}\n")
+
+
+def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
+    refused = []
+    for frequency, masses, batch_size in SCAN:
+        sweep = parse(scan_config(frequency, masses, batch_size), name="scan")
+        plan = make_plan(sweep, amplitude_scaling=True)
+        grid = sweep.grid
+        shards = store.shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches),
+                                   store.case_bytes(sweep.n_point))
+        sizes = extra_sizes(sweep.n_point)
+        for name, var in VARIABLES.items():
+            extra = tuple(sizes[d] for d in var.dims)
+            try:  # zarr's own check of a sharded array
+                zarr.create_array(zarr.storage.MemoryStore(), shape=grid.shape + extra, dtype=var.dtype,
+                                  chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
+                                  shards=tuple(shards[d] for d in grid.dims) + extra)
+            except ValueError as exc:
+                refused.append((frequency, masses, batch_size, name, str(exc)))
+                break
+    assert refused == []
+
+
+ISSUE_GRID = f"""\
+models: [{MODEL1}, {MODEL2}]
+directions: [x, y, z]
+frequency: {{third_octave: [10, 500]}}
+amplitude: 100
+tool_mass: [2, 5, 8]
+duration: 1
+batch_size: 8
+"""
+
+
+def test_validate_lays_out_a_grid_whose_tool_mass_block_does_not_divide_it(tmp_path):
+    config = tmp_path / "grid.yaml"
+    config.write_text(ISSUE_GRID)
+    result = CliRunner().invoke(main, ["validate", str(config), "--out", str(tmp_path / "v.zarr")])
+    assert result.exit_code == 0, result.output
+    assert "output: " in result.stdout
+    sweep = load(config, out=tmp_path / "v.zarr")
+    plan = make_plan(sweep, amplitude_scaling=True)
+    assert sweep.grid.shape[-1] % plan.chunks["tool_mass"] != 0  # the case that was refused
+
+
+HARMONIC = dict(integrator="harmonic", duration=1)
+
+
+def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_config, monkeypatch):
+    """A layout that fails (a full disk, a bug) leaves the old store byte for byte, and nothing beside it."""
+    old = write_config(**HARMONIC)
+    result = CliRunner().invoke(main, ["run", str(old)])
+    assert result.exit_code == 0, result.output
+    out = load(old).output
+    before = tree_digest(out)
+    new = write_config("new", **HARMONIC, output=str(out), tool_mass=[2.0, 5.0, 8.0], batch_size=8)
+
+    def full_disk(path):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store, "consolidate", full_disk)
+    result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
+    assert result.exit_code == 2, result.output
+    assert result.stderr == f"error: output: cannot create '{out}': No space left on device\n"
+    assert tree_digest(out) == before
+    assert sorted(p.name for p in out.parent.iterdir() if p.name.startswith(".")) == []
+
+    def bug(*args, **kwargs):
+        raise ValueError("a bug")
+
+    monkeypatch.setattr(store, "template", bug)
+    result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
+    assert result.exit_code == 1 and "a bug" in result.stderr
+    assert tree_digest(out) == before
+    assert sorted(p.name for p in out.parent.iterdir() if p.name.startswith(".")) == []
+    monkeypatch.undo()
+    result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
+    assert result.exit_code == 0, result.output
+    assert "done: 48 cases" in result.stdout
