@@ -45,6 +45,7 @@ from .analysis import model_labels
 from .cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
 from .dataset import COORD_ATTRS
 from .errors import InputError
+from .paths import written_whole
 from .variables import VARIABLES
 
 FORMATS = ("csv", "netcdf")
@@ -143,18 +144,12 @@ def _blocks(ds: xr.Dataset):
 
 
 def write_csv(ds: xr.Dataset, path) -> Path:
-    """The tidy table of ``ds`` as CSV at ``path`` (written whole, then renamed into place)."""
+    """The tidy table of ``ds`` as CSV at ``path`` (:func:`~hte_sweep.paths.written_whole`)."""
     path = Path(path)
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as handle:
-            csv.writer(handle, lineterminator="\n").writerow(tidy_columns(ds))
-            for selection in _blocks(ds):
-                tidy_frame(ds.sel(selection)).to_csv(handle, header=False, index=False, lineterminator="\n")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with written_whole(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as handle:
+        csv.writer(handle, lineterminator="\n").writerow(tidy_columns(ds))
+        for selection in _blocks(ds):
+            tidy_frame(ds.sel(selection)).to_csv(handle, header=False, index=False, lineterminator="\n")
     return path
 
 
@@ -181,16 +176,11 @@ def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
 
 
 def write_netcdf(ds: xr.Dataset, path) -> tuple[Path, str]:
-    """``ds`` as a NetCDF file at ``path`` (written whole, then renamed into place); returns (path, engine)."""
+    """``ds`` as a NetCDF file at ``path`` (:func:`~hte_sweep.paths.written_whole`); returns (path, engine)."""
     path = Path(path)
     engine, file_format = netcdf_engine()
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    try:
+    with written_whole(path) as tmp:
         netcdf_dataset(ds).to_netcdf(tmp, engine=engine, format=file_format)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path, engine
 
 

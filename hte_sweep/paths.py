@@ -7,15 +7,23 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 name or path too long), a symbolic link loop, and a path on a pseudo file
 system such as ``/proc`` or ``/sys``, where nothing can be written whatever
 the permissions say (root may pass every permission check there).
+:func:`check_out_file` refuses a file to write inside a zarr store, and
+:func:`written_whole` writes a file so that a reader never sees half of it
+and the path keeps what it is (a link, a device, a FIFO).
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import shutil
+import stat
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import InputError
+from .errors import EnvironmentFailure, InputError
 from .yamlio import brief
 
 # File system types that hold no files of their own (Linux): writes fail or mean something else.
@@ -107,3 +115,70 @@ def check_output_path(path, key: str, what: str = "a zarr store") -> Path:
         raise InputError(f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
                          "system, which holds no files; choose a directory on a disk")
     return real
+
+
+def store_holding(path) -> Path | None:
+    """The outermost zarr store (a directory with a ``zarr.json``) that ``path`` lies inside, if any."""
+    found = None
+    for parent in Path(os.path.realpath(path)).parents:
+        if (parent / "zarr.json").is_file():
+            found = parent
+    return found
+
+
+def check_out_file(path, key: str = "--out") -> None:
+    """A file to write at ``path``: its directory must exist, and it must be neither a directory nor
+    inside a zarr store (whose files it would replace)."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise InputError(f"{key}: {path}: is a directory; give a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise InputError(f"{key}: {path}: no such directory {parent}")
+    check_outside_stores(path, key)
+
+
+def check_outside_stores(path, key: str = "--out") -> None:
+    """InputError naming ``key`` if ``path`` lies inside a zarr store."""
+    holder = store_holding(path)
+    if holder is not None:
+        raise InputError(f"{key}: {path}: is inside the zarr store {holder}; choose a path outside it")
+
+
+# A write that fails for want of space or of a working disk is the environment's failure, not the input's.
+ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO})
+
+
+def write_failure(exc: OSError, path, key: str = "--out") -> Exception:
+    """The one-line failure of a write to ``path``: EnvironmentFailure for a full disk or an I/O error
+    (exit status 1), else InputError (the path cannot be written: exit status 2)."""
+    kind = EnvironmentFailure if exc.errno in ENVIRONMENT_ERRNOS else InputError
+    return kind(f"{key}: {path}: {exc.strerror or exc}")
+
+
+@contextmanager
+def written_whole(path) -> Iterator[Path]:
+    """A temporary file to write for ``path``, which then takes its place: renamed over a regular file
+    (or where there is none), so that no reader sees half of it; copied into anything else (a device,
+    a FIFO), as the shell's ``>`` does, never replacing it. A symbolic link is followed and stays."""
+    target = Path(os.path.realpath(path))
+    try:
+        regular = stat.S_ISREG(os.stat(target).st_mode)
+    except FileNotFoundError:
+        regular = True
+    if regular:
+        tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
+    else:
+        handle, name = tempfile.mkstemp(prefix="hte-sweep-")
+        os.close(handle)
+        tmp = Path(name)
+    try:
+        yield tmp
+        if regular:
+            os.replace(tmp, target)
+        else:
+            with open(tmp, "rb") as source, open(target, "wb") as sink:
+                shutil.copyfileobj(source, sink)
+    finally:
+        tmp.unlink(missing_ok=True)

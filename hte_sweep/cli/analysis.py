@@ -16,7 +16,7 @@ import click
 
 from ..cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
 from ..errors import EnvironmentFailure, hint
-from ..paths import check_output_path
+from ..paths import check_out_file, check_output_path, check_outside_stores, write_failure, written_whole
 from ..variables import validate
 from ..yamlio import brief
 from .base import UserError
@@ -164,31 +164,16 @@ def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, floa
         raise UserError(f"--at: {exc}") from exc
 
 
-def check_out_file(path: str | None) -> None:
-    """``--out`` of a file: its directory must exist, and it must not be a directory."""
-    if path is None:
-        return
-    if os.path.isdir(path):
-        raise UserError(f"--out: {path}: is a directory; give a file name")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise UserError(f"--out: {path}: no such directory {parent}")
-
-
 def write_out(text: str, path: str | None) -> None:
-    """``text`` to the file ``path`` (written whole, then renamed into place), or to stdout."""
+    """``text`` to the file ``path`` (:func:`~hte_sweep.paths.written_whole`), or to stdout."""
     if path is None:
         click.echo(text, nl=False)
         return
-    tmp = f"{path}.tmp-{os.getpid()}"
     try:
-        with open(tmp, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
+        with written_whole(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
     except OSError as exc:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise UserError(f"--out: {path}: {exc.strerror}") from None
+        raise write_failure(exc, path) from None
     click.echo(f"wrote {path}")
 
 
@@ -287,6 +272,7 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
     if not out_dir:
         raise UserError("--out: required; the directory to write the figures to")
     check_output_path(out_dir, "--out", what="a directory")
+    check_outside_stores(os.path.join(out_dir, "figure"))
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     formats = check_formats(formats)

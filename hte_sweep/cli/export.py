@@ -10,7 +10,8 @@ import os
 import click
 
 from ..errors import hint
-from .analysis import check_out_file, open_store
+from ..paths import check_out_file, write_failure
+from .analysis import open_store
 from .base import UserError
 
 
@@ -46,4 +47,4 @@ def export_command(store, output_format, out_path):
             _, engine = write_netcdf(ds, path)
             click.echo(f"wrote {path} (NetCDF, {engine} engine)")
     except OSError as exc:
-        raise UserError(f"--out: {path}: {exc.strerror or exc}") from None
+        raise write_failure(exc, path) from None
