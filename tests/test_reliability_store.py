@@ -6,6 +6,7 @@ import itertools
 import re
 
 import pytest
+import xarray as xr
 import zarr
 from click.testing import CliRunner
 
@@ -108,3 +109,61 @@ def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_confi
     result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
     assert result.exit_code == 0, result.output
     assert "done: 48 cases" in result.stdout
+
+
+# --- lost files ----------------------------------------------------------------------------
+
+
+def finished_store(write_config, **keys):
+    """A finished store of a small harmonic sweep: its config and path."""
+    config = write_config(**HARMONIC, **keys)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    return config, load(config).output
+
+
+def shard_files(out, name):
+    return sorted(p for p in (out / name / "c").rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("name", ["energy", "status", "dt"])
+def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, write_config):
+    """``dt`` is NaN in every case of the harmonic integrator: its chunks hold only the fill value,
+    and are stored all the same, so that their loss shows too."""
+    config, out = finished_store(write_config, batch_size=4)
+    expected = xr.open_zarr(out).load()
+    n_batches = len(store.read_state(out).done)
+    assert n_batches > 1
+    shards = shard_files(out, name)
+    assert len(shards) == 1  # a small store: one shard of every array
+    file = shards[0].relative_to(out / name).as_posix()
+    shards[0].unlink()
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    assert (f"note: shard {file} of variable {name} is missing (a lost file): batches "
+            f"{', '.join(map(str, range(n_batches)))} are computed again\n") in result.stdout
+    assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
+    xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
+    assert shard_files(out, name) and store.damaged_chunks(out) == []
+
+
+def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, monkeypatch):
+    """A shard rewritten without one batch's chunk (as a copy of an older shard would be)."""
+    monkeypatch.setattr(store, "MIN_SHARD_CASES", 1)
+    config, out = finished_store(write_config, batch_size=1)
+    expected = xr.open_zarr(out).load()
+    state = store.read_state(out)
+    sweep = load(config)
+    plan = make_plan(sweep, amplitude_scaling=True)
+    # The first batch's status cells back to the fill value, without storing it: its chunk is gone.
+    first = plan.batches[0]
+    region = tuple(slice(a, b) for a, b in zip(first.start, first.stop))
+    with zarr.config.set({"array.write_empty_chunks": False}):
+        zarr.open_array(out, path="status", mode="r+")[region] = -1
+    assert state.done.all()
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    assert re.search(r"note: chunk [\d/]+ in shard c/[\d/]+ of variable status is missing \(a lost file\): batch 0 "
+                     r"is computed again\n", result.stdout), result.stdout
+    assert f"resuming: {len(plan.batches) - 1} of {len(plan.batches)} batches" in result.stdout
+    xr.testing.assert_identical(xr.open_zarr(out).load(), expected)

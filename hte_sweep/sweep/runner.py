@@ -389,9 +389,9 @@ def check_kernels(sweep: Sweep) -> None:
 
 def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.ndarray:
     """The batches of a store being resumed that are done and intact: a batch whose completion flag
-    or any of whose result chunks fails its checksum is recorded not done and computed again; a
-    shard whose index fails its checksum (its chunks cannot be found) is deleted once its batches
-    are recorded not done. A damaged coordinate refuses the store (EnvironmentFailure)."""
+    or any of whose result chunks fails its checksum or is missing (a lost file) is recorded not
+    done and computed again; a shard whose index fails its checksum (its chunks cannot be found) is
+    deleted once its batches are recorded not done. A damaged coordinate refuses the store (EnvironmentFailure)."""
     key, path = sweep.output_key, sweep.output
     done = state.done.copy()
     for damage in state.flag_damage:
@@ -414,12 +414,14 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
         batches = [b.index for b in sweep_plan.batches
                    if all(a < hi and lo < z for a, z, lo, hi in zip(b.start, b.stop, damage.start[:n_grid],
                                                                     damage.stop[:n_grid]))]
-        which = f"batch {batches[0]} is" if len(batches) == 1 else \
-            f"batches {', '.join(map(str, batches))} are"
-        echo(f"note: {damage.describe()} fails its checksum (a damaged file): {which} computed again")
+        echo(f"note: {damage.describe()} fails its checksum (a damaged file): {_which(batches)} computed again")
         redo.update(batches)
         if damage.chunk is None:
             lost_shards.append(damage)
+    kept = [b for b in sweep_plan.batches if done[b.index] and b.index not in redo]
+    for missing, batches in sorted(store.missing_chunks(path, kept, n_grid).items()):
+        echo(f"note: {missing.describe()} is missing (a lost file): {_which(batches)} computed again")
+        redo.update(batches)
     redo = sorted(i for i in redo if done[i])
     if redo:
         store.reset_batches(path, redo)
@@ -427,6 +429,12 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     for damage in lost_shards:
         store.delete_shard(path, damage)  # once its batches are recorded not done
     return done
+
+
+def _which(batches) -> str:
+    """``batch 3 is``, ``batches 3, 4 are``."""
+    batches = sorted(batches)
+    return f"batch {batches[0]} is" if len(batches) == 1 else f"batches {', '.join(map(str, batches))} are"
 
 
 def run(sweep: Sweep, *, scheduler: str | None = None, client: Client | None = None, overwrite: bool = False,

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import itertools
 import json
 import math
 import os
@@ -316,6 +317,68 @@ def stored_chunks(path: Path, name: str) -> dict[tuple[int, ...], bytes]:
     return {coords: data for damage, coords, data in _inspect(Path(path), name) if damage is None}
 
 
+# Set in the attributes of ``batch_done`` by a layout whose batch writes store every chunk, those
+# that hold only the fill value included: in such a store a missing chunk of a batch recorded done
+# is a lost file. In an earlier store only ``status`` (never the fill value once written) tells.
+EVERY_CHUNK_STORED = "every_chunk_stored"
+
+
+@dataclass(frozen=True, order=True)
+class Missing:
+    """A chunk of the array ``array`` that a batch recorded done wrote and that is not in the store:
+    ``chunk`` (grid coordinates) in the shard ``file``, or the whole shard file if ``shard_lost``."""
+
+    array: str
+    file: str
+    chunk: tuple[int, ...]
+    shard_lost: bool
+
+    def describe(self) -> str:
+        of = f"{'variable ' if self.array in VARIABLES else ''}{self.array}"
+        if self.shard_lost:
+            return f"shard {self.file} of {of}"
+        return f"chunk {'/'.join(map(str, self.chunk))} in shard {self.file} of {of}"
+
+
+def missing_chunks(path: Path, batches, n_grid: int) -> dict[Missing, list[int]]:
+    """The result chunks that ``batches`` (those recorded done) wrote and that are not in the store
+    at ``path`` (a shard file deleted, say), each with the indices of the batches that wrote it; a
+    chunk of a shard whose index fails its checksum is left to :func:`damaged_chunks`."""
+    path = Path(path)
+    every = zarr.open_array(path, path=BATCH_DONE, mode="r").attrs.get(EVERY_CHUNK_STORED) == 1
+    found: dict[Missing, list[int]] = {}
+    for name in VARIABLES if every else ["status"]:
+        meta = _array_meta(path, name)
+        if meta is None:  # a lost metadata file: named by the metadata check
+            continue
+        outer = tuple(meta["chunk_grid"]["configuration"]["chunk_shape"])
+        codecs = meta.get("codecs", [])
+        sharded = _codec_names(codecs) == ["sharding_indexed"]
+        inner = tuple(codecs[0]["configuration"]["chunk_shape"]) if sharded else outer
+        per_shard = tuple(o // i for o, i in zip(outer, inner))
+        stored, lost_index = set(), set()
+        for damage, coords, _ in _inspect(path, name):
+            if coords is None:
+                lost_index.add(damage.file)
+            else:
+                stored.add(coords)
+        files = {rel for _, rel, _ in _chunk_files(path, name)}
+        for batch in batches:
+            ranges = [range(a // i, -(-b // i)) for a, b, i in zip(batch.start, batch.stop, inner)]
+            ranges += [range(1)] * (len(inner) - n_grid)
+            for chunk in itertools.product(*ranges):
+                if chunk in stored:
+                    continue
+                shard = "c/" + "/".join(str(c // p) for c, p in zip(chunk, per_shard))
+                if shard in lost_index:
+                    continue
+                key = Missing(name, shard, chunk, False) if shard in files else Missing(name, shard, (), True)
+                found.setdefault(key, [])
+                if batch.index not in found[key]:
+                    found[key].append(batch.index)
+    return found
+
+
 def describe_damage(damage: list[Damage], limit: int = 3) -> str:
     """``chunk 0/1/0/0/0/0 in shard c/0/0/0/0/0/0 of variable energy`` (and how many more), for a message."""
     more = f" and {len(damage) - limit} more" if len(damage) > limit else ""
@@ -567,7 +630,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
             done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,),
                                       shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
                                       dimension_names=("batch",), compressors=_compressors())
-            done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
+            done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
         consolidate(building)
         if replace:
             _replace(building, path)
@@ -596,7 +659,8 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
     try:
         # Encoding the inner chunks in batches of 64 instead of one by one takes about a quarter
         # off the write of a batch of some 30 chunks per variable (measured with zarr 3.1.6).
-        with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64}):
+        # Chunks that hold only the fill value are stored too: a missing chunk is then a lost file.
+        with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64, "array.write_empty_chunks": True}):
             group = zarr.open_group(path, mode="r+")
             for name in order:
                 group[name][region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
