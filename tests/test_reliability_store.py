@@ -167,3 +167,40 @@ def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, mo
                      r"is computed again\n", result.stdout), result.stdout
     assert f"resuming: {len(plan.batches) - 1} of {len(plan.batches)} batches" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
+
+
+# --- the writer's lock -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["link", "dangling-link", "fifo"])
+def test_a_lock_path_that_is_not_a_regular_file_is_refused_and_left_alone(kind, tmp_path):
+    import os
+
+    out = tmp_path / "l.zarr"
+    lock = store.lock_path(out)
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me\n")
+    if kind == "fifo":
+        os.mkfifo(lock)
+    else:
+        lock.symlink_to(precious.name if kind == "link" else "absent.txt")
+    what = "not a regular file" if kind == "fifo" else "a symbolic link"
+    with pytest.raises(ValueError, match=rf"^output: the lock file '{re.escape(str(lock))}' of "
+                                         rf"'{re.escape(str(out))}' is {what}; remove it"):
+        with store.writer_lock(out, echo=pytest.fail):
+            pytest.fail("locked")
+    assert precious.read_text() == "keep me\n" and not (tmp_path / "absent.txt").exists()
+    assert lock.is_symlink() or os.path.exists(lock)  # left as it was
+    assert not out.exists()
+
+
+def test_run_refuses_a_lock_that_is_a_symbolic_link(write_config, tmp_path):
+    config = write_config(**HARMONIC)
+    out = load(config).output
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me\n")
+    store.lock_path(out).symlink_to(precious)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("error: output: the lock file ") and result.stderr.count("\n") == 1
+    assert precious.read_text() == "keep me\n" and not out.exists()

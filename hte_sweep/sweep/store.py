@@ -47,6 +47,7 @@ import os
 import platform
 import shutil
 import socket
+import stat
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -500,14 +501,27 @@ class _NoFlock(Exception):
 
 
 def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
+    """The lock file opened with ``flags``, never through a symbolic link (which would have the
+    record written to whatever it points to); InputError if it is not a regular file."""
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)  # where the store goes
-        return os.open(lock, flags | getattr(os, "O_CLOEXEC", 0), 0o644)
+        fd = os.open(lock, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
     except (FileExistsError, FileNotFoundError):  # another run created or removed it: the caller retries
         raise
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise _not_a_lock(path, key, lock, "a symbolic link") from None
         raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
                          f"{exc.strerror}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise _not_a_lock(path, key, lock, "not a regular file")
+    return fd
+
+
+def _not_a_lock(path: Path, key: str, lock: Path, what: str) -> InputError:
+    return InputError(f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
+                      "(it is no hte-sweep lock) and run again")
 
 
 def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
