@@ -204,3 +204,67 @@ def test_run_refuses_a_lock_that_is_a_symbolic_link(write_config, tmp_path):
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: output: the lock file ") and result.stderr.count("\n") == 1
     assert precious.read_text() == "keep me\n" and not out.exists()
+
+
+def no_flock(monkeypatch):
+    import fcntl
+
+    def refuse(fd, operation):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", refuse)
+
+
+def stale_record(lock, pid, **extra):
+    import json
+    import socket
+
+    lock.write_text(json.dumps({"pid": pid, "host": socket.gethostname(), "since": "then", **extra}))
+
+
+def test_without_flock_two_runs_never_both_take_over_a_stale_lock(write_config, monkeypatch, tmp_path):
+    """The second run has found the lock stale when the first takes it over: it is then refused."""
+    from .test_store import dead_pid
+
+    no_flock(monkeypatch)
+    out = tmp_path / "s.zarr"
+    lock = store.lock_path(out)
+    stale_record(lock, dead_pid())
+    first_notes, second_notes, held = [], [], []
+    is_dead = store.Holder.is_dead_here
+
+    def first_run_comes_in_between(holder):
+        dead = is_dead(holder)
+        if not held:  # the second run, between finding the lock stale and taking it over
+            held.append(store.writer_lock(out, echo=first_notes.append))
+            held[0].__enter__()
+        return dead
+
+    monkeypatch.setattr(store.Holder, "is_dead_here", first_run_comes_in_between)
+    with pytest.raises(ValueError, match=r"is being written by another hte-sweep run \(pid \d+ on host"):
+        with store.writer_lock(out, echo=second_notes.append):
+            pytest.fail("both runs hold the lock")
+    assert len(first_notes) == 1 and "no longer running" in first_notes[0] and second_notes == []
+    held[0].__exit__(None, None, None)
+    assert not lock.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_stale_lock_whose_pid_now_belongs_to_another_process_is_taken_over(monkeypatch, tmp_path):
+    import os
+
+    no_flock(monkeypatch)
+    out = tmp_path / "s.zarr"
+    lock = store.lock_path(out)
+    alive = os.getppid()  # a process that runs, started before this one
+    started = store.process_start(alive)
+    assert started is not None
+    stale_record(lock, alive, started=started)  # the same process: it holds the lock
+    with pytest.raises(ValueError, match=rf"is being written by another hte-sweep run \(pid {alive} on host"):
+        with store.writer_lock(out):
+            pass
+    boot, ticks = started.rsplit(":", 1)
+    stale_record(lock, alive, started=f"{boot}:{int(ticks) - 100}")  # a process of the same pid, gone
+    notes = []
+    with store.writer_lock(out, echo=notes.append):
+        assert len(notes) == 1 and f"(pid {alive} on host" in notes[0] and "no longer running" in notes[0]
+    assert not lock.exists()

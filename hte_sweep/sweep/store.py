@@ -426,12 +426,14 @@ class Holder:
     pid: int
     host: str
     since: str
+    started: str | None = None  # the process's start time (where known), which a reused pid does not share
 
     def describe(self) -> str:
         return f"pid {self.pid} on host {self.host}, since {self.since}"
 
     def is_dead_here(self) -> bool:
-        """True if this holder ran on this host and its process is gone."""
+        """True if this holder ran on this host and its process is gone (or its pid now belongs to
+        a process that started at another time)."""
         if self.host != socket.gethostname():
             return False
         try:
@@ -439,23 +441,45 @@ class Holder:
         except ProcessLookupError:
             return True
         except PermissionError:  # alive, another user's
-            return False
-        return False
+            pass
+        now = process_start(self.pid)
+        return self.started is not None and now is not None and now != self.started
+
+
+def process_start(pid: int) -> str | None:
+    """When the process ``pid`` started, as ``<boot id>:<clock ticks since boot>`` (Linux's /proc);
+    None where that cannot be known."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as handle:
+            fields = handle.read().rsplit(b")", 1)[1].split()
+        with open("/proc/sys/kernel/random/boot_id") as handle:
+            boot = handle.read().strip()
+        return f"{boot}:{int(fields[19])}"  # starttime, the 22nd field of stat
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _read_holder(fd: int) -> Holder | None:
     try:
         data = json.loads(os.pread(fd, 4096, 0).decode() or "null")
-        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]))
-    except (OSError, ValueError, TypeError, KeyError):
+        started = data.get("started")
+        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]),
+                      None if started is None else str(started))
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return None
 
 
-def _write_holder(fd: int) -> None:
+def _record() -> bytes:
     record = {"pid": os.getpid(), "host": socket.gethostname(),
               "since": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if (started := process_start(os.getpid())) is not None:
+        record["started"] = started
+    return (json.dumps(record) + "\n").encode()
+
+
+def _write_holder(fd: int) -> None:
     os.ftruncate(fd, 0)
-    os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
+    os.pwrite(fd, _record(), 0)
     os.fsync(fd)
 
 
@@ -475,21 +499,24 @@ def writer_lock(path: Path, key: str = "output", echo=print):
     next; a record left by such a run is reported and taken over. A second
     writer is refused with a ValueError naming the holder. Where the file
     system has no ``flock`` (some network file systems), the lock file is
-    created exclusively (``O_EXCL``) instead, and a leftover of a process that
-    is gone from this host is taken over; one of another host has to be
-    deleted by hand. Readers never take the lock.
+    created exclusively instead (:func:`_acquire_exclusive`), and a leftover
+    of a process that is gone from this host (its pid free, or taken by a
+    process that started at another time) is taken over; one of another host
+    has to be deleted by hand. Readers never take the lock.
     """
     lock = lock_path(path)
     try:
-        fd = _acquire_flock(path, key, lock, echo)
+        fd, record = _acquire_flock(path, key, lock, echo), None
     except _NoFlock:
-        fd = None
-        _acquire_exclusive(path, key, lock, echo)
+        fd, record = None, _acquire_exclusive(path, key, lock, echo)
     try:
         yield
     finally:
         try:
-            lock.unlink()  # while still holding it: a waiting opener then retries on a new file
+            # While still holding it: a waiting opener then retries on a new file. Without flock,
+            # only the file this run made (another run may have taken over a lock thought stale).
+            if record is None or lock.read_bytes() == record:
+                lock.unlink()
         except OSError:
             pass
         if fd is not None:
@@ -561,26 +588,55 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
         return fd
 
 
-def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> None:
-    for _ in range(3):
+def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> int:
+    """The lock file made where the file system has no flock: created whole by ``link()`` of a
+    written temporary, which fails if a lock is there. A stale lock is taken over by renaming it
+    aside and checking that what was moved is the very record found stale (another run may have
+    taken it over in between): otherwise it is put back. Returns the record of the lock made (an
+    inode number may be reused at once, a record names its process and time)."""
+    for _ in range(10):
+        mine, record = lock.with_name(f"{lock.name}.{os.getpid()}.new"), _record()
         try:
-            fd = _open_lock(path, key, lock, os.O_RDWR | os.O_CREAT | os.O_EXCL)
-        except FileExistsError:
+            fd = _open_lock(path, key, mine, os.O_RDWR | os.O_CREAT | os.O_TRUNC)
             try:
-                fd = _open_lock(path, key, lock, os.O_RDONLY)
-            except FileNotFoundError:
-                continue
-            holder = _read_holder(fd)
-            os.close(fd)
-            if holder is None or not holder.is_dead_here():
-                raise _busy(path, key, holder, lock) from None
-            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
-                 "it is no longer running)")
-            lock.unlink(missing_ok=True)
+                os.write(fd, record)
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.link(mine, lock)
+            return record
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
+                             f"{exc.strerror}") from None
+        finally:
+            mine.unlink(missing_ok=True)
+        try:
+            fd = _open_lock(path, key, lock, os.O_RDONLY)
+        except FileNotFoundError:
             continue
-        _write_holder(fd)
-        os.close(fd)
-        return
+        try:
+            holder, stale = _read_holder(fd), os.pread(fd, 4096, 0)
+        finally:
+            os.close(fd)
+        if holder is None or not holder.is_dead_here():
+            raise _busy(path, key, holder, lock)
+        aside = lock.with_name(f"{lock.name}.{os.getpid()}.stale")
+        try:
+            os.rename(lock, aside)
+        except FileNotFoundError:  # taken over and released in between
+            continue
+        if aside.read_bytes() != stale:  # another run's fresh lock: back where it was
+            try:
+                os.link(aside, lock)
+            except FileExistsError:
+                pass
+            aside.unlink(missing_ok=True)
+            continue
+        aside.unlink(missing_ok=True)
+        echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
+             "it is no longer running)")
     raise _busy(path, key, None, lock)
 
 
