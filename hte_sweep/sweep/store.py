@@ -40,12 +40,14 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import itertools
 import json
 import math
 import os
 import platform
 import shutil
 import socket
+import stat
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -173,7 +175,9 @@ def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes:
     for d, n in reversed(tuple(zip(dims, shape))):
         n_chunks = -(-n // chunks[d])
         factor = max(1, min(n_chunks, int(budget // held)))
-        shard[d] = min(chunks[d] * factor, n) if factor == n_chunks else chunks[d] * factor
+        # Whole chunks even where that passes the end of the grid: zarr needs a shard to be a
+        # multiple of its chunk in every dim, not the array to be a multiple of its shard.
+        shard[d] = chunks[d] * factor
         held *= factor
         if factor < n_chunks:
             break
@@ -314,6 +318,68 @@ def stored_chunks(path: Path, name: str) -> dict[tuple[int, ...], bytes]:
     return {coords: data for damage, coords, data in _inspect(Path(path), name) if damage is None}
 
 
+# Set in the attributes of ``batch_done`` by a layout whose batch writes store every chunk, those
+# that hold only the fill value included: in such a store a missing chunk of a batch recorded done
+# is a lost file. In an earlier store only ``status`` (never the fill value once written) tells.
+EVERY_CHUNK_STORED = "every_chunk_stored"
+
+
+@dataclass(frozen=True, order=True)
+class Missing:
+    """A chunk of the array ``array`` that a batch recorded done wrote and that is not in the store:
+    ``chunk`` (grid coordinates) in the shard ``file``, or the whole shard file if ``shard_lost``."""
+
+    array: str
+    file: str
+    chunk: tuple[int, ...]
+    shard_lost: bool
+
+    def describe(self) -> str:
+        of = f"{'variable ' if self.array in VARIABLES else ''}{self.array}"
+        if self.shard_lost:
+            return f"shard {self.file} of {of}"
+        return f"chunk {'/'.join(map(str, self.chunk))} in shard {self.file} of {of}"
+
+
+def missing_chunks(path: Path, batches, n_grid: int) -> dict[Missing, list[int]]:
+    """The result chunks that ``batches`` (those recorded done) wrote and that are not in the store
+    at ``path`` (a shard file deleted, say), each with the indices of the batches that wrote it; a
+    chunk of a shard whose index fails its checksum is left to :func:`damaged_chunks`."""
+    path = Path(path)
+    every = zarr.open_array(path, path=BATCH_DONE, mode="r").attrs.get(EVERY_CHUNK_STORED) == 1
+    found: dict[Missing, list[int]] = {}
+    for name in VARIABLES if every else ["status"]:
+        meta = _array_meta(path, name)
+        if meta is None:  # a lost metadata file: named by the metadata check
+            continue
+        outer = tuple(meta["chunk_grid"]["configuration"]["chunk_shape"])
+        codecs = meta.get("codecs", [])
+        sharded = _codec_names(codecs) == ["sharding_indexed"]
+        inner = tuple(codecs[0]["configuration"]["chunk_shape"]) if sharded else outer
+        per_shard = tuple(o // i for o, i in zip(outer, inner))
+        stored, lost_index = set(), set()
+        for damage, coords, _ in _inspect(path, name):
+            if coords is None:
+                lost_index.add(damage.file)
+            else:
+                stored.add(coords)
+        files = {rel for _, rel, _ in _chunk_files(path, name)}
+        for batch in batches:
+            ranges = [range(a // i, -(-b // i)) for a, b, i in zip(batch.start, batch.stop, inner)]
+            ranges += [range(1)] * (len(inner) - n_grid)
+            for chunk in itertools.product(*ranges):
+                if chunk in stored:
+                    continue
+                shard = "c/" + "/".join(str(c // p) for c, p in zip(chunk, per_shard))
+                if shard in lost_index:
+                    continue
+                key = Missing(name, shard, chunk, False) if shard in files else Missing(name, shard, (), True)
+                found.setdefault(key, [])
+                if batch.index not in found[key]:
+                    found[key].append(batch.index)
+    return found
+
+
 def describe_damage(damage: list[Damage], limit: int = 3) -> str:
     """``chunk 0/1/0/0/0/0 in shard c/0/0/0/0/0/0 of variable energy`` (and how many more), for a message."""
     more = f" and {len(damage) - limit} more" if len(damage) > limit else ""
@@ -360,12 +426,14 @@ class Holder:
     pid: int
     host: str
     since: str
+    started: str | None = None  # the process's start time (where known), which a reused pid does not share
 
     def describe(self) -> str:
         return f"pid {self.pid} on host {self.host}, since {self.since}"
 
     def is_dead_here(self) -> bool:
-        """True if this holder ran on this host and its process is gone."""
+        """True if this holder ran on this host and its process is gone (or its pid now belongs to
+        a process that started at another time)."""
         if self.host != socket.gethostname():
             return False
         try:
@@ -373,23 +441,45 @@ class Holder:
         except ProcessLookupError:
             return True
         except PermissionError:  # alive, another user's
-            return False
-        return False
+            pass
+        now = process_start(self.pid)
+        return self.started is not None and now is not None and now != self.started
+
+
+def process_start(pid: int) -> str | None:
+    """When the process ``pid`` started, as ``<boot id>:<clock ticks since boot>`` (Linux's /proc);
+    None where that cannot be known."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as handle:
+            fields = handle.read().rsplit(b")", 1)[1].split()
+        with open("/proc/sys/kernel/random/boot_id") as handle:
+            boot = handle.read().strip()
+        return f"{boot}:{int(fields[19])}"  # starttime, the 22nd field of stat
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _read_holder(fd: int) -> Holder | None:
     try:
         data = json.loads(os.pread(fd, 4096, 0).decode() or "null")
-        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]))
-    except (OSError, ValueError, TypeError, KeyError):
+        started = data.get("started")
+        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]),
+                      None if started is None else str(started))
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return None
 
 
-def _write_holder(fd: int) -> None:
+def _record() -> bytes:
     record = {"pid": os.getpid(), "host": socket.gethostname(),
               "since": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if (started := process_start(os.getpid())) is not None:
+        record["started"] = started
+    return (json.dumps(record) + "\n").encode()
+
+
+def _write_holder(fd: int) -> None:
     os.ftruncate(fd, 0)
-    os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
+    os.pwrite(fd, _record(), 0)
     os.fsync(fd)
 
 
@@ -409,21 +499,24 @@ def writer_lock(path: Path, key: str = "output", echo=print):
     next; a record left by such a run is reported and taken over. A second
     writer is refused with a ValueError naming the holder. Where the file
     system has no ``flock`` (some network file systems), the lock file is
-    created exclusively (``O_EXCL``) instead, and a leftover of a process that
-    is gone from this host is taken over; one of another host has to be
-    deleted by hand. Readers never take the lock.
+    created exclusively instead (:func:`_acquire_exclusive`), and a leftover
+    of a process that is gone from this host (its pid free, or taken by a
+    process that started at another time) is taken over; one of another host
+    has to be deleted by hand. Readers never take the lock.
     """
     lock = lock_path(path)
     try:
-        fd = _acquire_flock(path, key, lock, echo)
+        fd, record = _acquire_flock(path, key, lock, echo), None
     except _NoFlock:
-        fd = None
-        _acquire_exclusive(path, key, lock, echo)
+        fd, record = None, _acquire_exclusive(path, key, lock, echo)
     try:
         yield
     finally:
         try:
-            lock.unlink()  # while still holding it: a waiting opener then retries on a new file
+            # While still holding it: a waiting opener then retries on a new file. Without flock,
+            # only the file this run made (another run may have taken over a lock thought stale).
+            if record is None or lock.read_bytes() == record:
+                lock.unlink()
         except OSError:
             pass
         if fd is not None:
@@ -435,14 +528,27 @@ class _NoFlock(Exception):
 
 
 def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
+    """The lock file opened with ``flags``, never through a symbolic link (which would have the
+    record written to whatever it points to); InputError if it is not a regular file."""
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)  # where the store goes
-        return os.open(lock, flags | getattr(os, "O_CLOEXEC", 0), 0o644)
+        fd = os.open(lock, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
     except (FileExistsError, FileNotFoundError):  # another run created or removed it: the caller retries
         raise
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise _not_a_lock(path, key, lock, "a symbolic link") from None
         raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
                          f"{exc.strerror}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise _not_a_lock(path, key, lock, "not a regular file")
+    return fd
+
+
+def _not_a_lock(path: Path, key: str, lock: Path, what: str) -> InputError:
+    return InputError(f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
+                      "(it is no hte-sweep lock) and run again")
 
 
 def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
@@ -482,63 +588,108 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
         return fd
 
 
-def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> None:
-    for _ in range(3):
+def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> int:
+    """The lock file made where the file system has no flock: created whole by ``link()`` of a
+    written temporary, which fails if a lock is there. A stale lock is taken over by renaming it
+    aside and checking that what was moved is the very record found stale (another run may have
+    taken it over in between): otherwise it is put back. Returns the record of the lock made (an
+    inode number may be reused at once, a record names its process and time)."""
+    for _ in range(10):
+        mine, record = lock.with_name(f"{lock.name}.{os.getpid()}.new"), _record()
         try:
-            fd = _open_lock(path, key, lock, os.O_RDWR | os.O_CREAT | os.O_EXCL)
-        except FileExistsError:
+            fd = _open_lock(path, key, mine, os.O_RDWR | os.O_CREAT | os.O_TRUNC)
             try:
-                fd = _open_lock(path, key, lock, os.O_RDONLY)
-            except FileNotFoundError:
-                continue
-            holder = _read_holder(fd)
-            os.close(fd)
-            if holder is None or not holder.is_dead_here():
-                raise _busy(path, key, holder, lock) from None
-            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
-                 "it is no longer running)")
-            lock.unlink(missing_ok=True)
+                os.write(fd, record)
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.link(mine, lock)
+            return record
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
+                             f"{exc.strerror}") from None
+        finally:
+            mine.unlink(missing_ok=True)
+        try:
+            fd = _open_lock(path, key, lock, os.O_RDONLY)
+        except FileNotFoundError:
             continue
-        _write_holder(fd)
-        os.close(fd)
-        return
+        try:
+            holder, stale = _read_holder(fd), os.pread(fd, 4096, 0)
+        finally:
+            os.close(fd)
+        if holder is None or not holder.is_dead_here():
+            raise _busy(path, key, holder, lock)
+        aside = lock.with_name(f"{lock.name}.{os.getpid()}.stale")
+        try:
+            os.rename(lock, aside)
+        except FileNotFoundError:  # taken over and released in between
+            continue
+        if aside.read_bytes() != stale:  # another run's fresh lock: back where it was
+            try:
+                os.link(aside, lock)
+            except FileExistsError:
+                pass
+            aside.unlink(missing_ok=True)
+            continue
+        aside.unlink(missing_ok=True)
+        echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
+             "it is no longer running)")
     raise _busy(path, key, None, lock)
 
 
-def remove(path: Path) -> None:
-    """Delete the sweep store at ``path`` (read_state has confirmed what it is).
+def clear_leftovers(path: Path) -> None:
+    """Delete what a killed run left next to ``path``: a half-built layout, a replaced store."""
+    for leftover in (_building(path), _removing(path)):
+        shutil.rmtree(leftover, ignore_errors=True)
 
-    The store is first moved aside in one rename, so that a run killed while
-    deleting leaves ``path`` empty, never half a store that would be refused
-    as "not an hte-sweep store".
-    """
+
+def _replace(building: Path, path: Path) -> None:
+    """Put the layout ``building`` at ``path`` in place of the store there (read_state has confirmed
+    what it is). The old store is moved aside in one rename and back should the second fail, so
+    that a run killed or failing at any moment leaves one of the two stores whole at ``path``."""
     aside = _removing(path)
     shutil.rmtree(aside, ignore_errors=True)
     real_path(path).rename(aside)
+    try:
+        building.rename(real_path(path))
+    except BaseException:
+        aside.rename(real_path(path))
+        raise
     faults.reached("remove")
-    shutil.rmtree(aside)
+    shutil.rmtree(aside, ignore_errors=True)
 
 
-def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int) -> None:
+def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches: int) -> dict[str, dict]:
+    """``{"chunks", "shards"}`` of each result variable's array in the layout (the grid dims, then its own)."""
+    sizes = extra_sizes(n_point)
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
+    blocks = {}
+    for name, var in VARIABLES.items():
+        extra = tuple(sizes[d] for d in var.dims)
+        blocks[name] = {"chunks": tuple(chunks[d] for d in grid.dims) + extra,
+                        "shards": tuple(shards[d] for d in grid.dims) + extra}
+    return blocks
+
+
+def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int,
+           replace: bool = False) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
-    never holds half a layout. What a killed run left of an earlier layout or
-    removal of this store is deleted first.
+    never holds half a layout; with ``replace``, the store at ``path`` is
+    replaced only once the new layout is whole, and kept if it cannot be
+    built. What a killed run left of an earlier layout or removal of this
+    store is deleted first, and nothing is left of a layout that fails.
     """
     building = _building(path)
-    for leftover in (building, _removing(path)):
-        shutil.rmtree(leftover, ignore_errors=True)
-    sizes = extra_sizes(n_point)
+    clear_leftovers(path)
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
-    # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {}
-    for name, var in VARIABLES.items():
-        extra = tuple(sizes[d] for d in var.dims)
-        encoding[name] = {"fill_value": var.fill_value, "compressors": _compressors(),
-                          "chunks": tuple(chunks[d] for d in grid.dims) + extra,
-                          "shards": tuple(shards[d] for d in grid.dims) + extra}
+    encoding = {name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+                for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()}
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
@@ -549,12 +700,18 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
             done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,),
                                       shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
                                       dimension_names=("batch",), compressors=_compressors())
-            done.attrs.update({"long_name": "1 once the batch's results are written, else 0"})
+            done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
         consolidate(building)
-        building.rename(real_path(path))
+        if replace:
+            _replace(building, path)
+        else:
+            building.rename(real_path(path))
     except OSError as exc:
         shutil.rmtree(building, ignore_errors=True)
         raise InputError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
+    except BaseException:
+        shutil.rmtree(building, ignore_errors=True)
+        raise
 
 
 def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: str = "output") -> None:
@@ -572,7 +729,8 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
     try:
         # Encoding the inner chunks in batches of 64 instead of one by one takes about a quarter
         # off the write of a batch of some 30 chunks per variable (measured with zarr 3.1.6).
-        with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64}):
+        # Chunks that hold only the fill value are stored too: a missing chunk is then a lost file.
+        with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64, "array.write_empty_chunks": True}):
             group = zarr.open_group(path, mode="r+")
             for name in order:
                 group[name][region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
