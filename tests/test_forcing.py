@@ -68,6 +68,13 @@ def test_two_components_at_one_frequency_are_one_sine_of_their_summed_amplitude(
         assert max_rel(split[name].values, whole[name].values) < 1e-12, name
 
 
+@pytest.mark.parametrize("forcing", [{"sine": {"sine": {}}}, {"sine": {"sine": None}}])
+def test_the_sine_spelt_out_is_the_default(forcing):
+    kw = dict(directions="z", duration=0.5, integrator="harmonic")
+    default, spelt = hte_sweep.simulate(**kw), hte_sweep.simulate(**kw, forcing=forcing)
+    assert spelt.identical(default)
+
+
 def test_the_dataset_records_every_waveform():
     import json
 
@@ -105,11 +112,14 @@ def test_a_waveform_from_a_csv_file_equals_its_components(tmp_path):
     ({"w": {"components": [{"amplitude": 1}]}}, "forcing.w.components[0]: give either ratio"),
     ({"w": {"components": [{"ratio": 1, "freq": 2}]}},
      "forcing.w.components[0].freq: unknown key; allowed: ratio, hz, amplitude, phase"),
-    ({"w": {"waves": []}}, "forcing.w.waves: unknown key; allowed: components, file"),
+    ({"w": {"waves": []}}, "forcing.w.waves: unknown key; allowed: components, file, sine"),
     ({"w": {"components": [{"ratio": 1}], "file": "a.csv"}}, "forcing.w: give either components or file, not both"),
     ({"w": {"file": "absent.csv"}}, "forcing.w.file: cannot read 'absent.csv': No such file or directory"),
-    ({"w": [1, 2]}, "forcing.w: expected a mapping with components or file"),
+    ({"w": [1, 2]}, "forcing.w: expected a mapping with components, file or sine, got [1, 2]"),
     ({}, "forcing: must not be empty"),
+    ({"w": {}}, "forcing.w: give one of components, file or sine"),
+    ({"w": {"sine": {"phase": 90}}}, "forcing.w.sine.phase: unknown key; sine takes none"),
+    ({"w": {"sine": [1]}}, "forcing.w.sine: expected a mapping with no keys, {}, got [1]"),
 ])
 def test_bad_definitions_name_the_waveform_and_the_field(forcing, message):
     with pytest.raises(ValueError) as err:

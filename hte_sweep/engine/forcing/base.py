@@ -11,6 +11,11 @@ that may depend on the case's ``frequency`` (its fundamental). It gives:
   and give F and dF/dt at the nodes (:meth:`Forcing.step_lines`);
 - for the steady state: its phasors, one per sinusoidal component.
 
+A :class:`ForcingKind` reads one form of a waveform's definition in a
+config, the ``KIND`` of ``forcing: {NAME: {KIND: value}}``, and gives the
+:class:`Forcing` it defines; :mod:`hte_sweep.engine.forcing` keeps the
+registry of kinds that the ``forcing`` parser dispatches through.
+
 Kernel lines follow :mod:`hte_sweep.engine.kernels.codegen`'s conventions: rows by
 their names, and after :meth:`Forcing.step_lines` the names ``force0``,
 ``dforce0`` (F and dF/dt at node n), ``forcem`` (F at the middle of the
@@ -20,8 +25,11 @@ step), ``force1``, ``dforce1`` (at node n + 1).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from pathlib import Path
 
 import numpy as np
+
+from hte_sweep.errors import InputError, hint
 
 FORCE_NAMES = ("force0", "dforce0", "forcem", "force1", "dforce1")
 
@@ -97,3 +105,30 @@ class Forcing(ABC):
     @abstractmethod
     def start_force(self, params: dict[str, np.ndarray]) -> np.ndarray:
         """F at t = 0 per lane, from the parameter rows."""
+
+
+class ForcingKind(ABC):
+    """A form of a waveform's definition, ``{KIND: value}``: reads its section into a :class:`Forcing`."""
+
+    name: str  # the config key, KIND
+    keys: tuple[str, ...] = ()  # the keys its section takes (of each entry, where it is a list of them)
+    summary: str  # what the section gives, in one line (the docs' table of kinds)
+
+    @abstractmethod
+    def parse(self, name: str, value, where: str, base_dir: Path) -> Forcing:
+        """The waveform ``name`` that ``value`` defines, or an :class:`~hte_sweep.errors.InputError`
+        ``"<where>...: <what is wrong>"``; files are found relative to ``base_dir``."""
+
+    def section(self, value, where: str) -> dict:
+        """``value`` as a mapping of :attr:`keys` (None, as YAML gives ``KIND:`` alone, is empty);
+        an InputError naming a key it does not take."""
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            takes = f"of {', '.join(self.keys)}" if self.keys else "with no keys, {}"
+            raise InputError(f"{where}: expected a mapping {takes}, got {value!r}")
+        for key in value:
+            if key not in self.keys:
+                listing = f"allowed: {', '.join(self.keys)}" if self.keys else f"{self.name} takes none"
+                raise InputError(f"{where}.{key}: unknown key" + hint(key, self.keys, listing))
+        return value
