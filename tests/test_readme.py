@@ -28,6 +28,28 @@ def test_integrator_table_is_the_registry_of_integrators():
     assert generated_table("integrators") == table()
 
 
+def test_forcing_kinds_table_is_the_registry_of_forcing_kinds():
+    from hte_sweep.engine.forcing import table
+
+    assert generated_table("forcing-kinds") == table()
+
+
+def test_the_waveforms_examples_run():
+    import yaml
+
+    from hte_sweep.engine import forcing
+
+    from .docs_text import yaml_blocks
+
+    text = section("waveforms")
+    (block,) = yaml_blocks(text)
+    waveforms = forcing.parse(yaml.safe_load(block)["forcing"], ROOT / "configs")
+    assert [w.name for w in waveforms] == ["sine", "rotary", "percussive"]
+    assert waveforms[0] == forcing.SINE and len(waveforms[2].components) == 10
+    (code,) = python_blocks(text)
+    exec(compile(code, "docs (waveforms)", "exec"), {"hte_sweep": __import__("hte_sweep")})
+
+
 def test_every_path_of_the_organisation_section_exists():
     root = ROOT
     paths = re.findall(r"`([\w/]+(?:\.py|/))`", section("organisation"))
