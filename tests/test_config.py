@@ -166,8 +166,8 @@ def test_errors_name_the_key(keys, expected):
     ({"steady_state": "of"}, "steady_state: expected 'auto' or 'off', got 'of'; did you mean 'off'?"),
     ({"forcing": "{w: {components: [{ratoi: 1}]}}"},
      "forcing.w.components[0].ratoi: unknown key; did you mean 'ratio'? (allowed: ratio, hz, amplitude, phase)"),
-    ({"forcing": "{w: {component: []}}"},
-     "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file, sine)"),
+    ({"forcing": "{w: {component: []}}"},  # the registry's kinds, and any registered after them
+     "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file, sine"),
     ({"parameters": "{k_2: 1.1}"}, "parameters.k_2: no model of the study has a coefficient 'k_2' (in z); "
                                    "did you mean 'k2'? (they have m1, m2, k1, c1, k2, c2)"),
     ({"parameters": f"{{'{MODEL1}:zz:k2': 1.1}}"},

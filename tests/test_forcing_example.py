@@ -101,13 +101,13 @@ def test_a_config_names_it_and_records_its_components(square):
     ({"w": {"square": {"term": 3}}}, "forcing.w.square.term: unknown key; did you mean 'terms'? (allowed: terms)"),
     ({"w": {"square": {}}}, "forcing.w.square: give terms, the number of odd harmonics"),
     ({"w": {"square": {"terms": 0}}}, "forcing.w.square.terms: expected a whole number from 1 to 32, got 0"),
-    ({"w": {"squar": {"terms": 3}}},
-     "forcing.w.squar: unknown key; did you mean 'square'? (allowed: components, file, sine, square)"),
+    ({"w": {"squar": {"terms": 3}}}, "forcing.w.squar: unknown key; did you mean 'square'? (allowed: KINDS)"),
 ])
 def test_its_errors_name_the_key_and_the_registry_lists_it(square, spec, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(directions="z", duration=0.5, forcing=spec)
-    assert str(err.value) == message
+    assert str(err.value) == message.replace("KINDS", ", ".join(forcing.names()))
+    assert forcing.names()[-1] == "square"
     assert forcing.get("square").name == "square" and "| `square` |" in forcing.table()
 
 

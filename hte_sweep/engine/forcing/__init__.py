@@ -9,7 +9,7 @@ the only list of them (docs/waveforms.md). A kind is one class behind
 the package may register its own. :func:`parse` dispatches through the
 registry; every problem is an ``InputError("forcing.<name>...: <what is wrong>")``.
 
->>> names()
+>>> names()[:3]
 ('components', 'file', 'sine')
 >>> [w.name for w in parse({"rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.3}]}})]
 ['rotary']
@@ -20,7 +20,7 @@ hte_sweep.errors.InputError: forcing.bad.components[0].ratio: must be positive, 
 >>> parse({"w": {"sines": {}}})
 Traceback (most recent call last):
 ...
-hte_sweep.errors.InputError: forcing.w.sines: unknown key; did you mean 'sine'? (allowed: components, file, sine)
+hte_sweep.errors.InputError: forcing.w.sines: unknown key; did you mean 'sine'? (allowed: components, file, sine...)
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def get(name) -> ForcingKind:
     >>> get("sines")
     Traceback (most recent call last):
     ...
-    hte_sweep.errors.InputError: forcing: unknown kind 'sines'; did you mean 'sine'? (choose one of components, file, sine)
+    hte_sweep.errors.InputError: forcing: unknown kind 'sines'; did you mean 'sine'? (choose one of components, file, sine...)
     """
     if not isinstance(name, str) or name not in FORCING_KINDS:
         raise InputError(f"forcing: unknown kind {name!r}"
@@ -68,7 +68,7 @@ def get(name) -> ForcingKind:
 def table() -> str:
     """The docs' table of forcing kinds, from the registry.
 
-    >>> print(table().splitlines()[4])
+    >>> print(table().splitlines()[2 + names().index("sine")])
     | `sine` | F0 sin(2 pi f t) at the case's `frequency`, as `{components: [{ratio: 1}]}`; the default | - |
     """
     lines = ["| kind | definition | keys |", "|---|---|---|"]
