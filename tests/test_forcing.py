@@ -72,7 +72,8 @@ def test_two_components_at_one_frequency_are_one_sine_of_their_summed_amplitude(
 def test_the_sine_spelt_out_is_the_default(forcing):
     kw = dict(directions="z", duration=0.5, integrator="harmonic")
     default, spelt = hte_sweep.simulate(**kw), hte_sweep.simulate(**kw, forcing=forcing)
-    assert spelt.identical(default)
+    assert spelt.equals(default)
+    assert {**spelt.attrs, "created": None} == {**default.attrs, "created": None}  # the same recorded definition
 
 
 def test_the_dataset_records_every_waveform():
