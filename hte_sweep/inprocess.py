@@ -12,15 +12,17 @@ import xarray as xr
 
 from hte_sweep.engine import integrators
 from hte_sweep.study import build as study
+from hte_sweep.study import schema
+from hte_sweep.study.schema import BUILTIN_MODELS
 from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.results.compute import compute
 from hte_sweep.study.models import DIRECTIONS
 
 
-def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
+def simulate(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
              tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
              model_files=(), forcing=None, steady_state: str = "auto", parameters=None,
-             threads: int | None = None, progress: bool = False) -> xr.Dataset:
+             check_stability: bool = True, threads: int | None = None, progress: bool = False) -> xr.Dataset:
     """Energies of every combination of the grid arguments, as a labelled dataset.
 
     Each grid argument takes a scalar or a list; the result is their full
@@ -36,7 +38,11 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     ``hte-sweep models`` lists them) to scale factors, a number or a list;
     each key becomes a dim ``scale_<key>`` (``:`` written ``__``) after
     ``tool_mass``, 1.0 being the model's own value (README, "Coefficient
-    scales and sensitivity"). Runs in this process on ``threads`` threads
+    scales and sensitivity"). ``check_stability=False`` lets an explicit
+    ``dt`` outside the integrator's stability region run (its diverging
+    cases get a status), as the config key does. The arguments but
+    ``threads`` and ``progress`` are the study keys of
+    :mod:`hte_sweep.study.schema`. Runs in this process on ``threads`` threads
     (default: all cores); ``progress=True`` shows a bar of the case-steps
     done (in a notebook or on a terminal).
 
@@ -49,9 +55,7 @@ def simulate(models=study.BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0,
     >>> ds.energy.dims[-2:], ds.scale_k2.attrs["unscaled_value"]
     (('scale_k2', 'kind'), 50000.0)
     """
-    spec = study.build(models, directions, frequency, amplitude, tool_mass, duration=duration,
-                       integrator=integrator, dt=dt, model_files=model_files, forcing=forcing,
-                       single_forcing=True, steady_state=steady_state, parameters=parameters)
+    spec = study.build(**schema.arguments("simulate", locals()), single_forcing=True)
     spec.warn()
     if progress:
         from tqdm.auto import tqdm

@@ -19,6 +19,7 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep.study import build as studies
+from hte_sweep.study import schema
 from hte_sweep.errors import InputError
 from hte_sweep.engine.integrators import SteadyState
 from hte_sweep.engine.kernels import energy
@@ -44,19 +45,19 @@ def _segments(total: int, call: int, every: int):
 
 def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float = 200.0, tool_mass: float = 5.0,
           duration: float = 1.0, integrator: str = "rk4", dt="auto", forcing=None, model_files=(),
-          every: int = 16, parameters=None) -> xr.Dataset:
+          every: int = 16, parameters=None, check_stability: bool = True) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
     C_ii v_i^2, K_ii u_i v_i) and ``cumulative_energy`` (kind, point: INE_i, DIS_i, ELA_i so far).
 
     The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform and
-    ``parameters`` maps each scale key to one scale factor.
+    ``parameters`` maps each scale key to one scale factor. The arguments but ``every`` are the
+    study keys of :mod:`hte_sweep.study.schema`.
     """
+    keys = schema.arguments("trace", locals())
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise InputError(f"every: expected a whole number of steps >= 1, got {every!r}")
-    spec = studies.build(model, direction, frequency, amplitude, tool_mass, duration=duration, integrator=integrator,
-                         dt=dt, model_files=model_files, forcing=forcing, single_forcing=True, steady_state="off",
-                         parameters=parameters)
+    spec = studies.build(**keys, single_forcing=True, steady_state="off")
     if spec.grid.size != 1:
         raise InputError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
     if isinstance(spec.integrator, SteadyState):

@@ -8,7 +8,8 @@ from click.testing import CliRunner
 
 from hte_sweep.cli import main
 from hte_sweep import __version__
-from hte_sweep.study.config import DEFAULT_BATCH_SIZE, differences, load, parse, third_octave_centres
+from hte_sweep.study.config import differences, load, parse
+from hte_sweep.study.schema import DEFAULT_BATCH_SIZE, third_octave_centres
 from hte_sweep.study.build import build
 
 from .conftest import MODEL1, MODEL2
@@ -268,7 +269,8 @@ def test_validate_prints_cases_work_and_time(tmp_path):
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert "2 models x 3 directions x 1 waveform x 1 frequency x 2 amplitudes x 1 tool mass = 12 cases" in out
-    study = build([MODEL1, MODEL2], ["x", "y", "z"], 30, 200, 5, duration=300.0)
+    study = build(models=[MODEL1, MODEL2], directions=["x", "y", "z"], frequency=30, amplitude=200, tool_mass=5,
+                  duration=300.0)
     work, steps = int(np.ceil(study.work).sum()), study.case_steps().sum()
     assert f"with amplitude scaling: 6 cases run, {work:.3g} case-steps ({steps:.3g} without the periodic " \
            "steady state) in 1 batch; about" in out

@@ -6,8 +6,9 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 cases, the models, the integrator and forcing, the duration, and the time
 steps of every case. ``simulate()`` builds one from its arguments and the
 YAML config from its keys (:mod:`hte_sweep.study.config`), so both refuse the
-same inputs with the same messages (``ValueError("<key>: <what is
-wrong>")``), and the sweep's workers receive the planned steps rather than
+same inputs with the same messages (``InputError("<key>: <what is
+wrong>")``; the keys and their checks of single values are the study schema's,
+:mod:`hte_sweep.study.schema`), and the sweep's workers receive the planned steps rather than
 planning them again.
 
 >>> study = build(models="iso10068_2012_model1", directions="z", frequency=[30.0, 60.0],
@@ -38,21 +39,21 @@ import numpy as np
 
 from hte_sweep.engine import forcing as forcings
 from hte_sweep.engine import integrators
-from hte_sweep.study.cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, axis_values, scale_dim
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, axis_values, scale_dim
 from hte_sweep.engine.forcing import MAX_HARMONIC
 from hte_sweep.engine.integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
 from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
-from hte_sweep.errors import InputError, close_match, hint
+from hte_sweep.errors import InputError, hint
 from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
 from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
 from hte_sweep.study.models import library as load_library
+from hte_sweep.study import schema
+from hte_sweep.study.schema import BUILTIN_MODELS
 from hte_sweep.study.yamlio import brief
 
-BUILTIN_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 # Bounds that keep a typo from asking for more memory than any machine has.
 MAX_CASES = 100_000_000
-STEADY_STATE = ("auto", "off")
 MAX_SCALE_KEYS = 30  # scaled coefficients of a study (parameters and sensitivity together)
 MAX_CASE_STEPS = 10**18  # steps summed over every case: within int64
 # ISO 10068:2012 states its models for 10 to 500 Hz; outside, they run but are not validated.
@@ -65,45 +66,6 @@ class ValidityRangeWarning(UserWarning):
 
     Only a warning: the models run there, but the standard does not vouch for them.
     """
-
-
-def _is_number(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
-
-
-def check_duration(duration) -> float:
-    """``duration`` as seconds; ValueError unless a positive finite number.
-
-    >>> check_duration(0)
-    Traceback (most recent call last):
-    ...
-    hte_sweep.errors.InputError: duration: must be a positive number of seconds, got 0
-    """
-    if not _is_number(duration):
-        raise InputError(f"duration: expected a number of seconds, got {brief(duration)}")
-    if not math.isfinite(duration) or duration <= 0:
-        raise InputError(f"duration: must be a positive number of seconds, got {brief(duration)}")
-    return float(duration)
-
-
-def check_dt(dt) -> str | float:
-    """``"auto"`` or a step in seconds; ValueError otherwise."""
-    if isinstance(dt, str):
-        if dt != "auto":
-            raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
-        return dt
-    if not _is_number(dt):
-        raise InputError(f"dt: expected a number of seconds or 'auto', got {brief(dt)}")
-    if not math.isfinite(dt) or dt <= 0:
-        raise InputError(f"dt: must be a positive number of seconds or 'auto', got {brief(dt)}")
-    return float(dt)
-
-
-def check_steady_state(value) -> str:
-    if value not in STEADY_STATE:
-        raise InputError(f"steady_state: expected 'auto' or 'off', got {value!r}"
-                         + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"))
-    return value
 
 
 @dataclass(frozen=True)
@@ -188,29 +150,30 @@ class Study:
         return replace(self, plan=None)
 
 
-def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0, tool_mass=5.0, *,
-          duration=300.0, integrator=integrators.DEFAULT, dt="auto", model_files=(), check_stability=True,
-          forcing=None, single_forcing: bool = False, base: Path = Path("."), steady_state="auto",
-          library: ModelLibrary | None = None, parameters=None, samples: ScaleAxis | None = None) -> Study:
+def build(*, single_forcing: bool = False, base: Path = Path("."), library: ModelLibrary | None = None,
+          samples: ScaleAxis | None = None, **keys) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
-    ``forcing`` is a mapping of waveform names to definitions (README,
-    "Waveforms"; None: the sine alone); with ``single_forcing`` it may also
-    be one definition. Its files are found relative to ``base``.
-    ``library`` replaces the models of ``model_files`` (a config has loaded
-    them already). ``parameters`` maps scale keys to scale factors
-    (:func:`scale_axes`); ``samples`` is the sample axis of a sensitivity
-    study (:mod:`hte_sweep.study.sensitivity`), the last grid dim.
+    ``keys`` are the study keys of :mod:`hte_sweep.study.schema` (``models``,
+    ``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
+    ``integrator``, ``dt``, ``check_stability``, ``forcing``,
+    ``steady_state``, ``parameters``, ``model_files``), each at its default
+    when not given. ``forcing`` is a mapping of waveform names to
+    definitions (docs, "Waveforms"; None: the sine alone); with
+    ``single_forcing`` it may also be one definition. Its files are found
+    relative to ``base``. ``library`` replaces the models of
+    ``model_files`` (a config has loaded them already). ``parameters`` maps
+    scale keys to scale factors (:func:`scale_axes`); ``samples`` is the
+    sample axis of a sensitivity study (:mod:`hte_sweep.study.sensitivity`),
+    the last grid dim.
     """
-    method = integrators.get(integrator)
-    duration = check_duration(duration)
-    dt = check_dt(dt)
-    steady_state = check_steady_state(steady_state)
-    if not isinstance(check_stability, bool):
-        raise InputError(f"check_stability: expected true or false, got {brief(check_stability)}")
-    lib = library if library is not None else load_library(model_files)
-    waveforms = forcings.parse(forcing, base, single=single_forcing)
-    grid = Grid(models, directions, frequency, amplitude, tool_mass, waveforms)
+    keys = schema.call(keys)
+    method = integrators.get(keys["integrator"])
+    duration, dt, steady_state = keys["duration"], keys["dt"], keys["steady_state"]
+    check_stability, parameters = keys["check_stability"], keys["parameters"]
+    lib = library if library is not None else load_library(keys["model_files"])
+    waveforms = forcings.parse(keys["forcing"], base, single=single_forcing)
+    grid = Grid(keys["models"], keys["directions"], *(keys[dim] for dim in NUMERIC_DIMS), waveforms)
     check_models(grid.models, grid.directions, lib)
     axes = scale_axes(parameters, lib, grid.models, grid.directions)
     if samples is not None:

@@ -2,12 +2,10 @@
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
-Keys (README, "Sweeps from a YAML config"): ``models``, ``model_files``,
-``directions``, ``frequency``, ``amplitude``, ``tool_mass``, ``duration``,
-``integrator``, ``dt``, ``check_stability``, ``forcing``, ``steady_state``,
-``parameters``, ``sensitivity``, ``output``, ``cluster``, ``batch_size``. The pydantic models here check the keys and the forms of
-their values; what the values mean is checked where ``simulate()`` checks
-it too, by :func:`hte_sweep.study.build.build`. Every problem is raised as one
+Its keys are those of the study schema (:mod:`hte_sweep.study.schema`, docs/config.md):
+the config model here is made from it and checks the keys and the forms of
+their values; what the values mean together is checked where ``simulate()``
+checks it too, by :func:`hte_sweep.study.build.build`. Every problem is raised as one
 ``ValueError("<key>: <what is wrong>")`` before anything runs or is
 written; the command line prints it as ``error: ...``.
 
@@ -29,156 +27,30 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+from pydantic import ValidationError, create_model
 
 from hte_sweep import __version__
-from hte_sweep.engine import integrators
-from hte_sweep.study import paths
+from hte_sweep.study import paths, schema
 from hte_sweep.study import build as study
 from hte_sweep.study import yamlio
 from hte_sweep.study.cases import NUMERIC_DIMS, Grid
 from hte_sweep.errors import InputError, close_match, hint
 from hte_sweep.study.models import ModelLibrary, library
+from hte_sweep.study.schema import FORMS, Cluster, Strict, axis_values
 
-DEFAULT_BATCH_SIZE = 256
-# A bound that keeps a typo from asking for more memory than any machine has.
-MAX_RANGE_NUM = 1_000_000
 DEFAULT_OUTPUT_DIR = "results"
-# Nominal 1/3-octave band centres of IEC 61260-1 / ISO 266, per decade.
-THIRD_OCTAVE_MANTISSAS = ("1", "1.25", "1.6", "2", "2.5", "3.15", "4", "5", "6.3", "8")
 
-
-def third_octave_centres(low: float, high: float) -> np.ndarray:
-    """Preferred 1/3-octave band centres [Hz] from ``low`` to ``high``, both inclusive.
-
-    >>> third_octave_centres(10, 50).tolist()
-    [10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0]
-    """
-    decades = range(math.floor(math.log10(low)), math.floor(math.log10(high)) + 1)
-    # Parsing "3.15e1" gives the double nearest 31.5; 3.15 * 10 would not.
-    centres = [float(f"{m}e{k}") for k in decades for m in THIRD_OCTAVE_MANTISSAS]
-    return np.array([f for f in centres if low <= f <= high])
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-Number = Annotated[float, Field(allow_inf_nan=False)]
-Count = Annotated[int, Field(ge=1)]
-
-
-class Range(_Strict):
-    """``{start, stop, num, spacing}``: ``num`` values from start to stop inclusive."""
-
-    start: Number
-    stop: Number
-    num: Annotated[int, Field(ge=1, le=MAX_RANGE_NUM)]
-    spacing: Literal["linear", "log"] = "linear"
-
-    @field_validator("num")
-    @classmethod
-    def _one_value_needs_one_limit(cls, num, info):
-        start, stop = info.data.get("start"), info.data.get("stop")
-        if num == 1 and start is not None and stop is not None and start != stop:
-            raise InputError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
-                             "give num of at least 2, or a single number")
-        return num
-
-    @model_validator(mode="after")
-    def _log_needs_positive_limits(self):
-        if self.spacing == "log" and (self.start <= 0 or self.stop <= 0):
-            raise InputError(f"log spacing needs positive start and stop, got {self.start:g} and {self.stop:g}")
-        return self
-
-    def values(self) -> np.ndarray:
-        space = np.geomspace if self.spacing == "log" else np.linspace
-        return space(self.start, self.stop, self.num)
-
-
-class ThirdOctave(_Strict):
-    """``{third_octave: [low, high]}``: the preferred band centres between two limits."""
-
-    third_octave: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]],
-                            Field(min_length=2, max_length=2)]
-
-    @model_validator(mode="after")
-    def _some_centre_between(self):
-        low, high = self.third_octave
-        if low > high:
-            raise InputError(f"low limit {low:g} Hz is above high limit {high:g} Hz")
-        if third_octave_centres(low, high).size == 0:
-            raise InputError(f"no preferred 1/3-octave band centre between {low:g} and {high:g} Hz")
-        return self
-
-    def values(self) -> np.ndarray:
-        return third_octave_centres(*self.third_octave)
-
-
-def _axis_form(value) -> str:
-    if isinstance(value, dict):
-        return "third_octave" if "third_octave" in value else "range"
-    return "list" if isinstance(value, list) else "number"
-
-
-def _numeric_axis_form(value) -> str:
-    form = _axis_form(value)
-    return "range" if form == "third_octave" else form  # reported as an unknown range key
-
-
-AXIS_FORMS = (
-    Annotated[Number, Tag("number")],
-    Annotated[list[Number], Field(min_length=1), Tag("list")],
-    Annotated[Range, Tag("range")],
-)
-Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]
-FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],
-                          Discriminator(_axis_form)]
-
-
-class Cluster(_Strict):
-    """``{workers, threads_per_worker}`` of the local cluster, or ``{address}`` of a scheduler."""
-
-    workers: Count | None = None
-    threads_per_worker: Count | None = None
-    address: Annotated[str, Field(min_length=1)] | None = None
-
-    @model_validator(mode="after")
-    def _address_or_local(self):
-        if self.address is not None and (self.workers is not None or self.threads_per_worker is not None):
-            raise InputError("give either address (an existing scheduler) or workers and "
-                             "threads_per_worker (a local cluster), not both")
-        return self
-
-
-class Config(_Strict):
-    """The keys of a config file and the forms of their values; :func:`resolve` checks the values."""
-
-    models: Annotated[list[str], Field(min_length=1)]
-    model_files: list[str] = []
-    directions: Annotated[list[str], Field(min_length=1)]
-    frequency: FrequencyAxis
-    amplitude: Axis
-    tool_mass: Axis
-    duration: Any
-    integrator: Any = integrators.DEFAULT
-    dt: Any = "auto"
-    check_stability: Any = True
-    forcing: Any = None
-    steady_state: Any = "auto"
-    parameters: dict[str, Axis] = {}
-    sensitivity: Any = None
-    output: Annotated[str, Field(min_length=1)] | None = None
-    cluster: Cluster = Cluster()
-    batch_size: Count = DEFAULT_BATCH_SIZE
+# The keys of a config file and the forms of their values, from the study schema; :func:`resolve`
+# checks what the values mean.
+Config = create_model("Config", __base__=Strict, __module__=__name__, **schema.config_fields())
+Config.__doc__ = "The keys of a config file and the forms of their values; :func:`resolve` checks the values."
 
 
 @dataclass(frozen=True)
@@ -252,7 +124,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     except ValueError as exc:
         msg = str(exc)
         raise InputError(msg if msg.startswith("model_files:") else f"model_files: {msg}") from None
-    parameters = {key: _axis_values(axis) for key, axis in config.parameters.items()}
+    parameters = {key: axis_values(axis) for key, axis in config.parameters.items()}
     spec_sensitivity = samples = None
     if config.sensitivity is not None:
         from hte_sweep.study import sensitivity
@@ -260,12 +132,11 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
         study.check_models(config.models, config.directions, lib)
         spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
         samples = spec_sensitivity.axis()
-    spec = study.build(config.models, config.directions,
-                       *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),
-                       duration=config.duration, integrator=config.integrator, dt=config.dt,
-                       check_stability=config.check_stability, forcing=config.forcing, base=base,
-                       steady_state=config.steady_state if steady_state is None else steady_state, library=lib,
-                       parameters=parameters, samples=samples)
+    keys = {name: getattr(config, name) for name in schema.signature("build")}
+    keys.update({dim: axis_values(keys[dim]) for dim in NUMERIC_DIMS}, parameters=parameters)
+    if steady_state is not None:
+        keys["steady_state"] = steady_state
+    spec = study.build(**keys, base=base, library=lib, samples=samples)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
     output_key = out_key if out is not None else "output"
@@ -345,8 +216,8 @@ def _hashed_content(text: str, resolve: bool = True):
         return None
     content = config.model_dump(mode="json", exclude={*HASH_IGNORES, *NUMERIC_DIMS, "parameters"})
     for dim in NUMERIC_DIMS:
-        content[dim] = _axis_values(getattr(config, dim)).tolist()
-    content["parameters"] = {key: _axis_values(axis).tolist() for key, axis in config.parameters.items()}
+        content[dim] = axis_values(getattr(config, dim)).tolist()
+    content["parameters"] = {key: axis_values(axis).tolist() for key, axis in config.parameters.items()}
     return content
 
 
@@ -362,10 +233,6 @@ def _differing(before, now, prefix: str = "") -> list[str]:
         else:
             out += _differing(before[key], now[key], path)
     return out
-
-
-def _axis_values(axis) -> np.ndarray:
-    return axis.values() if isinstance(axis, (Range, ThirdOctave)) else np.atleast_1d(axis)
 
 
 def _check_writable(output: Path, key: str) -> None:
@@ -386,7 +253,6 @@ def _check_writable(output: Path, key: str) -> None:
 # --- one line per validation error ----------------------------------------------
 
 FIELDS_AT = {(): Config, ("cluster",): Cluster}
-FORMS = {"range": Range, "third_octave": ThirdOctave}
 ARTICLE = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string",
            "list": "a list", "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
 
@@ -395,6 +261,9 @@ def _first_error(exc: ValidationError) -> str:
     """``<key>: <what is wrong>`` for the most telling error (an unknown key comes first)."""
     errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     err = errors[0]
+    error = err.get("ctx", {}).get("error")
+    if isinstance(error, InputError) and error.key is not None:  # a check of the schema: it names its key
+        return str(error)
     loc = err["loc"]
     parent = FIELDS_AT.get(tuple(loc[:-1]))  # the model that holds the key, for "allowed: ..."
     if loc and loc[0] in NUMERIC_DIMS and len(loc) > 1:
@@ -418,7 +287,8 @@ def _describe(err: dict, parent) -> str:
             return "unknown key"
         return "unknown key" + hint(err["loc"][-1], parent.model_fields, f"allowed: {', '.join(parent.model_fields)}")
     if kind == "value_error":
-        return str(ctx.get("error", err["msg"]))
+        error = ctx.get("error")
+        return str(err["msg"] if error is None else error.detail if isinstance(error, InputError) else error)
     if kind.endswith("_type") and kind[: -len("_type")] in ARTICLE:
         return f"expected {ARTICLE[kind[: -len('_type')]]}, got {got}"
     if kind == "literal_error":
