@@ -100,3 +100,42 @@ def test_a_dt_that_does_not_divide_the_duration_is_stated():
     assert ds.dt.item() == 1.0 / 3334
     exact = hte_sweep.simulate(models=MODEL1, directions="z", duration=1.0, dt=2.5e-4)
     assert "dt_note" not in exact.attrs and exact.dt.item() == 2.5e-4
+
+
+@pytest.mark.parametrize("door", ["simulate", "trace"])
+def test_the_front_doors_take_the_study_keys_of_the_schema(door):
+    """simulate() and trace() write their arguments out for readers; they are the schema's, with its defaults."""
+    import inspect
+
+    from hte_sweep.study import schema
+
+    local = {"simulate": {"threads", "progress"}, "trace": {"every"}}[door]
+    params = inspect.signature(getattr(hte_sweep, door)).parameters
+    taken = {name: (schema.REQUIRED if p.default is inspect.Parameter.empty else p.default)
+             for name, p in params.items() if name not in local}
+    assert taken == schema.signature(door)
+    assert set(params) - set(taken) == local
+
+
+def test_build_refuses_a_name_that_is_no_study_key():
+    from hte_sweep.study.build import build
+
+    with pytest.raises(TypeError, match="'glove'"):
+        build(glove=1.0)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the diverging case overflows, as it should
+def test_check_stability_false_runs_a_dt_outside_the_stability_region():
+    # Model 2's x chain is stable with rk4 up to dt of about 1.08 ms (its fastest eigenvalue); 2 ms
+    # gives 50 steps per period at 10 Hz, so only stability refuses it.
+    case = dict(models=MODEL2, directions="x", frequency=10.0, duration=2.0, dt=2e-3)
+    message = r"^dt: 0.002 s is outside the stability region of rk4 for model iso10068_2012_model2, direction x"
+    with pytest.raises(ValueError, match=message):
+        hte_sweep.simulate(**case)
+    with pytest.raises(ValueError, match=message):
+        hte_sweep.trace(MODEL2, "x", **{k: v for k, v in case.items() if k not in ("models", "directions")})
+    ds = hte_sweep.simulate(**case, check_stability=False)
+    assert ds.status.item() in (1, 2)  # diverged: non-finite, or the energy balance is lost
+    tr = hte_sweep.trace(MODEL2, "x", frequency=10.0, duration=2.0, dt=2e-3, check_stability=False, every=100)
+    # a stable run stays within millimetres; this one grows without bound
+    assert not np.all(np.isfinite(tr.u)) or float(abs(tr.u).max()) > 1.0

@@ -22,6 +22,12 @@ def test_schema_table_is_the_registry_of_variables():
     assert generated_table("variables") == schema_table()
 
 
+def test_config_reference_is_the_study_schema():
+    from hte_sweep.study.schema import reference_table
+
+    assert generated_table("config-reference") == reference_table()
+
+
 def test_integrator_table_is_the_registry_of_integrators():
     from hte_sweep.engine.integrators import table
 

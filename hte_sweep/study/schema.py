@@ -317,8 +317,7 @@ KEYS: tuple[Key, ...] = (
         "others are computed as usual", check=check_stability),
     Key("forcing", _checked(Union[Mapping[str, Definition], None], _checked_later), None,
         "the waveforms that drive the cases; each is one value of the dataset's `forcing` dimension",
-        "a mapping of waveform names to definitions (see [Waveforms](waveforms.md)); from Python also one "
-        "definition, named `custom`", default_text="`{sine: {components: [{ratio: 1}]}}`",
+        "a mapping of waveform names to definitions (see [Waveforms](waveforms.md))", default_text="`{sine: {components: [{ratio: 1}]}}`",
         subkeys=(
             SubKey("forcing.NAME.components", "the components of waveform NAME",
                    "a list of components: `{ratio: r}` (r times the case's `frequency`, its fundamental) or "
@@ -335,7 +334,7 @@ KEYS: tuple[Key, ...] = (
         doors=("build", "simulate", "config"), check=check_steady_state),
     Key("parameters", dict[str, Axis], None, "scale factors of model coefficients, each a dim `scale_<key>`",
         "a mapping of coefficient keys (`COEF`, `MODEL:COEF` or `MODEL:DIRECTION:COEF`) to scale factors "
-        f"({AXIS_FORM}; from `trace`, one number) (see [Coefficient scales and sensitivity](sensitivity.md))",
+        f"({AXIS_FORM}) (see [Coefficient scales and sensitivity](sensitivity.md))",
         config_default={}, default_text="none"),
     Key("sensitivity", _checked(Union[Mapping[str, object], None], _checked_later), None,
         "a Sobol sensitivity study, run with `hte-sweep sensitivity`",
