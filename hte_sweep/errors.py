@@ -35,6 +35,17 @@ def argument(name: str) -> str:
     return f"{_REFERENCE}{name}{_REFERENCE}"
 
 
+def word(text: str, references=None) -> str:
+    """``text`` with its :func:`argument` references as ``references`` maps them (a name not mapped stays).
+
+    >>> word(f"refused without {argument('overwrite')}", {"overwrite": "--overwrite"})
+    'refused without --overwrite'
+    """
+    references = references or {}
+    parts = str(text).split(_REFERENCE)
+    return "".join(references.get(p, p) if i % 2 else p for i, p in enumerate(parts))
+
+
 class Keyed:
     """A one-line message ``"<key>: <what is wrong>"`` that knows its key.
 
@@ -68,8 +79,7 @@ class Keyed:
         """
         keys = keys or {}
         references = keys if references is None else references
-        parts = str(self.detail).split(_REFERENCE)
-        detail = "".join(references.get(p, p) if i % 2 else p for i, p in enumerate(parts))
+        detail = word(self.detail, references)
         if self.key is None:
             return detail
         name, blank, rest = str(self.key).partition(" ")

@@ -150,11 +150,13 @@ def test_store_of_another_config_is_refused_and_kept(write_config, dask_schedule
     before = files(first.output)
     other = write_config("other", duration=1.0, output=str(first.output))
     with pytest.raises(ValueError, match=r"^output: .* holds results of a different config "
-                                         r"\(differs in: duration\); use --overwrite"):
+                                         r"\(differs in: duration\); use overwrite to replace it or out for "
+                                         r"another store$"):
         run(other, dask_scheduler)
     result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler])
     assert result.exit_code == 2
     assert result.stderr.startswith("error: output: ") and result.stderr.count("\n") == 1
+    assert result.stderr.endswith("; use --overwrite to replace it or --out for another store\n")
     # where it runs is not what it computes: the store of "study" resumes with other workers
     assert run(write_config("study", cluster={"workers": 1}), dask_scheduler).work == 0
     validated = CliRunner().invoke(main, ["validate", str(other)])
@@ -238,7 +240,7 @@ def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_r
     assert files(first.output) == before
     monkeypatch.undo()
     monkeypatch.setattr(sweeps, "CONNECT_SECONDS", 3)
-    with pytest.raises(ValueError, match=r"^--scheduler: cannot connect to a dask scheduler at 'tcp://127.0.0.1:9'"):
+    with pytest.raises(ValueError, match=r"^scheduler: cannot connect to a dask scheduler at 'tcp://127.0.0.1:9'"):
         run(other, "tcp://127.0.0.1:9", overwrite=True)  # nothing listens on port 9 (discard)
     assert files(first.output) == before
     assert not list(first.output.parent.glob(".*"))  # no lock or layout left beside it

@@ -17,6 +17,9 @@ from hte_sweep.errors import EnvironmentFailure, InputError
 EXIT_USAGE = 2
 EXIT_ENVIRONMENT = 1
 EXIT_BUG = 1
+# The arguments that the library's messages name and the command line takes as options: a message's
+# key or reference ``out`` is shown as ``--out`` (a study key keeps its name: it is the config's key).
+FLAGS = {name: f"--{name}" for name in ("out", "overwrite", "format", "at", "scheduler")}
 
 
 class UserError(Exception):
@@ -45,9 +48,11 @@ class Group(click.Group):
         kwargs.setdefault("standalone_mode", True)
         try:
             return super().main(*args, **kwargs)
-        except (UserError, InputError) as exc:
+        except UserError as exc:
             fail(str(exc))
+        except InputError as exc:
+            fail(exc.worded(FLAGS))
         except EnvironmentFailure as exc:
-            fail(str(exc), EXIT_ENVIRONMENT)
+            fail(exc.worded(FLAGS), EXIT_ENVIRONMENT)
         except Exception:  # anything else is a bug (KeyboardInterrupt and SystemExit are not Exceptions)
             report_bug()

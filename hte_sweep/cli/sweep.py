@@ -11,7 +11,8 @@ from pathlib import Path
 
 import click
 
-from hte_sweep.errors import InputError
+from hte_sweep.errors import InputError, word
+from hte_sweep.cli.base import FLAGS
 
 
 EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C (128 + SIGINT)
@@ -66,4 +67,4 @@ def validate_command(config: Path, out):
     sweep = load(config, out=out)
     click.echo(f"{config}: valid")
     for line in describe(sweep):
-        click.echo(f"  {line}")
+        click.echo(f"  {word(line, FLAGS)}")

@@ -163,7 +163,7 @@ def netcdf_engine() -> tuple[str, str]:
     for engine, module, file_format in NETCDF_ENGINES:
         if importlib.util.find_spec(module) is not None:
             return engine, file_format
-    raise InputError("--format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
+    raise InputError("format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
 
 
 def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:

@@ -837,7 +837,7 @@ def write_figures(ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI,
     chosen. Only the point's amplitude (and scale factors) is read from a
     lazy dataset.
     """
-    formats = check_formats(formats, "--format")
+    formats = check_formats(formats, "format")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     p = prepare(ds, **at)

@@ -182,7 +182,7 @@ def render(report: Report, output_format: str = "text") -> str:
     if output_format == "html":
         raise ValueError("render: html needs the dataset; use render_html(report, ds)")
     if output_format not in renderers:
-        raise InputError(f"--format: unknown {output_format!r}"
+        raise InputError(f"format: unknown {output_format!r}"
                         + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     return renderers[output_format](report)
 

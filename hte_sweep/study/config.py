@@ -63,7 +63,7 @@ class Sweep:
     study: study.Study
     output: Path
     config_hash: str
-    output_key: str = "output"  # what gave the output: the config's key or --out
+    output_key: str = "output"  # what gave the output: the config's key or the argument out
     sensitivity: Any = None  # the checked ``sensitivity`` section (hte_sweep.study.sensitivity.Sensitivity), or None
 
     @property
@@ -92,16 +92,15 @@ class Sweep:
         return self.study.dt
 
 
-def load(path, out=None, steady_state=None, out_key: str = "--out") -> Sweep:
+def load(path, out=None, steady_state=None) -> Sweep:
     """Read and validate the config file at ``path``; ``out`` overrides its ``output`` and
-    ``steady_state`` its ``steady_state``; messages about ``out`` name it ``out_key``."""
+    ``steady_state`` its ``steady_state``; messages about ``out`` have the key ``out``."""
     path = Path(path)
     text = yamlio.read_file(path, "config")
-    return parse(text, name=path.stem, base=path.parent, out=out, steady_state=steady_state, out_key=out_key)
+    return parse(text, name=path.stem, base=path.parent, out=out, steady_state=steady_state)
 
 
-def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=None,
-          out_key: str = "--out") -> Sweep:
+def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=None) -> Sweep:
     """Validate config ``text``; ``name`` gives the default output, ``base`` anchors ``model_files``."""
     data = yamlio.load(text, "config")
     if data is None:
@@ -112,11 +111,10 @@ def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=N
         config = Config.model_validate(data)
     except ValidationError as exc:
         raise InputError(_first_error(exc)) from None
-    return resolve(config, text, name, base, out, steady_state, out_key)
+    return resolve(config, text, name, base, out, steady_state)
 
 
-def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None,
-            out_key: str = "--out") -> Sweep:
+def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None) -> Sweep:
     """Check the keys against each other, the model library, the step size and the output."""
     model_paths = [Path(p) if Path(p).is_absolute() else base / p for p in config.model_files]
     try:
@@ -139,7 +137,7 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
     spec = study.build(**keys, base=base, library=lib, samples=samples)
     grid = spec.grid
     output = Path(out) if out is not None else Path(config.output or f"{DEFAULT_OUTPUT_DIR}/{name}.zarr")
-    output_key = out_key if out is not None else "output"
+    output_key = "out" if out is not None else "output"
     _check_writable(output, output_key)
     # HASH_IGNORES: check_stability decides whether a config runs, never what it computes.
     material = {

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hte_sweep.errors import argument
 from hte_sweep.study.config import Sweep, differences
 from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.study.build import StepPlan
@@ -301,5 +302,5 @@ def _output_state(sweep: Sweep) -> str:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:
         why = differences(state.attrs, sweep)
-        return f"holds results of a different config ({why}): run refuses it without --overwrite"
+        return f"holds results of a different config ({why}): run refuses it without {argument('overwrite')}"
     return f"{int(np.sum(state.done))} of {len(state.done)} batches done"

@@ -11,9 +11,12 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from hte_sweep.study import config as configs
-from hte_sweep.errors import InputError
+from hte_sweep.errors import EnvironmentFailure, InputError, word
 
 TEXT_NAME = "sweep"  # the default store of config text or a mapping: results/sweep.zarr
+# How run() names what the library's messages call ``out`` and ``overwrite``: as its arguments.
+ARGUMENT_KEYS = {"out": "store"}
+ARGUMENTS = {"out": "store=", "overwrite": "overwrite=True"}
 
 
 def run(config, store=None, *, client=None, progress: bool = True, overwrite: bool = False,
@@ -61,19 +64,18 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
 
     from hte_sweep.sweep import runner
 
-    sweep = _sweep(config, store)
-    if sweep.sensitivity is not None:
-        raise InputError("sensitivity: the config is a sensitivity study; run it with "
-                         "hte-sweep sensitivity CONFIG")
-    show = _show(verbose)
-    bar = None if progress else _NoProgress()
-    if progress and _in_notebook():
-        bar = _NotebookProgress
     try:
-        summary = runner.run_sweep(sweep, client=client, overwrite=overwrite,
-                             progress=bar, echo=show)
-    except InputError as exc:
-        raise InputError(_python_wording(str(exc))) from None
+        sweep = _sweep(config, store)
+        if sweep.sensitivity is not None:
+            raise InputError("sensitivity: the config is a sensitivity study; run it with "
+                             "hte-sweep sensitivity CONFIG")
+        show = _show(verbose)
+        bar = None if progress else _NoProgress()
+        if progress and _in_notebook():
+            bar = _NotebookProgress
+        summary = runner.run_sweep(sweep, client=client, overwrite=overwrite, progress=bar, echo=show)
+    except (InputError, EnvironmentFailure) as exc:
+        raise type(exc)(exc.worded(ARGUMENT_KEYS, ARGUMENTS)) from None
     if summary.interrupted:
         raise KeyboardInterrupt(f"interrupted: {summary.describe()}; call run again to resume")
     if verbose:
@@ -85,16 +87,16 @@ def _sweep(config, store) -> configs.Sweep:
     """The checked sweep of ``config`` (a path, YAML text or a mapping; see :func:`run`)."""
     if isinstance(config, Path) or (isinstance(config, str) and "\n" not in config):
         try:
-            return configs.load(config, out=store, out_key="store")
+            return configs.load(config, out=store)
         except InputError as exc:
             if isinstance(config, str) and ": " in config and not Path(config).exists():
                 raise InputError(f"{exc} (a str without a newline is the path of a config file; "
                                  "YAML text needs a newline)") from None
             raise
     if isinstance(config, str):
-        return configs.parse(config, name=TEXT_NAME, base=Path.cwd(), out=store, out_key="store")
+        return configs.parse(config, name=TEXT_NAME, base=Path.cwd(), out=store)
     if isinstance(config, Mapping):
-        return configs.parse(_yaml_text(config), name=TEXT_NAME, base=Path.cwd(), out=store, out_key="store")
+        return configs.parse(_yaml_text(config), name=TEXT_NAME, base=Path.cwd(), out=store)
     raise InputError(f"config: expected the path of a config file, YAML text or a mapping, "
                      f"got {type(config).__name__}")
 
@@ -153,14 +155,9 @@ def _plain(value, key: str):
     raise InputError(f"{key}: expected a number, a string, a list or a mapping, got {type(value).__name__}")
 
 
-def _python_wording(message: str) -> str:
-    """A message of the command line, with its options as :func:`run`'s arguments."""
-    return (message.replace("use --overwrite", "use overwrite=True")
-            .replace("or --out for another store", "or store= for another store"))
-
-
 def _show(verbose: bool):
     def show(line: str) -> None:
+        line = word(line, ARGUMENTS)
         if verbose:
             print(line)
         elif line.startswith("note:"):  # a store repaired or a lock taken over: worth knowing

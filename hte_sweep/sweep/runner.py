@@ -31,7 +31,7 @@ from distributed import Client, LocalCluster, as_completed
 from hte_sweep.study.config import Sweep, differences
 from hte_sweep.results.compute import default_threads
 from hte_sweep.results.dataset import COORD_ATTRS, dataset_attrs
-from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.errors import EnvironmentFailure, InputError, argument
 from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen
 from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL, VARIABLES)
@@ -130,11 +130,11 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
     if state.attrs.get("config_hash") != sweep.config_hash:
         why = differences(state.attrs, sweep)
         raise InputError(f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
-                         "use --overwrite to replace it or --out for another store")
+                         f"use {argument('overwrite')} to replace it or {argument('out')} for another store")
     if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
         made = "with" if state.attrs.get("amplitude_scaling") else "without"
         raise InputError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
-                         "run it the same way to resume, or use --overwrite to replace it")
+                         f"run it the same way to resume, or use {argument('overwrite')} to replace it")
     return state
 
 
@@ -303,20 +303,20 @@ class _SchedulerLost(Exception):
 
 
 def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, str | None]:
-    """The key and the checked address of the scheduler to run on (``--scheduler`` or
+    """The key and the checked address of the scheduler to run on (``scheduler``, the command's option, or
     ``cluster.address``), or ``(key, None)`` for a local cluster. ValueError naming the key for an
     address that is not ``tcp://HOST:PORT`` (``HOST:PORT`` means tcp).
 
     >>> from hte_sweep.study.config import parse
     >>> text = "models: [iso10068_2012_model1]\\ndirections: [z]\\nfrequency: 30\\namplitude: 1\\ntool_mass: 1\\nduration: 1\\n"
     >>> scheduler_address(parse(text, name="s"), "10.0.0.5:8786")
-    ('--scheduler', 'tcp://10.0.0.5:8786')
+    ('scheduler', 'tcp://10.0.0.5:8786')
     >>> scheduler_address(parse(text, name="s"), "tls://10.0.0.5:8786")
     Traceback (most recent call last):
     ...
-    hte_sweep.errors.InputError: --scheduler: 'tls://10.0.0.5:8786': only tcp:// addresses are supported (a tls:// scheduler needs security settings that hte-sweep does not take)
+    hte_sweep.errors.InputError: scheduler: 'tls://10.0.0.5:8786': only tcp:// addresses are supported (a tls:// scheduler needs security settings that hte-sweep does not take)
     """
-    key = "--scheduler" if scheduler is not None else "cluster.address"
+    key = "scheduler" if scheduler is not None else "cluster.address"
     address = scheduler if scheduler is not None else sweep.config.cluster.address
     if address is None:
         return key, None
@@ -407,7 +407,7 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     damaged_coords = store.damaged_chunks(path, coords)
     if damaged_coords:
         raise EnvironmentFailure(f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
-                                 "checksum (a damaged file); use --overwrite to compute the store again")
+                                 f"checksum (a damaged file); use {argument('overwrite')} to compute the store again")
     redo, lost_shards = set(), []
     n_grid = len(sweep_plan.grid.dims)
     for damage in store.damaged_chunks(path, list(VARIABLES)):
