@@ -75,3 +75,41 @@ def test_an_environment_failure_stays_one_line_and_exit_status_1(write_config, m
     result = CliRunner().invoke(main, ["run", str(write_config())])
     assert result.exit_code == 1
     assert result.stderr == "error: output: cannot write batch 0: No space left on device\n"
+
+
+def test_an_error_knows_its_key_and_each_front_end_words_it():
+    from hte_sweep.cli.base import FLAGS
+    from hte_sweep.errors import InputError, argument
+    from hte_sweep.sweep.python_api import ARGUMENT_KEYS, ARGUMENTS
+
+    exc = InputError("out", f"'r.zarr' holds results of a different config; use {argument('overwrite')} to "
+                     f"replace it or {argument('out')} for another store")
+    assert (exc.key, str(exc)) == ("out", "out: 'r.zarr' holds results of a different config; use overwrite to "
+                                          "replace it or out for another store")
+    assert exc.worded(FLAGS) == ("--out: 'r.zarr' holds results of a different config; use --overwrite to "
+                                 "replace it or --out for another store")
+    assert exc.worded(ARGUMENT_KEYS, ARGUMENTS) == ("store: 'r.zarr' holds results of a different config; use "
+                                                    "overwrite=True to replace it or store= for another store")
+    assert InputError("format netcdf: no NetCDF writer").worded(FLAGS) == "--format netcdf: no NetCDF writer"
+    # a study key is the config's key on the command line too
+    assert InputError("duration: must be a positive number of seconds, got 0").worded(FLAGS).startswith("duration:")
+
+
+def test_no_message_of_the_library_names_an_option_of_the_command_line():
+    """The library names keys and arguments; the command line (hte_sweep/cli/) words them as its options."""
+    import ast
+    import re
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parents[1] / "hte_sweep"
+    found = []
+    for path in package.rglob("*.py"):
+        if path.parent.name == "cli":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("InputError", "EnvironmentFailure"):
+                for part in ast.walk(node):
+                    if isinstance(part, ast.Constant) and isinstance(part.value, str) \
+                            and re.search(r"(^|\s)--[a-z]", part.value):
+                        found.append(f"{path.relative_to(package)}:{node.lineno}")
+    assert found == []
