@@ -244,8 +244,9 @@ def test_output_must_be_creatable(tmp_path):
     config = tmp_path / "study.yaml"
     config.write_text(config_text())
     assert load(config, out=tmp_path / "x.zarr").output == tmp_path / "x.zarr"
-    with pytest.raises(ValueError, match=r"^--out: cannot create"):
+    with pytest.raises(ValueError, match=r"^out: cannot create") as refused:  # the command line says --out
         load(config, out=blocker / "x.zarr")
+    assert refused.value.key == "out"
 
 
 def test_hash_covers_what_fixes_the_results():

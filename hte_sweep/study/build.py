@@ -48,7 +48,7 @@ from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explici
 from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
 from hte_sweep.study.models import library as load_library
 from hte_sweep.study import schema
-from hte_sweep.study.schema import BUILTIN_MODELS
+from hte_sweep.study.schema import BUILTIN_MODELS  # noqa: F401  (callers and doctests name it here)
 from hte_sweep.study.yamlio import brief
 
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")

@@ -306,7 +306,7 @@ KEYS: tuple[Key, ...] = (
     Key("integrator", _checked(str, check_integrator), integrators.DEFAULT,
         "the integrator (see [Integrators and step size](integrators.md))", _integrator_names(),
         check=check_integrator),
-    Key("dt", _checked(Union[float, Literal["auto"]], check_dt), "auto", "the time step",
+    Key("dt", _checked(float | Literal["auto"], check_dt), "auto", "the time step",
         f"a step in seconds, or `auto`; an explicit step must give at least {MIN_STEPS_PER_PERIOD} steps per "
         "period of the highest frequency (the energy integrals resolve one sign change of a power per step, and "
         "the powers change sign four times per period)", check=check_dt),
@@ -315,7 +315,7 @@ KEYS: tuple[Key, ...] = (
         "`true` or `false`; `false` lets an explicit `rk4` step outside the stability region run: the cases it "
         "makes diverge get `status` 1 (non-finite, NaN energies) or 2 (energy balance residual above 0.1), the "
         "others are computed as usual", check=check_stability),
-    Key("forcing", _checked(Union[Mapping[str, Definition], None], _checked_later), None,
+    Key("forcing", _checked(Mapping[str, Definition] | None, _checked_later), None,
         "the waveforms that drive the cases; each is one value of the dataset's `forcing` dimension",
         "a mapping of waveform names to definitions (see [Waveforms](waveforms.md))", default_text="`{sine: {components: [{ratio: 1}]}}`",
         subkeys=(
@@ -336,7 +336,7 @@ KEYS: tuple[Key, ...] = (
         "a mapping of coefficient keys (`COEF`, `MODEL:COEF` or `MODEL:DIRECTION:COEF`) to scale factors "
         f"({AXIS_FORM}) (see [Coefficient scales and sensitivity](sensitivity.md))",
         config_default={}, default_text="none"),
-    Key("sensitivity", _checked(Union[Mapping[str, object], None], _checked_later), None,
+    Key("sensitivity", _checked(Mapping[str, object] | None, _checked_later), None,
         "a Sobol sensitivity study, run with `hte-sweep sensitivity`",
         "a mapping of the keys below (see [Coefficient scales and sensitivity](sensitivity.md))",
         doors=("config",), default_text="none",
@@ -355,7 +355,7 @@ KEYS: tuple[Key, ...] = (
             SubKey("sensitivity.pair", "D_K's numerator and denominator model", "a list of two model names",
                    "`[iso10068_2012_model2, iso10068_2012_model1]`"),
         )),
-    Key("output", Union[Annotated[str, Field(min_length=1)], None], None, "the zarr store of the results",
+    Key("output", Annotated[str, Field(min_length=1)] | None, None, "the zarr store of the results",
         "a path, relative to the working directory; `--out PATH` overrides it", doors=("config",),
         default_text="`results/<config file name>.zarr`"),
     Key("cluster", Cluster, Cluster(), "where the sweep runs",
