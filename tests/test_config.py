@@ -75,11 +75,11 @@ def test_exponent_floats_are_numbers():
 
 def test_every_other_key():
     sweep = parse(config_text(models=f"[{MODEL1}, {MODEL2}]", directions="[x, y, z]", duration="2",
-                              integrator="newmark", dt="0.001", output="elsewhere/run.zarr",
+                              integrator="newmark", dt="0.0005", output="elsewhere/run.zarr",
                               cluster="{workers: 3, threads_per_worker: 2}", batch_size="17"), name="probe")
     c = sweep.config
     assert sweep.grid.models == (MODEL1, MODEL2) and sweep.grid.directions == ("x", "y", "z")
-    assert (c.integrator, c.dt, c.duration, c.batch_size) == ("newmark", 0.001, 2.0, 17)
+    assert (c.integrator, c.dt, c.duration, c.batch_size) == ("newmark", 0.0005, 2.0, 17)
     assert (c.cluster.workers, c.cluster.threads_per_worker) == (3, 2)
     assert sweep.output == Path("elsewhere/run.zarr")
     assert parse(config_text(cluster="{address: 'tcp://10.0.0.1:8786'}"), name="p").config.cluster.address \
@@ -185,13 +185,16 @@ def test_no_suggestion_when_nothing_is_close():
     assert error_of(zzzz="1").startswith("zzzz: unknown key; allowed: models, ")
     assert error_of(integrator="euler") == "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic"
 
-def test_explicit_dt_gives_eight_steps_per_period_of_the_highest_frequency():
-    # 25 Hz: a period of 0.04 s, so 8 steps need dt <= 0.005 s; "auto" and "harmonic" have no such limit.
-    for integrator in ("rk4", "newmark", "exact"):
-        assert parse(config_text(frequency="[10, 25]", dt="0.005", integrator=integrator), name="p").dt == 0.005
-    message = error_of(frequency="[10, 25]", dt="0.0051", integrator="exact")
-    assert message == ("dt: 0.0051 s gives 7.84 steps per period at 25 Hz, the highest frequency; "
-                       "an explicit dt must give at least 8 (dt <= 0.005 s)")
+def test_explicit_dt_gives_the_integrators_fewest_steps_per_period_of_the_highest_frequency():
+    # 25 Hz: a period of 0.04 s, so 10 steps need dt <= 0.004 s, 40 steps dt <= 0.001 s;
+    # "auto" and "harmonic" have no such limit.
+    for integrator, dt in (("rk4", "0.004"), ("newmark", "0.001"), ("exact", "0.004")):
+        assert parse(config_text(frequency="[10, 25]", dt=dt, integrator=integrator), name="p").dt == float(dt)
+    message = error_of(frequency="[10, 25]", dt="0.0041", integrator="exact")
+    assert message == ("dt: 0.0041 s gives 9.76 steps per period at 25 Hz, the highest frequency; "
+                       "an explicit dt must give at least 10 for exact (dt <= 0.004 s)")
+    assert error_of(frequency="[10, 25]", dt="0.0011", integrator="newmark").endswith(
+        "an explicit dt must give at least 40 for newmark (dt <= 0.001 s)")
     assert parse(config_text(frequency="[10, 25]", dt="0.1", integrator="harmonic"), name="p").dt == 0.1
 
 

@@ -142,7 +142,7 @@ def test_an_explicit_dt_must_resolve_the_highest_component():
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(directions="z", frequency=[20.0, 30.0], duration=1.0, dt=2e-3, forcing=THREE)
     assert str(err.value) == ("dt: 0.002 s gives 5.56 steps per period at 90 Hz, the highest frequency (forcing "
-                              "three, component 3); an explicit dt must give at least 8 (dt <= 0.001389 s)")
+                              "three, component 3); an explicit dt must give at least 10 for rk4 (dt <= 0.001111 s)")
 
 
 def test_auto_steps_resolve_the_highest_component():

@@ -84,7 +84,10 @@ def convergence_order(integrator: str) -> np.ndarray:
     grid = dict(models=[MODEL1], directions=["y"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0])
     duration = 0.5
     ref = run(grid, integrator="exact", duration=duration, dt=duration / 2**19)
-    h0 = 1 / (30 * 16)
+    per_period = 16  # doubled until the integrator allows it
+    while per_period < integrators.get(integrator).min_steps_per_period:
+        per_period *= 2
+    h0 = 1 / (30 * per_period)
     errors = []
     for k in range(3):
         res = run(grid, integrator=integrator, duration=duration, dt=h0 / 2**k)

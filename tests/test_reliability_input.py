@@ -126,9 +126,9 @@ CATALOGUE = [
     bad("model-lacks-direction", "directions: model 'mine' has no direction 'x'; it has z",
         model=model_file(directions=("z",)), **USES_MODEL_FILE),
     # Step size: outside RK4's stability region, or too coarse for the forcing.
-    bad("dt-unstable", f"dt: 0.0015 s is outside the stability region of rk4 for model {MODEL2}", dt="0.0015"),
+    bad("dt-unstable", f"dt: 0.0012 s is outside the stability region of rk4 for model {MODEL2}", dt="0.0012"),
     bad("dt-coarser-than-forcing", "dt: 0.01 s gives 1.25 steps per period at 80 Hz, the highest frequency; "
-        "an explicit dt must give at least 8", integrator="newmark", dt="0.01"),
+        "an explicit dt must give at least 40 for newmark", integrator="newmark", dt="0.01"),
     # YAML 1.2, bounded.
     bad("yaml-1-1-sexagesimal", "tool_mass: expected a number, got '1:30'", tool_mass="1:30"),
     bad("range-of-one-value", "frequency.num: 1 value from start 10 to stop 80 would be start alone",

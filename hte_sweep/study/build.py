@@ -40,7 +40,7 @@ from hte_sweep.engine import forcing as forcings
 from hte_sweep.engine import integrators
 from hte_sweep.study.cases import GRID_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, axis_values, scale_dim
 from hte_sweep.engine.forcing import MAX_HARMONIC
-from hte_sweep.engine.integrators import MIN_STEPS_PER_PERIOD, SteadyState, TimeStepping
+from hte_sweep.engine.integrators import SteadyState, TimeStepping
 from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
 from hte_sweep.errors import InputError, close_match, hint
 from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
@@ -430,7 +430,7 @@ def plan_steps(study: Study) -> StepPlan:
     not periodic and a steady-state method run the duration in equal steps.
     Eigenvalues and stability limits are computed once per system (model,
     direction, tool mass and the scale factors that apply to the chain). Refuses an explicit dt that gives fewer than
-    :data:`~hte_sweep.engine.integrators.MIN_STEPS_PER_PERIOD` steps per period of
+    the integrator's ``min_steps_per_period`` steps per period of
     the highest forcing frequency, or that lies outside the integrator's
     stability region.
     """
@@ -438,10 +438,11 @@ def plan_steps(study: Study) -> StepPlan:
     highest, top, where = _highest(grid)
     if dt != "auto" and isinstance(method, TimeStepping):
         per_period = 1.0 / (dt * top)
-        if per_period < MIN_STEPS_PER_PERIOD * (1 - 1e-9):
+        fewest = method.min_steps_per_period
+        if per_period < fewest * (1 - 1e-9):
             raise InputError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
-                             f"highest frequency{where}; an explicit dt must give at least {MIN_STEPS_PER_PERIOD} "
-                             f"(dt <= {1 / (MIN_STEPS_PER_PERIOD * top):.4g} s)")
+                             f"highest frequency{where}; an explicit dt must give at least {fewest} for "
+                             f"{method.name} (dt <= {1 / (fewest * top):.4g} s)")
     shape = list(grid.shape)
     shape[AMPLITUDE_AXIS] = 1
     steps, period_steps = np.empty(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)

@@ -19,7 +19,7 @@ hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, new
 from __future__ import annotations
 
 from hte_sweep.errors import InputError, hint
-from hte_sweep.engine.integrators.base import MIN_STEPS_PER_PERIOD, Integrator, SteadyState, TimeStepping
+from hte_sweep.engine.integrators.base import Integrator, SteadyState, TimeStepping
 from hte_sweep.engine.integrators.exact import Exact
 from hte_sweep.engine.integrators.harmonic import Harmonic
 from hte_sweep.engine.integrators.newmark import Newmark
@@ -53,12 +53,15 @@ def table() -> str:
     """The README's table of integrators, from the registry.
 
     >>> print(table().splitlines()[2])
-    | `rk4` (default) | classical fixed-step Runge-Kutta, explicit | 4 |
+    | `rk4` (default) | classical fixed-step Runge-Kutta, explicit | 4 | 10 |
     """
-    lines = ["| `integrator` | what it is | order |", "|---|---|---|"]
+    lines = ["| `integrator` | what it is | order | fewest steps per period of an explicit `dt` |",
+             "|---|---|---|---|"]
     for name, method in INTEGRATORS.items():
         label = f"`{name}`" + (" (default)" if name == DEFAULT else "")
-        lines.append(f"| {label} | {method.summary} | {method.order if method.order is not None else '-'} |")
+        order = method.order if method.order is not None else "-"
+        fewest = method.min_steps_per_period if isinstance(method, TimeStepping) else "-"
+        lines.append(f"| {label} | {method.summary} | {order} | {fewest} |")
     return "\n".join(lines)
 
 
@@ -67,5 +70,5 @@ register(Newmark())
 register(Exact())
 register(Harmonic())
 
-__all__ = ["INTEGRATORS", "DEFAULT", "MIN_STEPS_PER_PERIOD", "Integrator", "SteadyState", "TimeStepping",
+__all__ = ["INTEGRATORS", "DEFAULT", "Integrator", "SteadyState", "TimeStepping",
            "get", "names", "register", "table"]

@@ -25,10 +25,6 @@ import numpy as np
 
 from hte_sweep.errors import InputError
 
-# Fewest steps per forcing period that an explicit dt may give: the energy
-# integrals resolve one sign change of a point's power per step, and the
-# powers change sign four times per period; 8 leaves a step to spare for each.
-MIN_STEPS_PER_PERIOD = 8
 R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3, 7.1, 8.0, 9.0)
 
 
@@ -149,6 +145,11 @@ class TimeStepping(Integrator):
     """A fixed-step integrator that runs in the generated kernels."""
 
     steps_per_period: ClassVar[int]  # at dt="auto", of the highest forcing frequency
+    # Fewest steps per period of the highest forcing frequency that an explicit dt may give: the
+    # coarsest step whose energies stay within 1 % of converged ones (each class says
+    # why). Never below 8: the energy sums resolve one sign change of a power per step, and the powers
+    # change sign four times per period.
+    min_steps_per_period: ClassVar[int] = 8
     ns_per_case_step_per_point: ClassVar[float]  # nominal cost on one core, for estimates
 
     def max_stable_dt(self, eigenvalues: np.ndarray) -> float:

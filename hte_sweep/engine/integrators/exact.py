@@ -39,6 +39,9 @@ class Exact(TimeStepping):
                "force, whatever dt; only the energy quadrature depends on dt")
     # Only the fourth-order quadrature depends on dt: 2e-6 of the converged seed study at 64 steps.
     steps_per_period = 64
+    # The state has no error at any dt; the energy quadrature's, fourth order, is at most 1.4 % at
+    # 8 steps and 0.42 % at 10 (measured on the built-in models, 8-1000 Hz).
+    min_steps_per_period = 10
     # Rounded up from one core of a 2.1 GHz Xeon (AVX-512): 9.7 / 15.1 ns per case-step for 2 / 3 points.
     ns_per_case_step_per_point = 7.0
 

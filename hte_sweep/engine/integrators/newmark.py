@@ -24,6 +24,11 @@ class Newmark(TimeStepping):
     beta = 0.25
     # Second order: within 3e-6 of the converged seed-study energies at 2048 steps per period.
     steps_per_period = 2048
+    # Its period error, (w dt)^2 / 12 to leading order, puts the energies off by about 4 times that
+    # (2 as they go with the amplitude squared, the rest from the slope of the response in frequency;
+    # 3-3.8 measured on the built-in models, 8-1000 Hz): within 1 % needs w dt <= 0.17, 36.3 steps.
+    # Measured worst: 1.2 % at 32 steps, 0.79 % at 40, 15-19 % at 8.
+    min_steps_per_period = 40
     # Rounded up from one core of a 2.1 GHz Xeon (AVX-512): 10.6 / 12.4 ns per case-step for 2 / 3 points.
     ns_per_case_step_per_point = 6.0
 

@@ -33,6 +33,10 @@ class RK4(TimeStepping):
     order = 4
     summary = "classical fixed-step Runge-Kutta, explicit"
     steps_per_period = 128
+    # Its period error, (w dt)^4 / 120, is 1.3e-3 at 10 steps; the energy quadrature's error, fourth
+    # order as well, is as large (see Exact). Measured worst on the built-in models, 8-1000 Hz, where
+    # stable: 0.89 % at 8 steps, 0.40 % at 10.
+    min_steps_per_period = 10
     # Rounded up from one core of a 2.1 GHz Xeon (AVX-512): 11.6 / 15.3 ns per case-step for 2 / 3 points.
     ns_per_case_step_per_point = 7.0
 
