@@ -143,7 +143,7 @@ def test_status_notes_name_every_failure_status_and_dk_leaves_them_out():
         f"1 of 12 cases failed with status 1 (non-finite: unstable model or step): {MODEL1} y at 30 Hz/200 N/5 kg",
         f"1 of 12 cases failed with status 2 (energy balance residual above 0.1: diverged): "
         f"{MODEL2} x at 10 Hz/200 N/5 kg",
-        f"2 of 12 cases failed with status 3 (no steady state: singular dynamic stiffness): {MODEL1} z at all "
+        f"2 of 12 cases failed with status 3 (no steady state: a mode that never decays): {MODEL1} z at all "
         "2 grid points",
     ]
     d = dk(ds)

@@ -126,20 +126,21 @@ def test_a_harmonic_case_without_a_steady_state_fails_alone(tmp_path, dask_sched
     (tmp_path / "undamped.yaml").write_text(yaml.safe_dump(UNDAMPED_MODEL))
     system = library([tmp_path / "undamped.yaml"]).system("undamped", "z", 5.0)
     resonance = float(np.abs(system.eigenvalues().imag).min() / (2 * np.pi))  # 1.8436... Hz
-    frequency = [resonance, float(f"{resonance:.12g}"), 3.0]  # at, within rounding of, and off resonance
+    # At, within rounding of, and off resonance: an undamped chain never settles at any frequency.
+    frequency = [resonance, float(f"{resonance:.12g}"), 3.0]
     grid = dict(models=["undamped", MODEL1], model_files=["undamped.yaml"], directions=["z"], frequency=frequency,
                 amplitude=[200.0], tool_mass=[5.0], duration=300, integrator="harmonic")
     result, ds = run_config(tmp_path, dask_scheduler, "resonance", **grid)
-    assert ("done: 6 cases, 2 failed (status 3: no steady state, singular dynamic stiffness, energies NaN); "
+    assert ("done: 6 cases, 3 failed (status 3: no steady state, a mode that never decays, energies NaN); "
             in result.stdout)
-    assert ds.status.sel(model="undamped").squeeze().values.tolist() == [STATUS_NO_STEADY_STATE] * 2 + [STATUS_OK]
+    assert ds.status.sel(model="undamped").squeeze().values.tolist() == [STATUS_NO_STEADY_STATE] * 3
     assert (ds.status.sel(model=MODEL1) == STATUS_OK).all()
-    assert np.isnan(ds.energy.sel(model="undamped").isel(frequency=[0, 1])).all()
-    assert np.isfinite(ds.energy.sel(model="undamped", frequency=3.0)).all()
+    assert np.isnan(ds.energy.sel(model="undamped")).all()
+    assert np.isfinite(ds.energy.sel(model=MODEL1)).all()
     report = CliRunner().invoke(main, ["report", str(tmp_path / "resonance.zarr"), "--at", "frequency=3"])
     assert report.exit_code == 0, report.output
-    assert (f"2 of 6 cases failed with status 3 (no steady state: singular dynamic stiffness): undamped z at "
-            f"{resonance:g} Hz/200 N/5 kg, {resonance:g} Hz/200 N/5 kg" in report.stdout)
+    assert ("3 of 6 cases failed with status 3 (no steady state: a mode that never decays): undamped z at all "
+            "3 grid points" in report.stdout), report.stdout
 
 
 def test_a_force_far_from_1_newton_is_computed_right_or_failed():

@@ -62,3 +62,78 @@ def test_the_fewest_steps_per_period_are_in_the_integrators_table():
         method = integrators.get(name)
         fewest = str(method.min_steps_per_period) if isinstance(method, TimeStepping) else "-"
         assert row.rstrip(" |").rsplit("| ", 1)[1] == fewest, row
+
+
+# ---------------------------------------------------------------------------------------------
+# harmonic on chains that never reach a steady state from rest
+
+ONE_MASS_K = (2 * np.pi * 60.0) ** 2 * 2  # 1 kg and a 1 kg tool: 60 Hz
+
+
+def one_mass_file(tmp_path, k=ONE_MASS_K, c=0.0):
+    import yaml
+
+    path = tmp_path / "one.yaml"
+    path.write_text(yaml.safe_dump({"models": {"one": {"directions": {"z": {
+        "points": [{"mass": 1.0}], "elements": [{"between": ["ground", 1], "k": k, "c": c}],
+        "tool_point": 1, "force_point": 1}}}}}))
+    return path
+
+
+def from_rest_and_steady(M, C, K, fi, frequency, duration):
+    """naive.py's energies from rest and of the steady state, as (INE, DIS, ELA) sums."""
+    comps = nv.single_sine(200.0, frequency)
+    rest = nv.energies(M, C, K, fi, comps, duration, samples_per_period=512)
+    steady = nv.steady_state_energies(M, C, K, fi, comps, duration, samples_per_period=1024)
+    return rest["energy_point"].sum(axis=1), steady["energy_point"].sum(axis=1)
+
+
+def assert_no_steady_state(ds):
+    from hte_sweep.results.variables import STATUS_NO_STEADY_STATE
+
+    assert ds.status.values.ravel().tolist() == [STATUS_NO_STEADY_STATE]
+    assert np.isnan(ds.energy.values).all() and np.isnan(ds.input_energy.values).all()
+
+
+def test_harmonic_flags_an_undamped_mode(tmp_path):
+    """One undamped mass at 60 Hz driven at 30 Hz: the free oscillation started from rest never
+    decays, so the energies from rest stay far from the steady state's (122.5 J of inertia and
+    253.3 J of elasticity against 37.5 and 150.1 J over 10 s); harmonic said status 0."""
+    M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 0.0)], 0, 0, 1.0)
+    rest, steady = from_rest_and_steady(M, C, K, fi, 30.0, 10.0)
+    assert rest[0] > 3 * steady[0] and rest[2] > 1.5 * steady[2]  # the premise, independently
+    ds = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator="harmonic",
+                  model_files=[one_mass_file(tmp_path)])
+    assert_no_steady_state(ds)
+    # A damper makes the transient decay: harmonic is computed, and is the steady state of naive.py.
+    damped = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator="harmonic",
+                      model_files=[one_mass_file(tmp_path, c=50.0)])
+    M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 50.0)], 0, 0, 1.0)
+    expected = nv.steady_state_energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0)["energy_point"]
+    assert int(damped.status.item()) == STATUS_OK
+    np.testing.assert_allclose(damped.energy_point.values.reshape(3, 1), expected, rtol=1e-9)
+
+
+@pytest.mark.parametrize("scales", [{"k1": 0.0, "c1": 0.0}, {"k1": 0.0}], ids=["floating", "offset"])
+def test_harmonic_flags_a_chain_free_to_drift(scales):
+    """Model 1 z without its ground spring: with no ground damper either the chain drifts away
+    (elasticity 1.66e5 J from rest against 101.7 J steady over 10 s); with one it settles at an
+    offset that the elastic energies see (1290 J against 73 J). harmonic said status 0 to both."""
+    p = {**nv.MODEL1["z"], **{k: nv.MODEL1["z"][k] * f for k, f in scales.items()}}
+    M, C, K, fi = nv.assemble([p["m1"], p["m2"]], [(0, None, p["k1"], p["c1"]), (0, 1, p["k2"], p["c2"])],
+                              1, 1, 5.0)
+    rest, steady = from_rest_and_steady(M, C, K, fi, 30.0, 10.0)
+    assert rest[2] > 10 * steady[2]  # the premise, independently
+    ds = simulate(["iso10068_2012_model1"], "z", 30.0, 200.0, 5.0, duration=10.0, integrator="harmonic",
+                  parameters=scales)
+    assert_no_steady_state(ds)
+
+
+def test_harmonic_keeps_a_static_offset_that_no_spring_sees():
+    """Model 1 x has no spring between hand and tool (k2 = 0): the tool settles at an offset, which
+    no elastic energy sees, so the steady state is the one reached from rest (docs/physics.md, 10.4)."""
+    M, C, K, fi = nv.system("iso10068_2012_model1", "x", 5.0)
+    ds = simulate(["iso10068_2012_model1"], "x", 30.0, 200.0, 5.0, duration=10.0, integrator="harmonic")
+    assert int(ds.status.item()) == STATUS_OK
+    expected = nv.steady_state_energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0)["energy_point"]
+    np.testing.assert_allclose(ds.energy_point.values.reshape(expected.shape), expected, rtol=1e-9, atol=1e-12)

@@ -45,8 +45,10 @@ STATUS_CODES = {
     STATUS_RESIDUAL: f"the energy balance residual exceeds {BALANCE_RESIDUAL_BOUND:g} in magnitude (the "
                      "integration diverged or its step is far too coarse); the numbers are kept, not to be "
                      "trusted",
-    STATUS_NO_STEADY_STATE: "no steady state: the dynamic stiffness K - w^2 M + i w C is singular to working "
-                            "precision (an undamped model at or next to a natural frequency); energies are NaN",
+    STATUS_NO_STEADY_STATE: "no steady state: the chain has a mode that never decays (undamped, or free to "
+                            "drift or to settle at an offset that a spring sees), so that its motion from rest "
+                            "never settles, or the dynamic stiffness K - w^2 M + i w C is singular to working "
+                            "precision; energies are NaN",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
 # The codes as CF flags (flag_values / flag_meanings of ``status``): one word each.
@@ -56,7 +58,7 @@ STATUS_FLAGS = {STATUS_NOT_COMPUTED: "not_computed", STATUS_OK: "ok", STATUS_NON
 STATUS_BRIEF = {
     STATUS_NONFINITE: "non-finite: unstable model or step",
     STATUS_RESIDUAL: f"energy balance residual above {BALANCE_RESIDUAL_BOUND:g}: diverged",
-    STATUS_NO_STEADY_STATE: "no steady state: singular dynamic stiffness",
+    STATUS_NO_STEADY_STATE: "no steady state: a mode that never decays",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
 BLANKED_STATUSES = (STATUS_NONFINITE, STATUS_NO_STEADY_STATE)  # whose energies are NaN
@@ -290,6 +292,6 @@ register(Variable("simulated_time", (), np.float64, "s", "time simulated",
                   "extrapolated (NaN for `harmonic`)", amplitude_power=0, nan_when_failed=False))
 register(Variable("status", (), np.int8, "1", "case status",
                   "0 ok; 1 the state became non-finite (energies NaN); 2 \\|balance_residual\\| above 0.1 "
-                  "(diverged); 3 no steady state (`harmonic`: singular dynamic stiffness; energies NaN); -1 not "
+                  "(diverged); 3 no steady state (`harmonic`: a mode that never decays; energies NaN); -1 not "
                   "computed yet (an interrupted sweep); CF flags in flag_values and flag_meanings",
                   amplitude_power=0, nan_when_failed=False))

@@ -54,7 +54,7 @@ IN_PROCESS_WORK = 10**10
 FAILURE_SUMMARY = {
     STATUS_NONFINITE: "the state became non-finite, energies NaN",
     STATUS_RESIDUAL: f"energy balance residual above {BALANCE_RESIDUAL_BOUND:g}, the integration diverged",
-    STATUS_NO_STEADY_STATE: "no steady state, singular dynamic stiffness, energies NaN",
+    STATUS_NO_STEADY_STATE: "no steady state, a mode that never decays, energies NaN",
 }
 
 

@@ -3,14 +3,22 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 With Z = K - w^2 M + i w C the steady response is u(t) = Im(U e^{iwt}),
-U = Z^-1 F0 e_force. Where Z is singular to working precision (an undamped
-model at one of its natural frequencies) there is no steady state: the case
-gets status 3 (:data:`~hte_sweep.engine.status.STATUS_NO_STEADY_STATE`) and NaN
-energies, and the other cases are computed as usual. For two sinusoids of phasors X, Y the period mean of
+U = Z^-1 F0 e_force. A chain with a mode that the force excites and that
+never decays reaches no steady state from rest, and the energies of this
+one would be far from those of the motion: an undamped mode (its free
+oscillation goes on beside the forced one), a chain free to drift (no
+spring nor damper to ground along a rigid motion), or one that settles at
+an offset that a spring's elastic energy sees (no spring to ground, a
+damper only). Such a case, and one where Z is singular to working
+precision (an undamped model at one of its natural frequencies), gets
+status 3 (:data:`~hte_sweep.engine.status.STATUS_NO_STEADY_STATE`) and NaN
+energies; the other cases are computed as usual. For two sinusoids of phasors X, Y the period mean of
 |x y| is |X||Y| (sin a + cos a (pi/2 - a)) / pi with a the angle between them.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
@@ -23,6 +31,14 @@ from hte_sweep.engine.integrators.base import SteadyState
 # an undamped model at, or within rounding of, one of its natural frequencies.
 MAX_CONDITION = 1e9
 MAX_OMEGA_SQUARED = 1e300  # leaves w^2 M room below the float64 limit of 1.8e308 for any mass
+# A mode decays when -Re(lambda) exceeds this share of |lambda|: far above the rounding of eig
+# (about 1e-16 of the largest |lambda| over the gap), far below any physical damping ratio.
+UNDAMPED_RATIO = 1e-9
+# An eigenvalue below this share of the largest is zero: a double zero eigenvalue (a chain free to
+# drift) comes out of eig split by about the square root of the float64 epsilon.
+ZERO_EIGENVALUE = 1e-5
+# A null vector's entry, or a mode's amplitude at the force point, below this share is zero.
+NEGLIGIBLE = 1e-8
 
 
 def mean_abs_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -41,6 +57,47 @@ def mean_abs_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def mean_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Period mean of Im(X e^{it}) Im(Y e^{it}) = Re(X conj(Y)) / 2."""
     return 0.5 * np.real(x * np.conj(y))
+
+
+def _null_space(matrix: np.ndarray) -> np.ndarray:
+    """Orthonormal columns spanning the null space of ``matrix`` (to :data:`NEGLIGIBLE` of its largest
+    singular value)."""
+    _, sv, vh = np.linalg.svd(matrix)
+    rank = int(np.sum(sv > NEGLIGIBLE * sv[0])) if sv.size and sv[0] > 0 else 0
+    return vh[rank:].conj().T
+
+
+@lru_cache(maxsize=1024)
+def _never_settles(mass: bytes, damping: bytes, stiffness: bytes, p: int, force_point: int) -> bool:
+    m = np.frombuffer(mass)
+    c = np.frombuffer(damping).reshape(p, p)
+    k = np.frombuffer(stiffness).reshape(p, p)
+    # Zero eigenvalues: the rigid motions u0 (K u0 = 0). Free to drift if no damper resists one
+    # that the force pushes; else it settles at an offset, which shifts the elastic energy
+    # K_ii u_i^2 / 2 of every point where K_ii u0_i != 0.
+    rigid = _null_space(k)
+    if rigid.shape[1]:
+        drifting = _null_space(np.vstack([k, c]))
+        if np.any(np.abs(drifting[force_point]) > NEGLIGIBLE):
+            return True
+        seen = np.diag(k)[:, None] * rigid
+        if np.any(np.abs(seen) > NEGLIGIBLE * max(np.abs(np.diag(k)).max(), 1e-300)):
+            return True
+    a = np.block([[np.zeros((p, p)), np.eye(p)], [-k / m[:, None], -c / m[:, None]]])
+    lam, modes = np.linalg.eig(a)
+    size = np.abs(lam)
+    undamped = (size > ZERO_EIGENVALUE * size.max()) & (-lam.real <= UNDAMPED_RATIO * size)
+    shapes = np.abs(modes[:p, undamped])
+    return bool(np.any(shapes[force_point] > NEGLIGIBLE * shapes.max(axis=0)))
+
+
+def never_settles(system) -> bool:
+    """Whether ``system`` has a mode that the force excites and that never decays, or a rigid motion
+    whose offset the elastic energies see: no steady state is reached from rest."""
+    p = system.n_points
+    return _never_settles(np.ascontiguousarray(system.mass, dtype=float).tobytes(),
+                          np.ascontiguousarray(system.damping, dtype=float).tobytes(),
+                          np.ascontiguousarray(system.stiffness, dtype=float).tobytes(), p, int(system.force_point))
 
 
 class NoSteadyState(ArithmeticError):
@@ -157,17 +214,20 @@ class Harmonic(SteadyState):
         several need the period mean of |x y| computed on their common
         period (section 5.3), by :func:`period_mean_abs_product`.
         """
+        if never_settles(system):
+            return self.no_steady_state(system)
         components = forcing.steady_components(frequency, amplitude)
         if len(components) > 1:
-            return self.periodic_energies(system, forcing, frequency, amplitude, duration)
+            try:
+                return self.periodic_energies(system, forcing, frequency, amplitude, duration)
+            except NoSteadyState:
+                return self.no_steady_state(system)
         ((omega, force),) = components
         m, c, k = system.mass, system.damping, system.stiffness
         try:
             u, v, a = steady_phasors(m, c, k, system.force_point, omega, force)
         except NoSteadyState:
-            nan = np.full(len(m), np.nan)
-            return {"energy_point": np.stack([nan, nan, nan]), "input_energy": np.nan, "work": np.nan,
-                    "dissipated": np.nan, "stored_energy": np.nan, "status": STATUS_NO_STEADY_STATE}
+            return self.no_steady_state(system)
         energy_point = np.stack([
             m * mean_abs_product(a, v),
             np.diag(c) * np.abs(v) ** 2 / 2,
@@ -181,6 +241,12 @@ class Harmonic(SteadyState):
             "dissipated": float(np.real(np.conj(v) @ c @ v)) / 2 * duration,
             "stored_energy": 0.0,
         }
+
+    @staticmethod
+    def no_steady_state(system) -> dict:
+        nan = np.full(system.n_points, np.nan)
+        return {"energy_point": np.stack([nan, nan, nan]), "input_energy": np.nan, "work": np.nan,
+                "dissipated": np.nan, "stored_energy": np.nan, "status": STATUS_NO_STEADY_STATE}
 
     def periodic_energies(self, system, forcing, frequency, amplitude, duration):
         """:meth:`energies` of a force of several components on one common period."""
