@@ -137,3 +137,27 @@ def test_harmonic_keeps_a_static_offset_that_no_spring_sees():
     assert int(ds.status.item()) == STATUS_OK
     expected = nv.steady_state_energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0)["energy_point"]
     np.testing.assert_allclose(ds.energy_point.values.reshape(expected.shape), expected, rtol=1e-9, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# The balance residual of an undamped chain whose motion is periodic
+
+@pytest.mark.parametrize("name", TIME_STEPPING)
+def test_an_undamped_periodic_chain_balances(name, tmp_path):
+    """One undamped mass at 60 Hz driven at 30 Hz for 10 s: the motion from rest is periodic and the
+    signed work over whole periods is about 0 (8e-13 J against 178 J of absolute work), so a residual
+    divided by the signed work was of order 1 and the case "diverged" although its energies are right."""
+    M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 0.0)], 0, 0, 1.0)
+    ref = nv.energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0, samples_per_period=1024)
+    assert abs(ref["work"]) < 1e-9 * ref["input_energy"]  # the premise, independently
+    ds = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator=name,
+                  model_files=[one_mass_file(tmp_path)])
+    assert int(ds.status.item()) == STATUS_OK
+    assert abs(ds.balance_residual.item()) < 1e-4
+    got = ds.energy_point.values.ravel()
+    expected = ref["energy_point"].ravel()
+    assert got[1] == expected[1] == 0.0  # no damper
+    # rk4 damps the free oscillation a little (|R(i w dt)| < 1): 1.4e-4 less inertia over 10 s.
+    rtol = 3e-4 if name == "rk4" else 1e-4
+    np.testing.assert_allclose(got[[0, 2]], expected[[0, 2]], rtol=rtol)
+    np.testing.assert_allclose(ds.input_energy.item(), ref["input_energy"], rtol=rtol)

@@ -35,8 +35,8 @@ from hte_sweep.errors import InputError
 KINDS = ("inertia", "dissipation", "elasticity")
 
 # |balance_residual| above this is not a solution. The defaults keep it below 1e-6; the
-# coarsest explicit dt allowed (8 steps per period) keeps stable runs of the built-in models
-# below 0.04 (rk4), 0.02 (newmark) and 3e-4 (exact); a diverging run exceeds it by far.
+# coarsest explicit dt allowed keeps stable runs of the built-in models at 8-1000 Hz below
+# 2.5e-4 (rk4), 7e-5 (newmark) and 7e-6 (exact); a diverging run exceeds it by far.
 BALANCE_RESIDUAL_BOUND = 0.1
 STATUS_CODES = {
     STATUS_OK: "ok",
@@ -253,10 +253,12 @@ def _energy(results, block):
 
 
 def _balance_residual(results, block):
-    work = results["work"]
+    # Relative to the absolute work: the signed work is about 0 over whole periods of an undamped
+    # chain, whose balance then holds with nothing to divide by.
+    work, scale = results["work"], results["input_energy"]
     with np.errstate(invalid="ignore", divide="ignore"):
-        residual = (work - results["dissipated"] - results["stored_energy"]) / np.abs(work)
-    return np.where(work == 0, 0.0, residual)
+        residual = (work - results["dissipated"] - results["stored_energy"]) / scale
+    return np.where(scale == 0, 0.0, residual)
 
 
 register(Variable("energy", ("kind",), np.float64, "J", "energy of the direction per kind",
@@ -272,7 +274,7 @@ register(Variable("dissipated", (), np.float64, "J", "energy dissipated in all d
 register(Variable("stored_energy", (), np.float64, "J", "energy stored at the end",
                   "kinetic plus elastic energy at the end of the run"))
 register(Variable("balance_residual", (), np.float64, "1", "relative residual of the energy balance",
-                  "(work - dissipated - stored_energy) / work: the integration's own error check",
+                  "(work - dissipated - stored_energy) / input_energy: the integration's own error check",
                   amplitude_power=0, at_zero_force=0.0, derive=_balance_residual))
 # Vibration measures of the periodic steady state, from each case's phasors (hte_sweep.results.measures):
 # independent of the integrator, so a failed integration leaves them as they are.
