@@ -161,3 +161,26 @@ def test_an_undamped_periodic_chain_balances(name, tmp_path):
     rtol = 3e-4 if name == "rk4" else 1e-4
     np.testing.assert_allclose(got[[0, 2]], expected[[0, 2]], rtol=rtol)
     np.testing.assert_allclose(ds.input_energy.item(), ref["input_energy"], rtol=rtol)
+
+
+# ---------------------------------------------------------------------------------------------
+# trace --case with a value that is not finite
+
+@pytest.mark.parametrize("key, value", [("frequency", "inf"), ("amplitude", "-inf"), ("tool_mass", "nan"),
+                                        ("scale_k2", "inf"), ("scale_k2", "Infinity")])
+def test_trace_refuses_a_case_value_that_is_not_finite(write_config, tmp_path, key, value):
+    """``inf <= inf``: a case value of inf passed the 0.5 % match and traced the first grid value."""
+    from click.testing import CliRunner
+
+    from hte_sweep.cli import main
+
+    config = write_config(models=["iso10068_2012_model1"], directions=["z"], frequency=[30, 80], amplitude=[100, 250],
+                          tool_mass=[2, 6], duration=0.1, parameters={"k2": [1.0, 1.3]})
+    case = {"frequency": "30", "amplitude": "100", "tool_mass": "2", "scale_k2": "1", key: value}
+    out = tmp_path / "t"
+    result = CliRunner().invoke(main, ["trace", str(config), "--case", ",".join(f"{k}={v}" for k, v in case.items()),
+                                       "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.splitlines()
+    assert line == f"error: --case: {key}: expected a finite number, got {value!r}", line
+    assert not out.exists()

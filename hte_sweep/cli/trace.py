@@ -5,6 +5,7 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 from pathlib import Path
@@ -62,6 +63,8 @@ def _number(name: str, given: str | None, values) -> float:
         value = float(given)
     except ValueError:
         raise UserError(f"--case: {name}: expected a number, got {given!r}") from None
+    if not math.isfinite(value):  # inf is within 0.5 % of inf, and would match the first grid value
+        raise UserError(f"--case: {name}: expected a finite number, got {given!r}")
     nearest = min(values, key=lambda v: abs(v - value))
     if not abs(nearest - value) <= 5e-3 * max(abs(value), abs(nearest)) + 1e-12:
         raise UserError(f"--case: {name}={given}: not a value of the config (within 0.5 %); "
