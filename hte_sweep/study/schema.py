@@ -30,7 +30,6 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, PlainValidator, Tag, field_validator, model_validator
 
 from hte_sweep.engine import integrators
-from hte_sweep.engine.integrators import MIN_STEPS_PER_PERIOD
 from hte_sweep.errors import InputError, close_match
 from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.study.yamlio import brief
@@ -228,6 +227,15 @@ class Cluster(Strict):
 Definition = Mapping[str, object]
 
 
+def _fewest_steps() -> str:
+    """``10 for rk4 and exact, 40 for newmark``: each time-stepping integrator's fewest steps per period."""
+    by_count: dict[int, list[str]] = {}
+    for name, method in integrators.INTEGRATORS.items():
+        if isinstance(method, integrators.TimeStepping):
+            by_count.setdefault(method.min_steps_per_period, []).append(f"`{name}`")
+    return ", ".join(f"{n} for {' and '.join(names)}" for n, names in sorted(by_count.items()))
+
+
 # --- the keys ----------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -307,9 +315,9 @@ KEYS: tuple[Key, ...] = (
         "the integrator (see [Integrators and step size](integrators.md))", _integrator_names(),
         check=check_integrator),
     Key("dt", _checked(float | Literal["auto"], check_dt), "auto", "the time step",
-        f"a step in seconds, or `auto`; an explicit step must give at least {MIN_STEPS_PER_PERIOD} steps per "
-        "period of the highest frequency (the energy integrals resolve one sign change of a power per step, and "
-        "the powers change sign four times per period)", check=check_dt),
+        "a step in seconds, or `auto`; an explicit step must give at least the integrator's fewest steps per "
+        f"period of the highest frequency ({_fewest_steps()}: within 1 % of the converged energies, see "
+        "[Integrators](integrators.md))", check=check_dt),
     Key("check_stability", _checked(bool, check_stability), True,
         "whether an explicit `dt` outside the integrator's stability region is refused",
         "`true` or `false`; `false` lets an explicit `rk4` step outside the stability region run: the cases it "
