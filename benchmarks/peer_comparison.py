@@ -214,11 +214,11 @@ def main():
 
     for d in durations:
         steps = build(**SEED, duration=d).case_steps()
-        wall, (e, inp) = best_of(3, lambda: run_plain_rk4(odes, steps, d)[1:])
+        wall, (e, inp) = best_of(3, lambda steps=steps, d=d: run_plain_rk4(odes, steps, d)[1:])
         rows.append(("numba RK4, one case at a time", d, n_cases, wall, max_rel_error(e, inp, reference[d])))
 
     for d in durations:
-        wall, ds = best_of(3, lambda: simulate(**SEED, duration=d, integrator="rk4"))
+        wall, ds = best_of(3, lambda d=d: simulate(**SEED, duration=d, integrator="rk4"))
         flat = ds.stack(case=ds.input_energy.dims).transpose("case", ...)  # every grid dim
         e = [flat.energy_point.values[n] for n in range(n_cases)]
         e = [x[:, ~np.isnan(x[0])] for x in e]

@@ -22,7 +22,6 @@ import numpy as np
 
 from hte_sweep import simulate
 from hte_sweep.engine import periodic
-from hte_sweep.study import build as study
 
 KEYS = ("energy_point", "input_energy", "work", "dissipated", "stored_energy")
 FREQUENCIES = (10.0, 30.0, 100.0, 250.0, 500.0)

@@ -326,7 +326,7 @@ def trajectory_chunks(M, C, K, force_index, components, duration,
         u = np.zeros((P, count))
         v = np.zeros((P, count))
         F = np.zeros(count)
-        for (a_k, f_k, ph_k), (w, U, V, _) in zip(comps, phasors):
+        for (a_k, f_k, ph_k), (_, U, V, _) in zip(comps, phasors):
             e = _phase_factor(f_k, n0, count, h)
             u += np.imag(U[:, None] * e[None, :])
             v += np.imag(V[:, None] * e[None, :])
@@ -355,7 +355,11 @@ def trajectory(M, C, K, force_index, components, duration,
     for i, (_, _, t, u, v, a, F) in enumerate(trajectory_chunks(M, C, K, force_index, components,
                                                                 duration, samples_per_period, t0_state)):
         s = slice(None) if i == 0 else slice(1, None)           # drop the shared first node
-        ts.append(t[s]); us.append(u[:, s]); vs.append(v[:, s]); as_.append(a[:, s]); Fs.append(F[s])
+        ts.append(t[s])
+        us.append(u[:, s])
+        vs.append(v[:, s])
+        as_.append(a[:, s])
+        Fs.append(F[s])
     return (np.concatenate(ts), np.concatenate(us, axis=1), np.concatenate(vs, axis=1),
             np.concatenate(as_, axis=1), np.concatenate(Fs))
 
@@ -536,7 +540,7 @@ def steady_state_energies(M, C, K, force_index, components, duration, samples_pe
     v = np.zeros((P, N + 1))
     a = np.zeros((P, N + 1))
     F = np.zeros(N + 1)
-    for (amp, _, ph), (w, U, V, Acc), m in zip(comps, steady_phasors(M, C, K, force_index, comps),
+    for (amp, _, ph), (_, U, V, Acc), m in zip(comps, steady_phasors(M, C, K, force_index, comps),
                                                harmonics):
         e = np.exp(2j * np.pi * ((m * j) % N) / N)
         u += np.imag(U[:, None] * e)

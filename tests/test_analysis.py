@@ -122,7 +122,7 @@ def test_grid_point_defaults_matches_nearest_and_lists_choices():
     with pytest.raises(ValueError, match=r"^amplitude=150: no such grid value \(within 0.5 %\); "
                                          r"available: 100, 200 N$"):
         grid_point(ds, frequency=10, amplitude=150)
-    with pytest.raises(ValueError, match="^mass: not a grid dimension here"):
+    with pytest.raises(ValueError, match=r"^mass: not a grid dimension here"):
         grid_point(ds, mass=5)
     sub = select_point(ds, frequency=10, amplitude=200)
     assert sub.energy.dims == ("model", "direction", "forcing", "kind") and float(sub.frequency) == 10.0

@@ -101,7 +101,7 @@ def test_trajectory_solves_the_equations(model, direction, comps):
 
 def test_started_on_the_steady_state_the_trajectory_stays_on_it():
     M, C, K, fi = nv.system(nv.MODEL1_NAME, "x", 5.0)  # zero eigenvalue: k2 = 0
-    t, u, v, a, F = nv.trajectory(M, C, K, fi, MULTI, 2.0, 256,
+    t, u, _v, _a, _F = nv.trajectory(M, C, K, fi, MULTI, 2.0, 256,
                                   t0_state=steady_initial_state(M, C, K, fi, MULTI))
     ph = nv.steady_phasors(M, C, K, fi, MULTI)
     u_ss = sum(np.imag(U[:, None] * np.exp(1j * w * t)) for w, U, _, _ in ph)
@@ -116,7 +116,7 @@ def test_zero_eigenvalue_model1_x():
     assert e["energy_point"][2, 1] == 0.0
     assert e["energy_point"][2, 0] > 0.0
     # the zero mode (u2 alone, no spring of its own): the same period mean of u2 over late periods
-    t, u, v, a, F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 8.0, 120)
+    _t, u, _v, _a, _F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 8.0, 120)
     per = 120
     late = u[1][-1 - 4 * per:-1].reshape(4, per).mean(axis=1)
     np.testing.assert_allclose(late, late[0], rtol=1e-6)
@@ -135,7 +135,7 @@ def test_energy_balance(model, direction):
 def test_dissipated_is_the_sum_over_dampers():
     model, direction = nv.MODEL2_NAME, "y"
     M, C, K, fi = nv.system(model, direction, 5.0)
-    t, u, v, a, F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 0.2, 64)
+    _t, _u, v, _a, _F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 0.2, 64)
     _, elements, _, _ = nv.chain(model, direction)
     by_element = sum(c * (v[i] - (0.0 if j is None else v[j])) ** 2 for i, j, _, c in elements)
     np.testing.assert_allclose(np.einsum("in,ij,jn->n", v, C, v), by_element, rtol=1e-12,

@@ -82,7 +82,7 @@ def test_no_figure_per_amplitude(tmp_path):
         "energy_vs_frequency_F100N_m5kg.png", "measures_vs_frequency_F100N_m5kg.png"]
     # The figure says why one amplitude is enough.
     p = plots.prepare(ds)
-    stem, figure = next((s, f) for s, f in plots.figures(p) if s == "dk_vs_frequency")
+    _, figure = next((s, f) for s, f in plots.figures(p) if s == "dk_vs_frequency")
     assert "does not depend on $F_0$" in figure.get_suptitle() and "$F_0$ = 200 N" in figure.get_suptitle()
 
 

@@ -103,7 +103,7 @@ def test_reading_the_store_while_a_run_writes_it(tmp_path, killable_reference, d
     with started(HTE_SWEEP + command) as run:
         reader = threading.Thread(target=read_while, args=(run,))
         reader.start()
-        code, stdout, stderr = run.finish(180)
+        code, _, stderr = run.finish(180)
         reader.join()
     reader_result.result()
     assert code == 0, stderr

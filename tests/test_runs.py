@@ -119,7 +119,7 @@ def test_a_closed_client_is_refused_before_anything_is_written(tmp_path):
 
     closed = Client(processes=False, n_workers=1, dashboard_address="127.0.0.1:0")
     closed.close()
-    with pytest.raises(ValueError, match="^client: the dask client is closed"):
+    with pytest.raises(ValueError, match=r"^client: the dask client is closed"):
         hte_sweep.run(SMALL, tmp_path / "x.zarr", client=closed)
     assert list(tmp_path.iterdir()) == []
 

@@ -67,7 +67,7 @@ def test_datasets_follow_the_cf_conventions(tmp_path):
     status = ds["status"].attrs
     assert status["flag_values"] == sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
     assert status["flag_meanings"] == "not_computed ok non_finite diverged no_steady_state"
-    for name, var in VARIABLES.items():
+    for name in VARIABLES:
         attrs = ds[name].attrs
         # A long_name names the quantity; its formula, if any, is in the description.
         assert len(attrs["long_name"]) <= 45 and not any(c in attrs["long_name"] for c in "=|()"), name

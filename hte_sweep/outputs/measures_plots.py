@@ -28,12 +28,11 @@ import io
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter
 
-from hte_sweep.errors import InputError, hint
+from hte_sweep.errors import InputError
 from hte_sweep.outputs.figures import DPI, check_formats, new_figure, save
 
 FIGSIZE = (8.0, 6.4)               # inches; 1200 x 960 pixels at DPI

@@ -62,7 +62,6 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 from matplotlib import colormaps
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -70,9 +69,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
 from hte_sweep.analysis.ratios import (ALL_KINDS, SUM_OF_KINDS, TOTAL_DIRECTION, UNITS, default_point, dk, energy_with_sums, model_labels, model_pairs, point_dims, status_notes, units)
-from hte_sweep.study.cases import SCALE_PREFIX
-from hte_sweep.outputs.figures import DPI, FORMATS, check_formats, file_tag, new_figure, save, value_text
-from hte_sweep.errors import InputError, hint
+from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.analysis.exposure import ACTION_VALUE, LIMIT_VALUE
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.study.models import DIRECTIONS

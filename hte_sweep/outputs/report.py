@@ -40,8 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from hte_sweep.analysis.ratios import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, UNITS, dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_dims, point_label, status_notes, units)
-from hte_sweep.study.cases import NUMERIC_DIMS
+from hte_sweep.analysis.ratios import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_dims, point_label, status_notes, units)
 from hte_sweep.outputs.tables import label_columns, text_table
 from hte_sweep.errors import InputError, hint
 from hte_sweep.analysis.exposure import ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, REFERENCE_HOURS, exposure
@@ -98,7 +97,7 @@ class Report:
     def forcings(self) -> list[str]:
         return [str(f) for f in self.energy.forcing.values]
 
-    def waveform(self, forcing: str) -> "Report":
+    def waveform(self, forcing: str) -> Report:
         """The report of one waveform (dims without ``forcing``)."""
         return Report(self.source, self.point, self.attrs, self.energy.sel(forcing=forcing),
                       [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
@@ -530,7 +529,7 @@ def _figures_html(ds: xr.Dataset, report: Report, dpi: float) -> tuple[str, list
 
 
 def _provenance_html(ds: xr.Dataset) -> str:
-    from datetime import datetime, timezone
+    from datetime import UTC, datetime
 
     from hte_sweep import __version__
 
@@ -543,7 +542,7 @@ def _provenance_html(ds: xr.Dataset) -> str:
                        ("dependency_versions", "dependency versions")):
         if key in ds.attrs:
             rows.append([label, str(ds.attrs[key])])
-    rows.append(["report made", f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} by hte-sweep "
+    rows.append(["report made", f"{datetime.now(UTC).isoformat(timespec='seconds')} by hte-sweep "
                                 f"{__version__}"])
     return _html_table(["", "value"], rows)
 

@@ -122,7 +122,7 @@ class StepPlan:
     period: np.ndarray
     work: np.ndarray
 
-    def map(self, f) -> "StepPlan":
+    def map(self, f) -> StepPlan:
         return StepPlan(*(f(a) for a in (self.steps, self.period_steps, self.period, self.work)))
 
 
@@ -183,7 +183,7 @@ class Study:
             return None
         return explicit_dt_note(self.dt, self.duration)
 
-    def without_steps(self) -> "Study":
+    def without_steps(self) -> Study:
         """This study without its step plan: what a sweep's worker needs besides its batch's plan."""
         return replace(self, plan=None)
 

@@ -101,12 +101,12 @@ class ScaleAxis:
     targets: tuple[tuple[Target, ...], ...]  # per key
 
     @classmethod
-    def cartesian(cls, key: str, values, targets) -> "ScaleAxis":
+    def cartesian(cls, key: str, values, targets) -> ScaleAxis:
         values = np.asarray(values, dtype=float).reshape(-1, 1)
         return cls(scale_dim(key), (key,), values, (tuple(targets),))
 
     @classmethod
-    def samples(cls, keys, factors, targets) -> "ScaleAxis":
+    def samples(cls, keys, factors, targets) -> ScaleAxis:
         return cls(SAMPLE_DIM, tuple(keys), np.asarray(factors, dtype=float), tuple(tuple(t) for t in targets))
 
     @property
@@ -213,7 +213,7 @@ class Grid:
             **{a.dim: a.coordinate for a in self.scales},
         }
 
-    def region(self, where: dict[str, slice]) -> "Grid":
+    def region(self, where: dict[str, slice]) -> Grid:
         """The sub-grid of the dims of ``where``, each cut to its slice (a dim not named stays whole).
 
         >>> Grid(["m"], ["z"], [10.0, 20.0, 30.0], [1.0], [5.0]).region({"frequency": slice(1, 3)}).frequency
@@ -259,7 +259,7 @@ class Grid:
     def size(self) -> int:
         return math.prod(self.shape)
 
-    def cases(self, index=None) -> "Cases":
+    def cases(self, index=None) -> Cases:
         """Cases of the grid, all of them or those at flat C-order ``index``."""
         flat = np.arange(self.size) if index is None else np.asarray(index, dtype=np.int64)
         sub = np.unravel_index(flat, self.shape)
@@ -293,5 +293,5 @@ class Cases:
     def __len__(self) -> int:
         return len(self.frequency)
 
-    def take(self, index) -> "Cases":
+    def take(self, index) -> Cases:
         return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS), scales=self.scales[index])

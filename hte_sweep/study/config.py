@@ -139,8 +139,8 @@ AXIS_FORMS = (
     Annotated[list[Number], Field(min_length=1), Tag("list")],
     Annotated[Range, Tag("range")],
 )
-Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]
-FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],
+Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # noqa: UP007 (a tuple has no | spelling)
+FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # noqa: UP007
                           Discriminator(_axis_form)]
 
 

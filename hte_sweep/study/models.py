@@ -119,7 +119,7 @@ class Chain:
             out += [Coefficient(e.k_name, "stiffness", e.k, where), Coefficient(e.c_name, "damping", e.c, where)]
         return tuple(out)
 
-    def scaled(self, scales: Mapping[str, float]) -> "Chain":
+    def scaled(self, scales: Mapping[str, float]) -> Chain:
         """This chain with the coefficients named in ``scales`` multiplied by their factors.
 
         A point's mass is the sum of its scaled masses, added in the order of
@@ -281,7 +281,7 @@ class ModelLibrary:
     def n_points(self, model: str) -> int:
         return max(ch.n_points for ch in self.models[model].values())
 
-    def merged(self, other: "ModelLibrary") -> "ModelLibrary":
+    def merged(self, other: ModelLibrary) -> ModelLibrary:
         clash = set(self.models) & set(other.models)
         if clash:
             raise ModelError(f"model {brief(sorted(clash)[0])}: defined twice")

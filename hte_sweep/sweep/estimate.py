@@ -36,7 +36,7 @@ from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.study.build import StepPlan
 from hte_sweep.engine.kernels import codegen
 from hte_sweep.engine.kernels import lanes
-from hte_sweep.results.variables import VARIABLES, empty_results, extra_sizes
+from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.sweep import store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
@@ -109,8 +109,8 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
                              np.ones(codegen.TILE), dt)
             n_steps = 1024
 
-            def tile_run():
-                lanes.Lanes(method, forcing, p, fp, par).run(n_steps)
+            def tile_run():  # called within this iteration only
+                lanes.Lanes(method, forcing, p, fp, par).run(n_steps)  # noqa: B023
             while True:
                 seconds = _best_of(1, tile_run)
                 if seconds >= CALIBRATION_SECONDS or n_steps >= 1 << 24:

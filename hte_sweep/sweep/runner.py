@@ -356,7 +356,7 @@ def probe_scheduler(address: str, key: str, timeout: float | None = None) -> Non
 
     try:
         reply = asyncio.run(asyncio.wait_for(identity(), timeout))
-    except (TimeoutError, asyncio.TimeoutError):
+    except TimeoutError:
         raise InputError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
                          "(is it one, and is it running?)") from None
     except OSError as exc:

@@ -80,7 +80,7 @@ class TrigPolynomial:
         self.degree = (len(coefficients) - 1) // 2
 
     @classmethod
-    def from_phasors(cls, phasors: dict[int, complex], degree: int) -> "TrigPolynomial":
+    def from_phasors(cls, phasors: dict[int, complex], degree: int) -> TrigPolynomial:
         c = np.zeros(2 * degree + 1, dtype=complex)
         for n, x in phasors.items():  # Im(X e^{in theta}) = (X e^{in theta} - conj(X) e^{-in theta}) / 2i
             c[degree + n] += x / 2j
@@ -96,7 +96,7 @@ class TrigPolynomial:
         on_circle = roots[np.abs(np.abs(roots) - 1) < 1e-4]
         return np.mod(np.angle(on_circle), 2 * np.pi)
 
-    def times(self, other: "TrigPolynomial") -> "TrigPolynomial":
+    def times(self, other: TrigPolynomial) -> TrigPolynomial:
         return TrigPolynomial(np.convolve(self.c, other.c))
 
     def integral(self, theta: np.ndarray) -> np.ndarray:

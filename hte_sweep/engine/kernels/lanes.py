@@ -12,6 +12,7 @@ their parameters (a new step) while keeping their state.
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -92,7 +93,7 @@ class Lanes:
         n = max(1, min(threads, self.n_tiles))
         bounds = np.linspace(0, self.n_tiles, n + 1).astype(int)
         return [((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), hi - lo, n_start, n_steps)
-                for lo, hi in zip(bounds[:-1], bounds[1:]) if hi > lo]
+                for lo, hi in itertools.pairwise(bounds) if hi > lo]
 
     def run(self, n_steps: int, threads: int = 1, n_start: int = 0) -> None:
         """Advance every lane ``n_steps`` steps of its own dt: steps ``n_start`` .. (step 0 starts
@@ -128,7 +129,7 @@ class Lanes:
     def params(self) -> dict[str, np.ndarray]:
         return self.rows(self.layout.params)
 
-    def take(self, keep: np.ndarray, par: np.ndarray | None = None) -> "Lanes":
+    def take(self, keep: np.ndarray, par: np.ndarray | None = None) -> Lanes:
         """The lanes ``keep`` (indices) in fresh tiles, with their state, and with parameters
         ``par`` (rows x kept lanes) if given, else their own."""
         keep = np.asarray(keep, dtype=np.int64)
