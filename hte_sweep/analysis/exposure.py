@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -85,7 +86,8 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
     xyz = a_hw.sel(direction=list(DIRECTIONS))
     if not _is_lazy(xyz) and bool((xyz < 0).any()):
         raise InputError(f"ds: {name} has negative values; an rms acceleration is >= 0")
-    a_hv = np.sqrt((xyz ** 2).sum("direction", skipna=False))
+    # numpy's stubs do not know that a ufunc of a DataArray is one (xarray's __array_ufunc__)
+    a_hv = cast(xr.DataArray, np.sqrt((xyz ** 2).sum("direction", skipna=False)))
     with np.errstate(divide="ignore"):
         to_action = REFERENCE_HOURS * (ACTION_VALUE / a_hv) ** 2
         to_limit = REFERENCE_HOURS * (LIMIT_VALUE / a_hv) ** 2

@@ -63,6 +63,7 @@ def outputs(ds: xr.Dataset, spec: Sensitivity) -> dict[str, tuple[xr.DataArray, 
                 found[output_label(quantity, model)] = (values.sel(model=model, drop=True).transpose(*dims), model,
                                                         quantity)
         else:
+            assert spec.pair is not None, "D_K outputs come with a pair (the config checks it)"
             numerator, denominator = spec.pair
             values = dk(ds, numerator, denominator).sel(kind=quantity[len("dk_"):], drop=True)
             if not several:
@@ -89,8 +90,9 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
     d = spec.n_parameters
     found = outputs(ds, spec)
     notes, labels, models, quantities = [], [], [], []
-    per_output = {name: [] for name in INDICES}
-    point_dims = point_coords = None
+    per_output: dict[str, list[np.ndarray]] = {name: [] for name in INDICES}
+    point_dims: tuple = ()
+    point_coords: dict = {}
     for label, (values, model, quantity) in found.items():
         array = values.values  # (direction, grid point dims..., sample), in sample order
         point_dims, point_coords = values.dims[:-1], {dim: values.indexes[dim] for dim in values.dims[:-1]}

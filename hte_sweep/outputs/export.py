@@ -36,6 +36,7 @@ import csv
 import importlib.util
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -68,7 +69,7 @@ def units_suffix(units: str) -> str:
 
 def _value_columns(ds: xr.Dataset) -> list[tuple[str, str, dict]]:
     """(column, variable, selection) of every result value of a case, in the registry's order."""
-    columns = []
+    columns: list[tuple[str, str, dict]] = []
     for name, var in VARIABLES.items():
         if name not in ds.data_vars:
             continue
@@ -132,7 +133,7 @@ def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
 def _blocks(ds: xr.Dataset):
     """Selections of ``ds`` along its leading grid dims, each of at most about CELLS_PER_BLOCK values."""
     per_case = sum(int(np.prod([ds.sizes[d] for d in VARIABLES[n].dims])) for n in VARIABLES if n in ds)
-    selections = [{}]
+    selections: list[dict] = [{}]
     dims = grid_dims_of(ds)
     for dim in dims:
         size = int(np.prod([ds.sizes[d] for d in dims[dims.index(dim):]])) * per_case
@@ -158,7 +159,7 @@ def write_csv(ds: xr.Dataset, path) -> Path:
     return path
 
 
-def netcdf_engine() -> tuple[str, str]:
+def netcdf_engine() -> tuple[Any, Any]:  # names that to_netcdf takes as engine and format
     """(engine, file format) of the first NetCDF writer installed; scipy's always is."""
     for engine, module, file_format in NETCDF_ENGINES:
         if importlib.util.find_spec(module) is not None:

@@ -8,6 +8,7 @@ Figures are drawn on Agg canvases (no display, no pyplot state).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -20,7 +21,7 @@ DPI = 150
 FORMATS = ("png", "svg", "pdf")
 
 
-def new_figure(figsize, layout: str | None = "constrained") -> Figure:
+def new_figure(figsize, layout: Literal["constrained", "compressed", "tight"] | None = "constrained") -> Figure:
     figure = Figure(figsize=figsize, dpi=DPI, layout=layout)
     FigureCanvasAgg(figure)
     return figure

@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -39,7 +40,7 @@ FIGSIZE = (8.0, 6.4)               # inches; 1200 x 960 pixels at DPI
 ISO10068_RANGE = (10.0, 500.0)     # Hz: the frequencies the models are stated for
 MODEL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 MODEL_STYLES = ("-", "--", "-.", ":")
-OUTSIDE_STYLE = {"color": "0.92", "zorder": 0, "linewidth": 0}
+OUTSIDE_STYLE: dict[str, Any] = {"color": "0.92", "zorder": 0, "linewidth": 0}
 MINOR_LABEL_DECADES = 3.0          # label 2 and 5 of each decade of frequency up to this many decades
 PLAIN = FuncFormatter(lambda value, _: f"{value:g}")   # 0.01, 20, 500, 1e+06
 LOG_SCALE_SPAN = 20.0              # |Z| on a log axis when it spans more than this factor

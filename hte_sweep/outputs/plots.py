@@ -58,6 +58,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -89,12 +90,12 @@ KIND_COLORS = {"inertia": "tab:blue", "dissipation": "tab:orange", "elasticity":
 KIND_TITLES = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
                ALL_KINDS: "energy input (sum of kinds)"}
 DIRECTION_COLORS = {"x": "tab:red", "y": "tab:purple", "z": "tab:cyan", TOTAL_DIRECTION: "0.45"}
-REFERENCE_STYLE = {"color": "0.3", "linewidth": 1.0, "linestyle": ":", "zorder": 1}
+REFERENCE_STYLE: dict[str, Any] = {"color": "0.3", "linewidth": 1.0, "linestyle": ":", "zorder": 1}
 MODEL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
-FORCING_STYLES = ("-", "--", ":", "-.")
+FORCING_STYLES: tuple[Any, ...] = ("-", "--", ":", "-.")
 FORCING_COLORS = ("black", "tab:red", "tab:blue", "tab:green", "tab:purple", "tab:brown")
-UNWEIGHTED_STYLE = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
-EXPOSURE_VALUE_STYLES = {ACTION_VALUE: {"color": "tab:olive", "linestyle": "-.", "linewidth": 1.0},
+UNWEIGHTED_STYLE: dict[str, Any] = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
+EXPOSURE_VALUE_STYLES: dict[float, dict[str, Any]] = {ACTION_VALUE: {"color": "tab:olive", "linestyle": "-.", "linewidth": 1.0},
                          LIMIT_VALUE: {"color": "tab:red", "linestyle": "-.", "linewidth": 1.0}}
 MAP_CMAP = "RdBu_r"
 MISSING_COLOR = "0.85"
@@ -195,7 +196,7 @@ def _frequency_axis(ax, frequency: np.ndarray, labelled: bool, grid: bool = True
     few = len(frequency) <= MAX_BAND_TICKS
     if labelled:
         if few:
-            ax.xaxis.set_major_locator(FixedLocator(frequency))
+            ax.xaxis.set_major_locator(FixedLocator(frequency.tolist()))
             ax.xaxis.set_minor_locator(NullLocator())
             ax.tick_params(axis="x", labelrotation=90, labelsize=6.5)
         ax.xaxis.set_major_formatter(PLAIN)
@@ -250,7 +251,7 @@ class Series:
 
     label: str
     select: dict
-    style: dict
+    style: dict[str, Any]
 
 
 def _scale_axis(ax, values, reference: float | None):
@@ -280,7 +281,7 @@ def _line_grid(rows: list[tuple[str, xr.DataArray]], x_dim: str, series: list[Se
     handles = [Line2D([], [], **s.style) for s in series]
     if reference is not None:
         handles.append(Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE))
-    longest = max(len(h.get_label()) for h in handles)
+    longest = max(len(str(h.get_label())) for h in handles)
     ncols = min(len(handles), 5 if longest <= 24 else 3)
     x = np.asarray(rows[0][1][x_dim].values, dtype=float)
     grid = _fixed_grid(figure, n_rows, n_cols, title_lines=title.count("\n") + 1,
@@ -308,6 +309,7 @@ def _line_grid(rows: list[tuple[str, xr.DataArray]], x_dim: str, series: list[Se
                     owner = ax
                 else:
                     ax.tick_params(axis="y", labelleft=False)
+            assert owner is not None  # a group has at least one direction
             _scale_axis(owner, values.sel(direction=group).values, reference)
             if group is not groups[0]:   # the total's own axis: its labels at the right, apart from the rest
                 owner.yaxis.tick_right()
@@ -336,7 +338,7 @@ def _dk_rows(values: xr.DataArray) -> list[tuple[str, xr.DataArray]]:
     return [(KIND_TITLES[k], values.sel(kind=k)) for k in (*KINDS, ALL_KINDS)]
 
 
-def _line_style(color, marker: str = "o", **extra) -> dict:
+def _line_style(color, marker: str = "o", **extra) -> dict[str, Any]:
     return {"color": color, "marker": marker, "markersize": 2.5, "linewidth": 1.3, **extra}
 
 
@@ -558,7 +560,7 @@ def _draw_bars(axes, positions, values, width, **style):
                     textcoords="offset points", ha="center", va="bottom", fontsize=7)
 
 
-def _bar_limits(values) -> tuple[float, float] | None:
+def _bar_limits(values) -> tuple[float, float]:
     finite = _finite(values)
     top = max(finite.max() if finite.size else 0.0, 100.0)
     return 0.0, top * 1.15
@@ -593,7 +595,7 @@ def _bar_panel(figure, spec, values_by_group: list[np.ndarray], groups: list[str
 
 
 def _bar_legend(figure, labels: list[str], colors, broken):
-    handles = [Patch(color=c, label=label) for label, c in zip(labels, colors)]
+    handles: list = [Patch(color=c, label=label) for label, c in zip(labels, colors)]
     handles.append(Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE))
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
 
@@ -673,7 +675,7 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
     axes = grid.subplots(sharey="row", squeeze=False)
     frequency = values.frequency.values.astype(float)
     models = [str(m) for m in values.model.values]
-    rows = {"weighted": [], "power": []}   # every value drawn, for the choice of scale
+    rows: dict[str, list] = {"weighted": [], "power": []}   # every value drawn, for the choice of scale
     for c, column in enumerate(columns):
         top, bottom = axes[0, c], axes[1, c]
         for m, model in enumerate(models):

@@ -261,6 +261,7 @@ def _sections(report: Report):
 def _measure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
     """Per model and direction of one waveform: a_rms, a_hw and the absorbed power."""
     m = report.measures
+    assert m is not None  # only a report with measures has these rows
     labels = [(str(model), str(direction)) for model in m.model.values for direction in m.direction.values]
     columns = [np.array([m[name].sel(model=a, direction=b).item() for a, b in labels]) for name in MEASURES]
     header = ["model", "direction"] + [MEASURE_LABELS[name] for name in MEASURES]
@@ -270,6 +271,7 @@ def _measure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
 def _exposure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
     """Per model of one waveform: a_hv, A(8) and the hours to the action and limit values."""
     e = report.exposure
+    assert e is not None  # only a report with an exposure has these rows
     models = [str(model) for model in e.model.values]
     columns = [np.array([e[name].sel(model=model).item() for model in models]) for name in EXPOSURE_VARIABLES]
     header = ["model"] + [EXPOSURE_LABELS[name] for name in EXPOSURE_VARIABLES]

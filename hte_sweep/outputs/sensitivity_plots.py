@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -27,9 +28,9 @@ from hte_sweep.study.sensitivity import CONF_LEVEL, QUANTITIES
 from hte_sweep.outputs.sensitivity_report import short_keys
 
 COLUMNS = 3
-S1_STYLE = {"color": "tab:blue", "alpha": 0.55}
-ST_STYLE = {"color": "tab:blue"}
-ERROR_STYLE = {"ecolor": "0.2", "elinewidth": 0.8, "capsize": 2}
+S1_STYLE: dict[str, Any] = {"color": "tab:blue", "alpha": 0.55}
+ST_STYLE: dict[str, Any] = {"color": "tab:blue"}
+ERROR_STYLE: dict[str, Any] = {"ecolor": "0.2", "elinewidth": 0.8, "capsize": 2}
 QUANTITY_TITLES = {
     "energy_inertia": "$E_{INE}$", "energy_dissipation": "$E_{DIS}$", "energy_elasticity": "$E_{ELA}$",
     "energy_all": "energy input (all kinds)", "input_energy": r"input $\int |F v_t| dt$",
@@ -129,8 +130,8 @@ def write_figures(indices: xr.Dataset, out_dir, formats=("png",), dpi: float = D
                         if group == "dk" else group
                     chosen, left_out = _parameters_that_matter(at_direction.sel(output=outputs))
                     omitted = f"; {left_out} parameters with indices exactly 0 left out" if left_out else ""
-                    at = ", ".join(value_text(d, v) for d, v in point.items())
-                    title = f"Sobol indices of {what}, direction {direction}\n{forcing_text}{at}, N = {n}{omitted}"
+                    point_text = ", ".join(value_text(d, v) for d, v in point.items())
+                    title = f"Sobol indices of {what}, direction {direction}\n{forcing_text}{point_text}, N = {n}{omitted}"
                     stem = f"sobol_{group}_{direction}{forcing_tag}{file_tag(point)}"
                     figure = indices_figure(at_direction.sel(parameter=chosen, parameter_2=chosen), outputs, title)
                     files += save(figure, out_dir, stem, formats, dpi)

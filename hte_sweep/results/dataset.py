@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from datetime import datetime, timezone
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -66,7 +67,7 @@ def scale_attrs(axis: ScaleAxis) -> dict:
         return {"long_name": "sample of the sensitivity study",
                 "description": "the scale factors of sample s are sample_scale[s, :], one per parameter"}
     (key,), (targets,) = axis.keys, axis.targets
-    attrs = {"units": "1", "long_name": f"scale factor of {key}", "key": key,
+    attrs: dict[str, Any] = {"units": "1", "long_name": f"scale factor of {key}", "key": key,
              "coefficients": _targets_text(targets),
              "description": "1.0 is the model's own value; the factor multiplies every coefficient listed"}
     unscaled = _unscaled(targets)
@@ -129,7 +130,7 @@ def to_dataset(grid: Grid, results: dict[str, np.ndarray], attrs: dict) -> xr.Da
     n_point = results["energy_point"].shape[-1]
     data_vars = {}
     for name, var in VARIABLES.items():
-        arr = np.asarray(results[name], dtype=var.dtype)
+        arr: np.ndarray = np.asarray(results[name], dtype=var.dtype)
         data_vars[name] = (grid.dims + var.dims, arr.reshape(grid.shape + arr.shape[1:]), var.attrs())
     return xr.Dataset(data_vars, coords=_coords(grid, n_point), attrs=attrs)
 
@@ -144,7 +145,7 @@ def template(grid: Grid, n_point: int, attrs: dict, chunks: dict | None = None) 
         dims = grid.dims + var.dims
         shape = grid.shape + tuple(sizes[d] for d in var.dims)
         if chunks is None:
-            arr = np.full(shape, var.fill_value, dtype=var.dtype)
+            arr: np.ndarray = np.full(shape, var.fill_value, dtype=var.dtype)
         else:
             arr = da.full(shape, var.fill_value, dtype=var.dtype,
                           chunks=tuple(chunks.get(d, s) for d, s in zip(dims, shape)))

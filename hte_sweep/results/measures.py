@@ -231,10 +231,10 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
                 omegas.append(omega)
                 weights.append(weight)
         distinct, where = np.unique(np.asarray(omegas), return_inverse=True)
-        weights = np.asarray(weights)
+        squared = np.asarray(weights)
         for name, term in zip(MEASURES, response_terms(system, distinct)):
             # Sums over each key's components in their order, whatever the other keys.
-            per_key[name][lo:hi] = np.bincount(owner, weights=weights * term[where], minlength=hi - lo)
+            per_key[name][lo:hi] = np.bincount(owner, weights=squared * term[where], minlength=hi - lo)
     for name in MEASURES:
         values = per_key[name][inverse.ravel()]
         # A power beyond float64 (a force far beyond any tool's) is inf, without a warning:

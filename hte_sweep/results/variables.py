@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +88,7 @@ class Variable:
 
     def attrs(self) -> dict:
         """The variable's attributes: units, long_name and description, and for ``status`` its CF flags."""
-        attrs = {"units": self.units, "long_name": self.long_name,
+        attrs: dict[str, Any] = {"units": self.units, "long_name": self.long_name,
                  "description": self.description.replace("`", "").replace("\\|", "|")}
         if self.name == "status":
             codes = sorted(STATUS_FLAGS)

@@ -154,6 +154,7 @@ class Study:
         def flat(a):
             full = np.broadcast_to(a, self.grid.shape).reshape(-1)
             return full if index is None else full[np.asarray(index, dtype=np.int64)]
+        assert self.plan is not None, "a study without its step plan has no case plan"
         return self.plan.map(flat)
 
     def case_steps(self, index=None) -> np.ndarray:
@@ -163,11 +164,13 @@ class Study:
     @property
     def steps(self) -> np.ndarray:
         """Steps of the whole duration of every case, grid shape (a broadcast view)."""
+        assert self.plan is not None, "a study without its step plan has no steps"
         return np.broadcast_to(self.plan.steps, self.grid.shape)
 
     @property
     def work(self) -> np.ndarray:
         """Expected steps of every case with the steady state, grid shape (a broadcast view)."""
+        assert self.plan is not None, "a study without its step plan has no work"
         return np.broadcast_to(self.plan.work, self.grid.shape)
 
     def points(self) -> np.ndarray:
@@ -221,7 +224,7 @@ def build(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitud
     if grid.size > MAX_CASES:
         raise InputError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
                          f"a sweep holds at most {MAX_CASES:,}")
-    grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
+    grid = replace(grid, model_labels=tuple((m, lib.label(m)) for m in grid.models))  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
@@ -499,7 +502,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
     ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
     ``whole`` is :func:`whole_periods` of the periods that are not 0."""
     method, dt = study.integrator, study.dt
-    each = [None] if eigenvalues is None else list(eigenvalues)
+    each: list = [None] if eigenvalues is None else list(eigenvalues)
     has = periods > 0
 
     def steps_of(c):
@@ -526,6 +529,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
                     f"stable dt is {limit:.4g} s")
     m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):
+        assert isinstance(method, TimeStepping)  # periodic: only a time-stepping method steps periods
         for c, ev in enumerate(each):
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
                 ideal = study.duration / method.auto_dt(ev, highest[has])

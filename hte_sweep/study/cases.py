@@ -33,7 +33,7 @@ models by :func:`hte_sweep.study.build.build`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -168,6 +168,8 @@ class Grid:
     forcings: tuple[Forcing, ...]
     model_labels: tuple[tuple[str, str], ...]  # (model, human-readable label) for the dataset's attributes
     scales: tuple[ScaleAxis, ...]
+    # (model, direction) -> (column of a case's scale row, coefficient name) of the scales that apply
+    _applying: dict[tuple[str, str], list[tuple[int, str]]] = field(init=False, repr=False, compare=False)
 
     def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=(),
                  model_labels=None):
@@ -222,8 +224,9 @@ class Grid:
         whole = slice(None)
         scales = tuple(ScaleAxis(a.dim, a.keys, a.factors[where.get(a.dim, whole)], a.targets) for a in self.scales)
         axes = self.axes
-        return Grid(*(axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude",
-                                                            "tool_mass")),
+        models, directions, frequency, amplitude, tool_mass = (
+            axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude", "tool_mass"))
+        return Grid(models, directions, frequency, amplitude, tool_mass,
                     forcings=self.forcings[where.get("forcing", whole)], scales=scales,
                     model_labels=dict(self.model_labels))
 
@@ -269,7 +272,7 @@ class Grid:
         fixed = [axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)]
         rows = [axis.factors[sub[len(GRID_DIMS) + n]] for n, axis in enumerate(self.scales)]
         scales = np.hstack(rows) if rows else np.empty((len(flat), 0))
-        return Cases(*fixed, scales=scales)
+        return Cases(**dict(zip(GRID_DIMS, fixed)), scales=scales)
 
 
 @dataclass(frozen=True)
@@ -284,14 +287,10 @@ class Cases:
     frequency: np.ndarray
     amplitude: np.ndarray
     tool_mass: np.ndarray
-    scales: np.ndarray = None  # (cases, keys)
-
-    def __post_init__(self):
-        if self.scales is None:
-            object.__setattr__(self, "scales", np.empty((len(self.frequency), 0)))
+    scales: np.ndarray  # (cases, keys)
 
     def __len__(self) -> int:
         return len(self.frequency)
 
     def take(self, index) -> Cases:
-        return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS), scales=self.scales[index])
+        return Cases(**{d: np.asarray(getattr(self, d))[index] for d in GRID_DIMS}, scales=self.scales[index])

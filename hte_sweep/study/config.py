@@ -139,8 +139,8 @@ AXIS_FORMS = (
     Annotated[list[Number], Field(min_length=1), Tag("list")],
     Annotated[Range, Tag("range")],
 )
-Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # noqa: UP007 (a tuple has no | spelling)
-FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # noqa: UP007
+Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # type: ignore[valid-type]  # noqa: UP007 (a tuple has no | spelling)
+FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # type: ignore[valid-type]  # noqa: UP007
                           Discriminator(_axis_form)]
 
 
@@ -165,7 +165,7 @@ class Config(_Strict):
     models: Annotated[list[str], Field(min_length=1)]
     model_files: list[str] = []
     directions: Annotated[list[str], Field(min_length=1)]
-    frequency: FrequencyAxis
+    frequency: FrequencyAxis  # type: ignore[valid-type]  # a union built at run time (above)
     amplitude: Axis
     tool_mass: Axis
     duration: Any
@@ -385,8 +385,8 @@ def _check_writable(output: Path, key: str) -> None:
 
 # --- one line per validation error ----------------------------------------------
 
-FIELDS_AT = {(): Config, ("cluster",): Cluster}
-FORMS = {"range": Range, "third_octave": ThirdOctave}
+FIELDS_AT: dict[tuple, type[BaseModel]] = {(): Config, ("cluster",): Cluster}
+FORMS: dict[Any, type[BaseModel]] = {"range": Range, "third_octave": ThirdOctave}
 ARTICLE = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string",
            "list": "a list", "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
 
@@ -409,7 +409,7 @@ def _first_error(exc: ValidationError) -> str:
     return f"{key or 'config'}: {_describe(err, parent)}"
 
 
-def _describe(err: dict, parent) -> str:
+def _describe(err: Any, parent) -> str:  # a pydantic ErrorDetails
     kind, ctx, got = err["type"], err.get("ctx", {}), yamlio.brief(err.get("input"))
     if kind == "missing":
         return "missing (a required key)"

@@ -72,7 +72,7 @@ class Calibration:
 def _kernels(sweep: Sweep) -> dict[tuple, tuple]:
     """(points, force point, forcing kernel) of every kernel the sweep needs -> a (model, direction,
     forcing) that uses it."""
-    found = {}
+    found: dict = {}
     for model in sweep.grid.models:
         for direction in sweep.grid.directions:
             chain = sweep.library.chain(model, direction)
@@ -163,7 +163,7 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
 def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> np.ndarray:
     """Compute time of every batch of ``sweep_plan`` on one thread [s]."""
     study, grid = sweep.study, sweep.grid
-    kernel_ids = {}
+    kernel_ids: dict = {}
     kernel_of = np.empty((len(grid.models), len(grid.directions), len(grid.forcings)), dtype=np.int64)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
@@ -184,6 +184,7 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
         if stepping:
             # Steps do not depend on the amplitude: the study's plan has that axis of length 1.
             at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1:])
+            assert study.plan is not None, "a time-stepping study has its step plan"
             steps, m, work = study.plan.steps[at], study.plan.period_steps[at], study.plan.work[at]
             kernel = np.broadcast_to(kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)],
                                      steps.shape)

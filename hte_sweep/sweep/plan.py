@@ -147,6 +147,7 @@ def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple
         imbalance = abs(2 * below[cut] - total)
         if best is None or imbalance < best[0]:
             best = (imbalance, axis, lo[axis] + cut + 1)
+    assert best is not None  # a box of more than one cell has an axis longer than 1
     _, axis, at = best
     first_hi = hi[:axis] + (at,) + hi[axis + 1:]
     second_lo = lo[:axis] + (at,) + lo[axis + 1:]

@@ -13,6 +13,7 @@ import os
 import shutil
 import sys
 import time
+from typing import Any
 
 from tqdm import tqdm
 
@@ -25,9 +26,11 @@ FALLBACK_SIZE = (80, 24)
 def terminal_size(stream) -> tuple[int, int]:
     """Columns and lines that the terminal of ``stream`` reports (0 where it reports none)."""
     try:
-        return tuple(os.get_terminal_size(stream.fileno()))
+        columns, lines = os.get_terminal_size(stream.fileno())
+        return columns, lines
     except (AttributeError, OSError, ValueError):  # no file descriptor, or not a terminal's
-        return tuple(shutil.get_terminal_size((0, 0)))
+        columns, lines = shutil.get_terminal_size((0, 0))
+        return columns, lines
 
 
 def format_seconds(seconds: float) -> str:
@@ -60,7 +63,7 @@ class Progress:
             # tqdm's own ETA counts cases; the postfix holds the estimate from the work.
             columns, lines = terminal_size(self.stream)
             if columns > 0 and lines > 0:
-                size = {"dynamic_ncols": True}
+                size: dict[str, Any] = {"dynamic_ncols": True}
             else:
                 size = {"ncols": columns or FALLBACK_SIZE[0], "nrows": lines or FALLBACK_SIZE[1]}
             self.bar = tqdm(total=total_cases, initial=done_cases, unit=" cases", file=self.stream,

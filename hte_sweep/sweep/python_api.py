@@ -9,6 +9,7 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from hte_sweep.study import config as configs
 from hte_sweep.errors import InputError
@@ -66,7 +67,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
         raise InputError("sensitivity: the config is a sensitivity study; run it with "
                          "hte-sweep sensitivity CONFIG")
     show = _show(verbose)
-    bar = None if progress else _NoProgress()
+    bar: Any = None if progress else _NoProgress()
     if progress and _in_notebook():
         bar = _NotebookProgress
     try:

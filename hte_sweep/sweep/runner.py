@@ -100,6 +100,7 @@ class RunSummary:
 
 def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
     """The batches, balanced by the work expected of each case (its steps, fewer where it settles)."""
+    assert sweep.study.plan is not None, "a sweep's study has its step plan"
     work = np.broadcast_to(np.ceil(sweep.study.plan.work).astype(np.int64), sweep.grid.shape)  # a view
     return plan(sweep.grid, work, sweep.config.batch_size, amplitude_scaling)
 
@@ -420,10 +421,10 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
         redo.update(batches)
         if damage.chunk is None:
             lost_shards.append(damage)
-    redo = sorted(i for i in redo if done[i])
-    if redo:
-        store.reset_batches(path, redo)
-        done[redo] = False
+    undone = sorted(i for i in redo if done[i])
+    if undone:
+        store.reset_batches(path, undone)
+        done[undone] = False
     for damage in lost_shards:
         store.delete_shard(path, damage)  # once its batches are recorded not done
     return done
@@ -479,7 +480,7 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
     if finished:
         echo(f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
              f"({sum(b.n_cases for b in finished)} cases) already done")
-    written = []  # batches this run has written, kept whatever stops it
+    written: list = []  # batches this run has written, kept whatever stops it
     stopped_by = None
     try:
         if pending:
@@ -558,5 +559,6 @@ def _batch_steps(sweep: Sweep, job: BatchJob, batch):
     """The step plan of the cases ``batch`` runs, flat in C order."""
     start, stop = run_region(job, batch.start, batch.stop)
     region = tuple(slice(a, b) for a, b in zip(start, stop))
+    assert sweep.study.plan is not None, "a sweep's study has its step plan"
     return sweep.study.plan.map(
         lambda a: np.ascontiguousarray(np.broadcast_to(a, sweep.grid.shape)[region]).reshape(-1))

@@ -47,11 +47,13 @@ import platform
 import shutil
 import socket
 import warnings
+from collections.abc import Hashable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import zarr
@@ -115,7 +117,7 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
         with _quiet_zarr():
             root = zarr.open_group(path, mode="r")
             attrs = dict(root.attrs)
-            flags = root[BATCH_DONE]
+            flags = cast(zarr.Array, root[BATCH_DONE])
     except (FileNotFoundError, KeyError, ValueError, TypeError):
         raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
                          "choose another output") from None
@@ -303,7 +305,7 @@ def damaged_chunks(path: Path, arrays=None) -> list[Damage]:
     second per 10 GB); arrays written without the crc32c codec are skipped.
     """
     path = Path(path)
-    found = []
+    found: list = []
     for name in arrays if arrays is not None else _array_names(path):
         found.extend(damage for damage, _, _ in _inspect(path, name) if damage is not None)
     return sorted(found)
@@ -533,7 +535,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
     # The zarr fill value is what a never-written chunk reads as: "not computed".
-    encoding = {}
+    encoding: dict[Hashable, dict] = {}
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
         encoding[name] = {"fill_value": var.fill_value, "compressors": _compressors(),
@@ -575,9 +577,9 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
         with _quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64}):
             group = zarr.open_group(path, mode="r+")
             for name in order:
-                group[name][region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
+                cast(zarr.Array, group[name])[region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
             faults.reached("write")
-            group[BATCH_DONE][batch.index] = 1
+            cast(zarr.Array, group[BATCH_DONE])[batch.index] = 1
     except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
         raise EnvironmentFailure(f"{key}: cannot write batch {batch.index} to {str(path)!r}: "
                                  f"{exc.strerror or exc}") from None
@@ -592,7 +594,7 @@ def reset_batches(path: Path, batches) -> None:
 
 def failed_cases(path: Path) -> dict[int, int]:
     """Cases of the store at ``path`` that failed, by status code (codes above 0 that occur)."""
-    status = zarr.open_array(path, path="status", mode="r")[...]
+    status = np.asarray(zarr.open_array(path, path="status", mode="r")[...])
     codes, counts = np.unique(status[status > STATUS_OK], return_counts=True)
     return {int(c): int(n) for c, n in zip(codes, counts)}
 

@@ -123,7 +123,8 @@ def period_mean_abs_product(x: TrigPolynomial, y: TrigPolynomial) -> float:
 def periodic_phasors(system, forcing, frequency: float, amplitude: float):
     """Phasors per harmonic of the common fundamental: ``(omega0, {n: (U_n, V_n, A_n)}, {n: F_n})``."""
     f0, harmonics = forcing.harmonics(frequency)
-    response, force = {}, {}
+    response: dict = {}
+    force: dict = {}
     for (omega, f_k), n in zip(forcing.steady_components(frequency, amplitude), harmonics):
         u, v, a = steady_phasors(system.mass, system.damping, system.stiffness, system.force_point, omega, f_k)
         if n in response:  # components at one frequency add up

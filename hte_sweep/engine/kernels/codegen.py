@@ -157,7 +157,7 @@ def _statement(owner: str, line: str) -> tuple[set[str], set[str]]:
     if not all(isinstance(t, ast.Name) for t in targets):
         raise KernelSourceError(f"{owner}: line {line!r} must assign to plain names")
     reads = {n.id for n in ast.walk(stmt.value) if isinstance(n, ast.Name)}
-    assigned = {t.id for t in targets}
+    assigned = {t.id for t in targets if isinstance(t, ast.Name)}  # all are, checked above
     if isinstance(stmt, ast.AugAssign):
         reads |= assigned
     return reads, assigned
@@ -299,6 +299,7 @@ def _load(integrator, forcing, p: int, fp: int):
         tmp.write_text(text)
         os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, path  # a .py file always has both
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)

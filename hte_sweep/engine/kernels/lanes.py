@@ -47,8 +47,8 @@ def pack(integrator, forcings, systems, frequency, amplitude, dt) -> np.ndarray:
             raise ValueError("a batch needs one point count, one force point and one forcing kernel")
         together.setdefault((id(system), id(forcing)), []).append(lane)
     own_rows = bool(integrator.param_rows(p, forcings[0]))
-    for members in together.values():
-        members = np.asarray(members)
+    for lanes in together.values():
+        members = np.asarray(lanes)
         system, forcing = systems[members[0]], forcings[members[0]]
         kh, chat = terms.normalised(system)
         for name, value in terms.system_parameters(kh, chat, system.mass, fp).items():
@@ -110,9 +110,10 @@ class Lanes:
 
     def block(self, names) -> np.ndarray:
         """The rows ``names`` as one array ``[row, lane]`` (a copy)."""
-        index = [self.layout.index[name] for name in names]
-        if len(index) > 1 and index == list(range(index[0], index[0] + len(index))):
-            index = slice(index[0], index[0] + len(index))  # consecutive rows: a view, no gather
+        rows = [self.layout.index[name] for name in names]
+        index: list[int] | slice = rows
+        if len(rows) > 1 and rows == list(range(rows[0], rows[0] + len(rows))):
+            index = slice(rows[0], rows[0] + len(rows))  # consecutive rows: a view, no gather
         picked = self.buf[:, index, :].transpose(1, 0, 2).reshape(len(names), -1)
         return picked[:, : self.n_lanes].copy()
 
