@@ -25,6 +25,9 @@ markdown_extensions:
   - admonition
   - pymdownx.superfences
   - pymdownx.highlight
+  - pymdownx.snippets:
+      base_path: [.]  # docs/changelog.md includes CHANGELOG.md of the repository's root
+      check_paths: true
 
 plugins:
   - search
@@ -68,3 +71,5 @@ nav:
   - Development:
       - How the code is organised: architecture.md
       - Benchmarks: benchmarks.md
+      - Development: development.md
+      - Changelog: changelog.md

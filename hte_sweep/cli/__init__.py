@@ -52,7 +52,7 @@ class _Main(Group):
 
 
 @click.group(cls=_Main)
-@click.version_option(package_name="hte-sweep")
+@click.version_option(package_name="hte-sweep", prog_name="hte-sweep", message="%(prog)s %(version)s")
 def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
