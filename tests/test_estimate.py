@@ -5,6 +5,7 @@ import time
 import tracemalloc
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
@@ -29,6 +30,7 @@ integrator: exact
 """
 
 
+@pytest.mark.slow
 def test_the_estimate_is_calibrated_against_the_kernels_as_they_run(tmp_path):
     sweep = parse(FINE + f"output: {tmp_path / 'fine.zarr'}\n", name="fine")
     sweep_plan = make_plan(sweep, True)
@@ -43,6 +45,7 @@ def test_the_estimate_is_calibrated_against_the_kernels_as_they_run(tmp_path):
     assert measured / 2.5 < estimated < measured * 2.5, (estimated, measured)
 
 
+@pytest.mark.slow
 def test_validate_says_how_the_estimate_was_made(tmp_path):
     config = tmp_path / "fine.yaml"
     config.write_text(FINE + f"output: {tmp_path / 'fine.zarr'}\n")
@@ -70,6 +73,7 @@ def test_the_estimate_counts_tiles_not_cases_and_the_largest_batch():
     assert np.isclose(estimate(sized, sweep_plan, one).wall - CLUSTER_START_SECONDS, e.compute)
 
 
+@pytest.mark.slow
 def test_planning_a_huge_grid_holds_no_value_per_case():
     # 3 million cases; one int64 per case would be 24 MB.
     sweep = parse(f"""

@@ -58,6 +58,7 @@ def test_one_component_at_ratio_one_is_bitwise_the_sine(integrator):
         assert sine[name].values.tobytes() == mine[name].values.tobytes(), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", list(integrators.names()))
 def test_two_components_at_one_frequency_are_one_sine_of_their_summed_amplitude(integrator):
     kw = dict(directions=["x", "z"], frequency=40.0, duration=1.0, integrator=integrator)
@@ -145,6 +146,7 @@ def test_an_explicit_dt_must_resolve_the_highest_component():
                               "three, component 3); an explicit dt must give at least 8 (dt <= 0.001389 s)")
 
 
+@pytest.mark.slow
 def test_auto_steps_resolve_the_highest_component():
     sine = hte_sweep.simulate(directions="y", duration=1.0)
     three = hte_sweep.simulate(directions="y", duration=1.0, forcing=THREE)
@@ -236,6 +238,7 @@ def time_domain_three_300s():
             for name in TIME_STEPPING}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", TIME_STEPPING)
 def test_three_harmonics_over_300_s_against_the_naive_reference(integrator, naive_three_300s,
                                                                time_domain_three_300s):
@@ -260,6 +263,7 @@ def test_harmonic_agrees_with_the_time_domain_on_inertia_and_dissipation(time_do
 # --- configs/tools.yaml ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_tools_study_runs_and_reports_and_plots_per_waveform(tmp_path, dask_scheduler):
     from pathlib import Path
 

@@ -54,6 +54,7 @@ def midpoint():
     del integrators.INTEGRATORS["midpoint"]  # the other modules' parametrisations stay as they were
 
 
+@pytest.mark.slow
 def test_a_registered_integrator_runs_through_simulate(midpoint):
     ds = hte_sweep.simulate(directions="z", duration=1.0, integrator=midpoint)
     exact = hte_sweep.simulate(directions="z", duration=1.0, integrator="exact")

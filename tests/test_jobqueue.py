@@ -43,6 +43,7 @@ def test_the_job_script_starts_a_worker_of_the_clusters_scheduler(slurm_cluster)
     assert words[words.index("--nthreads") + 1] == "2"
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_on_the_worker_of_the_job_script(slurm_cluster, tmp_path):
     """The job script's command, run here as SLURM would run it in a job, joins the cluster; the sweep
     then runs on the cluster's client, and ``hte-sweep run --scheduler`` on its address."""
@@ -73,6 +74,7 @@ def test_a_sweep_runs_on_the_worker_of_the_job_script(slurm_cluster, tmp_path):
         worker.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_run_on_a_client_of_a_scheduler_in_other_processes(dask_scheduler, tmp_path):
     """The client of an external scheduler (the shared test cluster: worker processes of their own),
     as ``Client(cluster)`` of a jobqueue cluster is."""

@@ -44,6 +44,7 @@ def converged():
     return run(integrator="exact", duration=SEED_DURATION, dt=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", TIME_STEPPING)
 def test_seed_study_at_defaults_matches_converged_exact(converged, integrator):
     res = run(integrator=integrator, duration=SEED_DURATION)
@@ -173,6 +174,7 @@ def rk4_assembly(tmp_path, monkeypatch, p: int, fp: int) -> str:
         codegen.clear_cache()
 
 
+@pytest.mark.slow
 @x86_64_only
 def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     asm = rk4_assembly(tmp_path, monkeypatch, 2, 1)
@@ -181,6 +183,7 @@ def test_kernel_vectorises_across_lanes(tmp_path, monkeypatch):
     assert packed > 50 and scalar < packed / 10, (packed, scalar)
 
 
+@pytest.mark.slow
 @x86_64_only
 def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
     # Unaligned 512-bit spills straddle cache lines; how many did depended on the calling thread's stack.
@@ -191,6 +194,7 @@ def test_kernel_frame_is_aligned_for_its_vector_spills(tmp_path, monkeypatch):
         assert spills and not [m for m in spills if m.startswith("vmovu")], sorted(set(spills))
 
 
+@pytest.mark.slow
 def test_threads_that_first_need_one_kernel_load_it_once(tmp_path, monkeypatch):
     monkeypatch.setenv("HTE_SWEEP_CACHE_DIR", str(tmp_path))
     codegen.clear_cache()

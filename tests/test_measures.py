@@ -686,6 +686,7 @@ def builtin_dpmi():
     return impedance([MODEL1, MODEL2], ["x", "y", "z"], np.geomspace(5.0, 1000.0, 60))
 
 
+@pytest.mark.slow
 def test_impedance_figures_write_pngs(builtin_dpmi, tmp_path):
     files = impedance_figures(builtin_dpmi, tmp_path / "figures", formats=("png", "svg"))
     assert [p.name for p in files] == ["dpmi_x.png", "dpmi_x.svg", "dpmi_y.png", "dpmi_y.svg",

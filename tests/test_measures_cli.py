@@ -120,6 +120,7 @@ def test_failed_and_missing_cases(tmp_path, waveforms):
     assert doc["exposure"]["values"]["sine"][MODEL1]["vibration_total_value"] > 0
 
 
+@pytest.mark.slow
 def test_a_store_without_measures_or_without_a_direction_reports_what_it_can(tmp_path):
     old = write_store(seed_dataset(directions="z").drop_vars(list(MEASURES)), tmp_path / "old.zarr")
     result = run("report", old)
@@ -150,6 +151,7 @@ def test_bad_hours_give_one_line_and_exit_2(waveforms_store, hours, message):
     assert result.stderr.splitlines() == [message]
 
 
+@pytest.mark.slow
 def test_plot_draws_the_measures_versus_frequency_of_every_waveform_in_one_figure(tmp_path):
     ds = seed_dataset(models=MODEL1, frequency=[10.0, 31.5, 100.0, 315.0], forcing=TWO_WAVEFORMS)
     store = write_store(mark_not_computed(ds, direction="y", frequency=31.5), tmp_path / "part.zarr")

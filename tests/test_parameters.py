@@ -137,6 +137,7 @@ def test_config_refuses_bad_parameters_with_one_line(write_config, text, message
         result.stderr
 
 
+@pytest.mark.slow
 def test_config_parameters_take_the_forms_of_the_other_axes(write_config):
     path = write_config(parameters={"k2": {"start": 0.8, "stop": 1.2, "num": 3}, f"{MODEL2}:m4": [1.0, 2.0],
                                     "c1": 1.1})
@@ -149,6 +150,7 @@ def test_config_parameters_take_the_forms_of_the_other_axes(write_config):
     assert load(write_config("other", parameters={"k2": [0.8, 1.0, 1.2]})).config_hash != sweep.config_hash
 
 
+@pytest.mark.slow
 def test_sweep_with_scale_dims_equals_simulate_bitwise(write_config, dask_scheduler):
     parameters = {"k2": [0.8, 1.25], f"{MODEL2}:x:m4": [1.0, 3.0]}
     path = write_config("scaled", parameters=parameters, batch_size=3)
@@ -161,6 +163,7 @@ def test_sweep_with_scale_dims_equals_simulate_bitwise(write_config, dask_schedu
     assert_same_results(got.load(), expected)
 
 
+@pytest.mark.slow
 def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
     ds = simulate(directions=["x", "y", "z"], frequency=[30.0, 60.0], integrator="harmonic", duration=10.0,
                   parameters={"k2": [1.0, 1.3]})

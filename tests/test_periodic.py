@@ -29,6 +29,7 @@ def max_rel(a, b):
     return float(np.max(np.abs(a[mask] - b[mask]) / np.abs(b[mask]), initial=0.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("duration", [1.0, 30.0, 300.0])
 def test_auto_agrees_with_off_over_models_directions_frequencies_and_tool_masses(duration):
     grid = dict(models=[MODEL1, MODEL2], directions=["x", "y", "z"], frequency=[10.0, 31.5, 100.0, 500.0],

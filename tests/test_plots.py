@@ -54,6 +54,7 @@ def test_seed_store_gives_the_two_bar_figures(tmp_path):
                              "frequency (30 Hz) and tool mass (5 kg)\n")
 
 
+@pytest.mark.slow
 def test_a_sweep_gives_a_handful_of_figures_and_says_where_they_are_drawn(tmp_path, sweep):
     store = write_store(mark_not_computed(sweep, model=MODEL2, direction="z", frequency=100.0), tmp_path / "p.zarr")
     result = run("plot", store, "--out", tmp_path / "figures")
@@ -68,6 +69,7 @@ def test_a_sweep_gives_a_handful_of_figures_and_says_where_they_are_drawn(tmp_pa
         assert_picture(path)
 
 
+@pytest.mark.slow
 def test_no_figure_per_amplitude(tmp_path):
     ds = seed_dataset(directions="z", frequency=[10.0, 30.0], amplitude=[0.0, 100.0, 200.0, 400.0])
     store = write_store(ds, tmp_path / "amplitudes.zarr")
@@ -86,6 +88,7 @@ def test_no_figure_per_amplitude(tmp_path):
     assert "does not depend on $F_0$" in figure.get_suptitle() and "$F_0$ = 200 N" in figure.get_suptitle()
 
 
+@pytest.mark.slow
 def test_one_model_gives_the_energy_and_measures_figures(tmp_path):
     store = write_store(seed_dataset(models=MODEL1, directions="z", frequency=[10.0, 30.0]), tmp_path / "one.zarr")
     result = run("plot", store, "--out", tmp_path / "f")
@@ -94,6 +97,7 @@ def test_one_model_gives_the_energy_and_measures_figures(tmp_path):
     assert "note: D_K figures skipped: the store has one model" in result.stderr.splitlines()
 
 
+@pytest.mark.slow
 def test_formats_and_dpi(tmp_path):
     store = write_store(seed_dataset(directions="z"), tmp_path / "seed.zarr")
     result = run("plot", store, "--out", tmp_path / "f", "--format", "svg,pdf")
@@ -158,6 +162,7 @@ def test_energy_figures_overlay_both_models_with_their_labels(sweep):
     assert "energy input (sum of the three kinds)" in figure.get_suptitle()
 
 
+@pytest.mark.slow
 def test_the_map_has_a_colour_bar_per_row_centred_on_100_percent(sweep):
     figure = _figure(sweep, "dk_map")
     maps = [ax for ax in figure.axes if ax.collections and ax.get_label() != "<colorbar>"]

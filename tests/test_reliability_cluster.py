@@ -55,6 +55,7 @@ def listening_addresses(pids) -> set[str]:
     return found
 
 
+@pytest.mark.slow
 def test_real_cluster_gives_the_local_clusters_store_bitwise(dask_cluster, tmp_path, killable_reference):
     address, pids = dask_cluster
     assert address.startswith(f"tcp://{LOCALHOST}:")
@@ -84,6 +85,7 @@ def computed_cases(path, expected: xr.Dataset) -> int:
     return int(computed.sum())
 
 
+@pytest.mark.slow
 def test_reading_the_store_while_a_run_writes_it(tmp_path, killable_reference, dask_scheduler):
     out = tmp_path / f"{KILLABLE_NAME}.zarr"
     expected = xr.open_zarr(killable_reference).load()
@@ -112,6 +114,7 @@ def test_reading_the_store_while_a_run_writes_it(tmp_path, killable_reference, d
     assert_same_store(out, killable_reference)
 
 
+@pytest.mark.slow
 def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(dask_cluster, tmp_path, tmp_path_factory,
                                                                    killable_reference):
     import os
@@ -142,6 +145,7 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(dask_cluster, 
     assert_same_store(out, killable_reference)
 
 
+@pytest.mark.slow
 def test_an_address_that_is_not_a_dask_scheduler_is_refused_within_seconds(tmp_path):
     import sys
 

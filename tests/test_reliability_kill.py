@@ -82,6 +82,7 @@ def kill_while_replacing(command, out):
     assert not out.exists() and (out.parent / f".{out.name}.removing").is_dir()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kill, cluster, options", [
     pytest.param(kill_while_laying_out, "shared", (), id="laying-out-the-store"),
     pytest.param(kill_while_first_batches_run, "shared", (), id="first-batches-in-flight"),
@@ -119,6 +120,7 @@ def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{KILLABLE_NAME}.yaml", f"{KILLABLE_NAME}.zarr"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("killed", [1, 2], ids=["one-of-two-workers", "both-workers"])
 def test_lost_workers_are_replaced_and_the_sweep_completes(killed, tmp_path, killable_reference):
     out = tmp_path / f"{KILLABLE_NAME}.zarr"

@@ -46,6 +46,7 @@ def report_file(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_the_page_holds_the_study_tables_figures_failures_and_provenance(report_file):
     page = report_file.read_text()
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")

@@ -157,6 +157,7 @@ def test_the_sample_is_salibs_in_its_order_and_a_shuffled_one_is_refused(tmp_pat
 # --- the store, the commands ------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, dask_scheduler, monkeypatch, capsys):
     path = study_config(tmp_path, batch_size=64, sensitivity={
         "parameters": {f"{MODEL1}:z:k2": [0.8, 1.2], f"{MODEL2}:z:k4": [0.8, 1.2]}, "samples": 16, "seed": 1})
@@ -205,6 +206,7 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]
 
 
+@pytest.mark.slow
 def test_an_interrupted_study_resumes_to_the_indices_of_an_uninterrupted_one(tmp_path, dask_scheduler):
     path = study_config(tmp_path, batch_size=16, sensitivity={
         "parameters": {"c2": [0.8, 1.2], f"{MODEL2}:z:m1": [0.9, 1.1]}, "samples": 16, "seed": 3})

@@ -105,6 +105,7 @@ def test_what_read_state_accepts(tmp_path):
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_scheduler):
     config = write_config("schema")
     result = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
@@ -228,6 +229,7 @@ def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkey
             pass
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", [(), ("--overwrite",)], ids=["resume", "overwrite"])
 def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_completes(
         options, tmp_path, tmp_path_factory, killable_reference, dask_scheduler):
@@ -309,6 +311,7 @@ def codec_names(codecs) -> list[str]:
     return [c["name"] for c in codecs]
 
 
+@pytest.mark.slow
 def test_every_chunk_and_shard_index_carries_a_crc32c_checksum(finished_killable):
     sharded = set()
     for meta in finished_killable.rglob("zarr.json"):
@@ -329,6 +332,7 @@ def count_files(path: Path) -> int:
     return sum(1 for p in path.rglob("*") if p.is_file())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ["seed", "grid"])
 def test_a_store_has_a_few_tens_of_files(config, tmp_path):
     # Every batch of the repository's configs written (with made-up results), as a run does.
@@ -353,6 +357,7 @@ def made_up_results(batch, n_point: int, value: float = 1.5) -> dict[str, np.nda
     return results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "status", "sweep/batch_done"])
 def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tmp_path):
     damaged = copy_of(finished_killable, tmp_path)
@@ -385,6 +390,7 @@ def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
                              "checksum (a damaged file); running the store's sweep again computes it anew\n")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "status", "work", "sweep/batch_done"])
 def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
         name, finished_killable, tmp_path, killable_reference, dask_scheduler):
@@ -407,6 +413,7 @@ def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
     assert_same_store(damaged, killable_reference)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "sweep/batch_done"])
 def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_again(
         name, finished_killable, tmp_path, killable_reference, dask_scheduler):
@@ -431,6 +438,7 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
     assert_same_store(damaged, killable_reference)
 
 
+@pytest.mark.slow
 def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, monkeypatch):
     from hte_sweep.sweep import runner
 
@@ -470,6 +478,7 @@ def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, mon
     np.testing.assert_array_equal(xr.open_zarr(sweep.output).energy.values, energy)
 
 
+@pytest.mark.slow
 def test_a_damaged_coordinate_refuses_the_resume_in_one_line(finished_killable, tmp_path, dask_scheduler):
     from .reliability import KILLABLE_NAME, run_sweep
 
@@ -485,6 +494,7 @@ def test_a_damaged_coordinate_refuses_the_resume_in_one_line(finished_killable, 
     assert report.stderr.startswith(f"error: STORE: {damaged}: chunk c/0 of frequency fails its checksum")
 
 
+@pytest.mark.slow
 def test_a_full_disk_during_a_batch_write_is_one_line_and_the_run_resumes(write_config, dask_scheduler, monkeypatch):
     import errno
 

@@ -89,6 +89,7 @@ def test_many_tool_masses_are_split_into_chunks():
 # --- runs on the shared cluster -----------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("batch_size", [1, 1000])
 def test_sweep_equals_simulate_bitwise(write_config, dask_scheduler, batch_size):
     config = write_config(batch_size=batch_size)
@@ -97,6 +98,7 @@ def test_sweep_equals_simulate_bitwise(write_config, dask_scheduler, batch_size)
     assert_bitwise(load(config).output, reference())
 
 
+@pytest.mark.slow
 def test_amplitude_scaling_agrees_with_running_every_amplitude(write_config, dask_scheduler):
     amplitudes = [0.0, 100.0, 250.0, 400.0]
     scaled = run(write_config("scaled", amplitude=amplitudes), dask_scheduler)
@@ -117,6 +119,7 @@ def test_amplitude_scaling_agrees_with_running_every_amplitude(write_config, das
     np.testing.assert_allclose(a.balance_residual.values, b.balance_residual.values, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_resume_after_interrupt_equals_an_uninterrupted_run(write_config, dask_scheduler):
     whole = run(write_config("whole", batch_size=2), dask_scheduler)
     config = write_config("resumed", batch_size=2)
@@ -145,6 +148,7 @@ def test_resume_after_interrupt_equals_an_uninterrupted_run(write_config, dask_s
     assert again.work == 0 and again.cases_done == 32 and files(sweep.output) == after
 
 
+@pytest.mark.slow
 def test_store_of_another_config_is_refused_and_kept(write_config, dask_scheduler):
     first = run(write_config("study"), dask_scheduler)
     before = files(first.output)
@@ -184,6 +188,7 @@ def test_foreign_directory_is_never_replaced(write_config, dask_scheduler, tmp_p
 # --- the command line with its own local cluster -------------------------------------
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_path):
     # Long enough (a few seconds on one worker, in several batches) to press Ctrl-C in the middle.
     config = write_config("cli", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
@@ -220,6 +225,7 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
 # --- nothing is touched before everything that can fail has been done ------------------
 
 
+@pytest.mark.slow
 def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_ready(
         write_config, dask_scheduler, monkeypatch):
     from hte_sweep.engine.kernels import codegen
@@ -257,6 +263,7 @@ def test_overwrite_through_a_symbolic_link_replaces_the_store_it_points_to(write
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_run_as_ctrl_c_does(write_config):
     config = write_config("term", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
                           batch_size=3, cluster={"workers": 1})
@@ -280,6 +287,7 @@ def test_sigterm_stops_the_run_as_ctrl_c_does(write_config):
 # --- the local cluster a run starts ------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_small_sweep_runs_on_threads_in_process_and_gives_the_same_store(write_config):
     small = write_config("small")
     code, out, err = run_sweep("run", small)
@@ -294,6 +302,7 @@ def test_a_small_sweep_runs_on_threads_in_process_and_gives_the_same_store(write
         np.testing.assert_array_equal(a[name].values, b[name].values)
 
 
+@pytest.mark.slow
 def test_the_cluster_follows_the_expected_work_and_the_config(write_config):
     sweep = load(write_config())
     assert sweeps.local_cluster_shape(sweep, sweeps.IN_PROCESS_WORK) == (1, 2, False)

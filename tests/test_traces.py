@@ -59,6 +59,7 @@ def test_bad_arguments_are_refused(kwargs, message):
         hte_sweep.trace(MODEL1, "z", **{"duration": 0.1, **kwargs})
 
 
+@pytest.mark.slow
 def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
     config = write_config(duration=0.2)
     out = tmp_path / "traces"

@@ -42,6 +42,7 @@ def test_inside_the_range_or_without_an_iso_model_there_is_no_warning(tmp_path):
     assert validity_warning(Grid(["my_model"], ["z"], [1.0, 5000.0], [1.0], [1.0])) is None
 
 
+@pytest.mark.slow
 def test_the_command_line_prints_one_warning_line_and_goes_on(write_config):
     config = write_config(frequency=[5.0, 20.0])
     result = CliRunner().invoke(main, ["validate", str(config)])

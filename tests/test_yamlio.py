@@ -188,6 +188,7 @@ def test_the_reason_stays_short_and_on_one_line():
     assert "\n" not in message and len(message) < 200
 
 
+@pytest.mark.slow
 def test_the_command_line_gives_the_reason(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(BASE + "tool_mass: 5: 6\n")
