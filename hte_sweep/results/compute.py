@@ -125,7 +125,7 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     longest = max((item[4] for item in members), default=0)
     for start in range(0, longest, WHOLE_SEGMENT_STEPS):
         pieces = []
-        for idx, group, run, h, n_steps in members:
+        for _, _, run, _, n_steps in members:
             if start < n_steps:
                 pieces += run.pieces(min(WHOLE_SEGMENT_STEPS, n_steps - start), threads, n_start=start)
         lanes.run_pieces(pieces, threads)
@@ -140,7 +140,7 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
         _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
 
     def periodic_group(item, inner_threads):
-        p, fp, _, idx = item
+        _, _, _, idx = item
         sub = plan.map(lambda a: a[idx])
         return idx, periodic.step_periodic(method, cases.forcing[idx], [systems[n] for n in idx], cases.frequency[idx],
                                  kernel_amplitude(cases.amplitude[idx]), sub, study.duration,

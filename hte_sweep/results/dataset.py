@@ -11,7 +11,7 @@ Both follow the registry of :mod:`hte_sweep.results.variables`.
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -119,7 +119,7 @@ def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict
         "model_labels": json.dumps(dict(grid.model_labels)),
         "hte_sweep_version": __version__,
         "status_codes": "; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     attrs.update(extra)
     return attrs

@@ -28,16 +28,11 @@ Im(F_k e^{i w_k t}), every steady response x(t) = Im(X e^{i w t}).
 from __future__ import annotations
 
 import math
-import numbers
-import os
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 
-from hte_sweep.errors import InputError
 from hte_sweep.study.checks import check_frequencies
-from hte_sweep.study.models import DIRECTIONS, assemble, library
 
 # ISO 8041-1 W_h: corner frequencies [Hz] and quality factors.
 WH_F1 = 10.0 ** 0.8              # band limiting, high pass
