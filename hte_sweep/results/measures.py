@@ -28,16 +28,11 @@ Im(F_k e^{i w_k t}), every steady response x(t) = Im(X e^{i w t}).
 from __future__ import annotations
 
 import math
-import numbers
-import os
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 
-from hte_sweep.errors import InputError
 from hte_sweep.study.checks import check_frequencies
-from hte_sweep.study.models import DIRECTIONS, assemble, library
 
 # ISO 8041-1 W_h: corner frequencies [Hz] and quality factors.
 WH_F1 = 10.0 ** 0.8              # band limiting, high pass
@@ -231,10 +226,10 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
                 omegas.append(omega)
                 weights.append(weight)
         distinct, where = np.unique(np.asarray(omegas), return_inverse=True)
-        weights = np.asarray(weights)
+        squared = np.asarray(weights)
         for name, term in zip(MEASURES, response_terms(system, distinct)):
             # Sums over each key's components in their order, whatever the other keys.
-            per_key[name][lo:hi] = np.bincount(owner, weights=weights * term[where], minlength=hi - lo)
+            per_key[name][lo:hi] = np.bincount(owner, weights=squared * term[where], minlength=hi - lo)
     for name in MEASURES:
         values = per_key[name][inverse.ravel()]
         # A power beyond float64 (a force far beyond any tool's) is inf, without a warning:

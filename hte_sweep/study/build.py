@@ -84,7 +84,7 @@ class StepPlan:
     period: np.ndarray
     work: np.ndarray
 
-    def map(self, f) -> "StepPlan":
+    def map(self, f) -> StepPlan:
         return StepPlan(*(f(a) for a in (self.steps, self.period_steps, self.period, self.work)))
 
 
@@ -116,6 +116,7 @@ class Study:
         def flat(a):
             full = np.broadcast_to(a, self.grid.shape).reshape(-1)
             return full if index is None else full[np.asarray(index, dtype=np.int64)]
+        assert self.plan is not None, "a study without its step plan has no case plan"
         return self.plan.map(flat)
 
     def case_steps(self, index=None) -> np.ndarray:
@@ -125,11 +126,13 @@ class Study:
     @property
     def steps(self) -> np.ndarray:
         """Steps of the whole duration of every case, grid shape (a broadcast view)."""
+        assert self.plan is not None, "a study without its step plan has no steps"
         return np.broadcast_to(self.plan.steps, self.grid.shape)
 
     @property
     def work(self) -> np.ndarray:
         """Expected steps of every case with the steady state, grid shape (a broadcast view)."""
+        assert self.plan is not None, "a study without its step plan has no work"
         return np.broadcast_to(self.plan.work, self.grid.shape)
 
     def points(self) -> np.ndarray:
@@ -145,7 +148,7 @@ class Study:
             return None
         return explicit_dt_note(self.dt, self.duration)
 
-    def without_steps(self) -> "Study":
+    def without_steps(self) -> Study:
         """This study without its step plan: what a sweep's worker needs besides its batch's plan."""
         return replace(self, plan=None)
 
@@ -184,7 +187,7 @@ def build(*, single_forcing: bool = False, base: Path = Path("."), library: Mode
     if grid.size > MAX_CASES:
         raise InputError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
                          f"a sweep holds at most {MAX_CASES:,}")
-    grid = replace(grid, model_labels={m: lib.label(m) for m in grid.models})  # for the dataset's attributes
+    grid = replace(grid, model_labels=tuple((m, lib.label(m)) for m in grid.models))  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
@@ -463,7 +466,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
     ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
     ``whole`` is :func:`whole_periods` of the periods that are not 0."""
     method, dt = study.integrator, study.dt
-    each = [None] if eigenvalues is None else list(eigenvalues)
+    each: list = [None] if eigenvalues is None else list(eigenvalues)
     has = periods > 0
 
     def steps_of(c):
@@ -490,6 +493,7 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
                     f"stable dt is {limit:.4g} s")
     m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):
+        assert isinstance(method, TimeStepping)  # periodic: only a time-stepping method steps periods
         for c, ev in enumerate(each):
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
                 ideal = study.duration / method.auto_dt(ev, highest[has])

@@ -33,7 +33,7 @@ models by :func:`hte_sweep.study.build.build`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -101,12 +101,12 @@ class ScaleAxis:
     targets: tuple[tuple[Target, ...], ...]  # per key
 
     @classmethod
-    def cartesian(cls, key: str, values, targets) -> "ScaleAxis":
+    def cartesian(cls, key: str, values, targets) -> ScaleAxis:
         values = np.asarray(values, dtype=float).reshape(-1, 1)
         return cls(scale_dim(key), (key,), values, (tuple(targets),))
 
     @classmethod
-    def samples(cls, keys, factors, targets) -> "ScaleAxis":
+    def samples(cls, keys, factors, targets) -> ScaleAxis:
         return cls(SAMPLE_DIM, tuple(keys), np.asarray(factors, dtype=float), tuple(tuple(t) for t in targets))
 
     @property
@@ -168,6 +168,8 @@ class Grid:
     forcings: tuple[Forcing, ...]
     model_labels: tuple[tuple[str, str], ...]  # (model, human-readable label) for the dataset's attributes
     scales: tuple[ScaleAxis, ...]
+    # (model, direction) -> (column of a case's scale row, coefficient name) of the scales that apply
+    _applying: dict[tuple[str, str], list[tuple[int, str]]] = field(init=False, repr=False, compare=False)
 
     def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=(),
                  model_labels=None):
@@ -213,7 +215,7 @@ class Grid:
             **{a.dim: a.coordinate for a in self.scales},
         }
 
-    def region(self, where: dict[str, slice]) -> "Grid":
+    def region(self, where: dict[str, slice]) -> Grid:
         """The sub-grid of the dims of ``where``, each cut to its slice (a dim not named stays whole).
 
         >>> Grid(["m"], ["z"], [10.0, 20.0, 30.0], [1.0], [5.0]).region({"frequency": slice(1, 3)}).frequency
@@ -222,8 +224,9 @@ class Grid:
         whole = slice(None)
         scales = tuple(ScaleAxis(a.dim, a.keys, a.factors[where.get(a.dim, whole)], a.targets) for a in self.scales)
         axes = self.axes
-        return Grid(*(axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude",
-                                                            "tool_mass")),
+        models, directions, frequency, amplitude, tool_mass = (
+            axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude", "tool_mass"))
+        return Grid(models, directions, frequency, amplitude, tool_mass,
                     forcings=self.forcings[where.get("forcing", whole)], scales=scales,
                     model_labels=dict(self.model_labels))
 
@@ -259,7 +262,7 @@ class Grid:
     def size(self) -> int:
         return math.prod(self.shape)
 
-    def cases(self, index=None) -> "Cases":
+    def cases(self, index=None) -> Cases:
         """Cases of the grid, all of them or those at flat C-order ``index``."""
         flat = np.arange(self.size) if index is None else np.asarray(index, dtype=np.int64)
         sub = np.unravel_index(flat, self.shape)
@@ -269,7 +272,7 @@ class Grid:
         fixed = [axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)]
         rows = [axis.factors[sub[len(GRID_DIMS) + n]] for n, axis in enumerate(self.scales)]
         scales = np.hstack(rows) if rows else np.empty((len(flat), 0))
-        return Cases(*fixed, scales=scales)
+        return Cases(**dict(zip(GRID_DIMS, fixed)), scales=scales)
 
 
 @dataclass(frozen=True)
@@ -284,14 +287,10 @@ class Cases:
     frequency: np.ndarray
     amplitude: np.ndarray
     tool_mass: np.ndarray
-    scales: np.ndarray = None  # (cases, keys)
-
-    def __post_init__(self):
-        if self.scales is None:
-            object.__setattr__(self, "scales", np.empty((len(self.frequency), 0)))
+    scales: np.ndarray  # (cases, keys)
 
     def __len__(self) -> int:
         return len(self.frequency)
 
-    def take(self, index) -> "Cases":
-        return Cases(*(np.asarray(getattr(self, d))[index] for d in GRID_DIMS), scales=self.scales[index])
+    def take(self, index) -> Cases:
+        return Cases(**{d: np.asarray(getattr(self, d))[index] for d in GRID_DIMS}, scales=self.scales[index])

@@ -276,7 +276,7 @@ def _first_error(exc: ValidationError) -> str:
     return f"{key or 'config'}: {_describe(err, parent)}"
 
 
-def _describe(err: dict, parent) -> str:
+def _describe(err: Any, parent) -> str:  # a pydantic ErrorDetails
     kind, ctx, got = err["type"], err.get("ctx", {}), yamlio.brief(err.get("input"))
     if kind == "missing":
         return "missing (a required key)"

@@ -37,7 +37,7 @@ from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.study.build import StepPlan
 from hte_sweep.engine.kernels import codegen
 from hte_sweep.engine.kernels import lanes
-from hte_sweep.results.variables import VARIABLES, empty_results, extra_sizes
+from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.sweep import store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
@@ -73,7 +73,7 @@ class Calibration:
 def _kernels(sweep: Sweep) -> dict[tuple, tuple]:
     """(points, force point, forcing kernel) of every kernel the sweep needs -> a (model, direction,
     forcing) that uses it."""
-    found = {}
+    found: dict = {}
     for model in sweep.grid.models:
         for direction in sweep.grid.directions:
             chain = sweep.library.chain(model, direction)
@@ -110,8 +110,8 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
                              np.ones(codegen.TILE), dt)
             n_steps = 1024
 
-            def tile_run():
-                lanes.Lanes(method, forcing, p, fp, par).run(n_steps)
+            def tile_run():  # called within this iteration only
+                lanes.Lanes(method, forcing, p, fp, par).run(n_steps)  # noqa: B023
             while True:
                 seconds = _best_of(1, tile_run)
                 if seconds >= CALIBRATION_SECONDS or n_steps >= 1 << 24:
@@ -164,7 +164,7 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
 def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> np.ndarray:
     """Compute time of every batch of ``sweep_plan`` on one thread [s]."""
     study, grid = sweep.study, sweep.grid
-    kernel_ids = {}
+    kernel_ids: dict = {}
     kernel_of = np.empty((len(grid.models), len(grid.directions), len(grid.forcings)), dtype=np.int64)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
@@ -185,6 +185,7 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
         if stepping:
             # Steps do not depend on the amplitude: the study's plan has that axis of length 1.
             at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1:])
+            assert study.plan is not None, "a time-stepping study has its step plan"
             steps, m, work = study.plan.steps[at], study.plan.period_steps[at], study.plan.work[at]
             kernel = np.broadcast_to(kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)],
                                      steps.shape)

@@ -100,6 +100,7 @@ class RunSummary:
 
 def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
     """The batches, balanced by the work expected of each case (its steps, fewer where it settles)."""
+    assert sweep.study.plan is not None, "a sweep's study has its step plan"
     work = np.broadcast_to(np.ceil(sweep.study.plan.work).astype(np.int64), sweep.grid.shape)  # a view
     return plan(sweep.grid, work, sweep.config.batch_size, amplitude_scaling)
 
@@ -356,7 +357,7 @@ def probe_scheduler(address: str, key: str, timeout: float | None = None) -> Non
 
     try:
         reply = asyncio.run(asyncio.wait_for(identity(), timeout))
-    except (TimeoutError, asyncio.TimeoutError):
+    except TimeoutError:
         raise InputError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
                          "(is it one, and is it running?)") from None
     except OSError as exc:
@@ -488,7 +489,7 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
     if finished:
         echo(f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
              f"({sum(b.n_cases for b in finished)} cases) already done")
-    written = []  # batches this run has written, kept whatever stops it
+    written: list = []  # batches this run has written, kept whatever stops it
     stopped_by = None
     try:
         if pending:
@@ -565,5 +566,6 @@ def _batch_steps(sweep: Sweep, job: BatchJob, batch):
     """The step plan of the cases ``batch`` runs, flat in C order."""
     start, stop = run_region(job, batch.start, batch.stop)
     region = tuple(slice(a, b) for a, b in zip(start, stop))
+    assert sweep.study.plan is not None, "a sweep's study has its step plan"
     return sweep.study.plan.map(
         lambda a: np.ascontiguousarray(np.broadcast_to(a, sweep.grid.shape)[region]).reshape(-1))

@@ -137,7 +137,7 @@ class TrigPolynomial:
         self.degree = (len(coefficients) - 1) // 2
 
     @classmethod
-    def from_phasors(cls, phasors: dict[int, complex], degree: int) -> "TrigPolynomial":
+    def from_phasors(cls, phasors: dict[int, complex], degree: int) -> TrigPolynomial:
         c = np.zeros(2 * degree + 1, dtype=complex)
         for n, x in phasors.items():  # Im(X e^{in theta}) = (X e^{in theta} - conj(X) e^{-in theta}) / 2i
             c[degree + n] += x / 2j
@@ -153,7 +153,7 @@ class TrigPolynomial:
         on_circle = roots[np.abs(np.abs(roots) - 1) < 1e-4]
         return np.mod(np.angle(on_circle), 2 * np.pi)
 
-    def times(self, other: "TrigPolynomial") -> "TrigPolynomial":
+    def times(self, other: TrigPolynomial) -> TrigPolynomial:
         return TrigPolynomial(np.convolve(self.c, other.c))
 
     def integral(self, theta: np.ndarray) -> np.ndarray:
@@ -180,7 +180,8 @@ def period_mean_abs_product(x: TrigPolynomial, y: TrigPolynomial) -> float:
 def periodic_phasors(system, forcing, frequency: float, amplitude: float):
     """Phasors per harmonic of the common fundamental: ``(omega0, {n: (U_n, V_n, A_n)}, {n: F_n})``."""
     f0, harmonics = forcing.harmonics(frequency)
-    response, force = {}, {}
+    response: dict = {}
+    force: dict = {}
     for (omega, f_k), n in zip(forcing.steady_components(frequency, amplitude), harmonics):
         u, v, a = steady_phasors(system.mass, system.damping, system.stiffness, system.force_point, omega, f_k)
         if n in response:  # components at one frequency add up

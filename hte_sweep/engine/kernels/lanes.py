@@ -12,6 +12,7 @@ their parameters (a new step) while keeping their state.
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -46,8 +47,8 @@ def pack(integrator, forcings, systems, frequency, amplitude, dt) -> np.ndarray:
             raise ValueError("a batch needs one point count, one force point and one forcing kernel")
         together.setdefault((id(system), id(forcing)), []).append(lane)
     own_rows = bool(integrator.param_rows(p, forcings[0]))
-    for members in together.values():
-        members = np.asarray(members)
+    for lanes in together.values():
+        members = np.asarray(lanes)
         system, forcing = systems[members[0]], forcings[members[0]]
         kh, chat = terms.normalised(system)
         for name, value in terms.system_parameters(kh, chat, system.mass, fp).items():
@@ -92,7 +93,7 @@ class Lanes:
         n = max(1, min(threads, self.n_tiles))
         bounds = np.linspace(0, self.n_tiles, n + 1).astype(int)
         return [((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), hi - lo, n_start, n_steps)
-                for lo, hi in zip(bounds[:-1], bounds[1:]) if hi > lo]
+                for lo, hi in itertools.pairwise(bounds) if hi > lo]
 
     def run(self, n_steps: int, threads: int = 1, n_start: int = 0) -> None:
         """Advance every lane ``n_steps`` steps of its own dt: steps ``n_start`` .. (step 0 starts
@@ -109,9 +110,10 @@ class Lanes:
 
     def block(self, names) -> np.ndarray:
         """The rows ``names`` as one array ``[row, lane]`` (a copy)."""
-        index = [self.layout.index[name] for name in names]
-        if len(index) > 1 and index == list(range(index[0], index[0] + len(index))):
-            index = slice(index[0], index[0] + len(index))  # consecutive rows: a view, no gather
+        rows = [self.layout.index[name] for name in names]
+        index: list[int] | slice = rows
+        if len(rows) > 1 and rows == list(range(rows[0], rows[0] + len(rows))):
+            index = slice(rows[0], rows[0] + len(rows))  # consecutive rows: a view, no gather
         picked = self.buf[:, index, :].transpose(1, 0, 2).reshape(len(names), -1)
         return picked[:, : self.n_lanes].copy()
 
@@ -128,7 +130,7 @@ class Lanes:
     def params(self) -> dict[str, np.ndarray]:
         return self.rows(self.layout.params)
 
-    def take(self, keep: np.ndarray, par: np.ndarray | None = None) -> "Lanes":
+    def take(self, keep: np.ndarray, par: np.ndarray | None = None) -> Lanes:
         """The lanes ``keep`` (indices) in fresh tiles, with their state, and with parameters
         ``par`` (rows x kept lanes) if given, else their own."""
         keep = np.asarray(keep, dtype=np.int64)
