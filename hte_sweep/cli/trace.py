@@ -111,7 +111,8 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     model_files = [Path(p) if Path(p).is_absolute() else config.parent / p for p in sweep.config.model_files]
     ds = trace(model, direction, duration=sweep.duration, integrator=sweep.study.integrator.name, dt=sweep.dt,
                forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every,
-               parameters=parameters or None, **point)
+               parameters=parameters or None, frequency=point["frequency"], amplitude=point["amplitude"],
+               tool_mass=point["tool_mass"])
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = (f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
             f"m{point['tool_mass']:g}kg{tag}")

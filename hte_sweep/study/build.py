@@ -176,7 +176,7 @@ def build(*, single_forcing: bool = False, base: Path = Path("."), library: Mode
     check_stability, parameters = keys["check_stability"], keys["parameters"]
     lib = library if library is not None else load_library(keys["model_files"])
     waveforms = forcings.parse(keys["forcing"], base, single=single_forcing)
-    grid = Grid(keys["models"], keys["directions"], *(keys[dim] for dim in NUMERIC_DIMS), waveforms)
+    grid = Grid(keys["models"], keys["directions"], keys["frequency"], keys["amplitude"], keys["tool_mass"], waveforms)
     check_models(grid.models, grid.directions, lib)
     axes = scale_axes(parameters, lib, grid.models, grid.directions)
     if samples is not None:

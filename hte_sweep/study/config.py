@@ -49,7 +49,9 @@ DEFAULT_OUTPUT_DIR = "results"
 
 # The keys of a config file and the forms of their values, from the study schema; :func:`resolve`
 # checks what the values mean.
-Config = create_model("Config", __base__=Strict, __module__=__name__, **schema.config_fields())
+# A model built at run time: its attributes are the schema's keys, which a type checker cannot see.
+Config: Any = create_model(  # type: ignore[call-overload]  # its fields are the schema's, made at run time
+    "Config", __base__=Strict, __module__=__name__, **schema.config_fields())
 Config.__doc__ = "The keys of a config file and the forms of their values; :func:`resolve` checks the values."
 
 
@@ -57,7 +59,7 @@ Config.__doc__ = "The keys of a config file and the forms of their values; :func
 class Sweep:
     """A validated sweep: the study to compute, where to store it and where to run it."""
 
-    config: Config
+    config: Any  # a Config
     text: str
     name: str
     study: study.Study
@@ -114,7 +116,7 @@ def parse(text: str, name: str, base: Path = Path("."), out=None, steady_state=N
     return resolve(config, text, name, base, out, steady_state)
 
 
-def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_state=None) -> Sweep:
+def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_state=None) -> Sweep:
     """Check the keys against each other, the model library, the step size and the output."""
     model_paths = [Path(p) if Path(p).is_absolute() else base / p for p in config.model_files]
     try:
@@ -209,7 +211,7 @@ def _hashed_content(text: str, resolve: bool = True):
     if not resolve:
         return {key: value for key, value in data.items() if key not in HASH_IGNORES}
     try:
-        config = Config.model_validate(data)
+        config: Any = Config.model_validate(data)
     except ValidationError:
         return None
     content = config.model_dump(mode="json", exclude={*HASH_IGNORES, *NUMERIC_DIMS, "parameters"})
@@ -262,7 +264,7 @@ def _first_error(exc: ValidationError) -> str:
     error = err.get("ctx", {}).get("error")
     if isinstance(error, InputError) and error.key is not None:  # a check of the schema: it names its key
         return str(error)
-    loc = err["loc"]
+    loc: tuple = tuple(err["loc"])
     parent = FIELDS_AT.get(tuple(loc[:-1]))  # the model that holds the key, for "allowed: ..."
     if loc and loc[0] in NUMERIC_DIMS and len(loc) > 1:
         parent = FORMS.get(loc[1]) if len(loc) == 3 else None

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, PlainValidator, Tag, field_validator, model_validator
@@ -197,8 +197,8 @@ AXIS_FORMS = (
     Annotated[list[Number], Field(min_length=1), Tag("list")],
     Annotated[Range, Tag("range")],
 )
-Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]
-FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],
+Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # type: ignore[valid-type]  # a Union of a tuple, built at run time
+FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # type: ignore[valid-type]
                           Discriminator(_axis_form)]
 FORMS = {"range": Range, "third_octave": ThirdOctave}  # the mapping forms of an axis, by their tag
 
@@ -268,7 +268,7 @@ class Key:
     doors: tuple[str, ...] = DOORS
     config_default: object = None
     default_text: str | None = None  # the reference table's default, where the value does not say it
-    trace: Mapping[str, object] = field(default_factory=dict)
+    trace: Mapping[str, Any] = field(default_factory=dict)
     check: Callable | None = None
     subkeys: tuple[SubKey, ...] | Callable[[], tuple[SubKey, ...]] = ()  # a callable reads a registry
 
@@ -384,19 +384,19 @@ def signature(door: str) -> dict[str, object]:
     return {key.name_at(door): key.default_at(door) for key in keys_of(door)}
 
 
-def arguments(door: str, given: Mapping[str, object]) -> dict[str, object]:
+def arguments(door: str, given: Mapping[str, Any]) -> dict[str, Any]:
     """The study keys among the arguments ``given`` to front door ``door`` (its ``locals()``), by
     their schema names: what it passes to :func:`hte_sweep.study.build.build`."""
     return {key.name: given[key.name_at(door)] for key in keys_of(door)}
 
 
-def call(given: Mapping[str, object]) -> dict[str, object]:
+def call(given: Mapping[str, Any]) -> dict[str, Any]:
     """The study keys of a call of ``build``, each checked that has a check of its own and every key
     not given at its default; TypeError for a name that is not a study key (a caller's bug)."""
     unknown = [name for name in given if name not in BY_NAME or "build" not in BY_NAME[name].doors]
     if unknown:
         raise TypeError(f"build() got an unexpected keyword argument {unknown[0]!r}")
-    values = {}
+    values: dict[str, Any] = {}
     for key in keys_of("build"):
         value = given.get(key.name, key.default)
         values[key.name] = key.check(value) if key.check is not None else value

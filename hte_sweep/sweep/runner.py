@@ -16,6 +16,7 @@ import logging
 import math
 import re
 import signal
+import sys
 import threading
 import time
 import uuid
@@ -190,10 +191,18 @@ def _stopping_on_signals():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = _set_handlers(_raise_stop)
+    previous, unraisable = _set_handlers(_raise_stop), sys.unraisablehook
+
+    def quiet(info):
+        # A stop raised inside a __del__ is lost there and would print a traceback; it is recorded.
+        if not (issubclass(info.exc_type, KeyboardInterrupt) and _stops):
+            unraisable(info)
+
+    sys.unraisablehook = quiet
     try:
         yield
     finally:
+        sys.unraisablehook = unraisable
         _restore_handlers(previous)
 
 
@@ -423,10 +432,10 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     for missing, batches in sorted(store.missing_chunks(path, kept, n_grid).items()):
         echo(f"note: {missing.describe()} is missing (a lost file): {_which(batches)} computed again")
         redo.update(batches)
-    redo = sorted(i for i in redo if done[i])
-    if redo:
-        store.reset_batches(path, redo)
-        done[redo] = False
+    again = sorted(i for i in redo if done[i])
+    if again:
+        store.reset_batches(path, again)
+        done[again] = False
     for damage in lost_shards:
         store.delete_shard(path, damage)  # once its batches are recorded not done
     return done

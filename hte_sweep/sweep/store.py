@@ -590,7 +590,7 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
         return fd
 
 
-def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> int:
+def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> bytes:
     """The lock file made where the file system has no flock: created whole by ``link()`` of a
     written temporary, which fails if a lock is there. A stale lock is taken over by renaming it
     aside and checking that what was moved is the very record found stale (another run may have
@@ -690,7 +690,8 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     clear_leftovers(path)
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
-    encoding = {name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+    encoding: dict[Hashable, dict] = {name: {**blocks, "fill_value": VARIABLES[name].fill_value,
+                                             "compressors": _compressors()}
                 for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()}
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
