@@ -11,10 +11,10 @@ import zarr
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
+from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.study.config import load, parse
 from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan
-from hte_sweep.results.variables import VARIABLES, extra_sizes
 
 from .conftest import MODEL1, MODEL2
 from .reliability import tree_digest
@@ -23,13 +23,14 @@ from .reliability import tree_digest
 
 # A block of tool masses that does not divide their number (ceil(n / pieces)) used to give a shard
 # of the whole axis, which zarr refuses as not a multiple of its chunk.
-SCAN = list(itertools.product(("30", "{third_octave: [10, 500]}"), (2, 3, 5, 7, 8, 13, 20, 50, 100),
-                              (8, 64, 256)))
+SCAN = list(itertools.product(("30", "{third_octave: [10, 500]}"), (2, 3, 5, 7, 8, 13, 20, 50, 100), (8, 64, 256)))
 
 
 def scan_config(frequency: str, masses: int, batch_size: int) -> str:
-    return (f"models: [{MODEL1}, {MODEL2}]\ndirections: [x, y, z]\nfrequency: {frequency}\namplitude: 100\n"
-            f"tool_mass: {{start: 1, stop: 8, num: {masses}}}\nduration: 1\nbatch_size: {batch_size}\n")
+    return (
+        f"models: [{MODEL1}, {MODEL2}]\ndirections: [x, y, z]\nfrequency: {frequency}\namplitude: 100\n"
+        f"tool_mass: {{start: 1, stop: 8, num: {masses}}}\nduration: 1\nbatch_size: {batch_size}\n"
+    )
 
 
 def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
@@ -38,15 +39,20 @@ def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
         sweep = parse(scan_config(frequency, masses, batch_size), name="scan")
         plan = make_plan(sweep, amplitude_scaling=True)
         grid = sweep.grid
-        shards = store.shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches),
-                                   store.case_bytes(sweep.n_point))
+        shards = store.shard_shape(
+            grid.dims, grid.shape, plan.chunks, len(plan.batches), store.case_bytes(sweep.n_point)
+        )
         sizes = extra_sizes(sweep.n_point)
         for name, var in VARIABLES.items():
             extra = tuple(sizes[d] for d in var.dims)
             try:  # zarr's own check of a sharded array
-                zarr.create_array(zarr.storage.MemoryStore(), shape=grid.shape + extra, dtype=var.dtype,
-                                  chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
-                                  shards=tuple(shards[d] for d in grid.dims) + extra)
+                zarr.create_array(
+                    zarr.storage.MemoryStore(),
+                    shape=grid.shape + extra,
+                    dtype=var.dtype,
+                    chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
+                    shards=tuple(shards[d] for d in grid.dims) + extra,
+                )
             except ValueError as exc:
                 refused.append((frequency, masses, batch_size, name, str(exc)))
                 break
@@ -140,8 +146,10 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     shards[0].unlink()
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
-    assert (f"note: shard {file} of variable {name} is missing (a lost file): batches "
-            f"{', '.join(map(str, range(n_batches)))} are computed again\n") in result.stdout
+    assert (
+        f"note: shard {file} of variable {name} is missing (a lost file): batches "
+        f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+    ) in result.stdout
     assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
     assert shard_files(out, name) and store.damaged_chunks(out) == []
@@ -163,8 +171,11 @@ def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, mo
     assert state.done.all()
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
-    assert re.search(r"note: chunk [\d/]+ in shard c/[\d/]+ of variable status is missing \(a lost file\): batch 0 "
-                     r"is computed again\n", result.stdout), result.stdout
+    assert re.search(
+        r"note: chunk [\d/]+ in shard c/[\d/]+ of variable status is missing \(a lost file\): batch 0 "
+        r"is computed again\n",
+        result.stdout,
+    ), result.stdout
     assert f"resuming: {len(plan.batches) - 1} of {len(plan.batches)} batches" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
 
@@ -185,8 +196,11 @@ def test_a_lock_path_that_is_not_a_regular_file_is_refused_and_left_alone(kind, 
     else:
         lock.symlink_to(precious.name if kind == "link" else "absent.txt")
     what = "not a regular file" if kind == "fifo" else "a symbolic link"
-    with pytest.raises(ValueError, match=rf"^output: the lock file '{re.escape(str(lock))}' of "
-                                         rf"'{re.escape(str(out))}' is {what}; remove it"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^output: the lock file '{re.escape(str(lock))}' of "
+        rf"'{re.escape(str(out))}' is {what}; remove it",
+    ):
         with store.writer_lock(out, echo=pytest.fail):
             pytest.fail("locked")
     assert precious.read_text() == "keep me\n" and not (tmp_path / "absent.txt").exists()

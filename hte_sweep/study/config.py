@@ -37,11 +37,10 @@ import numpy as np
 from pydantic import ValidationError, create_model
 
 from hte_sweep import __version__
-from hte_sweep.study import paths, schema
-from hte_sweep.study import build as study
-from hte_sweep.study import yamlio
-from hte_sweep.study.cases import NUMERIC_DIMS, Grid
 from hte_sweep.errors import InputError, close_match, hint
+from hte_sweep.study import build as study
+from hte_sweep.study import paths, schema, yamlio
+from hte_sweep.study.cases import NUMERIC_DIMS, Grid
 from hte_sweep.study.models import ModelLibrary, library
 from hte_sweep.study.schema import FORMS, Cluster, Strict, axis_values
 
@@ -51,7 +50,8 @@ DEFAULT_OUTPUT_DIR = "results"
 # checks what the values mean.
 # A model built at run time: its attributes are the schema's keys, which a type checker cannot see.
 Config: Any = create_model(  # type: ignore[call-overload]  # its fields are the schema's, made at run time
-    "Config", __base__=Strict, __module__=__name__, **schema.config_fields())
+    "Config", __base__=Strict, __module__=__name__, **schema.config_fields()
+)
 Config.__doc__ = "The keys of a config file and the forms of their values; :func:`resolve` checks the values."
 
 
@@ -144,15 +144,25 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
     # HASH_IGNORES: check_stability decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
-        "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
-        "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
-        "forcing": {w.name: w.definition() for w in grid.forcings}, "steady_state": spec.steady_state,
+        "duration": spec.duration,
+        "integrator": spec.integrator.name,
+        "dt": spec.dt,
+        "batch_size": config.batch_size,
+        "model_files": [p.read_text() for p in model_paths],
+        "forcing": {w.name: w.definition() for w in grid.forcings},
+        "steady_state": spec.steady_state,
         "hte_sweep_version": __version__,
     }
     if grid.scales:  # a config without them hashes as before
-        material["scales"] = [{"dim": a.dim, "keys": list(a.keys),
-                               "factors": hashlib.sha256(np.ascontiguousarray(a.factors).tobytes()).hexdigest(),
-                               "targets": [[t.label() for t in ts] for ts in a.targets]} for a in grid.scales]
+        material["scales"] = [
+            {
+                "dim": a.dim,
+                "keys": list(a.keys),
+                "factors": hashlib.sha256(np.ascontiguousarray(a.factors).tobytes()).hexdigest(),
+                "targets": [[t.label() for t in ts] for ts in a.targets],
+            }
+            for a in grid.scales
+        ]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
     spec.warn()  # every check has passed
     return Sweep(config, text, name, spec, output, digest, output_key, spec_sensitivity)
@@ -193,9 +203,12 @@ def differences(attrs, sweep: Sweep) -> str:
     if stored_version is not None and stored_version != __version__:
         parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
     if not parts:
-        parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
-                     f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
-                     f"{sweep.config_hash[:12]} now")
+        parts.append(
+            "no key differs; the contents of its model files do"
+            if sweep.config.model_files
+            else f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
+            f"{sweep.config_hash[:12]} now"
+        )
     return "; ".join(parts)
 
 
@@ -253,8 +266,16 @@ def _check_writable(output: Path, key: str) -> None:
 # --- one line per validation error ----------------------------------------------
 
 FIELDS_AT = {(): Config, ("cluster",): Cluster}
-ARTICLE = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string",
-           "list": "a list", "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
+ARTICLE = {
+    "float": "a number",
+    "int": "an integer",
+    "bool": "true or false",
+    "string": "a string",
+    "list": "a list",
+    "dict": "a mapping",
+    "model": "a mapping",
+    "model_attributes": "a mapping",
+}
 
 
 def _first_error(exc: ValidationError) -> str:

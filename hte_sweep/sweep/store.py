@@ -60,10 +60,10 @@ from typing import cast
 import numpy as np
 import zarr
 
-from hte_sweep.study.cases import Grid
-from hte_sweep.results.dataset import template
 from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.results.dataset import template
 from hte_sweep.results.variables import STATUS_OK, VARIABLES, extra_sizes
+from hte_sweep.study.cases import Grid
 from hte_sweep.sweep import faults
 from hte_sweep.sweep.plan import Batch
 
@@ -121,11 +121,9 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
             attrs = dict(root.attrs)
             flags = cast(zarr.Array, root[BATCH_DONE])
     except (FileNotFoundError, KeyError, ValueError, TypeError):
-        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
-                         "choose another output") from None
+        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; choose another output") from None
     if "config_hash" not in attrs:
-        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; "
-                         "choose another output")
+        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; choose another output")
     try:
         return StoreState(attrs, np.asarray(flags[:]) == 1)
     except ValueError:  # a flag's chunk or shard index fails its checksum
@@ -134,7 +132,7 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
             raise
     lost = np.zeros(flags.shape, dtype=bool)
     for d in damage:
-        lost[d.start[0]:d.stop[0]] = True
+        lost[d.start[0] : d.stop[0]] = True
     done = np.zeros(flags.shape, dtype=bool)
     edges = np.flatnonzero(np.diff(np.concatenate(([True], lost, [True])).astype(np.int8)))
     for start, stop in zip(edges[::2], edges[1::2]):  # read around the damaged flags
@@ -275,7 +273,7 @@ def _inspect(path: Path, name: str):
     at_start = config.get("index_location", "end") == "start"
     for file, rel, coords in _chunk_files(path, name):
         data = memoryview(file.read_bytes())
-        index = data[:index_size] if at_start else data[len(data) - index_size:]
+        index = data[:index_size] if at_start else data[len(data) - index_size :]
         start = tuple(c * s for c, s in zip(coords, outer))
         if len(data) < index_size or not _crc_ok(index):
             yield Damage(name, rel, None, start, _stop(start, outer, shape), True), None, None
@@ -287,10 +285,13 @@ def _inspect(path: Path, name: str):
                 continue
             chunk = tuple(c * p + i for c, p, i in zip(coords, per_shard, local))
             first = tuple(c * s for c, s in zip(chunk, inner))
-            piece = data[offset:offset + length]
+            piece = data[offset : offset + length]
             ok = offset + length <= len(data) and _crc_ok(piece)
-            yield (None if ok else Damage(name, rel, chunk, first, _stop(first, inner, shape), True)), \
-                chunk, bytes(piece)
+            yield (
+                (None if ok else Damage(name, rel, chunk, first, _stop(first, inner, shape), True)),
+                chunk,
+                bytes(piece),
+            )
 
 
 def _stop(start, size, shape) -> tuple[int, ...]:
@@ -395,6 +396,7 @@ def delete_shard(path: Path, damage: Damage) -> None:
 
 # --- where things are ----------------------------------------------------------------
 
+
 def real_path(path: Path) -> Path:
     """``path`` with its symbolic links resolved: a store reached through a link is replaced and
     locked where it is, and the link keeps pointing to it."""
@@ -420,6 +422,7 @@ def lock_path(path: Path) -> Path:
 
 
 # --- the writer's lock -----------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Holder:
@@ -465,15 +468,19 @@ def _read_holder(fd: int) -> Holder | None:
     try:
         data = json.loads(os.pread(fd, 4096, 0).decode() or "null")
         started = data.get("started")
-        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]),
-                      None if started is None else str(started))
+        return Holder(
+            int(data["pid"]), str(data["host"]), str(data["since"]), None if started is None else str(started)
+        )
     except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return None
 
 
 def _record() -> bytes:
-    record = {"pid": os.getpid(), "host": socket.gethostname(),
-              "since": datetime.now(UTC).isoformat(timespec="seconds")}
+    record = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "since": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
     if (started := process_start(os.getpid())) is not None:
         record["started"] = started
     return (json.dumps(record) + "\n").encode()
@@ -487,8 +494,10 @@ def _write_holder(fd: int) -> None:
 
 def _busy(path: Path, key: str, holder: Holder | None, lock: Path) -> InputError:
     who = holder.describe() if holder else "another process"
-    return InputError(f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
-                      f"wait for it to end or stop it (its lock: {str(lock)!r})")
+    return InputError(
+        f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
+        f"wait for it to end or stop it (its lock: {str(lock)!r})"
+    )
 
 
 @contextmanager
@@ -540,8 +549,7 @@ def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise _not_a_lock(path, key, lock, "a symbolic link") from None
-        raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
-                         f"{exc.strerror}") from None
+        raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: {exc.strerror}") from None
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)
         raise _not_a_lock(path, key, lock, "not a regular file")
@@ -549,8 +557,10 @@ def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
 
 
 def _not_a_lock(path: Path, key: str, lock: Path, what: str) -> InputError:
-    return InputError(f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
-                      "(it is no hte-sweep lock) and run again")
+    return InputError(
+        f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
+        "(it is no hte-sweep lock) and run again"
+    )
 
 
 def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
@@ -584,8 +594,10 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
             continue
         left = _read_holder(fd)
         if left is not None:
-            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
-                 "it is no longer running)")
+            echo(
+                f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
+                "it is no longer running)"
+            )
         _write_holder(fd)
         return fd
 
@@ -610,8 +622,9 @@ def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> bytes:
         except FileExistsError:
             pass
         except OSError as exc:
-            raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
-                             f"{exc.strerror}") from None
+            raise InputError(
+                f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: {exc.strerror}"
+            ) from None
         finally:
             mine.unlink(missing_ok=True)
         try:
@@ -637,8 +650,10 @@ def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> bytes:
             aside.unlink(missing_ok=True)
             continue
         aside.unlink(missing_ok=True)
-        echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
-             "it is no longer running)")
+        echo(
+            f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
+            "it is no longer running)"
+        )
     raise _busy(path, key, None, lock)
 
 
@@ -671,13 +686,16 @@ def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches:
     blocks = {}
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
-        blocks[name] = {"chunks": tuple(chunks[d] for d in grid.dims) + extra,
-                        "shards": tuple(shards[d] for d in grid.dims) + extra}
+        blocks[name] = {
+            "chunks": tuple(chunks[d] for d in grid.dims) + extra,
+            "shards": tuple(shards[d] for d in grid.dims) + extra,
+        }
     return blocks
 
 
-def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int,
-           replace: bool = False) -> None:
+def layout(
+    path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int, replace: bool = False
+) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
@@ -690,9 +708,10 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     clear_leftovers(path)
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
-    encoding: dict[Hashable, dict] = {name: {**blocks, "fill_value": VARIABLES[name].fill_value,
-                                             "compressors": _compressors()}
-                for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()}
+    encoding: dict[Hashable, dict] = {
+        name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+        for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()
+    }
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
@@ -700,9 +719,16 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
             faults.reached("layout")
             group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
             # One chunk per flag, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
-            done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,),
-                                      shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
-                                      dimension_names=("batch",), compressors=_compressors())
+            done = group.create_array(
+                "batch_done",
+                shape=(n_batches,),
+                chunks=(1,),
+                shards=(min(max(n_batches, 1), FLAG_SHARD),),
+                dtype="int8",
+                fill_value=0,
+                dimension_names=("batch",),
+                compressors=_compressors(),
+            )
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
         consolidate(building)
         if replace:
@@ -740,8 +766,9 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
             faults.reached("write")
             cast(zarr.Array, group[BATCH_DONE])[batch.index] = 1
     except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
-        raise EnvironmentFailure(f"{key}: cannot write batch {batch.index} to {str(path)!r}: "
-                                 f"{exc.strerror or exc}") from None
+        raise EnvironmentFailure(
+            f"{key}: cannot write batch {batch.index} to {str(path)!r}: {exc.strerror or exc}"
+        ) from None
 
 
 def reset_batches(path: Path, batches) -> None:

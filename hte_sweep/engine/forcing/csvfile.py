@@ -32,8 +32,9 @@ def csv_components(path: Path, where: str) -> list[Component]:
         raise InputError(f"{where}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise InputError(f"{where}: {str(path)!r} is not UTF-8 text") from None
-    rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1)
-            if any(cell.strip() for cell in row)]
+    rows = [
+        (n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1) if any(cell.strip() for cell in row)
+    ]
     if not rows:
         raise InputError(f"{where}: {str(path)!r} is empty; expected a header row and one row per component")
     line, header = rows[0]
@@ -41,12 +42,15 @@ def csv_components(path: Path, where: str) -> list[Component]:
     unknown = [h for h in header if h not in CSV_COLUMNS]
     if unknown:
         looks_numeric = all(_is_number_text(h) for h in header)
-        what = ("has no header row" if looks_numeric else f"line {line}: unknown column {unknown[0]!r}")
-        raise InputError(f"{where}: {str(path)!r} {what}; expected the columns ratio or hz, amplitude and "
-                         "optionally phase")
+        what = "has no header row" if looks_numeric else f"line {line}: unknown column {unknown[0]!r}"
+        raise InputError(
+            f"{where}: {str(path)!r} {what}; expected the columns ratio or hz, amplitude and optionally phase"
+        )
     if "amplitude" not in header or ("ratio" in header) == ("hz" in header) or len(set(header)) != len(header):
-        raise InputError(f"{where}: {str(path)!r} line {line}: expected the columns ratio or hz, amplitude "
-                         f"and optionally phase, got {', '.join(header)}")
+        raise InputError(
+            f"{where}: {str(path)!r} line {line}: expected the columns ratio or hz, amplitude "
+            f"and optionally phase, got {', '.join(header)}"
+        )
     components = []
     for line, row in rows[1:]:
         if len(row) != len(header):
@@ -56,8 +60,9 @@ def csv_components(path: Path, where: str) -> list[Component]:
             try:
                 values[column] = float(cell)
             except ValueError:
-                raise InputError(f"{where}: {str(path)!r} line {line}, column {column}: expected a number, "
-                                 f"got {cell.strip()[:40]!r}") from None
+                raise InputError(
+                    f"{where}: {str(path)!r} line {line}, column {column}: expected a number, got {cell.strip()[:40]!r}"
+                ) from None
         components.append(component(values, f"{where}: {str(path)!r} line {line}"))
     if not components:
         raise InputError(f"{where}: {str(path)!r} has a header but no components")
@@ -74,8 +79,10 @@ def _is_number_text(text: str) -> bool:
 
 class File(ForcingKind):
     name = "file"
-    summary = ("a CSV file, relative to the config file, with a header row and the columns `ratio` or `hz`, "
-               "`amplitude` and optionally `phase`, a row per component")
+    summary = (
+        "a CSV file, relative to the config file, with a header row and the columns `ratio` or `hz`, "
+        "`amplitude` and optionally `phase`, a row per component"
+    )
 
     def parse(self, name: str, value, where: str, base_dir: Path) -> Sinusoids:
         if not isinstance(value, str) or not value:
