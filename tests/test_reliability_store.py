@@ -268,3 +268,93 @@ def test_a_stale_lock_whose_pid_now_belongs_to_another_process_is_taken_over(mon
     with store.writer_lock(out, echo=notes.append):
         assert len(notes) == 1 and f"(pid {alive} on host" in notes[0] and "no longer running" in notes[0]
     assert not lock.exists()
+
+
+# --- damaged metadata ------------------------------------------------------------------------
+
+
+def flip_byte(file, at):
+    data = bytearray(file.read_bytes())
+    data[at] ^= 0x01
+    file.write_bytes(bytes(data))
+
+
+ROOT_DAMAGE = {"first byte": lambda text: 0, "config_hash key": lambda text: text.index('"config_hash"') + 3}
+
+
+@pytest.mark.parametrize("where", sorted(ROOT_DAMAGE))
+def test_a_flipped_byte_in_the_root_metadata_is_named_and_the_file_rebuilt(where, write_config):
+    """Invalid JSON, or valid JSON that lost a key: the store's attributes are rebuilt from their
+    copy in ``sweep/zarr.json`` and the consolidated metadata from the arrays', nothing recomputed."""
+    config, out = finished_store(write_config, batch_size=4)
+    expected = xr.open_zarr(out).load()
+    root = out / "zarr.json"
+    flip_byte(root, ROOT_DAMAGE[where](root.read_text()))
+    result = CliRunner().invoke(main, ["validate", str(config)])
+    assert result.exit_code == 0, result.output
+    assert f"its metadata file {str(root)!r} is damaged; the next run rebuilds it" in result.stdout
+    if where == "first byte":  # zarr cannot read it (a lost key, only the run needs)
+        result = CliRunner().invoke(main, ["report", str(out), "frequency=20", "amplitude=100", "tool_mass=2"])
+        assert result.exit_code == 1 and result.stderr.count("\n") == 1, result.output
+        assert result.stderr.startswith(f"error: STORE: {out}: its metadata file zarr.json is damaged")
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    assert (f"note: the metadata file zarr.json of {str(out)!r} is damaged: rebuilt from the copy of the "
+            "store's attributes in sweep/zarr.json and the arrays' metadata\n") in result.stdout
+    assert "resuming: 8 of 8 batches" in result.stdout, result.stdout
+    xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
+    assert store.damaged_chunks(out) == []
+
+
+def test_a_damaged_root_metadata_without_a_copy_is_named_and_overwrite_replaces_it(write_config):
+    """A store written before the copy of its attributes: named, and replaced by --overwrite."""
+    import json
+
+    config, out = finished_store(write_config)
+    sweep_meta = out / "sweep" / "zarr.json"
+    sweep_meta.write_text(json.dumps({**json.loads(sweep_meta.read_text()), "attributes": {}}))
+    flip_byte(out / "zarr.json", 0)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 1, result.output
+    assert result.stderr == (f"error: output: {str(out)!r}: its metadata file zarr.json is damaged and no copy "
+                             "of the store's attributes is kept to rebuild it; use --overwrite to compute "
+                             "the store again\n")
+    result = CliRunner().invoke(main, ["run", str(config), "--overwrite"])
+    assert result.exit_code == 0, result.output
+    assert "done: 32 cases" in result.stdout and store.read_state(out).done.all()
+
+
+def test_a_directory_with_no_sweep_store_in_it_is_still_refused_by_overwrite(write_config, tmp_path):
+    config = write_config(**HARMONIC)
+    out = load(config).output
+    out.mkdir()
+    (out / "zarr.json").write_text("{ not json")
+    (out / "precious.txt").write_text("keep me\n")
+    result = CliRunner().invoke(main, ["run", str(config), "--overwrite"])
+    assert result.exit_code == 2, result.output
+    assert "exists and is not an hte-sweep store" in result.stderr
+    assert (out / "precious.txt").read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("loss", ["missing", "damaged"])
+def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, write_config):
+    """The checksum scan reads the array's metadata from the consolidated metadata instead of
+    skipping the array; a run names the file and writes it again."""
+    config, out = finished_store(write_config)
+    expected = xr.open_zarr(out).load()
+    meta = out / "energy" / "zarr.json"
+    if loss == "missing":
+        meta.unlink()
+    else:
+        flip_byte(meta, 0)
+    shard = shard_files(out, "energy")[0]
+    flip_byte(shard, 20)  # in the first chunk's compressed bytes
+    assert [d.array for d in store.damaged_chunks(out)] == ["energy"]
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    what = "missing (a lost file)" if loss == "missing" else "damaged"
+    assert (f"note: the metadata file energy/zarr.json of {str(out)!r} is {what}: written again from the "
+            "store's consolidated metadata\n") in result.stdout
+    assert "of variable energy fails its checksum (a damaged file): batch 0 is computed again" in result.stdout
+    xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
+    assert store.damaged_chunks(out) == [] and meta.is_file()

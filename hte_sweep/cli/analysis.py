@@ -55,8 +55,8 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
 
             ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
-        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) else None
-        if damage is not None:  # a damaged coordinate, named
+        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) or os.path.isdir(path) else None
+        if damage is not None:  # a damaged coordinate or root metadata file, named
             raise damage from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
@@ -142,8 +142,11 @@ def _reading(path: str, action):
 
 def _damage(path: str) -> EnvironmentFailure | None:
     """The failure to report if chunks of the store at ``path`` fail their checksum, else None."""
-    from hte_sweep.sweep.store import damaged_chunks, describe_damage
+    from hte_sweep.sweep.store import (damaged_chunks, describe_damage, describe_root_damage, is_sweep_store,
+                                       root_metadata)
 
+    if is_sweep_store(Path(path)) and root_metadata(Path(path)) is None:
+        return EnvironmentFailure(f"STORE: {path}: {describe_root_damage(Path(path))}")
     damaged = damaged_chunks(Path(path))
     if not damaged:
         return None

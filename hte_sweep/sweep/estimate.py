@@ -296,7 +296,10 @@ def _calibration_lines(c: Calibration, remote: bool) -> list[str]:
 
 def _output_state(sweep: Sweep) -> str:
     # Refuses a path that is not a sweep store, as run does; takes no lock (it only reads).
-    state = store.read_state(sweep.output, sweep.output_key)
+    try:
+        state = store.read_state(sweep.output, sweep.output_key)
+    except store.DamagedStore:
+        return store.describe_root_damage(sweep.output, repr(str(sweep.output / "zarr.json")))
     if state is None:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:

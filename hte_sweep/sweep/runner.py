@@ -124,7 +124,7 @@ def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
 def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
     """The state of an existing store that this run may resume or replace; refuses any other."""
     key = sweep.output_key
-    state = store.read_state(sweep.output, key)
+    state = store.read_state(sweep.output, key, overwrite)
     if state is None or overwrite:
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
@@ -472,6 +472,8 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, client: Client | No
 def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
                 address_key, address) -> RunSummary:
     """:func:`run` once it holds the store's lock."""
+    if not overwrite:
+        store.repair_metadata(sweep.output, sweep.output_key, echo)
     state = check_output(sweep, amplitude_scaling, overwrite)
     if state is not None and not overwrite:
         store.clear_leftovers(sweep.output)  # of a run killed while replacing the store

@@ -103,16 +103,22 @@ def is_vacant(path: Path) -> bool:
     return not path.exists() or (path.is_dir() and not any(path.iterdir()))
 
 
-def read_state(path: Path, key: str = "output") -> StoreState | None:
+def read_state(path: Path, key: str = "output", overwrite: bool = False) -> StoreState | None:
     """The state of the sweep store at ``path``; None if nothing is there.
 
     Raises ValueError naming ``key`` if ``path`` holds something else than a
-    sweep store. A completion flag whose chunk (or shard index) fails its
+    sweep store, :class:`DamagedStore` if it is a sweep store whose root
+    metadata is damaged (:func:`repair_metadata` rebuilds it), unless
+    ``overwrite``: the state is then one of no batch. A completion flag whose chunk (or shard index) fails its
     checksum counts as not done (and is in ``flag_damage``): its batch is
     computed again.
     """
     if is_vacant(path):
         return None
+    if root_metadata(path) is None and is_sweep_store(path):
+        if overwrite:  # nothing to read, and --overwrite replaces it
+            return StoreState({}, np.zeros(0, dtype=bool))
+        raise DamagedStore(f"{key}: {str(path)!r}: {describe_root_damage(path)}")
     try:
         with _quiet_zarr():
             root = zarr.open_group(path, mode="r")
@@ -138,6 +144,102 @@ def read_state(path: Path, key: str = "output") -> StoreState | None:
     for start, stop in zip(edges[::2], edges[1::2]):  # read around the damaged flags
         done[start:stop] = np.asarray(flags[start:stop]) == 1
     return StoreState(attrs, done, damage)
+
+
+# --- the metadata files ----------------------------------------------------------------
+
+# The sweep group's attributes keep a copy of the store's (the root's): the root metadata file, which
+# also holds the consolidated metadata, can then be rebuilt should it be damaged.
+ATTRS_COPY = "store_attributes"
+
+
+class DamagedStore(EnvironmentFailure):
+    """A sweep store whose root metadata file is damaged."""
+
+
+def _json(file: Path) -> dict | None:
+    try:
+        data = json.loads(file.read_bytes())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def root_metadata(path: Path) -> dict | None:
+    """The root metadata of the store at ``path`` if it is whole: a group with a config hash and
+    consolidated metadata; else None."""
+    meta = _json(path / "zarr.json")
+    if meta is None or meta.get("node_type") != "group" or not isinstance(meta.get("attributes"), dict):
+        return None
+    consolidated = meta.get("consolidated_metadata")
+    if "config_hash" not in meta["attributes"] or not isinstance(consolidated, dict) \
+            or not isinstance(consolidated.get("metadata"), dict):
+        return None
+    return meta
+
+
+def is_sweep_store(path: Path) -> bool:
+    """True if ``path`` holds what a sweep store's layout makes besides its root metadata: the flags
+    of ``sweep/batch_done`` and the ``status`` array."""
+    flags = _array_meta(path, BATCH_DONE)
+    return flags is not None and EVERY_CHUNK_STORED in flags.get("attributes", {}) \
+        and _array_meta(path, "status") is not None
+
+
+def _attrs_copy(path: Path) -> dict | None:
+    copy = (_json(path / SWEEP_GROUP / "zarr.json") or {}).get("attributes", {}).get(ATTRS_COPY)
+    return copy if isinstance(copy, dict) and "config_hash" in copy else None
+
+
+def describe_root_damage(path: Path, where: str = "zarr.json") -> str:
+    """What is wrong with the root metadata of the sweep store at ``path``, and what mends it."""
+    if _attrs_copy(path) is not None:
+        return f"its metadata file {where} is damaged; the next run rebuilds it"
+    return (f"its metadata file {where} is damaged and no copy of the store's attributes is kept to "
+            "rebuild it; use --overwrite to compute the store again")
+
+
+def _write_json(file: Path, data: dict) -> None:
+    """``file`` replaced whole (a temporary renamed into place), as zarr writes its files."""
+    temporary = file.with_name(f".{file.name}.partial")
+    temporary.write_text(json.dumps(data, indent=2))
+    os.replace(temporary, file)
+
+
+def repair_metadata(path: Path, key: str = "output", echo=print) -> None:
+    """Mend the metadata files of the sweep store at ``path`` (whose writer's lock is held): a
+    damaged root metadata file rebuilt from the copy of the store's attributes in ``sweep/zarr.json``
+    and the arrays' metadata files, an array's missing or damaged one written again from the
+    consolidated metadata. Each is named in a note. A store with neither is left to
+    :func:`read_state` (which names it); DamagedStore if an array's metadata cannot be found at all."""
+    path = Path(path)
+    if is_vacant(path) or not is_sweep_store(path):
+        return
+    root = root_metadata(path)
+    if root is None:
+        copy = _attrs_copy(path)
+        if copy is None:
+            return
+        _write_json(path / "zarr.json", {"attributes": copy, "zarr_format": 3, "node_type": "group"})
+        consolidate(path)
+        echo(f"note: the metadata file zarr.json of {str(path)!r} is damaged: rebuilt from the copy of the "
+             f"store's attributes in {SWEEP_GROUP}/zarr.json and the arrays' metadata")
+        root = root_metadata(path)
+    known = root["consolidated_metadata"]["metadata"]
+    for name in sorted(set(VARIABLES) | {BATCH_DONE}):
+        if name not in known:
+            raise DamagedStore(f"{key}: {str(path)!r}: the metadata file {name}/zarr.json is missing (a lost "
+                               "file) and the store's consolidated metadata does not hold it; use --overwrite "
+                               "to compute the store again")
+    for name, meta in sorted(known.items()):
+        if meta.get("node_type") != "array" or _json(path / name / "zarr.json") == meta:
+            continue
+        file = path / name / "zarr.json"
+        what = "missing (a lost file)" if not file.exists() else "damaged"
+        file.parent.mkdir(parents=True, exist_ok=True)
+        _write_json(file, meta)
+        echo(f"note: the metadata file {name}/zarr.json of {str(path)!r} is {what}: written again from the "
+             "store's consolidated metadata")
 
 
 # --- chunks, shards and checksums ----------------------------------------------------
@@ -220,11 +322,12 @@ def _crc_ok(data) -> bool:
 
 
 def _array_meta(path: Path, name: str) -> dict | None:
-    try:
-        meta = json.loads((path / name / "zarr.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return meta if meta.get("node_type") == "array" else None
+    """The metadata of the array ``name``: its file's, or (that file missing or damaged) the
+    consolidated metadata's."""
+    meta = _json(path / name / "zarr.json")
+    if meta is None or meta.get("node_type") != "array":
+        meta = ((root_metadata(path) or {}).get("consolidated_metadata") or {}).get("metadata", {}).get(name)
+    return meta if isinstance(meta, dict) and meta.get("node_type") == "array" else None
 
 
 def _codec_names(codecs) -> list:
@@ -296,7 +399,11 @@ def _stop(start, size, shape) -> tuple[int, ...]:
 
 
 def _array_names(path: Path) -> list[str]:
-    return sorted(meta.parent.relative_to(path).as_posix() for meta in path.rglob("zarr.json") if meta.parent != path)
+    """The arrays of the store: those of its metadata files and of its consolidated metadata (which
+    names an array whose file is lost)."""
+    names = {meta.parent.relative_to(path).as_posix() for meta in path.rglob("zarr.json") if meta.parent != path}
+    names |= set(((root_metadata(path) or {}).get("consolidated_metadata") or {}).get("metadata", {}))
+    return sorted(names)
 
 
 def damaged_chunks(path: Path, arrays=None) -> list[Damage]:
@@ -701,6 +808,7 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
                                       shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
                                       dimension_names=("batch",), compressors=_compressors())
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
+            group.attrs[ATTRS_COPY] = dict(zarr.open_group(building, mode="r").attrs)
         consolidate(building)
         if replace:
             _replace(building, path)
