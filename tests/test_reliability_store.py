@@ -358,3 +358,65 @@ def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, wri
     assert "of variable energy fails its checksum (a damaged file): batch 0 is computed again" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
     assert store.damaged_chunks(out) == [] and meta.is_file()
+
+
+# --- a full disk before the run starts ---------------------------------------------------------
+
+
+def no_space(*args, **kwargs):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("flock", [True, False])
+def test_a_full_disk_when_the_lock_is_written_is_one_line_and_leaves_no_lock(flock, write_config, monkeypatch):
+    import os
+
+    config = write_config(**HARMONIC)
+    out = load(config).output
+    if not flock:
+        no_flock(monkeypatch)
+    monkeypatch.setattr(os, "pwrite" if flock else "write", no_space)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 1, result.output
+    lock = store.lock_path(out)
+    assert result.stderr == (f"error: output: cannot write the lock file {str(lock)!r} of {str(out)!r}: "
+                             "No space left on device\n")
+    assert sorted(p.name for p in out.parent.iterdir()) == ["tiny.yaml"]
+
+
+def test_impedance_csv_on_a_full_disk_is_one_line_and_leaves_no_empty_file(tmp_path, monkeypatch):
+    from hte_sweep.study import paths
+
+    monkeypatch.setattr(paths.os, "replace", no_space)
+    result = CliRunner().invoke(main, ["impedance", "--format", "csv", "--points", "3", "--out", str(tmp_path)])
+    assert result.exit_code == 1, result.output
+    assert result.stderr == f"error: --out: {tmp_path / 'dpmi.csv'}: No space left on device\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_trace_on_a_full_disk_is_one_line(write_config, tmp_path, monkeypatch):
+    import xarray
+
+    config = write_config(duration=0.05)
+    monkeypatch.setattr(xarray.Dataset, "to_zarr", no_space)
+    out = tmp_path / "traces"
+    result = CliRunner().invoke(main, ["trace", str(config), "--case",
+                                       f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2",
+                                       "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    assert result.stderr.startswith(f"error: --out: {out}/trace_{MODEL1}_x_") and result.stderr.endswith(
+        ": No space left on device\n")
+    assert result.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("command", ["trace", "impedance"])
+def test_an_out_directory_on_a_pseudo_file_system_is_refused_before_anything_runs(command, write_config):
+    config = write_config(**HARMONIC)
+    args = {"trace": ["trace", str(config), "--case",
+                      f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2", "--out", "/proc/xx"],
+            "impedance": ["impedance", "--points", "3", "--out", "/proc/imp"]}[command]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2, result.output
+    assert result.stderr == ("error: --out: cannot create a directory at '/proc/xx': /proc is a proc pseudo file "
+                             "system, which holds no files; choose a directory on a disk\n").replace(
+        "/proc/xx", "/proc/xx" if command == "trace" else "/proc/imp")

@@ -13,6 +13,7 @@ import click
 
 from hte_sweep.errors import hint
 from hte_sweep.cli.base import UserError
+from hte_sweep.study.paths import check_output_path, write_failure, written_whole
 
 DEFAULT_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 DEFAULT_FREQUENCY = "10:500"   # Hz: the range ISO 10068:2012 states its models for
@@ -99,6 +100,8 @@ def impedance_command(models, directions, frequency, points, model_files, output
     if output_format not in FORMATS:
         raise UserError(f"--format: unknown {output_format!r}"
                         + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+    if out_dir:
+        check_output_path(out_dir, "--out", what="a directory")
     if out_dir and os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     names = split_names(models, DEFAULT_MODELS)
@@ -118,11 +121,18 @@ def impedance_command(models, directions, frequency, points, model_files, output
         if not out_dir:
             click.echo(text, nl=False)
             return
-        os.makedirs(out_dir, exist_ok=True)
         path = os.path.join(out_dir, "dpmi.csv")
-        with open(path, "w") as handle:
-            handle.write(text)
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+            with written_whole(path) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise write_failure(exc, path) from None
         click.echo(f"wrote {path}")
         return
-    for path in impedance_figures(ds, out_dir, formats=("png", "svg")):
+    try:
+        written = impedance_figures(ds, out_dir, formats=("png", "svg"))
+    except OSError as exc:
+        raise write_failure(exc, exc.filename or out_dir) from None
+    for path in written:
         click.echo(f"wrote {path}")

@@ -15,6 +15,7 @@ import numpy as np
 from hte_sweep.study.cases import is_scale_dim
 from hte_sweep.errors import hint
 from hte_sweep.cli.base import UserError
+from hte_sweep.study.paths import check_output_path, write_failure
 
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
 
@@ -85,6 +86,7 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     from hte_sweep.outputs.trace_figure import trace_figure
     from hte_sweep.tracing import trace
 
+    check_output_path(out_dir, "--out", what="a directory")
     sweep = load(config)
     grid = sweep.grid
     case = parse_case(case_text)
@@ -109,15 +111,21 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     ds = trace(model, direction, duration=sweep.duration, integrator=sweep.study.integrator.name, dt=sweep.dt,
                forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every,
                parameters=parameters or None, **point)
-    out_dir.mkdir(parents=True, exist_ok=True)
     stem = (f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
             f"m{point['tool_mass']:g}kg{tag}")
     store = out_dir / f"{stem}.zarr"
-    with warnings.catch_warnings():
-        # zarr's note that consolidated metadata is not in the format 3 specification yet.
-        warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
-        ds.to_zarr(store, mode="w", zarr_format=3, consolidated=True)
     figure = out_dir / f"{stem}.png"
-    trace_figure(ds).savefig(figure)
+    writing = out_dir
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        writing = store
+        with warnings.catch_warnings():
+            # zarr's note that consolidated metadata is not in the format 3 specification yet.
+            warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+            ds.to_zarr(store, mode="w", zarr_format=3, consolidated=True)
+        writing = figure
+        trace_figure(ds).savefig(figure)
+    except OSError as exc:  # a full disk or a directory that cannot be written
+        raise write_failure(exc, writing) from None
     click.echo(f"wrote {store}")
     click.echo(f"wrote {figure}")

@@ -59,6 +59,7 @@ import numpy as np
 import zarr
 
 from hte_sweep.study.cases import Grid
+from hte_sweep.study.paths import ENVIRONMENT_ERRNOS
 from hte_sweep.results.dataset import template
 from hte_sweep.errors import EnvironmentFailure, InputError
 from hte_sweep.results.variables import STATUS_OK, VARIABLES, extra_sizes
@@ -645,12 +646,17 @@ def _open_lock(path: Path, key: str, lock: Path, flags: int) -> int:
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise _not_a_lock(path, key, lock, "a symbolic link") from None
-        raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
-                         f"{exc.strerror}") from None
+        raise _lock_failure(path, key, lock, exc, "create") from None
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)
         raise _not_a_lock(path, key, lock, "not a regular file")
     return fd
+
+
+def _lock_failure(path: Path, key: str, lock: Path, exc: OSError, what: str) -> Exception:
+    """EnvironmentFailure (a full disk, an I/O error) or InputError (the place cannot be written)."""
+    kind = EnvironmentFailure if exc.errno in ENVIRONMENT_ERRNOS else InputError
+    return kind(f"{key}: cannot {what} the lock file {str(lock)!r} of {str(path)!r}: {exc.strerror or exc}")
 
 
 def _not_a_lock(path: Path, key: str, lock: Path, what: str) -> InputError:
@@ -688,10 +694,15 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
             os.close(fd)
             continue
         left = _read_holder(fd)
+        try:
+            _write_holder(fd)
+        except OSError as exc:  # a full disk: no run holds the lock, so none is left
+            lock.unlink(missing_ok=True)
+            os.close(fd)
+            raise _lock_failure(path, key, lock, exc, "write") from None
         if left is not None:
             echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
                  "it is no longer running)")
-        _write_holder(fd)
         return fd
 
 
@@ -715,8 +726,7 @@ def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> int:
         except FileExistsError:
             pass
         except OSError as exc:
-            raise InputError(f"{key}: cannot create the lock file {str(lock)!r} of {str(path)!r}: "
-                             f"{exc.strerror}") from None
+            raise _lock_failure(path, key, lock, exc, "write") from None
         finally:
             mine.unlink(missing_ok=True)
         try:
