@@ -321,11 +321,26 @@ def differences(attrs, sweep: Sweep) -> str:
             parts.append("differs in: " + ", ".join(keys))
     if stored_version is not None and stored_version != __version__:
         parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
+    if not parts and (files := _changed_forcing_files(attrs, sweep)):
+        parts.append(f"no key differs; the contents of {', '.join(files)} do")
     if not parts:
         parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
                      f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
                      f"{sweep.config_hash[:12]} now")
     return "; ".join(parts)
+
+
+def _changed_forcing_files(attrs, sweep: Sweep) -> list[str]:
+    """``the file 'w.csv' of forcing perc`` for each waveform read from a file whose components differ
+    from those the store records (``forcing_components``)."""
+    try:
+        stored = json.loads(attrs.get("forcing_components") or "{}")
+    except ValueError:
+        return []
+    given = sweep.config.forcing if isinstance(sweep.config.forcing, dict) else {}
+    return [f"the file {spec['file']!r} of forcing {w.name}" for w in sweep.grid.forcings
+            if isinstance(spec := given.get(w.name), dict) and isinstance(spec.get("file"), str)
+            and stored.get(w.name) != json.loads(json.dumps(w.definition()))]
 
 
 def _hashed_content(text: str, resolve: bool = True):

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import csv
 import io
+import os
+import re
+import stat
 from pathlib import Path
 
 from hte_sweep.engine.forcing.base import ForcingKind
@@ -19,57 +22,98 @@ from hte_sweep.engine.forcing.sinusoids import Component, Sinusoids
 from hte_sweep.errors import InputError
 
 CSV_COLUMNS = ("ratio", "hz", "amplitude", "phase")
-MAX_FILE_BYTES = 1_000_000
+MAX_FILE_BYTES = 1_000_000  # of a file read; a few thousand components take some 100 kB
+QUOTE_CHARS = 60  # of a value of the file quoted in a message
+# A cell is a plain decimal number: float() also takes "1_0", other digits than ASCII ones and spaces
+# inside. "inf" and "nan" are numbers that the component's checks refuse by name.
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
+                    re.IGNORECASE)
+FILE_TYPES = ((stat.S_ISDIR, "directory"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+              (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket"))
+EXPECTED = "the columns ratio or hz, amplitude and optionally phase"
+
+
+def _quote(text: str) -> str:
+    """``repr(text)`` cut to about :data:`QUOTE_CHARS` characters: a file's content in a message."""
+    shown = repr(text)
+    return shown if len(shown) <= QUOTE_CHARS else f"{shown[:QUOTE_CHARS - 4]}... ({len(text):,} characters)"
+
+
+def _read(path: Path, where: str) -> str:
+    """The text of the regular file ``path``, at most :data:`MAX_FILE_BYTES` of it: a device, a FIFO
+    (which would block) or a file larger than that is refused before or while it is read."""
+    shown = repr(str(path))
+    try:
+        mode = os.stat(path).st_mode
+        kind = next((what for test, what in FILE_TYPES if test(mode)), None)
+        if kind is not None or not stat.S_ISREG(mode):
+            raise InputError(f"{where}: {shown} is a {kind or 'special file'}, not a regular file; give a CSV file")
+        # Not blocking: a file swapped for a FIFO after the check is then refused, not waited for.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(fd, "rb") as handle:
+            if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
+                raise InputError(f"{where}: {shown} is not a regular file; give a CSV file")
+            # Read to one byte past the cap: a file of /proc says it has 0 bytes, whatever it holds.
+            data = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise InputError(f"{where}: cannot read {shown}: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise InputError(f"{where}: {shown} is larger than {MAX_FILE_BYTES:,} bytes")
+    if b"\0" in data:
+        raise InputError(f"{where}: {shown} is not a text file (it holds NUL bytes); give a CSV file")
+    try:
+        return data.decode("utf-8-sig")  # the byte order mark that Excel writes, if any
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: {shown} is not UTF-8 text") from None
+
+
+def _rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
+    """The rows of ``text`` that hold something, with their line numbers."""
+    reader = csv.reader(io.StringIO(text))
+    rows = []
+    try:
+        for row in reader:
+            if any(cell.strip() for cell in row):
+                rows.append((reader.line_num, row))
+    except csv.Error as exc:  # an unclosed quote runs to the end, past the field size limit
+        raise InputError(f"{where}: {shown} line {reader.line_num}: not CSV ({exc}); is a quote left "
+                         "unclosed?") from None
+    return rows
 
 
 def csv_components(path: Path, where: str) -> list[Component]:
     """The components of the CSV file ``path``."""
-    try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise InputError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES:,} bytes")
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{where}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{where}: {str(path)!r} is not UTF-8 text") from None
-    rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1)
-            if any(cell.strip() for cell in row)]
+    shown = repr(str(path))
+    rows = _rows(_read(path, where), shown, where)
     if not rows:
-        raise InputError(f"{where}: {str(path)!r} is empty; expected a header row and one row per component")
+        raise InputError(f"{where}: {shown} is empty; expected a header row and one row per component")
     line, header = rows[0]
-    header = [cell.strip() for cell in header]
+    header = [cell.strip().lower() for cell in header]  # "Ratio", as a spreadsheet may write it
     unknown = [h for h in header if h not in CSV_COLUMNS]
     if unknown:
-        looks_numeric = all(_is_number_text(h) for h in header)
-        what = ("has no header row" if looks_numeric else f"line {line}: unknown column {unknown[0]!r}")
-        raise InputError(f"{where}: {str(path)!r} {what}; expected the columns ratio or hz, amplitude and "
-                         "optionally phase")
+        if all(NUMBER.fullmatch(h) for h in header):
+            what = "has no header row; expected"
+        elif len(unknown) == len(header):  # quoting it would show any file's first line
+            what = f"line {line} is no header of"
+        else:
+            what = f"line {line}: unknown column {_quote(unknown[0])}; expected"
+        raise InputError(f"{where}: {shown} {what} {EXPECTED}")
     if "amplitude" not in header or ("ratio" in header) == ("hz" in header) or len(set(header)) != len(header):
-        raise InputError(f"{where}: {str(path)!r} line {line}: expected the columns ratio or hz, amplitude "
-                         f"and optionally phase, got {', '.join(header)}")
+        raise InputError(f"{where}: {shown} line {line}: expected {EXPECTED}, got {', '.join(header)}")
     components = []
     for line, row in rows[1:]:
         if len(row) != len(header):
-            raise InputError(f"{where}: {str(path)!r} line {line}: expected {len(header)} cells, got {len(row)}")
+            raise InputError(f"{where}: {shown} line {line}: expected {len(header)} cells, got {len(row)}")
         values = {}
         for column, cell in zip(header, row):
-            try:
-                values[column] = float(cell)
-            except ValueError:
-                raise InputError(f"{where}: {str(path)!r} line {line}, column {column}: expected a number, "
-                                 f"got {cell.strip()[:40]!r}") from None
-        components.append(component(values, f"{where}: {str(path)!r} line {line}"))
+            if not NUMBER.fullmatch(cell.strip()):
+                raise InputError(f"{where}: {shown} line {line}, column {column}: expected a number, "
+                                 f"got {_quote(cell.strip())}")
+            values[column] = float(cell)
+        components.append(component(values, f"{where}: {shown} line {line}"))
     if not components:
-        raise InputError(f"{where}: {str(path)!r} has a header but no components")
+        raise InputError(f"{where}: {shown} has a header but no components")
     return components
-
-
-def _is_number_text(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 class File(ForcingKind):

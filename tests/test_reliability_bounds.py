@@ -1,0 +1,162 @@
+"""What bounds the input: a forcing CSV file read with a size cap and only if it is a regular file, quoted
+in messages at most a few tens of characters at a time; a sensitivity sample count checked before it is
+drawn; names that become file names."""
+
+import os
+import signal
+from contextlib import contextmanager
+
+import pytest
+from click.testing import CliRunner
+
+from hte_sweep.cli import main
+from hte_sweep.engine.forcing.csvfile import MAX_FILE_BYTES
+from hte_sweep.study.config import load, parse
+
+from .conftest import MODEL1
+
+GRID = f"""\
+models: [{MODEL1}]
+directions: [x]
+frequency: [20.0]
+amplitude: [100.0]
+tool_mass: [2.0]
+duration: 1
+integrator: harmonic
+"""
+
+
+def forcing_config(file: str) -> str:
+    return GRID + f"forcing: {{perc: {{file: {file!r}}}}}\n"
+
+
+@contextmanager
+def within(seconds: int):
+    """Fail instead of hanging."""
+    def stop(signum, frame):
+        pytest.fail(f"still reading after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def refusal(tmp_path, file: str) -> str:
+    with within(10), pytest.raises(ValueError) as caught:
+        parse(forcing_config(file), name="f", base=tmp_path)
+    message = str(caught.value)
+    assert message.startswith("forcing.perc.file: ") and "\n" not in message
+    return message
+
+
+# --- the forcing CSV file ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["character device", "FIFO", "directory"])
+def test_a_forcing_file_that_is_not_a_regular_file_is_refused_without_reading_it(kind, tmp_path):
+    if kind == "character device":
+        file = "/dev/zero"
+    elif kind == "FIFO":
+        os.mkfifo(tmp_path / "pipe.csv")
+        file = "pipe.csv"
+    else:
+        (tmp_path / "dir.csv").mkdir()
+        file = "dir.csv"
+    message = refusal(tmp_path, file)
+    assert message.endswith(f"is a {kind}, not a regular file; give a CSV file")
+
+
+def test_a_forcing_file_over_the_cap_is_refused_even_where_its_size_is_not_known(tmp_path, monkeypatch):
+    """A file of /proc says it has 0 bytes: the cap holds on what is read, not on what stat says."""
+    from hte_sweep.engine.forcing import csvfile
+
+    big = tmp_path / "big.csv"
+    big.write_text("ratio,amplitude\n" + "1,1\n" * (MAX_FILE_BYTES // 4 + 1))
+    assert refusal(tmp_path, "big.csv").endswith(f"is larger than {MAX_FILE_BYTES:,} bytes")
+    monkeypatch.setattr(csvfile, "MAX_FILE_BYTES", 100)
+    small = tmp_path / "small.csv"
+    small.write_text("ratio,amplitude\n" + "1,1\n" * 30)
+    assert small.stat().st_size > 100
+    real_fstat = os.fstat
+
+    def zero_size(fd):  # as /proc reports its files
+        result = real_fstat(fd)
+        return os.stat_result((*result[:6], 0, *result[7:]))
+
+    monkeypatch.setattr(csvfile.os, "fstat", zero_size)
+    assert refusal(tmp_path, "small.csv").endswith("is larger than 100 bytes")
+
+
+def test_an_unclosed_quote_is_one_line_naming_the_line(tmp_path):
+    (tmp_path / "q.csv").write_text('ratio,amplitude\n1,1\n2,"' + "9" * 140_000 + "\n")
+    message = refusal(tmp_path, "q.csv")
+    assert message.startswith(f"forcing.perc.file: {str(tmp_path / 'q.csv')!r} line 3: ")
+    assert len(message) < 200 + len(str(tmp_path))
+    assert "9999999999" not in message
+
+
+def test_the_process_environment_is_never_printed(tmp_path):
+    os.environ["HTE_SWEEP_SECRET_CHECK"] = "s3cr3t"
+    try:
+        message = refusal(tmp_path, "/proc/self/environ")
+    finally:
+        del os.environ["HTE_SWEEP_SECRET_CHECK"]
+    assert "s3cr3t" not in message and "PATH=" not in message and len(message) < 200
+
+
+def test_a_file_with_none_of_the_columns_is_not_quoted(tmp_path):
+    (tmp_path / "pw.csv").write_text("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1\n")
+    message = refusal(tmp_path, "pw.csv")
+    assert "bin/bash" not in message and "daemon" not in message
+    assert message == (f"forcing.perc.file: {str(tmp_path / 'pw.csv')!r} line 1 is no header of the columns ratio or hz, amplitude "
+                       "and optionally phase")
+
+
+def test_an_unknown_column_is_quoted_briefly(tmp_path):
+    (tmp_path / "u.csv").write_text("ratio,amplitude," + "z" * 500 + "\n1,1,1\n")
+    message = refusal(tmp_path, "u.csv")
+    assert "unknown column 'zzz" in message and "z" * 70 not in message
+    assert len(message) < 200 + len(str(tmp_path))
+
+
+def components(tmp_path, text: str, encoding="utf-8"):
+    (tmp_path / "w.csv").write_text(text, encoding=encoding)
+    return parse(forcing_config("w.csv"), name="f", base=tmp_path).grid.forcings[0].components
+
+
+def test_a_header_as_excel_writes_it_is_accepted(tmp_path):
+    """A UTF-8 byte order mark, capitalised names and CRLF line ends."""
+    plain = components(tmp_path, "ratio,amplitude,phase\n1,1,0\n2,0.5,90\n")
+    assert components(tmp_path, "Ratio,Amplitude,Phase\r\n1,1,0\r\n2,0.5,90\r\n", encoding="utf-8-sig") == plain
+    assert components(tmp_path, "\ufeffHZ , AMPLITUDE\n40,1\n")[0].hz == 40.0
+
+
+@pytest.mark.parametrize("cell", ["1_0", "١", "0x10", "1,5"])
+def test_a_cell_is_a_plain_decimal_number(cell, tmp_path):
+    """float() takes ``1_0`` (10) and other digits than ASCII ones; a CSV cell may not."""
+    (tmp_path / "c.csv").write_text(f'ratio,amplitude\n1,"{cell}"\n')
+    message = refusal(tmp_path, "c.csv")
+    assert message == f"forcing.perc.file: {str(tmp_path / 'c.csv')!r} line 2, column amplitude: expected a number, got {cell!r}"
+
+
+def test_numbers_in_every_plain_form_are_read(tmp_path):
+    found = components(tmp_path, "ratio,amplitude,phase\n1e0, 0.5 ,-90\n+2.,.5E1,1E-1\n")
+    assert [(c.ratio, c.amplitude) for c in found] == [(1.0, 0.5), (2.0, 5.0)]
+
+
+def test_a_forcing_file_changed_before_a_resume_is_named(tmp_path):
+    (tmp_path / "w.csv").write_text("ratio,amplitude\n1,1\n")
+    config = tmp_path / "f.yaml"
+    config.write_text(forcing_config("w.csv") + f"output: {str(tmp_path / 'f.zarr')!r}\n")
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    (tmp_path / "w.csv").write_text("ratio,amplitude\n1,1\n3,0.5\n")
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 2, result.output
+    assert ("holds results of a different config (no key differs; the contents of the file 'w.csv' of "
+            "forcing perc do); use --overwrite") in result.stderr
+    assert load(config).grid.forcings[0].components[1].ratio == 3.0
