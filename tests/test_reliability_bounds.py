@@ -160,3 +160,36 @@ def test_a_forcing_file_changed_before_a_resume_is_named(tmp_path):
     assert ("holds results of a different config (no key differs; the contents of the file 'w.csv' of "
             "forcing perc do); use --overwrite") in result.stderr
     assert load(config).grid.forcings[0].components[1].ratio == 3.0
+
+
+# --- the sensitivity sample count ---------------------------------------------------------------
+
+EIGHTEEN = {f"{MODEL1}:{d}:{c}": [0.9, 1.1] for d in "xyz" for c in ("m1", "m2", "k1", "k2", "c1", "c2")}
+
+
+def sensitivity_config(samples: int, frequency) -> str:
+    import yaml
+
+    return yaml.safe_dump({"models": [MODEL1], "directions": ["x", "y", "z"], "frequency": frequency,
+                           "amplitude": 100.0, "tool_mass": 2.0, "duration": 1, "integrator": "harmonic",
+                           "sensitivity": {"parameters": EIGHTEEN, "samples": samples}})
+
+
+@pytest.mark.parametrize("samples, frequency, message", [
+    (2**22, [20.0], "sensitivity.samples: N = 4194304 with 18 parameters gives N (2D + 2) = 159,383,552 "
+                    "samples; a sweep holds at most 100,000,000 cases"),
+    (2**20, [20.0, 40.0, 80.0], "grid: 358,612,992 cases or more (39,845,888 samples x 9 grid points); a sweep "
+                                "holds at most 100,000,000"),
+])
+def test_a_sample_count_over_the_case_limit_is_refused_before_the_sample_is_drawn(samples, frequency, message):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError) as caught:
+            parse(sensitivity_config(samples, frequency), name="s")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert str(caught.value) == message
+    assert peak < 50e6  # the sample itself would take gigabytes

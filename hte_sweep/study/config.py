@@ -259,6 +259,13 @@ def resolve(config: Config, text: str, name: str, base: Path, out=None, steady_s
 
         study.check_models(config.models, config.directions, lib)
         spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
+        # The grid's size from the numbers (at least one waveform), before the sample is drawn.
+        points = math.prod([len(set(config.models)), len(set(config.directions)),
+                            *(len(_axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
+                            *(len(values) for values in parameters.values())])
+        if spec_sensitivity.n_rows * points > study.MAX_CASES:
+            raise InputError(f"grid: {spec_sensitivity.n_rows * points:,} cases or more ({spec_sensitivity.n_rows:,} "
+                             f"samples x {points:,} grid points); a sweep holds at most {study.MAX_CASES:,}")
         samples = spec_sensitivity.axis()
     spec = study.build(config.models, config.directions,
                        *(_axis_values(getattr(config, dim)) for dim in NUMERIC_DIMS),

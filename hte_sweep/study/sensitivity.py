@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hte_sweep.errors import InputError, hint
-from hte_sweep.study.build import resolve_targets
+from hte_sweep.study.build import MAX_CASES, resolve_targets
 from hte_sweep.study.cases import ScaleAxis, Target
 from hte_sweep.study.checks import is_number
 from hte_sweep.study.models import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR
@@ -162,6 +162,10 @@ def parse(section, lib, models, directions) -> Sensitivity:
         raise InputError(f"sensitivity.samples: expected a whole number (a power of two), got {samples!r}")
     if samples < MIN_SAMPLES or samples & (samples - 1):
         raise InputError(f"sensitivity.samples: must be a power of two, at least {MIN_SAMPLES}, got {samples}")
+    rows = samples * (2 * len(keys) + 2)
+    if rows > MAX_CASES:  # before the sample is drawn: it holds rows x D numbers
+        raise InputError(f"sensitivity.samples: N = {samples} with {plural(len(keys), 'parameter')} gives "
+                         f"N (2D + 2) = {rows:,} samples; a sweep holds at most {MAX_CASES:,} cases")
     seed = section.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"sensitivity.seed: expected a whole number, 0 or more, got {seed!r}")
