@@ -193,3 +193,60 @@ def test_a_sample_count_over_the_case_limit_is_refused_before_the_sample_is_draw
         tracemalloc.stop()
     assert str(caught.value) == message
     assert peak < 50e6  # the sample itself would take gigabytes
+
+
+# --- names that become file names ------------------------------------------------------------------
+
+UNSAFE = ["x/../../ESCAPED", "../up", ".hidden", "a\\b", "with space", "", "a" * 65]
+
+
+def model_file(name: str) -> str:
+    import yaml
+
+    chain = {"points": [{"mass": 1.0}, {"mass": 0.1}],
+             "elements": [{"between": ["ground", 1], "k": 1000, "c": 10}, {"between": [1, 2], "k": 5000, "c": 20}],
+             "tool_point": 2, "force_point": 2}
+    return yaml.safe_dump({"models": {name: {"directions": {"x": chain}}}})
+
+
+@pytest.mark.parametrize("name", UNSAFE)
+def test_a_waveform_name_that_cannot_be_a_file_name_is_refused(name, tmp_path):
+    with pytest.raises(ValueError) as caught:
+        parse(GRID + f"forcing: {{{name!r}: {{sine: {{}}}}}}\n", name="f", base=tmp_path)
+    message = str(caught.value)
+    assert message.startswith("forcing: waveform name ") and "\n" not in message
+    assert message.endswith("a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or "
+                            "digit (it names files)")
+
+
+@pytest.mark.parametrize("name", UNSAFE)
+def test_a_model_name_that_cannot_be_a_file_name_is_refused(name, tmp_path):
+    (tmp_path / "models.yaml").write_text(model_file(name))
+    text = GRID.replace(f"models: [{MODEL1}]", f"models: [{name!r}]") + "model_files: [models.yaml]\n"
+    with pytest.raises(ValueError) as caught:
+        parse(text, name="f", base=tmp_path)
+    message = str(caught.value)
+    assert message.startswith("model_files: ") and ": models: model name " in message and "\n" not in message
+    assert message.endswith("a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or "
+                            "digit (it names files)")
+
+
+@pytest.mark.parametrize("name", ["rotary", "my-model.v2", "Tool_1+damper", "9a"])
+def test_names_of_letters_digits_and_punctuation_are_accepted(name, tmp_path):
+    sweep = parse(GRID + f"forcing: {{{name!r}: {{sine: {{}}}}}}\n", name="f", base=tmp_path)
+    assert [f.name for f in sweep.grid.forcings] == [name]
+    (tmp_path / "models.yaml").write_text(model_file(name))
+    text = GRID.replace(f"models: [{MODEL1}]", f"models: [{name!r}]") + "model_files: [models.yaml]\n"
+    assert parse(text, name="f", base=tmp_path).grid.models == (name,)
+
+
+def test_trace_of_a_waveform_named_as_a_path_writes_nothing_outside_out(tmp_path):
+    config = tmp_path / "deep" / "er" / "f.yaml"
+    config.parent.mkdir(parents=True)
+    config.write_text(GRID.replace("duration: 1\nintegrator: harmonic\n", "duration: 0.05\n") +
+                      "forcing: {'x/../../ESCAPED': {sine: {}}}\n")
+    out = tmp_path / "deep" / "er" / "out"
+    result = CliRunner().invoke(main, ["trace", str(config), "--case", "forcing=x/../../ESCAPED", "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("error: forcing: waveform name 'x/../../ESCAPED'")
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep", "er", "f.yaml"]

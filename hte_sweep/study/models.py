@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from hte_sweep.study import yamlio
+from hte_sweep.engine.names import check_name
 from hte_sweep.errors import InputError, hint
 from hte_sweep.study.yamlio import brief
 
@@ -453,8 +454,12 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
         raise ModelError(f"{source}: models: expected a top-level mapping 'models: {{name: ...}}'")
     lib = ModelLibrary()
     for name, spec in data["models"].items():
-        if not isinstance(name, str) or not name:
+        if not isinstance(name, str):
             raise ModelError(f"{source}: models: model names must be non-empty strings, got {brief(name)}")
+        try:
+            check_name(name, f"{source}: models: model name")
+        except InputError as exc:
+            raise ModelError(str(exc)) from None
         if not isinstance(spec, dict) or "directions" not in spec:
             raise ModelError(f"model {brief(name)}, directions: missing")
         extra = set(spec) - set(MODEL_FIELDS)

@@ -32,6 +32,7 @@ from hte_sweep.engine.forcing.components import Components
 from hte_sweep.engine.forcing.csvfile import File
 from hte_sweep.engine.forcing.sine import Sine
 from hte_sweep.engine.forcing.sinusoids import MAX_HARMONIC, SINE, Component, Sinusoids
+from hte_sweep.engine.names import check_name
 from hte_sweep.errors import InputError, hint
 
 FORCING_KINDS: dict[str, ForcingKind] = {}
@@ -84,8 +85,9 @@ def _alternatives(names_: list[str]) -> str:
 
 def waveform(name, spec, base: Path = Path(".")) -> Forcing:
     """The waveform ``name`` of definition ``spec``, ``{KIND: value}``; files are found relative to ``base``."""
-    if not isinstance(name, str) or not name:
+    if not isinstance(name, str):
         raise InputError(f"forcing: waveform names must be non-empty strings, got {name!r}")
+    check_name(name, "forcing: waveform name")
     where = f"forcing.{name}"
     if not isinstance(spec, dict):
         raise InputError(f"{where}: expected a mapping with {_alternatives(list(FORCING_KINDS))}, got {spec!r}")
