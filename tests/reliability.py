@@ -130,19 +130,30 @@ def _is_zarr_temporary(path: Path) -> bool:
     return path.suffix == ".partial"
 
 
+def _without(meta: dict, ignore_attrs) -> dict:
+    """The metadata of a group with ``ignore_attrs`` taken out of its attributes, out of the copy of
+    the store's attributes that the ``sweep`` group keeps, and out of the consolidated metadata's."""
+    from hte_sweep.sweep.store import ATTRS_COPY
+
+    for name in ignore_attrs:
+        meta["attributes"].pop(name, None)
+        meta["attributes"].get(ATTRS_COPY, {}).pop(name, None)
+    for child in ((meta.get("consolidated_metadata") or {}).get("metadata") or {}).values():
+        if child.get("node_type") == "group":
+            _without(child, ignore_attrs)
+    return meta
+
+
 def store_digest(store: Path, ignore_attrs=("created",)) -> dict[str, str]:
-    """SHA-256 of every file of the store, with ``ignore_attrs`` taken out of the root metadata."""
+    """SHA-256 of every file of the store, with ``ignore_attrs`` taken out of the groups' metadata."""
     digest = {}
     for f in sorted(store.rglob("*")):
         if not f.is_file() or _is_zarr_temporary(f):
             continue
         data = f.read_bytes()
         rel = f.relative_to(store).as_posix()
-        if rel == "zarr.json":
-            meta = json.loads(data)
-            for name in ignore_attrs:
-                del meta["attributes"][name]
-            data = json.dumps(meta, sort_keys=True).encode()
+        if rel in ("zarr.json", "sweep/zarr.json"):
+            data = json.dumps(_without(json.loads(data), ignore_attrs), sort_keys=True).encode()
         digest[rel] = hashlib.sha256(data).hexdigest()
     return digest
 
