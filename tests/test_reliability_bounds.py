@@ -176,10 +176,10 @@ def sensitivity_config(samples: int, frequency) -> str:
 
 
 @pytest.mark.parametrize("samples, frequency, message", [
-    (2**22, [20.0], "sensitivity.samples: N = 4194304 with 18 parameters gives N (2D + 2) = 159,383,552 "
-                    "samples; a sweep holds at most 100,000,000 cases"),
-    (2**20, [20.0, 40.0, 80.0], "grid: 358,612,992 cases or more (39,845,888 samples x 9 grid points); a sweep "
-                                "holds at most 100,000,000"),
+    (2**22, [20.0], ("sensitivity.samples: N = 4194304 with 18 parameters gives N (2D + 2) = 159,383,552 "
+                     "samples; a sweep holds at most 100,000,000 cases")),
+    (2**20, [20.0, 40.0, 80.0], ("grid: 358,612,992 cases or more (39,845,888 samples x 9 grid points); a sweep "
+                                 "holds at most 100,000,000")),
 ])
 def test_a_sample_count_over_the_case_limit_is_refused_before_the_sample_is_drawn(samples, frequency, message):
     import tracemalloc
