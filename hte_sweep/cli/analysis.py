@@ -55,8 +55,8 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
 
             ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
-        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) else None
-        if damage is not None:  # a damaged coordinate, named
+        damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) or os.path.isdir(path) else None
+        if damage is not None:  # a damaged coordinate or root metadata file, named
             raise damage from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"STORE: {path}: not a zarr store ({reason})") from exc
@@ -141,13 +141,17 @@ def _reading(path: str, action):
 
 
 def _damage(path: str) -> EnvironmentFailure | None:
-    """The failure to report if chunks of the store at ``path`` fail their checksum, else None."""
-    from hte_sweep.sweep.store import damaged_chunks, describe_damage
+    """The failure to report if chunks of the store at ``path`` fail their checksum or its root metadata
+    file is damaged, else None."""
+    from hte_sweep.sweep import store
 
-    damaged = damaged_chunks(Path(path))
+    path_ = Path(path)
+    if store.is_sweep_store(path_) and store.root_metadata(path_) is None:
+        return EnvironmentFailure(f"STORE: {path}: {store.describe_root_damage(path_)}")
+    damaged = store.damaged_chunks(path_)
     if not damaged:
         return None
-    return EnvironmentFailure(f"STORE: {path}: {describe_damage(damaged)} fails its checksum (a damaged "
+    return EnvironmentFailure(f"STORE: {path}: {store.describe_damage(damaged)} fails its checksum (a damaged "
                               "file); running the store's sweep again computes it anew")
 
 

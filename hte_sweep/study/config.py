@@ -131,6 +131,13 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
 
         study.check_models(config.models, config.directions, lib)
         spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
+        # The grid's size from the numbers (at least one waveform), before the sample is drawn.
+        points = math.prod([len(set(config.models)), len(set(config.directions)),
+                            *(len(_axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
+                            *(len(values) for values in parameters.values())])
+        if spec_sensitivity.n_rows * points > study.MAX_CASES:
+            raise InputError(f"grid: {spec_sensitivity.n_rows * points:,} cases or more ({spec_sensitivity.n_rows:,} "
+                             f"samples x {points:,} grid points); a sweep holds at most {study.MAX_CASES:,}")
         samples = spec_sensitivity.axis()
     keys = {name: getattr(config, name) for name in schema.signature("build")}
     keys.update({dim: axis_values(keys[dim]) for dim in NUMERIC_DIMS}, parameters=parameters)
@@ -192,11 +199,26 @@ def differences(attrs, sweep: Sweep) -> str:
             parts.append("differs in: " + ", ".join(keys))
     if stored_version is not None and stored_version != __version__:
         parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
+    if not parts and (files := _changed_forcing_files(attrs, sweep)):
+        parts.append(f"no key differs; the contents of {', '.join(files)} do")
     if not parts:
         parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
                      f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
                      f"{sweep.config_hash[:12]} now")
     return "; ".join(parts)
+
+
+def _changed_forcing_files(attrs, sweep: Sweep) -> list[str]:
+    """``the file 'w.csv' of forcing perc`` for each waveform read from a file whose components differ
+    from those the store records (``forcing_components``)."""
+    try:
+        stored = json.loads(attrs.get("forcing_components") or "{}")
+    except ValueError:
+        return []
+    given = sweep.config.forcing if isinstance(sweep.config.forcing, dict) else {}
+    return [f"the file {spec['file']!r} of forcing {w.name}" for w in sweep.grid.forcings
+            if isinstance(spec := given.get(w.name), dict) and isinstance(spec.get("file"), str)
+            and stored.get(w.name) != json.loads(json.dumps(w.definition()))]
 
 
 def _hashed_content(text: str, resolve: bool = True):
