@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -133,7 +134,7 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
         spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
         # The grid's size from the numbers (at least one waveform), before the sample is drawn.
         points = math.prod([len(set(config.models)), len(set(config.directions)),
-                            *(len(_axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
+                            *(len(axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
                             *(len(values) for values in parameters.values())])
         if spec_sensitivity.n_rows * points > study.MAX_CASES:
             raise InputError(f"grid: {spec_sensitivity.n_rows * points:,} cases or more ({spec_sensitivity.n_rows:,} "

@@ -228,6 +228,8 @@ def repair_metadata(path: Path, key: str = "output", echo=print) -> None:
         echo(f"note: the metadata file zarr.json of {str(path)!r} is damaged: rebuilt from the copy of the "
              f"store's attributes in {SWEEP_GROUP}/zarr.json and the arrays' metadata")
         root = root_metadata(path)
+        if root is None:  # the rebuilt file cannot be read either: left to the scan that names it
+            return
     known = root["consolidated_metadata"]["metadata"]
     for name in sorted(set(VARIABLES) | {BATCH_DONE}):
         if name not in known:
