@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from hte_sweep.engine import integrators
-from hte_sweep.results.compute import compute
 from hte_sweep.engine.integrators import TimeStepping
+from hte_sweep.results.compute import compute
 from hte_sweep.study.build import build
 
 MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
@@ -38,8 +38,10 @@ def max_rel(a, b):
 def main():
     start = time.perf_counter()
     ref = run(SEED, integrator="exact", duration=300.0, dt=1e-5)
-    print(f"reference: exact, dt = 1e-5 s, 300 s ({time.perf_counter() - start:.1f} s); "
-          f"balance residual {np.abs(ref['balance_residual']).max():.1e}")
+    print(
+        f"reference: exact, dt = 1e-5 s, 300 s ({time.perf_counter() - start:.1f} s); "
+        f"balance residual {np.abs(ref['balance_residual']).max():.1e}"
+    )
     print("integrator  dt [s]                max rel. error  max |balance residual|")
     for integrator in TIME_STEPPING:
         res = run(SEED, integrator=integrator, duration=300.0)

@@ -36,8 +36,13 @@ from hte_sweep import simulate
 from hte_sweep.results.compute import compile_kernels, compute
 from hte_sweep.study.build import build
 
-SEED = dict(models=("iso10068_2012_model1", "iso10068_2012_model2"), directions=("x", "y", "z"),
-            frequency=30.0, amplitude=200.0, tool_mass=5.0)
+SEED = dict(
+    models=("iso10068_2012_model1", "iso10068_2012_model2"),
+    directions=("x", "y", "z"),
+    frequency=30.0,
+    amplitude=200.0,
+    tool_mass=5.0,
+)
 SEED_DURATION = 300.0
 ARTICLE_SOLVER = dict(rtol=1e-3, max_step=1e-4)  # atol stays at solve_ivp's default, 1e-6
 REFERENCE_DT = 1e-5
@@ -65,17 +70,25 @@ class Augmented:
 
     def rhs(self, t, y):
         p = self.p
-        u, v = y[:p], y[p:2 * p]
+        u, v = y[:p], y[p : 2 * p]
         s = math.sin(self.omega * t)
         a = -self.kh @ u - self.ch @ v
         a[self.fp] += self.gain * s
-        return np.concatenate((v, a, np.abs(self.m * a * v), np.abs(self.cd * v * v), np.abs(self.kd * u * v),
-                               [abs(self.amplitude * s * v[self.fp])]))
+        return np.concatenate(
+            (
+                v,
+                a,
+                np.abs(self.m * a * v),
+                np.abs(self.cd * v * v),
+                np.abs(self.kd * u * v),
+                [abs(self.amplitude * s * v[self.fp])],
+            )
+        )
 
     def energies(self, y_end):
         """``energy_point [kind, point]`` and ``input_energy`` from the final state."""
         p = self.p
-        return y_end[2 * p:5 * p].reshape(3, p), y_end[5 * p]
+        return y_end[2 * p : 5 * p].reshape(3, p), y_end[5 * p]
 
 
 @numba.njit
@@ -135,8 +148,19 @@ def run_plain_rk4(ode_of_case, steps, duration):
     energy_point, input_energy = [], []
     start = time.perf_counter()
     for ode, n_steps in zip(ode_of_case, steps):
-        y = plain_rk4(ode.kh, ode.ch, ode.m, ode.cd, ode.kd, ode.gain, ode.omega, ode.amplitude, ode.fp,
-                      duration / n_steps, int(n_steps))
+        y = plain_rk4(
+            ode.kh,
+            ode.ch,
+            ode.m,
+            ode.cd,
+            ode.kd,
+            ode.gain,
+            ode.omega,
+            ode.amplitude,
+            ode.fp,
+            duration / n_steps,
+            int(n_steps),
+        )
         e, inp = ode.energies(y)
         energy_point.append(e)
         input_energy.append(inp)
@@ -169,39 +193,76 @@ def machine() -> str:
         model = next(line.split(":", 1)[1].strip() for line in lscpu.splitlines() if line.startswith("Model name"))
     except (OSError, StopIteration):
         model = platform.processor() or "unknown CPU"
-    return f"{model}, {len(os.sched_getaffinity(0))} cores; Python {platform.python_version()}, " \
-           f"numpy {np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}"
+    return (
+        f"{model}, {len(os.sched_getaffinity(0))} cores; Python {platform.python_version()}, "
+        f"numpy {np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}"
+    )
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--duration", type=float, default=1.0,
-                        help="simulated seconds per case for every method (default 1; scipy RK45 takes "
-                             "1-2 s of wall time per case-second here)")
-    parser.add_argument("--batch", type=int, default=4096, help="cases of the batched hte-sweep run, rounded up to a multiple of 6 (default 4096)")
-    parser.add_argument("--batch-duration", type=float, default=SEED_DURATION,
-                        help="simulated seconds per case of the batched run (default 300, the article's)")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=1.0,
+        help="simulated seconds per case for every method (default 1; scipy RK45 takes "
+        "1-2 s of wall time per case-second here)",
+    )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=4096,
+        help="cases of the batched hte-sweep run, rounded up to a multiple of 6 (default 4096)",
+    )
+    parser.add_argument(
+        "--batch-duration",
+        type=float,
+        default=SEED_DURATION,
+        help="simulated seconds per case of the batched run (default 300, the article's)",
+    )
     args = parser.parse_args()
     duration = args.duration
 
     seed = build(**SEED, duration=duration)
     cases, lib = seed.cases(), seed.library
     n_cases = len(cases)
-    odes = [Augmented(lib.system(cases.model[n], cases.direction[n], float(cases.tool_mass[n])),
-                      float(cases.frequency[n]), float(cases.amplitude[n])) for n in range(n_cases)]
+    odes = [
+        Augmented(
+            lib.system(cases.model[n], cases.direction[n], float(cases.tool_mass[n])),
+            float(cases.frequency[n]),
+            float(cases.amplitude[n]),
+        )
+        for n in range(n_cases)
+    ]
     compile_kernels(seed)
     compile_kernels(build(**SEED, duration=duration, integrator="exact"))
-    plain_rk4(odes[0].kh, odes[0].ch, odes[0].m, odes[0].cd, odes[0].kd, odes[0].gain, odes[0].omega,
-              odes[0].amplitude, odes[0].fp, 1e-4, 1)  # compile before timing
+    plain_rk4(
+        odes[0].kh,
+        odes[0].ch,
+        odes[0].m,
+        odes[0].cd,
+        odes[0].kd,
+        odes[0].gain,
+        odes[0].omega,
+        odes[0].amplitude,
+        odes[0].fp,
+        1e-4,
+        1,
+    )  # compile before timing
 
     print(f"machine: {machine()}")
     print(f"seed study: {n_cases} cases (models 1 and 2 x directions x, y, z; 30 Hz, 200 N, 5 kg tool)")
-    print(f"scipy solve_ivp with rtol {ARTICLE_SOLVER['rtol']:g}, max_step {ARTICLE_SOLVER['max_step']:g} s "
-          f"(atol default 1e-6) over {duration:g} s per case, not 300 s: its cost grows linearly with the "
-          f"duration (max_step bounds every step), so the ratios per case-second carry over")
+    print(
+        f"scipy solve_ivp with rtol {ARTICLE_SOLVER['rtol']:g}, max_step {ARTICLE_SOLVER['max_step']:g} s "
+        f"(atol default 1e-6) over {duration:g} s per case, not 300 s: its cost grows linearly with the "
+        f"duration (max_step bounds every step), so the ratios per case-second carry over"
+    )
     print(f"scipy and the numba RK4 run on one core, hte-sweep on all {len(os.sched_getaffinity(0))}")
-    print(f"accuracy: largest relative error of any energy (inertia, dissipation, elasticity per point, "
-          f"energy input) against hte-sweep 'exact' at dt = {REFERENCE_DT:g} s over the same duration\n", flush=True)
+    print(
+        f"accuracy: largest relative error of any energy (inertia, dissipation, elasticity per point, "
+        f"energy input) against hte-sweep 'exact' at dt = {REFERENCE_DT:g} s over the same duration\n",
+        flush=True,
+    )
 
     durations = sorted({duration, SEED_DURATION})
     reference = {d: compute(build(**SEED, integrator="exact", duration=d, dt=REFERENCE_DT)) for d in durations}
@@ -222,27 +283,31 @@ def main():
         flat = ds.stack(case=ds.input_energy.dims).transpose("case", ...)  # every grid dim
         e = [flat.energy_point.values[n] for n in range(n_cases)]
         e = [x[:, ~np.isnan(x[0])] for x in e]
-        rows.append(("hte-sweep simulate, rk4", d, n_cases, wall, max_rel_error(e, flat.input_energy.values,
-                                                                                  reference[d])))
+        rows.append(
+            ("hte-sweep simulate, rk4", d, n_cases, wall, max_rel_error(e, flat.input_energy.values, reference[d]))
+        )
 
     n_mass = -(-args.batch // 6)
     batch = build(**{**SEED, "tool_mass": np.linspace(4.5, 5.5, n_mass)}, duration=args.batch_duration)
     wall, _ = best_of(2, lambda: compute(batch))
-    rows.append(("hte-sweep compute, rk4, batch (tool 4.5-5.5 kg)", args.batch_duration, batch.grid.size,
-                 wall, None))
+    rows.append(("hte-sweep compute, rk4, batch (tool 4.5-5.5 kg)", args.batch_duration, batch.grid.size, wall, None))
 
     scipy_rate = {r[0]: r[3] / (r[1] * r[2]) for r in rows if r[0].startswith("scipy")}
-    header = (f"{'method':<48} {'sim. s':>7} {'cases':>6} {'wall/case':>11} {'wall/case-s':>12} "
-              f"{'max rel err':>11} {'x RK45':>9} {'x LSODA':>9}")
+    header = (
+        f"{'method':<48} {'sim. s':>7} {'cases':>6} {'wall/case':>11} {'wall/case-s':>12} "
+        f"{'max rel err':>11} {'x RK45':>9} {'x LSODA':>9}"
+    )
     print(header)
     print("-" * len(header))
     for name, d, n, wall, err in rows:
         per_case = wall / n
         per_case_second = per_case / d
         ratio = {k: v / per_case_second for k, v in scipy_rate.items()}
-        print(f"{name:<48} {d:>7g} {n:>6} {per_case:>10.3g}s {per_case_second:>11.3g}s "
-              f"{'-' if err is None else f'{err:.1e}':>11} "
-              f"{ratio['scipy solve_ivp RK45']:>9.3g} {ratio['scipy solve_ivp LSODA']:>9.3g}")
+        print(
+            f"{name:<48} {d:>7g} {n:>6} {per_case:>10.3g}s {per_case_second:>11.3g}s "
+            f"{'-' if err is None else f'{err:.1e}':>11} "
+            f"{ratio['scipy solve_ivp RK45']:>9.3g} {ratio['scipy solve_ivp LSODA']:>9.3g}"
+        )
     print("\nx RK45, x LSODA: wall time per case-second of scipy's run divided by this row's (higher is faster).")
 
 

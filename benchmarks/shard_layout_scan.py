@@ -13,10 +13,10 @@ import itertools
 
 import zarr
 
+from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.study.config import parse
 from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan
-from hte_sweep.results.variables import VARIABLES, extra_sizes
 
 MODELS = "[iso10068_2012_model1, iso10068_2012_model2]"
 DIRECTIONS = ("[z]", "[x, y, z]")
@@ -28,10 +28,13 @@ AMPLITUDES = ("100", "[50, 100, 200]")
 
 def grids():
     for directions, frequency, masses, batch_size, amplitude in itertools.product(
-            DIRECTIONS, FREQUENCIES, TOOL_MASSES, BATCH_SIZES, AMPLITUDES):
+        DIRECTIONS, FREQUENCIES, TOOL_MASSES, BATCH_SIZES, AMPLITUDES
+    ):
         mass = "3" if masses == 1 else f"{{start: 1, stop: 8, num: {masses}}}"
-        yield (f"models: {MODELS}\ndirections: {directions}\nfrequency: {frequency}\namplitude: {amplitude}\n"
-               f"tool_mass: {mass}\nduration: 1\nbatch_size: {batch_size}\n")
+        yield (
+            f"models: {MODELS}\ndirections: {directions}\nfrequency: {frequency}\namplitude: {amplitude}\n"
+            f"tool_mass: {mass}\nduration: 1\nbatch_size: {batch_size}\n"
+        )
 
 
 def refusal(text: str) -> str | None:
@@ -44,9 +47,13 @@ def refusal(text: str) -> str | None:
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
         try:
-            zarr.create_array(zarr.storage.MemoryStore(), shape=grid.shape + extra, dtype=var.dtype,
-                              chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
-                              shards=tuple(shards[d] for d in grid.dims) + extra)
+            zarr.create_array(
+                zarr.storage.MemoryStore(),
+                shape=grid.shape + extra,
+                dtype=var.dtype,
+                chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
+                shards=tuple(shards[d] for d in grid.dims) + extra,
+            )
         except ValueError as exc:
             return f"{name}: {exc}"
     return None

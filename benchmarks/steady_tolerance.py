@@ -25,8 +25,14 @@ from hte_sweep.engine import periodic
 
 KEYS = ("energy_point", "input_energy", "work", "dissipated", "stored_energy")
 FREQUENCIES = (10.0, 30.0, 100.0, 250.0, 500.0)
-GRID = dict(models=["iso10068_2012_model1", "iso10068_2012_model2"], directions=["x", "y", "z"],
-            frequency=list(FREQUENCIES), amplitude=200.0, tool_mass=[1.0, 8.0], duration=300.0)
+GRID = dict(
+    models=["iso10068_2012_model1", "iso10068_2012_model2"],
+    directions=["x", "y", "z"],
+    frequency=list(FREQUENCIES),
+    amplitude=200.0,
+    tool_mass=[1.0, 8.0],
+    duration=300.0,
+)
 
 
 def max_rel(got, want) -> float:
@@ -39,18 +45,23 @@ def main():
     start = time.perf_counter()
     off = simulate(**GRID, steady_state="off")
     print(f"reference: steady_state='off' ({time.perf_counter() - start:.1f} s)")
-    print("tolerance  largest difference  per frequency " + " ".join(f"{f:>7g}" for f in FREQUENCIES)
-          + "  mean simulated [s]")
+    print(
+        "tolerance  largest difference  per frequency "
+        + " ".join(f"{f:>7g}" for f in FREQUENCIES)
+        + "  mean simulated [s]"
+    )
     default = periodic.STEADY_TOLERANCE
     try:
         for tolerance in (default / 10, default, default * 10, default * 100):
             periodic.STEADY_TOLERANCE = tolerance  # the module's check reads its own name
             auto = simulate(**GRID)
             worst = max(max_rel(auto[k], off[k]) for k in KEYS)
-            per_f = [max(max_rel(auto[k].sel(frequency=f), off[k].sel(frequency=f)) for k in KEYS)
-                     for f in FREQUENCIES]
-            print(f"{tolerance:<10.0e} {worst:<19.1e} {'':14}" + " ".join(f"{e:>7.0e}" for e in per_f)
-                  + f"  {float(auto.simulated_time.mean()):.2f}")
+            per_f = [max(max_rel(auto[k].sel(frequency=f), off[k].sel(frequency=f)) for k in KEYS) for f in FREQUENCIES]
+            print(
+                f"{tolerance:<10.0e} {worst:<19.1e} {'':14}"
+                + " ".join(f"{e:>7.0e}" for e in per_f)
+                + f"  {float(auto.simulated_time.mean()):.2f}"
+            )
     finally:
         periodic.STEADY_TOLERANCE = default
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import difflib
 import re
 
-
 # A reference in a message to another argument of the front end (``use {overwrite} to ...``), kept
 # apart so that each front end names it its own way: ``--overwrite`` on the command line,
 # ``overwrite=True`` from Python. A control character: no value quoted in a message holds it raw.
@@ -85,7 +84,7 @@ class Keyed:
         name, blank, rest = str(self.key).partition(" ")
         head = re.match(r"[A-Za-z_]\w*", name)
         if head and head.group(0) in keys:
-            name = keys[head.group(0)] + name[head.end():]
+            name = keys[head.group(0)] + name[head.end() :]
         return f"{name}{blank}{rest}: {detail}"
 
 

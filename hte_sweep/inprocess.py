@@ -11,18 +11,31 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep.engine import integrators
+from hte_sweep.results.compute import compute
+from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.study import build as study
 from hte_sweep.study import schema
-from hte_sweep.study.schema import BUILTIN_MODELS
-from hte_sweep.results.dataset import dataset_attrs, to_dataset
-from hte_sweep.results.compute import compute
 from hte_sweep.study.models import DIRECTIONS
+from hte_sweep.study.schema import BUILTIN_MODELS
 
 
-def simulate(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, amplitude=200.0,
-             tool_mass=5.0, duration: float = 300.0, integrator: str = integrators.DEFAULT, dt="auto",
-             model_files=(), forcing=None, steady_state: str = "auto", parameters=None,
-             check_stability: bool = True, threads: int | None = None, progress: bool = False) -> xr.Dataset:
+def simulate(
+    models=BUILTIN_MODELS,
+    directions=DIRECTIONS,
+    frequency=30.0,
+    amplitude=200.0,
+    tool_mass=5.0,
+    duration: float = 300.0,
+    integrator: str = integrators.DEFAULT,
+    dt="auto",
+    model_files=(),
+    forcing=None,
+    steady_state: str = "auto",
+    parameters=None,
+    check_stability: bool = True,
+    threads: int | None = None,
+    progress: bool = False,
+) -> xr.Dataset:
     """Energies of every combination of the grid arguments, as a labelled dataset.
 
     Each grid argument takes a scalar or a list; the result is their full
@@ -60,17 +73,22 @@ def simulate(models=BUILTIN_MODELS, directions=DIRECTIONS, frequency=30.0, ampli
     if progress:
         from tqdm.auto import tqdm
 
-        with tqdm(total=int(np.ceil(spec.work).sum()), unit="case-steps", unit_scale=True,
-                  desc="simulate", ncols=None if shutil.get_terminal_size().columns else 80) as bar:
+        with tqdm(
+            total=int(np.ceil(spec.work).sum()),
+            unit="case-steps",
+            unit_scale=True,
+            desc="simulate",
+            ncols=None if shutil.get_terminal_size().columns else 80,
+        ) as bar:
             results = compute(spec, threads=threads, progress=bar.update)
             bar.n = bar.total  # the expected work is an estimate: end the bar full
             bar.refresh()
     else:
         results = compute(spec, threads=threads)
-    attrs = dataset_attrs(spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt),
-                          steady_state=spec.steady_state)
+    attrs = dataset_attrs(
+        spec.integrator.name, spec.duration, spec.grid, dt_setting=str(spec.dt), steady_state=spec.steady_state
+    )
     note = spec.dt_note()
     if note:
         attrs["dt_note"] = note
     return to_dataset(spec.grid, results, attrs)
-

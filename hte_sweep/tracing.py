@@ -18,15 +18,13 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from hte_sweep.engine.integrators import SteadyState
+from hte_sweep.engine.kernels import energy, lanes
+from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS, whole_periods
+from hte_sweep.errors import InputError
+from hte_sweep.results.variables import KINDS
 from hte_sweep.study import build as studies
 from hte_sweep.study import schema
-from hte_sweep.errors import InputError
-from hte_sweep.engine.integrators import SteadyState
-from hte_sweep.engine.kernels import energy
-from hte_sweep.engine.kernels import lanes
-from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS
-from hte_sweep.engine.periodic import whole_periods
-from hte_sweep.results.variables import KINDS
 
 
 def _segments(total: int, call: int, every: int):
@@ -43,9 +41,21 @@ def _segments(total: int, call: int, every: int):
         done += length
 
 
-def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float = 200.0, tool_mass: float = 5.0,
-          duration: float = 1.0, integrator: str = "rk4", dt="auto", forcing=None, model_files=(),
-          every: int = 16, parameters=None, check_stability: bool = True) -> xr.Dataset:
+def trace(
+    model: str,
+    direction: str,
+    frequency: float = 30.0,
+    amplitude: float = 200.0,
+    tool_mass: float = 5.0,
+    duration: float = 1.0,
+    integrator: str = "rk4",
+    dt="auto",
+    forcing=None,
+    model_files=(),
+    every: int = 16,
+    parameters=None,
+    check_stability: bool = True,
+) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
     C_ii v_i^2, K_ii u_i v_i) and ``cumulative_energy`` (kind, point: INE_i, DIS_i, ELA_i so far).
@@ -78,8 +88,9 @@ def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float 
     else:
         n_steps = int(plan.steps[0])
         stages = [(spec.duration / n_steps, n_steps, n_steps)]
-    run = lanes.Lanes(method, case_forcing, p, fp,
-                      lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0]))
+    run = lanes.Lanes(
+        method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0])
+    )
     start_force = case_forcing.start_force(run.params())
     samples, times, t = [], [], 0.0
     samples.append(_sample(run, system, stages[0][0], stages[0][0], start_force))
@@ -90,8 +101,9 @@ def trace(model: str, direction: str, frequency: float = 30.0, amplitude: float 
             state = run.state()
             force, dforce = case_forcing.end_force(state, run.params())
             energy.switch_step(state, [system], force, dforce, stages[k - 1][0], h)
-            run = lanes.Lanes(method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency,
-                                                                       amplitude, h))
+            run = lanes.Lanes(
+                method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency, amplitude, h)
+            )
             run.set_rows(state)
         for n_start, n in _segments(total, call, every):
             run.run(n, 1, n_start)
@@ -108,8 +120,14 @@ def _sample(run: lanes.Lanes, system, h: float, h_start: float, start_force) -> 
     p = system.n_points
     u, v, a = (np.array([state[f"{q}{i}"][0] for i in range(p)]) for q in "uva")
     power = np.stack([system.mass * a * v, np.diag(system.damping) * v**2, np.diag(system.stiffness) * u * v])
-    return {"u": u, "v": v, "a": a, "force": float(force[0]), "power": power,
-            "cumulative_energy": sums["energy_point"][0]}
+    return {
+        "u": u,
+        "v": v,
+        "a": a,
+        "force": float(force[0]),
+        "power": power,
+        "cumulative_energy": sums["energy_point"][0],
+    }
 
 
 def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
@@ -123,21 +141,40 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
             "v": (("time", "point"), stack("v"), {"units": "m/s", "long_name": "velocity"}),
             "a": (("time", "point"), stack("a"), {"units": "m/s2", "long_name": "acceleration"}),
             "force": (("time",), stack("force"), {"units": "N", "long_name": "force on the force point"}),
-            "power": (("time", "kind", "point"), stack("power"),
-                      {"units": "W", "long_name": "power per point",
-                       "description": "M_ii a_i v_i, C_ii v_i^2, K_ii u_i v_i (signed)"}),
-            "cumulative_energy": (("time", "kind", "point"), stack("cumulative_energy"),
-                                  {"units": "J", "long_name": "energy per point so far",
-                                   "description": "INE_i, DIS_i, ELA_i from t = 0"}),
+            "power": (
+                ("time", "kind", "point"),
+                stack("power"),
+                {
+                    "units": "W",
+                    "long_name": "power per point",
+                    "description": "M_ii a_i v_i, C_ii v_i^2, K_ii u_i v_i (signed)",
+                },
+            ),
+            "cumulative_energy": (
+                ("time", "kind", "point"),
+                stack("cumulative_energy"),
+                {"units": "J", "long_name": "energy per point so far", "description": "INE_i, DIS_i, ELA_i from t = 0"},
+            ),
         },
-        coords={"time": ("time", times, {"units": "s", "long_name": "time"}),
-                "kind": ("kind", np.array(KINDS, dtype=object)),
-                "point": ("point", point, {"long_name": "point of reduction"})},
-        attrs={"model": model, "direction": direction, "frequency": float(spec.grid.frequency[0]),
-               "amplitude": float(spec.grid.amplitude[0]), "tool_mass": float(spec.grid.tool_mass[0]),
-               "forcing": spec.grid.forcings[0].name, "integrator": spec.integrator.name,
-               "duration": spec.duration,
-               **{f"scale {key}": float(axis.factors[0, q]) for axis in spec.grid.scales
-                  for q, key in enumerate(axis.keys)}},
+        coords={
+            "time": ("time", times, {"units": "s", "long_name": "time"}),
+            "kind": ("kind", np.array(KINDS, dtype=object)),
+            "point": ("point", point, {"long_name": "point of reduction"}),
+        },
+        attrs={
+            "model": model,
+            "direction": direction,
+            "frequency": float(spec.grid.frequency[0]),
+            "amplitude": float(spec.grid.amplitude[0]),
+            "tool_mass": float(spec.grid.tool_mass[0]),
+            "forcing": spec.grid.forcings[0].name,
+            "integrator": spec.integrator.name,
+            "duration": spec.duration,
+            **{
+                f"scale {key}": float(axis.factors[0, q])
+                for axis in spec.grid.scales
+                for q, key in enumerate(axis.keys)
+            },
+        },
     )
     return ds

@@ -6,8 +6,7 @@ from hte_sweep.study.models import builtin_library
 
 MODEL1 = "iso10068_2012_model1"
 MODEL2 = "iso10068_2012_model2"
-SEED = dict(models=(MODEL1, MODEL2), directions=("x", "y", "z"), frequency=[30.0], amplitude=[200.0],
-            tool_mass=[5.0])
+SEED = dict(models=(MODEL1, MODEL2), directions=("x", "y", "z"), frequency=[30.0], amplitude=[200.0], tool_mass=[5.0])
 
 
 @pytest.fixture(scope="session")
@@ -31,13 +30,18 @@ def dask_scheduler():
     """Address of one local dask cluster (2 worker processes) shared by the sweep tests."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address="127.0.0.1:0") as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0") as cluster:
         yield cluster.scheduler_address
 
 
-TINY_SWEEP = dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[20.0, 80.0],
-                  amplitude=[100.0, 250.0], tool_mass=[2.0, 6.0], duration=0.5)
+TINY_SWEEP = dict(
+    models=[MODEL1, MODEL2],
+    directions=["x", "z"],
+    frequency=[20.0, 80.0],
+    amplitude=[100.0, 250.0],
+    tool_mass=[2.0, 6.0],
+    duration=0.5,
+)
 
 
 @pytest.fixture
@@ -47,8 +51,9 @@ def write_config(tmp_path):
     import yaml
 
     def write(name="tiny", **keys):
-        data = {k: v for k, v in {**TINY_SWEEP, "output": str(tmp_path / f"{name}.zarr"), **keys}.items()
-                if v is not None}
+        data = {
+            k: v for k, v in {**TINY_SWEEP, "output": str(tmp_path / f"{name}.zarr"), **keys}.items() if v is not None
+        }
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False))
         return path

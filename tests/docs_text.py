@@ -26,14 +26,17 @@ def _marked(pattern: str, what: str) -> str:
 
 def section(name: str) -> str:
     """The text between ``<!-- section: NAME -->`` and its end marker."""
-    return _marked(rf"<!-- section: {re.escape(name)} -->\n(.*?)<!-- end section: {re.escape(name)} -->",
-                   f"a section {name!r}")
+    return _marked(
+        rf"<!-- section: {re.escape(name)} -->\n(.*?)<!-- end section: {re.escape(name)} -->", f"a section {name!r}"
+    )
 
 
 def generated_table(name: str) -> str:
     """A table that the code generates, between ``<!-- table: NAME ... -->`` and its end marker."""
-    return _marked(rf"<!-- table: {re.escape(name)} [^>]*-->\n(.*?)\n<!-- end table: {re.escape(name)} -->",
-                   f"a generated table {name!r}")
+    return _marked(
+        rf"<!-- table: {re.escape(name)} [^>]*-->\n(.*?)\n<!-- end table: {re.escape(name)} -->",
+        f"a generated table {name!r}",
+    )
 
 
 def python_blocks(text: str) -> list[str]:

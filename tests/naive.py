@@ -61,15 +61,48 @@ MODEL1 = {  # two points of reduction
 }
 
 MODEL2 = {  # three points of reduction; m3 and m4 move together at the tool point
-    "x": dict(m1=0.4129, m2=0.0736, m3=0.0163, m4=0.0100,
-              k1=400.0, k2=200.0, k3=4000.0, k4=8000.0,
-              c1=20.0, c2=100.0, c3=144.6, c4=79.9),
-    "y": dict(m1=0.7600, m2=0.0521, m3=0.0060, m4=0.0028,
-              k1=500.0, k2=100.0, k3=4907.0, k4=17943.0,
-              c1=28.1, c2=39.7, c3=50.7, c4=14.3),
-    "z": dict(m1=1.1252, m2=0.0769, m3=0.0200, m4=0.0100,
-              k1=1000.0, k2=12000.0, k3=43635.0, k4=174542.0,
-              c1=111.5, c2=39.3, c3=86.8, c4=121.0),
+    "x": dict(
+        m1=0.4129,
+        m2=0.0736,
+        m3=0.0163,
+        m4=0.0100,
+        k1=400.0,
+        k2=200.0,
+        k3=4000.0,
+        k4=8000.0,
+        c1=20.0,
+        c2=100.0,
+        c3=144.6,
+        c4=79.9,
+    ),
+    "y": dict(
+        m1=0.7600,
+        m2=0.0521,
+        m3=0.0060,
+        m4=0.0028,
+        k1=500.0,
+        k2=100.0,
+        k3=4907.0,
+        k4=17943.0,
+        c1=28.1,
+        c2=39.7,
+        c3=50.7,
+        c4=14.3,
+    ),
+    "z": dict(
+        m1=1.1252,
+        m2=0.0769,
+        m3=0.0200,
+        m4=0.0100,
+        k1=1000.0,
+        k2=12000.0,
+        k3=43635.0,
+        k4=174542.0,
+        c1=111.5,
+        c2=39.3,
+        c3=86.8,
+        c4=121.0,
+    ),
 }
 
 MODELS = {MODEL1_NAME: MODEL1, MODEL2_NAME: MODEL2}
@@ -78,6 +111,7 @@ MODELS = {MODEL1_NAME: MODEL1, MODEL2_NAME: MODEL2}
 # ---------------------------------------------------------------------------
 # 2. Systems
 # ---------------------------------------------------------------------------
+
 
 def assemble(masses, elements, tool_point, force_point, tool_mass):
     """M, C, K of a chain of point masses joined by spring-damper elements.
@@ -117,15 +151,19 @@ def chain(model, direction):
     p = MODELS[model][direction]
     if model == MODEL1_NAME:
         masses = [p["m1"], p["m2"]]
-        elements = [(0, None, p["k1"], p["c1"]),   # ground - 1
-                    (0, 1, p["k2"], p["c2"])]      # 1 - 2
+        elements = [
+            (0, None, p["k1"], p["c1"]),  # ground - 1
+            (0, 1, p["k2"], p["c2"]),
+        ]  # 1 - 2
         return masses, elements, 1, 1
     if model == MODEL2_NAME:
         masses = [p["m1"], p["m2"], p["m3"] + p["m4"]]
-        elements = [(0, None, p["k1"], p["c1"]),   # ground - 1
-                    (0, 1, p["k2"], p["c2"]),      # 1 - 2
-                    (0, 2, p["k3"], p["c3"]),      # 1 - 3
-                    (1, 2, p["k4"], p["c4"])]      # 2 - 3
+        elements = [
+            (0, None, p["k1"], p["c1"]),  # ground - 1
+            (0, 1, p["k2"], p["c2"]),  # 1 - 2
+            (0, 2, p["k3"], p["c3"]),  # 1 - 3
+            (1, 2, p["k4"], p["c4"]),
+        ]  # 2 - 3
         return masses, elements, 2, 2
     raise ValueError(f"unknown model {model!r}")
 
@@ -162,12 +200,8 @@ def equations_of_motion(model, direction, tool_mass):
         k1, k2, k3, k4 = (p[s] for s in ("k1", "k2", "k3", "k4"))
         c1, c2, c3, c4 = (p[s] for s in ("c1", "c2", "c3", "c4"))
         M = np.diag([m1, m2, m3 + m4 + mN])
-        C = np.array([[c1 + c2 + c3, -c2, -c3],
-                      [-c2, c2 + c4, -c4],
-                      [-c3, -c4, c3 + c4]])
-        K = np.array([[k1 + k2 + k3, -k2, -k3],
-                      [-k2, k2 + k4, -k4],
-                      [-k3, -k4, k3 + k4]])
+        C = np.array([[c1 + c2 + c3, -c2, -c3], [-c2, c2 + c4, -c4], [-c3, -c4, c3 + c4]])
+        K = np.array([[k1 + k2 + k3, -k2, -k3], [-k2, k2 + k4, -k4], [-k3, -k4, k3 + k4]])
         return M, C, K, 2
     raise ValueError(f"unknown model {model!r}")
 
@@ -175,6 +209,7 @@ def equations_of_motion(model, direction, tool_mass):
 # ---------------------------------------------------------------------------
 # 3. Forcing and the steady state
 # ---------------------------------------------------------------------------
+
 
 def single_sine(amplitude, frequency):
     """The forcing F0 sin(2 pi f t) as a component list."""
@@ -215,7 +250,7 @@ def steady_phasors(M, C, K, force_index, components):
         rhs = np.zeros(n, dtype=complex)
         rhs[force_index] = a * np.exp(1j * ph)
         U = np.linalg.solve(Z, rhs)
-        out.append((w, U, 1j * w * U, -w**2 * U))
+        out.append((w, U, 1j * w * U, -(w**2) * U))
     return out
 
 
@@ -265,8 +300,8 @@ def _propagators(A, h, n):
     """
     assert n % 64 == 0
     r = np.arange(64) * h
-    small = scipy.linalg.expm(A[None] * r[:, None, None])            # (64, s, s)
-    big = scipy.linalg.expm(A[None] * (64 * h * np.arange(n // 64))[:, None, None])   # (q, s, s)
+    small = scipy.linalg.expm(A[None] * r[:, None, None])  # (64, s, s)
+    big = scipy.linalg.expm(A[None] * (64 * h * np.arange(n // 64))[:, None, None])  # (q, s, s)
     return np.einsum("mab,rbc->mrac", big, small).reshape(n, *A.shape)
 
 
@@ -279,9 +314,17 @@ def _phase_factor(f, n0, count, h):
     return np.exp(2j * np.pi * cycles)
 
 
-def trajectory_chunks(M, C, K, force_index, components, duration,
-                      samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, t0_state=None,
-                      chunk_steps=DEFAULT_CHUNK_STEPS):
+def trajectory_chunks(
+    M,
+    C,
+    K,
+    force_index,
+    components,
+    duration,
+    samples_per_period=DEFAULT_SAMPLES_PER_PERIOD,
+    t0_state=None,
+    chunk_steps=DEFAULT_CHUNK_STEPS,
+):
     """The exact solution of M u'' + C u' + K u = F(t) e_force on the grid of :func:`time_grid`, in chunks.
 
     Yields ``(n0, h, t, u, v, a, F)`` per chunk: nodes n0..n0+L (L <= chunk_steps,
@@ -307,17 +350,16 @@ def trajectory_chunks(M, C, K, force_index, components, duration,
     A = _first_order(M, C, K)
     Minv = np.linalg.inv(M)
     phasors = steady_phasors(M, C, K, force_index, comps)
-    props = _propagators(A, h, chunk_steps)                     # expm(A j h), j < chunk_steps
-    step_l = props[-1] @ scipy.linalg.expm(A * h)               # expm(A chunk_steps h)
-    props = np.concatenate([props, step_l[None]])               # j = 0..chunk_steps
+    props = _propagators(A, h, chunk_steps)  # expm(A j h), j < chunk_steps
+    step_l = props[-1] @ scipy.linalg.expm(A * h)  # expm(A chunk_steps h)
+    props = np.concatenate([props, step_l[None]])  # j = 0..chunk_steps
 
     if t0_state is None:
         y0 = np.zeros(2 * P)
     else:
         y0 = np.concatenate([np.asarray(t0_state[0], float), np.asarray(t0_state[1], float)])
-    yp0 = np.concatenate([sum(np.imag(U) for _, U, _, _ in phasors),
-                          sum(np.imag(V) for _, _, V, _ in phasors)])
-    yh = y0 - yp0                                                # homogeneous state at the chunk start
+    yp0 = np.concatenate([sum(np.imag(U) for _, U, _, _ in phasors), sum(np.imag(V) for _, _, V, _ in phasors)])
+    yh = y0 - yp0  # homogeneous state at the chunk start
 
     n0 = 0
     while n0 < n_total:
@@ -330,8 +372,8 @@ def trajectory_chunks(M, C, K, force_index, components, duration,
             e = _phase_factor(f_k, n0, count, h)
             u += np.imag(U[:, None] * e[None, :])
             v += np.imag(V[:, None] * e[None, :])
-            F += a_k * np.imag(np.exp(1j * ph_k) * e)            # F_k sin(w t + phi)
-        Yh = props[:count] @ yh                                   # (count, 2P)
+            F += a_k * np.imag(np.exp(1j * ph_k) * e)  # F_k sin(w t + phi)
+        Yh = props[:count] @ yh  # (count, 2P)
         u += Yh[:, :P].T
         v += Yh[:, P:].T
         Fe = np.zeros((P, count))
@@ -343,8 +385,9 @@ def trajectory_chunks(M, C, K, force_index, components, duration,
         n0 += L
 
 
-def trajectory(M, C, K, force_index, components, duration,
-               samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, t0_state=None):
+def trajectory(
+    M, C, K, force_index, components, duration, samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, t0_state=None
+):
     """``(t, u, v, a, F)`` on the whole grid of :func:`time_grid` (see :func:`trajectory_chunks`).
 
     The chunks are computed one after the other (bounded working memory), then
@@ -352,21 +395,28 @@ def trajectory(M, C, K, force_index, components, duration,
     use :func:`trajectory_chunks` or :func:`energies` directly.
     """
     ts, us, vs, as_, Fs = [], [], [], [], []
-    for i, (_, _, t, u, v, a, F) in enumerate(trajectory_chunks(M, C, K, force_index, components,
-                                                                duration, samples_per_period, t0_state)):
-        s = slice(None) if i == 0 else slice(1, None)           # drop the shared first node
+    for i, (_, _, t, u, v, a, F) in enumerate(
+        trajectory_chunks(M, C, K, force_index, components, duration, samples_per_period, t0_state)
+    ):
+        s = slice(None) if i == 0 else slice(1, None)  # drop the shared first node
         ts.append(t[s])
         us.append(u[:, s])
         vs.append(v[:, s])
         as_.append(a[:, s])
         Fs.append(F[s])
-    return (np.concatenate(ts), np.concatenate(us, axis=1), np.concatenate(vs, axis=1),
-            np.concatenate(as_, axis=1), np.concatenate(Fs))
+    return (
+        np.concatenate(ts),
+        np.concatenate(us, axis=1),
+        np.concatenate(vs, axis=1),
+        np.concatenate(as_, axis=1),
+        np.concatenate(Fs),
+    )
 
 
 # ---------------------------------------------------------------------------
 # 5. Quadrature
 # ---------------------------------------------------------------------------
+
 
 def trapezoid(p, h):
     """Composite trapezoid rule of samples p[..., n] at spacing h (integral over the last axis)."""
@@ -417,18 +467,27 @@ def _powers(M, C, K, force_index, u, v, a, F):
     m, c, k = np.diag(M), np.diag(C), np.diag(K)
     vf = v[force_index]
     return {
-        "ine": m[:, None] * a * v,          # M_ii a_i v_i   (under |.|)
-        "dis": c[:, None] * v * v,          # C_ii v_i^2     (>= 0)
-        "ela": k[:, None] * u * v,          # K_ii u_i v_i   (under |.|)
-        "input": F * vf,                    # F v_tool       (under |.|)
-        "work": F * vf,                     # F v_tool       (signed)
-        "dissipated": np.einsum("in,ij,jn->n", v, C, v),   # v^T C v = sum_e c_e (v_i - v_j)^2
+        "ine": m[:, None] * a * v,  # M_ii a_i v_i   (under |.|)
+        "dis": c[:, None] * v * v,  # C_ii v_i^2     (>= 0)
+        "ela": k[:, None] * u * v,  # K_ii u_i v_i   (under |.|)
+        "input": F * vf,  # F v_tool       (under |.|)
+        "work": F * vf,  # F v_tool       (signed)
+        "dissipated": np.einsum("in,ij,jn->n", v, C, v),  # v^T C v = sum_e c_e (v_i - v_j)^2
     }
 
 
-def energies(M, C, K, force_index, components, duration,
-             samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, t0_state=None,
-             chunk_steps=DEFAULT_CHUNK_STEPS, extrapolate=True):
+def energies(
+    M,
+    C,
+    K,
+    force_index,
+    components,
+    duration,
+    samples_per_period=DEFAULT_SAMPLES_PER_PERIOD,
+    t0_state=None,
+    chunk_steps=DEFAULT_CHUNK_STEPS,
+    extrapolate=True,
+):
     """The energies of the README's dataset schema for one case, from the exact trajectory.
 
     Returns a dict:
@@ -454,11 +513,12 @@ def energies(M, C, K, force_index, components, duration,
     the energy balance closes to 1e-15).
     """
     P = M.shape[0]
-    parts = {key: ([], []) for key in _ABS_KEYS + _SIGNED_KEYS}   # fine, coarse sums per chunk
+    parts = {key: ([], []) for key in _ABS_KEYS + _SIGNED_KEYS}  # fine, coarse sums per chunk
     last = None
     n_steps = h = None
-    for n0, h, t, u, v, a, F in trajectory_chunks(M, C, K, force_index, components, duration,
-                                                  samples_per_period, t0_state, chunk_steps):
+    for n0, h, t, u, v, a, F in trajectory_chunks(
+        M, C, K, force_index, components, duration, samples_per_period, t0_state, chunk_steps
+    ):
         p = _powers(M, C, K, force_index, u, v, a, F)
         for key in _ABS_KEYS:
             parts[key][0].append(trapezoid_abs(p[key], h))
@@ -491,6 +551,7 @@ def energies(M, C, K, force_index, components, duration,
 # ---------------------------------------------------------------------------
 # 7. The periodic steady state by numerical averaging
 # ---------------------------------------------------------------------------
+
 
 def common_period(components, max_denominator=10**6, max_cycles=10**5):
     """``(T0, harmonics)``: the common period of the component frequencies and f_k T0 (integers).
@@ -540,8 +601,7 @@ def steady_state_energies(M, C, K, force_index, components, duration, samples_pe
     v = np.zeros((P, N + 1))
     a = np.zeros((P, N + 1))
     F = np.zeros(N + 1)
-    for (amp, _, ph), (_, U, V, Acc), m in zip(comps, steady_phasors(M, C, K, force_index, comps),
-                                               harmonics):
+    for (amp, _, ph), (_, U, V, Acc), m in zip(comps, steady_phasors(M, C, K, force_index, comps), harmonics):
         e = np.exp(2j * np.pi * ((m * j) % N) / N)
         u += np.imag(U[:, None] * e)
         v += np.imag(V[:, None] * e)
@@ -555,8 +615,9 @@ def steady_state_energies(M, C, K, force_index, components, duration, samples_pe
         return richardson(rule(p[key], h), rule(p[key][..., ::2], 2 * h)) * scale
 
     return {
-        "energy_point": np.stack([mean_total("ine", trapezoid_abs), mean_total("dis", trapezoid_abs),
-                                  mean_total("ela", trapezoid_abs)]).reshape(3, P),
+        "energy_point": np.stack(
+            [mean_total("ine", trapezoid_abs), mean_total("dis", trapezoid_abs), mean_total("ela", trapezoid_abs)]
+        ).reshape(3, P),
         "input_energy": float(mean_total("input", trapezoid_abs)),
         "work": float(mean_total("work", trapezoid)),
         "dissipated": float(mean_total("dissipated", trapezoid)),
@@ -570,8 +631,17 @@ def steady_state_energies(M, C, K, force_index, components, duration, samples_pe
 # 8. Conveniences for the built-in models
 # ---------------------------------------------------------------------------
 
-def case_energies(model, direction, frequency, amplitude, tool_mass, duration,
-                  samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, steady=False):
+
+def case_energies(
+    model,
+    direction,
+    frequency,
+    amplitude,
+    tool_mass,
+    duration,
+    samples_per_period=DEFAULT_SAMPLES_PER_PERIOD,
+    steady=False,
+):
     """Energies of one built-in case with F0 sin(2 pi f t), from rest (or its steady state if ``steady``)."""
     M, C, K, fi = system(model, direction, tool_mass)
     comps = single_sine(amplitude, frequency)
@@ -586,5 +656,8 @@ def seed_study(duration=300.0, samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, st
     At the default 300 s and 2048 samples per period this takes about 90 s
     on one core (see :func:`energies`).
     """
-    return {(mdl, d): case_energies(mdl, d, 30.0, 200.0, 5.0, duration, samples_per_period, steady)
-            for mdl in (MODEL1_NAME, MODEL2_NAME) for d in DIRECTIONS}
+    return {
+        (mdl, d): case_energies(mdl, d, 30.0, 200.0, 5.0, duration, samples_per_period, steady)
+        for mdl in (MODEL1_NAME, MODEL2_NAME)
+        for d in DIRECTIONS
+    }

@@ -22,10 +22,10 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from hte_sweep.sweep.plan import Plan
-from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.sweep.faults import FAULT_VARIABLE
+from hte_sweep.sweep.plan import Plan
 
 from .conftest import MODEL1, MODEL2
 
@@ -63,9 +63,15 @@ class Process:
     def __init__(self, args, env: dict | None = None, sigint_default: bool = False):
         # A shell's Ctrl-C reaches the whole process group with SIGINT at its default action.
         preexec = (lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)) if sigint_default else None
-        self.proc = subprocess.Popen([str(a) for a in args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env={**os.environ, **(env or {})}, start_new_session=True,
-                                     preexec_fn=preexec)
+        self.proc = subprocess.Popen(
+            [str(a) for a in args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, **(env or {})},
+            start_new_session=True,
+            preexec_fn=preexec,
+        )
         self.pid = self.proc.pid
 
     def running(self) -> bool:
@@ -160,8 +166,11 @@ def store_digest(store: Path, ignore_attrs=("created",)) -> dict[str, str]:
 
 def tree_digest(root: Path) -> dict[str, str]:
     """SHA-256 of every file under ``root``, byte for byte."""
-    return {f.relative_to(root).as_posix(): hashlib.sha256(f.read_bytes()).hexdigest()
-            for f in sorted(root.rglob("*")) if f.is_file()}
+    return {
+        f.relative_to(root).as_posix(): hashlib.sha256(f.read_bytes()).hexdigest()
+        for f in sorted(root.rglob("*"))
+        if f.is_file()
+    }
 
 
 def assert_same_store(got: Path, expected: Path, ignore_attrs=("created",)) -> None:

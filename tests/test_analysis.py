@@ -6,8 +6,17 @@ import pytest
 import xarray as xr
 
 import hte_sweep
-from hte_sweep.analysis.ratios import (describe_cases, dk, energy_with_sums, grid_point, match_coordinate,
-                                missing_cases, model_pairs, select_point, status_notes)
+from hte_sweep.analysis.ratios import (
+    describe_cases,
+    dk,
+    energy_with_sums,
+    grid_point,
+    match_coordinate,
+    missing_cases,
+    model_pairs,
+    select_point,
+    status_notes,
+)
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
@@ -77,8 +86,8 @@ def test_missing_cases_stay_out_of_every_sum(seed):
     ds = mark_not_computed(seed, model=MODEL2, direction="z")
     missing = missing_cases(ds)
     assert missing.to_dict("records") == [
-        {"model": MODEL2, "direction": "z", "forcing": "sine", "frequency": 30.0, "amplitude": 200.0,
-         "tool_mass": 5.0}]
+        {"model": MODEL2, "direction": "z", "forcing": "sine", "frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0}
+    ]
     e = energy_with_sums(ds).squeeze()
     assert np.isnan(e.sel(model=MODEL2, direction="z")).all()
     assert np.isnan(e.sel(model=MODEL2, direction="total")).all()
@@ -103,24 +112,36 @@ def test_status_notes_count_and_list_missing_cases():
 
 
 def test_describe_cases_shortens_a_long_list():
-    ds = mark_not_computed(seed_dataset(directions=["x", "y"], frequency=np.arange(1.0, 11.0)),
-                           frequency=np.arange(1.0, 10.0))
+    ds = mark_not_computed(
+        seed_dataset(directions=["x", "y"], frequency=np.arange(1.0, 11.0)), frequency=np.arange(1.0, 10.0)
+    )
     text = describe_cases(ds, missing_cases(ds))
-    assert text == (f"{MODEL1} x at 1 Hz/200 N/5 kg, 2 Hz/200 N/5 kg, 3 Hz/200 N/5 kg, 4 Hz/200 N/5 kg, "
-                    f"5 Hz/200 N/5 kg, 6 Hz/200 N/5 kg and 3 more; {MODEL1} y at 9 grid points; "
-                    f"{MODEL2} x at 9 grid points; {MODEL2} y at 9 grid points")
+    assert text == (
+        f"{MODEL1} x at 1 Hz/200 N/5 kg, 2 Hz/200 N/5 kg, 3 Hz/200 N/5 kg, 4 Hz/200 N/5 kg, "
+        f"5 Hz/200 N/5 kg, 6 Hz/200 N/5 kg and 3 more; {MODEL1} y at 9 grid points; "
+        f"{MODEL2} x at 9 grid points; {MODEL2} y at 9 grid points"
+    )
 
 
 def test_grid_point_defaults_matches_nearest_and_lists_choices():
     ds = seed_dataset(directions="z", frequency=[10.0, 31.6227766], amplitude=[100.0, 200.0])
     assert grid_point(ds, frequency=31.6, amplitude=100) == {
-        "frequency": 31.6227766, "amplitude": 100.0, "tool_mass": 5.0}
+        "frequency": 31.6227766,
+        "amplitude": 100.0,
+        "tool_mass": 5.0,
+    }
     assert match_coordinate(ds, "amplitude", 200.9) == 200.0
-    with pytest.raises(ValueError, match=r"^several grid points; choose frequency from 10, 31.6228 Hz "
-                                         r"and amplitude from 100, 200 N \(e.g. frequency=10 amplitude=100\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^several grid points; choose frequency from 10, 31.6228 Hz "
+        r"and amplitude from 100, 200 N \(e.g. frequency=10 amplitude=100\)$",
+    ):
         grid_point(ds)
-    with pytest.raises(ValueError, match=r"^amplitude=150: no such grid value \(within 0.5 %\); "
-                                         r"available: 100, 200 N$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^amplitude=150: no such grid value \(within 0.5 %\); "
+        r"available: 100, 200 N$",
+    ):
         grid_point(ds, frequency=10, amplitude=150)
     with pytest.raises(ValueError, match=r"^mass: not a grid dimension here"):
         grid_point(ds, mass=5)

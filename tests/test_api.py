@@ -9,10 +9,24 @@ from .conftest import MODEL1, MODEL2
 
 
 def test_simulate_returns_the_schema():
-    ds = hte_sweep.simulate(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0, 60.0],
-                            amplitude=200.0, tool_mass=[1.0, 5.0], duration=0.5)
-    assert dict(ds.sizes) == {"model": 2, "direction": 2, "forcing": 1, "frequency": 2, "amplitude": 1,
-                              "tool_mass": 2, "kind": 3, "point": 3}
+    ds = hte_sweep.simulate(
+        models=[MODEL1, MODEL2],
+        directions=["x", "z"],
+        frequency=[30.0, 60.0],
+        amplitude=200.0,
+        tool_mass=[1.0, 5.0],
+        duration=0.5,
+    )
+    assert dict(ds.sizes) == {
+        "model": 2,
+        "direction": 2,
+        "forcing": 1,
+        "frequency": 2,
+        "amplitude": 1,
+        "tool_mass": 2,
+        "kind": 3,
+        "point": 3,
+    }
     assert ds.forcing.values.tolist() == ["sine"]
     assert ds.kind.values.tolist() == ["inertia", "dissipation", "elasticity"]
     assert ds.point.values.tolist() == [1, 2, 3]
@@ -26,23 +40,26 @@ def test_simulate_returns_the_schema():
     assert ds.attrs["hte_sweep_version"] == hte_sweep.__version__
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(models="nope"), "models: unknown model 'nope'"),
-    (dict(directions="w"), "directions: unknown direction 'w'"),
-    (dict(frequency=0.0), "frequency: must be positive, got 0.0"),
-    (dict(frequency=[30.0, -5.0]), "frequency: must be positive, got -5.0"),
-    (dict(tool_mass=-1.0), "tool_mass: must be positive, got -1.0"),
-    (dict(amplitude=math.nan), "amplitude: must be finite, got nan"),
-    (dict(frequency=math.inf), "frequency: must be finite, got inf"),
-    (dict(duration=0.0), "duration: must be a positive number of seconds, got 0.0"),
-    (dict(duration=math.nan), "duration: must be a positive number of seconds, got nan"),
-    (dict(dt=-1e-4), "dt: must be a positive number of seconds"),
-    (dict(dt="fast"), "dt: expected a number of seconds or 'auto', got 'fast'"),
-    (dict(dt=2e-3), "dt: 0.002 s is outside the stability region of rk4"),
-    (dict(dt=5e-3, integrator="newmark"), "dt: 0.005 s gives 6.67 steps per period at 30 Hz"),
-    (dict(integrator="euler"), "integrator: unknown 'euler'"),
-    (dict(frequency=[]), "frequency: must not be empty"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(models="nope"), "models: unknown model 'nope'"),
+        (dict(directions="w"), "directions: unknown direction 'w'"),
+        (dict(frequency=0.0), "frequency: must be positive, got 0.0"),
+        (dict(frequency=[30.0, -5.0]), "frequency: must be positive, got -5.0"),
+        (dict(tool_mass=-1.0), "tool_mass: must be positive, got -1.0"),
+        (dict(amplitude=math.nan), "amplitude: must be finite, got nan"),
+        (dict(frequency=math.inf), "frequency: must be finite, got inf"),
+        (dict(duration=0.0), "duration: must be a positive number of seconds, got 0.0"),
+        (dict(duration=math.nan), "duration: must be a positive number of seconds, got nan"),
+        (dict(dt=-1e-4), "dt: must be a positive number of seconds"),
+        (dict(dt="fast"), "dt: expected a number of seconds or 'auto', got 'fast'"),
+        (dict(dt=2e-3), "dt: 0.002 s is outside the stability region of rk4"),
+        (dict(dt=5e-3, integrator="newmark"), "dt: 0.005 s gives 6.67 steps per period at 30 Hz"),
+        (dict(integrator="euler"), "integrator: unknown 'euler'"),
+        (dict(frequency=[]), "frequency: must not be empty"),
+    ],
+)
 def test_bad_input_names_argument_and_value(kwargs, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(**{"duration": 0.1, **kwargs})
@@ -60,13 +77,16 @@ def test_progress_shows_a_bar_and_changes_no_number(capsys, options):
         assert quiet[name].values.tobytes() == shown[name].values.tobytes(), name
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(frequency="abc"), "frequency: expected a number, got 'abc'"),
-    (dict(frequency=True), "frequency: expected a number, got True"),
-    (dict(amplitude=[100.0, "200"]), "amplitude: expected a number, got '200'"),
-    (dict(tool_mass=np.array([True, False])), "tool_mass: expected a number, got True"),
-    (dict(frequency=None), "frequency: expected a number, got None"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(frequency="abc"), "frequency: expected a number, got 'abc'"),
+        (dict(frequency=True), "frequency: expected a number, got True"),
+        (dict(amplitude=[100.0, "200"]), "amplitude: expected a number, got '200'"),
+        (dict(tool_mass=np.array([True, False])), "tool_mass: expected a number, got True"),
+        (dict(frequency=None), "frequency: expected a number, got None"),
+    ],
+)
 def test_wrong_types_name_the_argument(kwargs, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(**{"duration": 0.1, "integrator": "harmonic", **kwargs})
@@ -75,11 +95,12 @@ def test_wrong_types_name_the_argument(kwargs, message):
 
 def test_one_model_file_may_be_given_as_a_string(tmp_path):
     path = tmp_path / "one.yaml"
-    path.write_text("models: {one: {directions: {z: {points: [{mass: 1.0}], tool_point: 1, force_point: 1, "
-                    "elements: [{between: [ground, 1], k: 1000, c: 10}]}}}}\n")
+    path.write_text(
+        "models: {one: {directions: {z: {points: [{mass: 1.0}], tool_point: 1, force_point: 1, "
+        "elements: [{between: [ground, 1], k: 1000, c: 10}]}}}}\n"
+    )
     for given in (str(path), path):
-        ds = hte_sweep.simulate(models="one", directions="z", duration=0.1, integrator="harmonic",
-                                model_files=given)
+        ds = hte_sweep.simulate(models="one", directions="z", duration=0.1, integrator="harmonic", model_files=given)
         assert ds.model.values.tolist() == ["one"]
 
 
@@ -88,15 +109,17 @@ def test_numpy_scalars_are_accepted_for_duration_and_dt():
     for duration, dt in ((np.int64(1) / 2, np.float64(1e-4)), (np.float32(0.5), np.float64(1e-4))):
         ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=duration, dt=dt)
         assert ds.energy.values.tobytes() == plain.energy.values.tobytes()
-    ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=np.int64(1), dt=np.int64(1) / 10000,
-                            integrator="exact")
+    ds = hte_sweep.simulate(
+        models=MODEL1, directions="z", duration=np.int64(1), dt=np.int64(1) / 10000, integrator="exact"
+    )
     assert ds.attrs["duration"] == 1.0 and ds.dt.item() == 1e-4
 
 
 def test_a_dt_that_does_not_divide_the_duration_is_stated():
     ds = hte_sweep.simulate(models=MODEL1, directions="z", duration=1.0, dt=3e-4)
-    assert ds.attrs["dt_note"] == ("dt 0.0003 s does not divide the duration of 1 s: 3334 steps of "
-                                   "0.00029994001 s are taken")
+    assert ds.attrs["dt_note"] == (
+        "dt 0.0003 s does not divide the duration of 1 s: 3334 steps of 0.00029994001 s are taken"
+    )
     assert ds.dt.item() == 1.0 / 3334
     exact = hte_sweep.simulate(models=MODEL1, directions="z", duration=1.0, dt=2.5e-4)
     assert "dt_note" not in exact.attrs and exact.dt.item() == 2.5e-4
@@ -111,8 +134,11 @@ def test_the_front_doors_take_the_study_keys_of_the_schema(door):
 
     local = {"simulate": {"threads", "progress"}, "trace": {"every"}}[door]
     params = inspect.signature(getattr(hte_sweep, door)).parameters
-    taken = {name: (schema.REQUIRED if p.default is inspect.Parameter.empty else p.default)
-             for name, p in params.items() if name not in local}
+    taken = {
+        name: (schema.REQUIRED if p.default is inspect.Parameter.empty else p.default)
+        for name, p in params.items()
+        if name not in local
+    }
     assert taken == schema.signature(door)
     assert set(params) - set(taken) == local
 

@@ -11,21 +11,26 @@ from hte_sweep.sweep import runner
 REPORT_LINE = f"hte-sweep {__version__}: this is a bug; please report it with the command and config that gave it"
 
 
-@pytest.mark.parametrize("given, choices, expected", [
-    ("integrater", ["models", "integrator", "dt"], "integrator"),
-    ("Z", ["x", "y", "z"], "z"),  # below difflib's cutoff, but only the case differs
-    ("RK4", ["rk4", "newmark"], "rk4"),
-    ("euler", ["rk4", "newmark", "exact", "harmonic"], None),
-    (3, ["3", "4"], None),  # not a name: nothing to misspell
-    (None, ["auto", "off"], None),
-])
+@pytest.mark.parametrize(
+    "given, choices, expected",
+    [
+        ("integrater", ["models", "integrator", "dt"], "integrator"),
+        ("Z", ["x", "y", "z"], "z"),  # below difflib's cutoff, but only the case differs
+        ("RK4", ["rk4", "newmark"], "rk4"),
+        ("euler", ["rk4", "newmark", "exact", "harmonic"], None),
+        (3, ["3", "4"], None),  # not a name: nothing to misspell
+        (None, ["auto", "off"], None),
+    ],
+)
 def test_close_match(given, choices, expected):
     assert close_match(given, choices) == expected
 
 
 def test_hint_puts_the_listing_in_brackets_after_a_suggestion():
-    assert hint("workres", ("workers", "address"), "allowed: workers, address") \
+    assert (
+        hint("workres", ("workers", "address"), "allowed: workers, address")
         == "; did you mean 'workers'? (allowed: workers, address)"
+    )
     assert hint("nodes", ("workers", "address"), "allowed: workers, address") == "; allowed: workers, address"
 
 
@@ -41,6 +46,7 @@ def test_bad_input_is_an_input_error(write_config):
         load(write_config(frequncy=30))
     with pytest.raises(InputError, match=r"^config: not valid YAML at line 1"):
         from hte_sweep.study.config import parse
+
         parse("a: b: c\n", name="bad")
 
 
@@ -82,14 +88,22 @@ def test_an_error_knows_its_key_and_each_front_end_words_it():
     from hte_sweep.errors import InputError, argument
     from hte_sweep.sweep.python_api import ARGUMENT_KEYS, ARGUMENTS
 
-    exc = InputError("out", f"'r.zarr' holds results of a different config; use {argument('overwrite')} to "
-                     f"replace it or {argument('out')} for another store")
-    assert (exc.key, str(exc)) == ("out", "out: 'r.zarr' holds results of a different config; use overwrite to "
-                                          "replace it or out for another store")
-    assert exc.worded(FLAGS) == ("--out: 'r.zarr' holds results of a different config; use --overwrite to "
-                                 "replace it or --out for another store")
-    assert exc.worded(ARGUMENT_KEYS, ARGUMENTS) == ("store: 'r.zarr' holds results of a different config; use "
-                                                    "overwrite=True to replace it or store= for another store")
+    exc = InputError(
+        "out",
+        f"'r.zarr' holds results of a different config; use {argument('overwrite')} to "
+        f"replace it or {argument('out')} for another store",
+    )
+    assert (exc.key, str(exc)) == (
+        "out",
+        "out: 'r.zarr' holds results of a different config; use overwrite to replace it or out for another store",
+    )
+    assert exc.worded(FLAGS) == (
+        "--out: 'r.zarr' holds results of a different config; use --overwrite to replace it or --out for another store"
+    )
+    assert exc.worded(ARGUMENT_KEYS, ARGUMENTS) == (
+        "store: 'r.zarr' holds results of a different config; use "
+        "overwrite=True to replace it or store= for another store"
+    )
     assert InputError("format netcdf: no NetCDF writer").worded(FLAGS) == "--format netcdf: no NetCDF writer"
     # a study key is the config's key on the command line too
     assert InputError("duration: must be a positive number of seconds, got 0").worded(FLAGS).startswith("duration:")
@@ -109,7 +123,10 @@ def test_no_message_of_the_library_names_an_option_of_the_command_line():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("InputError", "EnvironmentFailure"):
                 for part in ast.walk(node):
-                    if isinstance(part, ast.Constant) and isinstance(part.value, str) \
-                            and re.search(r"(^|\s)--[a-z]", part.value):
+                    if (
+                        isinstance(part, ast.Constant)
+                        and isinstance(part.value, str)
+                        and re.search(r"(^|\s)--[a-z]", part.value)
+                    ):
                         found.append(f"{path.relative_to(package)}:{node.lineno}")
     assert found == []

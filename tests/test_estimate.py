@@ -9,10 +9,16 @@ import pytest
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
-from hte_sweep.study.config import parse
 from hte_sweep.results.compute import compute
-from hte_sweep.sweep.estimate import (CLUSTER_START_SECONDS, IN_PROCESS_START_SECONDS, Calibration, batch_seconds,
-                                      calibrate, estimate)
+from hte_sweep.study.config import parse
+from hte_sweep.sweep.estimate import (
+    CLUSTER_START_SECONDS,
+    IN_PROCESS_START_SECONDS,
+    Calibration,
+    batch_seconds,
+    calibrate,
+    estimate,
+)
 from hte_sweep.sweep.runner import make_plan
 
 from .conftest import MODEL1, MODEL2
@@ -54,7 +60,9 @@ def test_validate_says_how_the_estimate_was_made(tmp_path):
     lines = result.stdout.splitlines()
     assert lines[3].startswith("  kernels: 2 kernels ") and " in " in lines[3]
     assert lines[4].startswith("  estimated from a calibration run on this machine: ")
-    assert "ns per case-step (2 points)" in lines[4] and "ns per case-step (3 points) in full tiles of 8 cases" in lines[4]
+    assert (
+        "ns per case-step (2 points)" in lines[4] and "ns per case-step (3 points) in full tiles of 8 cases" in lines[4]
+    )
     assert "per batch written" in lines[4]
     assert not (tmp_path / "fine.zarr").exists()
 
@@ -62,7 +70,9 @@ def test_validate_says_how_the_estimate_was_made(tmp_path):
 def test_the_estimate_counts_tiles_not_cases_and_the_largest_batch():
     sweep = parse(FINE, name="fine")
     sweep_plan = make_plan(sweep, True)
-    one = Calibration(tile_step_seconds={(2, 1, "sines1"): 1e-7, (3, 2, "sines1"): 1e-7}, case_seconds=0.0, batch_write_seconds=0.0)
+    one = Calibration(
+        tile_step_seconds={(2, 1, "sines1"): 1e-7, (3, 2, "sines1"): 1e-7}, case_seconds=0.0, batch_write_seconds=0.0
+    )
     steps = sweep.study.steps.ravel()
     assert np.allclose(batch_seconds(sweep, sweep_plan, one).sum(), 1e-7 * steps.sum())  # two tiles of one case
     e = estimate(sweep, sweep_plan, one)
@@ -76,17 +86,21 @@ def test_the_estimate_counts_tiles_not_cases_and_the_largest_batch():
 @pytest.mark.slow
 def test_planning_a_huge_grid_holds_no_value_per_case():
     # 3 million cases; one int64 per case would be 24 MB.
-    sweep = parse(f"""
+    sweep = parse(
+        f"""
 models: [{MODEL1}, {MODEL2}]
 directions: [x, y, z]
 frequency: {{start: 10, stop: 500, num: 250}}
 amplitude: {{start: 1, stop: 400, num: 1000}}
 tool_mass: [2, 6]
 duration: 300
-""", name="huge")
+""",
+        name="huge",
+    )
     assert sweep.grid.size == 3_000_000
-    calibration = Calibration(tile_step_seconds={(2, 1, "sines1"): 1e-7, (3, 2, "sines1"): 1e-7}, case_seconds=1e-5,
-                              batch_write_seconds=0.03)
+    calibration = Calibration(
+        tile_step_seconds={(2, 1, "sines1"): 1e-7, (3, 2, "sines1"): 1e-7}, case_seconds=1e-5, batch_write_seconds=0.03
+    )
     tracemalloc.start()
     try:
         sweep_plan = make_plan(sweep, True)

@@ -7,8 +7,8 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner
 
-from hte_sweep.outputs import export
 from hte_sweep.cli import main
+from hte_sweep.outputs import export
 
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
@@ -37,19 +37,32 @@ def test_csv_has_one_row_per_case_and_every_value_of_the_store(store, dataset, t
     with open(out, newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == dataset.status.size == 16
-    assert list(rows[0])[:10] == ["model", "model_label", "direction", "forcing", "frequency_Hz", "amplitude_N",
-                                  "tool_mass_kg", "energy_inertia_J", "energy_dissipation_J", "energy_elasticity_J"]
+    assert list(rows[0])[:10] == [
+        "model",
+        "model_label",
+        "direction",
+        "forcing",
+        "frequency_Hz",
+        "amplitude_N",
+        "tool_mass_kg",
+        "energy_inertia_J",
+        "energy_dissipation_J",
+        "energy_elasticity_J",
+    ]
     assert "energy_point_elasticity_3_J" in rows[0] and "weighted_acceleration_m_per_s2" in rows[0]
     assert "status" in rows[0] and "balance_residual" in rows[0]
-    row = next(r for r in rows if (r["model"], r["direction"], r["frequency_Hz"], r["amplitude_N"])
-               == (MODEL2, "x", "30.0", "200.0"))
+    row = next(
+        r
+        for r in rows
+        if (r["model"], r["direction"], r["frequency_Hz"], r["amplitude_N"]) == (MODEL2, "x", "30.0", "200.0")
+    )
     assert row["model_label"] == "ISO 10068:2012 model 2"
     case = dataset.sel(model=MODEL2, direction="x", frequency=30.0, amplitude=200.0).squeeze()
-    assert float(row["energy_elasticity_J"]) == case.energy.sel(kind="elasticity").item()   # every digit
+    assert float(row["energy_elasticity_J"]) == case.energy.sel(kind="elasticity").item()  # every digit
     assert float(row["energy_point_dissipation_3_J"]) == case.energy_point.sel(kind="dissipation", point=3).item()
     assert float(row["input_energy_J"]) == case.input_energy.item() and row["status"] == "0"
     one = next(r for r in rows if r["model"] == MODEL1 and r["direction"] == "x")
-    assert one["energy_point_inertia_3_J"] == ""                    # model 1 has two points
+    assert one["energy_point_inertia_3_J"] == ""  # model 1 has two points
     missing = next(r for r in rows if (r["model"], r["direction"], r["frequency_Hz"]) == (MODEL2, "z", "10.0"))
     assert missing["status"] == "-1" and missing["energy_inertia_J"] == ""
 
@@ -76,10 +89,13 @@ def test_netcdf_holds_the_dataset(store, dataset, tmp_path):
         np.testing.assert_array_equal(back[name].values, dataset[name].values)
 
 
-@pytest.mark.parametrize("args, message", [
-    (("--format", "xlsx"), "error: --format: unknown 'xlsx'; choose one of csv, netcdf"),
-    (("--format", "csv", "--out", "/no/such/dir/x.csv"), "error: --out: /no/such/dir/x.csv: no such directory"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--format", "xlsx"), "error: --format: unknown 'xlsx'; choose one of csv, netcdf"),
+        (("--format", "csv", "--out", "/no/such/dir/x.csv"), "error: --out: /no/such/dir/x.csv: no such directory"),
+    ],
+)
 def test_bad_options_give_one_line_and_exit_2(store, args, message):
     result = run("export", store, *args)
     assert result.exit_code == 2
@@ -90,15 +106,27 @@ def test_bad_options_give_one_line_and_exit_2(store, args, message):
 def test_scale_dims_are_columns_and_netcdf_holds_the_sample_coordinates(tmp_path):
     import yaml
 
-    from hte_sweep.study.config import load
-    from hte_sweep.results.dataset import dataset_attrs, to_dataset
     from hte_sweep.results.compute import compute
+    from hte_sweep.results.dataset import dataset_attrs, to_dataset
+    from hte_sweep.study.config import load
 
     path = tmp_path / "study.yaml"
-    path.write_text(yaml.safe_dump({
-        "models": [MODEL1, MODEL2], "directions": ["z"], "frequency": 30, "amplitude": 200, "tool_mass": 5,
-        "duration": 300, "integrator": "harmonic", "parameters": {"c1": [1.0, 2.0]},
-        "sensitivity": {"parameters": {"k1": [0.5, 2.0], f"{MODEL2}:c2": [0.8, 1.2]}, "samples": 16}}, sort_keys=False))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "models": [MODEL1, MODEL2],
+                "directions": ["z"],
+                "frequency": 30,
+                "amplitude": 200,
+                "tool_mass": 5,
+                "duration": 300,
+                "integrator": "harmonic",
+                "parameters": {"c1": [1.0, 2.0]},
+                "sensitivity": {"parameters": {"k1": [0.5, 2.0], f"{MODEL2}:c2": [0.8, 1.2]}, "samples": 16},
+            },
+            sort_keys=False,
+        )
+    )
     spec = load(path).study
     ds = to_dataset(spec.grid, compute(spec), dataset_attrs(spec.integrator.name, spec.duration, spec.grid))
     frame = export.tidy_frame(ds)

@@ -38,8 +38,10 @@ class Square(ForcingKind):
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 32:  # harmonics up to 63 < MAX_HARMONIC
             raise InputError(f"{where}.terms: expected a whole number from 1 to 32, got {n!r}")
         # Floats, as a config's numbers are: the recorded definition (and the config hash) is then the same.
-        return Sinusoids(name, tuple(Component(ratio=float(2 * k - 1), amplitude=4 / (math.pi * (2 * k - 1)))
-                                     for k in range(1, n + 1)))
+        return Sinusoids(
+            name,
+            tuple(Component(ratio=float(2 * k - 1), amplitude=4 / (math.pi * (2 * k - 1))) for k in range(1, n + 1)),
+        )
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +63,16 @@ def max_rel(a, b):
 
 
 def test_harmonic_runs_a_registered_kind_against_the_naive_steady_state(square):
-    ds = hte_sweep.simulate(models=[MODEL1, MODEL2], directions="z", frequency=30.0, amplitude=200.0,
-                            tool_mass=5.0, duration=10.0, integrator="harmonic",
-                            forcing={"sq": {"square": {"terms": 3}}})
+    ds = hte_sweep.simulate(
+        models=[MODEL1, MODEL2],
+        directions="z",
+        frequency=30.0,
+        amplitude=200.0,
+        tool_mass=5.0,
+        duration=10.0,
+        integrator="harmonic",
+        forcing={"sq": {"square": {"terms": 3}}},
+    )
     assert ds.forcing.values.tolist() == ["sq"] and bool((ds.status == 0).all())
     for model in (MODEL1, MODEL2):
         M, C, K, fi = nv.system(model, "z", 5.0)
@@ -76,9 +85,17 @@ def test_harmonic_runs_a_registered_kind_against_the_naive_steady_state(square):
 
 
 def test_a_time_stepping_integrator_runs_it_from_rest_against_the_naive_trajectory(square):
-    ds = hte_sweep.simulate(models=MODEL2, directions="x", frequency=40.0, amplitude=150.0, tool_mass=5.0,
-                            duration=0.5, integrator="rk4", steady_state="off",
-                            forcing={"square": {"terms": 2}}).squeeze()  # one definition: named custom
+    ds = hte_sweep.simulate(
+        models=MODEL2,
+        directions="x",
+        frequency=40.0,
+        amplitude=150.0,
+        tool_mass=5.0,
+        duration=0.5,
+        integrator="rk4",
+        steady_state="off",
+        forcing={"square": {"terms": 2}},
+    ).squeeze()  # one definition: named custom
     assert str(ds.forcing.values) == "custom" and int(ds.status) == 0
     M, C, K, fi = nv.system(MODEL2, "x", 5.0)
     ref = nv.energies(M, C, K, fi, square_components(2, 40.0, 150.0), 0.5, samples_per_period=512)
@@ -91,18 +108,24 @@ def test_a_time_stepping_integrator_runs_it_from_rest_against_the_naive_trajecto
 def test_a_config_names_it_and_records_its_components(square):
     head = f"models: [{MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 100\ntool_mass: 5\nduration: 1\n"
     sweep = parse(head + "forcing: {sq: {square: {terms: 2}}}\n", name="w")
-    written_out = parse(head + f"forcing: {{sq: {{components: [{{ratio: 1, amplitude: {4 / math.pi!r}}}, "
-                               f"{{ratio: 3, amplitude: {4 / (3 * math.pi)!r}}}]}}}}\n", name="w")
+    written_out = parse(
+        head + f"forcing: {{sq: {{components: [{{ratio: 1, amplitude: {4 / math.pi!r}}}, "
+        f"{{ratio: 3, amplitude: {4 / (3 * math.pi)!r}}}]}}}}\n",
+        name="w",
+    )
     assert sweep.grid.forcings == written_out.grid.forcings
     assert sweep.config_hash == written_out.config_hash  # the same numbers: the same results
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"w": {"square": {"term": 3}}}, "forcing.w.square.term: unknown key; did you mean 'terms'? (allowed: terms)"),
-    ({"w": {"square": {}}}, "forcing.w.square: give terms, the number of odd harmonics"),
-    ({"w": {"square": {"terms": 0}}}, "forcing.w.square.terms: expected a whole number from 1 to 32, got 0"),
-    ({"w": {"squar": {"terms": 3}}}, "forcing.w.squar: unknown key; did you mean 'square'? (allowed: KINDS)"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"w": {"square": {"term": 3}}}, "forcing.w.square.term: unknown key; did you mean 'terms'? (allowed: terms)"),
+        ({"w": {"square": {}}}, "forcing.w.square: give terms, the number of odd harmonics"),
+        ({"w": {"square": {"terms": 0}}}, "forcing.w.square.terms: expected a whole number from 1 to 32, got 0"),
+        ({"w": {"squar": {"terms": 3}}}, "forcing.w.squar: unknown key; did you mean 'square'? (allowed: KINDS)"),
+    ],
+)
 def test_its_errors_name_the_key_and_the_registry_lists_it(square, spec, message):
     with pytest.raises(ValueError) as err:
         hte_sweep.simulate(directions="z", duration=0.5, forcing=spec)
@@ -112,5 +135,5 @@ def test_its_errors_name_the_key_and_the_registry_lists_it(square, spec, message
 
 
 def test_a_kind_is_registered_once(square):
-    with pytest.raises(ValueError, match="^forcing kind 'square' is registered already$"):
+    with pytest.raises(ValueError, match=r"^forcing kind 'square' is registered already$"):
         forcing.register(Square())

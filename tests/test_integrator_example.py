@@ -72,8 +72,10 @@ class Misspelt(RK4):
     name = "misspelt"
 
     def step_lines(self, p, fp, forcing):
-        return [line.replace("kb0", "kbb0") if line.startswith("v1") else line
-                for line in super().step_lines(p, fp, forcing)]
+        return [
+            line.replace("kb0", "kbb0") if line.startswith("v1") else line
+            for line in super().step_lines(p, fp, forcing)
+        ]
 
 
 class Incomplete(RK4):
@@ -90,12 +92,18 @@ class Clobbering(RK4):
         return ["gf = 0.0"] + super().step_lines(p, fp, forcing)
 
 
-@pytest.mark.parametrize("method, message", [
-    (Misspelt(), r"^integrator misspelt: 'kbb0' in line 'v10 = .*' is neither a row, a step constant nor "
-                 r"defined by an earlier line$"),
-    (Incomplete(), r"^integrator incomplete: its lines do not define 'a10'$"),
-    (Clobbering(), r"^integrator clobbering: line 'gf = 0.0' assigns 'gf', which it may only read$"),
-])
+@pytest.mark.parametrize(
+    "method, message",
+    [
+        (
+            Misspelt(),
+            r"^integrator misspelt: 'kbb0' in line 'v10 = .*' is neither a row, a step constant nor "
+            r"defined by an earlier line$",
+        ),
+        (Incomplete(), r"^integrator incomplete: its lines do not define 'a10'$"),
+        (Clobbering(), r"^integrator clobbering: line 'gf = 0.0' assigns 'gf', which it may only read$"),
+    ],
+)
 def test_wrong_lines_fail_at_generation_naming_the_integrator(method, message):
     with pytest.raises(KernelSourceError, match=message):
         codegen.source(method, SINE, 2, 1)

@@ -21,8 +21,13 @@ def slurm_cluster():
     """A SLURMCluster as the recipe makes it; nothing is submitted (that needs sbatch), so only its
     scheduler runs, here."""
     try:
-        cluster = jobqueue.SLURMCluster(cores=2, processes=1, memory="4GB", walltime="00:10:00",
-                                        scheduler_options={"host": "127.0.0.1", "dashboard_address": "127.0.0.1:0"})
+        cluster = jobqueue.SLURMCluster(
+            cores=2,
+            processes=1,
+            memory="4GB",
+            walltime="00:10:00",
+            scheduler_options={"host": "127.0.0.1", "dashboard_address": "127.0.0.1:0"},
+        )
     except Exception as exc:  # a site configuration that needs what this machine lacks
         pytest.skip(f"SLURMCluster cannot be made here: {type(exc).__name__}: {exc}")
     with cluster:
@@ -52,8 +57,13 @@ def test_a_sweep_runs_on_the_worker_of_the_job_script(slurm_cluster, tmp_path):
 
     from hte_sweep.cli import main
 
-    worker = subprocess.Popen(worker_command(slurm_cluster.job_script()), shell=True, start_new_session=True,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen(
+        worker_command(slurm_cluster.job_script()),
+        shell=True,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         with Client(slurm_cluster) as client:
             client.wait_for_workers(1, timeout=120)
@@ -65,8 +75,9 @@ def test_a_sweep_runs_on_the_worker_of_the_job_script(slurm_cluster, tmp_path):
         config = tmp_path / "slurm.yaml"
         config.write_text(yaml.safe_dump(SMALL))
         address = slurm_cluster.scheduler_address
-        result = CliRunner().invoke(main, ["run", str(config), "--out", str(tmp_path / "cli.zarr"),
-                                           "--scheduler", address])
+        result = CliRunner().invoke(
+            main, ["run", str(config), "--out", str(tmp_path / "cli.zarr"), "--scheduler", address]
+        )
         assert result.exit_code == 0, result.output
         assert f"running on a scheduler {address}" in result.output and "done: 8 cases;" in result.output
     finally:

@@ -16,17 +16,16 @@ import numpy as np
 import pytest
 
 from hte_sweep.engine import integrators
-from hte_sweep.results.compute import compute
 from hte_sweep.engine.forcing import SINE
 from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen
-from hte_sweep.study.build import build
+from hte_sweep.results.compute import compute
 from hte_sweep.results.variables import STATUS_NONFINITE, STATUS_OK
+from hte_sweep.study.build import build
 
 from .conftest import MODEL1, MODEL2, SEED, max_rel
 
-x86_64_only = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"),
-                                 reason="reads x86-64 assembly")
+x86_64_only = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="reads x86-64 assembly")
 
 SEED_DURATION = 300.0
 ENERGY_KEYS = ("energy_point", "input_energy", "work", "dissipated")
@@ -92,7 +91,9 @@ def convergence_order(integrator: str) -> np.ndarray:
     errors = []
     for k in range(3):
         res = run(grid, integrator=integrator, duration=duration, dt=h0 / 2**k)
-        errors.append(max(abs(res[key].ravel()[0] / ref[key].ravel()[0] - 1) for key in ("work", "dissipated", "input_energy")))
+        errors.append(
+            max(abs(res[key].ravel()[0] / ref[key].ravel()[0] - 1) for key in ("work", "dissipated", "input_energy"))
+        )
     return np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
 
 
@@ -104,8 +105,12 @@ def test_convergence_order(integrator):
 
 
 def test_energies_scale_as_amplitude_squared():
-    res = run(dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[40.0], amplitude=[100.0, 300.0],
-                   tool_mass=[2.0]), duration=2.0)
+    res = run(
+        dict(
+            models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[40.0], amplitude=[100.0, 300.0], tool_mass=[2.0]
+        ),
+        duration=2.0,
+    )
     for key in ENERGY_KEYS + ("stored_energy",):
         lo, hi = res[key][0::2], res[key][1::2]
         assert max_rel(hi, 9 * lo) < 1e-10, key
@@ -129,8 +134,14 @@ def test_zero_force_gives_zero_energy():
 
 
 def test_batch_is_bitwise_the_same_as_one_case_at_a_time():
-    study = build(models=[MODEL1, MODEL2], directions=["x", "y", "z"], frequency=[25.0, 31.5], amplitude=[200.0],
-                  tool_mass=[2.0, 5.0], duration=0.5)
+    study = build(
+        models=[MODEL1, MODEL2],
+        directions=["x", "y", "z"],
+        frequency=[25.0, 31.5],
+        amplitude=[200.0],
+        tool_mass=[2.0, 5.0],
+        duration=0.5,
+    )
     together = compute(study, threads=2)
     order = np.random.default_rng(0).permutation(study.grid.size)
     shuffled = compute(study, study.cases(order), study.case_plan(order), threads=1)
@@ -143,14 +154,27 @@ def test_batch_is_bitwise_the_same_as_one_case_at_a_time():
 
 
 def test_unstable_explicit_dt_is_refused():
-    with pytest.raises(ValueError, match=r"dt: .*model iso10068_2012_model2, direction x.*largest stable dt is 0.00108"):
-        build(models=[MODEL2], directions=["x"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0],
-              duration=1.0, dt=2e-3)
+    with pytest.raises(
+        ValueError, match=r"dt: .*model iso10068_2012_model2, direction x.*largest stable dt is 0.00108"
+    ):
+        build(
+            models=[MODEL2],
+            directions=["x"],
+            frequency=[30.0],
+            amplitude=[200.0],
+            tool_mass=[5.0],
+            duration=1.0,
+            dt=2e-3,
+        )
 
 
 def test_diverging_case_is_flagged_not_fatal():
-    res = run(dict(models=[MODEL2], directions=["x", "y"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0]),
-              duration=5.0, dt=1.5e-3, check_stability=False)
+    res = run(
+        dict(models=[MODEL2], directions=["x", "y"], frequency=[30.0], amplitude=[200.0], tool_mass=[5.0]),
+        duration=5.0,
+        dt=1.5e-3,
+        check_stability=False,
+    )
     assert res["status"].tolist() == [STATUS_NONFINITE, STATUS_OK]
     assert np.all(np.isnan(res["energy"][0])) and np.all(np.isfinite(res["energy"][1]))
 

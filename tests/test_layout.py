@@ -97,7 +97,7 @@ def test_no_import_circle(graph):
             if target == "hte_sweep":
                 continue
             if state.get(target) == 1:
-                raise AssertionError("import circle: " + " -> ".join(stack[stack.index(target):] + [target]))
+                raise AssertionError("import circle: " + " -> ".join(stack[stack.index(target) :] + [target]))
             if target not in state:
                 visit(target)
         stack.pop()
@@ -125,7 +125,11 @@ def test_no_private_name_is_used_across_modules():
             elif isinstance(node, ast.Import):
                 aliases |= {a.asname for a in node.names if a.asname and a.name in known}
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
-                    and private(node.attr)):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in aliases
+                and private(node.attr)
+            ):
                 crossing.append(f"{name}: {node.value.id}.{node.attr}")
     assert not crossing, "\n".join(crossing)

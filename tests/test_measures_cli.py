@@ -18,8 +18,10 @@ from hte_sweep.results.measures import MEASURES
 from .analysis_stores import mark_not_computed, seed_dataset, write_store
 from .conftest import MODEL1, MODEL2
 
-TWO_WAVEFORMS = {"sine": {"components": [{"ratio": 1}]},
-                 "rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90}]}}
+TWO_WAVEFORMS = {
+    "sine": {"components": [{"ratio": 1}]},
+    "rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90}]},
+}
 
 
 def run(*args):
@@ -38,8 +40,9 @@ def waveforms_store(tmp_path_factory, waveforms):
 
 def a_hv(ds, forcing, model):
     """sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2) from the store's values."""
-    return math.sqrt(sum(ds.weighted_acceleration.sel(forcing=forcing, model=model, direction=d).item() ** 2
-                         for d in "xyz"))
+    return math.sqrt(
+        sum(ds.weighted_acceleration.sel(forcing=forcing, model=model, direction=d).item() ** 2 for d in "xyz")
+    )
 
 
 def test_json_measures_are_the_store_values_and_the_exposure_follows_them(waveforms_store, waveforms):
@@ -72,8 +75,17 @@ def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_sto
     for forcing in ("sine", "rotary"):
         section = text.split(f"Vibration measures of the tool point (ISO 5349-1) (forcing {forcing})\n")[1]
         lines = section.split("\n\n")[0].splitlines()
-        assert lines[0].split() == ["model", "direction", "a_rms", "[m/s^2]", "a_hw", "[m/s^2]", "absorbed",
-                                    "power", "[W]"]
+        assert lines[0].split() == [
+            "model",
+            "direction",
+            "a_rms",
+            "[m/s^2]",
+            "a_hw",
+            "[m/s^2]",
+            "absorbed",
+            "power",
+            "[W]",
+        ]
         for line in lines[1:]:
             model, direction, *values = line.split()
             for name, value in zip(MEASURES, values):
@@ -85,7 +97,7 @@ def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_sto
         rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in lines}
         for model in (MODEL1, MODEL2):
             total = a_hv(waveforms, forcing, model)
-            assert rows[model][:2] == pytest.approx([total, total], rel=1e-5)   # 8 h a day: A(8) = a_hv
+            assert rows[model][:2] == pytest.approx([total, total], rel=1e-5)  # 8 h a day: A(8) = a_hv
             assert rows[model][2:] == pytest.approx([8 * (2.5 / total) ** 2, 8 * (5 / total) ** 2], rel=1e-3)
 
 
@@ -94,7 +106,7 @@ def test_csv_rows_of_the_measures_are_tidy(waveforms_store, waveforms):
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     measures = [r for r in rows if r["table"] == "measures"]
-    assert len(measures) == 2 * 2 * 3 * 3   # forcings, models, directions, measures
+    assert len(measures) == 2 * 2 * 3 * 3  # forcings, models, directions, measures
     for r in measures:
         want = waveforms[r["kind"]].sel(forcing=r["forcing"], model=r["model"], direction=r["direction"]).item()
         assert float(r["value"]) == want
@@ -104,8 +116,13 @@ def test_csv_rows_of_the_measures_are_tidy(waveforms_store, waveforms):
     assert len(exposure) == 2 * 2 * 5
     for r in exposure:
         total = a_hv(waveforms, r["forcing"], r["model"])
-        want = {"exposure_hours": 0.5, "vibration_total_value": total, "daily_exposure": total * 0.25,
-                "hours_to_action_value": 8 * (2.5 / total) ** 2, "hours_to_limit_value": 8 * (5 / total) ** 2}
+        want = {
+            "exposure_hours": 0.5,
+            "vibration_total_value": total,
+            "daily_exposure": total * 0.25,
+            "hours_to_action_value": 8 * (2.5 / total) ** 2,
+            "hours_to_limit_value": 8 * (5 / total) ** 2,
+        }
         assert float(r["value"]) == pytest.approx(want[r["kind"]], rel=1e-14)
         assert r["direction"] == ""
 
@@ -125,8 +142,10 @@ def test_a_store_without_measures_or_without_a_direction_reports_what_it_can(tmp
     old = write_store(seed_dataset(directions="z").drop_vars(list(MEASURES)), tmp_path / "old.zarr")
     result = run("report", old)
     assert result.exit_code == 0, result.output
-    assert ("Note: vibration measures skipped: the store has no tool_acceleration_rms, weighted_acceleration, "
-            "absorbed_power (written before hte-sweep had them)") in result.stdout
+    assert (
+        "Note: vibration measures skipped: the store has no tool_acceleration_rms, weighted_acceleration, "
+        "absorbed_power (written before hte-sweep had them)"
+    ) in result.stdout
     assert "Vibration measures" not in result.stdout and "Table 2" in result.stdout
     assert json.loads(run("report", old, "--format", "json").stdout)["measures"] is None
     plotted = run("plot", old, "--out", tmp_path / "figures")
@@ -138,13 +157,16 @@ def test_a_store_without_measures_or_without_a_direction_reports_what_it_can(tmp
     assert "Vibration measures of the tool point" in result.stdout and "Daily exposure" not in result.stdout
 
 
-@pytest.mark.parametrize("hours, message", [
-    ("0", "error: --hours: must be a positive, finite number of hours, got '0'"),
-    ("-2", "error: --hours: must be a positive, finite number of hours, got '-2'"),
-    ("nan", "error: --hours: must be a positive, finite number of hours, got 'nan'"),
-    ("inf", "error: --hours: must be a positive, finite number of hours, got 'inf'"),
-    ("eight", "error: --hours: expected a number of hours, got 'eight'"),
-])
+@pytest.mark.parametrize(
+    "hours, message",
+    [
+        ("0", "error: --hours: must be a positive, finite number of hours, got '0'"),
+        ("-2", "error: --hours: must be a positive, finite number of hours, got '-2'"),
+        ("nan", "error: --hours: must be a positive, finite number of hours, got 'nan'"),
+        ("inf", "error: --hours: must be a positive, finite number of hours, got 'inf'"),
+        ("eight", "error: --hours: expected a number of hours, got 'eight'"),
+    ],
+)
 def test_bad_hours_give_one_line_and_exit_2(waveforms_store, hours, message):
     result = run("report", waveforms_store, "--hours", hours)
     assert result.exit_code == 2
@@ -166,24 +188,39 @@ def test_plot_draws_the_measures_versus_frequency_of_every_waveform_in_one_figur
 
     figure = next(f for s, f in plots.figures(plots.prepare(ds)) if s.startswith("measures"))
     legend = [t.get_text() for t in figure.legends[0].get_texts()]
-    assert "forcing sine" in legend and "forcing rotary" in legend   # a line style per waveform
-    assert len(figure.axes[0].lines) == 2                            # model 1, each waveform
+    assert "forcing sine" in legend and "forcing rotary" in legend  # a line style per waveform
+    assert len(figure.axes[0].lines) == 2  # model 1, each waveform
 
 
 # ------------------------------------------------------------------------------------------- impedance
 
+
 def test_impedance_figures_per_direction(tmp_path):
     result = run("impedance", "--directions", "x,z", "--frequency", "5:1000", "--points", "50", "--out", tmp_path)
     assert result.exit_code == 0, result.output
-    assert result.stdout.splitlines() == [f"wrote {tmp_path / name}" for name in
-                                          ("dpmi_x.png", "dpmi_x.svg", "dpmi_z.png", "dpmi_z.svg")]
+    assert result.stdout.splitlines() == [
+        f"wrote {tmp_path / name}" for name in ("dpmi_x.png", "dpmi_x.svg", "dpmi_z.png", "dpmi_z.svg")
+    ]
     image = matplotlib.image.imread(tmp_path / "dpmi_z.png")
     assert image.shape[:2] == (960, 1200) and np.ptp(image[..., :3]) > 0.5
 
 
 def test_impedance_csv_is_the_api_table(tmp_path):
-    result = run("impedance", "--models", MODEL2, "--models", MODEL1, "--directions", "y", "--frequency", "10:500",
-                 "--points", "5", "--format", "csv")
+    result = run(
+        "impedance",
+        "--models",
+        MODEL2,
+        "--models",
+        MODEL1,
+        "--directions",
+        "y",
+        "--frequency",
+        "10:500",
+        "--points",
+        "5",
+        "--format",
+        "csv",
+    )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(io.StringIO(result.stdout)))
     f = np.geomspace(10.0, 500.0, 5)
@@ -191,35 +228,50 @@ def test_impedance_csv_is_the_api_table(tmp_path):
     assert [r["model"] for r in rows] == [MODEL2] * 5 + [MODEL1] * 5
     assert [float(r["frequency_Hz"]) for r in rows] == pytest.approx(list(f) * 2, rel=1e-6)
     for r in rows:
-        z = ds.impedance.sel(model=r["model"], direction="y").sel(frequency=float(r["frequency_Hz"]),
-                                                                 method="nearest").item()
-        assert complex(float(r["impedance_real_N_s_per_m"]), float(r["impedance_imag_N_s_per_m"])) == \
-            pytest.approx(z, rel=1e-6)
+        z = (
+            ds.impedance.sel(model=r["model"], direction="y")
+            .sel(frequency=float(r["frequency_Hz"]), method="nearest")
+            .item()
+        )
+        assert complex(float(r["impedance_real_N_s_per_m"]), float(r["impedance_imag_N_s_per_m"])) == pytest.approx(
+            z, rel=1e-6
+        )
         assert float(r["impedance_phase_deg"]) == pytest.approx(np.degrees(np.angle(z)), abs=1e-5)
     written = run("impedance", "--directions", "y", "--format", "csv", "--out", tmp_path / "table")
     assert written.stdout == f"wrote {tmp_path / 'table' / 'dpmi.csv'}\n"
     assert len((tmp_path / "table" / "dpmi.csv").read_text().splitlines()) == 1 + 2 * 200
 
 
-@pytest.mark.parametrize("args, message", [
-    (("--models", "nope", "--format", "csv"),
-     f"error: --models: unknown model 'nope'; known: {MODEL1}, {MODEL2}"),
-    (("--directions", "x,w", "--format", "csv"),
-     f"error: --directions: model '{MODEL1}' has no direction 'w'; it has x, y, z"),
-    (("--models", ",", "--format", "csv"), "error: --models: empty"),
-    (("--frequency", "0:100", "--format", "csv"), "error: --frequency: LO must be a positive number of Hz, got '0'"),
-    (("--frequency", "100:10", "--format", "csv"), "error: --frequency: LO must be below HI, got '100:10'"),
-    (("--frequency", "10:abc", "--format", "csv"), "error: --frequency: HI expected a number of Hz, got 'abc'"),
-    (("--frequency", "-3", "--format", "csv"), "error: --frequency: must be a positive number of Hz, got '-3'"),
-    (("--frequency", "1:2:3", "--format", "csv"),
-     "error: --frequency: expected LO:HI or one frequency [Hz], got '1:2:3'"),
-    (("--points", "1", "--format", "csv"), "error: --points: must be 2 to 100000, got 1"),
-    (("--points", "many", "--format", "csv"), "error: --points: expected a whole number, got 'many'"),
-    (("--format", "png"), "error: --format: unknown 'png'; choose one of figures, csv"),
-    ((), "error: --out: required for figures; the directory to write them to (or use --format csv)"),
-    (("--model-file", "absent.yaml", "--format", "csv"),
-     "error: --model-file: cannot read 'absent.yaml': No such file or directory"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--models", "nope", "--format", "csv"), f"error: --models: unknown model 'nope'; known: {MODEL1}, {MODEL2}"),
+        (
+            ("--directions", "x,w", "--format", "csv"),
+            f"error: --directions: model '{MODEL1}' has no direction 'w'; it has x, y, z",
+        ),
+        (("--models", ",", "--format", "csv"), "error: --models: empty"),
+        (
+            ("--frequency", "0:100", "--format", "csv"),
+            "error: --frequency: LO must be a positive number of Hz, got '0'",
+        ),
+        (("--frequency", "100:10", "--format", "csv"), "error: --frequency: LO must be below HI, got '100:10'"),
+        (("--frequency", "10:abc", "--format", "csv"), "error: --frequency: HI expected a number of Hz, got 'abc'"),
+        (("--frequency", "-3", "--format", "csv"), "error: --frequency: must be a positive number of Hz, got '-3'"),
+        (
+            ("--frequency", "1:2:3", "--format", "csv"),
+            "error: --frequency: expected LO:HI or one frequency [Hz], got '1:2:3'",
+        ),
+        (("--points", "1", "--format", "csv"), "error: --points: must be 2 to 100000, got 1"),
+        (("--points", "many", "--format", "csv"), "error: --points: expected a whole number, got 'many'"),
+        (("--format", "png"), "error: --format: unknown 'png'; choose one of figures, csv"),
+        ((), "error: --out: required for figures; the directory to write them to (or use --format csv)"),
+        (
+            ("--model-file", "absent.yaml", "--format", "csv"),
+            "error: --model-file: cannot read 'absent.yaml': No such file or directory",
+        ),
+    ],
+)
 def test_impedance_bad_input_gives_one_line_and_exit_2(args, message):
     result = run("impedance", *args)
     assert result.exit_code == 2
@@ -233,4 +285,4 @@ def test_readme_example_of_the_measures_runs(capsys):
     exec(compile(code, "docs (measures)", "exec"), {})
     out = capsys.readouterr().out
     assert "3.162 (2.0, 2.0, 1.414" in out and "True" in out
-    assert "iso10068_2012_model2" in out and "241.0" in out   # |Z| of model 2 z at 500 Hz
+    assert "iso10068_2012_model2" in out and "241.0" in out  # |Z| of model 2 z at 500 Hz

@@ -38,10 +38,12 @@ def test_builtin_models_have_all_directions(lib):
 
 
 def _one_chain(**chain):
-    base = {"points": [{"mass": 1.0}, {"mass": 0.5}],
-            "elements": [{"between": ["ground", 1], "k": 10, "c": 1},
-                         {"between": [1, 2], "k": 5, "c": 0.5}],
-            "tool_point": 2, "force_point": 2}
+    base = {
+        "points": [{"mass": 1.0}, {"mass": 0.5}],
+        "elements": [{"between": ["ground", 1], "k": 10, "c": 1}, {"between": [1, 2], "k": 5, "c": 0.5}],
+        "tool_point": 2,
+        "force_point": 2,
+    }
     base.update(chain)
     return {"models": {"mine": {"directions": {"z": base}}}}
 
@@ -55,20 +57,27 @@ def test_user_model_file_round_trip(tmp_path):
     np.testing.assert_allclose(s.stiffness, [[15, -5], [-5, 5]])
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"points": [{"mass": -1.0}, {"mass": 0.5}]}, "points[1].mass: must be positive"),
-    ({"points": [{"mass": 0.0}, {"mass": 0.5}]}, "points[1].mass: must be positive"),
-    ({"points": [{"mass": float("nan")}, {"mass": 0.5}]}, "points[1].mass: must be finite"),
-    ({"elements": [{"between": ["ground", 1], "k": -10, "c": 1}, {"between": [1, 2], "k": 5, "c": 0.5}]},
-     "elements[1].k: must be non-negative"),
-    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1}]}, "point 2 has no path to ground"),
-    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1}, {"between": [1, 2], "k": 0, "c": 0}]},
-     "point 2 has no path to ground"),
-    ({"elements": [{"between": ["ground", 3], "k": 10, "c": 1}]}, "elements[1].between: expected a point"),
-    ({"tool_point": 3}, "tool_point: expected a point 1..2"),
-    ({"force_point": 0}, "force_point: expected a point 1..2"),
-    ({"spring": 1}, "spring: unknown field"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"points": [{"mass": -1.0}, {"mass": 0.5}]}, "points[1].mass: must be positive"),
+        ({"points": [{"mass": 0.0}, {"mass": 0.5}]}, "points[1].mass: must be positive"),
+        ({"points": [{"mass": float("nan")}, {"mass": 0.5}]}, "points[1].mass: must be finite"),
+        (
+            {"elements": [{"between": ["ground", 1], "k": -10, "c": 1}, {"between": [1, 2], "k": 5, "c": 0.5}]},
+            "elements[1].k: must be non-negative",
+        ),
+        ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1}]}, "point 2 has no path to ground"),
+        (
+            {"elements": [{"between": ["ground", 1], "k": 10, "c": 1}, {"between": [1, 2], "k": 0, "c": 0}]},
+            "point 2 has no path to ground",
+        ),
+        ({"elements": [{"between": ["ground", 3], "k": 10, "c": 1}]}, "elements[1].between: expected a point"),
+        ({"tool_point": 3}, "tool_point: expected a point 1..2"),
+        ({"force_point": 0}, "force_point: expected a point 1..2"),
+        ({"spring": 1}, "spring: unknown field"),
+    ],
+)
 def test_bad_model_definitions_name_model_direction_and_field(change, message):
     with pytest.raises(ModelError) as err:
         parse_library(_one_chain(**change))
@@ -120,15 +129,20 @@ def test_models_have_human_readable_labels(tmp_path):
     assert lib.label("iso10068_2012_model1") == "ISO 10068:2012 model 1"
     path = tmp_path / "mine.yaml"
     chain = "{points: [{mass: 1.0}], elements: [{between: [ground, 1], k: 100, c: 10}], tool_point: 1, force_point: 1}"
-    path.write_text(f"models:\n  labelled:\n    label: My hand\n    directions: {{z: {chain}}}\n"
-                    f"  described:\n    description: a one-mass hand\n    directions: {{z: {chain}}}\n"
-                    f"  plain:\n    directions: {{z: {chain}}}\n")
+    path.write_text(
+        f"models:\n  labelled:\n    label: My hand\n    directions: {{z: {chain}}}\n"
+        f"  described:\n    description: a one-mass hand\n    directions: {{z: {chain}}}\n"
+        f"  plain:\n    directions: {{z: {chain}}}\n"
+    )
     mine = load_model_file(path)
     assert [mine.label(m) for m in ("labelled", "described", "plain")] == ["My hand", "a one-mass hand", "plain"]
-    ds = hte_sweep.simulate(models=["labelled", "iso10068_2012_model2"], directions="z", integrator="harmonic",
-                            model_files=[path])
-    assert json.loads(ds.attrs["model_labels"]) == {"labelled": "My hand",
-                                                    "iso10068_2012_model2": "ISO 10068:2012 model 2"}
+    ds = hte_sweep.simulate(
+        models=["labelled", "iso10068_2012_model2"], directions="z", integrator="harmonic", model_files=[path]
+    )
+    assert json.loads(ds.attrs["model_labels"]) == {
+        "labelled": "My hand",
+        "iso10068_2012_model2": "ISO 10068:2012 model 2",
+    }
     assert model_labels(ds) == {"labelled": "My hand", "iso10068_2012_model2": "ISO 10068:2012 model 2"}
     # A store written before the labels: the built-in models' labels, else the name.
     del ds.attrs["model_labels"]
@@ -154,26 +168,51 @@ def test_coefficient_names_follow_the_article(lib):
 
 
 def test_a_model_file_may_name_its_coefficients(tmp_path):
-    data = _one_chain(points=[{"mass": 1.0, "name": "palm"}, {"mass": [0.5, 0.25], "name": ["m_a", "m_b"]}],
-                      elements=[{"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "k_arm"}},
-                                {"between": [1, 2], "k": 5, "c": 0.5, "name": {"k": "kw", "c": "cw"}}])
+    data = _one_chain(
+        points=[{"mass": 1.0, "name": "palm"}, {"mass": [0.5, 0.25], "name": ["m_a", "m_b"]}],
+        elements=[
+            {"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "k_arm"}},
+            {"between": [1, 2], "k": 5, "c": 0.5, "name": {"k": "kw", "c": "cw"}},
+        ],
+    )
     chain = parse_library(data).chain("mine", "z")
     assert [c.name for c in chain.coefficients()] == ["palm", "m_a", "m_b", "k_arm", "c1", "kw", "cw"]
     np.testing.assert_array_equal(chain.masses, [1.0, 0.75])
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"points": [{"mass": 1.0, "name": "m2"}, {"mass": 0.5}]},
-     "points[2].name: two coefficients named 'm2': points[1].mass and points[2].mass"),
-    ({"points": [{"mass": 1.0, "name": "1x"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
-    ({"points": [{"mass": 1.0}, {"mass": [0.5, 0.1], "name": ["a"]}]}, "points[2].name: expected one name per mass"),
-    ({"points": [{"mass": 1.0, "name": "m:1"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
-    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "c2"}},
-                   {"between": [1, 2], "k": 5, "c": 0.5}]},
-     "elements[2].name.c: two coefficients named 'c2': elements[1].k and elements[2].c"),
-    ({"elements": [{"between": ["ground", 1], "k": 10, "c": 1, "name": "k"},
-                   {"between": [1, 2], "k": 5, "c": 0.5}]}, "elements[1].name: expected {k: <name>, c: <name>}"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            {"points": [{"mass": 1.0, "name": "m2"}, {"mass": 0.5}]},
+            "points[2].name: two coefficients named 'm2': points[1].mass and points[2].mass",
+        ),
+        ({"points": [{"mass": 1.0, "name": "1x"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
+        (
+            {"points": [{"mass": 1.0}, {"mass": [0.5, 0.1], "name": ["a"]}]},
+            "points[2].name: expected one name per mass",
+        ),
+        ({"points": [{"mass": 1.0, "name": "m:1"}, {"mass": 0.5}]}, "points[1].name: a name is a letter"),
+        (
+            {
+                "elements": [
+                    {"between": ["ground", 1], "k": 10, "c": 1, "name": {"k": "c2"}},
+                    {"between": [1, 2], "k": 5, "c": 0.5},
+                ]
+            },
+            "elements[2].name.c: two coefficients named 'c2': elements[1].k and elements[2].c",
+        ),
+        (
+            {
+                "elements": [
+                    {"between": ["ground", 1], "k": 10, "c": 1, "name": "k"},
+                    {"between": [1, 2], "k": 5, "c": 0.5},
+                ]
+            },
+            "elements[1].name: expected {k: <name>, c: <name>}",
+        ),
+    ],
+)
 def test_bad_coefficient_names_are_refused(change, message):
     with pytest.raises(ModelError) as err:
         parse_library(_one_chain(**change))
@@ -192,12 +231,15 @@ def test_scaled_chain_scales_named_coefficients_only(lib):
     assert [e.c for e in s.elements] == [111.5, 39.3, 0.0, 121.0]
 
 
-@pytest.mark.parametrize("scales, message", [
-    ({"m5": 1.1}, "m5: no such coefficient"),
-    ({"m1": 0.0}, "m1: a scale factor must be positive (a mass)"),
-    ({"k1": -0.5}, "k1: a scale factor must be zero or positive"),
-    ({"c1": float("inf")}, "c1: a scale factor must be zero or positive"),
-])
+@pytest.mark.parametrize(
+    "scales, message",
+    [
+        ({"m5": 1.1}, "m5: no such coefficient"),
+        ({"m1": 0.0}, "m1: a scale factor must be positive (a mass)"),
+        ({"k1": -0.5}, "k1: a scale factor must be zero or positive"),
+        ({"c1": float("inf")}, "c1: a scale factor must be zero or positive"),
+    ],
+)
 def test_bad_scale_factors_are_refused(lib, scales, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         lib.system(MODEL2, "z", 5.0, scales)
@@ -226,8 +268,12 @@ def test_stacked_assembly_is_bitwise_that_of_each_system(lib):
 
     rng = np.random.default_rng(3)
     chain = lib.chain(MODEL2, "z")
-    scales = {"m3": rng.uniform(0.8, 1.2, 5), "m4": rng.uniform(0.8, 1.2, 5), "k2": rng.uniform(0, 2, 5),
-              "c4": rng.uniform(0, 2, 5)}
+    scales = {
+        "m3": rng.uniform(0.8, 1.2, 5),
+        "m4": rng.uniform(0.8, 1.2, 5),
+        "k2": rng.uniform(0, 2, 5),
+        "c4": rng.uniform(0, 2, 5),
+    }
     mass, damping, stiffness = assemble_stack(chain, 5.0, scales, 5)
     eigenvalues = eigenvalues_stack(mass, damping, stiffness)
     for n in range(5):

@@ -48,9 +48,12 @@ MULTI = [(200.0, 30.0, 0.0), (80.0, 90.0, 0.7), (30.0, 150.0, -1.2)]
 # (a) the reference against itself and closed forms
 # ---------------------------------------------------------------------------
 
+
 def test_reference_does_not_import_the_package():
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import naive; "
-            "assert not [m for m in sys.modules if m.split('.')[0] == 'hte_sweep']")
+    code = (
+        "import sys; sys.path.insert(0, sys.argv[1]); import naive; "
+        "assert not [m for m in sys.modules if m.split('.')[0] == 'hte_sweep']"
+    )
     subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], check=True)
 
 
@@ -67,11 +70,15 @@ def test_assembly_equals_the_printed_equations(model, direction):
     assert M[fi, fi] == tool + 5.0
 
 
-@pytest.mark.parametrize("model, direction, comps", [
-    (nv.MODEL1_NAME, "x", [(200.0, 30.0, 0.0)]),
-    (nv.MODEL2_NAME, "x", [(200.0, 30.0, 0.0)]),
-    (nv.MODEL2_NAME, "z", MULTI),
-], ids=["model1-x", "model2-x", "model2-z-multi"])
+@pytest.mark.parametrize(
+    "model, direction, comps",
+    [
+        (nv.MODEL1_NAME, "x", [(200.0, 30.0, 0.0)]),
+        (nv.MODEL2_NAME, "x", [(200.0, 30.0, 0.0)]),
+        (nv.MODEL2_NAME, "z", MULTI),
+    ],
+    ids=["model1-x", "model2-x", "model2-z-multi"],
+)
 def test_trajectory_solves_the_equations(model, direction, comps):
     """The exact solution against scipy's DOP853 at tight tolerances, and chunking changes nothing."""
     M, C, K, fi = nv.system(model, direction, 5.0)
@@ -85,8 +92,7 @@ def test_trajectory_solves_the_equations(model, direction, comps):
         return np.concatenate([y[n:], Minv @ (force - C @ y[n:] - K @ y[:n])])
 
     pick = slice(None, None, 37)
-    sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(2 * n), method="DOP853", rtol=1e-13, atol=1e-20,
-                    t_eval=t[pick])
+    sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(2 * n), method="DOP853", rtol=1e-13, atol=1e-20, t_eval=t[pick])
     ours = np.vstack([u, v])[:, pick]
     scale = np.abs(ours).max(axis=1, keepdims=True)
     assert np.max(np.abs(sol.y - ours) / scale) < 1e-10
@@ -95,14 +101,13 @@ def test_trajectory_solves_the_equations(model, direction, comps):
     # chunk boundaries are invisible
     chunks = list(nv.trajectory_chunks(M, C, K, fi, comps, 0.1, 256, chunk_steps=64))
     assert len(chunks) > 3
-    u_small = np.concatenate([c[3][:, (0 if i == 0 else 1):] for i, c in enumerate(chunks)], axis=1)
+    u_small = np.concatenate([c[3][:, (0 if i == 0 else 1) :] for i, c in enumerate(chunks)], axis=1)
     np.testing.assert_allclose(u_small, u, rtol=0, atol=1e-13 * np.abs(u).max())
 
 
 def test_started_on_the_steady_state_the_trajectory_stays_on_it():
     M, C, K, fi = nv.system(nv.MODEL1_NAME, "x", 5.0)  # zero eigenvalue: k2 = 0
-    t, u, _v, _a, _F = nv.trajectory(M, C, K, fi, MULTI, 2.0, 256,
-                                  t0_state=steady_initial_state(M, C, K, fi, MULTI))
+    t, u, _v, _a, _F = nv.trajectory(M, C, K, fi, MULTI, 2.0, 256, t0_state=steady_initial_state(M, C, K, fi, MULTI))
     ph = nv.steady_phasors(M, C, K, fi, MULTI)
     u_ss = sum(np.imag(U[:, None] * np.exp(1j * w * t)) for w, U, _, _ in ph)
     np.testing.assert_allclose(u, u_ss, rtol=0, atol=1e-12 * np.abs(u_ss).max())
@@ -118,7 +123,7 @@ def test_zero_eigenvalue_model1_x():
     # the zero mode (u2 alone, no spring of its own): the same period mean of u2 over late periods
     _t, u, _v, _a, _F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 8.0, 120)
     per = 120
-    late = u[1][-1 - 4 * per:-1].reshape(4, per).mean(axis=1)
+    late = u[1][-1 - 4 * per : -1].reshape(4, per).mean(axis=1)
     np.testing.assert_allclose(late, late[0], rtol=1e-6)
     assert abs(late[0]) > 0.1 * np.abs(u[1]).max()
 
@@ -138,12 +143,12 @@ def test_dissipated_is_the_sum_over_dampers():
     _t, _u, v, _a, _F = nv.trajectory(M, C, K, fi, nv.single_sine(200.0, 30.0), 0.2, 64)
     _, elements, _, _ = nv.chain(model, direction)
     by_element = sum(c * (v[i] - (0.0 if j is None else v[j])) ** 2 for i, j, _, c in elements)
-    np.testing.assert_allclose(np.einsum("in,ij,jn->n", v, C, v), by_element, rtol=1e-12,
-                               atol=1e-14 * by_element.max())
+    np.testing.assert_allclose(np.einsum("in,ij,jn->n", v, C, v), by_element, rtol=1e-12, atol=1e-14 * by_element.max())
 
 
-@pytest.mark.parametrize("model, direction", [(nv.MODEL1_NAME, "x"), (nv.MODEL2_NAME, "z")],
-                         ids=["model1-x", "model2-z"])
+@pytest.mark.parametrize(
+    "model, direction", [(nv.MODEL1_NAME, "x"), (nv.MODEL2_NAME, "z")], ids=["model1-x", "model2-z"]
+)
 def test_amplitude_squared_scaling(model, direction):
     M, C, K, fi = nv.system(model, direction, 3.0)
     big = flat(nv.energies(M, C, K, fi, nv.single_sine(200.0, 45.0), 1.0, 256))
@@ -167,10 +172,18 @@ def test_period_means_equal_the_closed_form(model, direction):
     ss = nv.steady_state_energies(M, C, K, fi, comps, 300.0)
     w = 2 * np.pi * 30.0
     U = np.linalg.solve(K - w**2 * M + 1j * w * C, 200.0 * np.eye(M.shape[0])[fi])
-    V, A = 1j * w * U, -w**2 * U
+    V, A = 1j * w * U, -(w**2) * U
     T = 300.0
-    closed = np.stack([np.diag(M) * closed_form_mean_abs(A, V), np.diag(C) * np.abs(V) ** 2 / 2,
-                       np.diag(K) * closed_form_mean_abs(U, V)]) * T
+    closed = (
+        np.stack(
+            [
+                np.diag(M) * closed_form_mean_abs(A, V),
+                np.diag(C) * np.abs(V) ** 2 / 2,
+                np.diag(K) * closed_form_mean_abs(U, V),
+            ]
+        )
+        * T
+    )
     assert rel_err(ss["energy_point"], closed) < 1e-10
     assert ss["input_energy"] == pytest.approx(closed_form_mean_abs(200.0, V[fi]) * T, rel=1e-10)
     assert ss["work"] == pytest.approx(0.5 * np.real(200.0 * np.conj(V[fi])) * T, rel=1e-10)
@@ -184,8 +197,7 @@ def test_time_domain_on_the_steady_state_equals_the_period_average(comps):
     period-average energies: two independent computations of the same numbers."""
     for model, direction in [(nv.MODEL1_NAME, "x"), (nv.MODEL2_NAME, "z")]:
         M, C, K, fi = nv.system(model, direction, 5.0)
-        td = nv.energies(M, C, K, fi, comps, 0.2, 2048,
-                         t0_state=steady_initial_state(M, C, K, fi, comps))
+        td = nv.energies(M, C, K, fi, comps, 0.2, 2048, t0_state=steady_initial_state(M, C, K, fi, comps))
         ss = nv.steady_state_energies(M, C, K, fi, comps, 0.2)
         assert rel_err(td["energy_point"], ss["energy_point"]) < 2e-9
         for q in ("input_energy", "work", "dissipated"):
@@ -202,8 +214,9 @@ def test_steady_state_average_is_converged():
 @pytest.fixture(scope="module")
 def richardson_levels():
     """The seed-study cases over 1 s at 2048 (the default), 4096 and 8192 samples per period."""
-    return {case: [flat(nv.case_energies(*case, 30.0, 200.0, 5.0, 1.0, s)) for s in (2048, 4096, 8192)]
-            for case in CASES}
+    return {
+        case: [flat(nv.case_energies(*case, 30.0, 200.0, 5.0, 1.0, s)) for s in (2048, 4096, 8192)] for case in CASES
+    }
 
 
 @pytest.mark.parametrize("model, direction", CASES, ids=CASE_IDS)
@@ -228,10 +241,10 @@ def test_richardson_is_needed():
 # (b) the package against the reference, through hte_sweep.simulate only
 # ---------------------------------------------------------------------------
 
-PACKAGE_CASES = [(30.0, 200.0, 5.0), (250.0, 200.0, 3.0)]   # frequency [Hz], F0 [N], tool mass [kg]
+PACKAGE_CASES = [(30.0, 200.0, 5.0), (250.0, 200.0, 3.0)]  # frequency [Hz], F0 [N], tool mass [kg]
 PACKAGE_IDS = ["30Hz-5kg", "250Hz-3kg"]
 DURATION = 2.0
-REFERENCE_SAMPLES = 1024   # per period: within 4e-9 (30 Hz) and 8e-10 (250 Hz) of 8192 per period
+REFERENCE_SAMPLES = 1024  # per period: within 4e-9 (30 Hz) and 8e-10 (250 Hz) of 8192 per period
 # Largest relative error measured at the default dt, 2 s, both cases: rk4 4.5e-7, newmark 2.8e-6,
 # exact 2.0e-6 (its quadrature; its end state agrees to 2e-13). All three within 1e-5.
 TOLERANCE = 1e-5
@@ -243,17 +256,25 @@ _reference_cache: dict = {}
 def reference(frequency, amplitude, tool_mass, steady=False):
     key = (frequency, amplitude, tool_mass, steady)
     if key not in _reference_cache:
-        _reference_cache[key] = {case: nv.case_energies(*case, frequency, amplitude, tool_mass, DURATION,
-                                                        REFERENCE_SAMPLES, steady=steady) for case in CASES}
+        _reference_cache[key] = {
+            case: nv.case_energies(*case, frequency, amplitude, tool_mass, DURATION, REFERENCE_SAMPLES, steady=steady)
+            for case in CASES
+        }
     return _reference_cache[key]
 
 
 def simulate(integrator, frequency, amplitude, tool_mass):
     import hte_sweep
 
-    return hte_sweep.simulate(models=list(MODELS), directions=list(nv.DIRECTIONS), frequency=frequency,
-                              amplitude=amplitude, tool_mass=tool_mass, duration=DURATION,
-                              integrator=integrator)
+    return hte_sweep.simulate(
+        models=list(MODELS),
+        directions=list(nv.DIRECTIONS),
+        frequency=frequency,
+        amplitude=amplitude,
+        tool_mass=tool_mass,
+        duration=DURATION,
+        integrator=integrator,
+    )
 
 
 def package_errors(ds, ref):
@@ -265,7 +286,7 @@ def package_errors(ds, ref):
         assert int(case.status) == 0
         ep = np.asarray(case.energy_point.transpose("kind", "point").values, float)
         n = e["energy_point"].shape[1]
-        assert np.all(np.isnan(ep[:, n:]))          # model 1 has no point 3
+        assert np.all(np.isnan(ep[:, n:]))  # model 1 has no point 3
         worst["energy_point"] = max(worst["energy_point"], rel_err(ep[:, :n], e["energy_point"]))
         for q in SCALARS:
             worst[q] = max(worst[q], rel_err(float(case[q]), e[q]))

@@ -30,16 +30,18 @@ def test_the_notebook_runs(tmp_path):
     shutil.copy(NOTEBOOK, tmp_path / "examples")
     shutil.copy(REPO / "configs" / "seed.yaml", tmp_path / "configs")
     nb = nbformat.read(tmp_path / "examples" / NOTEBOOK.name, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
-                                     resources={"metadata": {"path": str(tmp_path / "examples")}})
+    client = nbclient.NotebookClient(
+        nb, timeout=CELL_TIMEOUT, kernel_name="python3", resources={"metadata": {"path": str(tmp_path / "examples")}}
+    )
     client.execute()
     outputs = {i: cell.outputs for i, cell in enumerate(nb.cells) if cell.cell_type == "code"}
     errors = [o for cell in outputs.values() for o in cell if o.output_type == "error"]
     assert not errors
     warnings = [o.text for cell in outputs.values() for o in cell if o.get("name") == "stderr" and "Warning" in o.text]
     assert not warnings
-    text = "\n".join(o.get("text", "") or o.get("data", {}).get("text/plain", "")
-                     for cell in outputs.values() for o in cell)
+    text = "\n".join(
+        o.get("text", "") or o.get("data", {}).get("text/plain", "") for cell in outputs.values() for o in cell
+    )
     assert "D_K of the total energy input: 147.18 %" in text  # the seed study (rk4, 300 s)
     assert "126 cases in the store" in text
     images = [o for cell in outputs.values() for o in cell if "image/png" in o.get("data", {})]

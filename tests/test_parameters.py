@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 from hte_sweep import simulate
 from hte_sweep.cli import main
+from hte_sweep.results.variables import VARIABLES
 from hte_sweep.study.config import load
 from hte_sweep.sweep import runner
-from hte_sweep.results.variables import VARIABLES
 
 from .analysis_stores import write_store
 from .conftest import MODEL1, MODEL2, TINY_SWEEP
@@ -39,8 +39,13 @@ def test_scale_one_on_every_axis_reproduces_the_unscaled_results_bitwise(integra
     plain = simulate(directions=["x", "z"], integrator=integrator, **SHORT)
     keys = {"m1": 1.0, "m4": [1.0], "k2": 1.0, f"{MODEL2}:c3": 1.0, f"{MODEL1}:x:c2": [1.0]}
     scaled = simulate(directions=["x", "z"], integrator=integrator, parameters=keys, **SHORT)
-    assert scaled.energy.dims[6:11] == ("scale_m1", "scale_m4", "scale_k2", f"scale_{MODEL2}__c3",
-                                        f"scale_{MODEL1}__x__c2")
+    assert scaled.energy.dims[6:11] == (
+        "scale_m1",
+        "scale_m4",
+        "scale_k2",
+        f"scale_{MODEL2}__c3",
+        f"scale_{MODEL1}__x__c2",
+    )
     assert_same_results(scaled.squeeze([d for d in scaled.dims if d.startswith("scale_")], drop=True), plain)
 
 
@@ -48,7 +53,7 @@ def test_scale_one_on_every_axis_reproduces_the_unscaled_results_bitwise(integra
 def test_k2_scaled_by_1_3_equals_a_model_file_with_that_k2_bitwise(tmp_path, integrator):
     data = builtin_models()
     mine = data["models"][MODEL1]
-    mine["directions"]["z"]["elements"][1]["k"] = 50000 * 1.3   # the built-in k2 of z, times 1.3
+    mine["directions"]["z"]["elements"][1]["k"] = 50000 * 1.3  # the built-in k2 of z, times 1.3
     path = tmp_path / "scaled.yaml"
     path.write_text(yaml.safe_dump({"models": {"scaled_model1": mine}}))
     by_file = simulate(models="scaled_model1", directions="z", model_files=[path], integrator=integrator, **SHORT)
@@ -60,13 +65,18 @@ def test_k2_scaled_by_1_3_equals_a_model_file_with_that_k2_bitwise(tmp_path, int
 def test_a_scaled_mass_of_a_list_equals_a_model_file_with_that_mass(tmp_path):
     data = builtin_models()
     mine = data["models"][MODEL2]
-    mine["directions"]["z"]["points"][2]["mass"][1] = 0.0100 * 2.5   # m4 of z
-    mine["directions"]["x"]["elements"][3]["c"] = 79.9 * 0.0          # c4 of x to zero
+    mine["directions"]["z"]["points"][2]["mass"][1] = 0.0100 * 2.5  # m4 of z
+    mine["directions"]["x"]["elements"][3]["c"] = 79.9 * 0.0  # c4 of x to zero
     path = tmp_path / "scaled.yaml"
     path.write_text(yaml.safe_dump({"models": {"scaled_model2": mine}}))
     by_file = simulate(models="scaled_model2", directions=["x", "z"], model_files=[path], integrator="rk4", **SHORT)
-    scaled = simulate(models=MODEL2, directions=["x", "z"], integrator="rk4",
-                      parameters={f"{MODEL2}:z:m4": 2.5, f"{MODEL2}:x:c4": 0.0}, **SHORT)
+    scaled = simulate(
+        models=MODEL2,
+        directions=["x", "z"],
+        integrator="rk4",
+        parameters={f"{MODEL2}:z:m4": 2.5, f"{MODEL2}:x:c4": 0.0},
+        **SHORT,
+    )
     assert_same_results(scaled.squeeze([f"scale_{MODEL2}__z__m4", f"scale_{MODEL2}__x__c4"], drop=True), by_file)
 
 
@@ -74,9 +84,10 @@ def test_a_key_without_a_model_scales_the_coefficient_of_every_model_and_directi
     both = simulate(directions=["y", "z"], integrator="harmonic", parameters={"k3": [1.0, 0.5]}, **SHORT)
     one = simulate(models=MODEL2, directions="y", integrator="harmonic", parameters={f"{MODEL2}:y:k3": 0.5}, **SHORT)
     assert both.scale_k3.attrs["coefficients"] == f"{MODEL2}:y:k3, {MODEL2}:z:k3"
-    assert "unscaled_value" not in both.scale_k3.attrs   # 4907 in y, 43635 in z
-    np.testing.assert_array_equal(both.energy.sel(model=MODEL2, direction="y", scale_k3=0.5).squeeze().values,
-                                  one.energy.squeeze().values)
+    assert "unscaled_value" not in both.scale_k3.attrs  # 4907 in y, 43635 in z
+    np.testing.assert_array_equal(
+        both.energy.sel(model=MODEL2, direction="y", scale_k3=0.5).squeeze().values, one.energy.squeeze().values
+    )
     # Model 1 has no k3: its cases are the same at every factor.
     m1 = both.energy.sel(model=MODEL1)
     assert m1.sel(scale_k3=1.0).values.tobytes() == m1.sel(scale_k3=0.5).values.tobytes()
@@ -86,28 +97,35 @@ def test_the_dataset_records_what_each_scale_dim_scales():
     ds = simulate(models=MODEL1, directions="z", integrator="harmonic", parameters={K2: [0.0, 1.3]}, **SHORT)
     attrs = ds[K2_DIM].attrs
     assert (attrs["key"], attrs["coefficients"], attrs["unscaled_value"], attrs["unscaled_units"]) == (
-        K2, K2, 50000.0, "N/m")
+        K2,
+        K2,
+        50000.0,
+        "N/m",
+    )
     assert ds[K2_DIM].values.tolist() == [0.0, 1.3]
     assert ds.energy.dims == ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", K2_DIM, "kind")
 
 
-@pytest.mark.parametrize("parameters, message", [
-    ({"k5": 1.1}, "parameters.k5: no model of the study has a coefficient 'k5' (in z); they have m1, m2, "),
-    ({"m4": 1.1}, "parameters.m4: no model of the study has a coefficient 'm4'"),
-    ({f"{MODEL1}:m4": 1.1}, f"parameters.{MODEL1}:m4: model {MODEL1} has no coefficient 'm4' (in z)"),
-    ({"model3:k2": 1.1}, "parameters.model3:k2: unknown model 'model3'; known: "),
-    ({f"{MODEL2}:k2": 1.1}, f"parameters.{MODEL2}:k2: model '{MODEL2}' is not one of the study's models"),
-    ({f"{MODEL1}:w:k2": 1.1}, f"parameters.{MODEL1}:w:k2: unknown direction 'w'; use x, y, z"),
-    ({f"{MODEL1}:x:k2": 1.1}, f"parameters.{MODEL1}:x:k2: direction 'x' is not one of the study's directions (z)"),
-    ({"a:b:c:k2": 1.1}, "parameters.a:b:c:k2: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF"),
-    ({"m1": 0.0}, f"parameters.m1: scales a mass ({MODEL1}:z:m1): its scale factors must be positive, got 0"),
-    ({"k1": [1.0, -0.1]}, "parameters.k1: must be zero or positive, got -0.1"),
-    ({"k1": [1.0, 1.0]}, "parameters.k1: values must be distinct"),
-    ({"k1": []}, "parameters.k1: must not be empty"),
-    ({"k1": "big"}, "parameters.k1: expected scale factors (a number, a list or a range), got 'big'"),
-    ({"k2": 1.1, K2: 1.2}, f"parameters.{K2}: scales {K2}, which parameters.k2 scales already"),
-    ("k2", "parameters: expected a mapping of keys"),
-])
+@pytest.mark.parametrize(
+    "parameters, message",
+    [
+        ({"k5": 1.1}, "parameters.k5: no model of the study has a coefficient 'k5' (in z); they have m1, m2, "),
+        ({"m4": 1.1}, "parameters.m4: no model of the study has a coefficient 'm4'"),
+        ({f"{MODEL1}:m4": 1.1}, f"parameters.{MODEL1}:m4: model {MODEL1} has no coefficient 'm4' (in z)"),
+        ({"model3:k2": 1.1}, "parameters.model3:k2: unknown model 'model3'; known: "),
+        ({f"{MODEL2}:k2": 1.1}, f"parameters.{MODEL2}:k2: model '{MODEL2}' is not one of the study's models"),
+        ({f"{MODEL1}:w:k2": 1.1}, f"parameters.{MODEL1}:w:k2: unknown direction 'w'; use x, y, z"),
+        ({f"{MODEL1}:x:k2": 1.1}, f"parameters.{MODEL1}:x:k2: direction 'x' is not one of the study's directions (z)"),
+        ({"a:b:c:k2": 1.1}, "parameters.a:b:c:k2: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF"),
+        ({"m1": 0.0}, f"parameters.m1: scales a mass ({MODEL1}:z:m1): its scale factors must be positive, got 0"),
+        ({"k1": [1.0, -0.1]}, "parameters.k1: must be zero or positive, got -0.1"),
+        ({"k1": [1.0, 1.0]}, "parameters.k1: values must be distinct"),
+        ({"k1": []}, "parameters.k1: must not be empty"),
+        ({"k1": "big"}, "parameters.k1: expected scale factors (a number, a list or a range), got 'big'"),
+        ({"k2": 1.1, K2: 1.2}, f"parameters.{K2}: scales {K2}, which parameters.k2 scales already"),
+        ("k2", "parameters: expected a mapping of keys"),
+    ],
+)
 def test_bad_keys_and_factors_are_refused_naming_the_key(parameters, message):
     with pytest.raises(ValueError) as err:
         simulate(models=MODEL1, directions="z", integrator="harmonic", parameters=parameters, **SHORT)
@@ -122,25 +140,31 @@ def test_zero_stiffness_and_damping_are_allowed():
 # --- configs ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, message", [
-    ("{k9: 1.1}", "parameters.k9: no model of the study has a coefficient 'k9'"),
-    ("{k2: {start: 1, stop: 2}}", "parameters.k2.num: missing (a required key)"),
-    ("{k2: {start: 1, stop: 2, num: 3, step: 1}}", "parameters.k2.step: unknown key; did you mean 'stop'? (allowed: start, stop, num, spacing)"),
-    ("{k2: [1, x]}", "parameters.k2[1]: expected a number, got 'x'"),
-    ("[k2]", "parameters: expected a mapping"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("{k9: 1.1}", "parameters.k9: no model of the study has a coefficient 'k9'"),
+        ("{k2: {start: 1, stop: 2}}", "parameters.k2.num: missing (a required key)"),
+        (
+            "{k2: {start: 1, stop: 2, num: 3, step: 1}}",
+            "parameters.k2.step: unknown key; did you mean 'stop'? (allowed: start, stop, num, spacing)",
+        ),
+        ("{k2: [1, x]}", "parameters.k2[1]: expected a number, got 'x'"),
+        ("[k2]", "parameters: expected a mapping"),
+    ],
+)
 def test_config_refuses_bad_parameters_with_one_line(write_config, text, message):
     path = write_config(parameters=yaml.safe_load(text))
     result = CliRunner().invoke(main, ["validate", str(path)])
     assert result.exit_code == 2, result.output
-    assert result.stderr.splitlines() == [result.stderr.strip()] and result.stderr.startswith(f"error: {message}"), \
+    assert result.stderr.splitlines() == [result.stderr.strip()] and result.stderr.startswith(f"error: {message}"), (
         result.stderr
+    )
 
 
 @pytest.mark.slow
 def test_config_parameters_take_the_forms_of_the_other_axes(write_config):
-    path = write_config(parameters={"k2": {"start": 0.8, "stop": 1.2, "num": 3}, f"{MODEL2}:m4": [1.0, 2.0],
-                                    "c1": 1.1})
+    path = write_config(parameters={"k2": {"start": 0.8, "stop": 1.2, "num": 3}, f"{MODEL2}:m4": [1.0, 2.0], "c1": 1.1})
     sweep = load(path)
     assert sweep.grid.dims[6:] == ("scale_k2", f"scale_{MODEL2}__m4", "scale_c1")
     np.testing.assert_allclose(sweep.grid.axes["scale_k2"], [0.8, 1.0, 1.2])
@@ -165,11 +189,17 @@ def test_sweep_with_scale_dims_equals_simulate_bitwise(write_config, dask_schedu
 
 @pytest.mark.slow
 def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
-    ds = simulate(directions=["x", "y", "z"], frequency=[30.0, 60.0], integrator="harmonic", duration=10.0,
-                  parameters={"k2": [1.0, 1.3]})
+    ds = simulate(
+        directions=["x", "y", "z"],
+        frequency=[30.0, 60.0],
+        integrator="harmonic",
+        duration=10.0,
+        parameters={"k2": [1.0, 1.3]},
+    )
     store = write_store(ds, tmp_path / "scaled.zarr")
-    result = CliRunner().invoke(main, ["report", str(store), "--at", "frequency=30", "scale_k2=1.3",
-                                       "--format", "json"])
+    result = CliRunner().invoke(
+        main, ["report", str(store), "--at", "frequency=30", "scale_k2=1.3", "--format", "json"]
+    )
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout)
     assert doc["grid_point"] == {"frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0, "scale_k2": 1.3}
@@ -178,8 +208,7 @@ def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
     bad = CliRunner().invoke(main, ["report", str(store), "--at", "frequency=30"])
     assert bad.exit_code == 2 and "choose scale_k2 from 1, 1.3" in bad.stderr, bad.stderr
     out = tmp_path / "figures"
-    result = CliRunner().invoke(main, ["plot", str(store), "--out", str(out), "--at", "frequency=30",
-                                       "scale_k2=1.3"])
+    result = CliRunner().invoke(main, ["plot", str(store), "--out", str(out), "--at", "frequency=30", "scale_k2=1.3"])
     assert result.exit_code == 0, result.output
     names = sorted(p.name for p in out.glob("*.png"))
     assert "dk_by_kind_f30Hz_m5kg_k2x1.3.png" in names
@@ -195,8 +224,10 @@ def test_the_readme_examples_of_parameters_and_sensitivity_are_valid_configs():
 
     blocks = re.findall(r"```yaml\n(.*?)```", section("scales"), re.S)
     assert len(blocks) == 2
-    base = f"models: [{MODEL1}, {MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\n" \
-           "duration: 1\nintegrator: harmonic\n"
+    base = (
+        f"models: [{MODEL1}, {MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\n"
+        "duration: 1\nintegrator: harmonic\n"
+    )
     scaled = parse(base + blocks[0], name="readme")
     assert scaled.grid.dims[6:] == (K2_DIM, "scale_m4") and scaled.grid.shape[6:] == (3, 4)
     study = parse(base + blocks[1], name="readme")

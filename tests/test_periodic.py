@@ -10,15 +10,22 @@ import pytest
 import yaml
 
 import hte_sweep
-from hte_sweep.results.compute import compute
 from hte_sweep.engine.periodic import next_chunk
+from hte_sweep.results.compute import compute
 from hte_sweep.study.build import build
 
 from .conftest import MODEL1, MODEL2
 
 ENERGIES = ("energy_point", "input_energy", "work", "dissipated", "stored_energy")
-ROTARY = {"rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90},
-                                    {"ratio": 3, "amplitude": 0.25, "phase": 45}]}}
+ROTARY = {
+    "rotary": {
+        "components": [
+            {"ratio": 1},
+            {"ratio": 2, "amplitude": 0.5, "phase": 90},
+            {"ratio": 3, "amplitude": 0.25, "phase": 45},
+        ]
+    }
+}
 
 
 def max_rel(a, b):
@@ -32,8 +39,14 @@ def max_rel(a, b):
 @pytest.mark.slow
 @pytest.mark.parametrize("duration", [1.0, 30.0, 300.0])
 def test_auto_agrees_with_off_over_models_directions_frequencies_and_tool_masses(duration):
-    grid = dict(models=[MODEL1, MODEL2], directions=["x", "y", "z"], frequency=[10.0, 31.5, 100.0, 500.0],
-                amplitude=200.0, tool_mass=[1.0, 8.0], duration=duration)
+    grid = dict(
+        models=[MODEL1, MODEL2],
+        directions=["x", "y", "z"],
+        frequency=[10.0, 31.5, 100.0, 500.0],
+        amplitude=200.0,
+        tool_mass=[1.0, 8.0],
+        duration=duration,
+    )
     auto, off = hte_sweep.simulate(**grid), hte_sweep.simulate(**grid, steady_state="off")
     for name in ENERGIES:
         assert max_rel(auto[name].values, off[name].values) < 1e-7, name
@@ -78,8 +91,15 @@ def test_the_duration_need_not_be_whole_periods():
 
 
 def test_numbers_do_not_depend_on_the_other_cases_of_a_call():
-    study = build(models=[MODEL1, MODEL2], directions=["x", "y", "z"], frequency=[12.5, 40.0, 200.0],
-                  amplitude=100.0, tool_mass=[2.0, 6.0], duration=40.0, forcing=ROTARY)
+    study = build(
+        models=[MODEL1, MODEL2],
+        directions=["x", "y", "z"],
+        frequency=[12.5, 40.0, 200.0],
+        amplitude=100.0,
+        tool_mass=[2.0, 6.0],
+        duration=40.0,
+        forcing=ROTARY,
+    )
     together = compute(study, threads=2)
     order = np.random.default_rng(1).permutation(study.grid.size)
     shuffled = compute(study, study.cases(order), study.case_plan(order), threads=1)
@@ -95,25 +115,48 @@ def test_numbers_do_not_depend_on_the_other_cases_of_a_call():
 def user_model(tmp_path, c):
     """One mass on a spring and a damper of ``c`` N s/m to ground."""
     path = tmp_path / "light.yaml"
-    path.write_text(yaml.safe_dump({"models": {"light": {"directions": {"z": {
-        "points": [{"mass": 1.0}], "elements": [{"between": ["ground", 1], "k": 40000.0, "c": c}],
-        "tool_point": 1, "force_point": 1}}}}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "models": {
+                    "light": {
+                        "directions": {
+                            "z": {
+                                "points": [{"mass": 1.0}],
+                                "elements": [{"between": ["ground", 1], "k": 40000.0, "c": c}],
+                                "tool_point": 1,
+                                "force_point": 1,
+                            }
+                        }
+                    }
+                }
+            }
+        )
+    )
     return path
 
 
 def test_a_slow_transient_is_simulated_to_the_end(tmp_path):
     # c = 0.05 N s/m with 6 kg: decay rate c / 2M = 0.004 1/s, far slower than 20 s.
-    ds = hte_sweep.simulate(models="light", directions="z", frequency=30.0, duration=20.0,
-                            model_files=[user_model(tmp_path, 0.05)])
-    off = hte_sweep.simulate(models="light", directions="z", frequency=30.0, duration=20.0,
-                             model_files=[user_model(tmp_path, 0.05)], steady_state="off")
+    ds = hte_sweep.simulate(
+        models="light", directions="z", frequency=30.0, duration=20.0, model_files=[user_model(tmp_path, 0.05)]
+    )
+    off = hte_sweep.simulate(
+        models="light",
+        directions="z",
+        frequency=30.0,
+        duration=20.0,
+        model_files=[user_model(tmp_path, 0.05)],
+        steady_state="off",
+    )
     assert ds.simulated_time.item() == 20.0 and ds.status.item() == 0
     assert max_rel(ds.energy.values, off.energy.values) < 1e-12
 
 
 def test_an_undamped_model_never_settles_and_runs_without_error(tmp_path):
-    ds = hte_sweep.simulate(models="light", directions="z", frequency=30.0, duration=10.0,
-                            model_files=[user_model(tmp_path, 0.0)])
+    ds = hte_sweep.simulate(
+        models="light", directions="z", frequency=30.0, duration=10.0, model_files=[user_model(tmp_path, 0.0)]
+    )
     assert ds.simulated_time.item() == 10.0 and ds.status.item() == 0
     assert ds.energy.sel(kind="inertia").item() > 0
 
@@ -123,12 +166,16 @@ def test_chunks_grow_by_a_quarter():
 
 
 def test_settling_periods_of_a_stack_are_those_of_each_system():
-    from hte_sweep.study.models import builtin_library
     from hte_sweep.study.build import settling_periods
+    from hte_sweep.study.models import builtin_library
 
     lib = builtin_library()
-    systems = [lib.system(m, d, mass) for m in ("iso10068_2012_model1", "iso10068_2012_model2")
-               for d in ("x", "z") for mass in (1.0, 8.0)]
+    systems = [
+        lib.system(m, d, mass)
+        for m in ("iso10068_2012_model1", "iso10068_2012_model2")
+        for d in ("x", "z")
+        for mass in (1.0, 8.0)
+    ]
     eigenvalues = np.stack([s.eigenvalues() for s in systems[4:]])  # one point count: model 2
     periods = np.array([1 / 30, 1 / 500])
     stacked = settling_periods(eigenvalues, periods)

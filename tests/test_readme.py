@@ -71,8 +71,14 @@ def test_modules_outside_the_public_api_say_they_are_internal():
 
     import hte_sweep
 
-    public = {"hte_sweep", "hte_sweep.analysis", "hte_sweep.analysis.ratios", "hte_sweep.engine.forcing", "hte_sweep.engine.integrators",
-              "hte_sweep.results.variables"}  # the package and the registries it exports as submodules
+    public = {
+        "hte_sweep",
+        "hte_sweep.analysis",
+        "hte_sweep.analysis.ratios",
+        "hte_sweep.engine.forcing",
+        "hte_sweep.engine.integrators",
+        "hte_sweep.results.variables",
+    }  # the package and the registries it exports as submodules
     public |= {"hte_sweep.engine.integrators.base", "hte_sweep.engine.forcing.base"}  # the interfaces to implement
     for module in pkgutil.walk_packages(hte_sweep.__path__, "hte_sweep."):
         doc = importlib.import_module(module.name).__doc__ or ""
@@ -81,8 +87,14 @@ def test_modules_outside_the_public_api_say_they_are_internal():
 
 def test_nothing_points_outside_the_repository():
     root = ROOT
-    files = [*pages(), *root.glob("hte_sweep/**/*.py"), *root.glob("hte_sweep/study/data/*"),
-             *root.glob("tests/*.py"), *root.glob("benchmarks/**/*.py"), *root.glob("configs/*")]
+    files = [
+        *pages(),
+        *root.glob("hte_sweep/**/*.py"),
+        *root.glob("hte_sweep/study/data/*"),
+        *root.glob("tests/*.py"),
+        *root.glob("benchmarks/**/*.py"),
+        *root.glob("configs/*"),
+    ]
     for path in files:
         text = path.read_text()
         if path.parent == root / "docs":  # a link between pages is relative to docs/

@@ -33,6 +33,7 @@ def forcing_config(file: str) -> str:
 @contextmanager
 def within(seconds: int):
     """Fail instead of hanging."""
+
     def stop(signum, frame):
         pytest.fail(f"still reading after {seconds} s")
 
@@ -112,8 +113,10 @@ def test_a_file_with_none_of_the_columns_is_not_quoted(tmp_path):
     (tmp_path / "pw.csv").write_text("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1\n")
     message = refusal(tmp_path, "pw.csv")
     assert "bin/bash" not in message and "daemon" not in message
-    assert message == (f"forcing.perc.file: {str(tmp_path / 'pw.csv')!r} line 1 is no header of the columns ratio or hz, amplitude "
-                       "and optionally phase")
+    assert message == (
+        f"forcing.perc.file: {str(tmp_path / 'pw.csv')!r} line 1 is no header of the columns ratio or hz, amplitude "
+        "and optionally phase"
+    )
 
 
 def test_an_unknown_column_is_quoted_briefly(tmp_path):
@@ -135,12 +138,15 @@ def test_a_header_as_excel_writes_it_is_accepted(tmp_path):
     assert components(tmp_path, "\ufeffHZ , AMPLITUDE\n40,1\n")[0].hz == 40.0
 
 
-@pytest.mark.parametrize("cell", ["1_0", "١", "0x10", "1,5"])
+@pytest.mark.parametrize("cell", ["1_0", "\u0661", "0x10", "1,5"])  # \u0661: ARABIC-INDIC DIGIT ONE
 def test_a_cell_is_a_plain_decimal_number(cell, tmp_path):
     """float() takes ``1_0`` (10) and other digits than ASCII ones; a CSV cell may not."""
     (tmp_path / "c.csv").write_text(f'ratio,amplitude\n1,"{cell}"\n')
     message = refusal(tmp_path, "c.csv")
-    assert message == f"forcing.perc.file: {str(tmp_path / 'c.csv')!r} line 2, column amplitude: expected a number, got {cell!r}"
+    assert (
+        message
+        == f"forcing.perc.file: {str(tmp_path / 'c.csv')!r} line 2, column amplitude: expected a number, got {cell!r}"
+    )
 
 
 def test_numbers_in_every_plain_form_are_read(tmp_path):
@@ -157,8 +163,10 @@ def test_a_forcing_file_changed_before_a_resume_is_named(tmp_path):
     (tmp_path / "w.csv").write_text("ratio,amplitude\n1,1\n3,0.5\n")
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 2, result.output
-    assert ("holds results of a different config (no key differs; the contents of the file 'w.csv' of "
-            "forcing perc do); use --overwrite") in result.stderr
+    assert (
+        "holds results of a different config (no key differs; the contents of the file 'w.csv' of "
+        "forcing perc do); use --overwrite"
+    ) in result.stderr
     assert load(config).grid.forcings[0].components[1].ratio == 3.0
 
 
@@ -170,17 +178,38 @@ EIGHTEEN = {f"{MODEL1}:{d}:{c}": [0.9, 1.1] for d in "xyz" for c in ("m1", "m2",
 def sensitivity_config(samples: int, frequency) -> str:
     import yaml
 
-    return yaml.safe_dump({"models": [MODEL1], "directions": ["x", "y", "z"], "frequency": frequency,
-                           "amplitude": 100.0, "tool_mass": 2.0, "duration": 1, "integrator": "harmonic",
-                           "sensitivity": {"parameters": EIGHTEEN, "samples": samples}})
+    return yaml.safe_dump(
+        {
+            "models": [MODEL1],
+            "directions": ["x", "y", "z"],
+            "frequency": frequency,
+            "amplitude": 100.0,
+            "tool_mass": 2.0,
+            "duration": 1,
+            "integrator": "harmonic",
+            "sensitivity": {"parameters": EIGHTEEN, "samples": samples},
+        }
+    )
 
 
-@pytest.mark.parametrize("samples, frequency, message", [
-    (2**22, [20.0], ("sensitivity.samples: N = 4194304 with 18 parameters gives N (2D + 2) = 159,383,552 "
-                     "samples; a sweep holds at most 100,000,000 cases")),
-    (2**20, [20.0, 40.0, 80.0], ("grid: 358,612,992 cases or more (39,845,888 samples x 9 grid points); a sweep "
-                                 "holds at most 100,000,000")),
-])
+@pytest.mark.parametrize(
+    "samples, frequency, message",
+    [
+        (
+            2**22,
+            [20.0],
+            (
+                "sensitivity.samples: N = 4194304 with 18 parameters gives N (2D + 2) = 159,383,552 "
+                "samples; a sweep holds at most 100,000,000 cases"
+            ),
+        ),
+        (
+            2**20,
+            [20.0, 40.0, 80.0],
+            ("grid: 358,612,992 cases or more (39,845,888 samples x 9 grid points); a sweep holds at most 100,000,000"),
+        ),
+    ],
+)
 def test_a_sample_count_over_the_case_limit_is_refused_before_the_sample_is_drawn(samples, frequency, message):
     import tracemalloc
 
@@ -203,9 +232,12 @@ UNSAFE = ["x/../../ESCAPED", "../up", ".hidden", "a\\b", "with space", "", "a" *
 def model_file(name: str) -> str:
     import yaml
 
-    chain = {"points": [{"mass": 1.0}, {"mass": 0.1}],
-             "elements": [{"between": ["ground", 1], "k": 1000, "c": 10}, {"between": [1, 2], "k": 5000, "c": 20}],
-             "tool_point": 2, "force_point": 2}
+    chain = {
+        "points": [{"mass": 1.0}, {"mass": 0.1}],
+        "elements": [{"between": ["ground", 1], "k": 1000, "c": 10}, {"between": [1, 2], "k": 5000, "c": 20}],
+        "tool_point": 2,
+        "force_point": 2,
+    }
     return yaml.safe_dump({"models": {name: {"directions": {"x": chain}}}})
 
 
@@ -215,8 +247,9 @@ def test_a_waveform_name_that_cannot_be_a_file_name_is_refused(name, tmp_path):
         parse(GRID + f"forcing: {{{name!r}: {{sine: {{}}}}}}\n", name="f", base=tmp_path)
     message = str(caught.value)
     assert message.startswith("forcing: waveform name ") and "\n" not in message
-    assert message.endswith("a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or "
-                            "digit (it names files)")
+    assert message.endswith(
+        "a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or digit (it names files)"
+    )
 
 
 @pytest.mark.parametrize("name", UNSAFE)
@@ -227,8 +260,9 @@ def test_a_model_name_that_cannot_be_a_file_name_is_refused(name, tmp_path):
         parse(text, name="f", base=tmp_path)
     message = str(caught.value)
     assert message.startswith("model_files: ") and ": models: model name " in message and "\n" not in message
-    assert message.endswith("a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or "
-                            "digit (it names files)")
+    assert message.endswith(
+        "a name holds 1 to 64 letters, digits, _, -, + or . and starts with a letter or digit (it names files)"
+    )
 
 
 @pytest.mark.parametrize("name", ["rotary", "my-model.v2", "Tool_1+damper", "9a"])
@@ -243,8 +277,10 @@ def test_names_of_letters_digits_and_punctuation_are_accepted(name, tmp_path):
 def test_trace_of_a_waveform_named_as_a_path_writes_nothing_outside_out(tmp_path):
     config = tmp_path / "deep" / "er" / "f.yaml"
     config.parent.mkdir(parents=True)
-    config.write_text(GRID.replace("duration: 1\nintegrator: harmonic\n", "duration: 0.05\n") +
-                      "forcing: {'x/../../ESCAPED': {sine: {}}}\n")
+    config.write_text(
+        GRID.replace("duration: 1\nintegrator: harmonic\n", "duration: 0.05\n")
+        + "forcing: {'x/../../ESCAPED': {sine: {}}}\n"
+    )
     out = tmp_path / "deep" / "er" / "out"
     result = CliRunner().invoke(main, ["trace", str(config), "--case", "forcing=x/../../ESCAPED", "--out", str(out)])
     assert result.exit_code == 2, result.output

@@ -17,8 +17,16 @@ from distributed import Client
 
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 
-from .reliability import (DASK_SCHEDULER, DASK_WORKER, HTE_SWEEP, KILLABLE_CASES, KILLABLE_NAME,
-                          assert_same_store, started, write_killable_config)
+from .reliability import (
+    DASK_SCHEDULER,
+    DASK_WORKER,
+    HTE_SWEEP,
+    KILLABLE_CASES,
+    KILLABLE_NAME,
+    assert_same_store,
+    started,
+    write_killable_config,
+)
 
 LOCALHOST = "127.0.0.1"
 
@@ -31,15 +39,18 @@ def dask_cluster(tmp_path):
     # Without a dashboard address the HTTP server (health checks, metrics) would listen on every interface.
     local = ("--host", LOCALHOST, "--no-dashboard", "--dashboard-address", f"{LOCALHOST}:0")
     with ExitStack() as stack:
-        processes = [stack.enter_context(started(
-            DASK_SCHEDULER + ("--scheduler-file", scheduler_file, "--port", "0") + local))]
+        processes = [
+            stack.enter_context(started(DASK_SCHEDULER + ("--scheduler-file", scheduler_file, "--port", "0") + local))
+        ]
         deadline = time.monotonic() + 60
         while not (scheduler_file.exists() and scheduler_file.read_text().strip()):
             assert processes[0].running() and time.monotonic() < deadline, "the scheduler did not start"
             time.sleep(0.05)
         address = json.loads(scheduler_file.read_text())["address"]
-        processes += [stack.enter_context(started(
-            DASK_WORKER + ("--scheduler-file", scheduler_file, "--nthreads", "1") + local)) for _ in range(2)]
+        processes += [
+            stack.enter_context(started(DASK_WORKER + ("--scheduler-file", scheduler_file, "--nthreads", "1") + local))
+            for _ in range(2)
+        ]
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         yield address, [p.pid for p in processes]
@@ -115,8 +126,9 @@ def test_reading_the_store_while_a_run_writes_it(tmp_path, killable_reference, d
 
 
 @pytest.mark.slow
-def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(dask_cluster, tmp_path, tmp_path_factory,
-                                                                   killable_reference):
+def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(
+    dask_cluster, tmp_path, tmp_path_factory, killable_reference
+):
     import os
     import signal
 
@@ -137,9 +149,12 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(dask_cluster, 
     assert code == 1, (stdout, stderr)
     assert "Traceback" not in stderr
     done_cases = 2 * int(batches_done(out).sum())
-    assert re.fullmatch(rf"error: --scheduler: lost the dask scheduler at {re.escape(address)} \([^\n]+\); "
-                        rf"{done_cases} of {KILLABLE_CASES} cases are in the store, run the same command again "
-                        r"to resume\n", stderr), stderr
+    assert re.fullmatch(
+        rf"error: --scheduler: lost the dask scheduler at {re.escape(address)} \([^\n]+\); "
+        rf"{done_cases} of {KILLABLE_CASES} cases are in the store, run the same command again "
+        r"to resume\n",
+        stderr,
+    ), stderr
     code, stdout, stderr = run_sweep(*command)  # on a local cluster this time
     assert code == 0, stderr
     assert_same_store(out, killable_reference)
@@ -166,7 +181,9 @@ def test_an_address_that_is_not_a_dask_scheduler_is_refused_within_seconds(tmp_p
         code, stdout, stderr = run_sweep("run", config, "--scheduler", f"tcp://{LOCALHOST}:{port}", timeout=90)
         took = time.monotonic() - started_at
     assert code == 2 and stdout == "", (stdout, stderr)
-    assert stderr == (f"error: --scheduler: nothing at 'tcp://{LOCALHOST}:{port}' answered as a dask scheduler "
-                      "within 10 s (is it one, and is it running?)\n")
+    assert stderr == (
+        f"error: --scheduler: nothing at 'tcp://{LOCALHOST}:{port}' answered as a dask scheduler "
+        "within 10 s (is it one, and is it running?)\n"
+    )
     assert took < 40
     assert tree_digest(tmp_path) == before  # no store, no lock left

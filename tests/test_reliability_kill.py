@@ -16,14 +16,26 @@ import psutil
 import pytest
 import xarray as xr
 
-from hte_sweep.sweep import store
-from hte_sweep.sweep import runner as sweeps
-from hte_sweep.study.config import load, parse
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED
+from hte_sweep.study.config import load, parse
+from hte_sweep.sweep import runner as sweeps
+from hte_sweep.sweep import store
 
-from .reliability import (HTE_SWEEP, KILLABLE_CASES, KILLABLE_CONFIG, KILLABLE_NAME, assert_same_store,
-                          batches_done, chunks_of_batches, killed_at, run_sweep, started, wait_until,
-                          write_killable_config)
+from .reliability import (
+    HTE_SWEEP,
+    KILLABLE_CASES,
+    KILLABLE_CONFIG,
+    KILLABLE_NAME,
+    assert_same_store,
+    batches_done,
+    chunks_of_batches,
+    killed_at,
+    run_sweep,
+    started,
+    wait_until,
+    write_killable_config,
+)
+
 
 def plan_of(out):
     """The batches of the run whose output is ``out``."""
@@ -76,23 +88,28 @@ def kill_while_replacing(command, out):
     """``--overwrite`` has put its layout in place and is deleting the store of another config."""
     other = parse(KILLABLE_CONFIG.replace("duration: 10", "duration: 5"), name=KILLABLE_NAME, out=out)
     other_plan = sweeps.make_plan(other, True)
-    store.layout(out, other.grid, other.n_point, sweeps.store_attrs(other, True), other_plan.chunks,
-                 len(other_plan.batches))
+    store.layout(
+        out, other.grid, other.n_point, sweeps.store_attrs(other, True), other_plan.chunks, len(other_plan.batches)
+    )
     killed_at("remove", *command)
     assert (out / "zarr.json").exists() and (out.parent / f".{out.name}.removing").is_dir()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kill, cluster, options", [
-    pytest.param(kill_while_laying_out, "shared", (), id="laying-out-the-store"),
-    pytest.param(kill_while_first_batches_run, "shared", (), id="first-batches-in-flight"),
-    pytest.param(kill_between_results_and_flag, "shared", (), id="between-results-and-flag"),
-    pytest.param(kill_after_some_batches, "local", (), id="some-batches-done"),
-    pytest.param(kill_while_finishing, "shared", (), id="finishing"),
-    pytest.param(kill_while_replacing, "shared", ("--overwrite",), id="overwrite-deleting-the-old-store"),
-])
-def test_killed_run_is_finished_by_the_same_command(kill, cluster, options, tmp_path, killable_reference,
-                                                    dask_scheduler):
+@pytest.mark.parametrize(
+    "kill, cluster, options",
+    [
+        pytest.param(kill_while_laying_out, "shared", (), id="laying-out-the-store"),
+        pytest.param(kill_while_first_batches_run, "shared", (), id="first-batches-in-flight"),
+        pytest.param(kill_between_results_and_flag, "shared", (), id="between-results-and-flag"),
+        pytest.param(kill_after_some_batches, "local", (), id="some-batches-done"),
+        pytest.param(kill_while_finishing, "shared", (), id="finishing"),
+        pytest.param(kill_while_replacing, "shared", ("--overwrite",), id="overwrite-deleting-the-old-store"),
+    ],
+)
+def test_killed_run_is_finished_by_the_same_command(
+    kill, cluster, options, tmp_path, killable_reference, dask_scheduler
+):
     out = tmp_path / f"{KILLABLE_NAME}.zarr"
     command = ("run", write_killable_config(tmp_path), "--out", out, *options)
     if cluster == "shared":
@@ -131,8 +148,7 @@ def test_lost_workers_are_replaced_and_the_sweep_completes(killed, tmp_path, kil
         # The worker processes of the local cluster, each started by its nanny (multiprocessing spawn).
         # One lost leaves the other to carry on; both lost loses every batch in flight and every
         # result not yet collected.
-        workers = [p for p in psutil.Process(run.pid).children(recursive=True)
-                   if "spawn_main" in " ".join(p.cmdline())]
+        workers = [p for p in psutil.Process(run.pid).children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
         assert len(workers) == 2
         for worker in workers[:killed]:
             worker.kill()

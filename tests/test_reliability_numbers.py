@@ -74,9 +74,24 @@ def one_mass_file(tmp_path, k=ONE_MASS_K, c=0.0):
     import yaml
 
     path = tmp_path / "one.yaml"
-    path.write_text(yaml.safe_dump({"models": {"one": {"directions": {"z": {
-        "points": [{"mass": 1.0}], "elements": [{"between": ["ground", 1], "k": k, "c": c}],
-        "tool_point": 1, "force_point": 1}}}}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "models": {
+                    "one": {
+                        "directions": {
+                            "z": {
+                                "points": [{"mass": 1.0}],
+                                "elements": [{"between": ["ground", 1], "k": k, "c": c}],
+                                "tool_point": 1,
+                                "force_point": 1,
+                            }
+                        }
+                    }
+                }
+            }
+        )
+    )
     return path
 
 
@@ -102,12 +117,21 @@ def test_harmonic_flags_an_undamped_mode(tmp_path):
     M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 0.0)], 0, 0, 1.0)
     rest, steady = from_rest_and_steady(M, C, K, fi, 30.0, 10.0)
     assert rest[0] > 3 * steady[0] and rest[2] > 1.5 * steady[2]  # the premise, independently
-    ds = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator="harmonic",
-                  model_files=[one_mass_file(tmp_path)])
+    ds = simulate(
+        "one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator="harmonic", model_files=[one_mass_file(tmp_path)]
+    )
     assert_no_steady_state(ds)
     # A damper makes the transient decay: harmonic is computed, and is the steady state of naive.py.
-    damped = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator="harmonic",
-                      model_files=[one_mass_file(tmp_path, c=50.0)])
+    damped = simulate(
+        "one",
+        "z",
+        30.0,
+        200.0,
+        1.0,
+        duration=10.0,
+        integrator="harmonic",
+        model_files=[one_mass_file(tmp_path, c=50.0)],
+    )
     M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 50.0)], 0, 0, 1.0)
     expected = nv.steady_state_energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0)["energy_point"]
     assert int(damped.status.item()) == STATUS_OK
@@ -120,12 +144,12 @@ def test_harmonic_flags_a_chain_free_to_drift(scales):
     (elasticity 1.66e5 J from rest against 101.7 J steady over 10 s); with one it settles at an
     offset that the elastic energies see (1290 J against 73 J). harmonic said status 0 to both."""
     p = {**nv.MODEL1["z"], **{k: nv.MODEL1["z"][k] * f for k, f in scales.items()}}
-    M, C, K, fi = nv.assemble([p["m1"], p["m2"]], [(0, None, p["k1"], p["c1"]), (0, 1, p["k2"], p["c2"])],
-                              1, 1, 5.0)
+    M, C, K, fi = nv.assemble([p["m1"], p["m2"]], [(0, None, p["k1"], p["c1"]), (0, 1, p["k2"], p["c2"])], 1, 1, 5.0)
     rest, steady = from_rest_and_steady(M, C, K, fi, 30.0, 10.0)
     assert rest[2] > 10 * steady[2]  # the premise, independently
-    ds = simulate(["iso10068_2012_model1"], "z", 30.0, 200.0, 5.0, duration=10.0, integrator="harmonic",
-                  parameters=scales)
+    ds = simulate(
+        ["iso10068_2012_model1"], "z", 30.0, 200.0, 5.0, duration=10.0, integrator="harmonic", parameters=scales
+    )
     assert_no_steady_state(ds)
 
 
@@ -142,6 +166,7 @@ def test_harmonic_keeps_a_static_offset_that_no_spring_sees():
 # ---------------------------------------------------------------------------------------------
 # The balance residual of an undamped chain whose motion is periodic
 
+
 @pytest.mark.parametrize("name", TIME_STEPPING)
 def test_an_undamped_periodic_chain_balances(name, tmp_path):
     """One undamped mass at 60 Hz driven at 30 Hz for 10 s: the motion from rest is periodic and the
@@ -150,8 +175,7 @@ def test_an_undamped_periodic_chain_balances(name, tmp_path):
     M, C, K, fi = nv.assemble([1.0], [(0, None, ONE_MASS_K, 0.0)], 0, 0, 1.0)
     ref = nv.energies(M, C, K, fi, nv.single_sine(200.0, 30.0), 10.0, samples_per_period=1024)
     assert abs(ref["work"]) < 1e-9 * ref["input_energy"]  # the premise, independently
-    ds = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator=name,
-                  model_files=[one_mass_file(tmp_path)])
+    ds = simulate("one", "z", 30.0, 200.0, 1.0, duration=10.0, integrator=name, model_files=[one_mass_file(tmp_path)])
     assert int(ds.status.item()) == STATUS_OK
     assert abs(ds.balance_residual.item()) < 1e-4
     got = ds.energy_point.values.ravel()
@@ -166,20 +190,31 @@ def test_an_undamped_periodic_chain_balances(name, tmp_path):
 # ---------------------------------------------------------------------------------------------
 # trace --case with a value that is not finite
 
-@pytest.mark.parametrize("key, value", [("frequency", "inf"), ("amplitude", "-inf"), ("tool_mass", "nan"),
-                                        ("scale_k2", "inf"), ("scale_k2", "Infinity")])
+
+@pytest.mark.parametrize(
+    "key, value",
+    [("frequency", "inf"), ("amplitude", "-inf"), ("tool_mass", "nan"), ("scale_k2", "inf"), ("scale_k2", "Infinity")],
+)
 def test_trace_refuses_a_case_value_that_is_not_finite(write_config, tmp_path, key, value):
     """``inf <= inf``: a case value of inf passed the 0.5 % match and traced the first grid value."""
     from click.testing import CliRunner
 
     from hte_sweep.cli import main
 
-    config = write_config(models=["iso10068_2012_model1"], directions=["z"], frequency=[30, 80], amplitude=[100, 250],
-                          tool_mass=[2, 6], duration=0.1, parameters={"k2": [1.0, 1.3]})
+    config = write_config(
+        models=["iso10068_2012_model1"],
+        directions=["z"],
+        frequency=[30, 80],
+        amplitude=[100, 250],
+        tool_mass=[2, 6],
+        duration=0.1,
+        parameters={"k2": [1.0, 1.3]},
+    )
     case = {"frequency": "30", "amplitude": "100", "tool_mass": "2", "scale_k2": "1", key: value}
     out = tmp_path / "t"
-    result = CliRunner().invoke(main, ["trace", str(config), "--case", ",".join(f"{k}={v}" for k, v in case.items()),
-                                       "--out", str(out)])
+    result = CliRunner().invoke(
+        main, ["trace", str(config), "--case", ",".join(f"{k}={v}" for k, v in case.items()), "--out", str(out)]
+    )
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.splitlines()
     assert line == f"error: --case: {key}: expected a finite number, got {value!r}", line

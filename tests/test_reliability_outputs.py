@@ -23,15 +23,18 @@ def results(tmp_path_factory):
     """A finished store of a small harmonic sweep."""
     directory = tmp_path_factory.mktemp("outputs")
     config = directory / "tiny.yaml"
-    config.write_text(yaml.safe_dump({**TINY_SWEEP, "integrator": "harmonic", "duration": 1,
-                                      "output": str(directory / "tiny.zarr")}))
+    config.write_text(
+        yaml.safe_dump({**TINY_SWEEP, "integrator": "harmonic", "duration": 1, "output": str(directory / "tiny.zarr")})
+    )
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
     return directory / "tiny.zarr"
 
 
-COMMANDS = {"export": ["export", "{store}", "--format", "csv", "--out", "{out}"],
-            "report": ["report", "{store}", *AT, "--out", "{out}"]}
+COMMANDS = {
+    "export": ["export", "{store}", "--format", "csv", "--out", "{out}"],
+    "report": ["report", "{store}", *AT, "--out", "{out}"],
+}
 
 
 def invoke(command: str, store, out):
@@ -87,9 +90,15 @@ def test_a_symbolic_link_is_written_through_and_stays(command, results, tmp_path
     assert target.read_bytes() == expected and (tmp_path / "new.txt").read_bytes() == expected
 
 
-@pytest.mark.parametrize("command, inside", [
-    ("report", "zarr.json"), ("export", "energy/zarr.json"), ("export", "new.csv"), ("report", "energy/c/x"),
-])
+@pytest.mark.parametrize(
+    "command, inside",
+    [
+        ("report", "zarr.json"),
+        ("export", "energy/zarr.json"),
+        ("export", "new.csv"),
+        ("report", "energy/c/x"),
+    ],
+)
 def test_an_output_inside_a_store_is_refused_and_nothing_is_written(command, inside, results):
     before = tree_digest(results)
     out = results / inside

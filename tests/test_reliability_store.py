@@ -11,10 +11,10 @@ import zarr
 from click.testing import CliRunner
 
 from hte_sweep.cli import main
+from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.study.config import load, parse
 from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan
-from hte_sweep.results.variables import VARIABLES, extra_sizes
 
 from .conftest import MODEL1, MODEL2
 from .reliability import tree_digest
@@ -23,13 +23,14 @@ from .reliability import tree_digest
 
 # A block of tool masses that does not divide their number (ceil(n / pieces)) used to give a shard
 # of the whole axis, which zarr refuses as not a multiple of its chunk.
-SCAN = list(itertools.product(("30", "{third_octave: [10, 500]}"), (2, 3, 5, 7, 8, 13, 20, 50, 100),
-                              (8, 64, 256)))
+SCAN = list(itertools.product(("30", "{third_octave: [10, 500]}"), (2, 3, 5, 7, 8, 13, 20, 50, 100), (8, 64, 256)))
 
 
 def scan_config(frequency: str, masses: int, batch_size: int) -> str:
-    return (f"models: [{MODEL1}, {MODEL2}]\ndirections: [x, y, z]\nfrequency: {frequency}\namplitude: 100\n"
-            f"tool_mass: {{start: 1, stop: 8, num: {masses}}}\nduration: 1\nbatch_size: {batch_size}\n")
+    return (
+        f"models: [{MODEL1}, {MODEL2}]\ndirections: [x, y, z]\nfrequency: {frequency}\namplitude: 100\n"
+        f"tool_mass: {{start: 1, stop: 8, num: {masses}}}\nduration: 1\nbatch_size: {batch_size}\n"
+    )
 
 
 def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
@@ -38,15 +39,20 @@ def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
         sweep = parse(scan_config(frequency, masses, batch_size), name="scan")
         plan = make_plan(sweep, amplitude_scaling=True)
         grid = sweep.grid
-        shards = store.shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches),
-                                   store.case_bytes(sweep.n_point))
+        shards = store.shard_shape(
+            grid.dims, grid.shape, plan.chunks, len(plan.batches), store.case_bytes(sweep.n_point)
+        )
         sizes = extra_sizes(sweep.n_point)
         for name, var in VARIABLES.items():
             extra = tuple(sizes[d] for d in var.dims)
             try:  # zarr's own check of a sharded array
-                zarr.create_array(zarr.storage.MemoryStore(), shape=grid.shape + extra, dtype=var.dtype,
-                                  chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
-                                  shards=tuple(shards[d] for d in grid.dims) + extra)
+                zarr.create_array(
+                    zarr.storage.MemoryStore(),
+                    shape=grid.shape + extra,
+                    dtype=var.dtype,
+                    chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
+                    shards=tuple(shards[d] for d in grid.dims) + extra,
+                )
             except ValueError as exc:
                 refused.append((frequency, masses, batch_size, name, str(exc)))
                 break
@@ -140,8 +146,10 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     shards[0].unlink()
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
-    assert (f"note: shard {file} of variable {name} is missing (a lost file): batches "
-            f"{', '.join(map(str, range(n_batches)))} are computed again\n") in result.stdout
+    assert (
+        f"note: shard {file} of variable {name} is missing (a lost file): batches "
+        f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+    ) in result.stdout
     assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
     assert shard_files(out, name) and store.damaged_chunks(out) == []
@@ -163,8 +171,11 @@ def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, mo
     assert state.done.all()
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
-    assert re.search(r"note: chunk [\d/]+ in shard c/[\d/]+ of variable status is missing \(a lost file\): batch 0 "
-                     r"is computed again\n", result.stdout), result.stdout
+    assert re.search(
+        r"note: chunk [\d/]+ in shard c/[\d/]+ of variable status is missing \(a lost file\): batch 0 "
+        r"is computed again\n",
+        result.stdout,
+    ), result.stdout
     assert f"resuming: {len(plan.batches) - 1} of {len(plan.batches)} batches" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
 
@@ -185,8 +196,11 @@ def test_a_lock_path_that_is_not_a_regular_file_is_refused_and_left_alone(kind, 
     else:
         lock.symlink_to(precious.name if kind == "link" else "absent.txt")
     what = "not a regular file" if kind == "fifo" else "a symbolic link"
-    with pytest.raises(ValueError, match=rf"^output: the lock file '{re.escape(str(lock))}' of "
-                                         rf"'{re.escape(str(out))}' is {what}; remove it"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^output: the lock file '{re.escape(str(lock))}' of "
+        rf"'{re.escape(str(out))}' is {what}; remove it",
+    ):
         with store.writer_lock(out, echo=pytest.fail):
             pytest.fail("locked")
     assert precious.read_text() == "keep me\n" and not (tmp_path / "absent.txt").exists()
@@ -299,8 +313,10 @@ def test_a_flipped_byte_in_the_root_metadata_is_named_and_the_file_rebuilt(where
         assert result.stderr.startswith(f"error: STORE: {out}: its metadata file zarr.json is damaged")
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
-    assert (f"note: the metadata file zarr.json of {str(out)!r} is damaged: rebuilt from the copy of the "
-            "store's attributes in sweep/zarr.json and the arrays' metadata\n") in result.stdout
+    assert (
+        f"note: the metadata file zarr.json of {str(out)!r} is damaged: rebuilt from the copy of the "
+        "store's attributes in sweep/zarr.json and the arrays' metadata\n"
+    ) in result.stdout
     assert "resuming: 8 of 8 batches" in result.stdout, result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
     assert store.damaged_chunks(out) == []
@@ -316,9 +332,11 @@ def test_a_damaged_root_metadata_without_a_copy_is_named_and_overwrite_replaces_
     flip_byte(out / "zarr.json", 0)
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 1, result.output
-    assert result.stderr == (f"error: output: {str(out)!r}: its metadata file zarr.json is damaged and no copy "
-                             "of the store's attributes is kept to rebuild it; use --overwrite to compute "
-                             "the store again\n")
+    assert result.stderr == (
+        f"error: output: {str(out)!r}: its metadata file zarr.json is damaged and no copy "
+        "of the store's attributes is kept to rebuild it; use --overwrite to compute "
+        "the store again\n"
+    )
     result = CliRunner().invoke(main, ["run", str(config), "--overwrite"])
     assert result.exit_code == 0, result.output
     assert "done: 32 cases" in result.stdout and store.read_state(out).done.all()
@@ -353,8 +371,10 @@ def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, wri
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
     what = "missing (a lost file)" if loss == "missing" else "damaged"
-    assert (f"note: the metadata file energy/zarr.json of {str(out)!r} is {what}: written again from the "
-            "store's consolidated metadata\n") in result.stdout
+    assert (
+        f"note: the metadata file energy/zarr.json of {str(out)!r} is {what}: written again from the "
+        "store's consolidated metadata\n"
+    ) in result.stdout
     assert "of variable energy fails its checksum (a damaged file): batch 0 is computed again" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
     assert store.damaged_chunks(out) == [] and meta.is_file()
@@ -379,8 +399,9 @@ def test_a_full_disk_when_the_lock_is_written_is_one_line_and_leaves_no_lock(flo
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 1, result.output
     lock = store.lock_path(out)
-    assert result.stderr == (f"error: output: cannot write the lock file {str(lock)!r} of {str(out)!r}: "
-                             "No space left on device\n")
+    assert result.stderr == (
+        f"error: output: cannot write the lock file {str(lock)!r} of {str(out)!r}: No space left on device\n"
+    )
     assert sorted(p.name for p in out.parent.iterdir()) == ["tiny.yaml"]
 
 
@@ -400,23 +421,41 @@ def test_trace_on_a_full_disk_is_one_line(write_config, tmp_path, monkeypatch):
     config = write_config(duration=0.05)
     monkeypatch.setattr(xarray.Dataset, "to_zarr", no_space)
     out = tmp_path / "traces"
-    result = CliRunner().invoke(main, ["trace", str(config), "--case",
-                                       f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2",
-                                       "--out", str(out)])
+    result = CliRunner().invoke(
+        main,
+        [
+            "trace",
+            str(config),
+            "--case",
+            f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2",
+            "--out",
+            str(out),
+        ],
+    )
     assert result.exit_code == 1, result.output
     assert result.stderr.startswith(f"error: --out: {out}/trace_{MODEL1}_x_") and result.stderr.endswith(
-        ": No space left on device\n")
+        ": No space left on device\n"
+    )
     assert result.stderr.count("\n") == 1
 
 
 @pytest.mark.parametrize("command", ["trace", "impedance"])
 def test_an_out_directory_on_a_pseudo_file_system_is_refused_before_anything_runs(command, write_config):
     config = write_config(**HARMONIC)
-    args = {"trace": ["trace", str(config), "--case",
-                      f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2", "--out", "/proc/xx"],
-            "impedance": ["impedance", "--points", "3", "--out", "/proc/imp"]}[command]
+    args = {
+        "trace": [
+            "trace",
+            str(config),
+            "--case",
+            f"model={MODEL1},direction=x,frequency=20,amplitude=100,tool_mass=2",
+            "--out",
+            "/proc/xx",
+        ],
+        "impedance": ["impedance", "--points", "3", "--out", "/proc/imp"],
+    }[command]
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 2, result.output
-    assert result.stderr == ("error: --out: cannot create a directory at '/proc/xx': /proc is a proc pseudo file "
-                             "system, which holds no files; choose a directory on a disk\n").replace(
-        "/proc/xx", "/proc/xx" if command == "trace" else "/proc/imp")
+    assert result.stderr == (
+        "error: --out: cannot create a directory at '/proc/xx': /proc is a proc pseudo file "
+        "system, which holds no files; choose a directory on a disk\n"
+    ).replace("/proc/xx", "/proc/xx" if command == "trace" else "/proc/imp")

@@ -54,8 +54,7 @@ def test_json_energies_are_the_store_values_and_dk_their_ratio(seed_store, seed)
                 assert row[kind] == store_energy(seed, model, direction, kind)
             assert row["all"] == pytest.approx(sum(row[k] for k in KINDS3), rel=1e-14)
         for kind in KINDS3 + ["all"]:
-            assert energy[model]["total"][kind] == pytest.approx(
-                sum(energy[model][d][kind] for d in "xyz"), rel=1e-14)
+            assert energy[model]["total"][kind] == pytest.approx(sum(energy[model][d][kind] for d in "xyz"), rel=1e-14)
     (pair,) = doc["dk"]
     assert (pair["forcing"], pair["numerator"], pair["denominator"]) == ("sine", MODEL2, MODEL1)
     for direction in ["x", "y", "z", "total"]:
@@ -80,8 +79,10 @@ def test_text_tables_show_the_store_values(seed_store, seed):
     assert "Grid point: frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg" in text
     assert "inertia [J]  dissipation [J]  elasticity [J]  sum of kinds [J]" in text
     # The sum of the three kinds is named so that nobody takes it for input_energy, the integral of |F v|.
-    assert ("sum of kinds = inertia + dissipation + elasticity, the energy input (kind 'all'; not the variable "
-            "input_energy, the integral of |F v| dt)") in text
+    assert (
+        "sum of kinds = inertia + dissipation + elasticity, the energy input (kind 'all'; not the variable "
+        "input_energy, the integral of |F v| dt)"
+    ) in text
     assert f"D_K = E({MODEL2}) / E({MODEL1}) * 100 [%]" in text
     energy_rows = table_rows(text, {MODEL1, MODEL2})
     assert len(energy_rows) == 8
@@ -112,7 +113,8 @@ def test_csv_is_tidy_and_markdown_has_both_tables(seed_store, seed):
     dk_total = next(r for r in rows if r["table"] == "dk" and r["direction"] == "total" and r["kind"] == "all")
     assert (dk_total["model"], dk_total["denominator"], dk_total["units"]) == (MODEL2, MODEL1, "%")
     assert float(dk_total["value"]) == pytest.approx(
-        100 * energy[(MODEL2, "total", "all")] / energy[(MODEL1, "total", "all")], rel=1e-13)
+        100 * energy[(MODEL2, "total", "all")] / energy[(MODEL1, "total", "all")], rel=1e-13
+    )
     markdown = run("report", seed_store, "--format", "markdown").stdout
     assert "### Table 1. Energy [J]" in markdown and "### Table 2. D_K" in markdown
     assert "| direction | inertia [%] | dissipation [%] | elasticity [%] | sum of kinds [%] |" in markdown
@@ -121,27 +123,37 @@ def test_csv_is_tidy_and_markdown_has_both_tables(seed_store, seed):
 def test_at_picks_the_nearest_grid_point(sweep_store):
     result = run("report", sweep_store, "--at", "frequency=31.6", "amplitude=100", "--format", "json")
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["grid_point"] == {"frequency": 31.6227766, "amplitude": 100.0,
-                                                       "tool_mass": 5.0}
+    assert json.loads(result.stdout)["grid_point"] == {"frequency": 31.6227766, "amplitude": 100.0, "tool_mass": 5.0}
     repeated = run("report", sweep_store, "--at", "frequency=31.6", "--at", "amplitude=100", "--format", "json")
     assert json.loads(repeated.stdout)["grid_point"]["amplitude"] == 100.0
 
 
-@pytest.mark.parametrize("args, message", [
-    ((), "error: --at: several grid points; choose frequency from 10, 31.6228 Hz and amplitude from "
-         "100, 200 N (e.g. frequency=10 amplitude=100)"),
-    (("--at", "frequency=20", "amplitude=100"),
-     "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz"),
-    (("--at", "freq=10"), "error: --at: unknown key 'freq'; did you mean 'frequency'? "
-                           "(use frequency, amplitude, tool_mass or a scale dim (scale_<key>))"),
-    (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
-    (("--at", "frequency=nan", "amplitude=100"), "error: --at: frequency: expected a finite number, got 'nan'"),
-    (("--at", "frequency=10", "amplitude=inf"), "error: --at: amplitude: expected a finite number, got 'inf'"),
-    (("--at", "frequency=-Infinity"), "error: --at: frequency: expected a finite number, got '-Infinity'"),
-    (("--at", "frequency"), "error: --at: expected KEY=VALUE, got 'frequency'"),
-    (("--at", "frequency=10", "frequency=10"), "error: --at: frequency given twice"),
-    (("--format", "xml"), "error: --format: unknown 'xml'; choose one of text, markdown, csv, json, html"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            (),
+            "error: --at: several grid points; choose frequency from 10, 31.6228 Hz and amplitude from "
+            "100, 200 N (e.g. frequency=10 amplitude=100)",
+        ),
+        (
+            ("--at", "frequency=20", "amplitude=100"),
+            "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz",
+        ),
+        (
+            ("--at", "freq=10"),
+            "error: --at: unknown key 'freq'; did you mean 'frequency'? "
+            "(use frequency, amplitude, tool_mass or a scale dim (scale_<key>))",
+        ),
+        (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
+        (("--at", "frequency=nan", "amplitude=100"), "error: --at: frequency: expected a finite number, got 'nan'"),
+        (("--at", "frequency=10", "amplitude=inf"), "error: --at: amplitude: expected a finite number, got 'inf'"),
+        (("--at", "frequency=-Infinity"), "error: --at: frequency: expected a finite number, got '-Infinity'"),
+        (("--at", "frequency"), "error: --at: expected KEY=VALUE, got 'frequency'"),
+        (("--at", "frequency=10", "frequency=10"), "error: --at: frequency given twice"),
+        (("--format", "xml"), "error: --format: unknown 'xml'; choose one of text, markdown, csv, json, html"),
+    ],
+)
 def test_bad_options_give_one_line_and_exit_2(sweep_store, args, message):
     result = run("report", sweep_store, *args)
     assert result.exit_code == 2
@@ -152,8 +164,10 @@ def test_incomplete_store_lists_missing_cases_and_reports_the_rest(tmp_path, see
     store = write_store(mark_not_computed(seed, model=MODEL2, direction="z"), tmp_path / "part.zarr")
     result = run("report", store)
     assert result.exit_code == 0, result.output
-    assert (f"Note: 1 of 6 cases not computed yet (status -1; an interrupted run?): {MODEL2} z"
-            in result.stdout.splitlines())
+    assert (
+        f"Note: 1 of 6 cases not computed yet (status -1; an interrupted run?): {MODEL2} z"
+        in result.stdout.splitlines()
+    )
     rows = {(r[0], r[1]): r[2:] for r in table_rows(result.stdout, {MODEL1, MODEL2})}
     assert rows[(MODEL2, "z")] == ["n/a"] * 4 and rows[(MODEL2, "total")] == ["n/a"] * 4
     assert float(rows[(MODEL2, "x")][0]) == pytest.approx(store_energy(seed, MODEL2, "x", "inertia"), abs=0.006)
@@ -180,9 +194,11 @@ def test_a_store_path_with_a_nul_byte_gives_one_line_and_exit_2():
 
 def test_not_a_store_gives_one_line_and_exit_2(tmp_path):
     (tmp_path / "plain.txt").write_text("not a store")
-    for path, reason in [(tmp_path / "absent.zarr", "no such file or directory"),
-                         (tmp_path / "plain.txt", "not a zarr store"),
-                         (tmp_path, "not a zarr store")]:
+    for path, reason in [
+        (tmp_path / "absent.zarr", "no such file or directory"),
+        (tmp_path / "plain.txt", "not a zarr store"),
+        (tmp_path, "not a zarr store"),
+    ]:
         result = run("report", path)
         assert result.exit_code == 2
         (line,) = result.stderr.splitlines()

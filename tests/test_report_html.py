@@ -20,10 +20,12 @@ from .conftest import MODEL2
 
 CHROMIUM = shutil.which("chromium")
 CONFIG_TEXT = "# a small study\nmodels: [iso10068_2012_model1, iso10068_2012_model2]\n"
-PROBE = ("<script>window.addEventListener('load', () => { for (const img of document.images) "
-         "{ img.setAttribute('data-decoded', img.complete && img.naturalWidth > 0 ? "
-         "img.naturalWidth + 'x' + img.naturalHeight : 'no'); } "
-         "document.body.setAttribute('data-images', document.images.length); });</script>")
+PROBE = (
+    "<script>window.addEventListener('load', () => { for (const img of document.images) "
+    "{ img.setAttribute('data-decoded', img.complete && img.naturalWidth > 0 ? "
+    "img.naturalWidth + 'x' + img.naturalHeight : 'no'); } "
+    "document.body.setAttribute('data-images', document.images.length); });</script>"
+)
 
 
 def run(*args):
@@ -50,14 +52,18 @@ def report_file(tmp_path_factory):
 def test_the_page_holds_the_study_tables_figures_failures_and_provenance(report_file):
     page = report_file.read_text()
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
-    for heading in ("1. The study", "2. Failures and missing cases",
-                    "3. The article&#x27;s tables at frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg",
-                    "4. Figures", "5. Provenance"):
+    for heading in (
+        "1. The study",
+        "2. Failures and missing cases",
+        "3. The article&#x27;s tables at frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg",
+        "4. Figures",
+        "5. Provenance",
+    ):
         assert f"{heading}</h2>" in page, heading
-    assert "# a small study" in page                                  # the config that made the store
+    assert "# a small study" in page  # the config that made the store
     assert "Table 1. Energy [J]" in page and "Table 2. D_K" in page and "sum of kinds [%]" in page
     assert f"1 of 36 cases not computed yet (status -1; an interrupted run?): {MODEL2} y at 100 Hz/200 N/2 kg" in page
-    assert "python 3; numpy 2" in page and "CF-1.10" in page          # provenance
+    assert "python 3; numpy 2" in page and "CF-1.10" in page  # provenance
     images = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert len(images) == 7 and all(base64.b64decode(i).startswith(b"\x89PNG") for i in images)
     # Self-contained: nothing to fetch.
@@ -83,23 +89,34 @@ def test_bad_out_gives_one_line_and_exit_2(tmp_path):
 
 
 def chromium(*args, user_data):
-    command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-               "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={user_data}",
-               "--virtual-time-budget=5000", *args]   # the page settles (images decoded) before it is captured
+    command = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={user_data}",
+        "--virtual-time-budget=5000",
+        *args,
+    ]  # the page settles (images decoded) before it is captured
     return subprocess.run(command, capture_output=True, text=True, timeout=180)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
 def test_the_page_opens_in_a_browser_with_every_figure_decoded(report_file, tmp_path):
     shot = tmp_path / "report.png"
-    done = chromium(f"--screenshot={shot}", "--window-size=1200,3000", report_file.as_uri(),
-                    user_data=tmp_path / "profile")
+    done = chromium(
+        f"--screenshot={shot}", "--window-size=1200,3000", report_file.as_uri(), user_data=tmp_path / "profile"
+    )
     assert shot.exists(), done.stderr[-2000:]
     image = matplotlib.image.imread(shot)
     assert image.shape[:2] == (3000, 1200)
     rgb = image[..., :3]
     ink = (rgb < 0.9).any(axis=-1).mean()
-    colored = (np.ptp(rgb, axis=-1) > 0.3).mean()   # the figures' bars and lines, not black text on white
+    colored = (np.ptp(rgb, axis=-1) > 0.3).mean()  # the figures' bars and lines, not black text on white
     assert ink > 0.02 and colored > 0.005, (ink, colored)
     # The same page with a probe that marks every image the browser has decoded.
     probe = tmp_path / "probe.html"

@@ -10,8 +10,15 @@ from hte_sweep.sweep import runner
 
 from .conftest import MODEL1, MODEL2
 
-SMALL = dict(models=[MODEL1, MODEL2], directions=["z"], frequency=[80.0], amplitude=[100.0, 250.0],
-             tool_mass=[2.0, 6.0], duration=0.5, integrator="rk4")
+SMALL = dict(
+    models=[MODEL1, MODEL2],
+    directions=["z"],
+    frequency=[80.0],
+    amplitude=[100.0, 250.0],
+    tool_mass=[2.0, 6.0],
+    duration=0.5,
+    integrator="rk4",
+)
 
 
 @pytest.fixture(scope="module")
@@ -90,23 +97,32 @@ def test_a_second_call_resumes_and_computes_nothing(tmp_path, client, monkeypatc
 def test_another_config_on_the_store_is_refused_in_the_functions_words(tmp_path, client):
     store = tmp_path / "study.zarr"
     hte_sweep.run(SMALL, store, client=client, progress=False)
-    with pytest.raises(ValueError, match=r"^store: .* holds results of a different config .*use overwrite=True "
-                                         r"to replace it or store= for another store$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^store: .* holds results of a different config .*use overwrite=True "
+        r"to replace it or store= for another store$",
+    ):
         hte_sweep.run({**SMALL, "duration": 0.25}, store, client=client, progress=False)
     replaced = hte_sweep.run({**SMALL, "duration": 0.25}, store, client=client, progress=False, overwrite=True)
     assert replaced.attrs["duration"] == 0.25
 
 
-@pytest.mark.parametrize("config, message", [
-    ({**SMALL, "frequency": {"start": 10, "stop": 20, "num": 0}}, "frequency.num: must be at least 1, got 0"),
-    ({**SMALL, "integrator": "rk5"}, "integrator: unknown 'rk5'"),
-    ({**SMALL, "dt": 0.01}, "dt: 0.01 s gives"),
-    ({**SMALL, "cluster": {"nodes": 3}}, "cluster.nodes: unknown key"),
-    ({**SMALL, "duration": float("nan")}, "duration: must be finite"),
-    ("models: [iso10068_2012_model1]\n", "directions: missing"),
-    ("models: [iso10068_2012_model1]", r"config: cannot read 'models: \[iso10068_2012_model1\]'.* YAML text needs a newline"),
-    (3, "config: expected the path of a config file, YAML text or a mapping, got int"),
-])
+@pytest.mark.parametrize(
+    "config, message",
+    [
+        ({**SMALL, "frequency": {"start": 10, "stop": 20, "num": 0}}, "frequency.num: must be at least 1, got 0"),
+        ({**SMALL, "integrator": "rk5"}, "integrator: unknown 'rk5'"),
+        ({**SMALL, "dt": 0.01}, "dt: 0.01 s gives"),
+        ({**SMALL, "cluster": {"nodes": 3}}, "cluster.nodes: unknown key"),
+        ({**SMALL, "duration": float("nan")}, "duration: must be finite"),
+        ("models: [iso10068_2012_model1]\n", "directions: missing"),
+        (
+            "models: [iso10068_2012_model1]",
+            r"config: cannot read 'models: \[iso10068_2012_model1\]'.* YAML text needs a newline",
+        ),
+        (3, "config: expected the path of a config file, YAML text or a mapping, got int"),
+    ],
+)
 def test_a_bad_config_raises_naming_the_key_and_writes_nothing(tmp_path, monkeypatch, config, message):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ValueError, match=message):

@@ -10,13 +10,12 @@ import yaml
 from click.testing import CliRunner
 from scipy import integrate
 
-from hte_sweep.analysis import sobol
-from hte_sweep.study import sensitivity
-from hte_sweep.analysis import sensitivity_study
+from hte_sweep.analysis import sensitivity_study, sobol
 from hte_sweep.cli import main
-from hte_sweep.study.config import load
-from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.results.compute import compute
+from hte_sweep.results.dataset import dataset_attrs, to_dataset
+from hte_sweep.study import sensitivity
+from hte_sweep.study.config import load
 
 from .conftest import MODEL1, MODEL2
 from .reliability import StopAfter
@@ -26,8 +25,13 @@ HARMONIC = dict(frequency=30, amplitude=200, tool_mass=5, duration=300, integrat
 
 def study_config(tmp_path, name="study", **keys):
     """A config file: both models in z at the article's point, harmonic, with ``keys``."""
-    data = {"models": [MODEL1, MODEL2], "directions": ["z"], **HARMONIC,
-            "output": str(tmp_path / f"{name}.zarr"), **keys}
+    data = {
+        "models": [MODEL1, MODEL2],
+        "directions": ["z"],
+        **HARMONIC,
+        "output": str(tmp_path / f"{name}.zarr"),
+        **keys,
+    }
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
@@ -50,9 +54,16 @@ def indices_of(path) -> xr.Dataset:
 
 
 def test_one_parameter_gets_first_order_and_total_index_1(tmp_path):
-    path = study_config(tmp_path, models=[MODEL1], sensitivity={
-        "parameters": {f"{MODEL1}:z:k2": [0.8, 1.2]}, "samples": 64, "seed": 4,
-        "outputs": ["energy_inertia", "energy_dissipation", "energy_elasticity", "input_energy", "absorbed_power"]})
+    path = study_config(
+        tmp_path,
+        models=[MODEL1],
+        sensitivity={
+            "parameters": {f"{MODEL1}:z:k2": [0.8, 1.2]},
+            "samples": 64,
+            "seed": 4,
+            "outputs": ["energy_inertia", "energy_dissipation", "energy_elasticity", "input_energy", "absorbed_power"],
+        },
+    )
     values = indices_of(path).sel(direction="z", parameter=f"{MODEL1}:z:k2")
     assert values.sizes["output"] == 5
     for output in values.indexes["output"]:
@@ -62,11 +73,23 @@ def test_one_parameter_gets_first_order_and_total_index_1(tmp_path):
 
 
 def test_a_coefficient_of_model_2_cannot_change_an_energy_of_model_1(tmp_path):
-    path = study_config(tmp_path, sensitivity={
-        "parameters": {f"{MODEL1}:z:c2": [0.8, 1.2], f"{MODEL2}:z:c3": [0.5, 1.5]}, "samples": 64, "seed": 2})
+    path = study_config(
+        tmp_path,
+        sensitivity={
+            "parameters": {f"{MODEL1}:z:c2": [0.8, 1.2], f"{MODEL2}:z:c3": [0.5, 1.5]},
+            "samples": 64,
+            "seed": 2,
+        },
+    )
     values = indices_of(path).sel(direction="z")
-    for quantity in ("energy_inertia", "energy_dissipation", "energy_elasticity", "energy_all", "input_energy",
-                     "absorbed_power"):
+    for quantity in (
+        "energy_inertia",
+        "energy_dissipation",
+        "energy_elasticity",
+        "energy_all",
+        "input_energy",
+        "absorbed_power",
+    ):
         model1 = values.sel(output=f"{MODEL1}:{quantity}", parameter=f"{MODEL2}:z:c3")
         model2 = values.sel(output=f"{MODEL2}:{quantity}", parameter=f"{MODEL1}:z:c2")
         for one in (model1, model2):
@@ -77,9 +100,22 @@ def test_a_coefficient_of_model_2_cannot_change_an_energy_of_model_1(tmp_path):
     assert (both.ST.values > both.ST_conf.values).all()
 
 
-OSCILLATOR = {"models": {"oscillator": {"description": "a mass on a spring and a damper", "directions": {
-    d: {"points": [{"mass": 1.0}], "elements": [{"between": ["ground", 1], "k": 1.0e4, "c": 20.0}],
-        "tool_point": 1, "force_point": 1} for d in ("x", "y")}}}}
+OSCILLATOR = {
+    "models": {
+        "oscillator": {
+            "description": "a mass on a spring and a damper",
+            "directions": {
+                d: {
+                    "points": [{"mass": 1.0}],
+                    "elements": [{"between": ["ground", 1], "k": 1.0e4, "c": 20.0}],
+                    "tool_point": 1,
+                    "force_point": 1,
+                }
+                for d in ("x", "y")
+            },
+        }
+    }
+}
 F, F0, TOOL, T = 10.0, 50.0, 0.5, 2.0
 C_BOUNDS, K_BOUNDS = (0.5, 1.5), (0.9, 1.1)
 
@@ -101,10 +137,22 @@ def test_an_additive_output_gets_its_analytic_first_order_indices(tmp_path):
     # The total over x and y of the oscillator is P_x(c of x) + P_y(k of y): additive, so
     # S1 = ST = V_i / (V_x + V_y) and S2 = 0, with the variances from the closed form.
     (tmp_path / "oscillator.yaml").write_text(yaml.safe_dump(OSCILLATOR))
-    path = study_config(tmp_path, models=["oscillator"], directions=["x", "y"], model_files=["oscillator.yaml"],
-                        frequency=F, amplitude=F0, tool_mass=TOOL, duration=T, sensitivity={
-                            "parameters": {"oscillator:x:c1": list(C_BOUNDS), "oscillator:y:k1": list(K_BOUNDS)},
-                            "samples": 512, "seed": 7, "outputs": ["energy_dissipation", "absorbed_power"]})
+    path = study_config(
+        tmp_path,
+        models=["oscillator"],
+        directions=["x", "y"],
+        model_files=["oscillator.yaml"],
+        frequency=F,
+        amplitude=F0,
+        tool_mass=TOOL,
+        duration=T,
+        sensitivity={
+            "parameters": {"oscillator:x:c1": list(C_BOUNDS), "oscillator:y:k1": list(K_BOUNDS)},
+            "samples": 512,
+            "seed": 7,
+            "outputs": ["energy_dissipation", "absorbed_power"],
+        },
+    )
     values = indices_of(path)
     v_x = _variance(lambda s: _power(20.0 * s, 1.0e4), *C_BOUNDS)
     v_y = _variance(lambda s: _power(20.0, 1.0e4 * s), *K_BOUNDS)
@@ -118,11 +166,12 @@ def test_an_additive_output_gets_its_analytic_first_order_indices(tmp_path):
                 assert abs(float(one[name]) - s1) <= float(one[f"{name}_conf"]), (output, key, name)
                 assert abs(float(one[name]) - s1) < 0.01  # measured: 7e-4 at N = 512
         s2 = total.S2.sel(parameter="oscillator:x:c1", parameter_2="oscillator:y:k1")
-        assert abs(float(s2)) <= float(total.S2_conf.sel(parameter="oscillator:x:c1",
-                                                         parameter_2="oscillator:y:k1"))
+        assert abs(float(s2)) <= float(total.S2_conf.sel(parameter="oscillator:x:c1", parameter_2="oscillator:y:k1"))
         # Each direction alone depends on its own coefficient only.
         x = values.sel(output=output, direction="x")
-        assert abs(float(x.ST.sel(parameter="oscillator:x:c1")) - 1) <= float(x.ST_conf.sel(parameter="oscillator:x:c1"))
+        assert abs(float(x.ST.sel(parameter="oscillator:x:c1")) - 1) <= float(
+            x.ST_conf.sel(parameter="oscillator:x:c1")
+        )
         assert float(x.ST.sel(parameter="oscillator:y:k1")) == 0.0
 
 
@@ -139,11 +188,13 @@ def test_indices_are_reproducible_for_a_seed(tmp_path):
 def test_the_sample_is_salibs_in_its_order_and_a_shuffled_one_is_refused(tmp_path):
     from SALib.sample import sobol as sobol_sample
 
-    path = study_config(tmp_path, sensitivity={"parameters": {"k1": [0.5, 2.0], "c2": [0.8, 1.2]},
-                                               "samples": 16, "seed": 5})
+    path = study_config(
+        tmp_path, sensitivity={"parameters": {"k1": [0.5, 2.0], "c2": [0.8, 1.2]}, "samples": 16, "seed": 5}
+    )
     ds, spec = samples_in_process(path)
-    expected = sobol_sample.sample({"num_vars": 2, "names": ["k1", "c2"], "bounds": [[0.5, 2.0], [0.8, 1.2]]},
-                                   16, calc_second_order=True, seed=5)
+    expected = sobol_sample.sample(
+        {"num_vars": 2, "names": ["k1", "c2"], "bounds": [[0.5, 2.0], [0.8, 1.2]]}, 16, calc_second_order=True, seed=5
+    )
     assert ds.sample_scale.values.tobytes() == expected.tobytes()
     assert ds.sample.values.tolist() == list(range(96)) and ds.parameter.values.tolist() == ["k1", "c2"]
     # Case s of model 1 has k1 and c2 of model 1 scaled by row s (and those of model 2 too: "k1" names both).
@@ -159,8 +210,15 @@ def test_the_sample_is_salibs_in_its_order_and_a_shuffled_one_is_refused(tmp_pat
 
 @pytest.mark.slow
 def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, dask_scheduler, monkeypatch, capsys):
-    path = study_config(tmp_path, batch_size=64, sensitivity={
-        "parameters": {f"{MODEL1}:z:k2": [0.8, 1.2], f"{MODEL2}:z:k4": [0.8, 1.2]}, "samples": 16, "seed": 1})
+    path = study_config(
+        tmp_path,
+        batch_size=64,
+        sensitivity={
+            "parameters": {f"{MODEL1}:z:k2": [0.8, 1.2], f"{MODEL2}:z:k4": [0.8, 1.2]},
+            "samples": 16,
+            "seed": 1,
+        },
+    )
     run = CliRunner().invoke(main, ["sensitivity", str(path), "--scheduler", dask_scheduler])
     assert run.exit_code == 0, run.output
     assert "sensitivity: 2 parameters, N = 16 -> 96 samples" in run.output
@@ -200,7 +258,9 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     assert "model1:k2" in line and "model2:k4" in line
     doc = json.loads(CliRunner().invoke(main, ["report", str(store), "--format", "json"]).output)
     st = doc["outputs"][0]["indices"][f"{MODEL1}:z:k2"]["ST"]
-    assert st == float(sensitivity_study.read_indices(store).ST.sel(output="dk_all", parameter=f"{MODEL1}:z:k2").squeeze())
+    assert st == float(
+        sensitivity_study.read_indices(store).ST.sel(output="dk_all", parameter=f"{MODEL1}:z:k2").squeeze()
+    )
     figures = CliRunner().invoke(main, ["plot", str(store), "--out", str(tmp_path / "figures")])
     assert figures.exit_code == 0, figures.output
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]
@@ -208,10 +268,15 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
 
 @pytest.mark.slow
 def test_an_interrupted_study_resumes_to_the_indices_of_an_uninterrupted_one(tmp_path, dask_scheduler):
-    path = study_config(tmp_path, batch_size=16, sensitivity={
-        "parameters": {"c2": [0.8, 1.2], f"{MODEL2}:z:m1": [0.9, 1.1]}, "samples": 16, "seed": 3})
+    path = study_config(
+        tmp_path,
+        batch_size=16,
+        sensitivity={"parameters": {"c2": [0.8, 1.2], f"{MODEL2}:z:m1": [0.9, 1.1]}, "samples": 16, "seed": 3},
+    )
     sweep = load(path)
-    stopped, written = sensitivity_study.run_sensitivity(sweep, scheduler=dask_scheduler, progress=StopAfter(2), echo=lambda _: None)
+    stopped, written = sensitivity_study.run_sensitivity(
+        sweep, scheduler=dask_scheduler, progress=StopAfter(2), echo=lambda _: None
+    )
     assert stopped.interrupted and not written and sensitivity_study.read_indices(sweep.output) is None
     resumed, written = sensitivity_study.run_sensitivity(sweep, scheduler=dask_scheduler, echo=lambda _: None)
     assert not resumed.interrupted and written and resumed.cases_before == stopped.cases_done > 0
@@ -224,30 +289,43 @@ def test_report_of_a_sensitivity_store_without_its_indices_says_so(tmp_path, das
     from hte_sweep.sweep.runner import run_sweep as run
 
     path = study_config(tmp_path, sensitivity={"parameters": {"k2": [0.8, 1.2]}, "samples": 16})
-    run(load(path), scheduler=dask_scheduler, echo=lambda _: None)   # the samples, not the indices
+    run(load(path), scheduler=dask_scheduler, echo=lambda _: None)  # the samples, not the indices
     result = CliRunner().invoke(main, ["report", str(tmp_path / "study.zarr")])
     assert result.exit_code == 2
-    assert result.stderr.startswith("error: STORE: ") and "the sensitivity indices are not in the store yet" \
-        in result.stderr
+    assert (
+        result.stderr.startswith("error: STORE: ")
+        and "the sensitivity indices are not in the store yet" in result.stderr
+    )
 
 
 BAD = [
-    ({"parameters": {"k9": [0.8, 1.2]}, "samples": 16}, "sensitivity.parameters.k9: no model of the study has a "
-                                                        "coefficient 'k9'"),
+    (
+        {"parameters": {"k9": [0.8, 1.2]}, "samples": 16},
+        "sensitivity.parameters.k9: no model of the study has a coefficient 'k9'",
+    ),
     ({"parameters": {"model3:k2": [0.8, 1.2]}, "samples": 16}, "sensitivity.parameters.model3:k2: unknown model"),
-    ({"parameters": {f"{MODEL1}:w:k2": [0.8, 1.2]}, "samples": 16},
-     f"sensitivity.parameters.{MODEL1}:w:k2: unknown direction 'w'"),
+    (
+        {"parameters": {f"{MODEL1}:w:k2": [0.8, 1.2]}, "samples": 16},
+        f"sensitivity.parameters.{MODEL1}:w:k2: unknown direction 'w'",
+    ),
     ({"parameters": {"k2": [1.2, 0.8]}, "samples": 16}, "sensitivity.parameters.k2: low must be below high"),
     ({"parameters": {"k2": [1.0, 1.0]}, "samples": 16}, "sensitivity.parameters.k2: low must be below high"),
-    ({"parameters": {"m1": [0.0, 1.2]}, "samples": 16},
-     f"sensitivity.parameters.m1: scales a mass ({MODEL1}:z:m1): its low bound must be positive, got 0"),
-    ({"parameters": {"k2": [-0.1, 1.2]}, "samples": 16}, "sensitivity.parameters.k2: a scale factor cannot be negative"),
+    (
+        {"parameters": {"m1": [0.0, 1.2]}, "samples": 16},
+        f"sensitivity.parameters.m1: scales a mass ({MODEL1}:z:m1): its low bound must be positive, got 0",
+    ),
+    (
+        {"parameters": {"k2": [-0.1, 1.2]}, "samples": 16},
+        "sensitivity.parameters.k2: a scale factor cannot be negative",
+    ),
     ({"parameters": {"k2": [0.8]}, "samples": 16}, "sensitivity.parameters.k2: expected bounds [low, high]"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 100}, "sensitivity.samples: must be a power of two, at least 16"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 8}, "sensitivity.samples: must be a power of two, at least 16"),
     ({"parameters": {"k2": [0.8, 1.2]}}, "sensitivity.samples: missing"),
-    ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "outputs": ["energy_all", "energy"]},
-     "sensitivity.outputs[1]: unknown output 'energy'; did you mean 'energy_all'? (choose from energy_inertia,"),
+    (
+        {"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "outputs": ["energy_all", "energy"]},
+        "sensitivity.outputs[1]: unknown output 'energy'; did you mean 'energy_all'? (choose from energy_inertia,",
+    ),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "seed": -1}, "sensitivity.seed: expected a whole number"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "rounds": 2}, "sensitivity.rounds: unknown key"),
 ]
@@ -264,8 +342,15 @@ def test_bad_sensitivity_sections_are_refused_before_anything_runs(tmp_path, sec
 
 
 def test_more_than_30_parameters_are_refused(tmp_path):
-    section = {"parameters": {f"{m}:{d}:{c.name}": [0.8, 1.2] for m in (MODEL1, MODEL2) for d in "yz"
-                              for c in load_library().chain(m, d).coefficients()}, "samples": 16}
+    section = {
+        "parameters": {
+            f"{m}:{d}:{c.name}": [0.8, 1.2]
+            for m in (MODEL1, MODEL2)
+            for d in "yz"
+            for c in load_library().chain(m, d).coefficients()
+        },
+        "samples": 16,
+    }
     assert len(section["parameters"]) == 36
     path = study_config(tmp_path, directions=["y", "z"], sensitivity=section)
     result = CliRunner().invoke(main, ["validate", str(path)])
@@ -273,22 +358,30 @@ def test_more_than_30_parameters_are_refused(tmp_path):
 
 
 def test_dk_outputs_need_two_models_and_run_needs_no_sensitivity_section(tmp_path):
-    path = study_config(tmp_path, models=[MODEL1], sensitivity={"parameters": {"k2": [0.8, 1.2]}, "samples": 16,
-                                                                  "outputs": ["dk_all"]})
+    path = study_config(
+        tmp_path, models=[MODEL1], sensitivity={"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "outputs": ["dk_all"]}
+    )
     result = CliRunner().invoke(main, ["validate", str(path)])
-    assert result.exit_code == 2 and "sensitivity.outputs[0]: dk_all compares two models; the study has one" \
-        in result.stderr
+    assert (
+        result.exit_code == 2
+        and "sensitivity.outputs[0]: dk_all compares two models; the study has one" in result.stderr
+    )
     path = study_config(tmp_path, sensitivity={"parameters": {"k2": [0.8, 1.2]}, "samples": 16})
     result = CliRunner().invoke(main, ["run", str(path)])
     assert result.exit_code == 2 and "is a sensitivity study; run it with hte-sweep sensitivity" in result.stderr
     plain = study_config(tmp_path, "plain")
     result = CliRunner().invoke(main, ["sensitivity", str(plain)])
     assert result.exit_code == 2 and result.stderr.startswith("error: sensitivity: missing;")
-    overlap = study_config(tmp_path, "overlap", parameters={"k2": [1.0, 1.1]},
-                           sensitivity={"parameters": {f"{MODEL1}:z:k2": [0.8, 1.2]}, "samples": 16})
+    overlap = study_config(
+        tmp_path,
+        "overlap",
+        parameters={"k2": [1.0, 1.1]},
+        sensitivity={"parameters": {f"{MODEL1}:z:k2": [0.8, 1.2]}, "samples": 16},
+    )
     result = CliRunner().invoke(main, ["validate", str(overlap)])
     assert result.exit_code == 2 and result.stderr.startswith(
-        f"error: sensitivity.parameters.{MODEL1}:z:k2: scales {MODEL1}:z:k2, which parameters.k2 scales already")
+        f"error: sensitivity.parameters.{MODEL1}:z:k2: scales {MODEL1}:z:k2, which parameters.k2 scales already"
+    )
 
 
 def load_library():

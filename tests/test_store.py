@@ -12,11 +12,11 @@ import zarr
 from click.testing import CliRunner
 from zarr.storage import LocalStore
 
-from hte_sweep.sweep import store
-from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.cli import main
-from hte_sweep.study.config import load, parse
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
+from hte_sweep.study.cases import GRID_DIMS
+from hte_sweep.study.config import load, parse
+from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan, store_attrs
 
 from .conftest import TINY_SWEEP
@@ -25,8 +25,7 @@ from .conftest import TINY_SWEEP
 def laid_out(config):
     sweep = load(config)
     plan = make_plan(sweep, amplitude_scaling=True)
-    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks,
-                 len(plan.batches))
+    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
     return sweep, plan
 
 
@@ -39,7 +38,7 @@ def test_layout_reads_as_not_computed_with_batch_aligned_chunks(write_config):
         extra, dtype = var.dims, var.dtype
         assert ds[name].dims == GRID_DIMS + extra and ds[name].dtype == dtype
         assert ds[name].attrs["units"] == var.units
-        chunks = tuple(plan.chunks[d] for d in GRID_DIMS) + ds[name].shape[len(GRID_DIMS):]
+        chunks = tuple(plan.chunks[d] for d in GRID_DIMS) + ds[name].shape[len(GRID_DIMS) :]
         assert ds[name].encoding["chunks"] == chunks
         if dtype == np.float64:
             assert bool(ds[name].isnull().all())
@@ -72,8 +71,10 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
     # and a resumed run that finds a batch's flag set must find the whole batch.
     sweep, plan = laid_out(write_config(batch_size=4))
     batch = plan.batches[0]
-    results = {name: np.ones(batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims), var.dtype)
-               for name, var in VARIABLES.items()}
+    results = {
+        name: np.ones(batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims), var.dtype)
+        for name, var in VARIABLES.items()
+    }
     written = []
     set_key = LocalStore.set
 
@@ -117,8 +118,16 @@ def test_store_of_a_run_has_the_schema_and_provenance(write_config, dask_schedul
     assert "consolidated_metadata" in root
     ds = xr.open_zarr(sweep.output, consolidated=True)
     assert set(ds.data_vars) == set(VARIABLES)  # the completion flags stay in their own group
-    assert dict(ds.sizes) == {"model": 2, "direction": 2, "forcing": 1, "frequency": 2, "amplitude": 2,
-                              "tool_mass": 2, "kind": 3, "point": 3}
+    assert dict(ds.sizes) == {
+        "model": 2,
+        "direction": 2,
+        "forcing": 1,
+        "frequency": 2,
+        "amplitude": 2,
+        "tool_mass": 2,
+        "kind": 3,
+        "point": 3,
+    }
     for dim in ("frequency", "amplitude", "tool_mass"):
         assert ds[dim].values.tolist() == TINY_SWEEP[dim]
     assert ds.model.values.tolist() == TINY_SWEEP["models"] and ds.kind.values.tolist() == list(KINDS)
@@ -176,8 +185,11 @@ def test_a_second_writer_is_refused_naming_the_holder_and_readers_need_no_lock(w
         lock = store.lock_path(sweep.output)
         holder = json.loads(lock.read_text())
         assert holder["pid"] == os.getpid()
-        with pytest.raises(ValueError, match=rf"^--out: '{re.escape(str(sweep.output))}' is being written by another "
-                                             rf"hte-sweep run \(pid {os.getpid()} on host [^ ]+, since 20"):
+        with pytest.raises(
+            ValueError,
+            match=rf"^--out: '{re.escape(str(sweep.output))}' is being written by another "
+            rf"hte-sweep run \(pid {os.getpid()} on host [^ ]+, since 20",
+        ):
             with store.writer_lock(sweep.output, "--out"):
                 pass
         assert bool((xr.open_zarr(sweep.output).status == STATUS_NOT_COMPUTED).all())  # lock-free reader
@@ -197,8 +209,10 @@ def test_a_lock_left_by_a_killed_run_is_taken_over_with_a_note(write_config):
     notes = []
     with store.writer_lock(sweep.output, echo=notes.append):
         assert json.loads(lock.read_text())["pid"] != pid
-    assert notes == [f"note: taking over the lock of '{sweep.output}' that an earlier run left (pid {pid} on "
-                     f"host {socket.gethostname()}, since 2026-01-01T00:00:00+00:00; it is no longer running)"]
+    assert notes == [
+        f"note: taking over the lock of '{sweep.output}' that an earlier run left (pid {pid} on "
+        f"host {socket.gethostname()}, since 2026-01-01T00:00:00+00:00; it is no longer running)"
+    ]
 
 
 def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkeypatch):
@@ -232,11 +246,20 @@ def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkey
 @pytest.mark.slow
 @pytest.mark.parametrize("options", [(), ("--overwrite",)], ids=["resume", "overwrite"])
 def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_completes(
-        options, tmp_path, tmp_path_factory, killable_reference, dask_scheduler):
+    options, tmp_path, tmp_path_factory, killable_reference, dask_scheduler
+):
     from hte_sweep.sweep.faults import PAUSE_VARIABLE
 
-    from .reliability import (HTE_SWEEP, KILLABLE_NAME, assert_same_store, batches_done, run_sweep, started,
-                              wait_until, write_killable_config)
+    from .reliability import (
+        HTE_SWEEP,
+        KILLABLE_NAME,
+        assert_same_store,
+        batches_done,
+        run_sweep,
+        started,
+        wait_until,
+        write_killable_config,
+    )
 
     out = tmp_path / f"{KILLABLE_NAME}.zarr"
     release = tmp_path_factory.mktemp("release") / "go"
@@ -248,9 +271,12 @@ def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_complete
         assert first.running() and not batches_done(out).any()
         release.touch()
         assert code == 2 and stdout == "", (stdout, stderr)
-        assert re.fullmatch(rf"error: --out: '{re.escape(str(out))}' is being written by another hte-sweep run "
-                            rf"\(pid {first.pid} on host [^ ]+, since [^)]+\); wait for it to end or stop it "
-                            r"\(its lock: '.*'\)\n", stderr), stderr
+        assert re.fullmatch(
+            rf"error: --out: '{re.escape(str(out))}' is being written by another hte-sweep run "
+            rf"\(pid {first.pid} on host [^ ]+, since [^)]+\); wait for it to end or stop it "
+            r"\(its lock: '.*'\)\n",
+            stderr,
+        ), stderr
         code, stdout, stderr = first.finish(180)
     assert code == 0, stderr
     assert "done: 48 cases;" in stdout
@@ -338,8 +364,7 @@ def test_a_store_has_a_few_tens_of_files(config, tmp_path):
     # Every batch of the repository's configs written (with made-up results), as a run does.
     sweep = load(ROOT / "configs" / f"{config}.yaml", out=tmp_path / f"{config}.zarr")
     plan = make_plan(sweep, amplitude_scaling=True)
-    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks,
-                 len(plan.batches))
+    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
     for batch in plan.batches:
         store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point))
     n_arrays = len(list(sweep.output.rglob("zarr.json")))
@@ -366,14 +391,26 @@ def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tm
     assert (found.array, found.file, "/".join(map(str, found.chunk))) == (name, shard, coords)
     if name == "sweep/batch_done":
         return  # no reader of the dataset reads the flags
-    for command in (["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"],
-                    ["plot", str(damaged), "--out", str(tmp_path / "figures"), "--at", "frequency=20",
-                     "amplitude=100", "tool_mass=2"]):
+    for command in (
+        ["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"],
+        [
+            "plot",
+            str(damaged),
+            "--out",
+            str(tmp_path / "figures"),
+            "--at",
+            "frequency=20",
+            "amplitude=100",
+            "tool_mass=2",
+        ],
+    ):
         result = CliRunner().invoke(main, command)
         assert result.exit_code == 1, result.output
         assert isinstance(result.exception, SystemExit)
-        assert result.stderr == (f"error: STORE: {damaged}: chunk {coords} in shard {shard} of variable {name} fails "
-                                 "its checksum (a damaged file); running the store's sweep again computes it anew\n")
+        assert result.stderr == (
+            f"error: STORE: {damaged}: chunk {coords} in shard {shard} of variable {name} fails "
+            "its checksum (a damaged file); running the store's sweep again computes it anew\n"
+        )
 
 
 def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
@@ -383,30 +420,38 @@ def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
     file = shard.relative_to(damaged / "energy").as_posix()
     (found,) = store.damaged_chunks(damaged)
     assert (found.array, found.file, found.chunk) == ("energy", file, None)
-    result = CliRunner().invoke(main, ["report", str(damaged), "--at", "frequency=20", "amplitude=100",
-                                       "tool_mass=2"])
+    result = CliRunner().invoke(main, ["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"])
     assert result.exit_code == 1, result.output
-    assert result.stderr == (f"error: STORE: {damaged}: the index of shard {file} of variable energy fails its "
-                             "checksum (a damaged file); running the store's sweep again computes it anew\n")
+    assert result.stderr == (
+        f"error: STORE: {damaged}: the index of shard {file} of variable energy fails its "
+        "checksum (a damaged file); running the store's sweep again computes it anew\n"
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "status", "work", "sweep/batch_done"])
 def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
-        name, finished_killable, tmp_path, killable_reference, dask_scheduler):
+    name, finished_killable, tmp_path, killable_reference, dask_scheduler
+):
     from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
 
     damaged = copy_of(finished_killable, tmp_path)
     coords, shard = damage_a_chunk(damaged, name)
-    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
-                               "--scheduler", dask_scheduler)
+    code, out, err = run_sweep(
+        "run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged, "--scheduler", dask_scheduler
+    )
     assert code == 0, err
     if name == "sweep/batch_done":
-        assert (f"note: the completion flag of batch {coords} fails its checksum (a damaged file): the batch is "
-                "computed again") in out
+        assert (
+            f"note: the completion flag of batch {coords} fails its checksum (a damaged file): the batch is "
+            "computed again"
+        ) in out
     else:
-        assert re.search(rf"note: chunk {coords} in shard {shard} of variable {name} fails its checksum \(a damaged "
-                         r"file\): batch \d+ is computed again\n", out), out
+        assert re.search(
+            rf"note: chunk {coords} in shard {shard} of variable {name} fails its checksum \(a damaged "
+            r"file\): batch \d+ is computed again\n",
+            out,
+        ), out
     n_batches = len(store.read_state(damaged).done)
     assert f"resuming: {n_batches - 1} of {n_batches} batches" in out
     assert store.damaged_chunks(damaged) == []
@@ -416,7 +461,8 @@ def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "sweep/batch_done"])
 def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_again(
-        name, finished_killable, tmp_path, killable_reference, dask_scheduler):
+    name, finished_killable, tmp_path, killable_reference, dask_scheduler
+):
     from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
 
     damaged = copy_of(finished_killable, tmp_path)
@@ -424,15 +470,20 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
     flip_a_byte(shard, shard.stat().st_size - 10)
     file = shard.relative_to(damaged / name).as_posix()
     n_batches = len(store.read_state(damaged).done)
-    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
-                               "--scheduler", dask_scheduler)
+    code, out, err = run_sweep(
+        "run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged, "--scheduler", dask_scheduler
+    )
     assert code == 0, err
     if name == "sweep/batch_done":
-        assert (f"note: the index of shard {file} of sweep/batch_done fails its checksum (a damaged file): the "
-                f"completion flags of batches 0-{n_batches - 1} are lost, those batches are computed again\n") in out
+        assert (
+            f"note: the index of shard {file} of sweep/batch_done fails its checksum (a damaged file): the "
+            f"completion flags of batches 0-{n_batches - 1} are lost, those batches are computed again\n"
+        ) in out
     else:  # the sweep's one shard of energy holds every batch
-        assert (f"note: the index of shard {file} of variable energy fails its checksum (a damaged file): batches "
-                f"{', '.join(map(str, range(n_batches)))} are computed again\n") in out
+        assert (
+            f"note: the index of shard {file} of variable energy fails its checksum (a damaged file): batches "
+            f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+        ) in out
     assert "resuming" not in out and "done: 48 cases;" in out
     assert store.damaged_chunks(damaged) == []
     assert_same_store(damaged, killable_reference)
@@ -456,10 +507,19 @@ def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, mon
     flip_a_byte(shards[-1], shards[-1].stat().st_size - 10)
     damage = store.damaged_chunks(sweep.output)
     assert [(d.array, d.chunk is None) for d in damage] == [("energy", True), ("work", False)]
-    in_shard = [b.index for b in plan.batches if all(
-        a < z and lo < b_ for a, b_, lo, z in zip(b.start, b.stop, damage[0].start, damage[0].stop))]
-    in_chunk = [b.index for b in plan.batches if all(a <= c < z for a, c, z in zip(
-        b.start, (int(i) * plan.chunks[d] for i, d in zip(coords.split("/"), GRID_DIMS)), b.stop))]
+    in_shard = [
+        b.index
+        for b in plan.batches
+        if all(a < z and lo < b_ for a, b_, lo, z in zip(b.start, b.stop, damage[0].start, damage[0].stop))
+    ]
+    in_chunk = [
+        b.index
+        for b in plan.batches
+        if all(
+            a <= c < z
+            for a, c, z in zip(b.start, (int(i) * plan.chunks[d] for i, d in zip(coords.split("/"), GRID_DIMS)), b.stop)
+        )
+    ]
     assert 0 < len(in_shard) < len(plan.batches) and len(in_chunk) == 1
     notes = []
     done = runner.repair(sweep, plan, store.read_state(sweep.output), notes.append)
@@ -469,8 +529,7 @@ def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, mon
     ds = xr.open_zarr(sweep.output)
     for batch in plan.batches:  # the batches kept read as written
         if done[batch.index]:
-            np.testing.assert_array_equal(ds.energy.isel(batch.region()).values, energy[
-                tuple(batch.region().values())])
+            np.testing.assert_array_equal(ds.energy.isel(batch.region()).values, energy[tuple(batch.region().values())])
     for batch in plan.batches:
         if not done[batch.index]:
             store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
@@ -484,11 +543,14 @@ def test_a_damaged_coordinate_refuses_the_resume_in_one_line(finished_killable, 
 
     damaged = copy_of(finished_killable, tmp_path)
     flip_a_byte(the_file_of(damaged, "frequency"))
-    code, out, err = run_sweep("run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged,
-                               "--scheduler", dask_scheduler)
+    code, out, err = run_sweep(
+        "run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged, "--scheduler", dask_scheduler
+    )
     assert code == 1 and out == "", out
-    assert err == (f"error: --out: '{damaged}': chunk c/0 of frequency fails its checksum (a damaged file); use "
-                   "--overwrite to compute the store again\n")
+    assert err == (
+        f"error: --out: '{damaged}': chunk c/0 of frequency fails its checksum (a damaged file); use "
+        "--overwrite to compute the store again\n"
+    )
     report = CliRunner().invoke(main, ["report", str(damaged)])
     assert report.exit_code == 1
     assert report.stderr.startswith(f"error: STORE: {damaged}: chunk c/0 of frequency fails its checksum")
@@ -514,9 +576,11 @@ def test_a_full_disk_during_a_batch_write_is_one_line_and_the_run_resumes(write_
     result = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
     assert result.exit_code == 1, result.output
     assert isinstance(result.exception, SystemExit)
-    assert re.fullmatch(rf"error: output: cannot write batch \d+ to '{re.escape(str(sweep.output))}': No space left "
-                        r"on device; \d+ of 32 cases are in the store, run the same command again to resume\n",
-                        result.stderr), result.stderr
+    assert re.fullmatch(
+        rf"error: output: cannot write batch \d+ to '{re.escape(str(sweep.output))}': No space left "
+        r"on device; \d+ of 32 cases are in the store, run the same command again to resume\n",
+        result.stderr,
+    ), result.stderr
     monkeypatch.undo()
     resumed = CliRunner().invoke(main, ["run", str(config), "--scheduler", dask_scheduler])
     assert resumed.exit_code == 0, resumed.output

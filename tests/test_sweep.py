@@ -11,12 +11,12 @@ import zarr
 from click.testing import CliRunner
 
 from hte_sweep import simulate
+from hte_sweep.cli import main
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
+from hte_sweep.study.cases import GRID_DIMS, Grid
+from hte_sweep.study.config import load
 from hte_sweep.sweep import runner as sweeps
 from hte_sweep.sweep.plan import plan
-from hte_sweep.study.cases import GRID_DIMS, Grid
-from hte_sweep.cli import main
-from hte_sweep.study.config import load
-from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 from .conftest import TINY_SWEEP
 from .reliability import HTE_SWEEP, StopAfter, batches_done, chunks_of_batches, run_sweep, started, wait_until
@@ -50,8 +50,7 @@ def assert_bitwise(store_path, expected: xr.Dataset):
 
 def files(path: Path) -> dict[str, tuple[int, int]]:
     """Relative path -> (mtime_ns, size) of every file under ``path``."""
-    return {str(f.relative_to(path)): (f.stat().st_mtime_ns, f.stat().st_size)
-            for f in path.rglob("*") if f.is_file()}
+    return {str(f.relative_to(path)): (f.stat().st_mtime_ns, f.stat().st_size) for f in path.rglob("*") if f.is_file()}
 
 
 # --- plans -------------------------------------------------------------------------
@@ -153,9 +152,12 @@ def test_store_of_another_config_is_refused_and_kept(write_config, dask_schedule
     first = run(write_config("study"), dask_scheduler)
     before = files(first.output)
     other = write_config("other", duration=1.0, output=str(first.output))
-    with pytest.raises(ValueError, match=r"^output: .* holds results of a different config "
-                                         r"\(differs in: duration\); use overwrite to replace it or out for "
-                                         r"another store$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^output: .* holds results of a different config "
+        r"\(differs in: duration\); use overwrite to replace it or out for "
+        r"another store$",
+    ):
         run(other, dask_scheduler)
     result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler])
     assert result.exit_code == 2
@@ -165,8 +167,10 @@ def test_store_of_another_config_is_refused_and_kept(write_config, dask_schedule
     assert run(write_config("study", cluster={"workers": 1}), dask_scheduler).work == 0
     validated = CliRunner().invoke(main, ["validate", str(other)])
     assert validated.exit_code == 0, validated.output
-    assert f"output: {first.output} (holds results of a different config (differs in: duration): run refuses " \
-           "it without --overwrite)" in validated.stdout
+    assert (
+        f"output: {first.output} (holds results of a different config (differs in: duration): run refuses "
+        "it without --overwrite)" in validated.stdout
+    )
     with pytest.raises(ValueError, match=r"^output: .* was made with amplitude scaling"):
         run(write_config("study"), dask_scheduler, amplitude_scaling=False)
     assert files(first.output) == before
@@ -193,8 +197,9 @@ def test_foreign_directory_is_never_replaced(write_config, dask_scheduler, tmp_p
 @pytest.mark.slow
 def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_path):
     # Long enough (a few seconds on one worker, in several batches) to press Ctrl-C in the middle.
-    config = write_config("cli", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
-                          batch_size=3, cluster={"workers": 1})
+    config = write_config(
+        "cli", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0, batch_size=3, cluster={"workers": 1}
+    )
     sweep = load(config)
     sweep_plan = sweeps.make_plan(sweep, True)
     n_batches = len(sweep_plan.batches)
@@ -229,7 +234,8 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
 
 @pytest.mark.slow
 def test_overwrite_touches_the_old_store_only_once_kernels_and_the_cluster_are_ready(
-        write_config, dask_scheduler, monkeypatch):
+    write_config, dask_scheduler, monkeypatch
+):
     from hte_sweep.engine.kernels import codegen
     from hte_sweep.engine.kernels.codegen import KernelSourceError
 
@@ -257,8 +263,9 @@ def test_overwrite_through_a_symbolic_link_replaces_the_store_it_points_to(write
     link = tmp_path / "link.zarr"
     link.symlink_to(real.name)
     other = write_config("other", duration=1.0, output=str(link))
-    result = CliRunner().invoke(main, ["run", str(other), "--scheduler", dask_scheduler, "--overwrite",
-                                       "--no-amplitude-scaling"])
+    result = CliRunner().invoke(
+        main, ["run", str(other), "--scheduler", dask_scheduler, "--overwrite", "--no-amplitude-scaling"]
+    )
     assert result.exit_code == 0, result.output
     assert link.is_symlink() and link.resolve() == real.resolve()
     assert_bitwise(real, reference(duration=1.0))
@@ -267,8 +274,9 @@ def test_overwrite_through_a_symbolic_link_replaces_the_store_it_points_to(write
 
 @pytest.mark.slow
 def test_sigterm_stops_the_run_as_ctrl_c_does(write_config):
-    config = write_config("term", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0,
-                          batch_size=3, cluster={"workers": 1})
+    config = write_config(
+        "term", frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0, batch_size=3, cluster={"workers": 1}
+    )
     sweep = load(config)
     sweep_plan = sweeps.make_plan(sweep, True)
     with started(HTE_SWEEP + ("run", config)) as run:

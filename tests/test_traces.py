@@ -6,8 +6,8 @@ import xarray as xr
 from click.testing import CliRunner
 
 import hte_sweep
-from hte_sweep.engine import integrators
 from hte_sweep.cli import main
+from hte_sweep.engine import integrators
 from hte_sweep.engine.integrators import TimeStepping
 
 from .conftest import MODEL1, MODEL2
@@ -17,13 +17,21 @@ ROTARY = {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 9
 
 
 @pytest.mark.parametrize("integrator", TIME_STEPPING)
-@pytest.mark.parametrize("options", [dict(duration=2.0), dict(duration=3.01, frequency=31.7),
-                                     dict(duration=1.0, dt=1e-4), dict(duration=1.5, forcing=ROTARY)],
-                         ids=["periods", "partial-period", "explicit-dt", "waveform"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(duration=2.0),
+        dict(duration=3.01, frequency=31.7),
+        dict(duration=1.0, dt=1e-4),
+        dict(duration=1.5, forcing=ROTARY),
+    ],
+    ids=["periods", "partial-period", "explicit-dt", "waveform"],
+)
 def test_the_last_cumulative_energies_are_the_cases(integrator, options):
     tr = hte_sweep.trace(MODEL2, "x", integrator=integrator, every=50, **options)
-    ds = hte_sweep.simulate(models=MODEL2, directions="x", integrator=integrator, steady_state="off",
-                            **options).squeeze()
+    ds = hte_sweep.simulate(
+        models=MODEL2, directions="x", integrator=integrator, steady_state="off", **options
+    ).squeeze()
     last = tr.cumulative_energy.isel(time=-1).values
     np.testing.assert_allclose(last, ds.energy_point.values, rtol=1e-12)
     assert tr.time.values[-1] == pytest.approx(options["duration"], rel=1e-12)
@@ -49,11 +57,14 @@ def test_the_trace_starts_at_rest_and_labels_its_case():
     assert tr.u.attrs["units"] == "m" and tr.cumulative_energy.dims == ("time", "kind", "point")
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(integrator="harmonic"), "integrator: harmonic has no time steps to trace"),
-    (dict(every=0), "every: expected a whole number of steps >= 1, got 0"),
-    (dict(frequency=-1.0), "frequency: must be positive"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(integrator="harmonic"), "integrator: harmonic has no time steps to trace"),
+        (dict(every=0), "every: expected a whole number of steps >= 1, got 0"),
+        (dict(frequency=-1.0), "frequency: must be positive"),
+    ],
+)
 def test_bad_arguments_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         hte_sweep.trace(MODEL1, "z", **{"duration": 0.1, **kwargs})
@@ -63,8 +74,19 @@ def test_bad_arguments_are_refused(kwargs, message):
 def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
     config = write_config(duration=0.2)
     out = tmp_path / "traces"
-    result = CliRunner().invoke(main, ["trace", str(config), "--case", f"model={MODEL2},direction=z,frequency=80,"
-                                       "amplitude=250,tool_mass=6", "--out", str(out), "--every", "4"])
+    result = CliRunner().invoke(
+        main,
+        [
+            "trace",
+            str(config),
+            "--case",
+            f"model={MODEL2},direction=z,frequency=80,amplitude=250,tool_mass=6",
+            "--out",
+            str(out),
+            "--every",
+            "4",
+        ],
+    )
     assert result.exit_code == 0, result.output
     (store,) = out.glob("*.zarr")
     (png,) = out.glob("*.png")
@@ -74,20 +96,28 @@ def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
     np.testing.assert_array_equal(tr.cumulative_energy.values, direct.cumulative_energy.values)
 
 
-@pytest.mark.parametrize("case, message", [
-    ("model=nobody,direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model=nobody: not in the config"),
-    ("direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model: the config has several"),
-    (f"model={MODEL2},direction=z,frequency=50,amplitude=250,tool_mass=6", "--case: frequency=50: not a value"),
-    (f"model={MODEL2},direction=z,frequency=80,amplitude=250,mass=6", "--case: unknown key 'mass'"),
-    (f"model={MODEL2},direction=z,frequency=x,amplitude=250,tool_mass=6", "--case: frequency: expected a number"),
-    (f"model={MODEL2},direction=z,frequency=80,amplitude=250,tool_mas=6",
-     "--case: unknown key 'tool_mas'; did you mean 'tool_mass'? (use model, direction,"),
-    (f"model={MODEL2}x,direction=z,frequency=80,amplitude=250,tool_mass=6",
-     f"--case: model={MODEL2}x: not in the config; did you mean '{MODEL2}'? (choose one of {MODEL1}, {MODEL2})"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("model=nobody,direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model=nobody: not in the config"),
+        ("direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model: the config has several"),
+        (f"model={MODEL2},direction=z,frequency=50,amplitude=250,tool_mass=6", "--case: frequency=50: not a value"),
+        (f"model={MODEL2},direction=z,frequency=80,amplitude=250,mass=6", "--case: unknown key 'mass'"),
+        (f"model={MODEL2},direction=z,frequency=x,amplitude=250,tool_mass=6", "--case: frequency: expected a number"),
+        (
+            f"model={MODEL2},direction=z,frequency=80,amplitude=250,tool_mas=6",
+            "--case: unknown key 'tool_mas'; did you mean 'tool_mass'? (use model, direction,",
+        ),
+        (
+            f"model={MODEL2}x,direction=z,frequency=80,amplitude=250,tool_mass=6",
+            f"--case: model={MODEL2}x: not in the config; did you mean '{MODEL2}'? (choose one of {MODEL1}, {MODEL2})",
+        ),
+    ],
+)
 def test_a_bad_case_is_one_line(write_config, tmp_path, case, message):
-    result = CliRunner().invoke(main, ["trace", str(write_config(duration=0.2)), "--case", case,
-                                       "--out", str(tmp_path / "t")])
+    result = CliRunner().invoke(
+        main, ["trace", str(write_config(duration=0.2)), "--case", case, "--out", str(tmp_path / "t")]
+    )
     assert result.exit_code == 2
     (line,) = result.stderr.splitlines()
     assert line.startswith(f"error: {message}"), line
@@ -102,7 +132,8 @@ def test_a_scaled_case_is_the_case_of_a_model_with_that_coefficient(tmp_path):
         "        points: [{mass: 1.2458}, {mass: 0.0742}]\n"
         "        elements:\n          - {between: [ground, 1], k: 1000, c: 108.1}\n"
         f"          - {{between: [1, 2], k: {50000 * 1.3!r}, c: 142.4}}\n"
-        "        tool_point: 2\n        force_point: 2\n")
+        "        tool_point: 2\n        force_point: 2\n"
+    )
     scaled = hte_sweep.trace(MODEL1, "z", duration=0.5, every=25, parameters={"k2": 1.3})
     by_hand = hte_sweep.trace("stiffer", "z", duration=0.5, every=25, model_files=[model_file])
     np.testing.assert_allclose(scaled.cumulative_energy.values, by_hand.cumulative_energy.values, rtol=1e-13)
@@ -112,8 +143,15 @@ def test_a_scaled_case_is_the_case_of_a_model_with_that_coefficient(tmp_path):
 
 
 def test_the_command_picks_the_scale_factor_of_the_case(write_config, tmp_path):
-    config = write_config(models=[MODEL1], directions=["z"], frequency=30, amplitude=200, tool_mass=5, duration=0.3,
-                          parameters={"k2": [1.0, 1.3]})
+    config = write_config(
+        models=[MODEL1],
+        directions=["z"],
+        frequency=30,
+        amplitude=200,
+        tool_mass=5,
+        duration=0.3,
+        parameters={"k2": [1.0, 1.3]},
+    )
     out = tmp_path / "traces"
     result = CliRunner().invoke(main, ["trace", str(config), "--case", "scale_k2=1.3", "--out", str(out)])
     assert result.exit_code == 0, result.output

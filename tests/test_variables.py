@@ -5,9 +5,9 @@ import pytest
 import xarray as xr
 
 import hte_sweep
+from hte_sweep.results.variables import VARIABLES, Variable, empty_results, register, validate
 from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.sweep.worker import scale_to_amplitudes
-from hte_sweep.results.variables import VARIABLES, Variable, empty_results, register, validate
 
 from .analysis_stores import seed_dataset, write_store
 
@@ -21,12 +21,15 @@ def test_simulate_and_a_store_hold_exactly_the_registered_variables(tmp_path):
     validate(xr.open_zarr(write_store(ds, tmp_path / "s.zarr")))
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda ds: ds.drop_vars("work"), r"^work: missing \(signed work of the force on the tool, J\)$"),
-    (lambda ds: ds.assign(dt=ds.dt.astype(np.float32)), r"^dt: dtype float32, expected float64$"),
-    (lambda ds: ds.assign(energy=ds.energy.transpose("kind", ...)), r"^energy: dims \('kind', 'model'"),
-    (lambda ds: ds.assign(work=ds.work.assign_attrs(units="kJ")), r"^work: units 'kJ', expected 'J'$"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda ds: ds.drop_vars("work"), r"^work: missing \(signed work of the force on the tool, J\)$"),
+        (lambda ds: ds.assign(dt=ds.dt.astype(np.float32)), r"^dt: dtype float32, expected float64$"),
+        (lambda ds: ds.assign(energy=ds.energy.transpose("kind", ...)), r"^energy: dims \('kind', 'model'"),
+        (lambda ds: ds.assign(work=ds.work.assign_attrs(units="kJ")), r"^work: units 'kJ', expected 'J'$"),
+    ],
+)
 def test_validate_names_what_is_wrong(change, message):
     with pytest.raises(ValueError, match=message):
         validate(change(seed_dataset()))
@@ -47,7 +50,7 @@ def test_amplitude_scaling_follows_each_variables_power():
         at = [scaled[name].take(k, axis=GRID_DIMS.index("amplitude")) for k in range(3)]
         np.testing.assert_array_equal(at[1], results[name].take(0, axis=GRID_DIMS.index("amplitude")))
         if var.amplitude_power in (1, 2):
-            np.testing.assert_allclose(at[2], 3 ** var.amplitude_power * at[1], rtol=1e-15)
+            np.testing.assert_allclose(at[2], 3**var.amplitude_power * at[1], rtol=1e-15)
             assert np.all((at[0] == 0) | np.isnan(at[1]))  # NaN: the padding of the point axis
         else:
             np.testing.assert_array_equal(at[2], at[1])
@@ -80,8 +83,15 @@ def test_datasets_follow_the_cf_conventions(tmp_path):
 
 
 def test_case_status_codes_come_from_the_registry():
-    from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_CODES, STATUS_NO_STEADY_STATE,
-                                     STATUS_NONFINITE, STATUS_OK, STATUS_RESIDUAL, case_status)
+    from hte_sweep.results.variables import (
+        BALANCE_RESIDUAL_BOUND,
+        STATUS_CODES,
+        STATUS_NO_STEADY_STATE,
+        STATUS_NONFINITE,
+        STATUS_OK,
+        STATUS_RESIDUAL,
+        case_status,
+    )
 
     assert sorted(STATUS_CODES) == [-1, 0, 1, 2, 3]
     res = empty_results(4, 2)
@@ -102,7 +112,8 @@ def test_scaling_applies_the_factor_stepwise_where_its_square_would_over_or_unde
     from hte_sweep.results.variables import scale_to_amplitude
 
     work = VARIABLES["work"]
-    got = scale_to_amplitude(work, np.array([[1e-300], [1e300], [3.0]]), np.array([1e200, 1e-200, 0.5]),
-                             np.zeros(3, bool))
+    got = scale_to_amplitude(
+        work, np.array([[1e-300], [1e300], [3.0]]), np.array([1e200, 1e-200, 0.5]), np.zeros(3, bool)
+    )
     np.testing.assert_allclose(np.diag(got), [1e100, 1e-100, 0.75], rtol=1e-15)
     assert np.isinf(scale_to_amplitude(work, np.array([1.0]), np.array([1e200]), np.zeros(1, bool))).all()

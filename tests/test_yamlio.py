@@ -8,8 +8,8 @@ import time
 import pytest
 from click.testing import CliRunner
 
-from hte_sweep.study import yamlio
 from hte_sweep.cli import main
+from hte_sweep.study import yamlio
 from hte_sweep.study.config import load, parse
 
 from .conftest import MODEL1
@@ -29,14 +29,17 @@ def cli_error(*args) -> str:
 # --- YAML 1.2, not 1.1 ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, value", [
-    ("030", 30.0),          # YAML 1.1: octal 24
-    ("0o30", 24.0),         # YAML 1.2's octal
-    ("0x1e", 30.0),
-    ("1e1", 10.0),          # YAML 1.1: a string
-    ("+7.", 7.0),
-    (".5", 0.5),
-])
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("030", 30.0),  # YAML 1.1: octal 24
+        ("0o30", 24.0),  # YAML 1.2's octal
+        ("0x1e", 30.0),
+        ("1e1", 10.0),  # YAML 1.1: a string
+        ("+7.", 7.0),
+        (".5", 0.5),
+    ],
+)
 def test_numbers_are_yaml_1_2(text, value):
     assert parse(BASE + f"tool_mass: {text}\n", name="p").grid.tool_mass.tolist() == [value]
 
@@ -56,8 +59,11 @@ def test_yaml_1_1_booleans_are_strings():
 
 def test_a_range_of_one_value_needs_equal_limits():
     assert parse(BASE + "tool_mass: {start: 5, stop: 5, num: 1}\n", name="p").grid.tool_mass.tolist() == [5.0]
-    with pytest.raises(ValueError, match=r"^tool_mass.num: 1 value from start 10 to stop 20 would be start "
-                                         r"alone; give num of at least 2, or a single number$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^tool_mass.num: 1 value from start 10 to stop 20 would be start "
+        r"alone; give num of at least 2, or a single number$",
+    ):
         parse(BASE + "tool_mass: {start: 10, stop: 20, num: 1}\n", name="p")
 
 
@@ -77,7 +83,8 @@ def test_aliases_that_expand_without_bound_are_refused_at_once(tmp_path):
     assert len(config.read_bytes()) < 1000
     started = time.monotonic()
     assert cli_error("validate", config).startswith(
-        "error: config: aliases expand to more than 100,000 values (at line ")
+        "error: config: aliases expand to more than 100,000 values (at line "
+    )
     assert time.monotonic() - started < 5
 
 
@@ -101,8 +108,9 @@ def test_deep_nesting_is_refused_without_a_recursion_error(tmp_path, deep):
 def test_a_file_larger_than_the_cap_is_refused_without_reading_it_whole(tmp_path):
     config = tmp_path / "huge.yaml"
     config.write_text(BASE + "tool_mass: [" + ", ".join(["5"] * 400_000) + "]\n")
-    assert cli_error("validate", config) == (f"error: config: '{config}' is larger than 1,000,000 bytes, the "
-                                              "most a config or model file may hold\n")
+    assert cli_error("validate", config) == (
+        f"error: config: '{config}' is larger than 1,000,000 bytes, the most a config or model file may hold\n"
+    )
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
@@ -116,15 +124,16 @@ def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
     config = tmp_path / "study.yaml"
     config.write_text(BASE.replace(MODEL1, "mine") + "tool_mass: 5\nmodel_files: [models.yaml]\n")
     outcome = []
-    reader = threading.Thread(target=lambda: outcome.append(CliRunner().invoke(main, ["validate", str(config)])),
-                              daemon=True)
+    reader = threading.Thread(
+        target=lambda: outcome.append(CliRunner().invoke(main, ["validate", str(config)])), daemon=True
+    )
     reader.start()
     reader.join(20)
     if reader.is_alive():  # unblock the reader before failing
         with open(fifo, "w"):
             pass
         pytest.fail("reading a FIFO as a model file waited for a writer")
-    result, = outcome
+    (result,) = outcome
     assert result.exit_code == 2
     assert result.stderr == f"error: model_files: cannot read '{fifo}': not a regular file\n"
 
@@ -137,13 +146,15 @@ def test_a_directory_as_the_config_is_refused(tmp_path):
 def test_a_file_not_in_utf8_names_the_file_and_the_encoding(tmp_path):
     config = tmp_path / "latin1.yaml"
     config.write_bytes((BASE + "tool_mass: 5\n# Gewicht in kg f\u00fcr das Werkzeug\n").encode("latin-1"))
-    assert cli_error("validate", config) == (f"error: config: '{config}' is not UTF-8 text (byte 0xfc at line 7); "
-                                              "save it as UTF-8\n")
+    assert cli_error("validate", config) == (
+        f"error: config: '{config}' is not UTF-8 text (byte 0xfc at line 7); save it as UTF-8\n"
+    )
     models = tmp_path / "models.yaml"
     models.write_bytes(b"models: {caf\xe9: {}}\n")
     config.write_text(BASE.replace(MODEL1, "mine") + "tool_mass: 5\nmodel_files: [models.yaml]\n")
-    assert cli_error("validate", config) == (f"error: model_files: '{models}' is not UTF-8 text (byte 0xe9 at "
-                                              "line 1); save it as UTF-8\n")
+    assert cli_error("validate", config) == (
+        f"error: model_files: '{models}' is not UTF-8 text (byte 0xe9 at line 1); save it as UTF-8\n"
+    )
 
 
 def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
@@ -154,8 +165,12 @@ def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
 
 def test_messages_never_quote_a_whole_value():
     long_word = "w" * 100_000
-    for text in (BASE + f"tool_mass: {long_word}\n", BASE + f"tool_mass: 5\ndt: {long_word}\n",
-                 BASE + f"tool_mass: 5\n{long_word}: 1\n", BASE.replace(MODEL1, long_word) + "tool_mass: 5\n"):
+    for text in (
+        BASE + f"tool_mass: {long_word}\n",
+        BASE + f"tool_mass: 5\ndt: {long_word}\n",
+        BASE + f"tool_mass: 5\n{long_word}: 1\n",
+        BASE.replace(MODEL1, long_word) + "tool_mass: 5\n",
+    ):
         with pytest.raises(ValueError) as exc:
             parse(text, name="p")
         assert len(str(exc.value)) < 300 and "\n" not in str(exc.value), str(exc.value)[:300]
@@ -164,16 +179,27 @@ def test_messages_never_quote_a_whole_value():
 # --- why a file is not YAML ----------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("a: 1\nb: c: d\n", "config: not valid YAML at line 2: mapping values are not allowed here"),
-    ("a: [1, 2\n", "config: not valid YAML at line 2: expected ',' or ']', but got '<stream end>' "
-                   "(in the flow sequence from line 1)"),
-    ("a: 1\nb: 'text\n", "config: not valid YAML at line 3: found unexpected end of stream "
-                         "(in the quoted scalar from line 2)"),
-    ("a:\n\t- 1\n", "config: not valid YAML at line 2: found character '\\t' that cannot start any token "
-                    "(indent with spaces; YAML does not allow tabs there)"),
-    ("a: *nowhere\n", "config: not valid YAML at line 1: found undefined alias 'nowhere'"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("a: 1\nb: c: d\n", "config: not valid YAML at line 2: mapping values are not allowed here"),
+        (
+            "a: [1, 2\n",
+            "config: not valid YAML at line 2: expected ',' or ']', but got '<stream end>' "
+            "(in the flow sequence from line 1)",
+        ),
+        (
+            "a: 1\nb: 'text\n",
+            "config: not valid YAML at line 3: found unexpected end of stream (in the quoted scalar from line 2)",
+        ),
+        (
+            "a:\n\t- 1\n",
+            "config: not valid YAML at line 2: found character '\\t' that cannot start any token "
+            "(indent with spaces; YAML does not allow tabs there)",
+        ),
+        ("a: *nowhere\n", "config: not valid YAML at line 1: found undefined alias 'nowhere'"),
+    ],
+)
 def test_a_yaml_syntax_error_says_where_and_why(text, expected):
     with pytest.raises(ValueError) as exc:
         yamlio.load(text, "config")

@@ -45,13 +45,22 @@ class ColdCompile:
         # the kernels it produced; the figure is reported only if they are right.
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, HTE_SWEEP_CACHE_DIR=cache)
-            out = subprocess.run([sys.executable, "-c", COMPILE_AND_RUN, integrator, str(CHECK_DURATION),
-                                  json.dumps(SEED)], env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", COMPILE_AND_RUN, integrator, str(CHECK_DURATION), json.dumps(SEED)],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
         fresh = json.loads(out.stdout)
         reference = compute(build(**SEED, integrator="exact", duration=CHECK_DURATION, dt=1e-5))
         for key in ("energy_point", "input_energy"):
-            require_close(f"freshly compiled {integrator} kernels, {key} vs exact at dt = 1e-5 s",
-                          np.array(fresh[key], dtype=float), reference[key], AGREEMENT_WITH_FINE_EXACT)
+            require_close(
+                f"freshly compiled {integrator} kernels, {key} vs exact at dt = 1e-5 s",
+                np.array(fresh[key], dtype=float),
+                reference[key],
+                AGREEMENT_WITH_FINE_EXACT,
+            )
         self.seconds = fresh["seconds"]
 
     def track_cold_compile_seconds(self, integrator):

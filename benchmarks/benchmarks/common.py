@@ -24,8 +24,7 @@ TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstan
 
 MODEL1 = "iso10068_2012_model1"
 MODEL2 = "iso10068_2012_model2"
-SEED = dict(models=(MODEL1, MODEL2), directions=("x", "y", "z"), frequency=30.0, amplitude=200.0,
-            tool_mass=5.0)
+SEED = dict(models=(MODEL1, MODEL2), directions=("x", "y", "z"), frequency=30.0, amplitude=200.0, tool_mass=5.0)
 SEED_DURATION = 300.0
 ENERGY_KEYS = ("energy_point", "input_energy")
 # Tolerances of KernelBatch.check_against_steady_state at dt = 1e-4 s, a few
@@ -70,8 +69,7 @@ class KernelBatch:
         self.integrator, self.n_cases, self.dt = integrator, n_cases, dt
         self.method = integrators.get(integrator)
         self.forcing = forcing
-        keys = [(self.DIRECTIONS[n % 3], self.TOOL_MASSES[n % 7], self.FREQUENCIES[n % 5])
-                for n in range(n_cases)]
+        keys = [(self.DIRECTIONS[n % 3], self.TOOL_MASSES[n % 7], self.FREQUENCIES[n % 5]) for n in range(n_cases)]
         distinct = sorted(set(keys))
         where = {key: k for k, key in enumerate(distinct)}
         self.lane_of = np.array([where[key] for key in keys])
@@ -84,8 +82,14 @@ class KernelBatch:
         self.n_points = self.systems[0].n_points
         # Packing runs a matrix exponential per lane for "exact"; a batch has
         # at most 105 distinct cases, so pack those and repeat their columns.
-        par = lanes.pack(self.method, self.forcing, self.distinct_systems, self.distinct_frequency,
-                         np.full(len(distinct), self.AMPLITUDE), dt)
+        par = lanes.pack(
+            self.method,
+            self.forcing,
+            self.distinct_systems,
+            self.distinct_frequency,
+            np.full(len(distinct), self.AMPLITUDE),
+            dt,
+        )
         self.par = np.ascontiguousarray(par[:, self.lane_of])
 
     def lanes(self) -> lanes.Lanes:
@@ -116,9 +120,13 @@ class KernelBatch:
         period-mean powers over whole periods (no transient to wait for)."""
         initial = {}
         # One phasor per component; u(t) = sum_k Im(U_k e^{i w_k t}): the value at t = 0 is sum_k Im(U_k).
-        phasors = [[steady_phasors(s.mass, s.damping, s.stiffness, s.force_point, omega, force)
-                    for omega, force in self.forcing.steady_components(f, self.AMPLITUDE)]
-                   for s, f in zip(self.distinct_systems, self.distinct_frequency)]
+        phasors = [
+            [
+                steady_phasors(s.mass, s.damping, s.stiffness, s.force_point, omega, force)
+                for omega, force in self.forcing.steady_components(f, self.AMPLITUDE)
+            ]
+            for s, f in zip(self.distinct_systems, self.distinct_frequency)
+        ]
         for part, q in enumerate("uva"):
             for i in range(self.n_points):
                 initial[f"{q}{i}"] = np.array([sum(c[part][i].imag for c in ph) for ph in phasors])[self.lane_of]
@@ -129,14 +137,26 @@ class KernelBatch:
         window = n_steps * self.dt
         for key in ENERGY_KEYS:
             harmonic = integrators.get("harmonic")
-            want = np.stack([np.asarray(harmonic.energies(s, self.forcing, f, self.AMPLITUDE, window)[key])
-                             for s, f in zip(self.distinct_systems, self.distinct_frequency)])
-            require_close(f"{self.integrator} kernel, {self.n_cases} cases, {key} vs closed-form steady state",
-                          got[key], want[self.lane_of], STEADY_STATE_RTOL[self.integrator])
+            want = np.stack(
+                [
+                    np.asarray(harmonic.energies(s, self.forcing, f, self.AMPLITUDE, window)[key])
+                    for s, f in zip(self.distinct_systems, self.distinct_frequency)
+                ]
+            )
+            require_close(
+                f"{self.integrator} kernel, {self.n_cases} cases, {key} vs closed-form steady state",
+                got[key],
+                want[self.lane_of],
+                STEADY_STATE_RTOL[self.integrator],
+            )
 
     def check_threads(self, n_steps: int, threads: int) -> None:
         """``advance`` on ``threads`` threads must give every lane what one kernel call gives it."""
         got = self.advance(n_steps, threads)
         want = self.run_kernel(n_steps)
-        require_close(f"{self.integrator}, {self.n_cases} cases, advance on {threads} threads vs one kernel call",
-                      np.stack(list(got.values())), np.stack([want[row] for row in got]), 1e-12)
+        require_close(
+            f"{self.integrator}, {self.n_cases} cases, advance on {threads} threads vs one kernel call",
+            np.stack(list(got.values())),
+            np.stack([want[row] for row in got]),
+            1e-12,
+        )

@@ -77,11 +77,20 @@ class MidSizeSweep:
                 raise AssertionError(f"mid-size sweep: {summary.cases_done} of {job.grid.size} cases done")
             stored = xr.open_zarr(summary.output).load()
             g = job.grid
-            direct = simulate(g.models, g.directions, g.frequency, g.amplitude, g.tool_mass,
-                              duration=job.duration, integrator=job.study.integrator.name, dt=job.dt)
+            direct = simulate(
+                g.models,
+                g.directions,
+                g.frequency,
+                g.amplitude,
+                g.tool_mass,
+                duration=job.duration,
+                integrator=job.study.integrator.name,
+                dt=job.dt,
+            )
             for name in VARIABLES:
-                require_close(f"mid-size sweep store vs simulate: {name}", stored[name], direct[name],
-                              AGREEMENT_WITH_SIMULATE)
+                require_close(
+                    f"mid-size sweep store vs simulate: {name}", stored[name], direct[name], AGREEMENT_WITH_SIMULATE
+                )
             if not np.all(stored.status == 0):
                 raise AssertionError("mid-size sweep: some cases are not ok")
 
@@ -173,7 +182,7 @@ class SweepThroughput:
         return float(np.median(ratios))
 
 
-SEED_CONFIG = (Path(__file__).resolve().parents[2] / "configs" / "seed.yaml")
+SEED_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "seed.yaml"
 
 
 class SeedSweep:

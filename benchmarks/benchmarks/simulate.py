@@ -23,14 +23,19 @@ BALANCE_RESIDUAL = 1e-6
 def check_exact_against_physics(exact):
     """The ``exact`` run against the closed-form steady state and the energy balance."""
     steady = simulate(**SEED, duration=SEED_DURATION, integrator="harmonic")
-    require_close("seed study, exact: inertia and dissipation vs closed-form steady state",
-                  exact.energy.isel(kind=[0, 1]), steady.energy.isel(kind=[0, 1]),
-                  TRANSIENT_SHARE_INERTIA_DISSIPATION)
+    require_close(
+        "seed study, exact: inertia and dissipation vs closed-form steady state",
+        exact.energy.isel(kind=[0, 1]),
+        steady.energy.isel(kind=[0, 1]),
+        TRANSIENT_SHARE_INERTIA_DISSIPATION,
+    )
     share = (exact.energy.isel(kind=2) / steady.energy.isel(kind=2)).values - 1
     low, high = TRANSIENT_SHARE_ELASTICITY
     if not np.all((share > low) & (share < high)):
-        raise AssertionError(f"seed study, exact: elasticity above the steady state by {share.ravel()}, "
-                             f"expected between {low:g} and {high:g} (the start-up transient)")
+        raise AssertionError(
+            f"seed study, exact: elasticity above the steady state by {share.ravel()}, "
+            f"expected between {low:g} and {high:g} (the start-up transient)"
+        )
     residual = float(np.abs(exact.balance_residual).max())
     if not residual < BALANCE_RESIDUAL:
         raise AssertionError(f"seed study, exact: energy balance residual {residual:.3g}")
@@ -50,8 +55,7 @@ class SeedStudy:
         for integrator in (name for name in TIME_STEPPING if name != "exact"):
             ds = simulate(**SEED, duration=SEED_DURATION, integrator=integrator)
             for name in ("energy_point", "input_energy"):
-                require_close(f"seed study, {integrator} vs exact: {name}", ds[name], exact[name],
-                              AGREEMENT_WITH_EXACT)
+                require_close(f"seed study, {integrator} vs exact: {name}", ds[name], exact[name], AGREEMENT_WITH_EXACT)
 
     def setup(self, integrator):
         compile_kernels(build(**SEED, integrator=integrator, duration=SEED_DURATION))

@@ -6,8 +6,8 @@ import time
 import numpy as np
 
 from hte_sweep import simulate
-from hte_sweep.results.compute import compute, systems_of
 from hte_sweep.engine.kernels import lanes
+from hte_sweep.results.compute import compute, systems_of
 from hte_sweep.study.build import build
 
 from .common import SEED, SEED_DURATION, require_close
@@ -59,8 +59,15 @@ class SimulateOverhead:
 
     unit = "ratio"
     timeout = 300
-    GRID = dict(models="iso10068_2012_model2", directions="z", frequency=np.linspace(20.0, 400.0, 4096),
-                amplitude=200.0, tool_mass=5.0, duration=2.0, dt=1e-4)
+    GRID = dict(
+        models="iso10068_2012_model2",
+        directions="z",
+        frequency=np.linspace(20.0, 400.0, 4096),
+        amplitude=200.0,
+        tool_mass=5.0,
+        duration=2.0,
+        dt=1e-4,
+    )
 
     def setup(self):
         study = build(**self.GRID)
@@ -77,8 +84,12 @@ class SimulateOverhead:
         self.call = lambda: simulate(**self.GRID)
         ds = self.call()
         direct = compute(study)
-        require_close("4096 frequencies: simulate vs compute", ds.energy_point.values.reshape(direct["energy_point"].shape),
-                      direct["energy_point"], 0.0)
+        require_close(
+            "4096 frequencies: simulate vs compute",
+            ds.energy_point.values.reshape(direct["energy_point"].shape),
+            direct["energy_point"],
+            0.0,
+        )
 
     def track_call_over_kernels(self):
         call, kernels = best_of(3, self.call, self.kernels)

@@ -7,8 +7,14 @@ from hte_sweep.engine.forcing import SINE, Component, Sinusoids
 from .common import TIME_STEPPING, KernelBatch
 
 # The rotary-tool waveform of configs/tools.yaml: the rotation rate and two harmonics.
-ROTARY = Sinusoids("rotary", (Component(ratio=1.0), Component(ratio=2.0, amplitude=0.5, phase=1.5707963267948966),
-                              Component(ratio=3.0, amplitude=0.25, phase=0.7853981633974483)))
+ROTARY = Sinusoids(
+    "rotary",
+    (
+        Component(ratio=1.0),
+        Component(ratio=2.0, amplitude=0.5, phase=1.5707963267948966),
+        Component(ratio=3.0, amplitude=0.25, phase=0.7853981633974483),
+    ),
+)
 N_CASES = 4096
 N_STEPS = 2**23 // N_CASES
 ROUNDS = 5  # sine and waveform timed in turn, best of each: the cores are shared

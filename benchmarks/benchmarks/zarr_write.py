@@ -10,16 +10,21 @@ import xarray as xr
 import zarr
 from zarr.errors import UnstableSpecificationWarning
 
-from hte_sweep.study.cases import Grid
 from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import Grid
 
 from .end_to_end import sweep_engine
 
 # 2 models x 3 directions x 31 frequencies (log-spaced, 1 Hz - 1 kHz) x 20
 # amplitudes x 40 tool masses = 148,800 cases, about 22 MB of results.
-LARGE_GRID = Grid(("iso10068_2012_model1", "iso10068_2012_model2"), ("x", "y", "z"),
-                  np.geomspace(1.0, 1000.0, 31), np.linspace(10, 400, 20), np.linspace(0.5, 20, 40))
+LARGE_GRID = Grid(
+    ("iso10068_2012_model1", "iso10068_2012_model2"),
+    ("x", "y", "z"),
+    np.geomspace(1.0, 1000.0, 31),
+    np.linspace(10, 400, 20),
+    np.linspace(0.5, 20, 40),
+)
 N_POINT = 3
 # Cases per batch of the batch-by-batch write: a large grid is run with large batches.
 BATCH_SIZE = 4096
@@ -60,8 +65,9 @@ class LargeResultToZarr:
     warmup_time = 0
 
     def setup(self):
-        self.dataset = to_dataset(LARGE_GRID, synthetic_results(LARGE_GRID, N_POINT),
-                                  dataset_attrs("rk4", 300.0, LARGE_GRID))
+        self.dataset = to_dataset(
+            LARGE_GRID, synthetic_results(LARGE_GRID, N_POINT), dataset_attrs("rk4", 300.0, LARGE_GRID)
+        )
         self.tmp = Path(tempfile.mkdtemp())
         self.write(self.tmp / "checked.zarr")
         require_stored(self.tmp / "checked.zarr", self.dataset)
@@ -102,8 +108,9 @@ class LargeResultSweepStore:
         # Every case the same work: the plan cuts batches of at most BATCH_SIZE cases.
         steps = np.ones(LARGE_GRID.shape, dtype=np.int64)
         self.plan = batches.plan(LARGE_GRID, steps, BATCH_SIZE, amplitude_scaling=False)
-        self.batch_results = [{name: self.dataset[name].isel(batch.region()).values for name in VARIABLES}
-                              for batch in self.plan.batches]
+        self.batch_results = [
+            {name: self.dataset[name].isel(batch.region()).values for name in VARIABLES} for batch in self.plan.batches
+        ]
         self.attrs = dataset_attrs("rk4", 300.0, LARGE_GRID, config_hash="benchmark")
         self.tmp = Path(tempfile.mkdtemp())
         self.write(self.tmp / "checked.zarr")

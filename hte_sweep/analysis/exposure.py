@@ -72,8 +72,7 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
     name = "weighted_acceleration"
     if name not in ds.data_vars:
         have = ", ".join(map(str, ds.data_vars)) or "none"
-        raise InputError(f"ds: no variable {name!r} (the W_h-weighted rms acceleration a_hw [m/s^2]); "
-                         f"it has: {have}")
+        raise InputError(f"ds: no variable {name!r} (the W_h-weighted rms acceleration a_hw [m/s^2]); it has: {have}")
     a_hw = ds[name]
     if "direction" not in a_hw.dims:
         raise InputError(f"ds: {name} has no 'direction' dimension; its dims are {', '.join(map(str, a_hw.dims))}")
@@ -87,25 +86,34 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
     if not _is_lazy(xyz) and bool((xyz < 0).any()):
         raise InputError(f"ds: {name} has negative values; an rms acceleration is >= 0")
     # numpy's stubs do not know that a ufunc of a DataArray is one (xarray's __array_ufunc__)
-    a_hv = cast(xr.DataArray, np.sqrt((xyz ** 2).sum("direction", skipna=False)))
+    a_hv = cast(xr.DataArray, np.sqrt((xyz**2).sum("direction", skipna=False)))
     with np.errstate(divide="ignore"):
         to_action = REFERENCE_HOURS * (ACTION_VALUE / a_hv) ** 2
         to_limit = REFERENCE_HOURS * (LIMIT_VALUE / a_hv) ** 2
-    out = xr.Dataset({
-        "vibration_total_value": a_hv.assign_attrs(
-            units="m/s^2", long_name="vibration total value a_hv = sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2)"),
-        "daily_exposure": (a_hv * math.sqrt(hours / REFERENCE_HOURS)).assign_attrs(
-            units="m/s^2", long_name=f"daily vibration exposure A(8) for {hours:g} h a day"),
-        "hours_to_action_value": to_action.assign_attrs(
-            units="h", long_name=f"daily exposure time at which A(8) reaches the action value "
-                                 f"{ACTION_VALUE:g} m/s^2"),
-        "hours_to_limit_value": to_limit.assign_attrs(
-            units="h", long_name=f"daily exposure time at which A(8) reaches the limit value "
-                                 f"{LIMIT_VALUE:g} m/s^2"),
-    })
-    out.attrs.update(exposure_hours=hours, action_value=ACTION_VALUE, limit_value=LIMIT_VALUE,
-                     values_source="Directive 2002/44/EC, hand-arm vibration",
-                     assumption="a_hv: the tool drives x, y and z at once, each direction with the force of its case")
+    out = xr.Dataset(
+        {
+            "vibration_total_value": a_hv.assign_attrs(
+                units="m/s^2", long_name="vibration total value a_hv = sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2)"
+            ),
+            "daily_exposure": (a_hv * math.sqrt(hours / REFERENCE_HOURS)).assign_attrs(
+                units="m/s^2", long_name=f"daily vibration exposure A(8) for {hours:g} h a day"
+            ),
+            "hours_to_action_value": to_action.assign_attrs(
+                units="h",
+                long_name=f"daily exposure time at which A(8) reaches the action value {ACTION_VALUE:g} m/s^2",
+            ),
+            "hours_to_limit_value": to_limit.assign_attrs(
+                units="h", long_name=f"daily exposure time at which A(8) reaches the limit value {LIMIT_VALUE:g} m/s^2"
+            ),
+        }
+    )
+    out.attrs.update(
+        exposure_hours=hours,
+        action_value=ACTION_VALUE,
+        limit_value=LIMIT_VALUE,
+        values_source="Directive 2002/44/EC, hand-arm vibration",
+        assumption="a_hv: the tool drives x, y and z at once, each direction with the force of its case",
+    )
     return out
 
 

@@ -50,16 +50,20 @@ def driving_point_impedance(system, point: int, frequency) -> np.ndarray:
     if f.ndim != 1:
         raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
     w = 2.0 * np.pi * f
-    dynamic = (system.stiffness[None] - w[:, None, None] ** 2 * np.diag(system.mass)[None]
-               + 1j * w[:, None, None] * system.damping[None])
+    dynamic = (
+        system.stiffness[None]
+        - w[:, None, None] ** 2 * np.diag(system.mass)[None]
+        + 1j * w[:, None, None] * system.damping[None]
+    )
     unit = np.zeros((len(w), n, 1), dtype=complex)
     unit[:, point, 0] = 1.0
     receptance = solve_stack(dynamic, unit)[:, point, 0]
     return 1.0 / (1j * w * receptance)
 
 
-def impedance(models=("iso10068_2012_model1", "iso10068_2012_model2"), directions=DIRECTIONS,
-              frequency=None, model_files=()):
+def impedance(
+    models=("iso10068_2012_model1", "iso10068_2012_model2"), directions=DIRECTIONS, frequency=None, model_files=()
+):
     """DPMI and apparent mass of the hand-arm chains alone, over (model, direction, frequency).
 
     For each chain with no tool (tool mass 0), at its tool point t (whose
@@ -96,7 +100,7 @@ def impedance(models=("iso10068_2012_model1", "iso10068_2012_model2"), direction
     z = np.empty((len(models), len(directions), len(f)), dtype=complex)
     for i, model in enumerate(models):
         for j, direction in enumerate(directions):
-            chain = lib.chain(model, direction)   # ValueError naming an unknown model or direction
+            chain = lib.chain(model, direction)  # ValueError naming an unknown model or direction
             z[i, j] = driving_point_impedance(assemble(chain, 0.0), chain.tool_point, f)
     iw = 1j * 2.0 * np.pi * f
     m_app = z / iw
@@ -105,8 +109,11 @@ def impedance(models=("iso10068_2012_model1", "iso10068_2012_model2"), direction
         {
             "impedance": (dims, z, {"units": "N s/m", "long_name": "driving-point mechanical impedance F/v"}),
             "impedance_magnitude": (dims, np.abs(z), {"units": "N s/m", "long_name": "|DPMI|"}),
-            "impedance_phase": (dims, np.degrees(np.angle(z)),
-                                {"units": "degree", "long_name": "phase of the DPMI (of F relative to v)"}),
+            "impedance_phase": (
+                dims,
+                np.degrees(np.angle(z)),
+                {"units": "degree", "long_name": "phase of the DPMI (of F relative to v)"},
+            ),
             "apparent_mass": (dims, m_app, {"units": "kg", "long_name": "apparent mass F/a = Z/(i w)"}),
             "apparent_mass_magnitude": (dims, np.abs(m_app), {"units": "kg", "long_name": "|apparent mass|"}),
         },

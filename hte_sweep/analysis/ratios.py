@@ -21,10 +21,10 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
-from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.errors import InputError, hint
+from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
 from hte_sweep.study.models import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR
 
 ALL_KINDS = "all"
@@ -53,7 +53,7 @@ def units(dim: str) -> str:
 def point_dims(ds) -> tuple[str, ...]:
     """The dims of a grid point: frequency, amplitude, tool_mass and the scale dims of ``ds``
     (a sensitivity study's samples are not grid points)."""
-    return NUMERIC_DIMS + tuple(d for d in grid_dims_of(ds)[len(GRID_DIMS):] if d != SAMPLE_DIM)
+    return NUMERIC_DIMS + tuple(d for d in grid_dims_of(ds)[len(GRID_DIMS) :] if d != SAMPLE_DIM)
 
 
 def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
@@ -76,24 +76,22 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     if "status" in ds:
         # Masking by status keeps a case that a run has not finished writing out of every sum.
         energy = energy.where(ds["status"] == STATUS_OK)
-    by_kind = xr.concat(
-        [energy, energy.sum("kind", skipna=False).expand_dims(kind=[ALL_KINDS])], dim="kind")
+    by_kind = xr.concat([energy, energy.sum("kind", skipna=False).expand_dims(kind=[ALL_KINDS])], dim="kind")
     by_direction = xr.concat(
-        [by_kind, by_kind.sum("direction", skipna=False).expand_dims(direction=[TOTAL_DIRECTION])],
-        dim="direction")
+        [by_kind, by_kind.sum("direction", skipna=False).expand_dims(direction=[TOTAL_DIRECTION])], dim="direction"
+    )
     by_direction = by_direction.transpose(*energy.dims)
     by_direction.name = "energy"
     by_direction.attrs = {
         "units": "J",
         "long_name": "energy per kind and direction",
         "description": "kind 'all' is the energy input, the sum of the three kinds (not input_energy, the "
-                       "integral of |F v|); direction 'total' is the sum over the directions",
+        "integral of |F v|); direction 'total' is the sum over the directions",
     }
     return by_direction
 
 
-def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
-       denominator: str = DEFAULT_DENOMINATOR) -> xr.DataArray:
+def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DEFAULT_DENOMINATOR) -> xr.DataArray:
     """D_K = E(numerator) / E(denominator) * 100 [%], lazily on a dask-backed dataset.
 
     The result has the dataset's dims without ``model``: direction,
@@ -118,8 +116,9 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR,
     models = [str(m) for m in ds.indexes["model"]]
     for key, name in (("numerator", numerator), ("denominator", denominator)):
         if name not in models:
-            raise InputError(f"{key}: model {name!r} is not in the dataset"
-                             + hint(name, models, f"models: {', '.join(models)}"))
+            raise InputError(
+                f"{key}: model {name!r} is not in the dataset" + hint(name, models, f"models: {', '.join(models)}")
+            )
     energy = energy_with_sums(ds)
     upper = energy.sel(model=numerator, drop=True)
     lower = energy.sel(model=denominator, drop=True)
@@ -185,7 +184,7 @@ def format_values(values, units: str = "", limit: int = 8) -> str:
     values = list(values)
     text = [f"{float(v):g}" for v in values]
     if len(text) > limit:
-        text = text[:limit - 2] + ["..."] + text[-2:]
+        text = text[: limit - 2] + ["..."] + text[-2:]
         suffix = f" ({len(values)} values)"
     else:
         suffix = ""
@@ -217,8 +216,10 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     nearest = int(np.argmin(np.abs(coords - value)))
     tolerance = RELATIVE_TOLERANCE * max(abs(value), abs(coords[nearest])) + ABSOLUTE_TOLERANCE
     if abs(coords[nearest] - value) > tolerance:
-        raise InputError(f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
-                         f"available: {format_values(coords, units(dim))}")
+        raise InputError(
+            f"{dim}={value:g}: no such grid value (within {RELATIVE_TOLERANCE * 100:g} %); "
+            f"available: {format_values(coords, units(dim))}"
+        )
     return float(coords[nearest])
 
 
@@ -295,8 +296,8 @@ def default_point(ds: xr.Dataset, **at: float) -> tuple[dict[str, float], list[s
             continue
         coords = ds.indexes[dim].to_numpy(dtype=float)
         if dim == "amplitude" and np.any(coords > 0):
-            coords = coords[coords > 0]   # D_K is undefined at zero force
-        with np.errstate(divide="ignore"):   # amplitudes all 0: any is as near as the others
+            coords = coords[coords > 0]  # D_K is undefined at zero force
+        with np.errstate(divide="ignore"):  # amplitudes all 0: any is as near as the others
             # A scale factor defaults to the one nearest 1, the model's own coefficient.
             distance = np.abs(np.log(coords / ARTICLE_POINT.get(dim, 1.0)))
         point[dim] = float(coords[int(np.argmin(distance))])
@@ -355,7 +356,7 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     >>> describe_cases(ds, missing_cases(ds))
     'iso10068_2012_model1 y at 30 Hz/200 N/5 kg; iso10068_2012_model2 y, z at all 2 grid points'
     """
-    point = NUMERIC_DIMS + grid_dims_of(ds)[len(GRID_DIMS):]
+    point = NUMERIC_DIMS + grid_dims_of(ds)[len(GRID_DIMS) :]
     n_grid = int(np.prod([ds.sizes[d] for d in point]))
     by = ["model", "direction"] + (["forcing"] if ds.sizes.get("forcing", 1) > 1 else [])
     whole: dict = {}
@@ -369,10 +370,13 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
         if listed >= limit:
             parts.append(f"{model} {direction} at {len(group)} grid points")
             continue
-        scales = point[len(NUMERIC_DIMS):]
-        points = [f"{r['frequency']:g} Hz/{r['amplitude']:g} N/{r['tool_mass']:g} kg"
-                  + "".join(f"/{d} {r[d]:g}" for d in scales) for _, r in group.iterrows()]
-        shown = points[:limit - listed]
+        scales = point[len(NUMERIC_DIMS) :]
+        points = [
+            f"{r['frequency']:g} Hz/{r['amplitude']:g} N/{r['tool_mass']:g} kg"
+            + "".join(f"/{d} {r[d]:g}" for d in scales)
+            for _, r in group.iterrows()
+        ]
+        shown = points[: limit - listed]
         listed += len(shown)
         more = f" and {len(points) - len(shown)} more" if len(points) > len(shown) else ""
         parts.append(f"{model} {direction} at {', '.join(shown)}{more}")

@@ -69,8 +69,10 @@ def run_sensitivity(sweep, *, scheduler=None, overwrite: bool = False, progress=
     if not overwrite and summary.work == 0 and is_current(sweep.output, spec):
         echo(f"indices: up to date in {sweep.output} (group {GROUP})")
         return summary, False
-    echo(f"indices: {plural(len(spec.outputs), 'output')} x {plural(spec.n_parameters, 'parameter')}, "
-         f"N = {spec.samples}, {NUM_RESAMPLES} bootstrap resamples ...")
+    echo(
+        f"indices: {plural(len(spec.outputs), 'output')} x {plural(spec.n_parameters, 'parameter')}, "
+        f"N = {spec.samples}, {NUM_RESAMPLES} bootstrap resamples ..."
+    )
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*consolidated metadata.*")
         ds = xr.open_zarr(sweep.output)

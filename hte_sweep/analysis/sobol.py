@@ -51,7 +51,7 @@ def outputs(ds: xr.Dataset, spec: Sensitivity) -> dict[str, tuple[xr.DataArray, 
         if per_model:
             if quantity.startswith("energy_"):
                 energy = energy_with_sums(ds) if energy is None else energy
-                values = energy.sel(kind=quantity[len("energy_"):], drop=True)
+                values = energy.sel(kind=quantity[len("energy_") :], drop=True)
                 if not several:
                     values = values.sel(direction=[d for d in values.indexes["direction"] if d != TOTAL_DIRECTION])
             elif quantity == "input_energy":
@@ -60,12 +60,15 @@ def outputs(ds: xr.Dataset, spec: Sensitivity) -> dict[str, tuple[xr.DataArray, 
                 # A measure of the steady state: only a case not computed yet has none.
                 values = with_total(ds[quantity].where(ds["status"] != STATUS_NOT_COMPUTED))
             for model in (str(m) for m in ds.indexes["model"]):
-                found[output_label(quantity, model)] = (values.sel(model=model, drop=True).transpose(*dims), model,
-                                                        quantity)
+                found[output_label(quantity, model)] = (
+                    values.sel(model=model, drop=True).transpose(*dims),
+                    model,
+                    quantity,
+                )
         else:
             assert spec.pair is not None, "D_K outputs come with a pair (the config checks it)"
             numerator, denominator = spec.pair
-            values = dk(ds, numerator, denominator).sel(kind=quantity[len("dk_"):], drop=True)
+            values = dk(ds, numerator, denominator).sel(kind=quantity[len("dk_") :], drop=True)
             if not several:
                 values = values.sel(direction=[d for d in values.indexes["direction"] if d != TOTAL_DIRECTION])
             found[output_label(quantity, None)] = (values.transpose(*dims), f"{numerator}/{denominator}", quantity)
@@ -97,22 +100,31 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
         array = values.values  # (direction, grid point dims..., sample), in sample order
         point_dims, point_coords = values.dims[:-1], {dim: values.indexes[dim] for dim in values.dims[:-1]}
         flat = array.reshape(-1, array.shape[-1])
-        result = {name: np.full((len(flat), d) if not name.startswith("S2") else (len(flat), d, d), np.nan)
-                  for name in INDICES}
+        result = {
+            name: np.full((len(flat), d) if not name.startswith("S2") else (len(flat), d, d), np.nan)
+            for name in INDICES
+        }
         for row, y in enumerate(flat):
             where = _point_text(point_dims, point_coords, np.unravel_index(row, array.shape[:-1]))
             if not np.all(np.isfinite(y)):
-                notes.append(f"{label} at {where}: {int(np.sum(~np.isfinite(y)))} of {len(y)} samples missing "
-                             "or failed; indices n/a")
+                notes.append(
+                    f"{label} at {where}: {int(np.sum(~np.isfinite(y)))} of {len(y)} samples missing "
+                    "or failed; indices n/a"
+                )
                 continue
             if np.ptp(y) == 0:
                 notes.append(f"{label} at {where}: the same in every sample (no parameter changes it); indices n/a")
                 continue
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                si = sobol_analyze.analyze(spec.problem(), np.ascontiguousarray(y, dtype=float),
-                                           calc_second_order=True, num_resamples=NUM_RESAMPLES,
-                                           conf_level=CONF_LEVEL, seed=spec.seed + 1)
+                si = sobol_analyze.analyze(
+                    spec.problem(),
+                    np.ascontiguousarray(y, dtype=float),
+                    calc_second_order=True,
+                    num_resamples=NUM_RESAMPLES,
+                    conf_level=CONF_LEVEL,
+                    seed=spec.seed + 1,
+                )
             for name in INDICES:
                 result[name][row] = si[name]
         shape = array.shape[:-1]
@@ -121,23 +133,44 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
         labels.append(label)
         models.append(model)
         quantities.append(quantity)
-    coords = {"output": ("output", np.array(labels, dtype=object), {"long_name": "output: MODEL:QUANTITY, or D_K"}),
-              "output_model": ("output", np.array(models, dtype=object),
-                               {"long_name": "the model of the output, or the pair NUMERATOR/DENOMINATOR of D_K"}),
-              "output_quantity": ("output", np.array(quantities, dtype=object), {"long_name": "quantity"}),
-              "output_units": ("output", np.array([QUANTITIES[q][1] for q in quantities], dtype=object),
-                               {"long_name": "units of the output"}),
-              PARAMETER_DIM: (PARAMETER_DIM, np.array(spec.keys, dtype=object),
-                              {"long_name": "parameter (a scale key)"}),
-              SECOND_DIM: (SECOND_DIM, np.array(spec.keys, dtype=object),
-                           {"long_name": "second parameter of a second-order index"}),
-              "parameter_low": (PARAMETER_DIM, spec.bounds[:, 0], {"units": "1", "long_name": "low bound of the scale factor"}),
-              "parameter_high": (PARAMETER_DIM, spec.bounds[:, 1], {"units": "1", "long_name": "high bound of the scale factor"})}
+    coords = {
+        "output": ("output", np.array(labels, dtype=object), {"long_name": "output: MODEL:QUANTITY, or D_K"}),
+        "output_model": (
+            "output",
+            np.array(models, dtype=object),
+            {"long_name": "the model of the output, or the pair NUMERATOR/DENOMINATOR of D_K"},
+        ),
+        "output_quantity": ("output", np.array(quantities, dtype=object), {"long_name": "quantity"}),
+        "output_units": (
+            "output",
+            np.array([QUANTITIES[q][1] for q in quantities], dtype=object),
+            {"long_name": "units of the output"},
+        ),
+        PARAMETER_DIM: (PARAMETER_DIM, np.array(spec.keys, dtype=object), {"long_name": "parameter (a scale key)"}),
+        SECOND_DIM: (
+            SECOND_DIM,
+            np.array(spec.keys, dtype=object),
+            {"long_name": "second parameter of a second-order index"},
+        ),
+        "parameter_low": (
+            PARAMETER_DIM,
+            spec.bounds[:, 0],
+            {"units": "1", "long_name": "low bound of the scale factor"},
+        ),
+        "parameter_high": (
+            PARAMETER_DIM,
+            spec.bounds[:, 1],
+            {"units": "1", "long_name": "high bound of the scale factor"},
+        ),
+    }
     for dim in point_dims:
         coords[dim] = (dim, np.asarray(point_coords[dim]), dict(ds[dim].attrs) if dim in ds.coords else {})
     base = ("output",) + tuple(point_dims)
-    long_names = {"S1": "first-order Sobol index", "ST": "total Sobol index",
-                  "S2": "second-order Sobol index of (parameter, parameter_2)"}
+    long_names = {
+        "S1": "first-order Sobol index",
+        "ST": "total Sobol index",
+        "S2": "second-order Sobol index of (parameter, parameter_2)",
+    }
     data_vars = {}
     for name in INDICES:
         dims = base + ((PARAMETER_DIM, SECOND_DIM) if name.startswith("S2") else (PARAMETER_DIM,))
@@ -145,11 +178,20 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
         if name.endswith("_conf"):
             meaning = f"half-width of the {CONF_LEVEL:.0%} confidence interval of the {meaning}"
         data_vars[name] = (dims, np.stack(per_output[name]), {"units": "1", "long_name": meaning})
-    attrs = {"title": "hte-sweep Sobol sensitivity indices", "method": "Saltelli sampling (SALib.sample.sobol), "
-             "Sobol analysis (SALib.analyze.sobol), second order included",
-             "samples": spec.samples, "n_parameters": d, "sample_rows": spec.n_rows, "seed": spec.seed,
-             "bootstrap_seed": spec.seed + 1, "num_resamples": NUM_RESAMPLES, "conf_level": CONF_LEVEL,
-             "salib_version": version("SALib"), "spec_digest": spec.digest(), "notes": json.dumps(notes)}
+    attrs = {
+        "title": "hte-sweep Sobol sensitivity indices",
+        "method": "Saltelli sampling (SALib.sample.sobol), Sobol analysis (SALib.analyze.sobol), second order included",
+        "samples": spec.samples,
+        "n_parameters": d,
+        "sample_rows": spec.n_rows,
+        "seed": spec.seed,
+        "bootstrap_seed": spec.seed + 1,
+        "num_resamples": NUM_RESAMPLES,
+        "conf_level": CONF_LEVEL,
+        "salib_version": version("SALib"),
+        "spec_digest": spec.digest(),
+        "notes": json.dumps(notes),
+    }
     if spec.pair is not None:
         attrs["dk_pair"] = "/".join(spec.pair)
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)

@@ -36,7 +36,7 @@ class _Main(Group):
     """The group, with the study's warnings as ``warning: ...`` lines on stderr."""
 
     def invoke(self, ctx):
-        with warnings.catch_warnings():   # restores the previous showwarning afterwards
+        with warnings.catch_warnings():  # restores the previous showwarning afterwards
             previous = warnings.showwarning
 
             def show(message, category, filename, lineno, file=None, line=None):
@@ -57,8 +57,17 @@ def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
 
 
-for command in (run_command, validate_command, sensitivity_command, report, plot, export_command, impedance_command,
-                models_command, trace_command):
+for command in (
+    run_command,
+    validate_command,
+    sensitivity_command,
+    report,
+    plot,
+    export_command,
+    impedance_command,
+    models_command,
+    trace_command,
+):
     main.add_command(command)
 
 

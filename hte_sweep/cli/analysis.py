@@ -14,22 +14,24 @@ from typing import TYPE_CHECKING
 
 import click
 
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
-from hte_sweep.errors import EnvironmentFailure, hint
-from hte_sweep.study.paths import check_out_file, check_output_path, check_outside_stores, write_failure, written_whole
-from hte_sweep.results.variables import validate
-from hte_sweep.study.yamlio import brief
 from hte_sweep.cli.base import UserError
+from hte_sweep.errors import EnvironmentFailure, hint
+from hte_sweep.results.variables import validate
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
+from hte_sweep.study.paths import check_out_file, check_output_path, check_outside_stores, write_failure, written_whole
+from hte_sweep.study.yamlio import brief
 
 if TYPE_CHECKING:
     import xarray as xr
 
 # What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
-AT_HELP = ("grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg] "
-           "or a scale dim (scale_<key>); "
-           "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
-           "values match the nearest grid value within 0.5 %")
+AT_HELP = (
+    "grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg] "
+    "or a scale dim (scale_<key>); "
+    "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
+    "values match the nearest grid value within 0.5 %"
+)
 
 
 def open_store(path: str, dask: bool = True) -> xr.Dataset:
@@ -79,8 +81,10 @@ def _sensitivity_indices(store: str, ds: xr.Dataset) -> xr.Dataset:
     if indices is None:
         notes = status_notes(ds)
         why = f" ({notes[0].split(':')[0]})" if notes else ""
-        raise UserError(f"STORE: {store}: the sensitivity indices are not in the store yet{why}; run "
-                        "hte-sweep sensitivity CONFIG again to finish it")
+        raise UserError(
+            f"STORE: {store}: the sensitivity indices are not in the store yet{why}; run "
+            "hte-sweep sensitivity CONFIG again to finish it"
+        )
     return indices
 
 
@@ -96,8 +100,10 @@ def parse_at(values) -> dict[str, float]:
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
         if key not in NUMERIC_DIMS and not key.startswith(SCALE_PREFIX):
-            raise UserError(f"--at: unknown key {brief(key)}"
-                            + hint(key, NUMERIC_DIMS, f"use {', '.join(NUMERIC_DIMS)} or a scale dim ({SCALE_PREFIX}<key>)"))
+            raise UserError(
+                f"--at: unknown key {brief(key)}"
+                + hint(key, NUMERIC_DIMS, f"use {', '.join(NUMERIC_DIMS)} or a scale dim ({SCALE_PREFIX}<key>)")
+            )
         if key in at:
             raise UserError(f"--at: {key} given twice")
         try:
@@ -151,8 +157,10 @@ def _damage(path: str) -> EnvironmentFailure | None:
     damaged = store.damaged_chunks(path_)
     if not damaged:
         return None
-    return EnvironmentFailure(f"STORE: {path}: {store.describe_damage(damaged)} fails its checksum (a damaged "
-                              "file); running the store's sweep again computes it anew")
+    return EnvironmentFailure(
+        f"STORE: {path}: {store.describe_damage(damaged)} fails its checksum (a damaged "
+        "file); running the store's sweep again computes it anew"
+    )
 
 
 def _at_options(command):
@@ -184,10 +192,17 @@ def write_out(text: str, path: str | None) -> None:
 @click.command()
 @click.argument("store")
 @_at_options
-@click.option("--format", "output_format", default="text", show_default=True,
-              metavar="text|markdown|csv|json|html", help="output format")
-@click.option("--hours", "hours_text", default="8", show_default=True, metavar="H",
-              help="daily exposure time of A(8) [h]")
+@click.option(
+    "--format",
+    "output_format",
+    default="text",
+    show_default=True,
+    metavar="text|markdown|csv|json|html",
+    help="output format",
+)
+@click.option(
+    "--hours", "hours_text", default="8", show_default=True, metavar="H", help="daily exposure time of A(8) [h]"
+)
 @click.option("--out", "out_path", metavar="PATH", help="write the report to PATH instead of stdout")
 def report(store, more_at, at, output_format, hours_text, out_path):
     """The article's tables at one grid point of STORE: energies [J] and D_K [%], and the vibration measures.
@@ -208,8 +223,9 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     from hte_sweep.outputs.report import FORMATS, build_report, render, render_html
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}"
-                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+        raise UserError(
+            f"--format: unknown {output_format!r}" + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}")
+        )
     hours = parse_hours(hours_text)
     point = parse_at(at + more_at)
     check_out_file(out_path)
@@ -219,10 +235,15 @@ def report(store, more_at, at, output_format, hours_text, out_path):
 
         indices = _sensitivity_indices(store, ds)
         if output_format not in sensitivity_report.FORMATS:
-            raise UserError(f"--format: a sensitivity store reports as {', '.join(sensitivity_report.FORMATS)}, "
-                            f"not {output_format}")
-        write_out(sensitivity_report.render(sensitivity_report.build(
-            indices, store, **_resolve_at(grid_point, indices, point)), output_format), out_path)
+            raise UserError(
+                f"--format: a sensitivity store reports as {', '.join(sensitivity_report.FORMATS)}, not {output_format}"
+            )
+        write_out(
+            sensitivity_report.render(
+                sensitivity_report.build(indices, store, **_resolve_at(grid_point, indices, point)), output_format
+            ),
+            out_path,
+        )
         return
     result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
     if output_format in ("csv", "html"):
@@ -255,10 +276,17 @@ def parse_dpi(text: str) -> float:
 @click.argument("store")
 @_at_options
 @click.option("--out", "out_dir", metavar="DIR", help="directory for the figures (created if needed)")
-@click.option("--format", "formats", default="png", show_default=True, metavar="png|svg|pdf",
-              help="file format; several separated by commas (png,pdf)")
-@click.option("--dpi", "dpi_text", default="150", show_default=True, metavar="N",
-              help="resolution of PNG files [dots per inch]")
+@click.option(
+    "--format",
+    "formats",
+    default="png",
+    show_default=True,
+    metavar="png|svg|pdf",
+    help="file format; several separated by commas (png,pdf)",
+)
+@click.option(
+    "--dpi", "dpi_text", default="150", show_default=True, metavar="N", help="resolution of PNG files [dots per inch]"
+)
 def plot(store, more_at, at, out_dir, formats, dpi_text):
     """Figures of D_K, energies and vibration measures of STORE, in DIR.
 
@@ -288,11 +316,13 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
             from hte_sweep.outputs.sensitivity_plots import write_figures as write_sensitivity_figures
 
             indices = _sensitivity_indices(store, ds)
-            files, notes = write_sensitivity_figures(indices, out_dir, formats, dpi,
-                                                     **_resolve_at(match_point, indices, point))
+            files, notes = write_sensitivity_figures(
+                indices, out_dir, formats, dpi, **_resolve_at(match_point, indices, point)
+            )
         else:
-            files, notes = _reading(store, lambda: write_figures(ds, out_dir, formats, dpi,
-                                                                 **_resolve_at(match_point, ds, point)))
+            files, notes = _reading(
+                store, lambda: write_figures(ds, out_dir, formats, dpi, **_resolve_at(match_point, ds, point))
+            )
     except OSError as exc:  # a read-only or full file system under DIR
         where = f" {exc.filename}" if exc.filename else ""
         raise UserError(f"--out: cannot write the figures to {out_dir}:{where} {exc.strerror or exc}") from None

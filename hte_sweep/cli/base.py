@@ -34,8 +34,9 @@ def fail(message: str, status: int = EXIT_USAGE):
 def report_bug() -> None:
     """The traceback of the exception being handled, then a line asking to report it; exit status 1."""
     traceback.print_exc()
-    click.echo(f"hte-sweep {__version__}: this is a bug; please report it with the command and config "
-               "that gave it", err=True)
+    click.echo(
+        f"hte-sweep {__version__}: this is a bug; please report it with the command and config that gave it", err=True
+    )
     sys.exit(EXIT_BUG)
 
 

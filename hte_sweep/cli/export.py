@@ -9,18 +9,24 @@ import os
 
 import click
 
-from hte_sweep.errors import hint
-from hte_sweep.study.paths import check_out_file, write_failure
 from hte_sweep.cli.analysis import open_store
 from hte_sweep.cli.base import UserError
+from hte_sweep.errors import hint
+from hte_sweep.study.paths import check_out_file, write_failure
 
 
 @click.command("export")
 @click.argument("store")
-@click.option("--format", "output_format", required=True, metavar="netcdf|csv",
-              help="csv: one row per case, every result variable as columns; netcdf: the whole dataset")
-@click.option("--out", "out_path", metavar="PATH",
-              help="file to write (default: beside STORE, its name ending in .nc or .csv)")
+@click.option(
+    "--format",
+    "output_format",
+    required=True,
+    metavar="netcdf|csv",
+    help="csv: one row per case, every result variable as columns; netcdf: the whole dataset",
+)
+@click.option(
+    "--out", "out_path", metavar="PATH", help="file to write (default: beside STORE, its name ending in .nc or .csv)"
+)
 def export_command(store, output_format, out_path):
     """Write the results of STORE as a tidy CSV table (one row per case) or a NetCDF file.
 
@@ -32,8 +38,9 @@ def export_command(store, output_format, out_path):
     from hte_sweep.outputs.export import FORMATS, default_path, write_csv, write_netcdf
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}"
-                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+        raise UserError(
+            f"--format: unknown {output_format!r}" + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}")
+        )
     check_out_file(out_path)
     ds = open_store(store)
     path = out_path or str(default_path(store, output_format))

@@ -11,12 +11,12 @@ import re
 
 import click
 
-from hte_sweep.errors import hint
 from hte_sweep.cli.base import UserError
+from hte_sweep.errors import hint
 from hte_sweep.study.paths import check_output_path, write_failure, written_whole
 
 DEFAULT_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
-DEFAULT_FREQUENCY = "10:500"   # Hz: the range ISO 10068:2012 states its models for
+DEFAULT_FREQUENCY = "10:500"  # Hz: the range ISO 10068:2012 states its models for
 DEFAULT_POINTS = 200
 MAX_POINTS = 100_000
 FORMATS = ("figures", "csv")
@@ -74,17 +74,38 @@ def parse_frequency(text: str, points_text: str):
 
 
 @click.command("impedance")
-@click.option("--models", multiple=True, metavar="NAME[,NAME...]",
-              help="models (built-in or from --model-file); default: both ISO 10068:2012 models")
+@click.option(
+    "--models",
+    multiple=True,
+    metavar="NAME[,NAME...]",
+    help="models (built-in or from --model-file); default: both ISO 10068:2012 models",
+)
 @click.option("--directions", multiple=True, metavar="D[,D...]", help="directions x, y, z; default: all three")
-@click.option("--frequency", default=DEFAULT_FREQUENCY, show_default=True, metavar="LO:HI",
-              help="frequency range [Hz], log-spaced, or one frequency")
-@click.option("--points", "points", default=str(DEFAULT_POINTS), show_default=True, metavar="N",
-              help="frequencies in LO:HI")
-@click.option("--model-file", "model_files", multiple=True, metavar="PATH",
-              help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)")
-@click.option("--format", "output_format", default="figures", show_default=True, metavar="figures|csv",
-              help="figures: dpmi_<direction>.png and .svg in DIR; csv: the table, on stdout or as DIR/dpmi.csv")
+@click.option(
+    "--frequency",
+    default=DEFAULT_FREQUENCY,
+    show_default=True,
+    metavar="LO:HI",
+    help="frequency range [Hz], log-spaced, or one frequency",
+)
+@click.option(
+    "--points", "points", default=str(DEFAULT_POINTS), show_default=True, metavar="N", help="frequencies in LO:HI"
+)
+@click.option(
+    "--model-file",
+    "model_files",
+    multiple=True,
+    metavar="PATH",
+    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
+)
+@click.option(
+    "--format",
+    "output_format",
+    default="figures",
+    show_default=True,
+    metavar="figures|csv",
+    help="figures: dpmi_<direction>.png and .svg in DIR; csv: the table, on stdout or as DIR/dpmi.csv",
+)
 @click.option("--out", "out_dir", metavar="DIR", help="directory for the files (created if needed)")
 def impedance_command(models, directions, frequency, points, model_files, output_format, out_dir):
     """Driving-point mechanical impedance Z = F / v of the hand-arm chains alone.
@@ -98,8 +119,9 @@ def impedance_command(models, directions, frequency, points, model_files, output
     from hte_sweep.outputs.measures_plots import impedance_csv, impedance_figures
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}"
-                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+        raise UserError(
+            f"--format: unknown {output_format!r}" + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}")
+        )
     if out_dir:
         check_output_path(out_dir, "--out", what="a directory")
     if out_dir and os.path.exists(out_dir) and not os.path.isdir(out_dir):
@@ -109,10 +131,11 @@ def impedance_command(models, directions, frequency, points, model_files, output
     f = parse_frequency(frequency, points)
     try:
         ds = impedance(names, axes, f, model_files=list(model_files))
-    except ValueError as exc:   # "models: ...", "directions: ...", "model_files: ..." or a model file's error
+    except ValueError as exc:  # "models: ...", "directions: ...", "model_files: ..." or a model file's error
         message = str(exc)
         option = {"models": "--models", "directions": "--directions", "model_files": "--model-file"}.get(
-            message.split(":", 1)[0])
+            message.split(":", 1)[0]
+        )
         raise UserError(f"{option}:{message.split(':', 1)[1]}" if option else f"--model-file: {message}") from None
     if output_format == "figures" and not out_dir:
         raise UserError("--out: required for figures; the directory to write them to (or use --format csv)")

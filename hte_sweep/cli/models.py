@@ -10,8 +10,8 @@ import io
 
 import click
 
-from hte_sweep.errors import hint
 from hte_sweep.cli.base import UserError
+from hte_sweep.errors import hint
 
 FORMATS = ("text", "csv")
 
@@ -48,13 +48,20 @@ def _text(lib, models) -> str:
         header = ["coefficient", "kind", "where", "units", *directions]
         widths = [max(len(r[c]) for r in [header] + rows) for c in range(len(header))]
         for cells in [header] + rows:
-            out.append("  " + "  ".join(cell.ljust(w) if c < 4 else cell.rjust(w)
-                                        for c, (cell, w) in enumerate(zip(cells, widths))).rstrip())
+            out.append(
+                "  "
+                + "  ".join(
+                    cell.ljust(w) if c < 4 else cell.rjust(w) for c, (cell, w) in enumerate(zip(cells, widths))
+                ).rstrip()
+            )
         points: dict[str, list[str]] = {}
         for d, ch in lib.models[model].items():
             points.setdefault(f"tool point {ch.tool_point + 1}, force point {ch.force_point + 1}", []).append(d)
-        text = "; ".join(f"{where} ({', '.join(ds)})" for where, ds in points.items()) if len(points) > 1 \
+        text = (
+            "; ".join(f"{where} ({', '.join(ds)})" for where, ds in points.items())
+            if len(points) > 1
             else f"{next(iter(points))} in every direction"
+        )
         out += [f"  {text}", ""]
     return "\n".join(out)
 
@@ -72,10 +79,21 @@ def _csv(lib, models) -> str:
 
 @click.command("models")
 @click.argument("names", nargs=-1, metavar="[MODEL]...")
-@click.option("--model-file", "model_files", multiple=True, metavar="PATH",
-              help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)")
-@click.option("--format", "output_format", default="text", show_default=True, metavar="text|csv",
-              help="text: a table per model; csv: one row per model, direction and coefficient")
+@click.option(
+    "--model-file",
+    "model_files",
+    multiple=True,
+    metavar="PATH",
+    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
+)
+@click.option(
+    "--format",
+    "output_format",
+    default="text",
+    show_default=True,
+    metavar="text|csv",
+    help="text: a table per model; csv: one row per model, direction and coefficient",
+)
 def models_command(names, model_files, output_format):
     """The models (all, or each MODEL) with their coefficients and values per direction.
 
@@ -87,8 +105,9 @@ def models_command(names, model_files, output_format):
     from hte_sweep.study.models import library
 
     if output_format not in FORMATS:
-        raise UserError(f"--format: unknown {output_format!r}"
-                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+        raise UserError(
+            f"--format: unknown {output_format!r}" + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}")
+        )
     try:
         lib = library(model_files)
     except ValueError as exc:
@@ -96,6 +115,8 @@ def models_command(names, model_files, output_format):
         raise UserError(message if message.startswith("model_files:") else f"--model-file: {message}") from None
     for name in names:
         if name not in lib.models:
-            raise UserError(f"MODEL: unknown model {name!r}" + hint(name, lib.names(), f"known: {', '.join(lib.names())}"))
+            raise UserError(
+                f"MODEL: unknown model {name!r}" + hint(name, lib.names(), f"known: {', '.join(lib.names())}")
+            )
     chosen = list(dict.fromkeys(names)) or lib.names()
     click.echo(_text(lib, chosen) if output_format == "text" else _csv(lib, chosen), nl=False)

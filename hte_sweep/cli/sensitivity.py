@@ -11,7 +11,14 @@ from pathlib import Path
 import click
 
 from hte_sweep.cli.base import UserError
-from hte_sweep.cli.sweep import (EXIT_INTERRUPTED, config_argument, out_option, overwrite_option, scheduler_option, steady_state_option)
+from hte_sweep.cli.sweep import (
+    EXIT_INTERRUPTED,
+    config_argument,
+    out_option,
+    overwrite_option,
+    scheduler_option,
+    steady_state_option,
+)
 
 
 @click.command("sensitivity")
@@ -30,13 +37,15 @@ def sensitivity_command(config: Path, out, scheduler, overwrite, steady_state):
     ``sensitivity``; ``hte-sweep report`` and ``hte-sweep plot`` show them.
     Run again to resume an interrupted study.
     """
-    from hte_sweep.study.config import load
     from hte_sweep.analysis.sensitivity_study import run_sensitivity
+    from hte_sweep.study.config import load
 
     sweep = load(config, out=out, steady_state=steady_state)
     if sweep.sensitivity is None:
-        raise UserError("sensitivity: missing; hte-sweep sensitivity needs a config with a sensitivity section "
-                        "(hte-sweep run runs the others)")
+        raise UserError(
+            "sensitivity: missing; hte-sweep sensitivity needs a config with a sensitivity section "
+            "(hte-sweep run runs the others)"
+        )
     click.echo(sweep.sensitivity.describe())
     summary, _ = run_sensitivity(sweep, scheduler=scheduler, overwrite=overwrite, echo=click.echo)
     if summary.interrupted:

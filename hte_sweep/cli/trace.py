@@ -13,9 +13,9 @@ from pathlib import Path
 import click
 import numpy as np
 
-from hte_sweep.study.cases import is_scale_dim
-from hte_sweep.errors import hint
 from hte_sweep.cli.base import UserError
+from hte_sweep.errors import hint
+from hte_sweep.study.cases import is_scale_dim
 from hte_sweep.study.paths import check_output_path, write_failure
 
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
@@ -33,8 +33,10 @@ def parse_case(text: str) -> dict[str, str]:
         if not sep or not value:
             raise UserError(f"--case: expected KEY=VALUE, got {token!r}")
         if key not in CASE_KEYS and not is_scale_dim(key):
-            raise UserError(f"--case: unknown key {key!r}" + hint(key, CASE_KEYS, f"use {', '.join(CASE_KEYS)} or a "
-                                                                     "scale dim of the config (scale_<key>, sample)"))
+            raise UserError(
+                f"--case: unknown key {key!r}"
+                + hint(key, CASE_KEYS, f"use {', '.join(CASE_KEYS)} or a scale dim of the config (scale_<key>, sample)")
+            )
         if key in case:
             raise UserError(f"--case: {key} given twice")
         case[key] = value
@@ -48,8 +50,9 @@ def _pick(name: str, given: str | None, choices) -> str:
             return choices[0]
         raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(choices)}")
     if given not in choices:
-        raise UserError(f"--case: {name}={given}: not in the config"
-                        + hint(given, choices, f"choose one of {', '.join(choices)}"))
+        raise UserError(
+            f"--case: {name}={given}: not in the config" + hint(given, choices, f"choose one of {', '.join(choices)}")
+        )
     return given
 
 
@@ -58,8 +61,7 @@ def _number(name: str, given: str | None, values) -> float:
     if given is None:
         if len(values) == 1:
             return values[0]
-        raise UserError(f"--case: {name}: the config has several; choose one of "
-                        f"{', '.join(f'{v:g}' for v in values)}")
+        raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(f'{v:g}' for v in values)}")
     try:
         value = float(given)
     except ValueError:
@@ -68,25 +70,36 @@ def _number(name: str, given: str | None, values) -> float:
         raise UserError(f"--case: {name}: expected a finite number, got {given!r}")
     nearest = min(values, key=lambda v: abs(v - value))
     if not abs(nearest - value) <= 5e-3 * max(abs(value), abs(nearest)) + 1e-12:
-        raise UserError(f"--case: {name}={given}: not a value of the config (within 0.5 %); "
-                        f"choose one of {', '.join(f'{v:g}' for v in values)}")
+        raise UserError(
+            f"--case: {name}={given}: not a value of the config (within 0.5 %); "
+            f"choose one of {', '.join(f'{v:g}' for v in values)}"
+        )
     return nearest
 
 
 @click.command("trace")
 @click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--case", "case_text", required=True, metavar="KEY=VALUE,...",
-              help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg] "
-                   "and the config's scale dims (scale_<key>, sample); a key with one value in the config "
-                   "may be left out")
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="directory for the trace (zarr) and its figure (PNG)")
-@click.option("--every", default=16, show_default=True, type=click.IntRange(min=1),
-              help="steps between samples")
+@click.option(
+    "--case",
+    "case_text",
+    required=True,
+    metavar="KEY=VALUE,...",
+    help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg] "
+    "and the config's scale dims (scale_<key>, sample); a key with one value in the config "
+    "may be left out",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="directory for the trace (zarr) and its figure (PNG)",
+)
+@click.option("--every", default=16, show_default=True, type=click.IntRange(min=1), help="steps between samples")
 def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     """One case of CONFIG over time: u, v, a, the force, powers and cumulative energies."""
-    from hte_sweep.study.config import load
     from hte_sweep.outputs.trace_figure import trace_figure
+    from hte_sweep.study.config import load
     from hte_sweep.tracing import trace
 
     check_output_path(out_dir, "--out", what="a directory")
@@ -101,22 +114,41 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     unknown = [k for k in case if is_scale_dim(k) and k not in (a.dim for a in grid.scales)]
     if unknown:
         dims = [a.dim for a in grid.scales]
-        raise UserError(f"--case: {unknown[0]}: not a scale dim of the config"
-                        + hint(unknown[0], dims, f"it has {', '.join(dims) or 'none'}"))
+        raise UserError(
+            f"--case: {unknown[0]}: not a scale dim of the config"
+            + hint(unknown[0], dims, f"it has {', '.join(dims) or 'none'}")
+        )
     parameters, tag = {}, ""
     for axis in grid.scales:  # the factors of the chosen coordinate of every scale dim
         at = _number(axis.dim, case.get(axis.dim), axis.coordinate)
         row = int(np.argmin(np.abs(axis.coordinate - at)))
-        parameters.update({key: float(axis.factors[row, q]) for q, key in enumerate(axis.keys)
-                           if any((t.model, t.direction) == (model, direction) for t in axis.targets[q])})
+        parameters.update(
+            {
+                key: float(axis.factors[row, q])
+                for q, key in enumerate(axis.keys)
+                if any((t.model, t.direction) == (model, direction) for t in axis.targets[q])
+            }
+        )
         tag += f"_sample{at:g}" if axis.dim == "sample" else f"_{axis.dim.removeprefix('scale_')}x{at:g}"
     model_files = [Path(p) if Path(p).is_absolute() else config.parent / p for p in sweep.config.model_files]
-    ds = trace(model, direction, duration=sweep.duration, integrator=sweep.study.integrator.name, dt=sweep.dt,
-               forcing={waveform.name: waveform.definition()}, model_files=model_files, every=every,
-               parameters=parameters or None, frequency=point["frequency"], amplitude=point["amplitude"],
-               tool_mass=point["tool_mass"])
-    stem = (f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
-            f"m{point['tool_mass']:g}kg{tag}")
+    ds = trace(
+        model,
+        direction,
+        duration=sweep.duration,
+        integrator=sweep.study.integrator.name,
+        dt=sweep.dt,
+        forcing={waveform.name: waveform.definition()},
+        model_files=model_files,
+        every=every,
+        parameters=parameters or None,
+        frequency=point["frequency"],
+        amplitude=point["amplitude"],
+        tool_mass=point["tool_mass"],
+    )
+    stem = (
+        f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
+        f"m{point['tool_mass']:g}kg{tag}"
+    )
     store = out_dir / f"{stem}.zarr"
     figure = out_dir / f"{stem}.png"
     writing = out_dir

@@ -27,8 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from hte_sweep.engine.kernels import energy
-from hte_sweep.engine.kernels import lanes
+from hte_sweep.engine.kernels import energy, lanes
 from hte_sweep.engine.kernels.lanes import Lanes
 
 # A lane is in its periodic steady state once three consecutive per-period increments of every
@@ -97,8 +96,18 @@ def next_chunk(done: int) -> int:
     return max(CHECK_PERIODS, CHECK_PERIODS * (done // (4 * CHECK_PERIODS)))
 
 
-def step_periodic(integrator, forcings, systems, frequency, amplitude, plan, duration: float, steady: bool,
-        threads: int = 1, progress=None) -> dict[str, np.ndarray]:
+def step_periodic(
+    integrator,
+    forcings,
+    systems,
+    frequency,
+    amplitude,
+    plan,
+    duration: float,
+    steady: bool,
+    threads: int = 1,
+    progress=None,
+) -> dict[str, np.ndarray]:
     """Results of lanes of one kernel under a periodic force (``plan``: their :class:`StepPlan`,
     flat), plus ``dt`` and ``simulated_time``. ``progress(case_steps)`` is told of the steps run;
     a lane that settles is credited with the rest of its expected work (``plan.work``)."""
@@ -168,9 +177,15 @@ def step_periodic(integrator, forcings, systems, frequency, amplitude, plan, dur
         group = [systems[k] for k in partial]
         short = rest[partial] / m
         energy.switch_step(sub, group, force[partial], dforce[partial], dt[partial], short)
-        tail = Lanes(integrator, forcings[0], p, fp,
-                     lanes.pack(integrator, [forcings[k] for k in partial], group, frequency[partial],
-                                amplitude[partial], short))
+        tail = Lanes(
+            integrator,
+            forcings[0],
+            p,
+            fp,
+            lanes.pack(
+                integrator, [forcings[k] for k in partial], group, frequency[partial], amplitude[partial], short
+            ),
+        )
         tail.set_rows(sub)
         tail.run(m, threads)
         progress(m * partial.size)

@@ -43,18 +43,21 @@ import pandas as pd
 import xarray as xr
 
 from hte_sweep.analysis.ratios import model_labels
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
-from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.errors import InputError
+from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
 from hte_sweep.study.paths import written_whole
 
 FORMATS = ("csv", "netcdf")
 SUFFIXES = {"csv": ".csv", "netcdf": ".nc"}
 # (engine, module, format), in order of preference
-NETCDF_ENGINES = (("netcdf4", "netCDF4", "NETCDF4"), ("h5netcdf", "h5netcdf", "NETCDF4"),
-                  ("scipy", "scipy", "NETCDF3_64BIT"))
-CELLS_PER_BLOCK = 2_000_000   # values read at once by write_csv
+NETCDF_ENGINES = (
+    ("netcdf4", "netCDF4", "NETCDF4"),
+    ("h5netcdf", "h5netcdf", "NETCDF4"),
+    ("scipy", "scipy", "NETCDF3_64BIT"),
+)
+CELLS_PER_BLOCK = 2_000_000  # values read at once by write_csv
 
 
 def units_suffix(units: str) -> str:
@@ -80,8 +83,11 @@ def _value_columns(ds: xr.Dataset) -> list[tuple[str, str, dict]]:
         elif var.dims == ("kind",):
             columns += [(f"{name}_{k}{suffix}", name, {"kind": k}) for k in ds.indexes["kind"]]
         elif var.dims == ("kind", "point"):
-            columns += [(f"{name}_{k}_{int(p)}{suffix}", name, {"kind": k, "point": p})
-                        for k in ds.indexes["kind"] for p in ds.indexes["point"]]
+            columns += [
+                (f"{name}_{k}_{int(p)}{suffix}", name, {"kind": k, "point": p})
+                for k in ds.indexes["kind"]
+                for p in ds.indexes["point"]
+            ]
         else:  # a registered variable of other dims: one column per combination
             for index in np.ndindex(*(ds.sizes[d] for d in var.dims)):
                 where = {d: ds.indexes[d][i] for d, i in zip(var.dims, index)}
@@ -93,7 +99,7 @@ def _scale_columns(ds: xr.Dataset) -> list[str]:
     """The columns of the scale dims: each ``scale_*`` dim; for ``sample``, the sample number and the
     scale factor of every parameter (``scale_`` and its key, as a ``parameters`` dim is named)."""
     columns = []
-    for dim in grid_dims_of(ds)[len(GRID_DIMS):]:
+    for dim in grid_dims_of(ds)[len(GRID_DIMS) :]:
         columns.append(dim)
         if dim == SAMPLE_DIM:
             columns += [scale_dim(str(p)) for p in ds.indexes["parameter"]]
@@ -116,11 +122,15 @@ def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
     grid_values = np.meshgrid(*(ds.indexes[d].to_numpy() for d in dims), indexing="ij")
     for dim, values in zip(dims, grid_values):
         flat[dim] = values.ravel()
-    frame = {"model": flat["model"].astype(str), "model_label": [labels[str(m)] for m in flat["model"]],
-             "direction": flat["direction"].astype(str), "forcing": flat["forcing"].astype(str)}
+    frame = {
+        "model": flat["model"].astype(str),
+        "model_label": [labels[str(m)] for m in flat["model"]],
+        "direction": flat["direction"].astype(str),
+        "forcing": flat["forcing"].astype(str),
+    }
     for dim in NUMERIC_DIMS:
         frame[f"{dim}{units_suffix(COORD_ATTRS[dim]['units'])}"] = flat[dim].astype(float)
-    for dim in dims[len(GRID_DIMS):]:
+    for dim in dims[len(GRID_DIMS) :]:
         frame[dim] = flat[dim]
         if dim == SAMPLE_DIM:
             factors = ds["sample_scale"].sel(sample=flat[dim]).values
@@ -137,7 +147,7 @@ def _blocks(ds: xr.Dataset):
     selections: list[dict] = [{}]
     dims = grid_dims_of(ds)
     for dim in dims:
-        size = int(np.prod([ds.sizes[d] for d in dims[dims.index(dim):]])) * per_case
+        size = int(np.prod([ds.sizes[d] for d in dims[dims.index(dim) :]])) * per_case
         if size <= CELLS_PER_BLOCK:
             break
         selections = [{**s, dim: [value]} for s in selections for value in ds.indexes[dim]]

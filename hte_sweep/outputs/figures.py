@@ -49,21 +49,25 @@ def check_formats(formats, key: str = "formats") -> list[str]:
         raise InputError(f"{key}: empty; choose from {', '.join(FORMATS)}")
     for fmt in formats:
         if fmt not in FORMATS:
-            raise InputError(f"{key}: unknown {fmt!r}"
-                             + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)} (several separated by commas)"))
+            raise InputError(
+                f"{key}: unknown {fmt!r}"
+                + hint(fmt, FORMATS, f"choose from {', '.join(FORMATS)} (several separated by commas)")
+            )
     return formats
 
 
 def file_tag(values: dict[str, float]) -> str:
     """A file name's part for grid values: ``_f30Hz_F200N_m5kg``, a scale dim as ``_k2x1.2``."""
     letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
-    return "".join(f"_{letters[d]}{v:g}{UNITS[d]}" if d in letters else f"_{d[len(SCALE_PREFIX):]}x{v:g}"
-                   for d, v in values.items())
+    return "".join(
+        f"_{letters[d]}{v:g}{UNITS[d]}" if d in letters else f"_{d[len(SCALE_PREFIX) :]}x{v:g}"
+        for d, v in values.items()
+    )
 
 
 def value_text(dim: str, value: float) -> str:
     """A grid value in a title: ``$f$ = 30 Hz``, a scale dim as ``k2 $\\times$ 1.2``."""
     symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
     if dim not in symbols:
-        return f"{dim[len(SCALE_PREFIX):].replace('__', ':')} $\\times$ {value:g}"
+        return f"{dim[len(SCALE_PREFIX) :].replace('__', ':')} $\\times$ {value:g}"
     return f"{symbols[dim]} = {value:g} {UNITS[dim]}"

@@ -36,17 +36,25 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFo
 from hte_sweep.errors import InputError
 from hte_sweep.outputs.figures import DPI, check_formats, new_figure, save
 
-FIGSIZE = (8.0, 6.4)               # inches; 1200 x 960 pixels at DPI
-ISO10068_RANGE = (10.0, 500.0)     # Hz: the frequencies the models are stated for
+FIGSIZE = (8.0, 6.4)  # inches; 1200 x 960 pixels at DPI
+ISO10068_RANGE = (10.0, 500.0)  # Hz: the frequencies the models are stated for
 MODEL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 MODEL_STYLES = ("-", "--", "-.", ":")
 OUTSIDE_STYLE: dict[str, Any] = {"color": "0.92", "zorder": 0, "linewidth": 0}
-MINOR_LABEL_DECADES = 3.0          # label 2 and 5 of each decade of frequency up to this many decades
-PLAIN = FuncFormatter(lambda value, _: f"{value:g}")   # 0.01, 20, 500, 1e+06
-LOG_SCALE_SPAN = 20.0              # |Z| on a log axis when it spans more than this factor
+MINOR_LABEL_DECADES = 3.0  # label 2 and 5 of each decade of frequency up to this many decades
+PLAIN = FuncFormatter(lambda value, _: f"{value:g}")  # 0.01, 20, 500, 1e+06
+LOG_SCALE_SPAN = 20.0  # |Z| on a log axis when it spans more than this factor
 
-CSV_COLUMNS = ("model", "direction", "frequency_Hz", "impedance_real_N_s_per_m", "impedance_imag_N_s_per_m",
-               "impedance_magnitude_N_s_per_m", "impedance_phase_deg", "apparent_mass_magnitude_kg")
+CSV_COLUMNS = (
+    "model",
+    "direction",
+    "frequency_Hz",
+    "impedance_real_N_s_per_m",
+    "impedance_imag_N_s_per_m",
+    "impedance_magnitude_N_s_per_m",
+    "impedance_phase_deg",
+    "apparent_mass_magnitude_kg",
+)
 
 
 def _check(ds):
@@ -81,24 +89,27 @@ def impedance_figure(ds, direction: str) -> Figure:
     ax_mag, ax_phase = figure.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     for i, model in enumerate(str(m) for m in sub["model"].values):
         z = sub["impedance"].sel(model=model).values[order]
-        style = {"color": MODEL_COLORS[i % len(MODEL_COLORS)],
-                 "linestyle": MODEL_STYLES[(i // len(MODEL_COLORS)) % len(MODEL_STYLES)],
-                 "linewidth": 1.6, "label": model}
+        style = {
+            "color": MODEL_COLORS[i % len(MODEL_COLORS)],
+            "linestyle": MODEL_STYLES[(i // len(MODEL_COLORS)) % len(MODEL_STYLES)],
+            "linewidth": 1.6,
+            "label": model,
+        }
         marker = {"marker": "o", "markersize": 3} if len(f) <= 40 else {}
         ax_mag.plot(f, np.abs(z), **style, **marker)
         ax_phase.plot(f, np.degrees(np.angle(z)), **style, **marker)
     low, high = float(f[0]), float(f[-1])
-    few_decades = high / low <= 10.0 ** MINOR_LABEL_DECADES
+    few_decades = high / low <= 10.0**MINOR_LABEL_DECADES
     for ax in (ax_mag, ax_phase):
         ax.set_xscale("log")
-        if few_decades:   # labels at 2 and 5 of each decade too: 20, 50, 200, 500 Hz read off directly
+        if few_decades:  # labels at 2 and 5 of each decade too: 20, 50, 200, 500 Hz read off directly
             ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
         if high > low:
             ax.set_xlim(low, high)
             _shade_outside_range(ax, low, high)
         ax.grid(which="major", alpha=0.35)
         ax.grid(which="minor", alpha=0.15)
-    ax_phase.xaxis.set_major_formatter(PLAIN)   # 10, 100, 1000 Hz rather than powers of ten
+    ax_phase.xaxis.set_major_formatter(PLAIN)  # 10, 100, 1000 Hz rather than powers of ten
     ax_phase.xaxis.set_minor_formatter(PLAIN if few_decades else NullFormatter())
     ax_phase.tick_params(axis="x", which="minor", labelsize="medium")  # as large as the decades
     magnitudes = np.abs(sub["impedance"].values)
@@ -109,7 +120,7 @@ def impedance_figure(ds, direction: str) -> Figure:
         ax_mag.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
         ax_mag.yaxis.set_minor_formatter(PLAIN)
         ax_mag.tick_params(axis="y", which="minor", labelsize="medium")
-    else:   # a narrow range reads better on a linear axis from 0
+    else:  # a narrow range reads better on a linear axis from 0
         ax_mag.set_ylim(0, magnitudes.max() * 1.08 if magnitudes.size else 1.0)
     ax_mag.set_ylabel("|Z| [N s/m]")
     phases = np.degrees(np.angle(sub["impedance"].values))
@@ -124,8 +135,11 @@ def impedance_figure(ds, direction: str) -> Figure:
         handles.append(Patch(facecolor=OUTSIDE_STYLE["color"], edgecolor="0.7"))
         labels.append(f"outside ISO 10068 range ({lo:g}-{hi:g} Hz)")
     figure.legend(handles, labels, fontsize=8, loc="outside lower center", ncols=min(len(handles), 3))
-    figure.suptitle(f"Driving-point mechanical impedance Z = F/v, direction {direction}\n"
-                    "hand-arm chain alone (no tool mass), at the tool point", fontsize=10)
+    figure.suptitle(
+        f"Driving-point mechanical impedance Z = F/v, direction {direction}\n"
+        "hand-arm chain alone (no tool mass), at the tool point",
+        fontsize=10,
+    )
     return figure
 
 
@@ -163,6 +177,8 @@ def impedance_csv(ds) -> str:
         for j, direction in enumerate(str(d) for d in ds["direction"].values):
             for k, freq in enumerate(f):
                 v = z[i, j, k]
-                writer.writerow([model, direction] + [f"{x:.7g}" for x in (
-                    freq, v.real, v.imag, abs(v), np.degrees(np.angle(v)), m_app[i, j, k])])
+                writer.writerow(
+                    [model, direction]
+                    + [f"{x:.7g}" for x in (freq, v.real, v.imag, abs(v), np.degrees(np.angle(v)), m_app[i, j, k])]
+                )
     return out.getvalue()

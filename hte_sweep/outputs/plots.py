@@ -69,38 +69,56 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
-from hte_sweep.analysis.ratios import (ALL_KINDS, SUM_OF_KINDS, TOTAL_DIRECTION, UNITS, default_point, dk, energy_with_sums, model_labels, model_pairs, point_dims, status_notes, units)
-from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.analysis.exposure import ACTION_VALUE, LIMIT_VALUE
+from hte_sweep.analysis.ratios import (
+    ALL_KINDS,
+    SUM_OF_KINDS,
+    TOTAL_DIRECTION,
+    UNITS,
+    default_point,
+    dk,
+    energy_with_sums,
+    model_labels,
+    model_pairs,
+    point_dims,
+    status_notes,
+    units,
+)
+from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.results.measures import MEASURES
-from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
+from hte_sweep.study.models import DIRECTIONS
 
-BAR_FIGSIZE = (8.0, 4.8)           # inches; 1200 x 720 pixels at DPI
-GRID_FIGSIZE = (11.0, 9.6)         # 4 x 4 panels: 1650 x 1440 pixels
+BAR_FIGSIZE = (8.0, 4.8)  # inches; 1200 x 720 pixels at DPI
+GRID_FIGSIZE = (11.0, 9.6)  # 4 x 4 panels: 1650 x 1440 pixels
 MEASURES_FIGSIZE = (11.0, 7.0)
 LOG_SCALE_SPAN = 20.0
-BREAK_RATIO = 4.0                  # a bar this many times the next lower one goes above a broken axis
-MAX_LINES = 8                      # tool masses drawn in D_K versus frequency
-MAX_FREQUENCY_LINES = 6            # frequencies drawn in D_K versus tool mass
-MAX_BAND_TICKS = 24                # label every frequency of the grid (its band centres) up to this many
+BREAK_RATIO = 4.0  # a bar this many times the next lower one goes above a broken axis
+MAX_LINES = 8  # tool masses drawn in D_K versus frequency
+MAX_FREQUENCY_LINES = 6  # frequencies drawn in D_K versus tool mass
+MAX_BAND_TICKS = 24  # label every frequency of the grid (its band centres) up to this many
 
-KIND_COLORS = {"inertia": "tab:blue", "dissipation": "tab:orange", "elasticity": "tab:green",
-               ALL_KINDS: "0.25"}
-KIND_TITLES = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
-               ALL_KINDS: "energy input (sum of kinds)"}
+KIND_COLORS = {"inertia": "tab:blue", "dissipation": "tab:orange", "elasticity": "tab:green", ALL_KINDS: "0.25"}
+KIND_TITLES = {
+    "inertia": "inertia",
+    "dissipation": "dissipation",
+    "elasticity": "elasticity",
+    ALL_KINDS: "energy input (sum of kinds)",
+}
 DIRECTION_COLORS = {"x": "tab:red", "y": "tab:purple", "z": "tab:cyan", TOTAL_DIRECTION: "0.45"}
 REFERENCE_STYLE: dict[str, Any] = {"color": "0.3", "linewidth": 1.0, "linestyle": ":", "zorder": 1}
 MODEL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 FORCING_STYLES: tuple[Any, ...] = ("-", "--", ":", "-.")
 FORCING_COLORS = ("black", "tab:red", "tab:blue", "tab:green", "tab:purple", "tab:brown")
 UNWEIGHTED_STYLE: dict[str, Any] = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
-EXPOSURE_VALUE_STYLES: dict[float, dict[str, Any]] = {ACTION_VALUE: {"color": "tab:olive", "linestyle": "-.", "linewidth": 1.0},
-                         LIMIT_VALUE: {"color": "tab:red", "linestyle": "-.", "linewidth": 1.0}}
+EXPOSURE_VALUE_STYLES: dict[float, dict[str, Any]] = {
+    ACTION_VALUE: {"color": "tab:olive", "linestyle": "-.", "linewidth": 1.0},
+    LIMIT_VALUE: {"color": "tab:red", "linestyle": "-.", "linewidth": 1.0},
+}
 MAP_CMAP = "RdBu_r"
 MISSING_COLOR = "0.85"
 DK_LABEL = r"$D_K$ [%]"
-PLAIN = FuncFormatter(lambda value, _: f"{value:g}")   # 0.001, 0.2, 5, 10
+PLAIN = FuncFormatter(lambda value, _: f"{value:g}")  # 0.001, 0.2, 5, 10
 F0_NOTE = r"$D_K$ does not depend on $F_0$ (every energy scales as $F_0^2$)"
 
 
@@ -108,12 +126,12 @@ F0_NOTE = r"$D_K$ does not depend on $F_0$ (every energy scales as $F_0^2$)"
 class Plot:
     """What every figure of one dataset shares: the data at the chosen amplitude, labels, the point."""
 
-    data: xr.Dataset                 # energy, status (and measures) at the point's amplitude
+    data: xr.Dataset  # energy, status (and measures) at the point's amplitude
     point: dict[str, float]
     labels: dict[str, str]
     pairs: list[tuple[str, str]]
     forcings: list[str]
-    run: str                         # "rk4, T = 300 s" and the scale factors drawn, for every title
+    run: str  # "rk4, T = 300 s" and the scale factors drawn, for every title
     notes: list[str] = field(default_factory=list)
     scales: dict[str, float] = field(default_factory=dict)  # the coefficient scale dims' values drawn
 
@@ -138,8 +156,18 @@ def figure_pixels(figsize: tuple[float, float], dpi: float = DPI) -> tuple[int, 
     return round(figsize[1] * dpi), round(figsize[0] * dpi)
 
 
-def _fixed_grid(figure: Figure, n_rows: int, n_cols: int, *, title_lines: int, legend_rows: int,
-                rotated: bool, wspace: float = 0.08, colorbar: bool = False, right_labels: bool = False):
+def _fixed_grid(
+    figure: Figure,
+    n_rows: int,
+    n_cols: int,
+    *,
+    title_lines: int,
+    legend_rows: int,
+    rotated: bool,
+    wspace: float = 0.08,
+    colorbar: bool = False,
+    right_labels: bool = False,
+):
     """The panels' grid of a many-panel figure with margins fixed in inches: the constrained layout of
     16 panels costs more than drawing them. With ``colorbar``, one narrow column more, at the right."""
     width, height = figure.get_size_inches()
@@ -147,9 +175,17 @@ def _fixed_grid(figure: Figure, n_rows: int, n_cols: int, *, title_lines: int, l
     top = 0.2 + 0.2 * title_lines + 0.25
     bottom = 0.2 + (0.4 if rotated else 0.2) + 0.2 * legend_rows + 0.2
     ratios = [1.0] * n_cols + ([0.05] if colorbar else [])
-    return figure.add_gridspec(n_rows, len(ratios), width_ratios=ratios, left=left / width,
-                               right=1 - right / width, top=1 - top / height, bottom=bottom / height,
-                               wspace=wspace, hspace=0.12)
+    return figure.add_gridspec(
+        n_rows,
+        len(ratios),
+        width_ratios=ratios,
+        left=left / width,
+        right=1 - right / width,
+        top=1 - top / height,
+        bottom=bottom / height,
+        wspace=wspace,
+        hspace=0.12,
+    )
 
 
 def _fixed_title_and_legend(figure: Figure, suptitle: str, **legend):
@@ -157,8 +193,7 @@ def _fixed_title_and_legend(figure: Figure, suptitle: str, **legend):
     height = figure.get_size_inches()[1]
     figure.suptitle(suptitle, fontsize=10, y=1 - 0.1 / height, va="top")
     if legend.get("handles"):
-        figure.legend(loc="lower center", bbox_to_anchor=(0.5, 0.06 / height), fontsize=8, title_fontsize=8,
-                      **legend)
+        figure.legend(loc="lower center", bbox_to_anchor=(0.5, 0.06 / height), fontsize=8, title_fontsize=8, **legend)
 
 
 def _finite(values) -> np.ndarray:
@@ -182,7 +217,7 @@ def _log_axis(ax, axis: str = "y"):
     # Minor ticks at 2 and 5 of each decade read as well as all eight and draw in half the time.
     target.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
     target.set_major_formatter(PLAIN)
-    low, high = (ax.get_ylim() if axis == "y" else ax.get_xlim())
+    low, high = ax.get_ylim() if axis == "y" else ax.get_xlim()
     target.set_minor_formatter(PLAIN if high / max(low, 1e-300) < 30 else NullFormatter())
 
 
@@ -205,10 +240,17 @@ def _frequency_axis(ax, frequency: np.ndarray, labelled: bool, grid: bool = True
     ax.xaxis.set_major_locator(NullLocator())
     ax.xaxis.set_minor_locator(NullLocator())
     if grid:
-        lines = frequency if few else [10.0 ** e for e in range(int(np.floor(np.log10(frequency.min()))),
-                                                                  int(np.ceil(np.log10(frequency.max()))) + 1)]
-        ax.vlines(lines, 0, 1, transform=ax.get_xaxis_transform(), colors="#b0b0b0", linewidths=0.8, alpha=0.3,
-                  zorder=0.5)
+        lines = (
+            frequency
+            if few
+            else [
+                10.0**e
+                for e in range(int(np.floor(np.log10(frequency.min()))), int(np.ceil(np.log10(frequency.max()))) + 1)
+            ]
+        )
+        ax.vlines(
+            lines, 0, 1, transform=ax.get_xaxis_transform(), colors="#b0b0b0", linewidths=0.8, alpha=0.3, zorder=0.5
+        )
 
 
 def _panel_directions(directions) -> list[str]:
@@ -245,6 +287,7 @@ def _sequential_colors(n: int, name: str = "viridis") -> list:
 
 # ------------------------------------------------------------------------------------------ line grids
 
+
 @dataclass
 class Series:
     """One line on every panel: its label, its selection and its style."""
@@ -268,25 +311,41 @@ def _scale_axis(ax, values, reference: float | None):
     ax.set_ylim(bottom - pad, top + pad)
 
 
-def _line_grid(rows: list[tuple[str, xr.DataArray]], x_dim: str, series: list[Series], *, ylabel: str,
-               title: str, reference: float | None, share_total: bool, legend_title: str) -> Figure:
+def _line_grid(
+    rows: list[tuple[str, xr.DataArray]],
+    x_dim: str,
+    series: list[Series],
+    *,
+    ylabel: str,
+    title: str,
+    reference: float | None,
+    share_total: bool,
+    legend_title: str,
+) -> Figure:
     """A grid of line panels: a row per ``rows`` entry (title, values with dims direction, ``x_dim`` and
     those of the series' selections), a column per direction (and the total); a line per series.
 
     The panels of a row share their value axis (the total has its own unless ``share_total``)."""
     directions = _panel_directions(rows[0][1].direction.values)
     n_rows, n_cols = len(rows), len(directions)
-    figure = new_figure((min(GRID_FIGSIZE[0], 3.0 + 2.2 * n_cols), min(GRID_FIGSIZE[1], 2.2 + 1.9 * n_rows)),
-                         layout=None)
+    figure = new_figure(
+        (min(GRID_FIGSIZE[0], 3.0 + 2.2 * n_cols), min(GRID_FIGSIZE[1], 2.2 + 1.9 * n_rows)), layout=None
+    )
     handles = [Line2D([], [], **s.style) for s in series]
     if reference is not None:
         handles.append(Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE))
     longest = max(len(str(h.get_label())) for h in handles)
     ncols = min(len(handles), 5 if longest <= 24 else 3)
     x = np.asarray(rows[0][1][x_dim].values, dtype=float)
-    grid = _fixed_grid(figure, n_rows, n_cols, title_lines=title.count("\n") + 1,
-                       legend_rows=-(-len(handles) // ncols) + 1,
-                       rotated=x_dim == "frequency" and len(x) <= MAX_BAND_TICKS, right_labels=not share_total)
+    grid = _fixed_grid(
+        figure,
+        n_rows,
+        n_cols,
+        title_lines=title.count("\n") + 1,
+        legend_rows=-(-len(handles) // ncols) + 1,
+        rotated=x_dim == "frequency" and len(x) <= MAX_BAND_TICKS,
+        right_labels=not share_total,
+    )
     axes = np.empty((n_rows, n_cols), dtype=object)
     for r, (row_title, values) in enumerate(rows):
         own = [] if share_total else [d for d in directions if d == TOTAL_DIRECTION]
@@ -301,8 +360,16 @@ def _line_grid(rows: list[tuple[str, xr.DataArray]], x_dim: str, series: list[Se
                 for s in series:
                     ax.plot(x, panel.sel(s.select).values, **s.style)
                 if not _has_data(panel.values):
-                    ax.text(0.5, 0.5, "no computed cases", transform=ax.transAxes, ha="center", va="center",
-                            color="0.4", fontsize=8)
+                    ax.text(
+                        0.5,
+                        0.5,
+                        "no computed cases",
+                        transform=ax.transAxes,
+                        ha="center",
+                        va="center",
+                        color="0.4",
+                        fontsize=8,
+                    )
                 if reference is not None:
                     ax.axhline(reference, **REFERENCE_STYLE)
                 if owner is None:
@@ -311,7 +378,7 @@ def _line_grid(rows: list[tuple[str, xr.DataArray]], x_dim: str, series: list[Se
                     ax.tick_params(axis="y", labelleft=False)
             assert owner is not None  # a group has at least one direction
             _scale_axis(owner, values.sel(direction=group).values, reference)
-            if group is not groups[0]:   # the total's own axis: its labels at the right, apart from the rest
+            if group is not groups[0]:  # the total's own axis: its labels at the right, apart from the rest
                 owner.yaxis.tick_right()
         for c, direction in enumerate(directions):
             ax = axes[r, c]
@@ -346,9 +413,12 @@ def _forcing_series(p: Plot, at: str) -> tuple[list, str, str]:
     """A line per waveform at the chosen value of the grid dim ``at``; the legend's title and the
     title's note of that value."""
     value = p.point[at]
-    series = [Series(w, {"forcing": w, at: value}, _line_style(FORCING_COLORS[i % 6],
-                                                               linestyle=FORCING_STYLES[i % 4], label=w))
-              for i, w in enumerate(p.forcings)]
+    series = [
+        Series(
+            w, {"forcing": w, at: value}, _line_style(FORCING_COLORS[i % 6], linestyle=FORCING_STYLES[i % 4], label=w)
+        )
+        for i, w in enumerate(p.forcings)
+    ]
     return series, "forcing waveform", f"; {value_text(at, value)}"
 
 
@@ -358,14 +428,25 @@ def dk_frequency_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
         series, legend, fixed = _forcing_series(p, "tool_mass")
     else:
         masses = _subsample(values.tool_mass.values, p.point["tool_mass"], MAX_LINES)
-        series = [Series(f"{m:g} kg", {"forcing": p.forcings[0], "tool_mass": m},
-                         _line_style(color, label=f"{m:g} kg"))
-                  for m, color in zip(masses, _sequential_colors(len(masses)))]
+        series = [
+            Series(f"{m:g} kg", {"forcing": p.forcings[0], "tool_mass": m}, _line_style(color, label=f"{m:g} kg"))
+            for m, color in zip(masses, _sequential_colors(len(masses)))
+        ]
         legend, fixed = "tool mass $m_N$", ""
-    title = (f"{p.pair_title(numerator, denominator)} versus frequency{fixed}\n"
-             f"{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; {p.run}")
-    return _line_grid(_dk_rows(values), "frequency", series, ylabel=DK_LABEL, title=title, reference=100.0,
-                      share_total=True, legend_title=legend)
+    title = (
+        f"{p.pair_title(numerator, denominator)} versus frequency{fixed}\n"
+        f"{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; {p.run}"
+    )
+    return _line_grid(
+        _dk_rows(values),
+        "frequency",
+        series,
+        ylabel=DK_LABEL,
+        title=title,
+        reference=100.0,
+        share_total=True,
+        legend_title=legend,
+    )
 
 
 def dk_tool_mass_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: str) -> Figure:
@@ -374,14 +455,25 @@ def dk_tool_mass_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
         series, legend, fixed = _forcing_series(p, "frequency")
     else:
         freqs = _subsample(values.frequency.values, p.point["frequency"], MAX_FREQUENCY_LINES, geometric=True)
-        series = [Series(f"{f:g} Hz", {"forcing": p.forcings[0], "frequency": f},
-                         _line_style(color, label=f"{f:g} Hz"))
-                  for f, color in zip(freqs, _sequential_colors(len(freqs), "plasma"))]
+        series = [
+            Series(f"{f:g} Hz", {"forcing": p.forcings[0], "frequency": f}, _line_style(color, label=f"{f:g} Hz"))
+            for f, color in zip(freqs, _sequential_colors(len(freqs), "plasma"))
+        ]
         legend, fixed = "frequency $f$", ""
-    title = (f"{p.pair_title(numerator, denominator)} versus tool mass{fixed}\n"
-             f"{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; {p.run}")
-    return _line_grid(_dk_rows(values), "tool_mass", series, ylabel=DK_LABEL, title=title, reference=100.0,
-                      share_total=True, legend_title=legend)
+    title = (
+        f"{p.pair_title(numerator, denominator)} versus tool mass{fixed}\n"
+        f"{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; {p.run}"
+    )
+    return _line_grid(
+        _dk_rows(values),
+        "tool_mass",
+        series,
+        ylabel=DK_LABEL,
+        title=title,
+        reference=100.0,
+        share_total=True,
+        legend_title=legend,
+    )
 
 
 def energy_frequency_figure(p: Plot, energy: xr.DataArray) -> Figure:
@@ -392,17 +484,33 @@ def energy_frequency_figure(p: Plot, energy: xr.DataArray) -> Figure:
     for i, model in enumerate(models):
         for j, forcing in enumerate(p.forcings):
             label = p.labels[model] + (f", {forcing}" if p.several_forcings else "")
-            series.append(Series(label, {"model": model, "forcing": forcing, "tool_mass": m},
-                                 _line_style(MODEL_COLORS[i % 6], linestyle=FORCING_STYLES[j % 4], label=label)))
+            series.append(
+                Series(
+                    label,
+                    {"model": model, "forcing": forcing, "tool_mass": m},
+                    _line_style(MODEL_COLORS[i % 6], linestyle=FORCING_STYLES[j % 4], label=label),
+                )
+            )
     rows = [(KIND_TITLES[k], energy.sel(kind=k)) for k in (*KINDS, ALL_KINDS)]
-    title = (f"Energy per kind versus frequency; {value_text('tool_mass', m)}, "
-             f"{value_text('amplitude', p.point['amplitude'])} (energies scale as $F_0^2$); {p.run}\n"
-             f"{SUM_OF_KINDS} = inertia + dissipation + elasticity; the total has its own axis")
-    return _line_grid(rows, "frequency", series, ylabel="energy [J]", title=title, reference=None,
-                      share_total=False, legend_title="model" + (", waveform" if p.several_forcings else ""))
+    title = (
+        f"Energy per kind versus frequency; {value_text('tool_mass', m)}, "
+        f"{value_text('amplitude', p.point['amplitude'])} (energies scale as $F_0^2$); {p.run}\n"
+        f"{SUM_OF_KINDS} = inertia + dissipation + elasticity; the total has its own axis"
+    )
+    return _line_grid(
+        rows,
+        "frequency",
+        series,
+        ylabel="energy [J]",
+        title=title,
+        reference=None,
+        share_total=False,
+        legend_title="model" + (", waveform" if p.several_forcings else ""),
+    )
 
 
 # ------------------------------------------------------------------------------------------------- map
+
 
 def _map_ticks(low: float, high: float) -> list[float]:
     """D_K values [%] for a colour bar from ``low`` to ``high``: 1, 2, 5 of each decade and 100 over a
@@ -416,7 +524,7 @@ def _map_ticks(low: float, high: float) -> list[float]:
     if high / low < 4:
         ticks = [float(t) for t in MaxNLocator(5, steps=[1, 2, 5, 10]).tick_values(low, high) if low <= t <= high]
     else:
-        candidates = sorted({v * 10.0 ** e for e in range(-3, 7) for v in (1.0, 2.0, 5.0)})
+        candidates = sorted({v * 10.0**e for e in range(-3, 7) for v in (1.0, 2.0, 5.0)})
         ticks = [v for v in candidates if low <= v <= high]
         if len(ticks) > 9:
             ticks = [v for v in ticks if str(v)[0] in "15"]
@@ -445,8 +553,16 @@ def dk_map_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: st
     tool_mass = values.tool_mass.values.astype(float)
     f_edges, m_edges = _edges(frequency, True), _edges(tool_mass, False)
     figure = new_figure((GRID_FIGSIZE[0], min(GRID_FIGSIZE[1], 2.0 + 1.95 * len(rows))), layout=None)
-    grid = _fixed_grid(figure, len(rows), len(directions), title_lines=3, legend_rows=1,
-                       rotated=len(frequency) <= MAX_BAND_TICKS, wspace=0.06, colorbar=True)
+    grid = _fixed_grid(
+        figure,
+        len(rows),
+        len(directions),
+        title_lines=3,
+        legend_rows=1,
+        rotated=len(frequency) <= MAX_BAND_TICKS,
+        wspace=0.06,
+        colorbar=True,
+    )
     cmap = colormaps[MAP_CMAP].with_extremes(bad=MISSING_COLOR)
     any_missing = False
     for r, (row_title, row) in enumerate(rows):
@@ -464,13 +580,16 @@ def dk_map_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: st
             ax = figure.add_subplot(grid[r, c])
             axes.append(ax)
             mesh = ax.pcolormesh(f_edges, m_edges, logs[c], cmap=cmap, norm=norm, shading="flat")
-            if np.nanmin(logs[c], initial=np.inf) < 0 < np.nanmax(logs[c], initial=-np.inf) and \
-                    len(frequency) > 1 and len(tool_mass) > 1:
+            if (
+                np.nanmin(logs[c], initial=np.inf) < 0 < np.nanmax(logs[c], initial=-np.inf)
+                and len(frequency) > 1
+                and len(tool_mass) > 1
+            ):
                 ax.contour(frequency, tool_mass, logs[c], levels=[0.0], colors="0.15", linewidths=0.8)
             _frequency_axis(ax, frequency, labelled=r == len(rows) - 1, grid=False)
             ax.set_xlim(f_edges[0], f_edges[-1])
             ax.set_ylim(m_edges[0], m_edges[-1])
-            ax.set_yticks(tool_mass if len(tool_mass) <= 10 else tool_mass[::max(1, len(tool_mass) // 8)])
+            ax.set_yticks(tool_mass if len(tool_mass) <= 10 else tool_mass[:: max(1, len(tool_mass) // 8)])
             ax.yaxis.set_major_formatter(PLAIN if c == 0 else NullFormatter())
             ax.tick_params(labelsize=7)
             if r == 0:
@@ -483,23 +602,31 @@ def dk_map_figure(p: Plot, values: xr.DataArray, numerator: str, denominator: st
         bar_low, bar_high = min(low, 0.0), max(high, 0.0)
         if bar_high - bar_low < 0.02:
             bar_low, bar_high = bar_low - 0.01, bar_high + 0.01
-        bar = figure.colorbar(mesh, cax=figure.add_subplot(grid[r, len(directions)]),
-                              boundaries=np.linspace(bar_low, bar_high, 129))
-        ticks = _map_ticks(100.0 * 10 ** bar_low, 100.0 * 10 ** bar_high)
+        bar = figure.colorbar(
+            mesh, cax=figure.add_subplot(grid[r, len(directions)]), boundaries=np.linspace(bar_low, bar_high, 129)
+        )
+        ticks = _map_ticks(100.0 * 10**bar_low, 100.0 * 10**bar_high)
         bar.set_ticks([np.log10(t / 100.0) for t in ticks], labels=[f"{t:g}" for t in ticks])
         bar.ax.tick_params(labelsize=7)
         bar.set_label(DK_LABEL, fontsize=8)
-    notes = (f"red: more energy in {p.labels[numerator]} than in {p.labels[denominator]}, blue: less, "
-             "white and the black line: equal (100 %)")
+    notes = (
+        f"red: more energy in {p.labels[numerator]} than in {p.labels[denominator]}, blue: less, "
+        "white and the black line: equal (100 %)"
+    )
     missing = [Patch(facecolor=MISSING_COLOR, label="no value (case not computed or failed)")] if any_missing else []
     what = f" of the {SUM_OF_KINDS}" if p.several_forcings else ""
-    _fixed_title_and_legend(figure, f"{p.pair_title(numerator, denominator)}{what} over frequency and tool mass\n"
-                                    f"{notes}\n{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; "
-                                    f"{p.run}", handles=missing)
+    _fixed_title_and_legend(
+        figure,
+        f"{p.pair_title(numerator, denominator)}{what} over frequency and tool mass\n"
+        f"{notes}\n{F0_NOTE}: drawn at {value_text('amplitude', p.point['amplitude'])}; "
+        f"{p.run}",
+        handles=missing,
+    )
     return figure
 
 
 # ------------------------------------------------------------------------------------------------ bars
+
 
 def _break(values) -> tuple[float, float, float] | None:
     """(top of the lower part, bottom and top of the upper part) of a broken value axis, or None.
@@ -537,8 +664,15 @@ def _bar_axes(figure, spec, broken):
     upper.spines["bottom"].set_visible(False)
     lower.spines["top"].set_visible(False)
     upper.tick_params(axis="x", bottom=False, labelbottom=False)
-    marks = {"marker": [(-1, -0.5), (1, 0.5)], "markersize": 10, "linestyle": "none", "color": "k",
-             "mec": "k", "mew": 1, "clip_on": False}
+    marks = {
+        "marker": [(-1, -0.5), (1, 0.5)],
+        "markersize": 10,
+        "linestyle": "none",
+        "color": "k",
+        "mec": "k",
+        "mew": 1,
+        "clip_on": False,
+    }
     upper.plot([0, 1], [0, 0], transform=upper.transAxes, **marks)
     lower.plot([0, 1], [1, 1], transform=lower.transAxes, **marks)
     return [upper, lower]
@@ -552,12 +686,20 @@ def _draw_bars(axes, positions, values, width, **style):
         ax.bar(positions, np.nan_to_num(values, nan=0.0), width, **style)
     for x, v in zip(positions, values):
         if not np.isfinite(v):
-            axes[-1].annotate("n/a", (x, 0.01), xycoords=("data", "axes fraction"), ha="center", va="bottom",
-                              fontsize=7)
+            axes[-1].annotate(
+                "n/a", (x, 0.01), xycoords=("data", "axes fraction"), ha="center", va="bottom", fontsize=7
+            )
             continue
         ax = next((a for a in axes if a.get_ylim()[0] <= v <= a.get_ylim()[1]), axes[-1])
-        ax.annotate(f"{v:.0f}" if abs(v) >= 10 else f"{v:.3g}", (x, min(v, ax.get_ylim()[1])), xytext=(0, 2),
-                    textcoords="offset points", ha="center", va="bottom", fontsize=7)
+        ax.annotate(
+            f"{v:.0f}" if abs(v) >= 10 else f"{v:.3g}",
+            (x, min(v, ax.get_ylim()[1])),
+            xytext=(0, 2),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
 
 
 def _bar_limits(values) -> tuple[float, float]:
@@ -574,8 +716,17 @@ def _finish_bar_axes(axes, label: str):
     axes[-1].set_ylabel(label)
 
 
-def _bar_panel(figure, spec, values_by_group: list[np.ndarray], groups: list[str], bars: list[str], colors,
-               broken, title: str | None = None, group_label: str = "direction of vibration"):
+def _bar_panel(
+    figure,
+    spec,
+    values_by_group: list[np.ndarray],
+    groups: list[str],
+    bars: list[str],
+    colors,
+    broken,
+    title: str | None = None,
+    group_label: str = "direction of vibration",
+):
     """Grouped bars: ``values_by_group[i][j]`` is bar ``j`` of group ``i``."""
     axes = _bar_axes(figure, spec, broken)
     if broken is None:
@@ -616,11 +767,22 @@ def dk_by_kind_figure(p: Plot, at_point: xr.DataArray, numerator: str, denominat
     colors = [KIND_COLORS[k] for k in KINDS]
     for i, forcing in enumerate(p.forcings):
         one = values.sel(forcing=forcing)
-        _bar_panel(figure, grid[i], [one.sel(direction=d).values for d in directions], directions, list(KINDS),
-                   colors, broken, title=f"forcing {forcing}" if n > 1 else None)
+        _bar_panel(
+            figure,
+            grid[i],
+            [one.sel(direction=d).values for d in directions],
+            directions,
+            list(KINDS),
+            colors,
+            broken,
+            title=f"forcing {forcing}" if n > 1 else None,
+        )
     _bar_legend(figure, list(KINDS), colors, broken)
-    figure.suptitle(f"{p.pair_title(numerator, denominator)} per kind of energy and direction\n"
-                    f"{_point_text(p)}, any $F_0$ ($D_K$ does not depend on it); {p.run}", fontsize=9.5)
+    figure.suptitle(
+        f"{p.pair_title(numerator, denominator)} per kind of energy and direction\n"
+        f"{_point_text(p)}, any $F_0$ ($D_K$ does not depend on it); {p.run}",
+        fontsize=9.5,
+    )
     return figure
 
 
@@ -634,8 +796,16 @@ def dk_input_figure(p: Plot, at_point: xr.DataArray, numerator: str, denominator
     broken = _break(values.values)
     figure = new_figure(BAR_FIGSIZE)
     if p.several_forcings:
-        _bar_panel(figure, figure.add_gridspec(1, 1)[0], [values.sel(forcing=f).values for f in p.forcings],
-                   p.forcings, names, colors, broken, group_label="forcing waveform")
+        _bar_panel(
+            figure,
+            figure.add_gridspec(1, 1)[0],
+            [values.sel(forcing=f).values for f in p.forcings],
+            p.forcings,
+            names,
+            colors,
+            broken,
+            group_label="forcing waveform",
+        )
         _bar_legend(figure, names, colors, broken)
     else:
         axes = _bar_axes(figure, figure.add_gridspec(1, 1)[0], broken)
@@ -646,14 +816,21 @@ def dk_input_figure(p: Plot, at_point: xr.DataArray, numerator: str, denominator
         _finish_bar_axes(axes, DK_LABEL)
         axes[-1].set_xticks(centers, names)
         axes[-1].set_xlabel("direction of vibration", fontsize=9)
-        figure.legend(handles=[Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE)],
-                      loc="outside lower center", fontsize=8)
-    figure.suptitle(f"{p.pair_title(numerator, denominator)} of the {SUM_OF_KINDS}\n"
-                    f"{_point_text(p)}, any $F_0$ ($D_K$ does not depend on it); {p.run}", fontsize=9.5)
+        figure.legend(
+            handles=[Line2D([], [], label="100 % (equal energy)", **REFERENCE_STYLE)],
+            loc="outside lower center",
+            fontsize=8,
+        )
+    figure.suptitle(
+        f"{p.pair_title(numerator, denominator)} of the {SUM_OF_KINDS}\n"
+        f"{_point_text(p)}, any $F_0$ ($D_K$ does not depend on it); {p.run}",
+        fontsize=9.5,
+    )
     return figure
 
 
 # -------------------------------------------------------------------------------------------- measures
+
 
 def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
     """Figure 7: a_hw [m/s^2] (with the unweighted rms, dashed, for one waveform) and the absorbed
@@ -670,12 +847,18 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
     columns = directions + (["together"] if together else [])
     figure = new_figure((min(MEASURES_FIGSIZE[0], 3.0 + 2.2 * len(columns)), MEASURES_FIGSIZE[1]), layout=None)
     n_handles = len(values.model) + (len(p.forcings) if p.several_forcings else 1) + (2 if together else 0)
-    grid = _fixed_grid(figure, 2, len(columns), title_lines=2, legend_rows=-(-n_handles // 3),
-                       rotated=len(values.frequency) <= MAX_BAND_TICKS)
+    grid = _fixed_grid(
+        figure,
+        2,
+        len(columns),
+        title_lines=2,
+        legend_rows=-(-n_handles // 3),
+        rotated=len(values.frequency) <= MAX_BAND_TICKS,
+    )
     axes = grid.subplots(sharey="row", squeeze=False)
     frequency = values.frequency.values.astype(float)
     models = [str(m) for m in values.model.values]
-    rows: dict[str, list] = {"weighted": [], "power": []}   # every value drawn, for the choice of scale
+    rows: dict[str, list] = {"weighted": [], "power": []}  # every value drawn, for the choice of scale
     for c, column in enumerate(columns):
         top, bottom = axes[0, c], axes[1, c]
         for m, model in enumerate(models):
@@ -684,7 +867,7 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
                 one = values.sel(model=model, forcing=forcing)
                 if column == "together":
                     xyz = one.sel(direction=list(DIRECTIONS))
-                    weighted = np.sqrt((xyz.weighted_acceleration ** 2).sum("direction", skipna=False)).values
+                    weighted = np.sqrt((xyz.weighted_acceleration**2).sum("direction", skipna=False)).values
                     unweighted = None
                     power = xyz.absorbed_power.sum("direction", skipna=False).values
                 else:
@@ -701,8 +884,16 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
         if column == "together":
             for value, style in EXPOSURE_VALUE_STYLES.items():
                 top.axhline(value, **style)
-            bottom.text(0.97, 0.95, "sum over x, y, z", transform=bottom.transAxes, ha="right", va="top",
-                        fontsize=8, color="0.3")
+            bottom.text(
+                0.97,
+                0.95,
+                "sum over x, y, z",
+                transform=bottom.transAxes,
+                ha="right",
+                va="top",
+                fontsize=8,
+                color="0.3",
+            )
         title = r"x, y and z at once: $a_{hv}$" if column == "together" else f"direction {column}"
         top.set_title(title, fontsize=9)
         for ax in (top, bottom):
@@ -710,34 +901,49 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
             ax.grid(which="major", alpha=0.3)
             ax.tick_params(labelsize=7.5)
         if not _has_data(np.concatenate([np.ravel(v) for v in rows["power"]])):
-            bottom.text(0.5, 0.5, "no computed cases", transform=bottom.transAxes, ha="center", va="center",
-                        color="0.4")
+            bottom.text(
+                0.5, 0.5, "no computed cases", transform=bottom.transAxes, ha="center", va="center", color="0.4"
+            )
         bottom.set_xlabel("frequency [Hz]", fontsize=8.5)
     for row, key in ((0, "weighted"), (1, "power")):
         if _wide_range(np.concatenate([np.ravel(v) for v in rows[key]])):
             _log_axis(axes[row, 0])
     axes[0, 0].set_ylabel(r"$a_{hw}$ [m/s$^2$]")
     axes[1, 0].set_ylabel("absorbed power [W]")
-    handles = [Line2D([], [], **_line_style(MODEL_COLORS[m % 6], label=p.labels[model]))
-               for m, model in enumerate(models)]
+    handles = [
+        Line2D([], [], **_line_style(MODEL_COLORS[m % 6], label=p.labels[model])) for m, model in enumerate(models)
+    ]
     if p.several_forcings:
-        handles += [Line2D([], [], color="0.3", linestyle=FORCING_STYLES[w % 4], label=f"forcing {forcing}")
-                    for w, forcing in enumerate(p.forcings)]
+        handles += [
+            Line2D([], [], color="0.3", linestyle=FORCING_STYLES[w % 4], label=f"forcing {forcing}")
+            for w, forcing in enumerate(p.forcings)
+        ]
     else:
         handles.append(Line2D([], [], color="0.3", label="unweighted rms acceleration", **UNWEIGHTED_STYLE))
     if together:
-        handles += [Line2D([], [], label=f"A(8) {'action' if value == ACTION_VALUE else 'limit'} value "
-                                         f"{value:g} m/s$^2$ (8 h a day)", **style)
-                    for value, style in EXPOSURE_VALUE_STYLES.items()]
+        handles += [
+            Line2D(
+                [],
+                [],
+                label=f"A(8) {'action' if value == ACTION_VALUE else 'limit'} value {value:g} m/s$^2$ (8 h a day)",
+                **style,
+            )
+            for value, style in EXPOSURE_VALUE_STYLES.items()
+        ]
     _fixed_title_and_legend(
-        figure, "ISO 5349-1 weighted acceleration of the tool point and absorbed power versus frequency\n"
-                f"steady state; {value_text('tool_mass', p.point['tool_mass'])}, "
-                f"{value_text('amplitude', p.point['amplitude'])} (accelerations scale as $F_0$, the power as "
-                "$F_0^2$)", handles=handles, ncols=min(len(handles), 3))
+        figure,
+        "ISO 5349-1 weighted acceleration of the tool point and absorbed power versus frequency\n"
+        f"steady state; {value_text('tool_mass', p.point['tool_mass'])}, "
+        f"{value_text('amplitude', p.point['amplitude'])} (accelerations scale as $F_0$, the power as "
+        "$F_0^2$)",
+        handles=handles,
+        ncols=min(len(handles), 3),
+    )
     return figure
 
 
 # ------------------------------------------------------------------------------------------- writing
+
 
 def prepare(ds: xr.Dataset, **at: float) -> Plot:
     """The data of every figure at the grid point ``at`` (see :func:`~hte_sweep.analysis.ratios.default_point`),
@@ -749,15 +955,19 @@ def prepare(ds: xr.Dataset, **at: float) -> Plot:
     notes = status_notes(ds)
     if defaulted:
         chosen = ", ".join(f"{d} = {point[d]:g} {units(d)}".rstrip() for d in defaulted)
-        notes.append(f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg): {chosen}; "
-                     "choose another with --at")
+        notes.append(
+            f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg): {chosen}; choose another with --at"
+        )
     duration, integrator = ds.attrs.get("duration"), ds.attrs.get("integrator")
     scales = {d: point[d] for d in point_dims(ds) if d not in UNITS}
-    run = ", ".join(([str(integrator)] if integrator else []) +
-                    ([f"T = {duration:g} s"] if isinstance(duration, (int, float)) else []) +
-                    [value_text(d, v) for d, v in scales.items()])
-    return Plot(data, point, model_labels(ds), model_pairs(ds), [str(f) for f in ds.indexes["forcing"]],
-                run, notes, scales)
+    run = ", ".join(
+        ([str(integrator)] if integrator else [])
+        + ([f"T = {duration:g} s"] if isinstance(duration, (int, float)) else [])
+        + [value_text(d, v) for d, v in scales.items()]
+    )
+    return Plot(
+        data, point, model_labels(ds), model_pairs(ds), [str(f) for f in ds.indexes["forcing"]], run, notes, scales
+    )
 
 
 def figures(p: Plot):
@@ -771,14 +981,18 @@ def figures(p: Plot):
     if not p.pairs:
         p.notes.append("D_K figures skipped: the store has one model")
     if n_freq < 2 and n_mass < 2:
-        p.notes.append(f"figures versus frequency and tool mass skipped: the store has a single frequency "
-                       f"({point['frequency']:g} Hz) and tool mass ({point['tool_mass']:g} kg)")
+        p.notes.append(
+            f"figures versus frequency and tool mass skipped: the store has a single frequency "
+            f"({point['frequency']:g} Hz) and tool mass ({point['tool_mass']:g} kg)"
+        )
     elif n_freq < 2:
-        p.notes.append(f"figures versus frequency skipped: the store has a single frequency "
-                       f"({point['frequency']:g} Hz)")
+        p.notes.append(
+            f"figures versus frequency skipped: the store has a single frequency ({point['frequency']:g} Hz)"
+        )
     elif n_mass < 2:
-        p.notes.append(f"figures versus tool mass skipped: the store has a single tool mass "
-                       f"({point['tool_mass']:g} kg)")
+        p.notes.append(
+            f"figures versus tool mass skipped: the store has a single tool mass ({point['tool_mass']:g} kg)"
+        )
     for numerator, denominator in p.pairs:
         values = dk(data, numerator, denominator)
         tag = p.pair_tag(numerator, denominator)
@@ -787,25 +1001,41 @@ def figures(p: Plot):
             yield f"dk_by_kind{tag}{file_tag(at_point)}", dk_by_kind_figure(p, here, numerator, denominator)
             yield f"dk_input{tag}{file_tag(at_point)}", dk_input_figure(p, here, numerator, denominator)
         else:
-            p.notes.append(f"bar figures of {numerator} / {denominator} skipped: no computed cases at "
-                           f"{point['frequency']:g} Hz, {point['tool_mass']:g} kg")
+            p.notes.append(
+                f"bar figures of {numerator} / {denominator} skipped: no computed cases at "
+                f"{point['frequency']:g} Hz, {point['tool_mass']:g} kg"
+            )
         if not _has_data(values.values):
             p.notes.append(f"D_K figures of {numerator} / {denominator} skipped: no computed cases")
             continue
         if n_freq >= 2:
-            yield (f"dk_vs_frequency{tag}{file_tag(fixed_mass)}",
-                   dk_frequency_figure(p, values.transpose("direction", "forcing", "frequency", "tool_mass", "kind"),
-                                       numerator, denominator))
+            yield (
+                f"dk_vs_frequency{tag}{file_tag(fixed_mass)}",
+                dk_frequency_figure(
+                    p,
+                    values.transpose("direction", "forcing", "frequency", "tool_mass", "kind"),
+                    numerator,
+                    denominator,
+                ),
+            )
         if n_mass >= 2:
-            yield (f"dk_vs_tool_mass{tag}{file_tag(fixed_freq)}",
-                   dk_tool_mass_figure(p, values.transpose("direction", "forcing", "tool_mass", "frequency", "kind"),
-                                       numerator, denominator))
+            yield (
+                f"dk_vs_tool_mass{tag}{file_tag(fixed_freq)}",
+                dk_tool_mass_figure(
+                    p,
+                    values.transpose("direction", "forcing", "tool_mass", "frequency", "kind"),
+                    numerator,
+                    denominator,
+                ),
+            )
         if n_freq >= 2 and n_mass >= 2:
             yield f"dk_map{tag}", dk_map_figure(p, values, numerator, denominator)
     missing = [name for name in MEASURES if name not in data.data_vars]
     if missing:
-        p.notes.append(f"vibration measure figures skipped: the store has no {', '.join(missing)} "
-                       "(written before hte-sweep had them)")
+        p.notes.append(
+            f"vibration measure figures skipped: the store has no {', '.join(missing)} "
+            "(written before hte-sweep had them)"
+        )
     if n_freq < 2:
         return
     fixed = {"amplitude": point["amplitude"], "tool_mass": point["tool_mass"]}
@@ -820,14 +1050,17 @@ def figures(p: Plot):
     # They do not depend on the integration: only a case not computed yet has none.
     measures = measures.where(data.status.sel(tool_mass=point["tool_mass"]) != STATUS_NOT_COMPUTED)
     if _has_data(measures.to_array().values):
-        yield (f"measures_vs_frequency{file_tag(fixed)}",
-               measures_frequency_figure(p, measures.transpose("model", "direction", "forcing", "frequency")))
+        yield (
+            f"measures_vs_frequency{file_tag(fixed)}",
+            measures_frequency_figure(p, measures.transpose("model", "direction", "forcing", "frequency")),
+        )
     else:
         p.notes.append("vibration measures versus frequency skipped: no computed cases")
 
 
-def write_figures(ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI,
-                  **at: float) -> tuple[list[Path], list[str]]:
+def write_figures(
+    ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI, **at: float
+) -> tuple[list[Path], list[str]]:
     """Write every figure of ``ds`` to ``out_dir`` in ``formats`` (png, svg, pdf); returns (files, notes).
 
     ``at`` picks the grid point (frequency, amplitude, tool_mass and any

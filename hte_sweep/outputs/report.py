@@ -40,32 +40,66 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from hte_sweep.analysis.ratios import (ALL_KINDS, INPUT_ENERGY_TEXT, SUM_OF_KINDS, SUM_OF_KINDS_SHORT, TOTAL_DIRECTION, dk, energy_with_sums, format_values, grid_point, model_labels, model_pairs, point_dims, point_label, status_notes, units)
-from hte_sweep.outputs.tables import label_columns, text_table
-from hte_sweep.errors import InputError, hint
 from hte_sweep.analysis.exposure import ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, REFERENCE_HOURS, exposure
+from hte_sweep.analysis.ratios import (
+    ALL_KINDS,
+    INPUT_ENERGY_TEXT,
+    SUM_OF_KINDS,
+    SUM_OF_KINDS_SHORT,
+    TOTAL_DIRECTION,
+    dk,
+    energy_with_sums,
+    format_values,
+    grid_point,
+    model_labels,
+    model_pairs,
+    point_dims,
+    point_label,
+    status_notes,
+    units,
+)
+from hte_sweep.errors import InputError, hint
+from hte_sweep.outputs.tables import label_columns, text_table
 from hte_sweep.results.measures import MEASURES
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 from hte_sweep.study.checks import check_hours
 from hte_sweep.study.models import DIRECTIONS
-from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 
 FORMATS = ("text", "markdown", "csv", "json", "html")
 
 # Table column and row labels; "sum of kinds" is the article's "energy input" (kind "all").
-KIND_LABELS = {"inertia": "inertia", "dissipation": "dissipation", "elasticity": "elasticity",
-               ALL_KINDS: SUM_OF_KINDS_SHORT}
-FOOTNOTE = (f"{SUM_OF_KINDS_SHORT} = inertia + dissipation + elasticity, the energy input (kind 'all'; not "
-            f"the variable input_energy, the {INPUT_ENERGY_TEXT}); total = sum over the directions")
-MEASURES_FOOTNOTE = ("a_rms, a_hw: rms and ISO 5349-1 W_h-weighted rms acceleration of the tool point; "
-                     "absorbed power: mean power dissipated in all the dampers (not dissipation / T); "
-                     "all from the periodic steady state")
-MEASURE_LABELS = {"tool_acceleration_rms": "a_rms [m/s^2]", "weighted_acceleration": "a_hw [m/s^2]",
-                  "absorbed_power": "absorbed power [W]"}
-EXPOSURE_LABELS = {"vibration_total_value": "a_hv [m/s^2]", "daily_exposure": "A(8) [m/s^2]",
-                   "hours_to_action_value": f"h to {ACTION_VALUE:g} m/s^2 [h]",
-                   "hours_to_limit_value": f"h to {LIMIT_VALUE:g} m/s^2 [h]"}
-EXPOSURE_UNITS = {"vibration_total_value": "m/s^2", "daily_exposure": "m/s^2", "hours_to_action_value": "h",
-                  "hours_to_limit_value": "h"}
+KIND_LABELS = {
+    "inertia": "inertia",
+    "dissipation": "dissipation",
+    "elasticity": "elasticity",
+    ALL_KINDS: SUM_OF_KINDS_SHORT,
+}
+FOOTNOTE = (
+    f"{SUM_OF_KINDS_SHORT} = inertia + dissipation + elasticity, the energy input (kind 'all'; not "
+    f"the variable input_energy, the {INPUT_ENERGY_TEXT}); total = sum over the directions"
+)
+MEASURES_FOOTNOTE = (
+    "a_rms, a_hw: rms and ISO 5349-1 W_h-weighted rms acceleration of the tool point; "
+    "absorbed power: mean power dissipated in all the dampers (not dissipation / T); "
+    "all from the periodic steady state"
+)
+MEASURE_LABELS = {
+    "tool_acceleration_rms": "a_rms [m/s^2]",
+    "weighted_acceleration": "a_hw [m/s^2]",
+    "absorbed_power": "absorbed power [W]",
+}
+EXPOSURE_LABELS = {
+    "vibration_total_value": "a_hv [m/s^2]",
+    "daily_exposure": "A(8) [m/s^2]",
+    "hours_to_action_value": f"h to {ACTION_VALUE:g} m/s^2 [h]",
+    "hours_to_limit_value": f"h to {LIMIT_VALUE:g} m/s^2 [h]",
+}
+EXPOSURE_UNITS = {
+    "vibration_total_value": "m/s^2",
+    "daily_exposure": "m/s^2",
+    "hours_to_action_value": "h",
+    "hours_to_limit_value": "h",
+}
 
 
 @dataclass
@@ -88,9 +122,9 @@ class Report:
     dk: list[PairDK] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     waveforms: dict[str, str] = field(default_factory=dict)  # forcing name -> its definition in words
-    measures: xr.Dataset | None = None   # MEASURES, dims (forcing, model, direction); None: not in the store
-    exposure: xr.Dataset | None = None   # EXPOSURE_VARIABLES, dims (forcing, model); None: not computable
-    hours: float = REFERENCE_HOURS       # daily exposure time of ``exposure`` [h]
+    measures: xr.Dataset | None = None  # MEASURES, dims (forcing, model, direction); None: not in the store
+    exposure: xr.Dataset | None = None  # EXPOSURE_VARIABLES, dims (forcing, model); None: not computable
+    hours: float = REFERENCE_HOURS  # daily exposure time of ``exposure`` [h]
     failures: list[str] = field(default_factory=list)  # the cases not computed or failed (also in notes)
 
     @property
@@ -99,12 +133,19 @@ class Report:
 
     def waveform(self, forcing: str) -> Report:
         """The report of one waveform (dims without ``forcing``)."""
-        return Report(self.source, self.point, self.attrs, self.energy.sel(forcing=forcing),
-                      [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
-                      self.notes, self.waveforms,
-                      None if self.measures is None else self.measures.sel(forcing=forcing),
-                      None if self.exposure is None else self.exposure.sel(forcing=forcing), self.hours,
-                      self.failures)
+        return Report(
+            self.source,
+            self.point,
+            self.attrs,
+            self.energy.sel(forcing=forcing),
+            [PairDK(p.numerator, p.denominator, p.values.sel(forcing=forcing)) for p in self.dk],
+            self.notes,
+            self.waveforms,
+            None if self.measures is None else self.measures.sel(forcing=forcing),
+            None if self.exposure is None else self.exposure.sel(forcing=forcing),
+            self.hours,
+            self.failures,
+        )
 
 
 def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: float) -> Report:
@@ -117,8 +158,10 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
     point = grid_point(ds, **at)
     at_point = ds.sel(point)
     energy = energy_with_sums(at_point).transpose("forcing", "model", "direction", "kind").compute()
-    pairs = [PairDK(num, den, dk(at_point, num, den).transpose("forcing", "direction", "kind").compute())
-             for num, den in model_pairs(ds)]
+    pairs = [
+        PairDK(num, den, dk(at_point, num, den).transpose("forcing", "direction", "kind").compute())
+        for num, den in model_pairs(ds)
+    ]
     failures = status_notes(ds)
     notes = list(failures)
     if not pairs:
@@ -133,8 +176,9 @@ def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
     """The vibration measures and the daily exposure at one grid point, or None (with a note why)."""
     missing = [name for name in MEASURES if name not in at_point.data_vars]
     if missing:
-        notes.append(f"vibration measures skipped: the store has no {', '.join(missing)} "
-                     "(written before hte-sweep had them)")
+        notes.append(
+            f"vibration measures skipped: the store has no {', '.join(missing)} (written before hte-sweep had them)"
+        )
         return None, None
     values = at_point[list(MEASURES)]
     if "status" in at_point:
@@ -143,8 +187,9 @@ def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
     values = values.transpose("forcing", "model", "direction").compute()
     directions = [str(d) for d in values.direction.values]
     if not all(d in directions for d in DIRECTIONS):
-        notes.append(f"a_hv and A(8) skipped: they need the directions x, y and z; the store has "
-                     f"{', '.join(directions)}")
+        notes.append(
+            f"a_hv and A(8) skipped: they need the directions x, y and z; the store has {', '.join(directions)}"
+        )
         return values, None
     return values, exposure(values, hours).transpose("forcing", "model").compute()
 
@@ -176,13 +221,13 @@ def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
 
 def render(report: Report, output_format: str = "text") -> str:
     """The report as text, markdown, csv or json (html: :func:`render_html`, which needs the dataset)."""
-    renderers = {"text": _render_text, "markdown": _render_markdown, "csv": _render_csv,
-                 "json": _render_json}
+    renderers = {"text": _render_text, "markdown": _render_markdown, "csv": _render_csv, "json": _render_json}
     if output_format == "html":
         raise ValueError("render: html needs the dataset; use render_html(report, ds)")
     if output_format not in renderers:
-        raise InputError(f"format: unknown {output_format!r}"
-                        + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+        raise InputError(
+            f"format: unknown {output_format!r}" + hint(output_format, FORMATS, f"choose one of {', '.join(FORMATS)}")
+        )
     return renderers[output_format](report)
 
 
@@ -221,16 +266,20 @@ def _energy_rows(report: Report, models: list[str]) -> tuple[list[str], list[lis
     energy = report.energy.sel(model=models)
     decimals = _decimals(energy.values)
     header = ["model", "direction"] + [f"{KIND_LABELS[k]} [J]" for k in energy.kind.values]
-    rows = [[model, direction] + [_number(v, decimals)
-                                  for v in energy.sel(model=model, direction=direction).values]
-            for model in models for direction in energy.direction.values]
+    rows = [
+        [model, direction] + [_number(v, decimals) for v in energy.sel(model=model, direction=direction).values]
+        for model in models
+        for direction in energy.direction.values
+    ]
     return header, rows
 
 
 def _dk_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
     header = ["direction"] + [f"{KIND_LABELS[k]} [%]" for k in pair.values.kind.values]
-    rows = [[direction] + [_number(v, 2) for v in pair.values.sel(direction=direction).values]
-            for direction in pair.values.direction.values]
+    rows = [
+        [direction] + [_number(v, 2) for v in pair.values.sel(direction=direction).values]
+        for direction in pair.values.direction.values
+    ]
     return header, rows
 
 
@@ -251,8 +300,10 @@ def _sections(report: Report):
         if one.measures is not None:
             yield (f"Vibration measures of the tool point (ISO 5349-1){suffix}", *_measure_rows(one))
         if one.exposure is not None:
-            yield (f"Daily exposure for {report.hours:g} h a day (a_hv: x, y and z at once){suffix}",
-                   *_exposure_rows(one))
+            yield (
+                f"Daily exposure for {report.hours:g} h a day (a_hv: x, y and z at once){suffix}",
+                *_exposure_rows(one),
+            )
     if several:
         for pair in report.dk:
             yield (f"Table 3. {_dk_title(pair)}, {SUM_OF_KINDS} per waveform", *_waveform_rows(pair))
@@ -287,11 +338,15 @@ def _waveform_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
 
 def _run_lines(report: Report) -> list[tuple[str, str]]:
     """(label, text) lines that head a report: the store, its run and the grid point."""
-    run = ", ".join(f"{k} {v:g} s" if k == "duration" and isinstance(v, (int, float)) else f"{k} {v}"
-                    for k, v in report.attrs.items())
-    return [("Store", report.source + (f" ({run})" if run else "")),
-            ("Grid point", point_label(report.point)),
-            ("Forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items()))]
+    run = ", ".join(
+        f"{k} {v:g} s" if k == "duration" and isinstance(v, (int, float)) else f"{k} {v}"
+        for k, v in report.attrs.items()
+    )
+    return [
+        ("Store", report.source + (f" ({run})" if run else "")),
+        ("Grid point", point_label(report.point)),
+        ("Forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items())),
+    ]
 
 
 def _render_text(report: Report) -> str:
@@ -311,16 +366,20 @@ def _render_markdown(report: Report) -> str:
     out += [f"- **Note:** {note}" for note in report.notes]
     for title, header, rows in _sections(report):
         n_labels = label_columns(header)
-        out += ["", f"### {title}", "",
-                "| " + " | ".join(header) + " |",
-                "|" + "|".join(":---" if c < n_labels else "---:" for c in range(len(header))) + "|"]
+        out += [
+            "",
+            f"### {title}",
+            "",
+            "| " + " | ".join(header) + " |",
+            "|" + "|".join(":---" if c < n_labels else "---:" for c in range(len(header))) + "|",
+        ]
         out += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(out + ["", *_footnotes(report)]) + "\n"
 
 
 def _csv_value(value: float) -> str:
     if value == math.inf:
-        return "inf"   # the hours to an exposure value that a zero force never reaches
+        return "inf"  # the hours to an exposure value that a zero force never reaches
     return repr(float(value)) if math.isfinite(value) else ""
 
 
@@ -329,23 +388,34 @@ def _render_csv(report: Report) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     point_columns = [f"{value:g}" for value in report.point.values()]
-    writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units",
-                     *report.point])
+    writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units", *report.point])
     energy = report.energy
     for forcing in report.forcings:
         for model in energy.model.values:
             for direction in energy.direction.values:
                 for kind in energy.kind.values:
                     value = energy.sel(forcing=forcing, model=model, direction=direction, kind=kind).item()
-                    writer.writerow(["energy", forcing, model, "", direction, kind, _csv_value(value), "J",
-                                     *point_columns])
+                    writer.writerow(
+                        ["energy", forcing, model, "", direction, kind, _csv_value(value), "J", *point_columns]
+                    )
     for forcing in report.forcings:
         for pair in report.dk:
             for direction in pair.values.direction.values:
                 for kind in pair.values.kind.values:
                     value = pair.values.sel(forcing=forcing, direction=direction, kind=kind).item()
-                    writer.writerow(["dk", forcing, pair.numerator, pair.denominator, direction, kind,
-                                     _csv_value(value), "%", *point_columns])
+                    writer.writerow(
+                        [
+                            "dk",
+                            forcing,
+                            pair.numerator,
+                            pair.denominator,
+                            direction,
+                            kind,
+                            _csv_value(value),
+                            "%",
+                            *point_columns,
+                        ]
+                    )
     for forcing in report.forcings:
         if report.measures is not None:
             m = report.measures.sel(forcing=forcing)
@@ -353,25 +423,52 @@ def _render_csv(report: Report) -> str:
                 for direction in m.direction.values:
                     for name in MEASURES:
                         value = m[name].sel(model=model, direction=direction).item()
-                        writer.writerow(["measures", forcing, model, "", direction, name, _csv_value(value),
-                                         VARIABLES[name].units, *point_columns])
+                        writer.writerow(
+                            [
+                                "measures",
+                                forcing,
+                                model,
+                                "",
+                                direction,
+                                name,
+                                _csv_value(value),
+                                VARIABLES[name].units,
+                                *point_columns,
+                            ]
+                        )
         if report.exposure is not None:
             e = report.exposure.sel(forcing=forcing)
             for model in e.model.values:
-                writer.writerow(["exposure", forcing, model, "", "", "exposure_hours", repr(report.hours), "h",
-                                 *point_columns])
+                writer.writerow(
+                    ["exposure", forcing, model, "", "", "exposure_hours", repr(report.hours), "h", *point_columns]
+                )
                 for name in EXPOSURE_VARIABLES:
                     value = e[name].sel(model=model).item()
-                    writer.writerow(["exposure", forcing, model, "", "", name, _csv_value(value), EXPOSURE_UNITS[name],
-                                     *point_columns])
+                    writer.writerow(
+                        [
+                            "exposure",
+                            forcing,
+                            model,
+                            "",
+                            "",
+                            name,
+                            _csv_value(value),
+                            EXPOSURE_UNITS[name],
+                            *point_columns,
+                        ]
+                    )
     return buffer.getvalue()
 
 
 def _nested(values: xr.DataArray) -> dict:
     """{direction: {kind: value or None}} of a (direction, kind) array."""
-    return {str(d): {str(k): (v if math.isfinite(v) else None)
-                     for k, v in zip(values.kind.values, values.sel(direction=d).values.tolist())}
-            for d in values.direction.values}
+    return {
+        str(d): {
+            str(k): (v if math.isfinite(v) else None)
+            for k, v in zip(values.kind.values, values.sel(direction=d).values.tolist())
+        }
+        for d in values.direction.values
+    }
 
 
 def _json_value(value: float):
@@ -383,9 +480,18 @@ def _json_measures(report: Report):
     if report.measures is None:
         return None
     m = report.measures
-    return {f: {str(model): {str(d): {name: _json_value(m[name].sel(forcing=f, model=model, direction=d).item())
-                                      for name in MEASURES} for d in m.direction.values}
-                for model in m.model.values} for f in report.forcings}
+    return {
+        f: {
+            str(model): {
+                str(d): {
+                    name: _json_value(m[name].sel(forcing=f, model=model, direction=d).item()) for name in MEASURES
+                }
+                for d in m.direction.values
+            }
+            for model in m.model.values
+        }
+        for f in report.forcings
+    }
 
 
 def _json_exposure(report: Report):
@@ -393,10 +499,20 @@ def _json_exposure(report: Report):
     if report.exposure is None:
         return None
     e = report.exposure
-    return {"hours": report.hours, "action_value": ACTION_VALUE, "limit_value": LIMIT_VALUE,
-            "values": {f: {str(model): {name: _json_value(e[name].sel(forcing=f, model=model).item())
-                                        for name in EXPOSURE_VARIABLES} for model in e.model.values}
-                       for f in report.forcings}}
+    return {
+        "hours": report.hours,
+        "action_value": ACTION_VALUE,
+        "limit_value": LIMIT_VALUE,
+        "values": {
+            f: {
+                str(model): {
+                    name: _json_value(e[name].sel(forcing=f, model=model).item()) for name in EXPOSURE_VARIABLES
+                }
+                for model in e.model.values
+            }
+            for f in report.forcings
+        },
+    }
 
 
 def _render_json(report: Report) -> str:
@@ -404,16 +520,33 @@ def _render_json(report: Report) -> str:
         "store": report.source,
         **report.attrs,
         "grid_point": report.point,
-        "units": {**{d: units(d) or "1" for d in report.point}, "energy": "J", "dk": "%",
-                  **{name: VARIABLES[name].units for name in MEASURES}, **EXPOSURE_UNITS},
-        "kinds": {ALL_KINDS: f"inertia + dissipation + elasticity: the {SUM_OF_KINDS} (not input_energy, "
-                             f"the {INPUT_ENERGY_TEXT})"},
+        "units": {
+            **{d: units(d) or "1" for d in report.point},
+            "energy": "J",
+            "dk": "%",
+            **{name: VARIABLES[name].units for name in MEASURES},
+            **EXPOSURE_UNITS,
+        },
+        "kinds": {
+            ALL_KINDS: f"inertia + dissipation + elasticity: the {SUM_OF_KINDS} (not input_energy, "
+            f"the {INPUT_ENERGY_TEXT})"
+        },
         "directions": {TOTAL_DIRECTION: "sum over the directions"},
         "forcing": report.forcings,
-        "energy": {f: {str(m): _nested(report.energy.sel(forcing=f, model=m)) for m in report.energy.model.values}
-                   for f in report.forcings},
-        "dk": [{"forcing": f, "numerator": p.numerator, "denominator": p.denominator,
-                "values": _nested(p.values.sel(forcing=f))} for f in report.forcings for p in report.dk],
+        "energy": {
+            f: {str(m): _nested(report.energy.sel(forcing=f, model=m)) for m in report.energy.model.values}
+            for f in report.forcings
+        },
+        "dk": [
+            {
+                "forcing": f,
+                "numerator": p.numerator,
+                "denominator": p.denominator,
+                "values": _nested(p.values.sel(forcing=f)),
+            }
+            for f in report.forcings
+            for p in report.dk
+        ],
         "measures": _json_measures(report),
         "exposure": _json_exposure(report),
         "notes": report.notes,
@@ -426,19 +559,18 @@ def _render_json(report: Report) -> str:
 # One sentence per figure, by the start of its file name (README, "Analysis").
 FIGURE_CAPTIONS = {
     "dk_by_kind": "The article's Figure 3: D_K per kind of energy and direction at the report's grid point, "
-                  "bars from zero (a broken value axis where one bar dwarfs the rest).",
+    "bars from zero (a broken value axis where one bar dwarfs the rest).",
     "dk_input": "The article's Figure 4: D_K of the energy input (the sum of the three kinds) per direction "
-                "and of the total at the report's grid point.",
+    "and of the total at the report's grid point.",
     "dk_vs_frequency": "D_K versus frequency, a row per kind and a column per direction, a line per tool mass "
-                       "(or per waveform); the panels of a row share their scale.",
-    "dk_vs_tool_mass": "D_K versus tool mass, the same panels, a line for each of a few frequencies "
-                       "(or per waveform).",
+    "(or per waveform); the panels of a row share their scale.",
+    "dk_vs_tool_mass": "D_K versus tool mass, the same panels, a line for each of a few frequencies (or per waveform).",
     "dk_map": "D_K over frequency and tool mass, coloured on a logarithmic scale: red where the numerator "
-              "model takes more energy, blue where less, white and the black line at 100 %.",
+    "model takes more energy, blue where less, white and the black line at 100 %.",
     "energy_vs_frequency": "The energies of both models versus frequency at the report's tool mass and "
-                           "amplitude, a row per kind and a column per direction.",
+    "amplitude, a row per kind and a column per direction.",
     "measures_vs_frequency": "ISO 5349-1 weighted acceleration a_hw (dashed: unweighted) and absorbed power "
-                             "versus frequency, a line per model; the last column for x, y and z at once.",
+    "versus frequency, a line per model; the last column for x, y and z at once.",
 }
 HTML_DPI = 110
 HTML_STYLE = """
@@ -470,8 +602,14 @@ def _esc(text) -> str:
 def _html_table(header: list[str], rows: list[list[str]]) -> str:
     n_labels = label_columns(header)
     head = "".join(f"<th>{_esc(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" if i < n_labels else f'<td class="num">{_esc(c)}</td>'
-                                    for i, c in enumerate(row)) + "</tr>" for row in rows)
+    body = "".join(
+        "<tr>"
+        + "".join(
+            f"<td>{_esc(c)}</td>" if i < n_labels else f'<td class="num">{_esc(c)}</td>' for i, c in enumerate(row)
+        )
+        + "</tr>"
+        for row in rows
+    )
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
@@ -481,17 +619,27 @@ def _definition_html(ds: xr.Dataset, report: Report) -> str:
     parts = []
     if ds.attrs.get("config_text"):
         name = ds.attrs.get("config_name", "")
-        parts.append(f"<p>The store was made by <code>hte-sweep run</code> from the config "
-                     f"<code>{_esc(name)}</code>:</p><pre>{_esc(ds.attrs['config_text'].rstrip())}</pre>")
+        parts.append(
+            f"<p>The store was made by <code>hte-sweep run</code> from the config "
+            f"<code>{_esc(name)}</code>:</p><pre>{_esc(ds.attrs['config_text'].rstrip())}</pre>"
+        )
     else:
-        parts.append("<p>The dataset was computed by <code>hte_sweep.simulate</code> on this grid (the full "
-                     "Cartesian product):</p>")
-    rows = [["model", ", ".join(f"{m} ({labels[m]})" for m in labels), ""],
-            ["direction", ", ".join(str(d) for d in ds.indexes["direction"]), ""]]
+        parts.append(
+            "<p>The dataset was computed by <code>hte_sweep.simulate</code> on this grid (the full "
+            "Cartesian product):</p>"
+        )
+    rows = [
+        ["model", ", ".join(f"{m} ({labels[m]})" for m in labels), ""],
+        ["direction", ", ".join(str(d) for d in ds.indexes["direction"]), ""],
+    ]
     rows += [[dim, format_values(ds.indexes[dim], limit=40), units(dim)] for dim in point_dims(ds)]
     rows.append(["forcing", "; ".join(f"{name} = {text}" for name, text in report.waveforms.items()), ""])
-    for key, label in (("duration", "duration [s]"), ("integrator", "integrator"), ("dt_setting", "dt"),
-                       ("steady_state", "steady_state")):
+    for key, label in (
+        ("duration", "duration [s]"),
+        ("integrator", "integrator"),
+        ("dt_setting", "dt"),
+        ("steady_state", "steady_state"),
+    ):
         if key in ds.attrs:
             value = ds.attrs[key]
             rows.append([label, f"{value:g}" if isinstance(value, float) else str(value), ""])
@@ -504,8 +652,11 @@ def _definition_html(ds: xr.Dataset, report: Report) -> str:
 def _status_html(report: Report) -> str:
     failures = report.failures
     others = [n for n in report.notes if n not in failures]
-    text = ("".join(f'<li class="warn">{_esc(n)}</li>' for n in failures) if failures
-            else '<li class="ok">Every case of the store is computed, and none failed.</li>')
+    text = (
+        "".join(f'<li class="warn">{_esc(n)}</li>' for n in failures)
+        if failures
+        else '<li class="ok">Every case of the store is computed, and none failed.</li>'
+    )
     text += "".join(f"<li>{_esc(n)}</li>" for n in others)
     return f"<ul>{text}</ul>"
 
@@ -523,9 +674,11 @@ def _figures_html(ds: xr.Dataset, report: Report, dpi: float) -> tuple[str, list
         figure.savefig(buffer, format="png", dpi=dpi)
         data = base64.b64encode(buffer.getvalue()).decode("ascii")
         caption = next((text for prefix, text in FIGURE_CAPTIONS.items() if stem.startswith(prefix)), "")
-        blocks.append(f'<figure id="{_esc(stem)}"><img src="data:image/png;base64,{data}" '
-                      f'alt="{_esc(stem)}"><figcaption><b>Figure {number}</b> ({_esc(stem)}). '
-                      f"{_esc(caption)}</figcaption></figure>")
+        blocks.append(
+            f'<figure id="{_esc(stem)}"><img src="data:image/png;base64,{data}" '
+            f'alt="{_esc(stem)}"><figcaption><b>Figure {number}</b> ({_esc(stem)}). '
+            f"{_esc(caption)}</figcaption></figure>"
+        )
     notes = [n for n in p.notes if n not in report.notes and not n.startswith("figures at the grid point")]
     return "\n".join(blocks), notes
 
@@ -536,16 +689,22 @@ def _provenance_html(ds: xr.Dataset) -> str:
     from hte_sweep import __version__
 
     rows = []
-    for key, label in (("hte_sweep_version", "hte-sweep version that computed it"),
-                       ("integrator", "integrator"), ("duration", "duration [s]"), ("dt_setting", "dt setting"),
-                       ("steady_state", "steady state"), ("amplitude_scaling", "amplitude scaling (1: on)"),
-                       ("config_name", "config"), ("config_hash", "config hash (SHA-256)"),
-                       ("created", "created"), ("Conventions", "conventions"),
-                       ("dependency_versions", "dependency versions")):
+    for key, label in (
+        ("hte_sweep_version", "hte-sweep version that computed it"),
+        ("integrator", "integrator"),
+        ("duration", "duration [s]"),
+        ("dt_setting", "dt setting"),
+        ("steady_state", "steady state"),
+        ("amplitude_scaling", "amplitude scaling (1: on)"),
+        ("config_name", "config"),
+        ("config_hash", "config hash (SHA-256)"),
+        ("created", "created"),
+        ("Conventions", "conventions"),
+        ("dependency_versions", "dependency versions"),
+    ):
         if key in ds.attrs:
             rows.append([label, str(ds.attrs[key])])
-    rows.append(["report made", f"{datetime.now(UTC).isoformat(timespec='seconds')} by hte-sweep "
-                                f"{__version__}"])
+    rows.append(["report made", f"{datetime.now(UTC).isoformat(timespec='seconds')} by hte-sweep {__version__}"])
     return _html_table(["", "value"], rows)
 
 
@@ -559,21 +718,25 @@ def render_html(report: Report, ds: xr.Dataset, figures: bool = True, dpi: float
     for title, header, rows in _sections(report):
         tables.append(f"<h3>{_esc(title)}</h3>\n{_html_table(header, rows)}")
     footnotes = "".join(f'<p class="footnote">{_esc(n)}</p>' for n in _footnotes(report))
-    sections = [("study", "The study", _definition_html(ds, report)),
-                ("status", "Failures and missing cases", _status_html(report)),
-                ("tables", f"The article's tables at {point_label(report.point)}",
-                 "\n".join(tables) + footnotes),
-                ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{_esc(n)}</p>'
-                                                           for n in figure_notes)),
-                ("provenance", "Provenance", _provenance_html(ds))]
+    sections = [
+        ("study", "The study", _definition_html(ds, report)),
+        ("status", "Failures and missing cases", _status_html(report)),
+        ("tables", f"The article's tables at {point_label(report.point)}", "\n".join(tables) + footnotes),
+        ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{_esc(n)}</p>' for n in figure_notes)),
+        ("provenance", "Provenance", _provenance_html(ds)),
+    ]
     if not figures:
         sections = [s for s in sections if s[0] != "figures"]
     toc = "".join(f'<li><a href="#{key}">{_esc(title)}</a></li>' for key, title, _ in sections)
-    body = "\n".join(f'<section id="{key}"><h2>{i}. {_esc(title)}</h2>\n{content}</section>'
-                     for i, (key, title, content) in enumerate(sections, start=1))
+    body = "\n".join(
+        f'<section id="{key}"><h2>{i}. {_esc(title)}</h2>\n{content}</section>'
+        for i, (key, title, content) in enumerate(sections, start=1)
+    )
     lines = "".join(f"<b>{_esc(label)}:</b> {_esc(text)}<br>" for label, text in _run_lines(report))
-    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-            f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-            f"<title>hte-sweep report: {_esc(name)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n"
-            f"<h1>Energy flow in the hand-arm models: {_esc(name)}</h1>\n<p class=\"meta\">{lines}</p>\n"
-            f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n")
+    return (
+        f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+        f"<title>hte-sweep report: {_esc(name)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n"
+        f'<h1>Energy flow in the hand-arm models: {_esc(name)}</h1>\n<p class="meta">{lines}</p>\n'
+        f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n"
+    )

@@ -22,28 +22,35 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from hte_sweep.analysis.ratios import grid_point, point_dims
-from hte_sweep.study.cases import PARAMETER_DIM
 from hte_sweep.outputs.figures import DPI, file_tag, new_figure, save, value_text
-from hte_sweep.study.sensitivity import CONF_LEVEL, QUANTITIES
 from hte_sweep.outputs.sensitivity_report import short_keys
+from hte_sweep.study.cases import PARAMETER_DIM
+from hte_sweep.study.sensitivity import CONF_LEVEL, QUANTITIES
 
 COLUMNS = 3
 S1_STYLE: dict[str, Any] = {"color": "tab:blue", "alpha": 0.55}
 ST_STYLE: dict[str, Any] = {"color": "tab:blue"}
 ERROR_STYLE: dict[str, Any] = {"ecolor": "0.2", "elinewidth": 0.8, "capsize": 2}
 QUANTITY_TITLES = {
-    "energy_inertia": "$E_{INE}$", "energy_dissipation": "$E_{DIS}$", "energy_elasticity": "$E_{ELA}$",
-    "energy_all": "energy input (all kinds)", "input_energy": r"input $\int |F v_t| dt$",
-    "absorbed_power": "absorbed power $P$", "dk_inertia": "$D_K$ inertia", "dk_dissipation": "$D_K$ dissipation",
-    "dk_elasticity": "$D_K$ elasticity", "dk_all": "$D_K$ energy input",
+    "energy_inertia": "$E_{INE}$",
+    "energy_dissipation": "$E_{DIS}$",
+    "energy_elasticity": "$E_{ELA}$",
+    "energy_all": "energy input (all kinds)",
+    "input_energy": r"input $\int |F v_t| dt$",
+    "absorbed_power": "absorbed power $P$",
+    "dk_inertia": "$D_K$ inertia",
+    "dk_dissipation": "$D_K$ dissipation",
+    "dk_elasticity": "$D_K$ elasticity",
+    "dk_all": "$D_K$ energy input",
 }
 
 
 def _groups(values: xr.Dataset) -> list[tuple[str, list[str]]]:
     """(group name, its outputs): one group per model, then D_K, in the order of the outputs."""
     groups: dict[str, list[str]] = {}
-    for output, model, quantity in zip(values.indexes["output"], values["output_model"].values,
-                                       values["output_quantity"].values):
+    for output, model, quantity in zip(
+        values.indexes["output"], values["output_model"].values, values["output_quantity"].values
+    ):
         name = "dk" if not QUANTITIES[str(quantity)][0] else str(model)
         groups.setdefault(name, []).append(str(output))
     return list(groups.items())
@@ -59,8 +66,9 @@ def indices_figure(values: xr.Dataset, outputs: list[str], title: str):
     height = 0.24 * len(keys) + 1.1
     figure = new_figure((4.2 * n_cols + 0.6, height * n_rows + 0.9))
     axes = figure.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False)
-    reach = np.concatenate([np.ravel(values[a].values + s * values[f"{a}_conf"].values)
-                            for a in ("S1", "ST") for s in (-1, 1)])
+    reach = np.concatenate(
+        [np.ravel(values[a].values + s * values[f"{a}_conf"].values) for a in ("S1", "ST") for s in (-1, 1)]
+    )
     reach = reach[np.isfinite(reach)]
     x_range = (min(0.0, reach.min() if reach.size else 0.0) - 0.02, max(1.0, reach.max() if reach.size else 1.0) + 0.02)
     y = np.arange(len(keys))[::-1]  # the first parameter on top
@@ -84,9 +92,19 @@ def indices_figure(values: xr.Dataset, outputs: list[str], title: str):
         if n + n_cols >= len(outputs):  # the lowest panel of its column
             ax.set_xlabel("Sobol index", fontsize=9)
             ax.xaxis.set_tick_params(labelbottom=True)
-    handles = [Patch(**S1_STYLE, label="$S_1$ first order"), Patch(**ST_STYLE, label="$S_T$ total"),
-               Line2D([], [], color="0.2", marker="|", markersize=8, linewidth=0.8,
-                      label=f"{CONF_LEVEL * 100:g} % confidence interval")]
+    handles = [
+        Patch(**S1_STYLE, label="$S_1$ first order"),
+        Patch(**ST_STYLE, label="$S_T$ total"),
+        Line2D(
+            [],
+            [],
+            color="0.2",
+            marker="|",
+            markersize=8,
+            linewidth=0.8,
+            label=f"{CONF_LEVEL * 100:g} % confidence interval",
+        ),
+    ]
     figure.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=9)
     figure.suptitle(title, fontsize=11)
     return figure
@@ -104,8 +122,9 @@ def _parameters_that_matter(values: xr.Dataset) -> tuple[list[str], int]:
     return chosen, len(keys) - len(chosen)
 
 
-def write_figures(indices: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI,
-                  **at: float) -> tuple[list[Path], list[str]]:
+def write_figures(
+    indices: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI, **at: float
+) -> tuple[list[Path], list[str]]:
     """The bar charts of every grid point of ``indices`` (or of those ``at`` picks), a file per format
     of ``formats`` (those of :data:`hte_sweep.outputs.figures.FORMATS`); returns (files, notes)."""
     out_dir = Path(out_dir)
@@ -126,12 +145,17 @@ def write_figures(indices: xr.Dataset, out_dir, formats=("png",), dpi: float = D
             for direction in (str(d) for d in one.indexes["direction"]):
                 at_direction = one.sel(direction=direction)
                 for group, outputs in _groups(at_direction):
-                    what = "$D_K$ = " + str(at_direction.attrs.get("dk_pair", "")).replace("/", " / ") \
-                        if group == "dk" else group
+                    what = (
+                        "$D_K$ = " + str(at_direction.attrs.get("dk_pair", "")).replace("/", " / ")
+                        if group == "dk"
+                        else group
+                    )
                     chosen, left_out = _parameters_that_matter(at_direction.sel(output=outputs))
                     omitted = f"; {left_out} parameters with indices exactly 0 left out" if left_out else ""
                     point_text = ", ".join(value_text(d, v) for d, v in point.items())
-                    title = f"Sobol indices of {what}, direction {direction}\n{forcing_text}{point_text}, N = {n}{omitted}"
+                    title = (
+                        f"Sobol indices of {what}, direction {direction}\n{forcing_text}{point_text}, N = {n}{omitted}"
+                    )
                     stem = f"sobol_{group}_{direction}{forcing_tag}{file_tag(point)}"
                     figure = indices_figure(at_direction.sel(parameter=chosen, parameter_2=chosen), outputs, title)
                     files += save(figure, out_dir, stem, formats, dpi)

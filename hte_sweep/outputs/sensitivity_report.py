@@ -20,9 +20,9 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep.analysis.ratios import grid_point, point_label
-from hte_sweep.study.cases import PARAMETER_DIM
-from hte_sweep.outputs.tables import text_table
 from hte_sweep.analysis.sobol import DRIVER_THRESHOLD, drivers
+from hte_sweep.outputs.tables import text_table
+from hte_sweep.study.cases import PARAMETER_DIM
 from hte_sweep.study.sensitivity import CONF_LEVEL, QUANTITIES
 
 FORMATS = ("text", "markdown", "csv", "json")
@@ -52,7 +52,7 @@ def short_keys(keys) -> list[str]:
         prefix = "_".join(words[0][:common]) + "_" if common else ""
     out = []
     for model, direction, coefficient in parts:
-        model = model[len(prefix):] if len(set(models)) > 1 else ""
+        model = model[len(prefix) :] if len(set(models)) > 1 else ""
         head = ":".join(x for x in (model, "" if len(directions) == 1 else direction) if x)
         out.append(f"{head}:{coefficient}" if head else coefficient)
     return out
@@ -99,30 +99,59 @@ def build(indices: xr.Dataset, source: str = "", **at: float) -> dict:
         order = np.argsort(-np.nan_to_num(st, nan=-1.0), kind="stable")
         rows = [(keys[j], float(s1[j]), float(s1c[j]), float(st[j]), float(stc[j])) for j in order]
         s2, s2c = piece["S2"].values, piece["S2_conf"].values
-        pairs = [(keys[j], keys[k], float(s2[j, k]), float(s2c[j, k])) for j in range(len(keys))
-                 for k in range(j + 1, len(keys)) if np.isfinite(s2[j, k])]
+        pairs = [
+            (keys[j], keys[k], float(s2[j, k]), float(s2c[j, k]))
+            for j in range(len(keys))
+            for k in range(j + 1, len(keys))
+            if np.isfinite(s2[j, k])
+        ]
         largest = sorted((p for p in pairs if p[2] > p[3]), key=lambda p: -p[2])[:S2_SHOWN]
-        tables.append({"forcing": forcing, "direction": direction, "output": output,
-                       "model": str(piece["output_model"].item()), "quantity": str(piece["output_quantity"].item()),
-                       "title": _title(forcing, direction, output, piece), "rows": rows, "second_order": largest,
-                       "all_second_order": pairs, "drivers": drivers(piece)})
+        tables.append(
+            {
+                "forcing": forcing,
+                "direction": direction,
+                "output": output,
+                "model": str(piece["output_model"].item()),
+                "quantity": str(piece["output_quantity"].item()),
+                "title": _title(forcing, direction, output, piece),
+                "rows": rows,
+                "second_order": largest,
+                "all_second_order": pairs,
+                "drivers": drivers(piece),
+            }
+        )
     attrs = indices.attrs
-    return {"source": source, "point": point, "keys": keys, "short": short, "tables": tables,
-            "bounds": dict(zip(keys, zip(values["parameter_low"].values.tolist(),
-                                         values["parameter_high"].values.tolist()))),
-            "samples": int(attrs.get("samples", 0)), "rows": int(attrs.get("sample_rows", 0)),
-            "seed": attrs.get("seed"), "num_resamples": attrs.get("num_resamples"),
-            "pair": attrs.get("dk_pair"), "notes": json.loads(attrs.get("notes", "[]"))}
+    return {
+        "source": source,
+        "point": point,
+        "keys": keys,
+        "short": short,
+        "tables": tables,
+        "bounds": dict(
+            zip(keys, zip(values["parameter_low"].values.tolist(), values["parameter_high"].values.tolist()))
+        ),
+        "samples": int(attrs.get("samples", 0)),
+        "rows": int(attrs.get("sample_rows", 0)),
+        "seed": attrs.get("seed"),
+        "num_resamples": attrs.get("num_resamples"),
+        "pair": attrs.get("dk_pair"),
+        "notes": json.loads(attrs.get("notes", "[]")),
+    }
 
 
 def _heading(report: dict) -> list[tuple[str, str]]:
     n = len(report["keys"])
-    lines = [("Store", report["source"]),
-             ("Sensitivity", f"Sobol indices of {n} parameter{'s' if n != 1 else ''} (uniform scale factors), "
-                             f"N = {report['samples']} ({report['rows']} samples per grid point), seed "
-                             f"{report['seed']}; +- is the half-width of the {CONF_LEVEL * 100:g} % confidence interval "
-                             f"({report['num_resamples']} bootstrap resamples)"),
-             ("Grid point", point_label(report["point"]))]
+    lines = [
+        ("Store", report["source"]),
+        (
+            "Sensitivity",
+            f"Sobol indices of {n} parameter{'s' if n != 1 else ''} (uniform scale factors), "
+            f"N = {report['samples']} ({report['rows']} samples per grid point), seed "
+            f"{report['seed']}; +- is the half-width of the {CONF_LEVEL * 100:g} % confidence interval "
+            f"({report['num_resamples']} bootstrap resamples)",
+        ),
+        ("Grid point", point_label(report["point"])),
+    ]
     if report["pair"]:
         numerator, denominator = report["pair"].split("/")
         lines.append(("D_K", f"E({numerator}) / E({denominator}) * 100"))
@@ -132,12 +161,23 @@ def _heading(report: dict) -> list[tuple[str, str]]:
 def _sections(report: dict):
     """(title, header, rows) of every table."""
     short = report["short"]
-    yield ("Parameters", ["label", "parameter", "low [1]", "high [1]"],
-           [[short[k], k, f"{lo:g}", f"{hi:g}"] for k, (lo, hi) in report["bounds"].items()])
-    yield (f"Drivers: parameters with total index ST >= {DRIVER_THRESHOLD:g}, largest first (ST)",
-           ["output", "direction", "drivers"],
-           [[t["output"] + (f" ({t['forcing']})" if t["forcing"] else ""), t["direction"],
-             ", ".join(f"{short[k]} {st:.2f}" for k, st, _ in t["drivers"]) or "none"] for t in report["tables"]])
+    yield (
+        "Parameters",
+        ["label", "parameter", "low [1]", "high [1]"],
+        [[short[k], k, f"{lo:g}", f"{hi:g}"] for k, (lo, hi) in report["bounds"].items()],
+    )
+    yield (
+        f"Drivers: parameters with total index ST >= {DRIVER_THRESHOLD:g}, largest first (ST)",
+        ["output", "direction", "drivers"],
+        [
+            [
+                t["output"] + (f" ({t['forcing']})" if t["forcing"] else ""),
+                t["direction"],
+                ", ".join(f"{short[k]} {st:.2f}" for k, st, _ in t["drivers"]) or "none",
+            ]
+            for t in report["tables"]
+        ],
+    )
     for t in report["tables"]:
         # A parameter that cannot change the output (another model's) has every index exactly 0.
         shown = [r for r in t["rows"] if not all(v == 0 for v in r[1:])]
@@ -146,9 +186,12 @@ def _sections(report: dict):
         title = t["title"] + (f" ({left_out} parameters with indices exactly 0 left out)" if left_out else "")
         yield (title, ["parameter", "S1 [1]", "+- [1]", "ST [1]", "+- [1]"], rows)
         if t["second_order"]:
-            yield (f"{t['output']}, direction {t['direction']}: second-order indices beyond their confidence "
-                   "intervals, largest first", ["pair", "S2 [1]", "+- [1]"],
-                   [[f"{short[a]} x {short[b]}", _f(v), _f(c)] for a, b, v, c in t["second_order"]])
+            yield (
+                f"{t['output']}, direction {t['direction']}: second-order indices beyond their confidence "
+                "intervals, largest first",
+                ["pair", "S2 [1]", "+- [1]"],
+                [[f"{short[a]} x {short[b]}", _f(v), _f(c)] for a, b, v, c in t["second_order"]],
+            )
 
 
 def render(report: dict, output_format: str = "text") -> str:
@@ -166,8 +209,13 @@ def render(report: dict, output_format: str = "text") -> str:
             out += ["", title] + text_table(header, rows)
         else:
             labels = sum(not h.endswith("]") for h in header)
-            out += ["", f"### {title}", "", "| " + " | ".join(header) + " |",
-                    "|" + "|".join(":---" if c < labels else "---:" for c in range(len(header))) + "|"]
+            out += [
+                "",
+                f"### {title}",
+                "",
+                "| " + " | ".join(header) + " |",
+                "|" + "|".join(":---" if c < labels else "---:" for c in range(len(header))) + "|",
+            ]
             out += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(out) + "\n"
 
@@ -177,17 +225,35 @@ def _value(v: float):
 
 
 def _json(report: dict) -> dict:
-    return {"store": report["source"], "grid_point": report["point"], "samples": report["samples"],
-            "sample_rows": report["rows"], "seed": report["seed"], "conf_level": CONF_LEVEL, "dk_pair": report["pair"],
-            "parameters": {k: {"low": lo, "high": hi} for k, (lo, hi) in report["bounds"].items()},
-            "outputs": [{"output": t["output"], "forcing": t["forcing"], "direction": t["direction"],
-                         "model": t["model"], "quantity": t["quantity"],
-                         "indices": {k: {"S1": _value(s1), "S1_conf": _value(s1c), "ST": _value(st),
-                                         "ST_conf": _value(stc)} for k, s1, s1c, st, stc in t["rows"]},
-                         "drivers": [k for k, _, _ in t["drivers"]],
-                         "second_order": [{"pair": [a, b], "S2": _value(v), "S2_conf": _value(c)}
-                                          for a, b, v, c in t["all_second_order"]]} for t in report["tables"]],
-            "notes": report["notes"]}
+    return {
+        "store": report["source"],
+        "grid_point": report["point"],
+        "samples": report["samples"],
+        "sample_rows": report["rows"],
+        "seed": report["seed"],
+        "conf_level": CONF_LEVEL,
+        "dk_pair": report["pair"],
+        "parameters": {k: {"low": lo, "high": hi} for k, (lo, hi) in report["bounds"].items()},
+        "outputs": [
+            {
+                "output": t["output"],
+                "forcing": t["forcing"],
+                "direction": t["direction"],
+                "model": t["model"],
+                "quantity": t["quantity"],
+                "indices": {
+                    k: {"S1": _value(s1), "S1_conf": _value(s1c), "ST": _value(st), "ST_conf": _value(stc)}
+                    for k, s1, s1c, st, stc in t["rows"]
+                },
+                "drivers": [k for k, _, _ in t["drivers"]],
+                "second_order": [
+                    {"pair": [a, b], "S2": _value(v), "S2_conf": _value(c)} for a, b, v, c in t["all_second_order"]
+                ],
+            }
+            for t in report["tables"]
+        ],
+        "notes": report["notes"],
+    }
 
 
 def _csv(report: dict) -> str:
@@ -201,11 +267,11 @@ def _csv(report: dict) -> str:
             for name, v, c in (("S1", s1, s1c), ("ST", st, stc)):
                 writer.writerow([t["output"], t["forcing"] or "", t["direction"], k, name, _cell(v), _cell(c), *where])
         for a, b, v, c in t["all_second_order"]:
-            writer.writerow([t["output"], t["forcing"] or "", t["direction"], f"{a} x {b}", "S2", _cell(v), _cell(c),
-                             *where])
+            writer.writerow(
+                [t["output"], t["forcing"] or "", t["direction"], f"{a} x {b}", "S2", _cell(v), _cell(c), *where]
+            )
     return buffer.getvalue()
 
 
 def _cell(value: float) -> str:
     return repr(value) if math.isfinite(value) else ""
-

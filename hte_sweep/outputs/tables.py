@@ -21,6 +21,8 @@ def text_table(header: list[str], rows: list[list[str]]) -> list[str]:
     widths = [max(len(r[c]) for r in [header] + rows) for c in range(len(header))]
 
     def line(cells):
-        return "  ".join(cell.ljust(w) if c < n_labels else cell.rjust(w)
-                         for c, (cell, w) in enumerate(zip(cells, widths))).rstrip()
+        return "  ".join(
+            cell.ljust(w) if c < n_labels else cell.rjust(w) for c, (cell, w) in enumerate(zip(cells, widths))
+        ).rstrip()
+
     return [line(header)] + [line(r) for r in rows]

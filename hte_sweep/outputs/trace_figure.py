@@ -37,6 +37,9 @@ def trace_figure(ds: xr.Dataset):
     for ax in axes:
         ax.grid(alpha=0.3)
     a = ds.attrs
-    figure.suptitle(f"{a['model']}, direction {a['direction']}, forcing {a['forcing']}: f = {a['frequency']:g} Hz, "
-                    f"F0 = {a['amplitude']:g} N, m_N = {a['tool_mass']:g} kg; {a['integrator']}", fontsize=10)
+    figure.suptitle(
+        f"{a['model']}, direction {a['direction']}, forcing {a['forcing']}: f = {a['frequency']:g} Hz, "
+        f"F0 = {a['amplitude']:g} N, m_N = {a['tool_mass']:g} kg; {a['integrator']}",
+        fontsize=10,
+    )
     return figure

@@ -14,22 +14,25 @@ bitwise the same results.
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from concurrent.futures import ThreadPoolExecutor
-
 from hte_sweep.engine import periodic
-from hte_sweep.study.cases import Cases
 from hte_sweep.engine.integrators import SteadyState
-from hte_sweep.engine.kernels import codegen
-from hte_sweep.engine.kernels import energy
-from hte_sweep.engine.kernels import lanes
-from hte_sweep.study.models import System
+from hte_sweep.engine.kernels import codegen, energy, lanes
+from hte_sweep.results.variables import (
+    BLANKED_STATUSES,
+    VARIABLES,
+    case_status,
+    empty_results,
+    from_kernel_amplitude,
+    kernel_amplitude,
+)
 from hte_sweep.study.build import StepPlan, Study
-from hte_sweep.results.variables import (BLANKED_STATUSES, VARIABLES, case_status, empty_results, from_kernel_amplitude, kernel_amplitude)
-
+from hte_sweep.study.cases import Cases
+from hte_sweep.study.models import System
 
 WHOLE_SEGMENT_STEPS = 1 << 17  # steps between progress reports of a run of the whole duration
 
@@ -72,8 +75,9 @@ def compile_kernels(study: Study) -> None:
                 codegen.kernel(study.integrator, forcing, chain.n_points, chain.force_point)
 
 
-def compute(study: Study, cases: Cases | None = None, plan: StepPlan | None = None,
-            threads: int | None = None, progress=None) -> dict[str, np.ndarray]:
+def compute(
+    study: Study, cases: Cases | None = None, plan: StepPlan | None = None, threads: int | None = None, progress=None
+) -> dict[str, np.ndarray]:
     """Every result variable of ``cases`` (default: the whole grid) as flat arrays, case axis first.
 
     ``plan`` is the cases' planned steps, flat (default: the study's). The
@@ -88,8 +92,9 @@ def compute(study: Study, cases: Cases | None = None, plan: StepPlan | None = No
     method = study.integrator
     if isinstance(method, SteadyState):
         for n, system in enumerate(systems):
-            out = method.energies(system, cases.forcing[n], float(cases.frequency[n]), float(cases.amplitude[n]),
-                                  study.duration)
+            out = method.energies(
+                system, cases.forcing[n], float(cases.frequency[n]), float(cases.amplitude[n]), study.duration
+            )
             _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
     else:
         _time_stepping(study, cases, plan, systems, threads, res, progress or (lambda case_steps: None))
@@ -117,9 +122,15 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     for p, fp, n_steps, idx in whole:
         h = study.duration / n_steps
         group = [systems[n] for n in idx]
-        run = lanes.Lanes(method, cases.forcing[idx[0]], p, fp,
-                          lanes.pack(method, cases.forcing[idx], group, cases.frequency[idx],
-                                     kernel_amplitude(cases.amplitude[idx]), h))
+        run = lanes.Lanes(
+            method,
+            cases.forcing[idx[0]],
+            p,
+            fp,
+            lanes.pack(
+                method, cases.forcing[idx], group, cases.frequency[idx], kernel_amplitude(cases.amplitude[idx]), h
+            ),
+        )
         members.append((idx, group, run, h, n_steps))
     # In segments, each starting where the last stopped (the same steps as one call), to report.
     longest = max((item[4] for item in members), default=0)
@@ -142,9 +153,18 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     def periodic_group(item, inner_threads):
         _, _, _, idx = item
         sub = plan.map(lambda a: a[idx])
-        return idx, periodic.step_periodic(method, cases.forcing[idx], [systems[n] for n in idx], cases.frequency[idx],
-                                 kernel_amplitude(cases.amplitude[idx]), sub, study.duration,
-                                 study.steady_state == "auto", inner_threads, progress)
+        return idx, periodic.step_periodic(
+            method,
+            cases.forcing[idx],
+            [systems[n] for n in idx],
+            cases.frequency[idx],
+            kernel_amplitude(cases.amplitude[idx]),
+            sub,
+            study.duration,
+            study.steady_state == "auto",
+            inner_threads,
+            progress,
+        )
 
     if len(repeating) >= threads > 1:
         # Many kernels: each group's loop on a thread of its own (the kernels release the GIL),

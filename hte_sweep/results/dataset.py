@@ -17,15 +17,17 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from hte_sweep.results.variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 from hte_sweep.study.cases import PARAMETER_DIM, SAMPLE_DIM, Grid, ScaleAxis
 from hte_sweep.study.models import COEFFICIENT_UNITS
-from hte_sweep.results.variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 
 COORD_ATTRS = {
     "model": {"long_name": "human-tool model"},
     "direction": {"long_name": "direction of vibration"},
-    "forcing": {"long_name": "forcing waveform",
-                "description": "each waveform's components are in the dataset attribute forcing_components"},
+    "forcing": {
+        "long_name": "forcing waveform",
+        "description": "each waveform's components are in the dataset attribute forcing_components",
+    },
     "frequency": {"units": "Hz", "long_name": "forcing frequency"},
     "amplitude": {"units": "N", "long_name": "force amplitude F0"},
     "tool_mass": {"units": "kg", "long_name": "tool mass"},
@@ -64,12 +66,18 @@ def scale_attrs(axis: ScaleAxis) -> dict:
     """The attributes of a scale dim's coordinate: what it scales and, where that is one value, the
     unscaled value."""
     if axis.dim == SAMPLE_DIM:
-        return {"long_name": "sample of the sensitivity study",
-                "description": "the scale factors of sample s are sample_scale[s, :], one per parameter"}
+        return {
+            "long_name": "sample of the sensitivity study",
+            "description": "the scale factors of sample s are sample_scale[s, :], one per parameter",
+        }
     (key,), (targets,) = axis.keys, axis.targets
-    attrs: dict[str, Any] = {"units": "1", "long_name": f"scale factor of {key}", "key": key,
-             "coefficients": _targets_text(targets),
-             "description": "1.0 is the model's own value; the factor multiplies every coefficient listed"}
+    attrs: dict[str, Any] = {
+        "units": "1",
+        "long_name": f"scale factor of {key}",
+        "key": key,
+        "coefficients": _targets_text(targets),
+        "description": "1.0 is the model's own value; the factor multiplies every coefficient listed",
+    }
     unscaled = _unscaled(targets)
     if unscaled is not None:
         attrs["unscaled_value"], attrs["unscaled_units"] = unscaled
@@ -82,16 +90,31 @@ def sample_coords(axis: ScaleAxis) -> dict:
     where they differ)."""
     unscaled = [_unscaled(t) for t in axis.targets]
     return {
-        PARAMETER_DIM: (PARAMETER_DIM, np.array(axis.keys, dtype=object),
-                        {"long_name": "parameter of the sensitivity study (a scale key)"}),
-        "sample_scale": ((SAMPLE_DIM, PARAMETER_DIM), axis.factors,
-                         {"units": "1", "long_name": "scale factor of each parameter in each sample",
-                          "description": "rows in the order of SALib.sample.sobol.sample; "
-                                         "SALib.analyze.sobol.analyze needs the results in this order"}),
-        "parameter_coefficients": (PARAMETER_DIM, np.array([_targets_text(t) for t in axis.targets], dtype=object),
-                                   {"long_name": "the coefficients that the parameter scales"}),
-        "parameter_unscaled_value": (PARAMETER_DIM, np.array([u[0] if u else np.nan for u in unscaled]),
-                                     {"long_name": "unscaled value of the coefficients (NaN where they differ)"}),
+        PARAMETER_DIM: (
+            PARAMETER_DIM,
+            np.array(axis.keys, dtype=object),
+            {"long_name": "parameter of the sensitivity study (a scale key)"},
+        ),
+        "sample_scale": (
+            (SAMPLE_DIM, PARAMETER_DIM),
+            axis.factors,
+            {
+                "units": "1",
+                "long_name": "scale factor of each parameter in each sample",
+                "description": "rows in the order of SALib.sample.sobol.sample; "
+                "SALib.analyze.sobol.analyze needs the results in this order",
+            },
+        ),
+        "parameter_coefficients": (
+            PARAMETER_DIM,
+            np.array([_targets_text(t) for t in axis.targets], dtype=object),
+            {"long_name": "the coefficients that the parameter scales"},
+        ),
+        "parameter_unscaled_value": (
+            PARAMETER_DIM,
+            np.array([u[0] if u else np.nan for u in unscaled]),
+            {"long_name": "unscaled value of the coefficients (NaN where they differ)"},
+        ),
     }
 
 
@@ -147,7 +170,8 @@ def template(grid: Grid, n_point: int, attrs: dict, chunks: dict | None = None) 
         if chunks is None:
             arr: np.ndarray = np.full(shape, var.fill_value, dtype=var.dtype)
         else:
-            arr = da.full(shape, var.fill_value, dtype=var.dtype,
-                          chunks=tuple(chunks.get(d, s) for d, s in zip(dims, shape)))
+            arr = da.full(
+                shape, var.fill_value, dtype=var.dtype, chunks=tuple(chunks.get(d, s) for d, s in zip(dims, shape))
+            )
         data_vars[name] = (dims, arr, var.attrs())
     return xr.Dataset(data_vars, coords=_coords(grid, n_point), attrs=attrs)

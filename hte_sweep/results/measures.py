@@ -35,8 +35,8 @@ import numpy as np
 from hte_sweep.study.checks import check_frequencies
 
 # ISO 8041-1 W_h: corner frequencies [Hz] and quality factors.
-WH_F1 = 10.0 ** 0.8              # band limiting, high pass
-WH_F2 = 10.0 ** 3.1              # band limiting, low pass
+WH_F1 = 10.0**0.8  # band limiting, high pass
+WH_F2 = 10.0**3.1  # band limiting, low pass
 WH_F3 = 100.0 / (2.0 * math.pi)  # weighting, acceleration-velocity transition
 WH_F4 = 100.0 / (2.0 * math.pi)
 WH_Q1 = WH_Q2 = 1.0 / math.sqrt(2.0)
@@ -47,6 +47,7 @@ MEASURES = ("tool_acceleration_rms", "weighted_acceleration", "absorbed_power")
 
 
 # --------------------------------------------------------------------------- W_h
+
 
 def wh(frequency):
     """The complex hand-arm weighting W_h(s) = H_h(s) H_l(s) H_t(s) at s = i 2 pi f.
@@ -101,6 +102,7 @@ def wh_squared(frequency: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- steady state
+
 
 def _merged_components(forcing, frequency: float) -> list[tuple[float, float]]:
     """``[(omega, |F|^2)]`` of the forcing at unit amplitude, components of one frequency merged.
@@ -168,7 +170,7 @@ def response_terms(system, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
         dr = gr[:, e.i] - gr[:, e.j] if e.j >= 0 else gr[:, e.i]
         di = gi[:, e.i] - gi[:, e.j] if e.j >= 0 else gi[:, e.i]
         damper = damper + e.c * (dr * dr + di * di)
-    damper[np.isnan(acceleration)] = np.nan   # no steady state, even without a damper to show it
+    damper[np.isnan(acceleration)] = np.nan  # no steady state, even without a damper to show it
     return acceleration, wh_squared(omega / (2.0 * np.pi)) * acceleration, w2 * damper / 2.0
 
 
@@ -204,17 +206,22 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
     if n_cases == 0:
         return out
     # Distinct (system, forcing, frequency) keys, sorted by system: amplitudes share a key.
-    rows = np.stack([np.fromiter(map(id, systems), np.int64, n_cases),
-                     np.fromiter(map(id, forcings), np.int64, n_cases),
-                     np.ascontiguousarray(frequency).view(np.int64)], axis=1)
+    rows = np.stack(
+        [
+            np.fromiter(map(id, systems), np.int64, n_cases),
+            np.fromiter(map(id, forcings), np.int64, n_cases),
+            np.ascontiguousarray(frequency).view(np.int64),
+        ],
+        axis=1,
+    )
     keys, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
     per_key = {name: np.empty(len(keys)) for name in MEASURES}
-    components: dict[tuple, list] = {}   # (forcing, frequency) -> its merged unit components
+    components: dict[tuple, list] = {}  # (forcing, frequency) -> its merged unit components
     starts = np.flatnonzero(np.r_[True, keys[1:, 0] != keys[:-1, 0]]).tolist()
     key_forcing, key_case, case_frequency = keys[:, 1].tolist(), first.tolist(), frequency.tolist()
     for lo, hi in zip(starts, starts[1:] + [len(keys)]):
         system = systems[key_case[lo]]
-        owner, omegas, weights = [], [], []   # per merged component: key, w_k, |F_k|^2
+        owner, omegas, weights = [], [], []  # per merged component: key, w_k, |F_k|^2
         for k in range(lo, hi):
             n = key_case[k]
             key = (key_forcing[k], case_frequency[n])
@@ -239,7 +246,7 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
     return out
 
 
-_last_block: tuple = (None, None)   # (weak reference to a CaseBlock, its measures)
+_last_block: tuple = (None, None)  # (weak reference to a CaseBlock, its measures)
 
 
 def block_measures(block) -> dict[str, np.ndarray]:

@@ -27,11 +27,16 @@ from typing import Any
 
 import numpy as np
 
+from hte_sweep.engine.status import (
+    STATUS_NO_STEADY_STATE,
+    STATUS_NONFINITE,
+    STATUS_NOT_COMPUTED,
+    STATUS_OK,
+    STATUS_RESIDUAL,
+)
+from hte_sweep.errors import InputError
 from hte_sweep.results import measures
 from hte_sweep.study.cases import grid_dims_of
-from hte_sweep.engine.status import (STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_NOT_COMPUTED, STATUS_OK,
-                                      STATUS_RESIDUAL)
-from hte_sweep.errors import InputError
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
@@ -42,19 +47,24 @@ BALANCE_RESIDUAL_BOUND = 0.1
 STATUS_CODES = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "the state became non-finite (unstable model or step, or a force too large for "
-                      "float64); energies are NaN",
+    "float64); energies are NaN",
     STATUS_RESIDUAL: f"the energy balance residual exceeds {BALANCE_RESIDUAL_BOUND:g} in magnitude (the "
-                     "integration diverged or its step is far too coarse); the numbers are kept, not to be "
-                     "trusted",
+    "integration diverged or its step is far too coarse); the numbers are kept, not to be "
+    "trusted",
     STATUS_NO_STEADY_STATE: "no steady state: the chain has a mode that never decays (undamped, or free to "
-                            "drift or to settle at an offset that a spring sees), so that its motion from rest "
-                            "never settles, or the dynamic stiffness K - w^2 M + i w C is singular to working "
-                            "precision; energies are NaN",
+    "drift or to settle at an offset that a spring sees), so that its motion from rest "
+    "never settles, or the dynamic stiffness K - w^2 M + i w C is singular to working "
+    "precision; energies are NaN",
     STATUS_NOT_COMPUTED: "not computed yet",
 }
 # The codes as CF flags (flag_values / flag_meanings of ``status``): one word each.
-STATUS_FLAGS = {STATUS_NOT_COMPUTED: "not_computed", STATUS_OK: "ok", STATUS_NONFINITE: "non_finite",
-                STATUS_RESIDUAL: "diverged", STATUS_NO_STEADY_STATE: "no_steady_state"}
+STATUS_FLAGS = {
+    STATUS_NOT_COMPUTED: "not_computed",
+    STATUS_OK: "ok",
+    STATUS_NONFINITE: "non_finite",
+    STATUS_RESIDUAL: "diverged",
+    STATUS_NO_STEADY_STATE: "no_steady_state",
+}
 # The same in a few words, for notes and summaries.
 STATUS_BRIEF = {
     STATUS_NONFINITE: "non-finite: unstable model or step",
@@ -90,8 +100,11 @@ class Variable:
 
     def attrs(self) -> dict:
         """The variable's attributes: units, long_name and description, and for ``status`` its CF flags."""
-        attrs: dict[str, Any] = {"units": self.units, "long_name": self.long_name,
-                 "description": self.description.replace("`", "").replace("\\|", "|")}
+        attrs: dict[str, Any] = {
+            "units": self.units,
+            "long_name": self.long_name,
+            "description": self.description.replace("`", "").replace("\\|", "|"),
+        }
         if self.name == "status":
             codes = sorted(STATUS_FLAGS)
             attrs["flag_values"] = codes  # a list, as a zarr store keeps it (JSON); netCDF export casts to int8
@@ -160,8 +173,9 @@ def schema_table() -> str:
     return "\n".join(lines)
 
 
-def scale_to_amplitude(variable: Variable, values: np.ndarray, factor: np.ndarray,
-                       zero_force: np.ndarray) -> np.ndarray:
+def scale_to_amplitude(
+    variable: Variable, values: np.ndarray, factor: np.ndarray, zero_force: np.ndarray
+) -> np.ndarray:
     """``values`` at a reference amplitude, at amplitudes ``factor`` times it (broadcasting).
 
     Where ``factor ** power`` over- or underflows but the scaled value itself
@@ -177,7 +191,7 @@ def scale_to_amplitude(variable: Variable, values: np.ndarray, factor: np.ndarra
         scaled = np.broadcast_to(values, np.broadcast_shapes(values.shape, factor.shape)).copy()
     else:
         with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-            scaled = values * factor ** variable.amplitude_power
+            scaled = values * factor**variable.amplitude_power
             lost = ~np.isfinite(scaled) | ((scaled == 0) & (values != 0) & (factor != 0))
             if np.any(lost):
                 stepwise = values
@@ -234,7 +248,9 @@ def from_kernel_amplitude(out: dict[str, np.ndarray], amplitude: np.ndarray) -> 
     for name, values in out.items():
         values = np.asarray(values)
         f = factor.reshape((-1,) + (1,) * (values.ndim - 1))
-        scaled[name] = np.where(f == 1.0, values, scale_to_amplitude(VARIABLES[name], values, f, np.zeros_like(f, bool)))
+        scaled[name] = np.where(
+            f == 1.0, values, scale_to_amplitude(VARIABLES[name], values, f, np.zeros_like(f, bool))
+        )
     return scaled
 
 
@@ -262,39 +278,149 @@ def _balance_residual(results, block):
     return np.where(scale == 0, 0.0, residual)
 
 
-register(Variable("energy", ("kind",), np.float64, "J", "energy of the direction per kind",
-                  "E_INE, E_DIS, E_ELA of the direction (sum over its points)", derive=_energy))
-register(Variable("energy_point", ("kind", "point"), np.float64, "J", "energy per kind and point of reduction",
-                  "INE_i, DIS_i, ELA_i per point"))
-register(Variable("input_energy", (), np.float64, "J", "absolute work of the force on the tool",
-                  "integral of \\|F v_tool\\| dt (not the sum of the three kinds of energy)"))
-register(Variable("work", (), np.float64, "J", "signed work of the force on the tool",
-                  "signed work of F on the tool, integral of F v_tool dt"))
-register(Variable("dissipated", (), np.float64, "J", "energy dissipated in all dampers",
-                  "energy dissipated in all dampers"))
-register(Variable("stored_energy", (), np.float64, "J", "energy stored at the end",
-                  "kinetic plus elastic energy at the end of the run"))
-register(Variable("balance_residual", (), np.float64, "1", "relative residual of the energy balance",
-                  "(work - dissipated - stored_energy) / input_energy: the integration's own error check",
-                  amplitude_power=0, at_zero_force=0.0, derive=_balance_residual))
+register(
+    Variable(
+        "energy",
+        ("kind",),
+        np.float64,
+        "J",
+        "energy of the direction per kind",
+        "E_INE, E_DIS, E_ELA of the direction (sum over its points)",
+        derive=_energy,
+    )
+)
+register(
+    Variable(
+        "energy_point",
+        ("kind", "point"),
+        np.float64,
+        "J",
+        "energy per kind and point of reduction",
+        "INE_i, DIS_i, ELA_i per point",
+    )
+)
+register(
+    Variable(
+        "input_energy",
+        (),
+        np.float64,
+        "J",
+        "absolute work of the force on the tool",
+        "integral of \\|F v_tool\\| dt (not the sum of the three kinds of energy)",
+    )
+)
+register(
+    Variable(
+        "work",
+        (),
+        np.float64,
+        "J",
+        "signed work of the force on the tool",
+        "signed work of F on the tool, integral of F v_tool dt",
+    )
+)
+register(
+    Variable("dissipated", (), np.float64, "J", "energy dissipated in all dampers", "energy dissipated in all dampers")
+)
+register(
+    Variable(
+        "stored_energy",
+        (),
+        np.float64,
+        "J",
+        "energy stored at the end",
+        "kinetic plus elastic energy at the end of the run",
+    )
+)
+register(
+    Variable(
+        "balance_residual",
+        (),
+        np.float64,
+        "1",
+        "relative residual of the energy balance",
+        "(work - dissipated - stored_energy) / input_energy: the integration's own error check",
+        amplitude_power=0,
+        at_zero_force=0.0,
+        derive=_balance_residual,
+    )
+)
 # Vibration measures of the periodic steady state, from each case's phasors (hte_sweep.results.measures):
 # independent of the integrator, so a failed integration leaves them as they are.
-register(Variable("tool_acceleration_rms", (), np.float64, "m/s^2", "rms acceleration of the tool point",
-                  "rms acceleration of the tool point in the steady state", amplitude_power=1,
-                  nan_when_failed=False, derive=measures.derive_tool_acceleration_rms))
-register(Variable("weighted_acceleration", (), np.float64, "m/s^2", "weighted rms acceleration of the tool point",
-                  "a_hw: the same acceleration weighted with ISO 5349-1 W_h (see \"Vibration measures\")",
-                  amplitude_power=1, nan_when_failed=False, derive=measures.derive_weighted_acceleration))
-register(Variable("absorbed_power", (), np.float64, "W", "mean absorbed power",
-                  "mean power dissipated in all the dampers in the steady state (= the mean power of the force)",
-                  nan_when_failed=False, derive=measures.derive_absorbed_power))
-register(Variable("dt", (), np.float64, "s", "time step", "time step used (NaN for `harmonic`)",
-                  amplitude_power=0, nan_when_failed=False))
-register(Variable("simulated_time", (), np.float64, "s", "time simulated",
-                  "time simulated from rest: the duration, or less where the periodic steady state was "
-                  "extrapolated (NaN for `harmonic`)", amplitude_power=0, nan_when_failed=False))
-register(Variable("status", (), np.int8, "1", "case status",
-                  "0 ok; 1 the state became non-finite (energies NaN); 2 \\|balance_residual\\| above 0.1 "
-                  "(diverged); 3 no steady state (`harmonic`: a mode that never decays; energies NaN); -1 not "
-                  "computed yet (an interrupted sweep); CF flags in flag_values and flag_meanings",
-                  amplitude_power=0, nan_when_failed=False))
+register(
+    Variable(
+        "tool_acceleration_rms",
+        (),
+        np.float64,
+        "m/s^2",
+        "rms acceleration of the tool point",
+        "rms acceleration of the tool point in the steady state",
+        amplitude_power=1,
+        nan_when_failed=False,
+        derive=measures.derive_tool_acceleration_rms,
+    )
+)
+register(
+    Variable(
+        "weighted_acceleration",
+        (),
+        np.float64,
+        "m/s^2",
+        "weighted rms acceleration of the tool point",
+        'a_hw: the same acceleration weighted with ISO 5349-1 W_h (see "Vibration measures")',
+        amplitude_power=1,
+        nan_when_failed=False,
+        derive=measures.derive_weighted_acceleration,
+    )
+)
+register(
+    Variable(
+        "absorbed_power",
+        (),
+        np.float64,
+        "W",
+        "mean absorbed power",
+        "mean power dissipated in all the dampers in the steady state (= the mean power of the force)",
+        nan_when_failed=False,
+        derive=measures.derive_absorbed_power,
+    )
+)
+register(
+    Variable(
+        "dt",
+        (),
+        np.float64,
+        "s",
+        "time step",
+        "time step used (NaN for `harmonic`)",
+        amplitude_power=0,
+        nan_when_failed=False,
+    )
+)
+register(
+    Variable(
+        "simulated_time",
+        (),
+        np.float64,
+        "s",
+        "time simulated",
+        "time simulated from rest: the duration, or less where the periodic steady state was "
+        "extrapolated (NaN for `harmonic`)",
+        amplitude_power=0,
+        nan_when_failed=False,
+    )
+)
+register(
+    Variable(
+        "status",
+        (),
+        np.int8,
+        "1",
+        "case status",
+        "0 ok; 1 the state became non-finite (energies NaN); 2 \\|balance_residual\\| above 0.1 "
+        "(diverged); 3 no steady state (`harmonic`: a mode that never decays; energies NaN); -1 not "
+        "computed yet (an interrupted sweep); CF flags in flag_values and flag_meanings",
+        amplitude_power=0,
+        nan_when_failed=False,
+    )
+)

@@ -39,15 +39,24 @@ import numpy as np
 
 from hte_sweep.engine import forcing as forcings
 from hte_sweep.engine import integrators
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, Cases, Grid, ScaleAxis, Target, axis_values, scale_dim
 from hte_sweep.engine.forcing import MAX_HARMONIC
 from hte_sweep.engine.integrators import SteadyState, TimeStepping
+from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
 from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
 from hte_sweep.errors import InputError, hint
-from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
+from hte_sweep.study import schema
+from hte_sweep.study.cases import (
+    GRID_DIMS,
+    SAMPLE_DIM,
+    Cases,
+    Grid,
+    ScaleAxis,
+    Target,
+    axis_values,
+    scale_dim,
+)
 from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
 from hte_sweep.study.models import library as load_library
-from hte_sweep.study import schema
 from hte_sweep.study.schema import BUILTIN_MODELS  # noqa: F401  (callers and doctests name it here)
 from hte_sweep.study.yamlio import brief
 
@@ -113,9 +122,11 @@ class Study:
 
     def case_plan(self, index=None) -> StepPlan:
         """The plan of the cases at flat C-order ``index`` (default: every case), flat."""
+
         def flat(a):
             full = np.broadcast_to(a, self.grid.shape).reshape(-1)
             return full if index is None else full[np.asarray(index, dtype=np.int64)]
+
         assert self.plan is not None, "a study without its step plan has no case plan"
         return self.plan.map(flat)
 
@@ -137,10 +148,10 @@ class Study:
 
     def points(self) -> np.ndarray:
         """Point count of every case's chain, grid shape (a broadcast view)."""
-        per_chain = np.array([[self.library.chain(m, d).n_points for d in self.grid.directions]
-                              for m in self.grid.models])
-        return np.broadcast_to(per_chain.reshape(per_chain.shape + (1,) * (len(self.grid.shape) - 2)),
-                               self.grid.shape)
+        per_chain = np.array(
+            [[self.library.chain(m, d).n_points for d in self.grid.directions] for m in self.grid.models]
+        )
+        return np.broadcast_to(per_chain.reshape(per_chain.shape + (1,) * (len(self.grid.shape) - 2)), self.grid.shape)
 
     def dt_note(self) -> str | None:
         """The note of :func:`~hte_sweep.engine.integrators.base.explicit_dt_note` for a time-stepping study."""
@@ -153,8 +164,14 @@ class Study:
         return replace(self, plan=None)
 
 
-def build(*, single_forcing: bool = False, base: Path = Path("."), library: ModelLibrary | None = None,
-          samples: ScaleAxis | None = None, **keys) -> Study:
+def build(
+    *,
+    single_forcing: bool = False,
+    base: Path = Path("."),
+    library: ModelLibrary | None = None,
+    samples: ScaleAxis | None = None,
+    **keys,
+) -> Study:
     """Check every input and plan the steps; see the module docstring.
 
     ``keys`` are the study keys of :mod:`hte_sweep.study.schema` (``models``,
@@ -185,19 +202,20 @@ def build(*, single_forcing: bool = False, base: Path = Path("."), library: Mode
     if axes:
         grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
     if grid.size > MAX_CASES:
-        raise InputError(f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); "
-                         f"a sweep holds at most {MAX_CASES:,}")
+        raise InputError(
+            f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); a sweep holds at most {MAX_CASES:,}"
+        )
     grid = replace(grid, model_labels=tuple((m, lib.label(m)) for m in grid.models))  # for the dataset's attributes
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
-    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None,
-                  validity_warning(grid))
+    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None, validity_warning(grid))
     plan = plan_steps(study)
     total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
     if total > MAX_CASE_STEPS:
-        raise InputError(f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most "
-                         f"{MAX_CASE_STEPS:.0e}")
+        raise InputError(
+            f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most {MAX_CASE_STEPS:.0e}"
+        )
     return replace(study, plan=plan)
 
 
@@ -224,32 +242,42 @@ def validity_warning(grid: Grid) -> str | None:
         parts.append(f"frequency {', '.join(shown)} Hz{count}")
     for waveform in grid.forcings:
         # Components beyond the fundamentals named already: harmonics above 500 Hz, an absolute frequency.
-        component_freqs = np.array([omega / (2 * math.pi) for f in grid.frequency
-                                    for omega, _ in waveform.steady_components(float(f), 1.0)], dtype=float)
+        component_freqs = np.array(
+            [omega / (2 * math.pi) for f in grid.frequency for omega, _ in waveform.steady_components(float(f), 1.0)],
+            dtype=float,
+        )
         inside = (component_freqs >= low * (1 - tolerance)) & (component_freqs <= high * (1 + tolerance))
-        named = np.isclose(component_freqs[:, None], np.array(fundamentals + [np.nan])[None, :],
-                           rtol=tolerance).any(axis=1)
+        named = np.isclose(component_freqs[:, None], np.array(fundamentals + [np.nan])[None, :], rtol=tolerance).any(
+            axis=1
+        )
         spread = component_freqs[~inside & ~named]
         if spread.size:
-            where = (f"from {spread.min():.4g} to {spread.max():.4g} Hz" if spread.min() != spread.max()
-                     else f"at {spread.min():.4g} Hz")
+            where = (
+                f"from {spread.min():.4g} to {spread.max():.4g} Hz"
+                if spread.min() != spread.max()
+                else f"at {spread.min():.4g} Hz"
+            )
             parts.append(f"forcing.{waveform.name} components {where}")
     if not parts:
         return None
-    return (f"frequencies outside {low:g}-{high:g} Hz, ISO 10068:2012's range of validity: {'; '.join(parts)}. "
-            f"The models ({', '.join(iso)}) run there, but are not validated")
+    return (
+        f"frequencies outside {low:g}-{high:g} Hz, ISO 10068:2012's range of validity: {'; '.join(parts)}. "
+        f"The models ({', '.join(iso)}) run there, but are not validated"
+    )
 
 
 def check_models(models, directions, lib: ModelLibrary) -> None:
     """Every model is in ``lib`` and has every direction (ValueError naming ``models`` or ``directions``)."""
     for m in models:
         if m not in lib.models:
-            raise InputError(f"models: unknown model {brief(m)}"
-                             + hint(m, lib.names(), f"known: {', '.join(lib.names())}"))
+            raise InputError(
+                f"models: unknown model {brief(m)}" + hint(m, lib.names(), f"known: {', '.join(lib.names())}")
+            )
         for d in directions:
             if d not in DIRECTIONS:
-                raise InputError(f"directions: unknown direction {brief(d)}"
-                                 + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
+                raise InputError(
+                    f"directions: unknown direction {brief(d)}" + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}")
+                )
             lib.chain(m, d)
 
 
@@ -275,24 +303,33 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
         raise InputError(f"{where}: keys are COEF, MODEL:COEF or MODEL:DIRECTION:COEF, got {key!r}")
     parts = key.split(":")
     if len(parts) > 3 or not all(parts) or not NAME_PATTERN.fullmatch(parts[-1]):
-        raise InputError(f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
-                         "hte-sweep models lists them)")
+        raise InputError(
+            f"{at}: expected COEF, MODEL:COEF or MODEL:DIRECTION:COEF (a coefficient name as "
+            "hte-sweep models lists them)"
+        )
     coefficient, chosen_models, chosen_directions = parts[-1], list(models), list(directions)
     if len(parts) >= 2:
         model = parts[0]
         if model not in lib.models:
-            raise InputError(f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}"))
+            raise InputError(
+                f"{at}: unknown model {model!r}" + hint(model, lib.names(), f"known: {', '.join(lib.names())}")
+            )
         if model not in models:
-            raise InputError(f"{at}: model {model!r} is not one of the study's models"
-                             + hint(model, models, f"they are {', '.join(models)}"))
+            raise InputError(
+                f"{at}: model {model!r} is not one of the study's models"
+                + hint(model, models, f"they are {', '.join(models)}")
+            )
         chosen_models = [model]
     if len(parts) == 3:
         direction = parts[1]
         if direction not in DIRECTIONS:
-            raise InputError(f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}"))
+            raise InputError(
+                f"{at}: unknown direction {direction!r}" + hint(direction, DIRECTIONS, f"use {', '.join(DIRECTIONS)}")
+            )
         if direction not in directions:
-            raise InputError(f"{at}: direction {direction!r} is not one of the study's directions "
-                             f"({', '.join(directions)})")
+            raise InputError(
+                f"{at}: direction {direction!r} is not one of the study's directions ({', '.join(directions)})"
+            )
         chosen_directions = [direction]
     targets = []
     for m in chosen_models:
@@ -301,12 +338,17 @@ def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "pa
                 if c.name == coefficient:
                     targets.append(Target(m, d, c.name, c.kind, c.value))
     if not targets:
-        names = list(dict.fromkeys(c.name for m in chosen_models for d in chosen_directions
-                                   for c in lib.chain(m, d).coefficients()))
+        names = list(
+            dict.fromkeys(
+                c.name for m in chosen_models for d in chosen_directions for c in lib.chain(m, d).coefficients()
+            )
+        )
         owner = f"model {chosen_models[0]}" if len(parts) >= 2 else "no model of the study"
         owner_has = "has no" if len(parts) >= 2 else "has a"
-        raise InputError(f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
-                         + hint(coefficient, names, f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}"))
+        raise InputError(
+            f"{at}: {owner} {owner_has} coefficient {coefficient!r} (in {', '.join(chosen_directions)})"
+            + hint(coefficient, names, f"{'it has' if len(parts) >= 2 else 'they have'} {', '.join(names)}")
+        )
     return tuple(targets)
 
 
@@ -316,20 +358,25 @@ def scale_axes(parameters, lib: ModelLibrary, models, directions) -> tuple[Scale
     if parameters is None:
         return ()
     if not isinstance(parameters, dict):
-        raise InputError(f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
-                         f"to scale factors, got {parameters!r}")
+        raise InputError(
+            f"parameters: expected a mapping of keys (COEF, MODEL:COEF or MODEL:DIRECTION:COEF) "
+            f"to scale factors, got {parameters!r}"
+        )
     axes = []
     for key, values in parameters.items():
         targets = resolve_targets(key, lib, models, directions)
-        if isinstance(values, (str, bool)) or (isinstance(values, (list, tuple))
-                                              and any(isinstance(v, (str, bool)) for v in values)):
-            raise InputError(f"parameters.{key}: expected scale factors (a number, a list or a range), "
-                             f"got {values!r}")
+        if isinstance(values, (str, bool)) or (
+            isinstance(values, (list, tuple)) and any(isinstance(v, (str, bool)) for v in values)
+        ):
+            raise InputError(f"parameters.{key}: expected scale factors (a number, a list or a range), got {values!r}")
         try:
             factors = axis_values(f"parameters.{key}", values, allow_zero=True)
         except (TypeError, ValueError) as exc:
-            message = str(exc) if str(exc).startswith("parameters.") else f"parameters.{key}: expected scale " \
-                f"factors (a number, a list or a range), got {values!r}"
+            message = (
+                str(exc)
+                if str(exc).startswith("parameters.")
+                else f"parameters.{key}: expected scale factors (a number, a list or a range), got {values!r}"
+            )
             raise InputError(message) from None
         axes.append(ScaleAxis.cartesian(key, factors, targets))
     return tuple(axes)
@@ -350,19 +397,22 @@ def check_scales(axes) -> None:
             if axis.dim != SAMPLE_DIM:
                 dim = scale_dim(key)
                 if dim in dims:
-                    raise InputError(f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them "
-                                     "another way")
+                    raise InputError(
+                        f"{at}: its dim {dim} is that of {dims[dim]} as well; name one of them another way"
+                    )
                 dims[dim] = key
             masses = [t for t in targets if t.kind == "mass"]
             low = float(np.min(axis.factors[:, q])) if len(axis) else 1.0
             if masses and low <= 0:
-                raise InputError(f"{at}: scales a mass ({masses[0].label()}): its scale factors must be "
-                                 f"positive, got {low:g}")
+                raise InputError(
+                    f"{at}: scales a mass ({masses[0].label()}): its scale factors must be positive, got {low:g}"
+                )
             for t in targets:
                 name = (t.model, t.direction, t.coefficient)
                 if name in owner:
-                    raise InputError(f"{at}: scales {t.label()}, which {owner[name]} scales already; "
-                                     "a coefficient takes one key")
+                    raise InputError(
+                        f"{at}: scales {t.label()}, which {owner[name]} scales already; a coefficient takes one key"
+                    )
                 owner[name] = at
 
 
@@ -374,7 +424,8 @@ def _check_periodic(grid: Grid, method) -> None:
                 raise InputError(
                     f"forcing.{waveform.name}: its components have no common period at frequency {f:g} Hz "
                     f"(their frequencies are not whole multiples, at most {MAX_HARMONIC}, of one fundamental); "
-                    f"integrator {method.name} needs a periodic force: use a time-stepping integrator")
+                    f"integrator {method.name} needs a periodic force: use a time-stepping integrator"
+                )
 
 
 def _highest(grid: Grid):
@@ -406,9 +457,11 @@ def plan_steps(study: Study) -> StepPlan:
         per_period = 1.0 / (dt * top)
         fewest = method.min_steps_per_period
         if per_period < fewest * (1 - 1e-9):
-            raise InputError(f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
-                             f"highest frequency{where}; an explicit dt must give at least {fewest} for "
-                             f"{method.name} (dt <= {1 / (fewest * top):.4g} s)")
+            raise InputError(
+                f"dt: {dt:g} s gives {per_period:.3g} steps per period at {top:g} Hz, the "
+                f"highest frequency{where}; an explicit dt must give at least {fewest} for "
+                f"{method.name} (dt <= {1 / (fewest * top):.4g} s)"
+            )
     shape = list(grid.shape)
     shape[AMPLITUDE_AXIS] = 1
     steps, period_steps = np.empty(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)
@@ -439,7 +492,7 @@ def plan_steps(study: Study) -> StepPlan:
                 column = np.cumsum([0] + [len(a.keys) for a in grid.scales])
                 for d, index in zip(varying, at_dim):
                     n_axis = d - n_fixed
-                    rows[:, column[n_axis]:column[n_axis + 1]] = grid.scales[n_axis].factors[index]
+                    rows[:, column[n_axis] : column[n_axis + 1]] = grid.scales[n_axis].factors[index]
             scales = {name: rows[:, c] for c, name in grid.applied_columns(model, direction)}
             # Where the results of the combinations go: the grid's scale dims, 1 where they do not apply.
             placed = [1] * len(grid.scales)
@@ -449,8 +502,9 @@ def plan_steps(study: Study) -> StepPlan:
                 eigenvalues = None
                 if time_stepping:
                     eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
-                results = _systems_steps(study, chain, float(tool_mass), scales, eigenvalues, highest, periods,
-                                         periodic, whole)
+                results = _systems_steps(
+                    study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole
+                )
                 for target, values in zip((steps, period_steps, work), results):
                     # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
                     target[i, j, :, :, 0, k] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
@@ -459,8 +513,7 @@ def plan_steps(study: Study) -> StepPlan:
     return StepPlan(steps, period_steps, period, work)
 
 
-def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic,
-                   whole):
+def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic, whole):
     """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
     ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
     ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
@@ -490,7 +543,8 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
                 raise InputError(
                     f"dt: {dt:g} s is outside the stability region of {method.name} for model "
                     f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
-                    f"stable dt is {limit:.4g} s")
+                    f"stable dt is {limit:.4g} s"
+                )
     m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):
         assert isinstance(method, TimeStepping)  # periodic: only a time-stepping method steps periods

@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hte_sweep.errors import InputError
 from hte_sweep.engine.forcing import SINE, Forcing
+from hte_sweep.errors import InputError
 from hte_sweep.study.yamlio import brief
 
 GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")  # first in every grid
@@ -171,8 +171,9 @@ class Grid:
     # (model, direction) -> (column of a case's scale row, coefficient name) of the scales that apply
     _applying: dict[tuple[str, str], list[tuple[int, str]]] = field(init=False, repr=False, compare=False)
 
-    def __init__(self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=(),
-                 model_labels=None):
+    def __init__(
+        self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=(), model_labels=None
+    ):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
         object.__setattr__(self, "frequency", axis_values("frequency", frequency))
@@ -225,10 +226,18 @@ class Grid:
         scales = tuple(ScaleAxis(a.dim, a.keys, a.factors[where.get(a.dim, whole)], a.targets) for a in self.scales)
         axes = self.axes
         models, directions, frequency, amplitude, tool_mass = (
-            axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude", "tool_mass"))
-        return Grid(models, directions, frequency, amplitude, tool_mass,
-                    forcings=self.forcings[where.get("forcing", whole)], scales=scales,
-                    model_labels=dict(self.model_labels))
+            axes[d][where.get(d, whole)] for d in ("model", "direction", "frequency", "amplitude", "tool_mass")
+        )
+        return Grid(
+            models,
+            directions,
+            frequency,
+            amplitude,
+            tool_mass,
+            forcings=self.forcings[where.get("forcing", whole)],
+            scales=scales,
+            model_labels=dict(self.model_labels),
+        )
 
     @property
     def scale_keys(self) -> tuple[str, ...]:

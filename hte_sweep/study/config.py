@@ -38,11 +38,10 @@ import numpy as np
 from pydantic import ValidationError, create_model
 
 from hte_sweep import __version__
-from hte_sweep.study import paths, schema
-from hte_sweep.study import build as study
-from hte_sweep.study import yamlio
-from hte_sweep.study.cases import NUMERIC_DIMS, Grid
 from hte_sweep.errors import InputError, close_match, hint
+from hte_sweep.study import build as study
+from hte_sweep.study import paths, schema, yamlio
+from hte_sweep.study.cases import NUMERIC_DIMS, Grid
 from hte_sweep.study.models import ModelLibrary, library
 from hte_sweep.study.schema import FORMS, Cluster, Strict, axis_values
 
@@ -52,7 +51,8 @@ DEFAULT_OUTPUT_DIR = "results"
 # checks what the values mean.
 # A model built at run time: its attributes are the schema's keys, which a type checker cannot see.
 Config: Any = create_model(  # type: ignore[call-overload]  # its fields are the schema's, made at run time
-    "Config", __base__=Strict, __module__=__name__, **schema.config_fields())
+    "Config", __base__=Strict, __module__=__name__, **schema.config_fields()
+)
 Config.__doc__ = "The keys of a config file and the forms of their values; :func:`resolve` checks the values."
 
 
@@ -133,12 +133,19 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
         study.check_models(config.models, config.directions, lib)
         spec_sensitivity = sensitivity.parse(config.sensitivity, lib, config.models, config.directions)
         # The grid's size from the numbers (at least one waveform), before the sample is drawn.
-        points = math.prod([len(set(config.models)), len(set(config.directions)),
-                            *(len(axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
-                            *(len(values) for values in parameters.values())])
+        points = math.prod(
+            [
+                len(set(config.models)),
+                len(set(config.directions)),
+                *(len(axis_values(getattr(config, dim))) for dim in NUMERIC_DIMS),
+                *(len(values) for values in parameters.values()),
+            ]
+        )
         if spec_sensitivity.n_rows * points > study.MAX_CASES:
-            raise InputError(f"grid: {spec_sensitivity.n_rows * points:,} cases or more ({spec_sensitivity.n_rows:,} "
-                             f"samples x {points:,} grid points); a sweep holds at most {study.MAX_CASES:,}")
+            raise InputError(
+                f"grid: {spec_sensitivity.n_rows * points:,} cases or more ({spec_sensitivity.n_rows:,} "
+                f"samples x {points:,} grid points); a sweep holds at most {study.MAX_CASES:,}"
+            )
         samples = spec_sensitivity.axis()
     keys = {name: getattr(config, name) for name in schema.signature("build")}
     keys.update({dim: axis_values(keys[dim]) for dim in NUMERIC_DIMS}, parameters=parameters)
@@ -152,15 +159,25 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
     # HASH_IGNORES: check_stability decides whether a config runs, never what it computes.
     material = {
         "grid": {dim: np.asarray(values).tolist() for dim, values in grid.axes.items()},
-        "duration": spec.duration, "integrator": spec.integrator.name, "dt": spec.dt,
-        "batch_size": config.batch_size, "model_files": [p.read_text() for p in model_paths],
-        "forcing": {w.name: w.definition() for w in grid.forcings}, "steady_state": spec.steady_state,
+        "duration": spec.duration,
+        "integrator": spec.integrator.name,
+        "dt": spec.dt,
+        "batch_size": config.batch_size,
+        "model_files": [p.read_text() for p in model_paths],
+        "forcing": {w.name: w.definition() for w in grid.forcings},
+        "steady_state": spec.steady_state,
         "hte_sweep_version": __version__,
     }
     if grid.scales:  # a config without them hashes as before
-        material["scales"] = [{"dim": a.dim, "keys": list(a.keys),
-                               "factors": hashlib.sha256(np.ascontiguousarray(a.factors).tobytes()).hexdigest(),
-                               "targets": [[t.label() for t in ts] for ts in a.targets]} for a in grid.scales]
+        material["scales"] = [
+            {
+                "dim": a.dim,
+                "keys": list(a.keys),
+                "factors": hashlib.sha256(np.ascontiguousarray(a.factors).tobytes()).hexdigest(),
+                "targets": [[t.label() for t in ts] for ts in a.targets],
+            }
+            for a in grid.scales
+        ]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
     spec.warn()  # every check has passed
     return Sweep(config, text, name, spec, output, digest, output_key, spec_sensitivity)
@@ -203,9 +220,12 @@ def differences(attrs, sweep: Sweep) -> str:
     if not parts and (files := _changed_forcing_files(attrs, sweep)):
         parts.append(f"no key differs; the contents of {', '.join(files)} do")
     if not parts:
-        parts.append("no key differs; the contents of its model files do" if sweep.config.model_files else
-                     f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
-                     f"{sweep.config_hash[:12]} now")
+        parts.append(
+            "no key differs; the contents of its model files do"
+            if sweep.config.model_files
+            else f"no key differs; config_hash {str(attrs.get('config_hash', '?'))[:12]} in the store, "
+            f"{sweep.config_hash[:12]} now"
+        )
     return "; ".join(parts)
 
 
@@ -217,9 +237,13 @@ def _changed_forcing_files(attrs, sweep: Sweep) -> list[str]:
     except ValueError:
         return []
     given = sweep.config.forcing if isinstance(sweep.config.forcing, dict) else {}
-    return [f"the file {spec['file']!r} of forcing {w.name}" for w in sweep.grid.forcings
-            if isinstance(spec := given.get(w.name), dict) and isinstance(spec.get("file"), str)
-            and stored.get(w.name) != json.loads(json.dumps(w.definition()))]
+    return [
+        f"the file {spec['file']!r} of forcing {w.name}"
+        for w in sweep.grid.forcings
+        if isinstance(spec := given.get(w.name), dict)
+        and isinstance(spec.get("file"), str)
+        and stored.get(w.name) != json.loads(json.dumps(w.definition()))
+    ]
 
 
 def _hashed_content(text: str, resolve: bool = True):
@@ -276,8 +300,16 @@ def _check_writable(output: Path, key: str) -> None:
 # --- one line per validation error ----------------------------------------------
 
 FIELDS_AT = {(): Config, ("cluster",): Cluster}
-ARTICLE = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string",
-           "list": "a list", "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping"}
+ARTICLE = {
+    "float": "a number",
+    "int": "an integer",
+    "bool": "true or false",
+    "string": "a string",
+    "list": "a list",
+    "dict": "a mapping",
+    "model": "a mapping",
+    "model_attributes": "a mapping",
+}
 
 
 def _first_error(exc: ValidationError) -> str:

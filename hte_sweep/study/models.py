@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hte_sweep.study import yamlio
 from hte_sweep.engine.names import check_name
 from hte_sweep.errors import InputError, hint
+from hte_sweep.study import yamlio
 from hte_sweep.study.yamlio import brief
 
 DIRECTIONS = ("x", "y", "z")
@@ -112,9 +112,11 @@ class Chain:
 
     def coefficients(self) -> tuple[Coefficient, ...]:
         """Every coefficient: the masses in point order, then k and c of each element in turn."""
-        out = [Coefficient(name, "mass", value, f"point {p + 1}")
-               for p, (names, values) in enumerate(zip(self.mass_names, self.point_masses))
-               for name, value in zip(names, values)]
+        out = [
+            Coefficient(name, "mass", value, f"point {p + 1}")
+            for p, (names, values) in enumerate(zip(self.mass_names, self.point_masses))
+            for name, value in zip(names, values)
+        ]
         for e in self.elements:
             where = f"ground-{e.i + 1}" if e.j < 0 else f"{e.i + 1}-{e.j + 1}"
             out += [Coefficient(e.k_name, "stiffness", e.k, where), Coefficient(e.c_name, "damping", e.c, where)]
@@ -135,8 +137,12 @@ class Chain:
         for name, factor in scales.items():
             if name in masses and math.isfinite(factor) and factor > 0:
                 continue
-            if name not in masses and math.isfinite(factor) and factor >= 0 and any(
-                    name in (e.k_name, e.c_name) for e in self.elements):
+            if (
+                name not in masses
+                and math.isfinite(factor)
+                and factor >= 0
+                and any(name in (e.k_name, e.c_name) for e in self.elements)
+            ):
                 continue
             where = f"model {self.model!r}, direction {self.direction!r}, {name}"
             known = [c.name for c in self.coefficients()]
@@ -148,12 +154,22 @@ class Chain:
         def scale(name, value):
             return value * scales[name] if name in scales else value
 
-        point_masses = tuple(tuple(scale(n, m) for n, m in zip(names, parts))
-                             for names, parts in zip(self.mass_names, self.point_masses))
-        elements = tuple(Element(e.i, e.j, scale(e.k_name, e.k), scale(e.c_name, e.c), e.k_name, e.c_name)
-                         for e in self.elements)
-        return Chain(self.model, self.direction, np.array([sum(parts) for parts in point_masses]), elements,
-                     self.tool_point, self.force_point, point_masses, self.mass_names)
+        point_masses = tuple(
+            tuple(scale(n, m) for n, m in zip(names, parts)) for names, parts in zip(self.mass_names, self.point_masses)
+        )
+        elements = tuple(
+            Element(e.i, e.j, scale(e.k_name, e.k), scale(e.c_name, e.c), e.k_name, e.c_name) for e in self.elements
+        )
+        return Chain(
+            self.model,
+            self.direction,
+            np.array([sum(parts) for parts in point_masses]),
+            elements,
+            self.tool_point,
+            self.force_point,
+            point_masses,
+            self.mass_names,
+        )
 
 
 @dataclass(frozen=True)
@@ -208,6 +224,7 @@ def assemble_stack(chain: Chain, tool_mass: float, scales: Mapping[str, np.ndarr
     """(mass (S, n), damping (S, n, n), stiffness (S, n, n)) of ``n_systems`` scalings of ``chain`` at
     once, ``scales`` giving each named coefficient's factor per system: the numbers of
     :func:`assemble` of each, bitwise, computed in the same order."""
+
     def scale(name, value):
         return value * np.asarray(scales[name], dtype=float) if name in scales else value
 
@@ -266,17 +283,18 @@ class ModelLibrary:
 
     def chain(self, model: str, direction: str) -> Chain:
         if model not in self.models:
-            raise InputError(f"models: unknown model {brief(model)}"
-                             + hint(model, self.models, f"known: {', '.join(self.models)}"))
+            raise InputError(
+                f"models: unknown model {brief(model)}" + hint(model, self.models, f"known: {', '.join(self.models)}")
+            )
         dirs = self.models[model]
         if direction not in dirs:
             raise InputError(
                 f"directions: model {brief(model)} has no direction {brief(direction)}"
-                + hint(direction, dirs, f"it has {', '.join(dirs)}"))
+                + hint(direction, dirs, f"it has {', '.join(dirs)}")
+            )
         return dirs[direction]
 
-    def system(self, model: str, direction: str, tool_mass: float,
-               scales: Mapping[str, float] | None = None) -> System:
+    def system(self, model: str, direction: str, tool_mass: float, scales: Mapping[str, float] | None = None) -> System:
         return assemble(self.chain(model, direction), tool_mass, scales)
 
     def n_points(self, model: str) -> int:
@@ -286,8 +304,11 @@ class ModelLibrary:
         clash = set(self.models) & set(other.models)
         if clash:
             raise ModelError(f"model {brief(sorted(clash)[0])}: defined twice")
-        return ModelLibrary({**self.models, **other.models}, {**self.descriptions, **other.descriptions},
-                            {**self.labels, **other.labels})
+        return ModelLibrary(
+            {**self.models, **other.models},
+            {**self.descriptions, **other.descriptions},
+            {**self.labels, **other.labels},
+        )
 
 
 def _number(value, where: str, *, positive: bool) -> float:
@@ -319,8 +340,9 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     allowed = {"points", "elements", "tool_point", "force_point"}
     for key in spec:
         if key not in allowed:
-            raise ModelError(f"{where}, {key}: unknown field"
-                             + hint(key, sorted(allowed), f"allowed: {', '.join(sorted(allowed))}"))
+            raise ModelError(
+                f"{where}, {key}: unknown field" + hint(key, sorted(allowed), f"allowed: {', '.join(sorted(allowed))}")
+            )
     for key in sorted(allowed):
         if key not in spec:
             raise ModelError(f"{where}, {key}: missing")
@@ -328,15 +350,18 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     if not isinstance(points, list) or not points:
         raise ModelError(f"{where}, points: expected a non-empty list of points")
     if len(points) > MAX_POINTS:
-        raise ModelError(f"{where}, points: {len(points)} points; a direction may have at most {MAX_POINTS} "
-                         f"(its kernels' generation and compile time grow steeply with the point count)")
+        raise ModelError(
+            f"{where}, points: {len(points)} points; a direction may have at most {MAX_POINTS} "
+            f"(its kernels' generation and compile time grow steeply with the point count)"
+        )
     masses, point_masses, mass_names = [], [], []
     names = _Names()
     for p, point in enumerate(points, start=1):
         pw = f"{where}, points[{p}].mass"
         if not isinstance(point, dict) or "mass" not in point or not set(point) <= {"mass", "name"}:
-            raise ModelError(f"{where}, points[{p}]: expected {{mass: <kg>}} or {{mass: <kg>, name: <name>}}, "
-                             f"got {brief(point)}")
+            raise ModelError(
+                f"{where}, points[{p}]: expected {{mass: <kg>}} or {{mass: <kg>, name: <name>}}, got {brief(point)}"
+            )
         parts = point["mass"] if isinstance(point["mass"], list) else [point["mass"]]
         if not parts:
             raise ModelError(f"{pw}: empty list")
@@ -345,13 +370,24 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
         if given is not None and not isinstance(point["mass"], list):
             given = [given]
         if given is not None and (not isinstance(given, list) or len(given) != len(values)):
-            raise ModelError(f"{where}, points[{p}].name: expected one name per mass ({len(values)}), got "
-                             f"{point['name']!r}")
-        owners = [f"points[{p}].mass"] if len(values) == 1 else [f"points[{p}].mass[{q}]"
-                                                                  for q in range(1, len(values) + 1)]
-        mass_names.append(tuple(names.take(f"m{names.masses + 1}", None if given is None else given[q],
-                                           f"{where}, points[{p}].name", owners[q], mass=True)
-                                for q in range(len(values))))
+            raise ModelError(
+                f"{where}, points[{p}].name: expected one name per mass ({len(values)}), got {point['name']!r}"
+            )
+        owners = (
+            [f"points[{p}].mass"] if len(values) == 1 else [f"points[{p}].mass[{q}]" for q in range(1, len(values) + 1)]
+        )
+        mass_names.append(
+            tuple(
+                names.take(
+                    f"m{names.masses + 1}",
+                    None if given is None else given[q],
+                    f"{where}, points[{p}].name",
+                    owners[q],
+                    mass=True,
+                )
+                for q in range(len(values))
+            )
+        )
         point_masses.append(values)
         masses.append(sum(values))
     n = len(masses)
@@ -362,8 +398,10 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     for e, el in enumerate(elements_spec, start=1):
         ew = f"{where}, elements[{e}]"
         if not isinstance(el, dict) or not {"between", "k", "c"} <= set(el) <= {"between", "k", "c", "name"}:
-            raise ModelError(f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}} and optionally "
-                             f"name: {{k: <name>, c: <name>}}, got {brief(el)}")
+            raise ModelError(
+                f"{ew}: expected {{between: [a, b], k: <N/m>, c: <N s/m>}} and optionally "
+                f"name: {{k: <name>, c: <name>}}, got {brief(el)}"
+            )
         between = el["between"]
         if not isinstance(between, list) or len(between) != 2:
             raise ModelError(f"{ew}.between: expected two points, got {brief(between)}")
@@ -398,8 +436,9 @@ def _parse_chain(model: str, direction: str, spec) -> Chain:
     floating = [p + 1 for p in range(n) if p not in grounded]
     if floating:
         raise ModelError(f"{where}, elements: point {floating[0]} has no path to ground")
-    chain = Chain(model, direction, np.array(masses), tuple(elements), tool, force, tuple(point_masses),
-                  tuple(mass_names))
+    chain = Chain(
+        model, direction, np.array(masses), tuple(elements), tool, force, tuple(point_masses), tuple(mass_names)
+    )
     _check_representable(chain, where)
     return chain
 
@@ -412,21 +451,27 @@ def _check_representable(chain: Chain, where: str) -> None:
         for name, matrix, unit in (("k", system.stiffness, "N/m"), ("c", system.damping, "N s/m")):
             if not np.all(np.isfinite(matrix)):
                 point = int(np.argmin(np.all(np.isfinite(matrix), axis=1))) + 1
-                raise ModelError(f"{where}, elements: the {name} of the elements at point {point} sum to more "
-                                 f"than float64 holds ({unit})")
+                raise ModelError(
+                    f"{where}, elements: the {name} of the elements at point {point} sum to more "
+                    f"than float64 holds ({unit})"
+                )
             ratio = matrix / system.mass[:, None]
             if not np.all(np.isfinite(ratio)):
                 point = int(np.argmin(np.all(np.isfinite(ratio), axis=1)))
-                raise ModelError(f"{where}, points[{point + 1}].mass: {system.mass[point]:g} kg against "
-                                 f"{name} = {np.abs(matrix[point]).max():g} {unit}: {name} / mass is not "
-                                 "representable as a float64")
+                raise ModelError(
+                    f"{where}, points[{point + 1}].mass: {system.mass[point]:g} kg against "
+                    f"{name} = {np.abs(matrix[point]).max():g} {unit}: {name} / mass is not "
+                    "representable as a float64"
+                )
         try:
             finite = bool(np.all(np.isfinite(system.eigenvalues())))
         except np.linalg.LinAlgError:
             finite = False
     if not finite:
-        raise ModelError(f"{where}, elements: the eigenvalues of the chain are not representable as float64 "
-                         "(stiffness and damping far too large for its masses)")
+        raise ModelError(
+            f"{where}, elements: the eigenvalues of the chain are not representable as float64 "
+            "(stiffness and damping far too large for its masses)"
+        )
 
 
 class _Names:
@@ -464,16 +509,20 @@ def parse_library(data, source: str = "<data>") -> ModelLibrary:
             raise ModelError(f"model {brief(name)}, directions: missing")
         extra = set(spec) - set(MODEL_FIELDS)
         if extra:
-            raise ModelError(f"model {brief(name)}, {sorted(extra)[0]}: unknown field"
-                             + hint(sorted(extra)[0], MODEL_FIELDS, f"allowed: {', '.join(MODEL_FIELDS)}"))
+            raise ModelError(
+                f"model {brief(name)}, {sorted(extra)[0]}: unknown field"
+                + hint(sorted(extra)[0], MODEL_FIELDS, f"allowed: {', '.join(MODEL_FIELDS)}")
+            )
         dirs = spec["directions"]
         if not isinstance(dirs, dict) or not dirs:
             raise ModelError(f"model {brief(name)}, directions: expected a mapping of x, y, z")
         chains = {}
         for d, cspec in dirs.items():
             if d not in DIRECTIONS:
-                raise ModelError(f"model {brief(name)}, directions: unknown direction {brief(d)}"
-                                 + hint(d, DIRECTIONS, "use x, y, z"))
+                raise ModelError(
+                    f"model {brief(name)}, directions: unknown direction {brief(d)}"
+                    + hint(d, DIRECTIONS, "use x, y, z")
+                )
             chains[d] = _parse_chain(name, d, cspec)
         lib.models[name] = chains
         lib.descriptions[name] = str(spec.get("description", ""))

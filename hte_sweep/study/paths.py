@@ -27,11 +27,31 @@ from hte_sweep.errors import EnvironmentFailure, InputError
 from hte_sweep.study.yamlio import brief
 
 # File system types that hold no files of their own (Linux): writes fail or mean something else.
-PSEUDO_FILESYSTEMS = frozenset({
-    "proc", "sysfs", "devtmpfs", "devpts", "cgroup", "cgroup2", "debugfs", "tracefs", "securityfs",
-    "pstore", "bpf", "configfs", "fusectl", "mqueue", "binfmt_misc", "autofs", "efivarfs", "nsfs",
-    "rpc_pipefs", "hugetlbfs", "selinuxfs",
-})
+PSEUDO_FILESYSTEMS = frozenset(
+    {
+        "proc",
+        "sysfs",
+        "devtmpfs",
+        "devpts",
+        "cgroup",
+        "cgroup2",
+        "debugfs",
+        "tracefs",
+        "securityfs",
+        "pstore",
+        "bpf",
+        "configfs",
+        "fusectl",
+        "mqueue",
+        "binfmt_misc",
+        "autofs",
+        "efivarfs",
+        "nsfs",
+        "rpc_pipefs",
+        "hugetlbfs",
+        "selinuxfs",
+    }
+)
 MOUNT_TABLE = "/proc/self/mountinfo"
 # A store's name gets a prefix and suffix for the files next to it: ".<name>.removing" is the longest.
 SIBLING_EXTRA = len("..removing")
@@ -89,8 +109,10 @@ def check_output_path(path, key: str, what: str = "a zarr store") -> Path:
         size = len(os.fsencode(part))
         extra = SIBLING_EXTRA if part == absolute.name else 0
         if size + extra > name_max:
-            raise InputError(f"{key}: the file name {brief(part, 40)} is {size} bytes long; at most "
-                             f"{name_max - extra} are possible here")
+            raise InputError(
+                f"{key}: the file name {brief(part, 40)} is {size} bytes long; at most "
+                f"{name_max - extra} are possible here"
+            )
     try:
         real = absolute.resolve()
     except RuntimeError:  # Python < 3.13: "Symlink loop from ..."
@@ -112,8 +134,10 @@ def check_output_path(path, key: str, what: str = "a zarr store") -> Path:
             raise InputError(f"{key}: {shown}: {exc.strerror}") from None
     mount = filesystem_of(real)
     if mount is not None and mount[1] in PSEUDO_FILESYSTEMS:
-        raise InputError(f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
-                         "system, which holds no files; choose a directory on a disk")
+        raise InputError(
+            f"{key}: cannot create {what} at {shown}: {mount[0]} is a {mount[1]} pseudo file "
+            "system, which holds no files; choose a directory on a disk"
+        )
     return real
 
 

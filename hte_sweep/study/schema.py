@@ -54,6 +54,7 @@ REQUIRED = _Required()  # a key without a default (at one front door)
 
 # --- the checks of single values, shared by every front door ----------------------------------
 
+
 def _is_number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
@@ -88,8 +89,11 @@ def check_dt(dt) -> str | float:
 
 def check_steady_state(value) -> str:
     if value not in STEADY_STATE:
-        raise InputError("steady_state", f"expected 'auto' or 'off', got {value!r}"
-                         + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"))
+        raise InputError(
+            "steady_state",
+            f"expected 'auto' or 'off', got {value!r}"
+            + ("" if (match := close_match(value, STEADY_STATE)) is None else f"; did you mean {match!r}?"),
+        )
     return value
 
 
@@ -111,6 +115,7 @@ def _checked_later(value):
 
 
 # --- the forms of a config's values -------------------------------------------------------------
+
 
 def third_octave_centres(low: float, high: float) -> np.ndarray:
     """Preferred 1/3-octave band centres [Hz] from ``low`` to ``high``, both inclusive.
@@ -147,8 +152,10 @@ class Range(Strict):
     def _one_value_needs_one_limit(cls, num, info):
         start, stop = info.data.get("start"), info.data.get("stop")
         if num == 1 and start is not None and stop is not None and start != stop:
-            raise InputError(f"1 value from start {start:g} to stop {stop:g} would be start alone; "
-                             "give num of at least 2, or a single number")
+            raise InputError(
+                f"1 value from start {start:g} to stop {stop:g} would be start alone; "
+                "give num of at least 2, or a single number"
+            )
         return num
 
     @model_validator(mode="after")
@@ -165,8 +172,7 @@ class Range(Strict):
 class ThirdOctave(Strict):
     """``{third_octave: [low, high]}``: the preferred band centres between two limits."""
 
-    third_octave: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]],
-                            Field(min_length=2, max_length=2)]
+    third_octave: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]], Field(min_length=2, max_length=2)]
 
     @model_validator(mode="after")
     def _some_centre_between(self):
@@ -197,9 +203,12 @@ AXIS_FORMS = (
     Annotated[list[Number], Field(min_length=1), Tag("list")],
     Annotated[Range, Tag("range")],
 )
-Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # type: ignore[valid-type]  # a Union of a tuple, built at run time
-FrequencyAxis = Annotated[Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # type: ignore[valid-type]
-                          Discriminator(_axis_form)]
+# A Union of a tuple of forms has no ``|`` spelling; a type checker cannot follow it either.
+Axis = Annotated[Union[AXIS_FORMS], Discriminator(_numeric_axis_form)]  # noqa: UP007  # type: ignore[valid-type]
+FrequencyAxis = Annotated[  # type: ignore[valid-type]
+    Union[AXIS_FORMS + (Annotated[ThirdOctave, Tag("third_octave")],)],  # noqa: UP007
+    Discriminator(_axis_form),
+]
 FORMS = {"range": Range, "third_octave": ThirdOctave}  # the mapping forms of an axis, by their tag
 
 
@@ -218,8 +227,10 @@ class Cluster(Strict):
     @model_validator(mode="after")
     def _address_or_local(self):
         if self.address is not None and (self.workers is not None or self.threads_per_worker is not None):
-            raise InputError("give either address (an existing scheduler) or workers and "
-                             "threads_per_worker (a local cluster), not both")
+            raise InputError(
+                "give either address (an existing scheduler) or workers and "
+                "threads_per_worker (a local cluster), not both"
+            )
         return self
 
 
@@ -237,6 +248,7 @@ def _fewest_steps() -> str:
 
 
 # --- the keys ----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SubKey:
@@ -292,79 +304,193 @@ def _integrator_names() -> str:
 
 AXIS_FORM = "a number, a list or a range"
 KEYS: tuple[Key, ...] = (
-    Key("models", Annotated[list[str], Field(min_length=1)], BUILTIN_MODELS,
+    Key(
+        "models",
+        Annotated[list[str], Field(min_length=1)],
+        BUILTIN_MODELS,
         "the models of the hand-arm system",
         "list of model names: the built-in `iso10068_2012_model1`, `iso10068_2012_model2`, or models defined in "
-        "`model_files`", config_default=REQUIRED, trace={"name": "model", "default": REQUIRED}),
-    Key("model_files", list[str], (), "files that define more models",
+        "`model_files`",
+        config_default=REQUIRED,
+        trace={"name": "model", "default": REQUIRED},
+    ),
+    Key(
+        "model_files",
+        list[str],
+        (),
+        "files that define more models",
         "list of model files of the form of `hte_sweep/study/data/iso10068_2012.yaml`; relative paths are taken "
-        "from the config's directory", config_default=[]),
-    Key("directions", Annotated[list[str], Field(min_length=1)], DIRECTIONS, "the directions of excitation",
-        "list of `x`, `y`, `z`", config_default=REQUIRED, trace={"name": "direction", "default": REQUIRED}),
-    Key("frequency", FrequencyAxis, 30.0, "the forcing frequency, each waveform's fundamental",
+        "from the config's directory",
+        config_default=[],
+    ),
+    Key(
+        "directions",
+        Annotated[list[str], Field(min_length=1)],
+        DIRECTIONS,
+        "the directions of excitation",
+        "list of `x`, `y`, `z`",
+        config_default=REQUIRED,
+        trace={"name": "direction", "default": REQUIRED},
+    ),
+    Key(
+        "frequency",
+        FrequencyAxis,
+        30.0,
+        "the forcing frequency, each waveform's fundamental",
         "a number, a list, a range `{start, stop, num, spacing: linear\\|log}` (both ends included), or "
         "`{third_octave: [low, high]}`: the nominal 1/3-octave band centres of IEC 61260-1 / ISO 266 (10, 12.5, "
-        "16, 20, 25, 31.5, 40, 50, 63, 80, 100, ... Hz) from low to high inclusive", units="Hz",
-        config_default=REQUIRED),
-    Key("amplitude", Axis, 200.0, "the force amplitude F0", f"{AXIS_FORM}; 0 is allowed", units="N",
-        config_default=REQUIRED),
+        "16, 20, 25, 31.5, 40, 50, 63, 80, 100, ... Hz) from low to high inclusive",
+        units="Hz",
+        config_default=REQUIRED,
+    ),
+    Key(
+        "amplitude",
+        Axis,
+        200.0,
+        "the force amplitude F0",
+        f"{AXIS_FORM}; 0 is allowed",
+        units="N",
+        config_default=REQUIRED,
+    ),
     Key("tool_mass", Axis, 5.0, "the mass of the tool", AXIS_FORM, units="kg", config_default=REQUIRED),
-    Key("duration", _checked(float, check_duration), 300.0, "the simulated time from rest", "a number > 0",
-        units="s", config_default=REQUIRED, trace={"default": 1.0}, check=check_duration),
-    Key("integrator", _checked(str, check_integrator), integrators.DEFAULT,
-        "the integrator (see [Integrators and step size](integrators.md))", _integrator_names(),
-        check=check_integrator),
-    Key("dt", _checked(float | Literal["auto"], check_dt), "auto", "the time step",
+    Key(
+        "duration",
+        _checked(float, check_duration),
+        300.0,
+        "the simulated time from rest",
+        "a number > 0",
+        units="s",
+        config_default=REQUIRED,
+        trace={"default": 1.0},
+        check=check_duration,
+    ),
+    Key(
+        "integrator",
+        _checked(str, check_integrator),
+        integrators.DEFAULT,
+        "the integrator (see [Integrators and step size](integrators.md))",
+        _integrator_names(),
+        check=check_integrator,
+    ),
+    Key(
+        "dt",
+        _checked(float | Literal["auto"], check_dt),
+        "auto",
+        "the time step",
         "a step in seconds, or `auto`; an explicit step must give at least the integrator's fewest steps per "
         f"period of the highest frequency ({_fewest_steps()}: within 1 % of the converged energies, see "
-        "[Integrators](integrators.md))", check=check_dt),
-    Key("check_stability", _checked(bool, check_stability), True,
+        "[Integrators](integrators.md))",
+        check=check_dt,
+    ),
+    Key(
+        "check_stability",
+        _checked(bool, check_stability),
+        True,
         "whether an explicit `dt` outside the integrator's stability region is refused",
         "`true` or `false`; `false` lets an explicit `rk4` step outside the stability region run: the cases it "
         "makes diverge get `status` 1 (non-finite, NaN energies) or 2 (energy balance residual above 0.1), the "
-        "others are computed as usual", check=check_stability),
-    Key("forcing", _checked(Mapping[str, Definition] | None, _checked_later), None,
+        "others are computed as usual",
+        check=check_stability,
+    ),
+    Key(
+        "forcing",
+        _checked(Mapping[str, Definition] | None, _checked_later),
+        None,
         "the waveforms that drive the cases; each is one value of the dataset's `forcing` dimension",
-        "a mapping of waveform names to definitions (see [Waveforms](waveforms.md))", default_text="`{sine: {components: [{ratio: 1}]}}`",
-        subkeys=lambda: _forcing_kinds()),
-    Key("steady_state", _checked(Literal["auto", "off"], check_steady_state), "auto",
+        "a mapping of waveform names to definitions (see [Waveforms](waveforms.md))",
+        default_text="`{sine: {components: [{ratio: 1}]}}`",
+        subkeys=lambda: _forcing_kinds(),
+    ),
+    Key(
+        "steady_state",
+        _checked(Literal["auto", "off"], check_steady_state),
+        "auto",
         "whether a case stops stepping once it is periodic",
         "`auto`: a case stops stepping once it is periodic and its remaining whole periods are added; `off`: "
         "every period is stepped (see [Periodic steady state](steady-state.md)); `--steady-state` overrides it",
-        doors=("build", "simulate", "config"), check=check_steady_state),
-    Key("parameters", dict[str, Axis], None, "scale factors of model coefficients, each a dim `scale_<key>`",
+        doors=("build", "simulate", "config"),
+        check=check_steady_state,
+    ),
+    Key(
+        "parameters",
+        dict[str, Axis],
+        None,
+        "scale factors of model coefficients, each a dim `scale_<key>`",
         "a mapping of coefficient keys (`COEF`, `MODEL:COEF` or `MODEL:DIRECTION:COEF`) to scale factors "
         f"({AXIS_FORM}) (see [Coefficient scales and sensitivity](sensitivity.md))",
-        config_default={}, default_text="none"),
-    Key("sensitivity", _checked(Mapping[str, object] | None, _checked_later), None,
+        config_default={},
+        default_text="none",
+    ),
+    Key(
+        "sensitivity",
+        _checked(Mapping[str, object] | None, _checked_later),
+        None,
         "a Sobol sensitivity study, run with `hte-sweep sensitivity`",
         "a mapping of the keys below (see [Coefficient scales and sensitivity](sensitivity.md))",
-        doors=("config",), default_text="none",
-        subkeys=(
-            SubKey("sensitivity.parameters", "the parameters of the study",
-                   "a mapping of coefficient keys, as for `parameters`, to `[low, high]`: the bounds of a uniform "
-                   "scale factor", "required"),
-            SubKey("sensitivity.samples", "N, the base sample count",
-                   "a power of two, at least 16; the study runs N (2D + 2) samples for D parameters", "required"),
-            SubKey("sensitivity.seed", "the seed of the sample (and, plus 1, of the bootstrap of the confidence "
-                   "intervals)", "an integer", "0"),
-            SubKey("sensitivity.outputs", "the quantities whose indices are computed",
-                   "a list of `energy_inertia`, `energy_dissipation`, `energy_elasticity`, `energy_all`, "
-                   "`input_energy`, `absorbed_power`, `dk_inertia`, `dk_dissipation`, `dk_elasticity`, `dk_all`",
-                   "all that the study has"),
-            SubKey("sensitivity.pair", "D_K's numerator and denominator model", "a list of two model names",
-                   "`[iso10068_2012_model2, iso10068_2012_model1]`"),
-        )),
-    Key("output", Annotated[str, Field(min_length=1)] | None, None, "the zarr store of the results",
-        "a path, relative to the working directory; `--out PATH` overrides it", doors=("config",),
-        default_text="`results/<config file name>.zarr`"),
-    Key("cluster", Cluster, Cluster(), "where the sweep runs",
-        "`{workers: N, threads_per_worker: M}` for the local cluster of worker processes, or "
-        "`{address: \"tcp://host:port\"}` of a running dask scheduler; `--scheduler ADDRESS` overrides it",
         doors=("config",),
-        default_text="2 workers x 1 thread (1 in-process worker x 2 threads for at most 10^10 case-steps)"),
-    Key("batch_size", Count, DEFAULT_BATCH_SIZE, "cases per task on average (see [Running](sweeps.md#running))",
-        "a whole number >= 1", doors=("config",)),
+        default_text="none",
+        subkeys=(
+            SubKey(
+                "sensitivity.parameters",
+                "the parameters of the study",
+                "a mapping of coefficient keys, as for `parameters`, to `[low, high]`: the bounds of a uniform "
+                "scale factor",
+                "required",
+            ),
+            SubKey(
+                "sensitivity.samples",
+                "N, the base sample count",
+                "a power of two, at least 16; the study runs N (2D + 2) samples for D parameters",
+                "required",
+            ),
+            SubKey(
+                "sensitivity.seed",
+                "the seed of the sample (and, plus 1, of the bootstrap of the confidence intervals)",
+                "an integer",
+                "0",
+            ),
+            SubKey(
+                "sensitivity.outputs",
+                "the quantities whose indices are computed",
+                "a list of `energy_inertia`, `energy_dissipation`, `energy_elasticity`, `energy_all`, "
+                "`input_energy`, `absorbed_power`, `dk_inertia`, `dk_dissipation`, `dk_elasticity`, `dk_all`",
+                "all that the study has",
+            ),
+            SubKey(
+                "sensitivity.pair",
+                "D_K's numerator and denominator model",
+                "a list of two model names",
+                "`[iso10068_2012_model2, iso10068_2012_model1]`",
+            ),
+        ),
+    ),
+    Key(
+        "output",
+        Annotated[str, Field(min_length=1)] | None,
+        None,
+        "the zarr store of the results",
+        "a path, relative to the working directory; `--out PATH` overrides it",
+        doors=("config",),
+        default_text="`results/<config file name>.zarr`",
+    ),
+    Key(
+        "cluster",
+        Cluster,
+        Cluster(),
+        "where the sweep runs",
+        "`{workers: N, threads_per_worker: M}` for the local cluster of worker processes, or "
+        '`{address: "tcp://host:port"}` of a running dask scheduler; `--scheduler ADDRESS` overrides it',
+        doors=("config",),
+        default_text="2 workers x 1 thread (1 in-process worker x 2 threads for at most 10^10 case-steps)",
+    ),
+    Key(
+        "batch_size",
+        Count,
+        DEFAULT_BATCH_SIZE,
+        "cases per task on average (see [Running](sweeps.md#running))",
+        "a whole number >= 1",
+        doors=("config",),
+    ),
 )
 BY_NAME = {key.name: key for key in KEYS}
 
@@ -375,8 +501,10 @@ def keys_of(door: str) -> tuple[Key, ...]:
 
 def config_fields() -> dict[str, tuple]:
     """The fields of the config model: ``{name: (annotation, default or ...)}``."""
-    return {key.name: (key.annotation, ... if key.default_at("config") is REQUIRED else key.default_at("config"))
-            for key in keys_of("config")}
+    return {
+        key.name: (key.annotation, ... if key.default_at("config") is REQUIRED else key.default_at("config"))
+        for key in keys_of("config")
+    }
 
 
 def signature(door: str) -> dict[str, object]:
@@ -409,8 +537,10 @@ def _forcing_kinds() -> tuple[SubKey, ...]:
 
     kinds = forcings.names()
     one_of = "one kind: " + ", ".join(f"`{k}`" for k in kinds[:-1]) + f" or `{kinds[-1]}`"
-    return tuple(SubKey(f"forcing.NAME.{name}", f"waveform NAME as `{name}`", kind.summary, one_of)
-                 for name, kind in forcings.FORCING_KINDS.items())
+    return tuple(
+        SubKey(f"forcing.NAME.{name}", f"waveform NAME as `{name}`", kind.summary, one_of)
+        for name, kind in forcings.FORCING_KINDS.items()
+    )
 
 
 def reference_table() -> str:
@@ -419,6 +549,7 @@ def reference_table() -> str:
     >>> print(reference_table().splitlines()[0])
     | key | meaning | value | default |
     """
+
     def shown(key: Key) -> str:
         if key.default_text is not None:
             return key.default_text

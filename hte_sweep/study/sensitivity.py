@@ -59,8 +59,14 @@ CONF_LEVEL = 0.95
 KINDS_ALL = ("inertia", "dissipation", "elasticity", "all")
 # quantity -> (per model, units, meaning)
 QUANTITIES = {
-    **{f"energy_{k}": (True, "J", f"E_{k[:3].upper()} of the direction" if k != "all" else
-                       "E_INE + E_DIS + E_ELA of the direction") for k in KINDS_ALL},
+    **{
+        f"energy_{k}": (
+            True,
+            "J",
+            f"E_{k[:3].upper()} of the direction" if k != "all" else "E_INE + E_DIS + E_ELA of the direction",
+        )
+        for k in KINDS_ALL
+    },
     "input_energy": (True, "J", "integral of |F v_tool|"),
     "absorbed_power": (True, "W", "mean power absorbed in all the dampers"),
     **{f"dk_{k}": (False, "%", f"D_K of {k if k != 'all' else 'the energy input (all kinds)'}") for k in KINDS_ALL},
@@ -107,15 +113,24 @@ class Sensitivity:
 
     def digest(self) -> str:
         """What fixes the indices (besides the samples' results): recorded with them in the store."""
-        material = {"keys": list(self.keys), "bounds": self.bounds.tolist(), "samples": self.samples,
-                    "seed": self.seed, "outputs": list(self.outputs), "pair": self.pair,
-                    "num_resamples": NUM_RESAMPLES, "conf_level": CONF_LEVEL}
+        material = {
+            "keys": list(self.keys),
+            "bounds": self.bounds.tolist(),
+            "samples": self.samples,
+            "seed": self.seed,
+            "outputs": list(self.outputs),
+            "pair": self.pair,
+            "num_resamples": NUM_RESAMPLES,
+            "conf_level": CONF_LEVEL,
+        }
         return hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
 
     def describe(self) -> str:
-        return (f"sensitivity: {plural(self.n_parameters, 'parameter')}, N = {self.samples} -> "
-                f"{self.n_rows} samples (N (2D + 2)) per grid point, seed {self.seed}; outputs "
-                f"{', '.join(self.outputs)}")
+        return (
+            f"sensitivity: {plural(self.n_parameters, 'parameter')}, N = {self.samples} -> "
+            f"{self.n_rows} samples (N (2D + 2)) per grid point, seed {self.seed}; outputs "
+            f"{', '.join(self.outputs)}"
+        )
 
 
 def parse(section, lib, models, directions) -> Sensitivity:
@@ -133,8 +148,10 @@ def parse(section, lib, models, directions) -> Sensitivity:
             raise InputError(f"sensitivity.{key}: missing (a required key)")
     parameters = section["parameters"]
     if not isinstance(parameters, dict) or not parameters:
-        raise InputError("sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF or "
-                         f"MODEL:DIRECTION:COEF) to bounds [low, high], got {parameters!r}")
+        raise InputError(
+            "sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF or "
+            f"MODEL:DIRECTION:COEF) to bounds [low, high], got {parameters!r}"
+        )
     if len(parameters) > MAX_PARAMETERS:
         raise InputError(f"sensitivity.parameters: {len(parameters)} parameters; at most {MAX_PARAMETERS}")
     keys, bounds, targets = [], [], []
@@ -150,8 +167,7 @@ def parse(section, lib, models, directions) -> Sensitivity:
             raise InputError(f"{at}: low must be below high, got {bound!r}")
         masses = [t for t in found if t.kind == "mass"]
         if masses and low <= 0:
-            raise InputError(f"{at}: scales a mass ({masses[0].label()}): its low bound must be positive, "
-                             f"got {low:g}")
+            raise InputError(f"{at}: scales a mass ({masses[0].label()}): its low bound must be positive, got {low:g}")
         if low < 0:
             raise InputError(f"{at}: a scale factor cannot be negative, got low {low:g}")
         keys.append(key)
@@ -164,8 +180,10 @@ def parse(section, lib, models, directions) -> Sensitivity:
         raise InputError(f"sensitivity.samples: must be a power of two, at least {MIN_SAMPLES}, got {samples}")
     rows = samples * (2 * len(keys) + 2)
     if rows > MAX_CASES:  # before the sample is drawn: it holds rows x D numbers
-        raise InputError(f"sensitivity.samples: N = {samples} with {plural(len(keys), 'parameter')} gives "
-                         f"N (2D + 2) = {rows:,} samples; a sweep holds at most {MAX_CASES:,} cases")
+        raise InputError(
+            f"sensitivity.samples: N = {samples} with {plural(len(keys), 'parameter')} gives "
+            f"N (2D + 2) = {rows:,} samples; a sweep holds at most {MAX_CASES:,} cases"
+        )
     seed = section.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"sensitivity.seed: expected a whole number, 0 or more, got {seed!r}")
@@ -177,28 +195,38 @@ def parse(section, lib, models, directions) -> Sensitivity:
         raise InputError(f"sensitivity.outputs: expected a list of outputs, got {outputs!r}")
     for n, name in enumerate(outputs):
         if name not in QUANTITIES:
-            raise InputError(f"sensitivity.outputs[{n}]: unknown output {name!r}"
-                             + hint(name, QUANTITIES, f"choose from {', '.join(QUANTITIES)}"))
+            raise InputError(
+                f"sensitivity.outputs[{n}]: unknown output {name!r}"
+                + hint(name, QUANTITIES, f"choose from {', '.join(QUANTITIES)}")
+            )
         if not QUANTITIES[name][0] and per_model_only:
             raise InputError(f"sensitivity.outputs[{n}]: {name} compares two models; the study has one")
     if len(set(outputs)) != len(outputs):
         raise InputError(f"sensitivity.outputs: each output once, got {outputs}")
     pair = section.get("pair")
     if pair is not None:
-        if (not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(m, str) for m in pair)
-                or pair[0] == pair[1]):
+        if (
+            not isinstance(pair, list)
+            or len(pair) != 2
+            or not all(isinstance(m, str) for m in pair)
+            or pair[0] == pair[1]
+        ):
             raise InputError(f"sensitivity.pair: expected [NUMERATOR, DENOMINATOR], two models, got {pair!r}")
         for m in pair:
             if m not in models:
-                raise InputError(f"sensitivity.pair: model {m!r} is not one of the study's models"
-                                 + hint(m, models, f"they are {', '.join(models)}"))
+                raise InputError(
+                    f"sensitivity.pair: model {m!r} is not one of the study's models"
+                    + hint(m, models, f"they are {', '.join(models)}")
+                )
         pair = tuple(pair)
     elif not per_model_only:
         names = sorted(models)
-        pair = (DEFAULT_NUMERATOR, DEFAULT_DENOMINATOR) if {DEFAULT_NUMERATOR, DEFAULT_DENOMINATOR} <= set(models) \
+        pair = (
+            (DEFAULT_NUMERATOR, DEFAULT_DENOMINATOR)
+            if {DEFAULT_NUMERATOR, DEFAULT_DENOMINATOR} <= set(models)
             else (names[1], names[0])
-    return Sensitivity(tuple(keys), np.array(bounds, dtype=float), tuple(targets), samples, seed, tuple(outputs),
-                       pair)
+        )
+    return Sensitivity(tuple(keys), np.array(bounds, dtype=float), tuple(targets), samples, seed, tuple(outputs), pair)
 
 
 def check_order(matrix: np.ndarray, samples: int) -> None:
@@ -214,7 +242,13 @@ def check_order(matrix: np.ndarray, samples: int) -> None:
     for j in range(d):
         ab, ba = blocks[:, 1 + j], blocks[:, 1 + d + j]
         others = np.arange(d) != j
-        if not (np.array_equal(ab[:, others], a[:, others]) and np.array_equal(ab[:, j], b[:, j])
-                and np.array_equal(ba[:, others], b[:, others]) and np.array_equal(ba[:, j], a[:, j])):
-            raise ValueError(f"sensitivity: the sample's rows are not in SALib's order (parameter {j + 1}); "
-                             "the results cannot be analysed")
+        if not (
+            np.array_equal(ab[:, others], a[:, others])
+            and np.array_equal(ab[:, j], b[:, j])
+            and np.array_equal(ba[:, others], b[:, others])
+            and np.array_equal(ba[:, j], a[:, j])
+        ):
+            raise ValueError(
+                f"sensitivity: the sample's rows are not in SALib's order (parameter {j + 1}); "
+                "the results cannot be analysed"
+            )

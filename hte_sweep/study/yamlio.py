@@ -38,8 +38,12 @@ _YAML11_TAGS = {_CORE_TAG + t for t in ("bool", "int", "float", "timestamp", "va
 CORE_RESOLVERS = (
     ("bool", r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
     ("int", r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", "-+0123456789"),
-    ("float", r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
-              r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$", "-+.0123456789"),
+    (
+        "float",
+        r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+        r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$",
+        "-+.0123456789",
+    ),
 )
 
 
@@ -90,17 +94,22 @@ class Loader(yaml.SafeLoader):
             if node is not None:
                 size = self._sizes.get(id(node))
                 if size is None:
-                    raise YamlLimitError(f"alias *{brief(event.anchor)[1:-1]} at line {event.start_mark.line + 1} "
-                                         "refers to a node that holds it (a recursive alias)")
+                    raise YamlLimitError(
+                        f"alias *{brief(event.anchor)[1:-1]} at line {event.start_mark.line + 1} "
+                        "refers to a node that holds it (a recursive alias)"
+                    )
                 self._aliased += size
                 if self._aliased > MAX_ALIAS_VALUES:
-                    raise YamlLimitError(f"aliases expand to more than {MAX_ALIAS_VALUES:,} values (at line "
-                                         f"{event.start_mark.line + 1}); write the values out instead")
+                    raise YamlLimitError(
+                        f"aliases expand to more than {MAX_ALIAS_VALUES:,} values (at line "
+                        f"{event.start_mark.line + 1}); write the values out instead"
+                    )
             return super().compose_node(parent, index)
         self._depth += 1
         if self._depth > MAX_DEPTH:
-            raise YamlLimitError(f"nested deeper than {MAX_DEPTH} levels (at line "
-                                 f"{self.peek_event().start_mark.line + 1})")
+            raise YamlLimitError(
+                f"nested deeper than {MAX_DEPTH} levels (at line {self.peek_event().start_mark.line + 1})"
+            )
         try:
             node = super().compose_node(parent, index)
         finally:
@@ -173,21 +182,22 @@ def read_file(path, what: str) -> str:
         except OSError as exc:
             raise InputError(f"{what}: cannot read {name}: {exc.strerror}") from None
     if len(data) > MAX_FILE_BYTES:
-        raise InputError(f"{what}: {name} is larger than {MAX_FILE_BYTES:,} bytes, the most a config "
-                         "or model file may hold")
+        raise InputError(
+            f"{what}: {name} is larger than {MAX_FILE_BYTES:,} bytes, the most a config or model file may hold"
+        )
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
-        raise InputError(f"{what}: {name} is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}); "
-                         "save it as UTF-8") from None
+        raise InputError(
+            f"{what}: {name} is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}); save it as UTF-8"
+        ) from None
 
 
 def load(text: str, what: str):
     """Parse ``text``; errors name ``what`` (``config``, a model file) and the line."""
     if len(text) > MAX_FILE_BYTES:
-        raise InputError(f"{what}: larger than {MAX_FILE_BYTES:,} characters, the most a config or model "
-                         "file may hold")
+        raise InputError(f"{what}: larger than {MAX_FILE_BYTES:,} characters, the most a config or model file may hold")
     try:
         return yaml.load(text, Loader=Loader)
     except (RepeatedKeyError, YamlLimitError) as exc:

@@ -9,4 +9,3 @@ to the store (:mod:`.store`) as it finishes, :mod:`.progress` reports, and
 ``hte_sweep.run``. :mod:`.faults` is a
 test hook that kills a run at a named stage.
 """
-

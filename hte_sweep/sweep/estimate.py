@@ -31,13 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hte_sweep.errors import argument
-from hte_sweep.study.config import Sweep, differences
 from hte_sweep.engine.integrators import TimeStepping
-from hte_sweep.study.build import StepPlan
-from hte_sweep.engine.kernels import codegen
-from hte_sweep.engine.kernels import lanes
+from hte_sweep.engine.kernels import codegen, lanes
+from hte_sweep.errors import argument
 from hte_sweep.results.variables import VARIABLES, extra_sizes
+from hte_sweep.study.build import StepPlan
+from hte_sweep.study.config import Sweep, differences
 from hte_sweep.sweep import store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
@@ -106,12 +105,14 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
             system = study.library.system(model, direction, float(grid.tool_mass[0]))
             frequency = float(np.median(grid.frequency))
             dt = 1.0 / (frequency * method.steps_per_period)
-            par = lanes.pack(method, forcing, [system] * codegen.TILE, np.full(codegen.TILE, frequency),
-                             np.ones(codegen.TILE), dt)
+            par = lanes.pack(
+                method, forcing, [system] * codegen.TILE, np.full(codegen.TILE, frequency), np.ones(codegen.TILE), dt
+            )
             n_steps = 1024
 
             def tile_run():  # called within this iteration only
                 lanes.Lanes(method, forcing, p, fp, par).run(n_steps)  # noqa: B023
+
             while True:
                 seconds = _best_of(1, tile_run)
                 if seconds >= CALIBRATION_SECONDS or n_steps >= 1 << 24:
@@ -135,16 +136,18 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
     every shard it touches, and a run's shards fill as it goes)."""
     largest = max(sweep_plan.batches, key=lambda b: b.n_cases)
     g = sweep.grid
-    shards = store.shard_shape(g.dims, g.shape, sweep_plan.chunks, len(sweep_plan.batches),
-                               store.case_bytes(sweep.n_point))
+    shards = store.shard_shape(
+        g.dims, g.shape, sweep_plan.chunks, len(sweep_plan.batches), store.case_bytes(sweep.n_point)
+    )
     first = tuple(a // shards[d] * shards[d] for d, a in zip(g.dims, largest.start))
     last = tuple(min(-(-b // shards[d]) * shards[d], n) for d, b, n in zip(g.dims, largest.stop, g.shape))
     grid = g.region({d: slice(a, b) for d, a, b in zip(g.dims, first, last)})
     sizes = extra_sizes(sweep.n_point)
 
     def results(shape):
-        return {name: np.ones(shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype)
-                for name, var in VARIABLES.items()}
+        return {
+            name: np.ones(shape + tuple(sizes[d] for d in var.dims), dtype=var.dtype) for name, var in VARIABLES.items()
+        }
 
     start = tuple(a - f for a, f in zip(largest.start, first))
     stop = tuple(b - f for b, f in zip(largest.stop, first))
@@ -155,8 +158,7 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
         store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), sweep_plan.chunks, 1)
         batch_results = results(batch.shape)
         into_empty = _best_of(1, lambda: store.write_batch(path, batch, batch_results))
-        store.write_batch(path, Batch(0, (0,) * len(g.dims), grid.shape, grid.size, 0, g.dims),
-                          results(grid.shape))
+        store.write_batch(path, Batch(0, (0,) * len(g.dims), grid.shape, grid.size, 0, g.dims), results(grid.shape))
         into_full = _best_of(2, lambda: store.write_batch(path, batch, batch_results))
         return (into_empty + into_full) / 2
 
@@ -184,16 +186,16 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
         seconds = cases * calibration.case_seconds
         if stepping:
             # Steps do not depend on the amplitude: the study's plan has that axis of length 1.
-            at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1:])
+            at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1 :])
             assert study.plan is not None, "a time-stepping study has its step plan"
             steps, m, work = study.plan.steps[at], study.plan.period_steps[at], study.plan.work[at]
-            kernel = np.broadcast_to(kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)],
-                                     steps.shape)
+            kernel = np.broadcast_to(
+                kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)], steps.shape
+            )
             whole = m == 0
             # A run of the whole duration: lanes of one kernel and step count share tiles throughout.
             if whole.any():
-                groups, lanes_per_group = np.unique(np.stack([kernel[whole], steps[whole]]), axis=1,
-                                                    return_counts=True)
+                groups, lanes_per_group = np.unique(np.stack([kernel[whole], steps[whole]]), axis=1, return_counts=True)
                 tiles = np.ceil(lanes_per_group * amplitudes / codegen.TILE)
                 seconds += float(np.sum(tiles * groups[1] * per_tile_step[groups[0]]))
             # Whole periods: lanes that settle leave the tiles, so the tiles carry the expected work.
@@ -239,12 +241,19 @@ def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estima
 def describe(sweep: Sweep) -> list[str]:
     """The lines of ``hte-sweep validate``."""
     g = sweep.grid
-    names = (("model",), ("direction",), ("waveform",), ("frequency", "frequencies"), ("amplitude",),
-             ("tool mass", "tool masses")) + tuple(
-        ("sample",) if a.dim == "sample" else (f"value of {a.dim}", f"values of {a.dim}") for a in g.scales)
+    names = (
+        ("model",),
+        ("direction",),
+        ("waveform",),
+        ("frequency", "frequencies"),
+        ("amplitude",),
+        ("tool mass", "tool masses"),
+    ) + tuple(("sample",) if a.dim == "sample" else (f"value of {a.dim}", f"values of {a.dim}") for a in g.scales)
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
-    lines = [f"grid: {counts} = {plural(g.size, 'case')}",
-             f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}"]
+    lines = [
+        f"grid: {counts} = {plural(g.size, 'case')}",
+        f"integrator {sweep.study.integrator.name}, duration {sweep.duration:g} s, dt {sweep.dt}",
+    ]
 
     note = sweep.study.dt_note()
     if note:
@@ -257,23 +266,36 @@ def describe(sweep: Sweep) -> list[str]:
     lines += _calibration_lines(calibration, bool(address))
     for scaling in (True, False):
         # Scaling changes the work of a batch, never its region: one plan serves both.
-        p = scaled if scaling else replace(scaled, reference=None, batches=tuple(
-            replace(b, work=b.work * b.shape[AMPLITUDE_AXIS]) for b in scaled.batches))
+        p = (
+            scaled
+            if scaling
+            else replace(
+                scaled,
+                reference=None,
+                batches=tuple(replace(b, work=b.work * b.shape[AMPLITUDE_AXIS]) for b in scaled.batches),
+            )
+        )
         runs = g.size if p.reference is None else g.size // g.shape[AMPLITUDE_AXIS]
         how = "with amplitude scaling" if scaling else "without amplitude scaling"
         e = estimate(sweep, p, calibration)
         if address:
-            when = (f"about {format_seconds(e.compute)} of one core's time, the largest batch "
-                    f"{format_seconds(e.largest_batch)}, plus {format_seconds(e.compile)} to compile kernels "
-                    "on each worker machine without them cached")
+            when = (
+                f"about {format_seconds(e.compute)} of one core's time, the largest batch "
+                f"{format_seconds(e.largest_batch)}, plus {format_seconds(e.compile)} to compile kernels "
+                "on each worker machine without them cached"
+            )
         else:
             workers, threads, processes = local_cluster_shape(sweep, p.work)
             where = "" if processes else "in-process "
-            when = f"about {format_seconds(e.wall)} on {plural(workers, where + 'worker')} x {plural(threads, 'thread')}"
+            when = (
+                f"about {format_seconds(e.wall)} on {plural(workers, where + 'worker')} x {plural(threads, 'thread')}"
+            )
         full = float(sweep.steps.sum()) / (1 if p.reference is None else g.shape[AMPLITUDE_AXIS])
         without = f" ({full:.3g} without the periodic steady state)" if full > p.work else ""
-        lines.append(f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps{without} in "
-                     f"{plural(len(p.batches), 'batch', 'batches')}; {when}")
+        lines.append(
+            f"{how}: {plural(runs, 'case')} run, {p.work:.3g} case-steps{without} in "
+            f"{plural(len(p.batches), 'batch', 'batches')}; {when}"
+        )
     lines.append(f"output: {sweep.output} ({_output_state(sweep)})")
     return lines
 
@@ -283,16 +305,21 @@ def _calibration_lines(c: Calibration, remote: bool) -> list[str]:
     if c.kernel_seconds:
         how = "compiled" if c.compiled_now else "loaded from the disk cache"
         where = "; the run finds them cached" if not remote else ""
-        lines.append(f"kernels: {plural(len(c.kernel_seconds), 'kernel')} {how} in "
-                     f"{c.compile_seconds:.1f} s{where}")
-        tiles = ", ".join(f"{s * 1e9 / codegen.TILE:.3g} ns per case-step ({p} points)"
-                          for (p, _, _), s in sorted(c.tile_step_seconds.items()))
-        lines.append(f"estimated from a calibration run on this machine: {tiles} in full tiles of "
-                     f"{codegen.TILE} cases, {c.case_seconds * 1e3:.2g} ms per case besides its steps, "
-                     f"{c.batch_write_seconds:.2g} s per batch written")
+        lines.append(f"kernels: {plural(len(c.kernel_seconds), 'kernel')} {how} in {c.compile_seconds:.1f} s{where}")
+        tiles = ", ".join(
+            f"{s * 1e9 / codegen.TILE:.3g} ns per case-step ({p} points)"
+            for (p, _, _), s in sorted(c.tile_step_seconds.items())
+        )
+        lines.append(
+            f"estimated from a calibration run on this machine: {tiles} in full tiles of "
+            f"{codegen.TILE} cases, {c.case_seconds * 1e3:.2g} ms per case besides its steps, "
+            f"{c.batch_write_seconds:.2g} s per batch written"
+        )
     else:
-        lines.append(f"estimated from a calibration run on this machine: {c.case_seconds * 1e3:.2g} ms per "
-                     f"case, {c.batch_write_seconds:.2g} s per batch written")
+        lines.append(
+            f"estimated from a calibration run on this machine: {c.case_seconds * 1e3:.2g} ms per "
+            f"case, {c.batch_write_seconds:.2g} s per batch written"
+        )
     return lines
 
 

@@ -149,6 +149,6 @@ def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple
             best = (imbalance, axis, lo[axis] + cut + 1)
     assert best is not None  # a box of more than one cell has an axis longer than 1
     _, axis, at = best
-    first_hi = hi[:axis] + (at,) + hi[axis + 1:]
-    second_lo = lo[:axis] + (at,) + lo[axis + 1:]
+    first_hi = hi[:axis] + (at,) + hi[axis + 1 :]
+    second_lo = lo[:axis] + (at,) + lo[axis + 1 :]
     return _bisect(work, lo, first_hi, target) + _bisect(work, second_lo, hi, target)

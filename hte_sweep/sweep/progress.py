@@ -17,7 +17,6 @@ from typing import Any
 
 from tqdm import tqdm
 
-
 # The size of a terminal that reports none (0 x 0: a serial console, some containers' ttys),
 # where tqdm's dynamic width would draw nothing.
 FALLBACK_SIZE = (80, 24)
@@ -50,8 +49,15 @@ def format_seconds(seconds: float) -> str:
 class Progress:
     """Cases done of ``total_cases``; ``done_cases`` and ``done_work`` were done before this run."""
 
-    def __init__(self, total_cases: int, total_work: int, done_cases: int = 0, done_work: int = 0,
-                 stream=None, interval: float = 10.0):
+    def __init__(
+        self,
+        total_cases: int,
+        total_work: int,
+        done_cases: int = 0,
+        done_work: int = 0,
+        stream=None,
+        interval: float = 10.0,
+    ):
         self.stream = stream or sys.stderr
         self.total_cases, self.total_work = total_cases, total_work
         self.cases, self.work = done_cases, done_work
@@ -66,9 +72,14 @@ class Progress:
                 size: dict[str, Any] = {"dynamic_ncols": True}
             else:
                 size = {"ncols": columns or FALLBACK_SIZE[0], "nrows": lines or FALLBACK_SIZE[1]}
-            self.bar = tqdm(total=total_cases, initial=done_cases, unit=" cases", file=self.stream,
-                            **size, bar_format="{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                                                          "cases [{elapsed}, {rate_fmt}{postfix}]")
+            self.bar = tqdm(
+                total=total_cases,
+                initial=done_cases,
+                unit=" cases",
+                file=self.stream,
+                **size,
+                bar_format="{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cases [{elapsed}, {rate_fmt}{postfix}]",
+            )
             self.bar.set_postfix_str("ETA ?")
 
     def eta(self) -> str:
@@ -90,8 +101,12 @@ class Progress:
         if now - self.last_line >= self.interval or self.cases == self.total_cases:
             self.last_line = now
             rate = (self.cases - self.start_cases) / max(now - self.started, 1e-9)
-            print(f"{self.cases}/{self.total_cases} cases ({100 * self.cases / self.total_cases:.0f} %), "
-                  f"{rate:.1f} cases/s, ETA {self.eta()}", file=self.stream, flush=True)
+            print(
+                f"{self.cases}/{self.total_cases} cases ({100 * self.cases / self.total_cases:.0f} %), "
+                f"{rate:.1f} cases/s, ETA {self.eta()}",
+                file=self.stream,
+                flush=True,
+            )
 
     def close(self) -> None:
         if self.bar is not None:

@@ -11,8 +11,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from hte_sweep.study import config as configs
 from hte_sweep.errors import EnvironmentFailure, InputError, word
+from hte_sweep.study import config as configs
 
 TEXT_NAME = "sweep"  # the default store of config text or a mapping: results/sweep.zarr
 # How run() names what the library's messages call ``out`` and ``overwrite``: as its arguments.
@@ -20,8 +20,7 @@ ARGUMENT_KEYS = {"out": "store"}
 ARGUMENTS = {"out": "store=", "overwrite": "overwrite=True"}
 
 
-def run(config, store=None, *, client=None, progress: bool = True, overwrite: bool = False,
-        verbose: bool = False):
+def run(config, store=None, *, client=None, progress: bool = True, overwrite: bool = False, verbose: bool = False):
     """Run the sweep of ``config`` into its zarr store, resuming it, and return the store opened lazily.
 
     ``config`` is one of:
@@ -68,8 +67,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     try:
         sweep = _sweep(config, store)
         if sweep.sensitivity is not None:
-            raise InputError("sensitivity: the config is a sensitivity study; run it with "
-                             "hte-sweep sensitivity CONFIG")
+            raise InputError("sensitivity: the config is a sensitivity study; run it with hte-sweep sensitivity CONFIG")
         show = _show(verbose)
         bar: Any = None if progress else _NoProgress()
         if progress and _in_notebook():
@@ -91,15 +89,15 @@ def _sweep(config, store) -> configs.Sweep:
             return configs.load(config, out=store)
         except InputError as exc:
             if isinstance(config, str) and ": " in config and not Path(config).exists():
-                raise InputError(f"{exc} (a str without a newline is the path of a config file; "
-                                 "YAML text needs a newline)") from None
+                raise InputError(
+                    f"{exc} (a str without a newline is the path of a config file; YAML text needs a newline)"
+                ) from None
             raise
     if isinstance(config, str):
         return configs.parse(config, name=TEXT_NAME, base=Path.cwd(), out=store)
     if isinstance(config, Mapping):
         return configs.parse(_yaml_text(config), name=TEXT_NAME, base=Path.cwd(), out=store)
-    raise InputError(f"config: expected the path of a config file, YAML text or a mapping, "
-                     f"got {type(config).__name__}")
+    raise InputError(f"config: expected the path of a config file, YAML text or a mapping, got {type(config).__name__}")
 
 
 def _yaml_text(mapping: Mapping) -> str:
@@ -163,6 +161,7 @@ def _show(verbose: bool):
             print(line)
         elif line.startswith("note:"):  # a store repaired or a lock taken over: worth knowing
             print(line, file=sys.stderr)
+
     return show
 
 

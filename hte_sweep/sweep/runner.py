@@ -29,15 +29,20 @@ import dask
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from hte_sweep.study.config import Sweep, differences
-from hte_sweep.results.compute import default_threads
-from hte_sweep.results.dataset import COORD_ATTRS, dataset_attrs
-from hte_sweep.errors import EnvironmentFailure, InputError, argument
 from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen
-from hte_sweep.results.variables import (BALANCE_RESIDUAL_BOUND, STATUS_NO_STEADY_STATE, STATUS_NONFINITE, STATUS_RESIDUAL, VARIABLES)
-from hte_sweep.sweep import faults
-from hte_sweep.sweep import store
+from hte_sweep.errors import EnvironmentFailure, InputError, argument
+from hte_sweep.results.compute import default_threads
+from hte_sweep.results.dataset import COORD_ATTRS, dataset_attrs
+from hte_sweep.results.variables import (
+    BALANCE_RESIDUAL_BOUND,
+    STATUS_NO_STEADY_STATE,
+    STATUS_NONFINITE,
+    STATUS_RESIDUAL,
+    VARIABLES,
+)
+from hte_sweep.study.config import Sweep, differences
+from hte_sweep.sweep import faults, store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan
 from hte_sweep.sweep.progress import Progress
 from hte_sweep.sweep.worker import BatchJob, KernelWarmup, compute_batch, run_region
@@ -92,11 +97,15 @@ class RunSummary:
         before = f" ({self.cases_before} done before this run)" if self.cases_before else ""
         reasons = [f"status {code}: {FAILURE_SUMMARY[code]}" for code in sorted(self.failed_by_status)]
         if len(reasons) > 1:
-            reasons = [f"{self.failed_by_status[code]} {reason}" for code, reason in
-                       zip(sorted(self.failed_by_status), reasons)]
+            reasons = [
+                f"{self.failed_by_status[code]} {reason}"
+                for code, reason in zip(sorted(self.failed_by_status), reasons)
+            ]
         failed = f", {self.cases_failed} failed ({'; '.join(reasons)})" if self.cases_failed else ""
-        return (f"{done}{before}{failed}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
-                f"{self.case_steps_per_second:.3g} case-steps/s; store {self.output}")
+        return (
+            f"{done}{before}{failed}; {self.seconds:.1f} s wall, {self.work:.3g} case-steps at "
+            f"{self.case_steps_per_second:.3g} case-steps/s; store {self.output}"
+        )
 
 
 def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
@@ -131,21 +140,31 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> stor
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
         why = differences(state.attrs, sweep)
-        raise InputError(f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
-                         f"use {argument('overwrite')} to replace it or {argument('out')} for another store")
+        raise InputError(
+            f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
+            f"use {argument('overwrite')} to replace it or {argument('out')} for another store"
+        )
     if state.attrs.get("amplitude_scaling") != int(amplitude_scaling):
         made = "with" if state.attrs.get("amplitude_scaling") else "without"
-        raise InputError(f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
-                         f"run it the same way to resume, or use {argument('overwrite')} to replace it")
+        raise InputError(
+            f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
+            f"run it the same way to resume, or use {argument('overwrite')} to replace it"
+        )
     return state
 
 
 def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
     return dataset_attrs(
-        sweep.study.integrator.name, sweep.duration, sweep.grid, dt_setting=str(sweep.dt),
+        sweep.study.integrator.name,
+        sweep.duration,
+        sweep.grid,
+        dt_setting=str(sweep.dt),
         steady_state=sweep.study.steady_state,
-        config_name=sweep.name, config_text=sweep.text, config_hash=sweep.config_hash,
-        amplitude_scaling=int(amplitude_scaling), dependency_versions=store.dependency_versions(),
+        config_name=sweep.name,
+        config_text=sweep.text,
+        config_hash=sweep.config_hash,
+        amplitude_scaling=int(amplitude_scaling),
+        dependency_versions=store.dependency_versions(),
         **({"dt_note": note} if (note := sweep.study.dt_note()) else {}),
     )
 
@@ -247,8 +266,9 @@ def _quiet_distributed():
     reports what happened in one line itself."""
     # dask configures levels logger by logger (distributed.client has its own), so set each.
     roots = ("distributed", "tornado", "asyncio")
-    names = list(roots) + [name for name in logging.root.manager.loggerDict if name.startswith(
-        tuple(f"{root}." for root in roots))]
+    names = list(roots) + [
+        name for name in logging.root.manager.loggerDict if name.startswith(tuple(f"{root}." for root in roots))
+    ]
     loggers = [logging.getLogger(name) for name in names]
     levels = [logger.level for logger in loggers]
     for logger in loggers:
@@ -290,9 +310,14 @@ def connect(sweep: Sweep, scheduler: str | None = None, client: Client | None = 
         # silence_logs: a Ctrl-C cancels the batches in flight, which workers would log as warnings.
         # The dashboard listens on this machine only, like the scheduler and workers of a local
         # cluster (":0" would open it on every interface).
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=processes,
-                               dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=threads,
+            processes=processes,
+            dashboard_address="127.0.0.1:0",
+            worker_dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        )
     kind = "local cluster" if processes else "local in-process cluster"
     # An in-process scheduler's address names this machine's public interface, which the
     # dashboard's link would take; the dashboard listens on 127.0.0.1 only.
@@ -336,8 +361,10 @@ def scheduler_address(sweep: Sweep, scheduler: str | None = None) -> tuple[str, 
         scheme, rest = "tcp", address
     if scheme != "tcp":
         needs = "security" if scheme == "tls" else "transport"
-        raise InputError(f"{key}: {shown}: only tcp:// addresses are supported (a {scheme}:// scheduler "
-                         f"needs {needs} settings that hte-sweep does not take)")
+        raise InputError(
+            f"{key}: {shown}: only tcp:// addresses are supported (a {scheme}:// scheduler "
+            f"needs {needs} settings that hte-sweep does not take)"
+        )
     host, colon, port = rest.rpartition(":")
     if not colon or not host or "/" in rest or not port.isdigit() or not 0 < int(port) < 65536:
         raise InputError(f"{key}: {shown}: expected tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
@@ -367,17 +394,22 @@ def probe_scheduler(address: str, key: str, timeout: float | None = None) -> Non
     try:
         reply = asyncio.run(asyncio.wait_for(identity(), timeout))
     except TimeoutError:
-        raise InputError(f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
-                         "(is it one, and is it running?)") from None
+        raise InputError(
+            f"{key}: nothing at {address!r} answered as a dask scheduler within {timeout:g} s "
+            "(is it one, and is it running?)"
+        ) from None
     except OSError as exc:
         raise InputError(f"{key}: cannot connect to a dask scheduler at {address!r}: {exc}") from None
     except (MemoryError, ValueError, TypeError, KeyError, EOFError) as exc:  # bytes that are not dask's
-        raise InputError(f"{key}: what answers at {address!r} is not a dask scheduler (it sent what dask "
-                         f"cannot read: {type(exc).__name__})") from None
+        raise InputError(
+            f"{key}: what answers at {address!r} is not a dask scheduler (it sent what dask "
+            f"cannot read: {type(exc).__name__})"
+        ) from None
     kind = reply.get("type") if isinstance(reply, dict) else None
     if kind != "Scheduler":
-        raise InputError(f"{key}: what answers at {address!r} is not a dask scheduler (it says it is "
-                         f"{kind or 'nothing dask knows'})")
+        raise InputError(
+            f"{key}: what answers at {address!r} is not a dask scheduler (it says it is {kind or 'nothing dask knows'})"
+        )
 
 
 def check_kernels(sweep: Sweep) -> None:
@@ -407,23 +439,33 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
     for damage in state.flag_damage:
         first, last = damage.start[0], damage.stop[0] - 1
         if damage.chunk is not None:
-            echo(f"note: the completion flag of batch {first} fails its checksum (a damaged file): "
-                 "the batch is computed again")
+            echo(
+                f"note: the completion flag of batch {first} fails its checksum (a damaged file): "
+                "the batch is computed again"
+            )
         else:  # its flags are lost, and the shard cannot be written to until it is gone
-            echo(f"note: {damage.describe()} fails its checksum (a damaged file): the completion flags of "
-                 f"batches {first}-{last} are lost, those batches are computed again")
+            echo(
+                f"note: {damage.describe()} fails its checksum (a damaged file): the completion flags of "
+                f"batches {first}-{last} are lost, those batches are computed again"
+            )
             store.delete_shard(path, damage)
     coords = [name for name in COORD_ATTRS if (path / name / "zarr.json").exists()]
     damaged_coords = store.damaged_chunks(path, coords)
     if damaged_coords:
-        raise EnvironmentFailure(f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
-                                 f"checksum (a damaged file); use {argument('overwrite')} to compute the store again")
+        raise EnvironmentFailure(
+            f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
+            f"checksum (a damaged file); use {argument('overwrite')} to compute the store again"
+        )
     redo, lost_shards = set(), []
     n_grid = len(sweep_plan.grid.dims)
     for damage in store.damaged_chunks(path, list(VARIABLES)):
-        batches = [b.index for b in sweep_plan.batches
-                   if all(a < hi and lo < z for a, z, lo, hi in zip(b.start, b.stop, damage.start[:n_grid],
-                                                                    damage.stop[:n_grid]))]
+        batches = [
+            b.index
+            for b in sweep_plan.batches
+            if all(
+                a < hi and lo < z for a, z, lo, hi in zip(b.start, b.stop, damage.start[:n_grid], damage.stop[:n_grid])
+            )
+        ]
         echo(f"note: {damage.describe()} fails its checksum (a damaged file): {_which(batches)} computed again")
         redo.update(batches)
         if damage.chunk is None:
@@ -447,8 +489,16 @@ def _which(batches) -> str:
     return f"batch {batches[0]} is" if len(batches) == 1 else f"batches {', '.join(map(str, batches))} are"
 
 
-def run_sweep(sweep: Sweep, *, scheduler: str | None = None, client: Client | None = None, overwrite: bool = False,
-        amplitude_scaling: bool = True, progress=None, echo=print) -> RunSummary:
+def run_sweep(
+    sweep: Sweep,
+    *,
+    scheduler: str | None = None,
+    client: Client | None = None,
+    overwrite: bool = False,
+    amplitude_scaling: bool = True,
+    progress=None,
+    echo=print,
+) -> RunSummary:
     """Compute the batches of ``sweep`` missing from its store, writing each as it finishes.
 
     ``client``, a connected :class:`distributed.Client`, is used as it is and
@@ -475,12 +525,24 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, client: Client | No
         probe_scheduler(address, address_key)  # before the store is locked or touched
     _stops.clear()
     with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_signals():
-        return _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started,
-                           sweep_plan, address_key, address)
+        return _run_locked(
+            sweep,
+            scheduler,
+            client,
+            overwrite,
+            amplitude_scaling,
+            progress,
+            echo,
+            started,
+            sweep_plan,
+            address_key,
+            address,
+        )
 
 
-def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started, sweep_plan,
-                address_key, address) -> RunSummary:
+def _run_locked(
+    sweep, scheduler, client, overwrite, amplitude_scaling, progress, echo, started, sweep_plan, address_key, address
+) -> RunSummary:
     """:func:`run` once it holds the store's lock."""
     if not overwrite:
         store.repair_metadata(sweep.output, sweep.output_key, echo)
@@ -493,13 +555,20 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
     finished = [b for b in sweep_plan.batches if done[b.index]]
     pending = sorted((b for b in sweep_plan.batches if not done[b.index]), key=lambda b: -b.work)
     n_amplitudes = sweep.grid.shape[AMPLITUDE_AXIS]
-    scaled = f", each run at one amplitude and scaled by F0^2 to all {n_amplitudes} amplitudes" \
-        if sweep_plan.reference is not None and n_amplitudes > 1 else ""
-    echo(f"{sweep.name}: {plural(sweep.grid.size, 'case')} in "
-         f"{plural(len(done), 'batch', 'batches')}{scaled} -> {sweep.output}")
+    scaled = (
+        f", each run at one amplitude and scaled by F0^2 to all {n_amplitudes} amplitudes"
+        if sweep_plan.reference is not None and n_amplitudes > 1
+        else ""
+    )
+    echo(
+        f"{sweep.name}: {plural(sweep.grid.size, 'case')} in "
+        f"{plural(len(done), 'batch', 'batches')}{scaled} -> {sweep.output}"
+    )
     if finished:
-        echo(f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
-             f"({sum(b.n_cases for b in finished)} cases) already done")
+        echo(
+            f"resuming: {len(finished)} of {plural(len(done), 'batch', 'batches')} "
+            f"({sum(b.n_cases for b in finished)} cases) already done"
+        )
     written: list = []  # batches this run has written, kept whatever stops it
     stopped_by = None
     try:
@@ -510,12 +579,22 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
                 # Should that fail, the futures are dropped with this frame, which cancels them.
                 futures = _submit(client, sweep, sweep_plan, pending)
                 if state is None or overwrite:
-                    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, amplitude_scaling),
-                                 sweep_plan.chunks, len(sweep_plan.batches), replace=state is not None)
+                    store.layout(
+                        sweep.output,
+                        sweep.grid,
+                        sweep.n_point,
+                        store_attrs(sweep, amplitude_scaling),
+                        sweep_plan.chunks,
+                        len(sweep_plan.batches),
+                        replace=state is not None,
+                    )
                 if progress is None or isinstance(progress, type):
-                    progress = (progress or Progress)(sweep.grid.size, sweep_plan.work,
-                                                      sum(b.n_cases for b in finished),
-                                                      sum(b.work for b in finished))
+                    progress = (progress or Progress)(
+                        sweep.grid.size,
+                        sweep_plan.work,
+                        sum(b.n_cases for b in finished),
+                        sum(b.work for b in finished),
+                    )
                 _write_as_completed(futures, sweep, progress, written)
     except KeyboardInterrupt as exc:
         # Closing the client dropped the batches in flight; the summary tells what is done.
@@ -524,17 +603,27 @@ def _run_locked(sweep, scheduler, client, overwrite, amplitude_scaling, progress
         where = f"the dask scheduler at {address}" if address else "the local cluster's scheduler"
         done_cases = sum(b.n_cases for b in finished + written)
         reason = str(exc) or "connection closed"
-        raise EnvironmentFailure(f"{address_key if address else 'cluster'}: lost {where} ({reason}); "
-                                 f"{done_cases} of {sweep.grid.size} cases are in the store, run the same "
-                                 "command again to resume") from None
+        raise EnvironmentFailure(
+            f"{address_key if address else 'cluster'}: lost {where} ({reason}); "
+            f"{done_cases} of {sweep.grid.size} cases are in the store, run the same "
+            "command again to resume"
+        ) from None
     except EnvironmentFailure as exc:
         done_cases = sum(b.n_cases for b in finished + written)
-        raise EnvironmentFailure(f"{exc}; {done_cases} of {sweep.grid.size} cases are in the store, run the "
-                                 "same command again to resume") from None
+        raise EnvironmentFailure(
+            f"{exc}; {done_cases} of {sweep.grid.size} cases are in the store, run the same command again to resume"
+        ) from None
     failed = {} if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
-    return RunSummary(sweep.grid.size, sum(b.n_cases for b in finished + written),
-                      sum(b.n_cases for b in finished), sum(b.work for b in written),
-                      time.perf_counter() - started, sweep.output, failed, stopped_by)
+    return RunSummary(
+        sweep.grid.size,
+        sum(b.n_cases for b in finished + written),
+        sum(b.n_cases for b in finished),
+        sum(b.work for b in written),
+        time.perf_counter() - started,
+        sweep.output,
+        failed,
+        stopped_by,
+    )
 
 
 def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
@@ -545,8 +634,18 @@ def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
     # whichever worker replaces them. Each task carries its batch's planned steps.
     job = BatchJob(sweep.study.without_steps(), sweep_plan.reference)
     run_id = uuid.uuid4().hex[:8]  # task keys unique on a shared scheduler
-    return {client.submit(compute_batch, job, b.start, b.stop, _batch_steps(sweep, job, b),
-                          priority=b.work, key=f"hte-sweep-batch-{b.index}-{run_id}"): b for b in pending}
+    return {
+        client.submit(
+            compute_batch,
+            job,
+            b.start,
+            b.stop,
+            _batch_steps(sweep, job, b),
+            priority=b.work,
+            key=f"hte-sweep-batch-{b.index}-{run_id}",
+        ): b
+        for b in pending
+    }
 
 
 def _write_as_completed(futures: dict, sweep: Sweep, progress, written: list) -> None:
@@ -579,4 +678,5 @@ def _batch_steps(sweep: Sweep, job: BatchJob, batch):
     region = tuple(slice(a, b) for a, b in zip(start, stop))
     assert sweep.study.plan is not None, "a sweep's study has its step plan"
     return sweep.study.plan.map(
-        lambda a: np.ascontiguousarray(np.broadcast_to(a, sweep.grid.shape)[region]).reshape(-1))
+        lambda a: np.ascontiguousarray(np.broadcast_to(a, sweep.grid.shape)[region]).reshape(-1)
+    )

@@ -60,11 +60,11 @@ from typing import cast
 import numpy as np
 import zarr
 
+from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.results.dataset import template
+from hte_sweep.results.variables import STATUS_OK, VARIABLES, extra_sizes
 from hte_sweep.study.cases import Grid
 from hte_sweep.study.paths import ENVIRONMENT_ERRNOS
-from hte_sweep.results.dataset import template
-from hte_sweep.errors import EnvironmentFailure, InputError
-from hte_sweep.results.variables import STATUS_OK, VARIABLES, extra_sizes
 from hte_sweep.sweep import faults
 from hte_sweep.sweep.plan import Batch
 
@@ -128,11 +128,9 @@ def read_state(path: Path, key: str = "output", overwrite: bool = False) -> Stor
             attrs = dict(root.attrs)
             flags = cast(zarr.Array, root[BATCH_DONE])
     except (FileNotFoundError, KeyError, ValueError, TypeError):
-        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; "
-                         "choose another output") from None
+        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; choose another output") from None
     if "config_hash" not in attrs:
-        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; "
-                         "choose another output")
+        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; choose another output")
     try:
         return StoreState(attrs, np.asarray(flags[:]) == 1)
     except ValueError:  # a flag's chunk or shard index fails its checksum
@@ -141,7 +139,7 @@ def read_state(path: Path, key: str = "output", overwrite: bool = False) -> Stor
             raise
     lost = np.zeros(flags.shape, dtype=bool)
     for d in damage:
-        lost[d.start[0]:d.stop[0]] = True
+        lost[d.start[0] : d.stop[0]] = True
     done = np.zeros(flags.shape, dtype=bool)
     edges = np.flatnonzero(np.diff(np.concatenate(([True], lost, [True])).astype(np.int8)))
     for start, stop in zip(edges[::2], edges[1::2]):  # read around the damaged flags
@@ -175,8 +173,11 @@ def root_metadata(path: Path) -> dict | None:
     if meta is None or meta.get("node_type") != "group" or not isinstance(meta.get("attributes"), dict):
         return None
     consolidated = meta.get("consolidated_metadata")
-    if "config_hash" not in meta["attributes"] or not isinstance(consolidated, dict) \
-            or not isinstance(consolidated.get("metadata"), dict):
+    if (
+        "config_hash" not in meta["attributes"]
+        or not isinstance(consolidated, dict)
+        or not isinstance(consolidated.get("metadata"), dict)
+    ):
         return None
     return meta
 
@@ -185,8 +186,11 @@ def is_sweep_store(path: Path) -> bool:
     """True if ``path`` holds what a sweep store's layout makes besides its root metadata: the flags
     of ``sweep/batch_done`` and the ``status`` array."""
     flags = _array_meta(path, BATCH_DONE)
-    return flags is not None and EVERY_CHUNK_STORED in flags.get("attributes", {}) \
+    return (
+        flags is not None
+        and EVERY_CHUNK_STORED in flags.get("attributes", {})
         and _array_meta(path, "status") is not None
+    )
 
 
 def _attrs_copy(path: Path) -> dict | None:
@@ -198,8 +202,10 @@ def describe_root_damage(path: Path, where: str = "zarr.json") -> str:
     """What is wrong with the root metadata of the sweep store at ``path``, and what mends it."""
     if _attrs_copy(path) is not None:
         return f"its metadata file {where} is damaged; the next run rebuilds it"
-    return (f"its metadata file {where} is damaged and no copy of the store's attributes is kept to "
-            "rebuild it; use --overwrite to compute the store again")
+    return (
+        f"its metadata file {where} is damaged and no copy of the store's attributes is kept to "
+        "rebuild it; use --overwrite to compute the store again"
+    )
 
 
 def _write_json(file: Path, data: dict) -> None:
@@ -225,17 +231,21 @@ def repair_metadata(path: Path, key: str = "output", echo=print) -> None:
             return
         _write_json(path / "zarr.json", {"attributes": copy, "zarr_format": 3, "node_type": "group"})
         consolidate(path)
-        echo(f"note: the metadata file zarr.json of {str(path)!r} is damaged: rebuilt from the copy of the "
-             f"store's attributes in {SWEEP_GROUP}/zarr.json and the arrays' metadata")
+        echo(
+            f"note: the metadata file zarr.json of {str(path)!r} is damaged: rebuilt from the copy of the "
+            f"store's attributes in {SWEEP_GROUP}/zarr.json and the arrays' metadata"
+        )
         root = root_metadata(path)
         if root is None:  # the rebuilt file cannot be read either: left to the scan that names it
             return
     known = root["consolidated_metadata"]["metadata"]
     for name in sorted(set(VARIABLES) | {BATCH_DONE}):
         if name not in known:
-            raise DamagedStore(f"{key}: {str(path)!r}: the metadata file {name}/zarr.json is missing (a lost "
-                               "file) and the store's consolidated metadata does not hold it; use --overwrite "
-                               "to compute the store again")
+            raise DamagedStore(
+                f"{key}: {str(path)!r}: the metadata file {name}/zarr.json is missing (a lost "
+                "file) and the store's consolidated metadata does not hold it; use --overwrite "
+                "to compute the store again"
+            )
     for name, meta in sorted(known.items()):
         if meta.get("node_type") != "array" or _json(path / name / "zarr.json") == meta:
             continue
@@ -243,8 +253,10 @@ def repair_metadata(path: Path, key: str = "output", echo=print) -> None:
         what = "missing (a lost file)" if not file.exists() else "damaged"
         file.parent.mkdir(parents=True, exist_ok=True)
         _write_json(file, meta)
-        echo(f"note: the metadata file {name}/zarr.json of {str(path)!r} is {what}: written again from the "
-             "store's consolidated metadata")
+        echo(
+            f"note: the metadata file {name}/zarr.json of {str(path)!r} is {what}: written again from the "
+            "store's consolidated metadata"
+        )
 
 
 # --- chunks, shards and checksums ----------------------------------------------------
@@ -381,7 +393,7 @@ def _inspect(path: Path, name: str):
     at_start = config.get("index_location", "end") == "start"
     for file, rel, coords in _chunk_files(path, name):
         data = memoryview(file.read_bytes())
-        index = data[:index_size] if at_start else data[len(data) - index_size:]
+        index = data[:index_size] if at_start else data[len(data) - index_size :]
         start = tuple(c * s for c, s in zip(coords, outer))
         if len(data) < index_size or not _crc_ok(index):
             yield Damage(name, rel, None, start, _stop(start, outer, shape), True), None, None
@@ -393,10 +405,13 @@ def _inspect(path: Path, name: str):
                 continue
             chunk = tuple(c * p + i for c, p, i in zip(coords, per_shard, local))
             first = tuple(c * s for c, s in zip(chunk, inner))
-            piece = data[offset:offset + length]
+            piece = data[offset : offset + length]
             ok = offset + length <= len(data) and _crc_ok(piece)
-            yield (None if ok else Damage(name, rel, chunk, first, _stop(first, inner, shape), True)), \
-                chunk, bytes(piece)
+            yield (
+                (None if ok else Damage(name, rel, chunk, first, _stop(first, inner, shape), True)),
+                chunk,
+                bytes(piece),
+            )
 
 
 def _stop(start, size, shape) -> tuple[int, ...]:
@@ -505,6 +520,7 @@ def delete_shard(path: Path, damage: Damage) -> None:
 
 # --- where things are ----------------------------------------------------------------
 
+
 def real_path(path: Path) -> Path:
     """``path`` with its symbolic links resolved: a store reached through a link is replaced and
     locked where it is, and the link keeps pointing to it."""
@@ -530,6 +546,7 @@ def lock_path(path: Path) -> Path:
 
 
 # --- the writer's lock -----------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Holder:
@@ -575,15 +592,19 @@ def _read_holder(fd: int) -> Holder | None:
     try:
         data = json.loads(os.pread(fd, 4096, 0).decode() or "null")
         started = data.get("started")
-        return Holder(int(data["pid"]), str(data["host"]), str(data["since"]),
-                      None if started is None else str(started))
+        return Holder(
+            int(data["pid"]), str(data["host"]), str(data["since"]), None if started is None else str(started)
+        )
     except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return None
 
 
 def _record() -> bytes:
-    record = {"pid": os.getpid(), "host": socket.gethostname(),
-              "since": datetime.now(UTC).isoformat(timespec="seconds")}
+    record = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "since": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
     if (started := process_start(os.getpid())) is not None:
         record["started"] = started
     return (json.dumps(record) + "\n").encode()
@@ -597,8 +618,10 @@ def _write_holder(fd: int) -> None:
 
 def _busy(path: Path, key: str, holder: Holder | None, lock: Path) -> InputError:
     who = holder.describe() if holder else "another process"
-    return InputError(f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
-                      f"wait for it to end or stop it (its lock: {str(lock)!r})")
+    return InputError(
+        f"{key}: {str(path)!r} is being written by another hte-sweep run ({who}); "
+        f"wait for it to end or stop it (its lock: {str(lock)!r})"
+    )
 
 
 @contextmanager
@@ -664,8 +687,10 @@ def _lock_failure(path: Path, key: str, lock: Path, exc: OSError, what: str) -> 
 
 
 def _not_a_lock(path: Path, key: str, lock: Path, what: str) -> InputError:
-    return InputError(f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
-                      "(it is no hte-sweep lock) and run again")
+    return InputError(
+        f"{key}: the lock file {str(lock)!r} of {str(path)!r} is {what}; remove it "
+        "(it is no hte-sweep lock) and run again"
+    )
 
 
 def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
@@ -705,8 +730,10 @@ def _acquire_flock(path: Path, key: str, lock: Path, echo) -> int:
             os.close(fd)
             raise _lock_failure(path, key, lock, exc, "write") from None
         if left is not None:
-            echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
-                 "it is no longer running)")
+            echo(
+                f"note: taking over the lock of {str(path)!r} that an earlier run left ({left.describe()}; "
+                "it is no longer running)"
+            )
         return fd
 
 
@@ -756,8 +783,10 @@ def _acquire_exclusive(path: Path, key: str, lock: Path, echo) -> bytes:
             aside.unlink(missing_ok=True)
             continue
         aside.unlink(missing_ok=True)
-        echo(f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
-             "it is no longer running)")
+        echo(
+            f"note: taking over the lock of {str(path)!r} that an earlier run left ({holder.describe()}; "
+            "it is no longer running)"
+        )
     raise _busy(path, key, None, lock)
 
 
@@ -790,13 +819,16 @@ def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches:
     blocks = {}
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
-        blocks[name] = {"chunks": tuple(chunks[d] for d in grid.dims) + extra,
-                        "shards": tuple(shards[d] for d in grid.dims) + extra}
+        blocks[name] = {
+            "chunks": tuple(chunks[d] for d in grid.dims) + extra,
+            "shards": tuple(shards[d] for d in grid.dims) + extra,
+        }
     return blocks
 
 
-def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int,
-           replace: bool = False) -> None:
+def layout(
+    path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int, replace: bool = False
+) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
@@ -809,9 +841,10 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
     clear_leftovers(path)
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     ds = template(grid, n_point, attrs, chunks=shards)
-    encoding: dict[Hashable, dict] = {name: {**blocks, "fill_value": VARIABLES[name].fill_value,
-                                             "compressors": _compressors()}
-                for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()}
+    encoding: dict[Hashable, dict] = {
+        name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+        for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()
+    }
     encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
     try:
         with _quiet_zarr():
@@ -819,9 +852,16 @@ def layout(path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, 
             faults.reached("layout")
             group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
             # One chunk per flag, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
-            done = group.create_array("batch_done", shape=(n_batches,), chunks=(1,),
-                                      shards=(min(max(n_batches, 1), FLAG_SHARD),), dtype="int8", fill_value=0,
-                                      dimension_names=("batch",), compressors=_compressors())
+            done = group.create_array(
+                "batch_done",
+                shape=(n_batches,),
+                chunks=(1,),
+                shards=(min(max(n_batches, 1), FLAG_SHARD),),
+                dtype="int8",
+                fill_value=0,
+                dimension_names=("batch",),
+                compressors=_compressors(),
+            )
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
             group.attrs[ATTRS_COPY] = dict(zarr.open_group(building, mode="r").attrs)
         consolidate(building)
@@ -860,8 +900,9 @@ def write_batch(path: Path, batch: Batch, results: dict[str, np.ndarray], key: s
             faults.reached("write")
             cast(zarr.Array, group[BATCH_DONE])[batch.index] = 1
     except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
-        raise EnvironmentFailure(f"{key}: cannot write batch {batch.index} to {str(path)!r}: "
-                                 f"{exc.strerror or exc}") from None
+        raise EnvironmentFailure(
+            f"{key}: cannot write batch {batch.index} to {str(path)!r}: {exc.strerror or exc}"
+        ) from None
 
 
 def reset_batches(path: Path, batches) -> None:

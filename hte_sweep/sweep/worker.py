@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from distributed import WorkerPlugin
 
-from hte_sweep.study.cases import Grid
 from hte_sweep.results.compute import compile_kernels, compute
-from hte_sweep.study.build import StepPlan, Study
 from hte_sweep.results.variables import VARIABLES, scale_to_amplitude, scaled_nonfinite
+from hte_sweep.study.build import StepPlan, Study
+from hte_sweep.study.cases import Grid
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS
 
 
@@ -32,8 +32,9 @@ class BatchJob:
 
 def region_cases(grid: Grid, start, stop):
     """Cases of the region [start, stop) of ``grid``, in C order, and their flat indices."""
-    index = np.ravel_multi_index(np.meshgrid(*(np.arange(a, b) for a, b in zip(start, stop)),
-                                             indexing="ij"), grid.shape).ravel()
+    index = np.ravel_multi_index(
+        np.meshgrid(*(np.arange(a, b) for a, b in zip(start, stop)), indexing="ij"), grid.shape
+    ).ravel()
     return grid.cases(index), index
 
 
@@ -45,8 +46,9 @@ def run_region(job: BatchJob, start, stop) -> tuple[tuple[int, ...], tuple[int, 
     return tuple(run_start), tuple(run_stop)
 
 
-def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...],
-                  plan: StepPlan) -> dict[str, np.ndarray]:
+def compute_batch(
+    job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...], plan: StepPlan
+) -> dict[str, np.ndarray]:
     """Results of the region [start, stop), each shaped region shape + the variable's own dims.
 
     ``plan`` is the planned steps of the cases :func:`run_region` gives, flat in C order.
@@ -58,7 +60,7 @@ def compute_batch(job: BatchJob, start: tuple[int, ...], stop: tuple[int, ...],
     results = {k: v.reshape(run_shape + v.shape[1:]) for k, v in flat.items()}
     if job.reference is None:
         return results
-    amplitude = job.study.grid.amplitude[start[AMPLITUDE_AXIS]:stop[AMPLITUDE_AXIS]]
+    amplitude = job.study.grid.amplitude[start[AMPLITUDE_AXIS] : stop[AMPLITUDE_AXIS]]
     scaled = scale_to_amplitudes(results, amplitude, job.study.grid.amplitude[job.reference])
     redo = scaled_nonfinite(scaled)
     if redo.any():
@@ -78,8 +80,9 @@ def _compute_directly(job: BatchJob, start, where: np.ndarray, run_plan: StepPla
         results[name][tuple(where.T)] = values
 
 
-def scale_to_amplitudes(results: dict[str, np.ndarray], amplitude: np.ndarray,
-                        reference: float) -> dict[str, np.ndarray]:
+def scale_to_amplitudes(
+    results: dict[str, np.ndarray], amplitude: np.ndarray, reference: float
+) -> dict[str, np.ndarray]:
     """Results at every ``amplitude`` from those at the ``reference`` amplitude (amplitude axis 1),
     each variable as the registry says it scales.
 

@@ -61,8 +61,9 @@ def get(name) -> ForcingKind:
     hte_sweep.errors.InputError: forcing: unknown kind 'sines'; did you mean 'sine'? (choose one of components, file, sine...)
     """
     if not isinstance(name, str) or name not in FORCING_KINDS:
-        raise InputError(f"forcing: unknown kind {name!r}"
-                         + hint(name, FORCING_KINDS, f"choose one of {', '.join(FORCING_KINDS)}"))
+        raise InputError(
+            f"forcing: unknown kind {name!r}" + hint(name, FORCING_KINDS, f"choose one of {', '.join(FORCING_KINDS)}")
+        )
     return FORCING_KINDS[name]
 
 
@@ -93,13 +94,21 @@ def waveform(name, spec, base: Path = Path(".")) -> Forcing:
         raise InputError(f"{where}: expected a mapping with {_alternatives(list(FORCING_KINDS))}, got {spec!r}")
     for key in spec:
         if key not in FORCING_KINDS:
-            raise InputError(f"{where}.{key}: unknown key"
-                             + hint(key, FORCING_KINDS, f"allowed: {', '.join(FORCING_KINDS)}"))
+            raise InputError(
+                f"{where}.{key}: unknown key" + hint(key, FORCING_KINDS, f"allowed: {', '.join(FORCING_KINDS)}")
+            )
     given = list(spec)
     if len(given) != 1:
-        raise InputError(f"{where}: give " + (f"one of {_alternatives(list(FORCING_KINDS))}" if not given
-                                              else f"either {given[0]} or {given[1]}, not both" if len(given) == 2
-                                              else f"only one of {', '.join(given)}"))
+        raise InputError(
+            f"{where}: give "
+            + (
+                f"one of {_alternatives(list(FORCING_KINDS))}"
+                if not given
+                else f"either {given[0]} or {given[1]}, not both"
+                if len(given) == 2
+                else f"only one of {', '.join(given)}"
+            )
+        )
     (kind,) = given
     return FORCING_KINDS[kind].parse(name, spec[kind], f"{where}.{kind}", base)
 
@@ -135,5 +144,21 @@ register(Components())
 register(File())
 register(Sine())
 
-__all__ = ["CUSTOM", "DEFAULT", "FORCE_NAMES", "FORCING_KINDS", "MAX_HARMONIC", "SINE", "Component", "Forcing",
-           "ForcingKind", "Sinusoids", "get", "names", "parse", "register", "table", "waveform"]
+__all__ = [
+    "CUSTOM",
+    "DEFAULT",
+    "FORCE_NAMES",
+    "FORCING_KINDS",
+    "MAX_HARMONIC",
+    "SINE",
+    "Component",
+    "Forcing",
+    "ForcingKind",
+    "Sinusoids",
+    "get",
+    "names",
+    "parse",
+    "register",
+    "table",
+    "waveform",
+]

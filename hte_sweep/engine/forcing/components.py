@@ -39,11 +39,14 @@ def component(spec, where: str) -> Component:
         raise InputError(f"{where}: expected a mapping such as {{ratio: 1, amplitude: 1, phase: 0}}, got {spec!r}")
     for key in spec:
         if key not in COMPONENT_KEYS:
-            raise InputError(f"{where}.{key}: unknown key"
-                             + hint(key, COMPONENT_KEYS, f"allowed: {', '.join(COMPONENT_KEYS)}"))
+            raise InputError(
+                f"{where}.{key}: unknown key" + hint(key, COMPONENT_KEYS, f"allowed: {', '.join(COMPONENT_KEYS)}")
+            )
     if ("ratio" in spec) == ("hz" in spec):
-        raise InputError(f"{where}: give either ratio (a multiple of the case's frequency) or hz "
-                         "(an absolute frequency), " + ("not both" if "ratio" in spec else "one of them"))
+        raise InputError(
+            f"{where}: give either ratio (a multiple of the case's frequency) or hz "
+            "(an absolute frequency), " + ("not both" if "ratio" in spec else "one of them")
+        )
     ratio = number(spec["ratio"], f"{where}.ratio", positive=True) if "ratio" in spec else None
     hz = number(spec["hz"], f"{where}.hz", positive=True) if "hz" in spec else None
     amplitude = number(spec.get("amplitude", 1.0), f"{where}.amplitude", non_negative=True)
@@ -54,8 +57,10 @@ def component(spec, where: str) -> Component:
 class Components(ForcingKind):
     name = "components"
     keys = COMPONENT_KEYS
-    summary = ("a list of components `{ratio: r}` (r times the case's `frequency`) or `{hz: f}`, each with "
-               "`amplitude` (relative, default 1) and `phase` (degrees, default 0)")
+    summary = (
+        "a list of components `{ratio: r}` (r times the case's `frequency`) or `{hz: f}`, each with "
+        "`amplitude` (relative, default 1) and `phase` (degrees, default 0)"
+    )
 
     def parse(self, name: str, value, where: str, base_dir: Path) -> Sinusoids:
         if not isinstance(value, list):

@@ -26,17 +26,21 @@ MAX_FILE_BYTES = 1_000_000  # of a file read; a few thousand components take som
 QUOTE_CHARS = 60  # of a value of the file quoted in a message
 # A cell is a plain decimal number: float() also takes "1_0", other digits than ASCII ones and spaces
 # inside. "inf" and "nan" are numbers that the component's checks refuse by name.
-NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
-                    re.IGNORECASE)
-FILE_TYPES = ((stat.S_ISDIR, "directory"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
-              (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket"))
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+FILE_TYPES = (
+    (stat.S_ISDIR, "directory"),
+    (stat.S_ISCHR, "character device"),
+    (stat.S_ISBLK, "block device"),
+    (stat.S_ISFIFO, "FIFO"),
+    (stat.S_ISSOCK, "socket"),
+)
 EXPECTED = "the columns ratio or hz, amplitude and optionally phase"
 
 
 def _quote(text: str) -> str:
     """``repr(text)`` cut to about :data:`QUOTE_CHARS` characters: a file's content in a message."""
     shown = repr(text)
-    return shown if len(shown) <= QUOTE_CHARS else f"{shown[:QUOTE_CHARS - 4]}... ({len(text):,} characters)"
+    return shown if len(shown) <= QUOTE_CHARS else f"{shown[: QUOTE_CHARS - 4]}... ({len(text):,} characters)"
 
 
 def _read(path: Path, where: str) -> str:
@@ -76,8 +80,9 @@ def _rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
             if any(cell.strip() for cell in row):
                 rows.append((reader.line_num, row))
     except csv.Error as exc:  # an unclosed quote runs to the end, past the field size limit
-        raise InputError(f"{where}: {shown} line {reader.line_num}: not CSV ({exc}); is a quote left "
-                         "unclosed?") from None
+        raise InputError(
+            f"{where}: {shown} line {reader.line_num}: not CSV ({exc}); is a quote left unclosed?"
+        ) from None
     return rows
 
 
@@ -107,8 +112,9 @@ def csv_components(path: Path, where: str) -> list[Component]:
         values = {}
         for column, cell in zip(header, row):
             if not NUMBER.fullmatch(cell.strip()):
-                raise InputError(f"{where}: {shown} line {line}, column {column}: expected a number, "
-                                 f"got {_quote(cell.strip())}")
+                raise InputError(
+                    f"{where}: {shown} line {line}, column {column}: expected a number, got {_quote(cell.strip())}"
+                )
             values[column] = float(cell)
         components.append(component(values, f"{where}: {shown} line {line}"))
     if not components:
@@ -118,8 +124,10 @@ def csv_components(path: Path, where: str) -> list[Component]:
 
 class File(ForcingKind):
     name = "file"
-    summary = ("a CSV file, relative to the config file, with a header row and the columns `ratio` or `hz`, "
-               "`amplitude` and optionally `phase`, a row per component")
+    summary = (
+        "a CSV file, relative to the config file, with a header row and the columns `ratio` or `hz`, "
+        "`amplitude` and optionally `phase`, a row per component"
+    )
 
     def parse(self, name: str, value, where: str, base_dir: Path) -> Sinusoids:
         if not isinstance(value, str) or not value:

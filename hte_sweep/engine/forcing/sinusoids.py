@@ -58,8 +58,9 @@ class Sinusoids(Forcing):
 
     def highest_frequency(self, frequency):
         shape = np.shape(frequency)
-        highest = np.max([np.broadcast_to(np.asarray(c.frequency(frequency), dtype=float), shape)
-                          for c in self.components], axis=0)
+        highest = np.max(
+            [np.broadcast_to(np.asarray(c.frequency(frequency), dtype=float), shape) for c in self.components], axis=0
+        )
         return float(highest) if highest.ndim == 0 else highest
 
     def harmonics(self, frequency: float) -> tuple[float, tuple[int, ...]] | None:
@@ -97,9 +98,13 @@ class Sinusoids(Forcing):
         return {"components": [c.definition() for c in self.components]}
 
     def steady_components(self, frequency, amplitude):
-        return [(2 * np.pi * c.frequency(frequency), amplitude * c.amplitude * complex(math.cos(c.phase),
-                                                                                      math.sin(c.phase)))
-                for c in self.components]
+        return [
+            (
+                2 * np.pi * c.frequency(frequency),
+                amplitude * c.amplitude * complex(math.cos(c.phase), math.sin(c.phase)),
+            )
+            for c in self.components
+        ]
 
     def kernel_key(self) -> str:
         return f"sines{len(self.components)}"
@@ -115,8 +120,14 @@ class Sinusoids(Forcing):
         for k, c in enumerate(self.components):
             f = c.frequency(frequency)
             w = 2 * np.pi * f
-            rows |= {f"fa{k}": amplitude * c.amplitude, f"om{k}": w, f"fr{k}": f, f"ph{k}": c.phase,
-                     f"ch{k}": np.cos(w * dt / 2), f"sh{k}": np.sin(w * dt / 2)}
+            rows |= {
+                f"fa{k}": amplitude * c.amplitude,
+                f"om{k}": w,
+                f"fr{k}": f,
+                f"ph{k}": c.phase,
+                f"ch{k}": np.cos(w * dt / 2),
+                f"sh{k}": np.sin(w * dt / 2),
+            }
         return rows
 
     def kernel_components(self, frequency, amplitude):

@@ -18,12 +18,12 @@ hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, new
 
 from __future__ import annotations
 
-from hte_sweep.errors import InputError, hint
 from hte_sweep.engine.integrators.base import Integrator, SteadyState, TimeStepping
 from hte_sweep.engine.integrators.exact import Exact
 from hte_sweep.engine.integrators.harmonic import Harmonic
 from hte_sweep.engine.integrators.newmark import Newmark
 from hte_sweep.engine.integrators.rk4 import RK4
+from hte_sweep.errors import InputError, hint
 
 INTEGRATORS: dict[str, Integrator] = {}
 DEFAULT = "rk4"
@@ -44,8 +44,9 @@ def names() -> tuple[str, ...]:
 def get(name) -> Integrator:
     """The integrator called ``name``; ValueError naming the choices if there is none."""
     if not isinstance(name, str) or name not in INTEGRATORS:
-        raise InputError(f"integrator: unknown {name!r}"
-                         + hint(name, INTEGRATORS, f"choose one of {', '.join(INTEGRATORS)}"))
+        raise InputError(
+            f"integrator: unknown {name!r}" + hint(name, INTEGRATORS, f"choose one of {', '.join(INTEGRATORS)}")
+        )
     return INTEGRATORS[name]
 
 
@@ -55,8 +56,7 @@ def table() -> str:
     >>> print(table().splitlines()[2])
     | `rk4` (default) | classical fixed-step Runge-Kutta, explicit | 4 | 10 |
     """
-    lines = ["| `integrator` | what it is | order | fewest steps per period of an explicit `dt` |",
-             "|---|---|---|---|"]
+    lines = ["| `integrator` | what it is | order | fewest steps per period of an explicit `dt` |", "|---|---|---|---|"]
     for name, method in INTEGRATORS.items():
         label = f"`{name}`" + (" (default)" if name == DEFAULT else "")
         order = method.order if method.order is not None else "-"
@@ -70,5 +70,4 @@ register(Newmark())
 register(Exact())
 register(Harmonic())
 
-__all__ = ["INTEGRATORS", "DEFAULT", "Integrator", "SteadyState", "TimeStepping",
-           "get", "names", "register", "table"]
+__all__ = ["INTEGRATORS", "DEFAULT", "Integrator", "SteadyState", "TimeStepping", "get", "names", "register", "table"]

@@ -165,16 +165,19 @@ class TimeStepping(Integrator):
         if dt != "auto":
             count = duration / dt
             if not count <= MAX_STEPS:
-                raise StepCountError(f"dt: {dt:g} s gives {count:.3g} steps over the duration of {duration:g} s; "
-                                     f"a case may take at most {MAX_STEPS:.0e}")
+                raise StepCountError(
+                    f"dt: {dt:g} s gives {count:.3g} steps over the duration of {duration:g} s; "
+                    f"a case may take at most {MAX_STEPS:.0e}"
+                )
             return np.full(highest_frequency.shape, explicit_steps(dt, duration), dtype=np.int64)
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             ideal = duration / self.auto_dt(eigenvalues, highest_frequency)
         if not np.all(ideal <= MAX_STEPS):  # NaN included
             self._too_many_steps(ideal, highest_frequency, duration)
         if np.size(ideal) <= 4:  # one call per system: the scalar rounding is faster on a few values
-            return np.array([preferred_steps(float(n)) for n in np.ravel(ideal)],
-                            dtype=np.int64).reshape(highest_frequency.shape)
+            return np.array([preferred_steps(float(n)) for n in np.ravel(ideal)], dtype=np.int64).reshape(
+                highest_frequency.shape
+            )
         return preferred_steps_of(ideal).reshape(highest_frequency.shape)
 
     def _too_many_steps(self, ideal, highest_frequency, duration):
@@ -184,8 +187,11 @@ class TimeStepping(Integrator):
         by_forcing = duration * f * self.steps_per_period
         limit = f"a case may take at most {MAX_STEPS:.0e}"
         if not count <= by_forcing * (1 + 1e-9):  # the step is bound by the fastest eigenvalue
-            raise StepCountError(f"{self.name} at dt auto needs {count:.3g} steps over the duration of "
-                                 f"{duration:g} s for its fastest eigenvalue; {limit}", stiff=True)
+            raise StepCountError(
+                f"{self.name} at dt auto needs {count:.3g} steps over the duration of "
+                f"{duration:g} s for its fastest eigenvalue; {limit}",
+                stiff=True,
+            )
         with np.errstate(divide="ignore"):
             off_frequency = abs(math.log10(f / DEFAULT_FREQUENCY)) if f > 0 else math.inf
         off_duration = abs(math.log10(duration / DEFAULT_DURATION))
@@ -212,8 +218,15 @@ class TimeStepping(Integrator):
         """Rows of per-case constants for ``p`` points and ``forcing``."""
         return []
 
-    def parameters(self, kh: np.ndarray, chat: np.ndarray, force_mass: float, force_point: int,
-                   components: list[tuple[float, float]], dt: float) -> dict[str, float]:
+    def parameters(
+        self,
+        kh: np.ndarray,
+        chat: np.ndarray,
+        force_mass: float,
+        force_point: int,
+        components: list[tuple[float, float]],
+        dt: float,
+    ) -> dict[str, float]:
         """Values of :meth:`param_rows` for one case: kh = M^-1 K, chat = M^-1 C, ``force_mass``
         = M at the force point, ``components`` = the forcing's ``(omega_k, a_k)``."""
         return {}

@@ -15,8 +15,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from hte_sweep.engine.kernels.terms import accel
 from hte_sweep.engine.integrators.base import TimeStepping
+from hte_sweep.engine.kernels.terms import accel
 
 
 def system_matrix(kh, chat) -> np.ndarray:
@@ -35,8 +35,10 @@ def _transition(a_bytes: bytes, n: int, dt: float) -> np.ndarray:
 class Exact(TimeStepping):
     name = "exact"
     order = 4
-    summary = ("matrix-exponential discretisation: the state is exact at every step for the sinusoidal "
-               "force, whatever dt; only the energy quadrature depends on dt")
+    summary = (
+        "matrix-exponential discretisation: the state is exact at every step for the sinusoidal "
+        "force, whatever dt; only the energy quadrature depends on dt"
+    )
     # Only the fourth-order quadrature depends on dt: 2e-6 of the converged seed study at 64 steps.
     steps_per_period = 64
     # The state has no error at any dt; the energy quadrature's, fourth order, is at most 1.4 % at
@@ -70,8 +72,7 @@ class Exact(TimeStepping):
         phases = forcing.phase_names()
 
         def steady(k_state, node):
-            terms = [f"Yr{k}_{k_state} * {ph[node]} + Yi{k}_{k_state} * {ph[node + 1]}"
-                     for k, ph in enumerate(phases)]
+            terms = [f"Yr{k}_{k_state} * {ph[node]} + Yi{k}_{k_state} * {ph[node + 1]}" for k, ph in enumerate(phases)]
             return " + ".join(terms)
 
         lines = []

@@ -22,9 +22,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from hte_sweep.errors import InputError
-from hte_sweep.engine.status import STATUS_NO_STEADY_STATE
 from hte_sweep.engine.integrators.base import SteadyState
+from hte_sweep.engine.status import STATUS_NO_STEADY_STATE
+from hte_sweep.errors import InputError
 
 # Z = K - w^2 M + i w C with a larger condition number does not determine the phasors to six
 # significant digits (their relative error is about cond(Z) times the float64 epsilon, 2.2e-16):
@@ -95,9 +95,13 @@ def never_settles(system) -> bool:
     """Whether ``system`` has a mode that the force excites and that never decays, or a rigid motion
     whose offset the elastic energies see: no steady state is reached from rest."""
     p = system.n_points
-    return _never_settles(np.ascontiguousarray(system.mass, dtype=float).tobytes(),
-                          np.ascontiguousarray(system.damping, dtype=float).tobytes(),
-                          np.ascontiguousarray(system.stiffness, dtype=float).tobytes(), p, int(system.force_point))
+    return _never_settles(
+        np.ascontiguousarray(system.mass, dtype=float).tobytes(),
+        np.ascontiguousarray(system.damping, dtype=float).tobytes(),
+        np.ascontiguousarray(system.stiffness, dtype=float).tobytes(),
+        p,
+        int(system.force_point),
+    )
 
 
 class NoSteadyState(ArithmeticError):
@@ -204,8 +208,10 @@ class Harmonic(SteadyState):
             omega_squared = (2 * np.pi * highest) ** 2
         if not np.all(omega_squared < MAX_OMEGA_SQUARED):
             worst = float(np.max(highest))
-            raise InputError(f"frequency: {worst:g} Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness "
-                             f"K - w^2 M + i w C too large for float64 (at most {np.sqrt(MAX_OMEGA_SQUARED) / (2 * np.pi):.3g} Hz)")
+            raise InputError(
+                f"frequency: {worst:g} Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness "
+                f"K - w^2 M + i w C too large for float64 (at most {np.sqrt(MAX_OMEGA_SQUARED) / (2 * np.pi):.3g} Hz)"
+            )
         return super().steps(eigenvalues, highest_frequency, duration, dt)
 
     def energies(self, system, forcing, frequency, amplitude, duration):
@@ -229,11 +235,16 @@ class Harmonic(SteadyState):
             u, v, a = steady_phasors(m, c, k, system.force_point, omega, force)
         except NoSteadyState:
             return self.no_steady_state(system)
-        energy_point = np.stack([
-            m * mean_abs_product(a, v),
-            np.diag(c) * np.abs(v) ** 2 / 2,
-            np.diag(k) * mean_abs_product(u, v),
-        ]) * duration
+        energy_point = (
+            np.stack(
+                [
+                    m * mean_abs_product(a, v),
+                    np.diag(c) * np.abs(v) ** 2 / 2,
+                    np.diag(k) * mean_abs_product(u, v),
+                ]
+            )
+            * duration
+        )
         f = system.force_point
         return {
             "energy_point": energy_point,
@@ -246,8 +257,14 @@ class Harmonic(SteadyState):
     @staticmethod
     def no_steady_state(system) -> dict:
         nan = np.full(system.n_points, np.nan)
-        return {"energy_point": np.stack([nan, nan, nan]), "input_energy": np.nan, "work": np.nan,
-                "dissipated": np.nan, "stored_energy": np.nan, "status": STATUS_NO_STEADY_STATE}
+        return {
+            "energy_point": np.stack([nan, nan, nan]),
+            "input_energy": np.nan,
+            "work": np.nan,
+            "dissipated": np.nan,
+            "stored_energy": np.nan,
+            "status": STATUS_NO_STEADY_STATE,
+        }
 
     def periodic_energies(self, system, forcing, frequency, amplitude, duration):
         """:meth:`energies` of a force of several components on one common period."""
@@ -261,11 +278,16 @@ class Harmonic(SteadyState):
         u, v, a = ([signal(part, i) for i in range(p)] for part in range(3))
         f = TrigPolynomial.from_phasors(force, degree)
         m, c, k = system.mass, system.damping, system.stiffness
-        energy_point = np.stack([
-            m * [period_mean_abs_product(a[i], v[i]) for i in range(p)],
-            np.diag(c) * [sum(abs(r[1][i]) ** 2 for r in response.values()) / 2 for i in range(p)],
-            np.diag(k) * [period_mean_abs_product(u[i], v[i]) for i in range(p)],
-        ]) * duration
+        energy_point = (
+            np.stack(
+                [
+                    m * [period_mean_abs_product(a[i], v[i]) for i in range(p)],
+                    np.diag(c) * [sum(abs(r[1][i]) ** 2 for r in response.values()) / 2 for i in range(p)],
+                    np.diag(k) * [period_mean_abs_product(u[i], v[i]) for i in range(p)],
+                ]
+            )
+            * duration
+        )
         # Signed means: distinct harmonics are orthogonal over the period (docs/physics.md, section 5.3).
         work = sum(float(mean_product(force[n], r[1][fp])) for n, r in response.items())
         dissipated = sum(float(np.real(np.conj(r[1]) @ c @ r[1])) / 2 for r in response.values())

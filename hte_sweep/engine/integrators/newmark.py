@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hte_sweep.engine.kernels.terms import accel
 from hte_sweep.engine.integrators.base import TimeStepping
+from hte_sweep.engine.kernels.terms import accel
 
 
 class Newmark(TimeStepping):
@@ -33,8 +33,13 @@ class Newmark(TimeStepping):
     ns_per_case_step_per_point = 6.0
 
     def step_constants(self, dt):
-        return {"h": dt, "bh2": self.beta * dt**2, "gh": self.gamma * dt,
-                "b1h2": (0.5 - self.beta) * dt**2, "g1h": (1 - self.gamma) * dt}
+        return {
+            "h": dt,
+            "bh2": self.beta * dt**2,
+            "gh": self.gamma * dt,
+            "b1h2": (0.5 - self.beta) * dt**2,
+            "g1h": (1 - self.gamma) * dt,
+        }
 
     def param_rows(self, p, forcing):
         return [f"S{i}_{j}" for i in range(p) for j in range(p)]

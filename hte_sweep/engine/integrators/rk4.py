@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from hte_sweep.engine.kernels.terms import accel
 from hte_sweep.engine.integrators.base import TimeStepping
+from hte_sweep.engine.kernels.terms import accel
 
 # Largest |lambda| dt at dt="auto" (RK4's real-axis limit is 2.785). Measured on
 # the seed study (300 s): 64 steps per period are within 3e-5 of the converged
@@ -60,8 +60,7 @@ class RK4(TimeStepping):
         return lo
 
     def auto_dt(self, eigenvalues, highest_frequency):
-        return np.minimum(super().auto_dt(eigenvalues, highest_frequency),
-                          AUTO_LAMBDA_DT / np.abs(eigenvalues).max())
+        return np.minimum(super().auto_dt(eigenvalues, highest_frequency), AUTO_LAMBDA_DT / np.abs(eigenvalues).max())
 
     def step_constants(self, dt):
         return {"h": dt, "h2": 0.5 * dt, "h6": dt / 6.0}

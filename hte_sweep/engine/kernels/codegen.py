@@ -48,9 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from hte_sweep.engine.forcing import FORCE_NAMES
-from hte_sweep.engine.kernels import energy
-from hte_sweep.engine.kernels import intrinsics
-from hte_sweep.engine.kernels import terms
+from hte_sweep.engine.kernels import energy, intrinsics, terms
 
 RESYNC = 1024  # steps between exact re-evaluations of the forcing's state
 TILE = 8  # lanes per tile: one 512-bit vector; a tile stays in L1 through all steps
@@ -76,7 +74,7 @@ class Layout:
     @property
     def state_rows(self) -> tuple[str, ...]:
         """The node rows and the sums: what a lane carries from one run to the next."""
-        return self.rows[len(self.params):]
+        return self.rows[len(self.params) :]
 
     @cached_property
     def index(self) -> dict[str, int]:
@@ -110,25 +108,30 @@ def layout(integrator, forcing, p: int) -> Layout:
 
 def _layout(integrator, forcing, p: int) -> Layout:
     params = terms.system_rows(p) + forcing.param_rows() + integrator.param_rows(p, forcing)
-    lay = Layout(tuple(params + constant_names(integrator)),
-                 tuple(terms.node_rows(p) + forcing.node_rows()), tuple(energy.sum_rows(p)))
+    lay = Layout(
+        tuple(params + constant_names(integrator)),
+        tuple(terms.node_rows(p) + forcing.node_rows()),
+        tuple(energy.sum_rows(p)),
+    )
     seen = set()
     for name in lay.rows:
         if name in seen:
-            raise KernelSourceError(f"integrator {integrator.name}, forcing {forcing.name}: row {name!r} "
-                                    "is declared twice")
+            raise KernelSourceError(
+                f"integrator {integrator.name}, forcing {forcing.name}: row {name!r} is declared twice"
+            )
         seen.add(name)
     return lay
 
 
 def _constants(integrator, dt) -> dict:
     merged = {"dt": dt}
-    for owner, values in ((f"integrator {integrator.name}", integrator.step_constants(dt)),
-                          ("energy sums", energy.step_constants(dt))):
+    for owner, values in (
+        (f"integrator {integrator.name}", integrator.step_constants(dt)),
+        ("energy sums", energy.step_constants(dt)),
+    ):
         for name, value in values.items():
             if name in merged and np.any(merged[name] != value):
-                raise KernelSourceError(f"{owner}: step constant {name!r} clashes with another of "
-                                        "the same name")
+                raise KernelSourceError(f"{owner}: step constant {name!r} clashes with another of the same name")
             merged[name] = value
     return merged
 
@@ -140,8 +143,10 @@ def constant_names(integrator) -> list[str]:
 
 def constants(integrator, dt) -> dict[str, np.ndarray]:
     """The step constants of steps ``dt`` (one per lane), by name."""
-    return {name: np.asarray(value, dtype=np.float64)
-            for name, value in _constants(integrator, np.asarray(dt, dtype=np.float64)).items()}
+    return {
+        name: np.asarray(value, dtype=np.float64)
+        for name, value in _constants(integrator, np.asarray(dt, dtype=np.float64)).items()
+    }
 
 
 def _statement(owner: str, line: str) -> tuple[set[str], set[str]]:
@@ -176,8 +181,10 @@ def check_blocks(blocks, available: set[str], read_only: set[str]) -> set[str]:
             reads, assigned = _statement(owner, line)
             missing = sorted(reads - defined)
             if missing:
-                raise KernelSourceError(f"{owner}: {missing[0]!r} in line {line!r} is neither a row, a "
-                                        "step constant nor defined by an earlier line")
+                raise KernelSourceError(
+                    f"{owner}: {missing[0]!r} in line {line!r} is neither a row, a "
+                    "step constant nor defined by an earlier line"
+                )
             clobbered = sorted(assigned & read_only)
             if clobbered:
                 raise KernelSourceError(f"{owner}: line {line!r} assigns {clobbered[0]!r}, which it may only read")
@@ -201,9 +208,11 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     forcing_owner, integrator_owner = f"forcing {forcing.name}", f"integrator {integrator.name}"
     forcing_next = [at_next for _, _, at_next in forcing.node_rows()]
     mechanical_next = [at_next for _, _, at_next in terms.node_rows(p)]
-    body = [(forcing_owner, forcing.step_lines(), forcing_next + list(FORCE_NAMES)),
-            (integrator_owner, integrator.step_lines(p, fp, forcing), mechanical_next),
-            ("energy sums", energy.step_lines(p, fp), [])]
+    body = [
+        (forcing_owner, forcing.step_lines(), forcing_next + list(FORCE_NAMES)),
+        (integrator_owner, integrator.step_lines(p, fp, forcing), mechanical_next),
+        ("energy sums", energy.step_lines(p, fp), []),
+    ]
     read = check_blocks(body, params | at_n | set(lay.sums), params | at_n)
     forcing_at_n = [name for _, name, _ in forcing.node_rows()]
     resync = [(forcing_owner, forcing.resync_lines(), forcing_at_n)]
@@ -211,20 +220,26 @@ def source(integrator, forcing, p: int, fp: int) -> str:
     # At step 0 the acceleration follows from the state and F(0): from rest it is zero only if F(0) is.
     mechanical = terms.node_rows(p)
     start_names = [name for row, name, _ in mechanical if row.startswith("a")]
-    start = [(forcing_owner, forcing.node_force_lines(), ["force0"]),
-             ("start", terms.accel("a0", "u0", "v0", "force0", p, fp), start_names)]
+    start = [
+        (forcing_owner, forcing.node_force_lines(), ["force0"]),
+        ("start", terms.accel("a0", "u0", "v0", "force0", p, fp), start_names),
+    ]
     start_read = check_blocks(start, params | at_n, params | (at_n - set(start_names)))
 
     load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items() if name in read]
     store = [f"{_access(lay, row)} = {name}" for row, name in lay.written_from.items()]
     lines = load + [line for _, block, _ in body for line in block] + store
-    resync_load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items()
-                   if row in params and name in resync_read]
+    resync_load = [
+        f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items() if row in params and name in resync_read
+    ]
     by_name = {name: row for row, name, _ in lay.nodes}
     resync_store = [f"{_access(lay, by_name[name])} = {name}" for name in forcing_at_n]
     resync_lines = resync_load + resync[0][1] + resync_store
-    start_load = [f"{name} = {_access(lay, row)}" for row, name in lay.read_as.items()
-                  if name in start_read and name not in start_names]
+    start_load = [
+        f"{name} = {_access(lay, row)}"
+        for row, name in lay.read_as.items()
+        if name in start_read and name not in start_names
+    ]
     start_lines = start_load + [line for _, block, _ in start for line in block]
     start_lines += [f"{_access(lay, by_name[name])} = {name}" for name in start_names]
 

@@ -94,19 +94,30 @@ def _reciprocals(names: list[str]) -> list[str]:
 def step_lines(p: int, fp: int) -> list[str]:
     """Energy sums over the step from the nodes n (u0, v0, a0) and n + 1 (u1, v1, a1)."""
     lines = [f"pin0 = force0 * v0{fp}", f"pin1 = force1 * v1{fp}", "work += h2 * (pin0 + pin1)"]
-    parts = [_abs_terms("inp", "pin0", f"h * fma(dforce0, v0{fp}, force0 * a0{fp})",
-                        "pin1", f"h * fma(dforce1, v1{fp}, force1 * a1{fp})")]
+    parts = [
+        _abs_terms(
+            "inp",
+            "pin0",
+            f"h * fma(dforce0, v0{fp}, force0 * a0{fp})",
+            "pin1",
+            f"h * fma(dforce1, v1{fp}, force1 * a1{fp})",
+        )
+    ]
     names = ["inp"]
     for i in range(p):
         lines += [
-            f"vv0_{i} = v0{i} * v0{i}", f"vv1_{i} = v1{i} * v1{i}",
-            f"uu0_{i} = u0{i} * u0{i}", f"uu1_{i} = u1{i} * u1{i}",
+            f"vv0_{i} = v0{i} * v0{i}",
+            f"vv1_{i} = v1{i} * v1{i}",
+            f"uu0_{i} = u0{i} * u0{i}",
+            f"uu1_{i} = u1{i} * u1{i}",
         ]
         # h d(v^2)/dt = 2 h v a and h d(u^2)/dt = 2 h u v
-        parts.append(_variation_terms(f"tvv{i}", f"vv0_{i}", f"vv1_{i}",
-                                      f"hh * (v0{i} * a0{i})", f"hh * (v1{i} * a1{i})"))
-        parts.append(_variation_terms(f"tvu{i}", f"uu0_{i}", f"uu1_{i}",
-                                      f"hh * (u0{i} * v0{i})", f"hh * (u1{i} * v1{i})"))
+        parts.append(
+            _variation_terms(f"tvv{i}", f"vv0_{i}", f"vv1_{i}", f"hh * (v0{i} * a0{i})", f"hh * (v1{i} * a1{i})")
+        )
+        parts.append(
+            _variation_terms(f"tvu{i}", f"uu0_{i}", f"uu1_{i}", f"hh * (u0{i} * v0{i})", f"hh * (u1{i} * v1{i})")
+        )
         names += [f"tvv{i}", f"tvu{i}"]
     lines += [line for before, _ in parts for line in before]
     lines += _reciprocals(names)
@@ -118,8 +129,12 @@ def step_lines(p: int, fp: int) -> list[str]:
 
 def _stacked(systems):
     """Mass (lanes, p), damping and stiffness (lanes, p, p) and the force point of ``systems``."""
-    return (np.stack([s.mass for s in systems]), np.stack([s.damping for s in systems]),
-            np.stack([s.stiffness for s in systems]), systems[0].force_point)
+    return (
+        np.stack([s.mass for s in systems]),
+        np.stack([s.damping for s in systems]),
+        np.stack([s.stiffness for s in systems]),
+        systems[0].force_point,
+    )
 
 
 def _nodes(state, p):
@@ -139,8 +154,15 @@ def switch_step(state: dict[str, np.ndarray], systems, force, dforce, dt_old, dt
     state["work"] = state["work"] + factor * (dforce * v[fp] + force * a[fp])
 
 
-def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.ndarray,
-           dt, start_force: np.ndarray | None = None, dt_start=None) -> dict[str, np.ndarray]:
+def finish(
+    state: dict[str, np.ndarray],
+    systems,
+    force: np.ndarray,
+    dforce: np.ndarray,
+    dt,
+    start_force: np.ndarray | None = None,
+    dt_start=None,
+) -> dict[str, np.ndarray]:
     """Energies per lane from the final state rows (``state[row]``, one value per lane), the
     systems of the lanes, F and dF/dt at the final node, the final step ``dt``, F at the start (a
     run from rest) and the first step ``dt_start`` (default ``dt``; steps one per lane or one for
@@ -175,5 +197,10 @@ def finish(state: dict[str, np.ndarray], systems, force: np.ndarray, dforce: np.
         start = np.asarray(start_force, dtype=float)
         first = np.broadcast_to(np.asarray(dt if dt_start is None else dt_start, dtype=float), (n_lanes,)) ** 2 / 12
         work = np.where(start != 0, work + first * start**2 / m[:, fp], work)
-    return {"energy_point": energy_point, "input_energy": state["inp"].copy(), "work": work,
-            "dissipated": dissipated, "stored_energy": stored}
+    return {
+        "energy_point": energy_point,
+        "input_energy": state["inp"].copy(),
+        "work": work,
+        "dissipated": dissipated,
+        "stored_energy": stored,
+    }

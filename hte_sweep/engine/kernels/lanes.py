@@ -17,8 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from hte_sweep.engine.kernels import codegen
-from hte_sweep.engine.kernels import terms
+from hte_sweep.engine.kernels import codegen, terms
 
 
 def pack(integrator, forcings, systems, frequency, amplitude, dt) -> np.ndarray:
@@ -92,8 +91,11 @@ class Lanes:
         kern = self.kernel()
         n = max(1, min(threads, self.n_tiles))
         bounds = np.linspace(0, self.n_tiles, n + 1).astype(int)
-        return [((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), hi - lo, n_start, n_steps)
-                for lo, hi in itertools.pairwise(bounds) if hi > lo]
+        return [
+            ((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), hi - lo, n_start, n_steps)
+            for lo, hi in itertools.pairwise(bounds)
+            if hi > lo
+        ]
 
     def run(self, n_steps: int, threads: int = 1, n_start: int = 0) -> None:
         """Advance every lane ``n_steps`` steps of its own dt: steps ``n_start`` .. (step 0 starts
