@@ -23,6 +23,7 @@ assemble(masses, elements, tool_point, force_point, tool_mass) -> (M, C, K, forc
 chain(model, direction) -> (masses, elements, tool_point, force_point)
 system(model, direction, tool_mass) -> (M, C, K, force_index)
 equations_of_motion(model, direction, tool_mass) -> (M, C, K, force_index)   (typed from the printed equations)
+driving_point_impedance(M, C, K, point, frequency) -> Z(f), complex   (F / v at one point)
 single_sine(F0, f) -> [(F0, f, 0.0)]
 forcing(components, t) -> F(t)
 steady_phasors(M, C, K, force_index, components) -> [(w, U, V, A), ...]
@@ -146,9 +147,11 @@ def assemble(masses, elements, tool_point, force_point, tool_mass):
     return M, C, K, int(force_point)
 
 
-def chain(model, direction):
-    """``(masses, elements, tool_point, force_point)`` of a built-in model (0-based points)."""
-    p = MODELS[model][direction]
+def chain(model, direction, scales=None):
+    """``(masses, elements, tool_point, force_point)`` of a built-in model (0-based points), its
+    coefficients named in ``scales`` (e.g. ``{"k2": 1.3}``) multiplied by their factors."""
+    scales = scales or {}
+    p = {name: value * scales.get(name, 1.0) for name, value in MODELS[model][direction].items()}
     if model == MODEL1_NAME:
         masses = [p["m1"], p["m2"]]
         elements = [
@@ -204,6 +207,23 @@ def equations_of_motion(model, direction, tool_mass):
         K = np.array([[k1 + k2 + k3, -k2, -k3], [-k2, k2 + k4, -k4], [-k3, -k4, k3 + k4]])
         return M, C, K, 2
     raise ValueError(f"unknown model {model!r}")
+
+
+def driving_point_impedance(M, C, K, point, frequency):
+    """Z = F / v [N s/m] at ``point`` (0-based) for each of ``frequency`` [Hz]: a unit force phasor at
+    the point, solved for the velocity phasor there, one frequency at a time.
+
+    Obviously correct: with F e^{iwt} at the point, (K - w^2 M + i w C) U = F e_point and V = i w U,
+    so Z = F / V_point.
+    """
+    out = []
+    for f in np.atleast_1d(np.asarray(frequency, dtype=float)):
+        w = 2 * np.pi * f
+        rhs = np.zeros(M.shape[0], dtype=complex)
+        rhs[point] = 1.0
+        U = np.linalg.solve(K - w**2 * M + 1j * w * C, rhs)
+        out.append(1.0 / (1j * w * U[point]))
+    return np.array(out)
 
 
 # ---------------------------------------------------------------------------
