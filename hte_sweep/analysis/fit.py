@@ -162,7 +162,9 @@ def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dic
             if z == 0:
                 raise InputError(f"{where} line {line}: the impedance is 0; its log-magnitude is not defined")
             if subject in records and subject not in seen_here:
-                raise InputError(f"{where} line {line}, column subject: subject {subject!r} is also in {records[subject][2]!r}")
+                raise InputError(
+                    f"{where} line {line}, column subject: subject {subject!r} is also in {records[subject][2]!r}"
+                )
             seen_here.add(subject)
             freqs, zs, _, lines = records.setdefault(subject, ([], [], str(path), []))
             if f in freqs:
@@ -302,8 +304,9 @@ class FitResult:
                 parts.append(f"{c.name} {c.value:.6g} {c.units} held (not identifiable)")
         return text + "; ".join(parts)
 
-    def table(self) -> str:
-        """Per coefficient its start, fitted value, 95 % interval and identifiability; then the rms errors."""
+    def table(self, summary: bool = True) -> str:
+        """Per coefficient its start, fitted value, 95 % interval and identifiability; then (``summary``)
+        the rms errors and the coefficients held."""
         rows = [("coefficient", "units", "start", "fitted", "95 % interval", "identifiable")]
         for c in self.coefficients:
             if not c.free:
@@ -313,6 +316,8 @@ class FitResult:
             rows.append((c.name, c.units, f"{c.start:.5g}", f"{c.value:.5g}", interval, ident))
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
         lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
+        if not summary:
+            return "\n".join(lines)
         lines.append(
             f"rms |Z| error: start {self.start_magnitude_error:.2f} %, fit {self.magnitude_error:.2f} %;  "
             f"rms phase error: start {self.start_phase_error:.2f} deg, fit {self.phase_error:.2f} deg"
@@ -357,8 +362,10 @@ def _log_impedance(chain: Chain, free: Sequence[str], w: np.ndarray, jacobian: b
     """log Z at ``w`` and, if asked, d log Z / d theta for the ``free`` coefficients (F, p)."""
     system = assemble(chain, 0.0)
     n, t = system.n_points, chain.tool_point
-    dynamic = system.stiffness[None] - w[:, None, None] ** 2 * np.diag(system.mass)[None] + 1j * w[:, None, None] * (
-        system.damping[None]
+    dynamic = (
+        system.stiffness[None]
+        - w[:, None, None] ** 2 * np.diag(system.mass)[None]
+        + 1j * w[:, None, None] * (system.damping[None])
     )
     unit = np.zeros((len(w), n, 1), dtype=complex)
     unit[:, t, 0] = 1.0
@@ -382,7 +389,8 @@ def _errors(z: np.ndarray, zm: np.ndarray) -> tuple[float, float]:
     return magnitude, phase
 
 
-def _check_free(chain: Chain, free) -> list[str]:
+def check_free(chain: Chain, free) -> list[str]:
+    """The names of ``free`` (a list, or one string with commas; None: every coefficient) in chain order."""
     known = [c.name for c in chain.coefficients()]
     if free is None:
         return known
@@ -399,6 +407,15 @@ def _check_free(chain: Chain, free) -> list[str]:
         if names.count(name) > 1:
             raise InputError(f"free: {name!r} given twice")
     return [n for n in known if n in names]
+
+
+def check_name(name, taken) -> str:
+    """``name`` for a fitted model: a letter, then letters, digits, ``_``, ``.`` or ``-``; not in ``taken``."""
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise InputError(f"name: a model name is a letter followed by letters, digits, _, . or -, got {brief(name)}")
+    if name in taken:
+        raise InputError(f"name: {name!r} is a model already; choose another name for the fitted one")
+    return name
 
 
 def check_bounds(bounds) -> tuple[float, float]:
@@ -461,17 +478,16 @@ def fit_impedance(
     from scipy.stats import t as student_t
 
     record = _as_measured(measured)
-    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
-        raise InputError(f"name: a model name is a letter followed by letters, digits, _, . or -, got {brief(name)}")
     if isinstance(model_files, (str, os.PathLike)):
         model_files = [model_files]
     lib = library(model_files)
-    if name in lib.models:
-        raise InputError(f"name: {name!r} is a model already; choose another name for the fitted one")
+    check_name(name, lib.models)
     if direction not in DIRECTIONS:
-        raise InputError(f"direction: expected one of x, y, z, got {brief(direction)}" + hint(direction, DIRECTIONS, ""))
+        raise InputError(
+            f"direction: expected one of x, y, z, got {brief(direction)}" + hint(direction, DIRECTIONS, "")
+        )
     start = lib.chain(model, direction)
-    names = _check_free(start, free)
+    names = check_free(start, free)
     low, high = check_bounds(bounds)
     if isinstance(regularisation, bool) or not isinstance(regularisation, (int, float)):
         raise InputError(f"regularisation: expected a number, got {brief(regularisation)}")
@@ -669,7 +685,7 @@ def models_text(results: Sequence[FitResult]) -> str:
             f"  # rms |Z| error {r.magnitude_error:.2f} % (start {r.start_magnitude_error:.2f} %), "
             f"rms phase error {r.phase_error:.2f} deg (start {r.start_phase_error:.2f} deg)",
         ]
-        lines += [f"  # {line}" for line in r.table().splitlines()[:-1]]
+        lines += [f"  # {line}" for line in r.table(summary=False).splitlines()]
         lines += [
             f"  {r.name}:",
             f"    label: {_quoted(r.label)}",
