@@ -62,6 +62,7 @@ nav:
       - "Analysis: D_K, reports and plots": analysis.md
       - Vibration measures: measures.md
       - Models: models.md
+      - Fitting to measured impedance: fitting.md
       - Dataset schema: schema.md
       - Reliability: reliability.md
   - Reference:

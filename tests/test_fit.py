@@ -182,3 +182,12 @@ def test_cli_refuses_what_is_not_a_regular_file(tmp_path):
         main, ["fit", str(tmp_path), "--direction", "z", "--name", "me", "--out", str(tmp_path / "o.yaml")]
     )
     assert result.exit_code == 2 and result.stderr.strip().endswith("a directory")
+
+
+def test_the_docs_example_runs(tmp_path, monkeypatch, capsys):
+    from .docs_text import python_blocks, section
+
+    (code,) = python_blocks(section("fitting"))
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs (fitting)", "exec"), {})
+    assert capsys.readouterr().out.split() == ["9.1", "0.0", "True"]  # |1/1.1 - 1| = 9.09 %

@@ -29,8 +29,10 @@ again, so that they are reported rather than left to wander.
 >>> f = np.arange(10.0, 505.0, 5.0)
 >>> z = impedance("iso10068_2012_model1", "z", f).impedance.squeeze().values
 >>> fit = fit_impedance((f, z * 1.1), "iso10068_2012_model1", "z", name="heavier")
->>> round(fit.start_magnitude_error, 3), fit.magnitude_error < 1e-6
-(10.0, True)
+>>> round(fit.start_magnitude_error, 2), fit.magnitude_error < 1e-6   # |1/1.1 - 1| = 9.09 %
+(9.09, True)
+>>> [c.name for c in fit.coefficients if c.fitted]
+['m1', 'm2', 'k1', 'c1', 'k2', 'c2']
 """
 
 from __future__ import annotations
