@@ -191,3 +191,15 @@ def test_the_docs_example_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "docs (fitting)", "exec"), {})
     assert capsys.readouterr().out.split() == ["9.1", "0.0", "True"]  # |1/1.1 - 1| = 9.09 %
+
+
+def test_the_intervals_cover_the_true_values_about_95_percent_of_the_time():
+    z = naive_impedance(MODEL2, "z", TRUE)
+    start = naive.MODEL2["z"]
+    inside = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        noisy = z * np.exp(0.02 * rng.standard_normal(len(F)) + 0.02j * rng.standard_normal(len(F)))
+        fit = fit_impedance((F, noisy), MODEL2, "z", name="noisy")
+        inside += [c.low < start[c.name] * TRUE.get(c.name, 1.0) < c.high for c in fit.coefficients if c.fitted]
+    assert len(inside) == 200 and 0.88 <= np.mean(inside) <= 0.99  # binomial 95 % of 200: 0.92-0.98
