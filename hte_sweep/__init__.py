@@ -4,7 +4,8 @@ The public API is what this package exports (``__all__``): ``simulate``
 (a grid in this process), ``run`` (a sweep from a config into its zarr
 store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
-``daily_exposure`` and ``impedance``, the warning category
+``daily_exposure`` and ``impedance``, the glove transmissibility
+``transmissibility`` (ISO 10819), the warning category
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
 ``hte_sweep.forcing`` and ``hte_sweep.variables``. Every other module is internal.
@@ -41,6 +42,7 @@ _LAZY = {
     "exposure": ".analysis.exposure",
     "daily_exposure": ".analysis.exposure",
     "impedance": ".analysis.impedance",
+    "transmissibility": ".analysis.transmissibility",
     "ValidityRangeWarning": ".study.build",
 }
 # The registries that extensions plug into (and the helpers of D_K), by their public names.

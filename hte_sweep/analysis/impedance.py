@@ -17,7 +17,7 @@ from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.models import DIRECTIONS, assemble, library
 
 
-def _names(value, where: str) -> list[str]:
+def check_names(value, where: str) -> list[str]:
     names = [value] if isinstance(value, str) else value
     if not hasattr(names, "__iter__"):
         raise InputError(f"{where}: expected a name or a list of names, got {value!r}")
@@ -89,8 +89,8 @@ def impedance(
     """
     import xarray as xr
 
-    models = _names(models, "models")
-    directions = _names(directions, "directions")
+    models = check_names(models, "models")
+    directions = check_names(directions, "directions")
     f = np.geomspace(10.0, 500.0, 200) if frequency is None else np.atleast_1d(check_frequencies(frequency))
     if f.ndim != 1:
         raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")

@@ -1,0 +1,347 @@
+"""Gloves between the tool's handle and the hand, and their transmissibility in the terms of ISO 10819:2013.
+
+Internal: the module is not part of the public API, but :func:`transmissibility` is,
+as ``hte_sweep.transmissibility`` (see :mod:`hte_sweep`).
+
+A glove is a spring ``stiffness`` k_g [N/m] and a damper ``damping`` c_g
+[N s/m] between the handle and the hand's driving point, with an optional
+``mass`` m_a [kg] on the hand side (the glove's material, or the palm adapter
+of the test). Its transmissibility is TR = a_palm / a_handle in the steady
+state; ISO 10819:2013 judges it by the means of |TR| over the 1/3-octave
+bands 25-200 Hz (TR_M) and 200-1250 Hz (TR_H).
+
+>>> import warnings
+>>> with warnings.catch_warnings(record=True) as caught:  # TR_H reaches 1250 Hz, beyond ISO 10068's 500 Hz
+...     ds = transmissibility("iso10068_2012_model1", "z", glove={"stiffness": 1e5, "damping": 100.0})
+>>> caught[0].category.__name__
+'ValidityRangeWarning'
+>>> ds.tr_m.sel(model="iso10068_2012_model1", direction="z").round(3).values.tolist()
+[1.0, 0.676]
+>>> ds.glove.values.tolist(), ds.meets_iso10819.values.ravel().tolist()
+(['none', 'glove'], [False, True])
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from hte_sweep.analysis.impedance import check_names, driving_point_impedance
+from hte_sweep.errors import InputError, hint
+from hte_sweep.results.measures import solve_stack
+from hte_sweep.study.build import ISO10068_PREFIX, ISO10068_RANGE, ValidityRangeWarning
+from hte_sweep.study.checks import check_frequencies
+from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, Chain, Element, System, assemble, library
+
+#: The 1/3-octave bands of ISO 10819:2013, by their true centres 10^(n/10) Hz, n = 14..31.
+BAND_NUMBERS = np.arange(14, 32)
+BAND_CENTRES = 10.0 ** (BAND_NUMBERS / 10.0)
+#: The bands of TR_M (25-200 Hz, 10 bands) and TR_H (200-1250 Hz, 9 bands); the 200 Hz band is in both.
+M_BANDS = BAND_NUMBERS <= 23
+H_BANDS = BAND_NUMBERS >= 23
+#: An anti-vibration glove has TR_M <= 0.90 and TR_H <= 0.60.
+TR_M_LIMIT = 0.90
+TR_H_LIMIT = 0.60
+GLOVE_KEYS = ("stiffness", "damping", "mass")
+BARE_HAND = "none"  # the glove dim's name of the bare hand, TR = 1
+SINGLE_GLOVE = "glove"  # the name of a glove given alone
+CONTACTS = ("single", "split")
+
+
+@dataclass(frozen=True)
+class Glove:
+    """A glove: k_g [N/m] and c_g [N s/m] between handle and hand, m_a [kg] on the hand side."""
+
+    stiffness: float
+    damping: float
+    mass: float = 0.0
+
+    def impedance(self, omega: np.ndarray) -> np.ndarray:
+        """Z_g = c_g + k_g / (i w) [N s/m]: force over the velocity across the glove."""
+        return self.damping + self.stiffness / (1j * omega)
+
+
+def check_glove(spec, where: str = "glove") -> Glove:
+    """One glove from a mapping ``{stiffness, damping, mass}`` (mass 0 by default).
+
+    >>> check_glove({"stiffness": 1e5, "damping": -1.0})
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: glove.damping: must be a finite number, zero or positive, got -1.0
+    """
+    if isinstance(spec, Glove):
+        spec = {"stiffness": spec.stiffness, "damping": spec.damping, "mass": spec.mass}
+    if not isinstance(spec, Mapping):
+        raise InputError(f"{where}: expected a mapping of {', '.join(GLOVE_KEYS)}, got {spec!r}")
+    for key in spec:
+        if key not in GLOVE_KEYS:
+            raise InputError(
+                f"{where}: unknown key {key!r}" + hint(str(key), GLOVE_KEYS, f"allowed: {', '.join(GLOVE_KEYS)}")
+            )
+    values = {}
+    for key in GLOVE_KEYS:
+        if key not in spec:
+            if key == "mass":
+                values[key] = 0.0
+                continue
+            raise InputError(f"{where}: missing key {key!r} [{'N/m' if key == 'stiffness' else 'N s/m'}]")
+        value = spec[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+            raise InputError(f"{where}.{key}: must be a finite number, zero or positive, got {value!r}")
+        values[key] = float(value)
+    if values["stiffness"] == 0 and values["damping"] == 0:
+        raise InputError(f"{where}: stiffness and damping are both zero; such a glove transmits nothing")
+    return Glove(**values)
+
+
+def check_gloves(glove) -> dict[str, Glove]:
+    """The gloves of ``glove``: one glove's mapping (named ``glove``), or a mapping of names to gloves.
+
+    >>> list(check_gloves({"soft": {"stiffness": 5e4, "damping": 50}, "hard": {"stiffness": 1e6, "damping": 300}}))
+    ['soft', 'hard']
+    """
+    if glove is None:
+        raise InputError(f"glove: required; a mapping of {', '.join(GLOVE_KEYS)}, or of names to such mappings")
+    if isinstance(glove, Glove):
+        return {SINGLE_GLOVE: glove}
+    if not isinstance(glove, Mapping) or not glove:
+        raise InputError(f"glove: expected a mapping of {', '.join(GLOVE_KEYS)} or of names to gloves, got {glove!r}")
+    if not any(isinstance(v, (Mapping, Glove)) for v in glove.values()):
+        return {SINGLE_GLOVE: check_glove(glove)}
+    out = {}
+    for name, spec in glove.items():
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+            raise InputError(f"glove: a glove's name must be a letter then letters, digits or _, got {name!r}")
+        if name == BARE_HAND:
+            raise InputError(f"glove: {name!r} is the bare hand's name (TR = 1, always included); choose another")
+        out[name] = check_glove(spec, f"glove[{name!r}]")
+    return out
+
+
+def split_contact(chain: Chain) -> tuple[Chain, int, int]:
+    """``chain`` with its tool point split into a palm point and a finger point: (chain, palm, fingers).
+
+    The tool point must hold two masses (palm first, fingers second, as
+    ISO 10068:2012 model 2 lists m3 and m4) and be the end of exactly two
+    elements: the first listed stays at the palm, the second moves to the
+    fingers (for model 2: k3, c3 from m1 to the palm, k4, c4 from m2 to the
+    fingers). A tool point of one mass has one contact: the chain is
+    returned as it is, with ``fingers`` = -1.
+    """
+    t = chain.tool_point
+    parts = chain.point_masses[t]
+    if len(parts) == 1:
+        return chain, t, -1
+    at_tool = [n for n, e in enumerate(chain.elements) if t in (e.i, e.j)]
+    if len(parts) != 2 or len(at_tool) != 2:
+        raise InputError(
+            f"contact: model {chain.model!r}, direction {chain.direction!r}: a split contact needs a tool "
+            f"point of two masses (palm, fingers) joined by two elements; it has {len(parts)} and {len(at_tool)}"
+        )
+    fingers = chain.n_points
+    elements = list(chain.elements)
+    e = elements[at_tool[1]]
+    elements[at_tool[1]] = Element(
+        fingers if e.i == t else e.i, fingers if e.j == t else e.j, e.k, e.c, e.k_name, e.c_name
+    )
+    names = chain.mass_names[t] if chain.mass_names else ("palm", "fingers")
+    point_masses = (*chain.point_masses[:t], (parts[0],), *chain.point_masses[t + 1 :], (parts[1],))
+    mass_names = (*chain.mass_names[:t], (names[0],), *chain.mass_names[t + 1 :], (names[1],))
+    split = Chain(
+        chain.model,
+        chain.direction,
+        np.array([sum(p) for p in point_masses]),
+        tuple(elements),
+        t,
+        t,
+        point_masses,
+        mass_names,
+    )
+    return split, t, fingers
+
+
+def glove_system(chain: Chain, glove: Glove, contact: str = "single", handle_mass: float = 0.0):
+    """The hand, the glove and the handle as one system: (system, handle, palm).
+
+    The handle is a new last point of ``handle_mass`` kg on which the force
+    acts; the glove's spring and damper join it to the hand's driving point
+    (``single``), or to the palm and, with the same k_g and c_g, to the
+    fingers (``split``, :func:`split_contact`); m_a is added to the palm.
+    """
+    if contact not in CONTACTS:
+        raise InputError(f"contact: unknown {contact!r}" + hint(contact, CONTACTS, "choose single or split"))
+    fingers = -1
+    if contact == "split":
+        chain, palm, fingers = split_contact(chain)
+    else:
+        palm = chain.tool_point
+    handle = chain.n_points
+    k_name, c_name = "k_glove", "c_glove"
+    elements = [*chain.elements, Element(palm, handle, glove.stiffness, glove.damping, k_name, c_name)]
+    if fingers >= 0:
+        elements.append(
+            Element(fingers, handle, glove.stiffness, glove.damping, k_name + "_fingers", c_name + "_fingers")
+        )
+    point_masses = list(chain.point_masses)
+    point_masses[palm] = (*point_masses[palm], glove.mass)
+    mass_names = list(chain.mass_names)
+    mass_names[palm] = (*mass_names[palm], "m_glove")
+    full = Chain(
+        chain.model,
+        chain.direction,
+        np.array([sum(p) for p in point_masses] + [0.0]),
+        tuple(elements),
+        handle,
+        handle,
+        (*point_masses, (0.0,)),
+        (*mass_names, ("m_handle",)),
+    )
+    return assemble(full, handle_mass), handle, palm
+
+
+def full_transmissibility(system: System, handle: int, palm: int, frequency) -> np.ndarray:
+    """a_palm / a_handle of an assembled hand-glove-handle system driven at ``handle``: G_palm / G_handle
+    with G = D^-1 e_handle, D = K - w^2 M + i w C (the ratio holds whatever drives the handle)."""
+    f = np.atleast_1d(np.asarray(frequency, dtype=float))
+    w = 2.0 * np.pi * f
+    dynamic = (
+        system.stiffness[None]
+        - w[:, None, None] ** 2 * np.diag(system.mass)[None]
+        + 1j * w[:, None, None] * system.damping[None]
+    )
+    unit = np.zeros((len(w), system.n_points, 1), dtype=complex)
+    unit[:, handle, 0] = 1.0
+    g = solve_stack(dynamic, unit)[:, :, 0]
+    return g[:, palm] / g[:, handle]
+
+
+def single_transmissibility(chain: Chain, glove: Glove, frequency) -> np.ndarray:
+    """TR = Z_g / (Z_g + Z_p), Z_p = Z_hand + i w m_a, Z_hand the bare hand's DPMI at its driving point."""
+    f = np.atleast_1d(np.asarray(frequency, dtype=float))
+    w = 2.0 * np.pi * f
+    z_hand = driving_point_impedance(assemble(chain, 0.0), chain.tool_point, f)
+    z_g = glove.impedance(w)
+    return z_g / (z_g + z_hand + 1j * w * glove.mass)
+
+
+def band_means(magnitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(TR_M, TR_H): the means of |TR| over the last axis (the 18 bands of :data:`BAND_CENTRES`)."""
+    return magnitude[..., M_BANDS].mean(axis=-1), magnitude[..., H_BANDS].mean(axis=-1)
+
+
+def transmissibility(
+    models=("iso10068_2012_model1", "iso10068_2012_model2"),
+    directions=DIRECTIONS,
+    frequency=None,
+    glove=None,
+    contact="single",
+    model_files=(),
+):
+    """Transmissibility of gloves to the palm, and their ISO 10819:2013 band means, over (glove, model, direction).
+
+    ``glove``: one glove ``{"stiffness": k_g [N/m], "damping": c_g [N s/m],
+    "mass": m_a [kg]}`` (mass 0 by default), named ``glove``, or a mapping of
+    names to such gloves. The bare hand comes first on the ``glove`` dim as
+    ``none`` (TR = 1). ``contact``: ``single``, the glove between the handle
+    and the hand's driving point, TR = Z_g / (Z_g + Z_p) in closed form
+    (Z_g = c_g + k_g / (i w), Z_p = Z_hand + i w m_a, Z_hand the DPMI of the
+    chain alone); or ``split``, a glove layer of the same k_g and c_g before
+    the palm and another before the fingers of a tool point of two masses
+    (ISO 10068:2012 model 2: m3 and m4), solved with the full matrices (see
+    docs/gloves.md); a chain whose tool point has one mass has one contact either way.
+
+    The dataset holds ``transmissibility`` a_palm / a_handle (complex) and
+    ``transmissibility_magnitude`` at ``frequency`` [Hz] (default: the 18
+    band centres), ``band_transmissibility`` |TR| at the true band centres
+    10^(n/10) Hz, n = 14..31, the means ``tr_m`` (25-200 Hz) and ``tr_h``
+    (200-1250 Hz), and ``meets_iso10819`` (TR_M <= 0.90 and TR_H <= 0.60).
+    A ValidityRangeWarning says when an ISO 10068 model is evaluated
+    outside 10-500 Hz: always, since TR_H reaches 1250 Hz.
+    """
+    import xarray as xr
+
+    models = check_names(models, "models")
+    directions = check_names(directions, "directions")
+    gloves = check_gloves(glove)
+    if contact not in CONTACTS:
+        raise InputError(f"contact: unknown {contact!r}" + hint(str(contact), CONTACTS, "choose single or split"))
+    f = BAND_CENTRES.copy() if frequency is None else np.atleast_1d(check_frequencies(frequency))
+    if f.ndim != 1:
+        raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
+    if isinstance(model_files, (str, os.PathLike)):
+        model_files = [model_files]
+    lib = library(model_files)
+    chains = {(m, d): lib.chain(m, d) for m in models for d in directions}  # InputError naming what is unknown
+    both = np.concatenate([f, BAND_CENTRES])
+    tr = np.ones((len(gloves) + 1, len(models), len(directions), len(both)), dtype=complex)
+    for g, item in enumerate(gloves.values(), start=1):
+        for i, model in enumerate(models):
+            for j, direction in enumerate(directions):
+                chain = chains[model, direction]
+                if contact == "single":
+                    tr[g, i, j] = single_transmissibility(chain, item, both)
+                else:
+                    tr[g, i, j] = full_transmissibility(*glove_system(chain, item, "split"), both)
+    iso = [m for m in models if m.startswith(ISO10068_PREFIX)]
+    low, high = ISO10068_RANGE
+    outside = [
+        text
+        for text, out in ((f"below {low:g} Hz", both.min() < low), (f"above {high:g} Hz", both.max() > high))
+        if out
+    ]
+    if iso and outside:
+        warnings.warn(
+            f"{' and '.join(outside)} the ISO 10068 models ({', '.join(iso)}) are outside their validity "
+            f"({low:g}-{high:g} Hz); TR_H's bands reach 1250 Hz",
+            ValidityRangeWarning,
+            stacklevel=2,
+        )
+    bands = np.abs(tr[..., len(f) :])
+    tr_m, tr_h = band_means(bands)
+    tr = tr[..., : len(f)]
+    dims = ("glove", "model", "direction")
+    table = {
+        name: {"stiffness": item.stiffness, "damping": item.damping, "mass": item.mass} for name, item in gloves.items()
+    }
+    return xr.Dataset(
+        {
+            "transmissibility": (
+                (*dims, "frequency"),
+                tr,
+                {"long_name": "transmissibility a_palm / a_handle", "units": "1"},
+            ),
+            "transmissibility_magnitude": ((*dims, "frequency"), np.abs(tr), {"long_name": "|TR|", "units": "1"}),
+            "band_transmissibility": (
+                (*dims, "band"),
+                bands,
+                {"long_name": "|TR| at the ISO 10819 band centres", "units": "1"},
+            ),
+            "tr_m": (dims, tr_m, {"long_name": "TR_M, mean |TR| over 25-200 Hz (10 bands)", "units": "1"}),
+            "tr_h": (dims, tr_h, {"long_name": "TR_H, mean |TR| over 200-1250 Hz (9 bands)", "units": "1"}),
+            "meets_iso10819": (
+                dims,
+                (tr_m <= TR_M_LIMIT) & (tr_h <= TR_H_LIMIT),
+                {"long_name": f"anti-vibration glove: TR_M <= {TR_M_LIMIT:g} and TR_H <= {TR_H_LIMIT:g}"},
+            ),
+        },
+        coords={
+            "glove": ("glove", np.array([BARE_HAND, *gloves], dtype=object), {"long_name": "glove"}),
+            "model": ("model", np.array(models, dtype=object), {"long_name": "hand-arm model"}),
+            "direction": ("direction", np.array(directions, dtype=object), {"long_name": "direction of vibration"}),
+            "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
+            "band": ("band", BAND_CENTRES, {"units": "Hz", "long_name": "1/3-octave band centre 10^(n/10)"}),
+            "stiffness": ("glove", [math.inf, *(v["stiffness"] for v in table.values())], {"units": "N/m"}),
+            "damping": ("glove", [0.0, *(v["damping"] for v in table.values())], {"units": "N s/m"}),
+            "glove_mass": ("glove", [0.0, *(v["mass"] for v in table.values())], {"units": "kg"}),
+        },
+        attrs={
+            "contact": contact,
+            "description": "steady-state a_palm / a_handle through a glove (ISO 10819:2013 band means)",
+        },
+    )
