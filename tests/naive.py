@@ -35,6 +35,8 @@ common_period(components) -> (T0, harmonics)
 trapezoid(p, h), trapezoid_abs(p, h), richardson(fine, coarse)   the quadrature rules
 case_energies(model, direction, frequency, amplitude, tool_mass, duration, ...) -> dict
 seed_study(duration, ...) -> {(model, direction): dict}
+glove_system(model, direction, stiffness, damping, mass, contact, handle_mass) -> (M, C, K, handle, palm)
+receptance(M, C, K, point, frequency), dpmi(model, direction, frequency), glove_transmissibility(...)
 """
 
 from __future__ import annotations
@@ -661,3 +663,67 @@ def seed_study(duration=300.0, samples_per_period=DEFAULT_SAMPLES_PER_PERIOD, st
         for mdl in (MODEL1_NAME, MODEL2_NAME)
         for d in DIRECTIONS
     }
+
+
+# ---------------------------------------------------------------------------
+# 9. Gloves: a spring k_g and a damper c_g between the handle and the hand
+# ---------------------------------------------------------------------------
+
+
+def glove_system(model, direction, stiffness, damping, mass=0.0, contact="single", handle_mass=0.0):
+    """``(M, C, K, handle, palm)`` of a built-in hand, a glove and a handle (0-based points).
+
+    The handle is a new last point of ``handle_mass`` kg. ``single``: one
+    glove element (k_g, c_g) from the handle to the hand's tool point, the
+    glove's ``mass`` added to that point. ``split`` (model 2 only): the tool
+    point is two points, the palm (m3, joined to m1 by k3, c3, plus the
+    glove's mass) and the fingers (m4, joined to m2 by k4, c4), each joined
+    to the handle by its own element (k_g, c_g).
+    """
+    masses, elements, tool_point, _ = chain(model, direction)
+    masses = list(masses)
+    if contact == "single":
+        masses[tool_point] += mass
+        handle = len(masses)
+        elements = list(elements) + [(tool_point, handle, stiffness, damping)]
+        M, C, K, _ = assemble(masses + [handle_mass], elements, handle, handle, 0.0)
+        return M, C, K, handle, tool_point
+    if contact != "split" or model != MODEL2_NAME:
+        raise ValueError(f"no split contact for {model!r}")
+    p = MODELS[model][direction]
+    masses = [p["m1"], p["m2"], p["m3"] + mass, p["m4"], handle_mass]
+    palm, fingers, handle = 2, 3, 4
+    elements = [
+        (0, None, p["k1"], p["c1"]),  # ground - 1
+        (0, 1, p["k2"], p["c2"]),  # 1 - 2
+        (0, palm, p["k3"], p["c3"]),  # 1 - palm
+        (1, fingers, p["k4"], p["c4"]),  # 2 - fingers
+        (palm, handle, stiffness, damping),  # the glove before the palm
+        (fingers, handle, stiffness, damping),  # the glove before the fingers
+    ]
+    M, C, K, _ = assemble(masses, elements, handle, handle, 0.0)
+    return M, C, K, handle, palm
+
+
+def receptance(M, C, K, point, frequency):
+    """Column ``point`` of D^-1, D = K - w^2 M + i w C, per frequency: shape (F, P)."""
+    out = []
+    for f in np.atleast_1d(frequency):
+        w = 2 * np.pi * f
+        e = np.zeros(M.shape[0], dtype=complex)
+        e[point] = 1.0
+        out.append(np.linalg.solve(K - w**2 * M + 1j * w * C, e))
+    return np.array(out)
+
+
+def dpmi(model, direction, frequency):
+    """The bare hand's driving-point impedance at its tool point, 1 / (i w [D^-1]_tt), no tool mass."""
+    M, C, K, t = system(model, direction, 0.0)
+    w = 2 * np.pi * np.atleast_1d(frequency)
+    return 1.0 / (1j * w * receptance(M, C, K, t, frequency)[:, t])
+
+
+def glove_transmissibility(M, C, K, handle, palm, frequency):
+    """a_palm / a_handle of a system driven at its handle: [D^-1]_palm,handle / [D^-1]_handle,handle."""
+    g = receptance(M, C, K, handle, frequency)
+    return g[:, palm] / g[:, handle]

@@ -1,0 +1,153 @@
+"""Gloves: transmissibility to the palm against the naive matrices (closed form, full solve, time domain),
+the ISO 10819:2013 band means, bad input, and the ``hte-sweep glove`` command."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import hte_sweep
+from tests import naive
+
+MODEL1, MODEL2 = naive.MODEL1_NAME, naive.MODEL2_NAME
+BANDS = 10.0 ** (np.arange(14, 32) / 10.0)  # ISO 10819's true band centres, 25.1 to 1259 Hz
+GLOVES = {
+    "soft": {"stiffness": 5e4, "damping": 50.0},
+    "mid": {"stiffness": 2e5, "damping": 150.0, "mass": 0.02},
+    "hard": {"stiffness": 1e6, "damping": 300.0},
+}
+
+
+def tr(*args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hte_sweep.ValidityRangeWarning)
+        return hte_sweep.transmissibility(*args, **kwargs)
+
+
+@pytest.mark.parametrize("model", [MODEL1, MODEL2])
+@pytest.mark.parametrize("direction", ["x", "y", "z"])
+def test_single_contact_is_the_closed_form_of_the_naive_matrices(model, direction):
+    f = np.geomspace(5.0, 2000.0, 40)
+    ds = tr(model, direction, f, glove=GLOVES)
+    w = 2 * np.pi * f
+    z_hand = naive.dpmi(model, direction, f)
+    for name, g in GLOVES.items():
+        z_g = g["damping"] + g["stiffness"] / (1j * w)
+        want = z_g / (z_g + z_hand + 1j * w * g.get("mass", 0.0))
+        got = ds.transmissibility.sel(glove=name, model=model, direction=direction).values
+        np.testing.assert_allclose(got, want, rtol=1e-10)
+        # The same from a full solve of hand, glove and handle (a handle of any mass: the ratio holds).
+        M, C, K, handle, palm = naive.glove_system(
+            model, direction, g["stiffness"], g["damping"], g.get("mass", 0.0), handle_mass=3.0
+        )
+        np.testing.assert_allclose(got, naive.glove_transmissibility(M, C, K, handle, palm, f), rtol=1e-9)
+
+
+@pytest.mark.parametrize("direction", ["x", "y", "z"])
+def test_split_contact_is_the_naive_full_matrix_solve(direction):
+    ds = tr(MODEL2, direction, BANDS, glove=GLOVES, contact="split")
+    for name, g in GLOVES.items():
+        M, C, K, handle, palm = naive.glove_system(
+            MODEL2, direction, g["stiffness"], g["damping"], g.get("mass", 0.0), contact="split"
+        )
+        want = naive.glove_transmissibility(M, C, K, handle, palm, BANDS)
+        got = ds.transmissibility.sel(glove=name, model=MODEL2, direction=direction).values
+        np.testing.assert_allclose(got, want, rtol=1e-9)
+
+
+def test_split_contact_of_a_one_mass_tool_point_is_the_single_contact():
+    single = tr(MODEL1, "z", glove=GLOVES).transmissibility
+    split = tr(MODEL1, "z", glove=GLOVES, contact="split").transmissibility
+    np.testing.assert_allclose(split.values, single.values, rtol=1e-10)
+
+
+def test_the_fingers_layer_raises_the_palm_transmissibility_of_model2():
+    """Documented in docs/gloves.md: through the stiff k4 the fingers' layer feeds the palm too."""
+    single = tr(MODEL2, "z", glove=GLOVES)
+    split = tr(MODEL2, "z", glove=GLOVES, contact="split")
+    for name in GLOVES:
+        assert split.tr_h.sel(glove=name).item() > single.tr_h.sel(glove=name).item()
+
+
+@pytest.mark.parametrize("contact", ["single", "split"])
+def test_transmissibility_tends_to_one_as_the_glove_stiffens(contact):
+    errors = []
+    for k in (1e7, 1e9, 1e11):
+        ds = tr([MODEL1, MODEL2], ["x", "y", "z"], glove={"stiffness": k, "damping": 100.0}, contact=contact)
+        errors.append(np.abs(ds.transmissibility.sel(glove="glove").values - 1).max())
+    # 1 - TR = Z_p / (Z_g + Z_p) with Z_g ~ k_g / (i w): the gap closes as 1 / k_g.
+    assert errors[0] > errors[1]
+    assert errors[1] / errors[2] == pytest.approx(100.0, rel=0.01)
+    assert errors[2] < 1e-4
+    # A rigid glove lets the TR_M and TR_H of the bare hand through: 1.
+    np.testing.assert_allclose(ds.tr_m.sel(glove="glove").values, 1.0, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("model", "contact", "glove"),
+    [(MODEL1, "single", GLOVES["soft"]), (MODEL2, "split", GLOVES["mid"]), (MODEL2, "single", GLOVES["hard"])],
+)
+def test_steady_rms_ratio_of_a_time_domain_run_is_the_transmissibility(model, contact, glove):
+    """A sine force on a 1 kg handle from rest, solved exactly in time (naive matrix exponential):
+    the rms palm over rms handle acceleration, once the start-up has decayed, is |TR|."""
+    M, C, K, handle, palm = naive.glove_system(
+        model, "z", glove["stiffness"], glove["damping"], glove.get("mass", 0.0), contact, handle_mass=1.0
+    )
+    n = M.shape[0]
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -np.linalg.solve(M, K)
+    a[n:, n:] = -np.linalg.solve(M, C)
+    rate = -np.linalg.eigvals(a).real.max()
+    settle = 12.0 / rate  # the start-up decays to e^-12 of itself
+    for f in BANDS[[0, 6, 12]]:  # 25, 100 and 400 Hz
+        duration = settle + 0.2
+        t, _, _, acc, _ = naive.trajectory(M, C, K, handle, naive.single_sine(100.0, f), duration, 64)
+        keep = t >= settle
+        ratio = np.sqrt(np.mean(acc[palm, keep] ** 2) / np.mean(acc[handle, keep] ** 2))
+        want = abs(tr(model, "z", [f], glove=glove, contact=contact).transmissibility.sel(glove="glove").item())
+        assert ratio == pytest.approx(want, rel=0.02)
+
+
+def test_band_means_and_the_iso10819_criteria():
+    ds = tr([MODEL1, MODEL2], "z", glove=GLOVES)
+    assert ds.glove.values.tolist() == ["none", "soft", "mid", "hard"]
+    np.testing.assert_allclose(ds.band.values, BANDS)
+    np.testing.assert_allclose(ds.band.values[[0, 9, 17]], [25, 200, 1250], rtol=0.01)  # nominal 25, 200, 1250 Hz
+    mags = np.abs(ds.transmissibility.values)  # the default frequencies are the band centres
+    np.testing.assert_allclose(ds.band_transmissibility.values, mags)
+    np.testing.assert_allclose(ds.tr_m.values, mags[..., :10].mean(axis=-1))  # 25-200 Hz
+    np.testing.assert_allclose(ds.tr_h.values, mags[..., 9:].mean(axis=-1))  # 200-1250 Hz
+    np.testing.assert_array_equal(ds.meets_iso10819.values, (ds.tr_m.values <= 0.9) & (ds.tr_h.values <= 0.6))
+    bare = ds.sel(glove="none")
+    np.testing.assert_array_equal(bare.transmissibility.values, 1.0)
+    assert not bare.meets_iso10819.values.any()
+    assert ds.attrs["contact"] == "single"
+
+
+def test_a_single_glove_and_the_validity_warning():
+    with pytest.warns(hte_sweep.ValidityRangeWarning, match="above 500 Hz"):
+        ds = hte_sweep.transmissibility(MODEL1, "z", glove={"stiffness": 1e5, "damping": 80})
+    assert ds.glove.values.tolist() == ["none", "glove"]
+    assert float(ds.glove_mass.sel(glove="glove")) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("glove", "contact", "message"),
+    [
+        ({"stiffness": -1.0, "damping": 10.0}, "single", "glove.stiffness: must be a finite number"),
+        ({"stiffness": 1e5, "damping": float("nan")}, "single", "glove.damping: must be a finite number"),
+        ({"stiffness": 1e5, "damping": 10.0, "mass": float("inf")}, "single", "glove.mass: must be"),
+        ({"stiffness": 0.0, "damping": 0.0}, "single", "glove: stiffness and damping are both zero"),
+        ({"stiffnes": 1e5, "damping": 10.0}, "single", "glove: unknown key 'stiffnes'; did you mean 'stiffness'"),
+        ({"stiffness": 1e5}, "single", "glove: missing key 'damping'"),
+        ({"a": {"stiffness": 1e5, "damping": 1.0, "colour": 1}}, "single", "glove\\['a'\\]: unknown key 'colour'"),
+        ({"none": {"stiffness": 1e5, "damping": 1.0}}, "single", "glove: 'none' is the bare hand's name"),
+        (None, "single", "glove: required"),
+        ({"stiffness": 1e5, "damping": 1.0}, "both", "contact: unknown 'both'"),
+    ],
+)
+def test_bad_input_is_refused_naming_the_key(glove, contact, message):
+    with pytest.raises(ValueError, match=message) as info:
+        tr(MODEL1, "z", glove=glove, contact=contact)
+    assert "\n" not in str(info.value)
