@@ -151,3 +151,75 @@ def test_bad_input_is_refused_naming_the_key(glove, contact, message):
     with pytest.raises(ValueError, match=message) as info:
         tr(MODEL1, "z", glove=glove, contact=contact)
     assert "\n" not in str(info.value)
+
+
+# ------------------------------------------------------------------------------------------- command
+
+
+def run(*args):
+    from click.testing import CliRunner
+
+    from hte_sweep.cli import main
+
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_glove_command_prints_the_bands_and_writes_figures_and_table(tmp_path):
+    import csv
+
+    result = run(
+        "glove",
+        "--models",
+        f"{MODEL1},{MODEL2}",
+        "--glove",
+        "soft:k=5e4,c=50",
+        "--glove",
+        "mid:k=2e5,c=150,m=0.02",
+        "--contact",
+        "split",
+        "--out",
+        tmp_path,
+    )
+    assert result.exit_code == 0, result.output
+    assert "warning: above 500 Hz the ISO 10068 models" in result.output
+    assert "must not be used to lower a computed daily exposure A(8)" in result.output
+    assert (tmp_path / "glove_tr_z.png").stat().st_size > 0 and (tmp_path / "glove_tr_z.svg").exists()
+    ds = tr([MODEL1, MODEL2], "z", glove={k: GLOVES[k] for k in ("soft", "mid")}, contact="split")
+    rows = list(csv.DictReader((tmp_path / "glove_tr.csv").open()))
+    assert len(rows) == 3 * 2 * 20  # none, soft, mid; two models; 18 bands, TR_M and TR_H
+    for r in rows:
+        one = ds.sel(glove=r["glove"], model=r["model"], direction=r["direction"])
+        if r["band_Hz"] in ("TR_M", "TR_H"):
+            want = float(one[r["band_Hz"].lower()])
+        else:
+            want = float(one.band_transmissibility.sel(band=float(r["band_Hz"]), method="nearest"))
+        assert float(r["transmissibility"]) == pytest.approx(want, abs=6e-5)
+        assert r["meets_iso10819"] == ("yes" if bool(one.meets_iso10819) else "no")
+    tr_m_line = next(line for line in result.output.splitlines() if line.startswith("TR_M"))
+    assert [float(v) for v in tr_m_line.split()[1:]] == pytest.approx(
+        ds.tr_m.sel(model=MODEL1).values.ravel(), abs=6e-4
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((), "error: --glove: required"),
+        (("--glove", "soft"), "error: --glove: expected NAME:k=N/m"),
+        (("--glove", "soft:k=1e5,d=3"), "error: --glove: 'soft:k=1e5,d=3': unknown 'd'"),
+        (("--glove", "soft:k=x,c=3"), "error: --glove: 'soft:k=x,c=3': k: expected a number"),
+        (("--glove", "soft:k=-1,c=3"), "error: --glove soft k: must be a finite number"),
+        (("--glove", "soft:k=0,c=0"), "error: --glove soft: stiffness and damping are both zero"),
+        (("--glove", "none:k=1,c=1"), "error: --glove: 'none' is the bare hand's name"),
+        (("--glove", "a:k=1,c=1", "--glove", "a:k=2,c=1"), "error: --glove: 'a' given twice"),
+        (("--glove", "a:k=1,c=1", "--contact", "both"), "error: --contact: unknown 'both'"),
+        (("--glove", "a:k=1,c=1", "--models", "nope"), "error: --models: unknown model 'nope'"),
+    ],
+)
+def test_glove_command_bad_input_gives_one_line_and_exit_2(args, message, tmp_path):
+    out = tmp_path / "out"
+    result = run("glove", *args, "--out", out)
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [next(x for x in result.output.splitlines() if x.startswith("error"))]
+    assert result.output.startswith(message)
+    assert not out.exists()

@@ -1,4 +1,4 @@
-"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, models, trace.
+"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, glove, models, trace.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -25,6 +25,7 @@ import click
 from hte_sweep.cli.analysis import plot, report
 from hte_sweep.cli.base import Group
 from hte_sweep.cli.export import export_command
+from hte_sweep.cli.glove import glove_command
 from hte_sweep.cli.measures import impedance_command
 from hte_sweep.cli.models import models_command
 from hte_sweep.cli.sensitivity import sensitivity_command
@@ -65,6 +66,7 @@ for command in (
     plot,
     export_command,
     impedance_command,
+    glove_command,
     models_command,
     trace_command,
 ):
