@@ -61,6 +61,7 @@ nav:
       - Coefficient scales and sensitivity: sensitivity.md
       - "Analysis: D_K, reports and plots": analysis.md
       - Vibration measures: measures.md
+      - Gloves (ISO 10819): gloves.md
       - Models: models.md
       - Dataset schema: schema.md
       - Reliability: reliability.md

@@ -61,8 +61,8 @@ def test_split_contact_of_a_one_mass_tool_point_is_the_single_contact():
     np.testing.assert_allclose(split.values, single.values, rtol=1e-10)
 
 
-def test_the_fingers_layer_raises_the_palm_transmissibility_of_model2():
-    """Documented in docs/gloves.md: through the stiff k4 the fingers' layer feeds the palm too."""
+def test_the_split_palm_is_isolated_less_in_model2():
+    """Documented in docs/gloves.md: without m4 and k4, c4 the palm behind its layer is a lighter load."""
     single = tr(MODEL2, "z", glove=GLOVES)
     split = tr(MODEL2, "z", glove=GLOVES, contact="split")
     for name in GLOVES:

@@ -12,6 +12,7 @@ bands 25-200 Hz (TR_M) and 200-1250 Hz (TR_H).
 
 >>> import warnings
 >>> with warnings.catch_warnings(record=True) as caught:  # TR_H reaches 1250 Hz, beyond ISO 10068's 500 Hz
+...     warnings.simplefilter("always")
 ...     ds = transmissibility("iso10068_2012_model1", "z", glove={"stiffness": 1e5, "damping": 100.0})
 >>> caught[0].category.__name__
 'ValidityRangeWarning'
