@@ -5,7 +5,7 @@ The public API is what this package exports (``__all__``): ``simulate``
 store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
-measured impedance), the warning category
+measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), the warning category
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
 ``hte_sweep.forcing`` and ``hte_sweep.variables``. Every other module is internal.
@@ -43,6 +43,7 @@ _LAZY = {
     "daily_exposure": ".analysis.exposure",
     "impedance": ".analysis.impedance",
     "fit_impedance": ".analysis.fit",
+    "transmissibility": ".analysis.transmissibility",
     "ValidityRangeWarning": ".study.build",
 }
 # The registries that extensions plug into (and the helpers of D_K), by their public names.
