@@ -33,6 +33,7 @@ def simulate(
     steady_state: str = "auto",
     parameters=None,
     check_stability: bool = True,
+    glove=None,
     threads: int | None = None,
     progress: bool = False,
 ) -> xr.Dataset:
@@ -53,7 +54,12 @@ def simulate(
     ``tool_mass``, 1.0 being the model's own value (README, "Coefficient
     scales and sensitivity"). ``check_stability=False`` lets an explicit
     ``dt`` outside the integrator's stability region run (its diverging
-    cases get a status), as the config key does. The arguments but
+    cases get a status), as the config key does. ``glove`` maps glove names to
+    ``{"stiffness": N/m, "damping": N s/m, "mass": kg, "contact": "single" or "split"}``
+    (mass 0 and a single contact unless given), or is one such glove, named
+    "glove": each is a value of a dim ``glove`` after ``tool_mass``, the bare
+    hand ``none`` first; a glove joins the tool's handle, a point of its own
+    of ``tool_mass`` on which the force acts, to the hand (docs/gloves.md). The arguments but
     ``threads`` and ``progress`` are the study keys of
     :mod:`hte_sweep.study.schema`. Runs in this process on ``threads`` threads
     (default: all cores); ``progress=True`` shows a bar of the case-steps

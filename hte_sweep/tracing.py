@@ -25,6 +25,7 @@ from hte_sweep.errors import InputError
 from hte_sweep.results.variables import KINDS
 from hte_sweep.study import build as studies
 from hte_sweep.study import schema
+from hte_sweep.study.gloves import BARE_HAND
 
 
 def _segments(total: int, call: int, every: int):
@@ -55,28 +56,36 @@ def trace(
     every: int = 16,
     parameters=None,
     check_stability: bool = True,
+    glove=None,
 ) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
     C_ii v_i^2, K_ii u_i v_i) and ``cumulative_energy`` (kind, point: INE_i, DIS_i, ELA_i so far).
 
     The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform and
-    ``parameters`` maps each scale key to one scale factor. The arguments but ``every`` are the
-    study keys of :mod:`hte_sweep.study.schema`.
+    ``parameters`` maps each scale key to one scale factor; ``glove`` is one glove (a mapping of
+    ``stiffness``, ``damping`` and optionally ``mass`` and ``contact``, or one name mapped to it),
+    traced instead of the bare hand: then the handle is the last point. The arguments but ``every``
+    are the study keys of :mod:`hte_sweep.study.schema`.
     """
     keys = schema.arguments("trace", locals())
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise InputError(f"every: expected a whole number of steps >= 1, got {every!r}")
     spec = studies.build(**keys, single_forcing=True, steady_state="off")
-    if spec.grid.size != 1:
+    gloves = spec.grid.gloves[1:]  # the bare hand first
+    if len(gloves) > 1:
+        raise InputError(f"glove: a trace takes one glove, got {len(gloves)}: {', '.join(n for n, _ in gloves)}")
+    if spec.grid.size != 1 + len(gloves):
         raise InputError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
+    case = len(gloves)  # the glove's case, or the one case
     if isinstance(spec.integrator, SteadyState):
         raise InputError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
     spec.warn()
     (case_forcing,) = spec.grid.forcings
-    scales = dict(spec.grid.case_scales(model, direction, spec.cases([0]).scales[0]))
-    system = spec.library.system(model, direction, float(tool_mass), scales)
-    plan = spec.case_plan([0])
+    scales = dict(spec.grid.case_scales(model, direction, spec.cases([case]).scales[0]))
+    glove_name = gloves[0][0] if gloves else BARE_HAND
+    system = spec.system(model, direction, glove_name, float(tool_mass), scales)
+    plan = spec.case_plan([case])
     method, p, fp = spec.integrator, system.n_points, system.force_point
     m = int(plan.period_steps[0])
     if m:
@@ -110,7 +119,17 @@ def trace(
             t += n * h
             samples.append(_sample(run, system, h, stages[0][0], start_force))
             times.append(t)
-    return _dataset(spec, system, np.array(times), samples, model, direction)
+    ds = _dataset(spec, system, np.array(times), samples, model, direction)
+    g = gloves[0][1] if gloves else None
+    if g is not None:
+        ds.attrs.update(
+            glove=glove_name,
+            glove_stiffness=g.stiffness,
+            glove_damping=g.damping,
+            glove_mass=g.mass,
+            glove_contact=g.contact,
+        )
+    return ds
 
 
 def _sample(run: lanes.Lanes, system, h: float, h_start: float, start_force) -> dict:

@@ -146,8 +146,8 @@ def test_the_front_doors_take_the_study_keys_of_the_schema(door):
 def test_build_refuses_a_name_that_is_no_study_key():
     from hte_sweep.study.build import build
 
-    with pytest.raises(TypeError, match="'glove'"):
-        build(glove=1.0)
+    with pytest.raises(TypeError, match="'gloves'"):
+        build(gloves=1.0)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the diverging case overflows, as it should

@@ -25,20 +25,19 @@ bands 25-200 Hz (TR_M) and 200-1250 Hz (TR_H).
 from __future__ import annotations
 
 import math
-import numbers
 import os
 import warnings
-from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 
 from hte_sweep.analysis.impedance import check_names, driving_point_impedance
-from hte_sweep.errors import InputError, hint
+from hte_sweep.errors import InputError
 from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.build import ISO10068_PREFIX, ISO10068_RANGE, ValidityRangeWarning
 from hte_sweep.study.checks import check_frequencies
-from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, Chain, Element, System, assemble, library
+from hte_sweep.study.gloves import BARE_HAND, Glove, check_contact, check_gloves, gloved_points
+from hte_sweep.study.models import DIRECTIONS, Chain, System, assemble, library
 
 #: The 1/3-octave bands of ISO 10819:2013, by their true centres 10^(n/10) Hz, n = 14..31.
 BAND_NUMBERS = np.arange(14, 32)
@@ -49,122 +48,6 @@ H_BANDS = BAND_NUMBERS >= 23
 #: An anti-vibration glove has TR_M <= 0.90 and TR_H <= 0.60.
 TR_M_LIMIT = 0.90
 TR_H_LIMIT = 0.60
-GLOVE_KEYS = ("stiffness", "damping", "mass")
-BARE_HAND = "none"  # the glove dim's name of the bare hand, TR = 1
-SINGLE_GLOVE = "glove"  # the name of a glove given alone
-CONTACTS = ("single", "split")
-
-
-@dataclass(frozen=True)
-class Glove:
-    """A glove: k_g [N/m] and c_g [N s/m] between handle and hand, m_a [kg] on the hand side."""
-
-    stiffness: float
-    damping: float
-    mass: float = 0.0
-
-    def impedance(self, omega: np.ndarray) -> np.ndarray:
-        """Z_g = c_g + k_g / (i w) [N s/m]: force over the velocity across the glove."""
-        return self.damping + self.stiffness / (1j * omega)
-
-
-def check_glove(spec, where: str = "glove") -> Glove:
-    """One glove from a mapping ``{stiffness, damping, mass}`` (mass 0 by default).
-
-    >>> check_glove({"stiffness": 1e5, "damping": -1.0})
-    Traceback (most recent call last):
-    ...
-    hte_sweep.errors.InputError: glove.damping: must be a finite number, zero or positive, got -1.0
-    """
-    if isinstance(spec, Glove):
-        spec = {"stiffness": spec.stiffness, "damping": spec.damping, "mass": spec.mass}
-    if not isinstance(spec, Mapping):
-        raise InputError(f"{where}: expected a mapping of {', '.join(GLOVE_KEYS)}, got {spec!r}")
-    for key in spec:
-        if key not in GLOVE_KEYS:
-            raise InputError(
-                f"{where}: unknown key {key!r}" + hint(str(key), GLOVE_KEYS, f"allowed: {', '.join(GLOVE_KEYS)}")
-            )
-    values = {}
-    for key in GLOVE_KEYS:
-        if key not in spec:
-            if key == "mass":
-                values[key] = 0.0
-                continue
-            raise InputError(f"{where}: missing key {key!r} [{'N/m' if key == 'stiffness' else 'N s/m'}]")
-        value = spec[key]
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
-            raise InputError(f"{where}.{key}: must be a finite number, zero or positive, got {value!r}")
-        values[key] = float(value)
-    if values["stiffness"] == 0 and values["damping"] == 0:
-        raise InputError(f"{where}: stiffness and damping are both zero; such a glove transmits nothing")
-    return Glove(**values)
-
-
-def check_gloves(glove) -> dict[str, Glove]:
-    """The gloves of ``glove``: one glove's mapping (named ``glove``), or a mapping of names to gloves.
-
-    >>> list(check_gloves({"soft": {"stiffness": 5e4, "damping": 50}, "hard": {"stiffness": 1e6, "damping": 300}}))
-    ['soft', 'hard']
-    """
-    if glove is None:
-        raise InputError(f"glove: required; a mapping of {', '.join(GLOVE_KEYS)}, or of names to such mappings")
-    if isinstance(glove, Glove):
-        return {SINGLE_GLOVE: glove}
-    if not isinstance(glove, Mapping) or not glove:
-        raise InputError(f"glove: expected a mapping of {', '.join(GLOVE_KEYS)} or of names to gloves, got {glove!r}")
-    if not any(isinstance(v, (Mapping, Glove)) for v in glove.values()):
-        return {SINGLE_GLOVE: check_glove(glove)}
-    out = {}
-    for name, spec in glove.items():
-        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
-            raise InputError(f"glove: a glove's name must be a letter then letters, digits or _, got {name!r}")
-        if name == BARE_HAND:
-            raise InputError(f"glove: {name!r} is the bare hand's name (TR = 1, always included); choose another")
-        out[name] = check_glove(spec, f"glove[{name!r}]")
-    return out
-
-
-def split_contact(chain: Chain) -> tuple[Chain, int, int]:
-    """``chain`` with its tool point split into a palm point and a finger point: (chain, palm, fingers).
-
-    The tool point must hold two masses (palm first, fingers second, as
-    ISO 10068:2012 model 2 lists m3 and m4) and be the end of exactly two
-    elements: the first listed stays at the palm, the second moves to the
-    fingers (for model 2: k3, c3 from m1 to the palm, k4, c4 from m2 to the
-    fingers). A tool point of one mass has one contact: the chain is
-    returned as it is, with ``fingers`` = -1.
-    """
-    t = chain.tool_point
-    parts = chain.point_masses[t]
-    if len(parts) == 1:
-        return chain, t, -1
-    at_tool = [n for n, e in enumerate(chain.elements) if t in (e.i, e.j)]
-    if len(parts) != 2 or len(at_tool) != 2:
-        raise InputError(
-            f"contact: model {chain.model!r}, direction {chain.direction!r}: a split contact needs a tool "
-            f"point of two masses (palm, fingers) joined by two elements; it has {len(parts)} and {len(at_tool)}"
-        )
-    fingers = chain.n_points
-    elements = list(chain.elements)
-    e = elements[at_tool[1]]
-    elements[at_tool[1]] = Element(
-        fingers if e.i == t else e.i, fingers if e.j == t else e.j, e.k, e.c, e.k_name, e.c_name
-    )
-    names = chain.mass_names[t] if chain.mass_names else ("palm", "fingers")
-    point_masses = (*chain.point_masses[:t], (parts[0],), *chain.point_masses[t + 1 :], (parts[1],))
-    mass_names = (*chain.mass_names[:t], (names[0],), *chain.mass_names[t + 1 :], (names[1],))
-    split = Chain(
-        chain.model,
-        chain.direction,
-        np.array([sum(p) for p in point_masses]),
-        tuple(elements),
-        t,
-        t,
-        point_masses,
-        mass_names,
-    )
-    return split, t, fingers
 
 
 def glove_system(chain: Chain, glove: Glove, contact: str = "single", handle_mass: float = 0.0):
@@ -173,37 +56,11 @@ def glove_system(chain: Chain, glove: Glove, contact: str = "single", handle_mas
     The handle is a new last point of ``handle_mass`` kg on which the force
     acts; the glove's spring and damper join it to the hand's driving point
     (``single``), or to the palm and, with the same k_g and c_g, to the
-    fingers (``split``, :func:`split_contact`); m_a is added to the palm.
+    fingers (``split``, :func:`~hte_sweep.study.gloves.split_contact`); m_a is added to the palm.
     """
-    if contact not in CONTACTS:
-        raise InputError(f"contact: unknown {contact!r}" + hint(contact, CONTACTS, "choose single or split"))
-    fingers = -1
-    if contact == "split":
-        chain, palm, fingers = split_contact(chain)
-    else:
-        palm = chain.tool_point
-    handle = chain.n_points
-    k_name, c_name = "k_glove", "c_glove"
-    elements = [*chain.elements, Element(palm, handle, glove.stiffness, glove.damping, k_name, c_name)]
-    if fingers >= 0:
-        elements.append(
-            Element(fingers, handle, glove.stiffness, glove.damping, k_name + "_fingers", c_name + "_fingers")
-        )
-    point_masses = list(chain.point_masses)
-    point_masses[palm] = (*point_masses[palm], glove.mass)
-    mass_names = list(chain.mass_names)
-    mass_names[palm] = (*mass_names[palm], "m_glove")
-    full = Chain(
-        chain.model,
-        chain.direction,
-        np.array([sum(p) for p in point_masses] + [0.0]),
-        tuple(elements),
-        handle,
-        handle,
-        (*point_masses, (0.0,)),
-        (*mass_names, ("m_handle",)),
-    )
-    return assemble(full, handle_mass), handle, palm
+    check_contact(contact)
+    full, palm = gloved_points(chain, replace(glove, contact=contact))
+    return assemble(full, handle_mass), full.tool_point, palm
 
 
 def full_transmissibility(system: System, handle: int, palm: int, frequency) -> np.ndarray:
@@ -270,8 +127,7 @@ def transmissibility(
     models = check_names(models, "models")
     directions = check_names(directions, "directions")
     gloves = check_gloves(glove)
-    if contact not in CONTACTS:
-        raise InputError(f"contact: unknown {contact!r}" + hint(str(contact), CONTACTS, "choose single or split"))
+    check_contact(contact)
     f = BAND_CENTRES.copy() if frequency is None else np.atleast_1d(check_frequencies(frequency))
     if f.ndim != 1:
         raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")

@@ -51,15 +51,17 @@ class CaseBlock:
 
 
 def systems_of(study: Study, cases: Cases) -> list[System]:
-    """The assembled system of every case, each distinct (model, direction, tool mass, scale factors
-    that apply to the chain) built once."""
+    """The assembled system of every case, each distinct (model, direction, glove, tool mass, scale
+    factors that apply to the chain) built once."""
     built: dict[tuple, System] = {}
     out = []
     grid = study.grid
-    for model, direction, tool_mass, row in zip(cases.model, cases.direction, cases.tool_mass, cases.scales):
-        key = (model, direction, float(tool_mass), grid.case_scales(model, direction, row))
+    for model, direction, glove, tool_mass, row in zip(
+        cases.model, cases.direction, cases.glove, cases.tool_mass, cases.scales
+    ):
+        key = (model, direction, glove, float(tool_mass), grid.case_scales(model, direction, row))
         if key not in built:
-            built[key] = study.library.system(model, direction, key[2], dict(key[3]))
+            built[key] = study.system(model, direction, glove, key[3], dict(key[4]))
         out.append(built[key])
     return out
 
@@ -68,11 +70,9 @@ def compile_kernels(study: Study) -> None:
     """Compile (or load from the on-disk cache) every kernel that ``study`` needs."""
     if isinstance(study.integrator, SteadyState):
         return
-    for model in study.grid.models:
-        for direction in study.grid.directions:
-            chain = study.library.chain(model, direction)
-            for forcing in study.grid.forcings:
-                codegen.kernel(study.integrator, forcing, chain.n_points, chain.force_point)
+    for _, _, _, chain in study.chains():
+        for forcing in study.grid.forcings:
+            codegen.kernel(study.integrator, forcing, chain.n_points, chain.force_point)
 
 
 def compute(

@@ -11,6 +11,7 @@ Both follow the registry of :mod:`hte_sweep.results.variables`.
 from __future__ import annotations
 
 import json
+import math
 from datetime import UTC, datetime
 from typing import Any
 
@@ -19,6 +20,7 @@ import xarray as xr
 
 from hte_sweep.results.variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 from hte_sweep.study.cases import PARAMETER_DIM, SAMPLE_DIM, Grid, ScaleAxis
+from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import COEFFICIENT_UNITS
 
 COORD_ATTRS = {
@@ -31,6 +33,11 @@ COORD_ATTRS = {
     "frequency": {"units": "Hz", "long_name": "forcing frequency"},
     "amplitude": {"units": "N", "long_name": "force amplitude F0"},
     "tool_mass": {"units": "kg", "long_name": "tool mass"},
+    "glove": {
+        "long_name": "glove between handle and hand",
+        "description": "none: the bare hand; a glove's coefficients are glove_stiffness, glove_damping, "
+        "glove_mass and glove_contact",
+    },
     "kind": {"long_name": "kind of energy"},
     "point": {"long_name": "point of reduction"},
 }
@@ -49,7 +56,25 @@ def _coords(grid: Grid, n_point: int) -> dict:
     for axis in grid.scales:
         if axis.dim == SAMPLE_DIM:
             coords.update(sample_coords(axis))
+    if grid.gloves:
+        coords.update(glove_coords(grid))
     return coords
+
+
+def glove_coords(grid: Grid) -> dict:
+    """The coefficients of the gloves along the glove dim (the bare hand: a rigid contact, stiffness
+    infinite, no damper, no mass)."""
+    gloves = [g for _, g in grid.gloves]
+    return {
+        "glove_stiffness": (GLOVE_DIM, [math.inf if g is None else g.stiffness for g in gloves], {"units": "N/m"}),
+        "glove_damping": (GLOVE_DIM, [0.0 if g is None else g.damping for g in gloves], {"units": "N s/m"}),
+        "glove_mass": (GLOVE_DIM, [0.0 if g is None else g.mass for g in gloves], {"units": "kg"}),
+        "glove_contact": (
+            GLOVE_DIM,
+            np.array(["none" if g is None else g.contact for g in gloves], dtype=object),
+            {"long_name": "contact of the glove: single, or split between palm and fingers"},
+        ),
+    }
 
 
 def _targets_text(targets) -> str:

@@ -55,7 +55,17 @@ from hte_sweep.study.cases import (
     axis_values,
     scale_dim,
 )
-from hte_sweep.study.models import DIRECTIONS, NAME_PATTERN, ModelLibrary, assemble_stack, eigenvalues_stack
+from hte_sweep.study.gloves import BARE_HAND, Glove, gloved
+from hte_sweep.study.models import (
+    DIRECTIONS,
+    NAME_PATTERN,
+    Chain,
+    ModelLibrary,
+    System,
+    assemble,
+    assemble_stack,
+    eigenvalues_stack,
+)
 from hte_sweep.study.models import library as load_library
 from hte_sweep.study.schema import BUILTIN_MODELS  # noqa: F401  (callers and doctests name it here)
 from hte_sweep.study.yamlio import brief
@@ -146,12 +156,39 @@ class Study:
         assert self.plan is not None, "a study without its step plan has no work"
         return np.broadcast_to(self.plan.work, self.grid.shape)
 
+    def chain(self, model: str, direction: str, glove: str = BARE_HAND) -> Chain:
+        """The chain of (model, direction) with the grid's glove of that name (:func:`~hte_sweep.study.gloves.gloved`)."""
+        return gloved(self.library.chain(model, direction), self.grid.glove(glove))
+
+    def chains(self):
+        """(model, direction, glove name, chain) of every chain of the grid, the gloved ones included."""
+        names = [name for name, _ in self.grid.gloves] or [BARE_HAND]
+        for m in self.grid.models:
+            for d in self.grid.directions:
+                for g in names:
+                    yield m, d, g, self.chain(m, d, g)
+
+    def system(self, model: str, direction: str, glove: str, tool_mass: float, scales=None) -> System:
+        """The assembled system of a case: its chain scaled by ``scales``, then its glove put in, with
+        the tool's mass at the tool point (the handle, with a glove); without a glove, the model's
+        system as :meth:`ModelLibrary.system` gives it, bitwise."""
+        item = self.grid.glove(glove)
+        if item is None:
+            return self.library.system(model, direction, tool_mass, scales)
+        chain = self.library.chain(model, direction)
+        return assemble(gloved(chain.scaled(scales) if scales else chain, item), tool_mass)
+
     def points(self) -> np.ndarray:
         """Point count of every case's chain, grid shape (a broadcast view)."""
+        names = [name for name, _ in self.grid.gloves] or [BARE_HAND]
         per_chain = np.array(
-            [[self.library.chain(m, d).n_points for d in self.grid.directions] for m in self.grid.models]
+            [[[self.chain(m, d, g).n_points for g in names] for d in self.grid.directions] for m in self.grid.models]
         )
-        return np.broadcast_to(per_chain.reshape(per_chain.shape + (1,) * (len(self.grid.shape) - 2)), self.grid.shape)
+        shape = [1] * len(self.grid.shape)
+        shape[0], shape[1] = per_chain.shape[:2]
+        if self.grid.gloves:
+            shape[len(GRID_DIMS)] = len(names)
+        return np.broadcast_to(per_chain.reshape(shape), self.grid.shape)
 
     def dt_note(self) -> str | None:
         """The note of :func:`~hte_sweep.engine.integrators.base.explicit_dt_note` for a time-stepping study."""
@@ -193,14 +230,26 @@ def build(
     check_stability, parameters = keys["check_stability"], keys["parameters"]
     lib = library if library is not None else load_library(keys["model_files"])
     waveforms = forcings.parse(keys["forcing"], base, single=single_forcing)
-    grid = Grid(keys["models"], keys["directions"], keys["frequency"], keys["amplitude"], keys["tool_mass"], waveforms)
+    gloves = keys["glove"]
+    grid = Grid(
+        keys["models"],
+        keys["directions"],
+        keys["frequency"],
+        keys["amplitude"],
+        keys["tool_mass"],
+        waveforms,
+        gloves=gloves,
+    )
     check_models(grid.models, grid.directions, lib)
+    check_gloves_fit(gloves or {}, grid.models, grid.directions, lib)
     axes = scale_axes(parameters, lib, grid.models, grid.directions)
     if samples is not None:
         axes += (samples,)
     check_scales(axes)
     if axes:
-        grid = Grid(grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes)
+        grid = Grid(
+            grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes, gloves=gloves
+        )
     if grid.size > MAX_CASES:
         raise InputError(
             f"grid: {grid.size:,} cases ({' x '.join(map(str, grid.shape))}); a sweep holds at most {MAX_CASES:,}"
@@ -209,6 +258,11 @@ def build(
     if isinstance(method, SteadyState):
         _check_periodic(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
+    if gloves:  # the handle, and the fingers of a split contact
+        n_point = max(
+            gloved(lib.chain(m, d), g).n_points for m in grid.models for d in grid.directions for g in gloves.values()
+        )
+        n_point = max(n_point, max(lib.n_points(m) for m in grid.models))
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None, validity_warning(grid))
     plan = plan_steps(study)
     total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
@@ -279,6 +333,19 @@ def check_models(models, directions, lib: ModelLibrary) -> None:
                     f"directions: unknown direction {brief(d)}" + hint(d, DIRECTIONS, f"use {', '.join(DIRECTIONS)}")
                 )
             lib.chain(m, d)
+
+
+def check_gloves_fit(gloves: dict[str, Glove], models, directions, lib: ModelLibrary) -> None:
+    """Every glove can be put into every chain: a ``split`` contact needs a tool point of two masses
+    joined by two elements (InputError naming the glove's ``contact``)."""
+    for name, glove in gloves.items():
+        for m in models:
+            for d in directions:
+                try:
+                    gloved(lib.chain(m, d), glove)
+                except InputError as exc:
+                    detail = str(exc).removeprefix("contact: ")
+                    raise InputError(f"glove[{name!r}].contact: {detail}") from None
 
 
 def resolve_targets(key, lib: ModelLibrary, models, directions, where: str = "parameters") -> tuple[Target, ...]:
@@ -477,11 +544,11 @@ def plan_steps(study: Study) -> StepPlan:
     whole = None  # more whole periods than MAX_STEPS: the steps of the first system are refused below
     if np.any(periods > 0) and study.duration / periods[periods > 0].min() <= MAX_STEPS:
         whole = whole_periods(study.duration, periods[periods > 0])
-    n_fixed = len(GRID_DIMS)
+    n_fixed = len(grid.fixed_dims)
+    names = [name for name, _ in grid.gloves] or [BARE_HAND]
     time_stepping = isinstance(method, TimeStepping)
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
-            chain = study.library.chain(model, direction)
             # The scale dims that change this chain (a steady-state method's steps depend on no system).
             varying = grid.scaled_dims(model, direction) if time_stepping else ()
             shape_varying = tuple(grid.shape[d] for d in varying)
@@ -498,18 +565,22 @@ def plan_steps(study: Study) -> StepPlan:
             placed = [1] * len(grid.scales)
             for d in varying:
                 placed[d - n_fixed] = grid.shape[d]
-            for k, tool_mass in enumerate(grid.tool_mass):
-                eigenvalues = None
-                if time_stepping:
-                    eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
-                results = _systems_steps(
-                    study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole
-                )
-                for target, values in zip((steps, period_steps, work), results):
-                    # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
-                    target[i, j, :, :, 0, k] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
-                m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
-                period[i, j, :, :, 0, k] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
+            for g, glove in enumerate(names):
+                chain = study.chain(model, direction, glove)
+                at_glove = (g,) if grid.gloves else ()
+                for k, tool_mass in enumerate(grid.tool_mass):
+                    at: tuple[int | slice, ...] = (i, j, slice(None), slice(None), 0, k, *at_glove)
+                    eigenvalues = None
+                    if time_stepping:
+                        eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
+                    results = _systems_steps(
+                        study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole
+                    )
+                    for target, values in zip((steps, period_steps, work), results):
+                        # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
+                        target[at] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
+                    m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
+                    period[at] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
     return StepPlan(steps, period_steps, period, work)
 
 

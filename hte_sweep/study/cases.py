@@ -39,6 +39,7 @@ import numpy as np
 
 from hte_sweep.engine.forcing import SINE, Forcing
 from hte_sweep.errors import InputError
+from hte_sweep.study.gloves import BARE_HAND, GLOVE_DIM, Glove
 from hte_sweep.study.yamlio import brief
 
 GRID_DIMS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")  # first in every grid
@@ -63,10 +64,10 @@ def is_scale_dim(dim) -> bool:
 
 
 def grid_dims_of(ds) -> tuple[str, ...]:
-    """The grid dims of a results dataset (or of a variable): :data:`GRID_DIMS`, then its scale dims,
-    in the order of its ``status`` variable where it has one."""
+    """The grid dims of a results dataset (or of a variable): :data:`GRID_DIMS`, its ``glove`` dim
+    if it has one, then its scale dims, in the order of its ``status`` variable where it has one."""
     dims = ds["status"].dims if hasattr(ds, "data_vars") and "status" in ds.data_vars else ds.dims
-    return GRID_DIMS + tuple(d for d in dims if is_scale_dim(d))
+    return GRID_DIMS + tuple(d for d in dims if d == GLOVE_DIM or is_scale_dim(d))
 
 
 @dataclass(frozen=True)
@@ -168,11 +169,22 @@ class Grid:
     forcings: tuple[Forcing, ...]
     model_labels: tuple[tuple[str, str], ...]  # (model, human-readable label) for the dataset's attributes
     scales: tuple[ScaleAxis, ...]
+    # The glove dim: (name, glove) pairs, the bare hand (None) first; () for a grid without one.
+    gloves: tuple[tuple[str, Glove | None], ...]
     # (model, direction) -> (column of a case's scale row, coefficient name) of the scales that apply
     _applying: dict[tuple[str, str], list[tuple[int, str]]] = field(init=False, repr=False, compare=False)
 
     def __init__(
-        self, models, directions, frequency, amplitude, tool_mass, forcings=(SINE,), scales=(), model_labels=None
+        self,
+        models,
+        directions,
+        frequency,
+        amplitude,
+        tool_mass,
+        forcings=(SINE,),
+        scales=(),
+        model_labels=None,
+        gloves=None,
     ):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
@@ -188,6 +200,11 @@ class Grid:
         if scales:
             _labels("scale dims", [a.dim for a in scales])
         object.__setattr__(self, "scales", scales)
+        # ``gloves``: None (no glove dim), a mapping of names to gloves (the bare hand is put first),
+        # or the (name, glove) pairs of a grid's dim.
+        if isinstance(gloves, dict):
+            gloves = ((BARE_HAND, None), *gloves.items())
+        object.__setattr__(self, "gloves", tuple(gloves or ()))
         # Per (model, direction): the columns of a case's scale row that apply, and the coefficients they scale.
         applying: dict[tuple[str, str], list[tuple[int, str]]] = {}
         column = 0
@@ -199,9 +216,18 @@ class Grid:
         object.__setattr__(self, "_applying", {k: sorted(v, key=lambda cv: cv[1]) for k, v in applying.items()})
 
     @property
+    def fixed_dims(self) -> tuple[str, ...]:
+        """The dims before the scale dims: :data:`GRID_DIMS`, and ``glove`` if the grid has gloves."""
+        return GRID_DIMS + ((GLOVE_DIM,) if self.gloves else ())
+
+    @property
     def dims(self) -> tuple[str, ...]:
-        """The grid dims: :data:`GRID_DIMS`, then the scale dims."""
-        return GRID_DIMS + tuple(a.dim for a in self.scales)
+        """The grid dims: :attr:`fixed_dims`, then the scale dims."""
+        return self.fixed_dims + tuple(a.dim for a in self.scales)
+
+    def glove(self, name: str) -> Glove | None:
+        """The glove of the name on the glove dim (None: the bare hand, and every case of a grid without gloves)."""
+        return dict(self.gloves).get(name)
 
     @property
     def axes(self) -> dict[str, np.ndarray]:
@@ -213,6 +239,7 @@ class Grid:
             "frequency": self.frequency,
             "amplitude": self.amplitude,
             "tool_mass": self.tool_mass,
+            **({GLOVE_DIM: np.array([name for name, _ in self.gloves], dtype=object)} if self.gloves else {}),
             **{a.dim: a.coordinate for a in self.scales},
         }
 
@@ -237,6 +264,7 @@ class Grid:
             forcings=self.forcings[where.get("forcing", whole)],
             scales=scales,
             model_labels=dict(self.model_labels),
+            gloves=self.gloves[where.get(GLOVE_DIM, whole)],
         )
 
     @property
@@ -250,7 +278,7 @@ class Grid:
         columns = {c for c, _ in self._applying.get((model, direction), ())}
         for n, axis in enumerate(self.scales):
             if columns & set(range(column, column + len(axis.keys))):
-                out.append(len(GRID_DIMS) + n)
+                out.append(len(self.fixed_dims) + n)
             column += len(axis.keys)
         return tuple(out)
 
@@ -279,16 +307,22 @@ class Grid:
         axes["forcing"] = np.empty(len(self.forcings), dtype=object)
         axes["forcing"][:] = self.forcings
         fixed = [axes[dim][sub[d]] for d, dim in enumerate(GRID_DIMS)]
-        rows = [axis.factors[sub[len(GRID_DIMS) + n]] for n, axis in enumerate(self.scales)]
+        first = len(self.fixed_dims)
+        rows = [axis.factors[sub[first + n]] for n, axis in enumerate(self.scales)]
         scales = np.hstack(rows) if rows else np.empty((len(flat), 0))
-        return Cases(**dict(zip(GRID_DIMS, fixed)), scales=scales)
+        if self.gloves:
+            gloves = axes[GLOVE_DIM][sub[len(GRID_DIMS)]]
+        else:
+            gloves = np.full(len(flat), BARE_HAND, dtype=object)
+        return Cases(**dict(zip(GRID_DIMS, fixed)), scales=scales, glove=gloves)
 
 
 @dataclass(frozen=True)
 class Cases:
     """One entry per case: model and direction names, the forcing (a :class:`~hte_sweep.engine.forcing.Forcing`),
-    frequency [Hz], amplitude [N], tool mass [kg], and its row of scale factors (one column per key
-    of the grid's scale dims; :meth:`Grid.case_scales` says which apply to the case's chain)."""
+    frequency [Hz], amplitude [N], tool mass [kg], its row of scale factors (one column per key
+    of the grid's scale dims; :meth:`Grid.case_scales` says which apply to the case's chain) and
+    the name of its glove (:meth:`Grid.glove`; ``none``, the bare hand, in a grid without gloves)."""
 
     model: np.ndarray
     direction: np.ndarray
@@ -297,9 +331,14 @@ class Cases:
     amplitude: np.ndarray
     tool_mass: np.ndarray
     scales: np.ndarray  # (cases, keys)
+    glove: np.ndarray
 
     def __len__(self) -> int:
         return len(self.frequency)
 
     def take(self, index) -> Cases:
-        return Cases(**{d: np.asarray(getattr(self, d))[index] for d in GRID_DIMS}, scales=self.scales[index])
+        return Cases(
+            **{d: np.asarray(getattr(self, d))[index] for d in GRID_DIMS},
+            scales=self.scales[index],
+            glove=np.asarray(self.glove)[index],
+        )

@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, PlainValidator
 
 from hte_sweep.engine import integrators
 from hte_sweep.errors import InputError, close_match
+from hte_sweep.study.gloves import check_study_gloves
 from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.study.yamlio import brief
 
@@ -420,6 +421,17 @@ KEYS: tuple[Key, ...] = (
         f"({AXIS_FORM}) (see [Coefficient scales and sensitivity](sensitivity.md))",
         config_default={},
         default_text="none",
+    ),
+    Key(
+        "glove",
+        _checked(Mapping[str, object] | None, _checked_later),
+        None,
+        "gloves between the tool's handle and the hand, each a value of the dim `glove` after the bare hand `none`",
+        "a mapping of glove names to `{stiffness: N/m, damping: N s/m, mass: kg, contact: single\\|split}` (mass 0 "
+        "and contact `single` unless given), or one such mapping, named `glove`; the tool's mass is then the "
+        "handle's (see [Gloves](gloves.md#energies-with-a-glove))",
+        default_text="none",
+        check=check_study_gloves,
     ),
     Key(
         "sensitivity",

@@ -36,7 +36,9 @@ from hte_sweep.engine.kernels import codegen, lanes
 from hte_sweep.errors import argument
 from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.study.build import StepPlan
+from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.study.config import Sweep, differences
+from hte_sweep.study.gloves import BARE_HAND
 from hte_sweep.sweep import store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
@@ -73,11 +75,11 @@ def _kernels(sweep: Sweep) -> dict[tuple, tuple]:
     """(points, force point, forcing kernel) of every kernel the sweep needs -> a (model, direction,
     forcing) that uses it."""
     found: dict = {}
-    for model in sweep.grid.models:
-        for direction in sweep.grid.directions:
-            chain = sweep.library.chain(model, direction)
-            for forcing in sweep.grid.forcings:
-                found.setdefault((chain.n_points, chain.force_point, forcing.kernel_key()), (model, direction, forcing))
+    for model, direction, glove, chain in sweep.study.chains():
+        for forcing in sweep.grid.forcings:
+            found.setdefault(
+                (chain.n_points, chain.force_point, forcing.kernel_key()), (model, direction, glove, forcing)
+            )
     return found
 
 
@@ -97,12 +99,12 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
     calibration = Calibration()
     method = study.integrator
     if isinstance(method, TimeStepping):
-        for key, (model, direction, forcing) in _kernels(sweep).items():
+        for key, (model, direction, glove, forcing) in _kernels(sweep).items():
             p, fp, _ = key
             started = time.perf_counter()
             codegen.kernel(method, forcing, p, fp)
             calibration.kernel_seconds[key] = time.perf_counter() - started
-            system = study.library.system(model, direction, float(grid.tool_mass[0]))
+            system = study.system(model, direction, glove, float(grid.tool_mass[0]))
             frequency = float(np.median(grid.frequency))
             dt = 1.0 / (frequency * method.steps_per_period)
             par = lanes.pack(
@@ -167,13 +169,19 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
     """Compute time of every batch of ``sweep_plan`` on one thread [s]."""
     study, grid = sweep.study, sweep.grid
     kernel_ids: dict = {}
-    kernel_of = np.empty((len(grid.models), len(grid.directions), len(grid.forcings)), dtype=np.int64)
+    names = [name for name, _ in grid.gloves] or [BARE_HAND]
+    # (model, direction, forcing, 1, 1, 1[, glove]): the kernel of every case but for the broadcast dims
+    kernel_of = np.empty(
+        (len(grid.models), len(grid.directions), len(grid.forcings), 1, 1, 1) + ((len(names),) if grid.gloves else ()),
+        dtype=np.int64,
+    )
     for i, model in enumerate(grid.models):
         for j, direction in enumerate(grid.directions):
-            chain = sweep.library.chain(model, direction)
-            for w, forcing in enumerate(grid.forcings):
-                key = (chain.n_points, chain.force_point, forcing.kernel_key())
-                kernel_of[i, j, w] = kernel_ids.setdefault(key, len(kernel_ids))
+            for g, glove in enumerate(names):
+                chain = study.chain(model, direction, glove)
+                for w, forcing in enumerate(grid.forcings):
+                    key = (chain.n_points, chain.force_point, forcing.kernel_key())
+                    kernel_of[(i, j, w, 0, 0, 0, g)[: kernel_of.ndim]] = kernel_ids.setdefault(key, len(kernel_ids))
     per_tile_step = np.zeros(len(kernel_ids))
     for key, k in kernel_ids.items():
         per_tile_step[k] = calibration.tile_step_seconds.get(key, 0.0)
@@ -189,9 +197,9 @@ def batch_seconds(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> n
             at = tuple(region[:AMPLITUDE_AXIS] + [slice(0, 1)] + region[AMPLITUDE_AXIS + 1 :])
             assert study.plan is not None, "a time-stepping study has its step plan"
             steps, m, work = study.plan.steps[at], study.plan.period_steps[at], study.plan.work[at]
-            kernel = np.broadcast_to(
-                kernel_of[region[0], region[1], region[2]][(...,) + (None,) * (steps.ndim - 3)], steps.shape
-            )
+            whole_dims = [slice(None)] * 3 + region[len(GRID_DIMS) : kernel_of.ndim]
+            kernel = kernel_of[tuple(region[:3] + whole_dims)]
+            kernel = np.broadcast_to(kernel[(...,) + (None,) * (steps.ndim - kernel.ndim)], steps.shape)
             whole = m == 0
             # A run of the whole duration: lanes of one kernel and step count share tiles throughout.
             if whole.any():

@@ -419,14 +419,12 @@ def check_kernels(sweep: Sweep) -> None:
     if not isinstance(method, TimeStepping):
         return
     seen = set()
-    for model in sweep.grid.models:
-        for direction in sweep.grid.directions:
-            chain = sweep.library.chain(model, direction)
-            for forcing in sweep.grid.forcings:
-                kernel = (chain.n_points, chain.force_point, forcing.kernel_key())
-                if kernel not in seen:
-                    seen.add(kernel)
-                    compile(codegen.source(method, forcing, chain.n_points, chain.force_point), "<kernel>", "exec")
+    for _, _, _, chain in sweep.study.chains():
+        for forcing in sweep.grid.forcings:
+            kernel = (chain.n_points, chain.force_point, forcing.kernel_key())
+            if kernel not in seen:
+                seen.add(kernel)
+                compile(codegen.source(method, forcing, chain.n_points, chain.force_point), "<kernel>", "exec")
 
 
 def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.ndarray:
