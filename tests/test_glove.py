@@ -223,3 +223,185 @@ def test_glove_command_bad_input_gives_one_line_and_exit_2(args, message, tmp_pa
     assert result.output.strip().splitlines() == [next(x for x in result.output.splitlines() if x.startswith("error"))]
     assert result.output.startswith(message)
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------- time domain: the glove dim
+
+GLOVED = {"mid": {"stiffness": 2e5, "damping": 150.0, "mass": 0.02}}
+CASES = [(MODEL1, "single", "soft"), (MODEL2, "single", "mid"), (MODEL2, "split", "mid")]
+
+
+def study_glove(name, contact):
+    return {name: {**GLOVES[name], "contact": contact}}
+
+
+def max_rel(got, want):
+    return float(np.max(np.abs(np.asarray(got) - want) / np.max(np.abs(want))))
+
+
+@pytest.mark.parametrize(("model", "contact", "name"), CASES)
+def test_gloved_harmonic_energies_are_the_naive_steady_state(model, contact, name):
+    ds = hte_sweep.simulate(
+        model, "z", 30.0, 200.0, 5.0, duration=10.0, integrator="harmonic", glove=study_glove(name, contact)
+    ).squeeze()
+    g = GLOVES[name]
+    M, C, K, handle, _ = naive.glove_system(
+        model, "z", g["stiffness"], g["damping"], g.get("mass", 0.0), contact, handle_mass=5.0
+    )
+    ref = naive.steady_state_energies(M, C, K, handle, naive.single_sine(200.0, 30.0), 10.0)
+    got = ds.sel(glove=name)
+    n = M.shape[0]
+    assert max_rel(got.energy_point.values[:, :n], ref["energy_point"]) < 1e-9
+    assert np.isnan(got.energy_point.values[:, n:]).all()
+    for key in ("input_energy", "work", "dissipated"):
+        assert float(got[key]) == pytest.approx(ref[key], rel=1e-9), key
+
+
+@pytest.mark.parametrize(("model", "contact", "name"), CASES)
+def test_gloved_rk4_energies_from_rest_are_the_naive_exact_trajectory(model, contact, name):
+    """From rest over 0.5 s: the transient, the glove's spring storing energy and its damper dissipating it."""
+    ds = hte_sweep.simulate(
+        model, "z", 40.0, 150.0, 5.0, duration=0.5, integrator="rk4", steady_state="off",
+        glove=study_glove(name, contact),
+    ).squeeze()  # fmt: skip
+    g = GLOVES[name]
+    M, C, K, handle, _ = naive.glove_system(
+        model, "z", g["stiffness"], g["damping"], g.get("mass", 0.0), contact, handle_mass=5.0
+    )
+    ref = naive.energies(M, C, K, handle, naive.single_sine(150.0, 40.0), 0.5, samples_per_period=512)
+    got = ds.sel(glove=name)
+    assert int(got.status) == 0
+    n = M.shape[0]
+    # rk4 at its default step: fourth order, some 1e-7 of the exact values.
+    assert max_rel(got.energy_point.values[:, :n], ref["energy_point"]) < 1e-6
+    for key in ("input_energy", "work", "dissipated", "stored_energy"):
+        assert float(got[key]) == pytest.approx(ref[key], rel=1e-6), key
+    # The glove's damper is in the dissipated energy, its spring in the stored: the balance closes.
+    assert abs(float(got.balance_residual)) < 1e-6
+
+
+def test_energy_balance_with_a_glove_holds_for_rk4_at_the_default_step():
+    ds = hte_sweep.simulate(
+        [MODEL1, MODEL2], ["x", "y", "z"], [30.0, 125.0], 200.0, 5.0, duration=5.0, integrator="rk4",
+        glove={"soft": GLOVES["soft"], "split": {**GLOVES["mid"], "contact": "split"}},
+    )  # fmt: skip
+    assert (ds.status.values == 0).all()
+    assert np.abs(ds.balance_residual.values).max() < 1e-6
+    # The glove's point, the handle, carries the tool's mass: its kinetic energy is the largest share of INE.
+    handle = ds.energy_point.sel(model=MODEL1, glove="soft", kind="inertia").isel(point=2)
+    assert (handle > 0).all()
+
+
+@pytest.mark.parametrize("integrator", ["harmonic", "rk4"])
+def test_the_bare_hand_of_a_glove_study_is_the_run_without_glove_bitwise(integrator):
+    kw = dict(
+        models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0, 80.0], amplitude=[50.0, 200.0],
+        tool_mass=[2.0, 5.0], duration=2.0, integrator=integrator, parameters={"k2": [1.0, 1.2]},
+    )  # fmt: skip
+    bare = hte_sweep.simulate(**kw)
+    with_glove = hte_sweep.simulate(**kw, glove=study_glove("mid", "split"))
+    assert with_glove.energy.dims[6] == "glove" and with_glove.sizes["point"] == 5
+    assert with_glove.glove.values.tolist() == ["none", "mid"]
+    none = with_glove.sel(glove="none")
+    n = bare.sizes["point"]
+    for name, var in bare.data_vars.items():
+        got = none[name].transpose(*var.dims) if "point" not in var.dims else none[name].isel(point=slice(0, n))
+        np.testing.assert_array_equal(got.values, var.values, err_msg=name)
+        if "point" in var.dims and var.dtype.kind == "f":
+            assert np.isnan(none[name].isel(point=slice(n, None)).values).all(), name
+    assert with_glove.glove_stiffness.values.tolist() == [np.inf, 2e5]
+    assert with_glove.glove_contact.values.tolist() == ["none", "split"]
+
+
+def steady_rms(values, t, settle, f):
+    """The rms of samples ``values`` over the whole periods after ``settle`` (uniform samples only)."""
+    step = np.diff(t)
+    uniform = np.concatenate([[True], np.isclose(step, step[0], rtol=1e-9, atol=0)])
+    per_period = round(1.0 / (step[0] * f))
+    index = np.flatnonzero(uniform & (t >= settle))
+    index = index[: (len(index) - 1) // per_period * per_period]
+    return np.sqrt(np.mean(values[..., index] ** 2, axis=-1))
+
+
+@pytest.mark.parametrize(("model", "contact", "name"), [(MODEL1, "single", "soft"), (MODEL2, "split", "mid")])
+def test_transmissibility_from_rk4_traces_is_the_frequency_domain_one(model, contact, name):
+    """A sine on the 1 kg handle, traced by rk4 from rest: the steady rms palm over rms handle
+    acceleration is |TR| of the closed form (single) or the full solve (split) within 2 %."""
+    g = GLOVES[name]
+    M, C, K, handle, palm = naive.glove_system(
+        model, "z", g["stiffness"], g["damping"], g.get("mass", 0.0), contact, handle_mass=1.0
+    )
+    n = M.shape[0]
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -np.linalg.solve(M, K)
+    a[n:, n:] = -np.linalg.solve(M, C)
+    settle = 12.0 / -np.linalg.eigvals(a).real.max()
+    for f in BANDS[[0, 6, 12]]:  # 25, 100 and 400 Hz
+        traced = hte_sweep.trace(
+            model, "z", float(f), 100.0, 1.0, duration=settle + 0.2, glove=study_glove(name, contact), every=16
+        )
+        assert traced.sizes["point"] == n and traced.attrs["glove_contact"] == contact
+        rms = steady_rms(traced.a.values.T, traced.time.values, settle, f)
+        want = abs(tr(model, "z", [f], glove=GLOVES[name], contact=contact).transmissibility.sel(glove="glove").item())
+        assert rms[palm] / rms[handle] == pytest.approx(want, rel=0.02)
+
+
+def test_a_glove_study_from_a_config_hashes_its_gloves(tmp_path):
+    from hte_sweep.study.config import parse
+
+    head = f"models: [{MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\nduration: 1\n"
+    one = parse(head + "glove: {mid: {stiffness: 2.0e+5, damping: 150, contact: split}}\n", name="g")
+    other = parse(head + "glove: {mid: {stiffness: 2.0e+5, damping: 151, contact: split}}\n", name="g")
+    bare = parse(head, name="g")
+    assert one.grid.dims[6] == "glove" and one.grid.shape[6] == 2 and one.n_point == 5
+    assert len({one.config_hash, other.config_hash, bare.config_hash}) == 3
+    with pytest.raises(ValueError, match=r"^glove\['mid'\]\.stiffness: must be a finite number"):
+        parse(head + "glove: {mid: {stiffness: -1, damping: 150}}\n", name="g")
+
+
+SPLIT_MODEL = """models:
+  three:
+    directions:
+      z:
+        points: [{mass: 1.0}, {mass: [0.5, 0.2, 0.1]}]
+        elements: [{between: [ground, 1], k: 1.0e+4, c: 50}, {between: [1, 2], k: 2.0e+4, c: 30}]
+        tool_point: 2
+        force_point: 2
+"""
+
+
+@pytest.mark.parametrize(
+    ("glove", "message"),
+    [
+        ({"stiffness": -1.0, "damping": 10.0}, "glove.stiffness: must be a finite number, zero or positive"),
+        ({"stiffness": float("inf"), "damping": 10.0}, "glove.stiffness: must be a finite number"),
+        ({"a": {"stiffness": 1e5, "damping": float("nan")}}, r"glove\['a'\].damping: must be a finite number"),
+        ({"stiffness": 1e5, "damping": 10.0, "mass": -0.1}, "glove.mass: must be a finite number"),
+        ({"stiffness": 1e5, "damping": 10.0, "contact": "both"}, "glove.contact: unknown 'both'"),
+        ({"stiffness": 1e5, "damping": 10.0, "colour": 1}, "glove: unknown key 'colour'"),
+        ({"none": {"stiffness": 1e5, "damping": 1.0}}, "glove: 'none' is the bare hand's name"),
+        ("soft", "glove: expected a mapping"),
+    ],
+)
+def test_bad_glove_of_a_study_is_refused_naming_the_key(glove, message):
+    with pytest.raises(ValueError, match=message) as info:
+        hte_sweep.simulate(MODEL1, "z", duration=1.0, integrator="harmonic", glove=glove)
+    assert "\n" not in str(info.value)
+
+
+def test_a_split_glove_on_a_tool_point_of_three_masses_is_refused(tmp_path):
+    path = tmp_path / "three.yaml"
+    path.write_text(SPLIT_MODEL)
+    glove = {"g": {"stiffness": 1e5, "damping": 10.0, "contact": "split"}}
+    with pytest.raises(ValueError, match=r"^glove\['g'\].contact: model 'three', direction 'z': a split contact"):
+        hte_sweep.simulate("three", "z", duration=1.0, integrator="harmonic", model_files=[path], glove=glove)
+    # A single contact puts the glove at the tool point of any model.
+    single = {"stiffness": 1e5, "damping": 10.0}
+    ds = hte_sweep.simulate("three", "z", duration=1.0, integrator="harmonic", model_files=[path], glove=single)
+    assert ds.sizes["point"] == 3 and ds.glove.values.tolist() == ["none", "glove"]
+
+
+def test_a_trace_takes_one_glove():
+    with pytest.raises(ValueError, match="glove: a trace takes one glove, got 2"):
+        hte_sweep.trace(MODEL1, "z", glove={"a": GLOVES["soft"], "b": GLOVES["hard"]})
