@@ -405,3 +405,23 @@ def test_a_split_glove_on_a_tool_point_of_three_masses_is_refused(tmp_path):
 def test_a_trace_takes_one_glove():
     with pytest.raises(ValueError, match="glove: a trace takes one glove, got 2"):
         hte_sweep.trace(MODEL1, "z", glove={"a": GLOVES["soft"], "b": GLOVES["hard"]})
+
+
+def test_a_sweep_with_gloves_and_a_scale_dim_is_simulate_bitwise(tmp_path):
+    config = tmp_path / "g.yaml"
+    config.write_text(
+        f"models: [{MODEL1}, {MODEL2}]\ndirections: [z]\nfrequency: [30, 60]\namplitude: [100, 200]\n"
+        "tool_mass: 5\nduration: 0.5\nintegrator: rk4\nparameters: {k2: [1.0, 1.2]}\n"
+        "glove: {mid: {stiffness: 2.0e+5, damping: 150}, split: {stiffness: 2.0e+5, damping: 150, contact: split}}\n"
+    )
+    ds = hte_sweep.run(config, tmp_path / "g.zarr", progress=False)
+    assert ds.energy.dims[6:8] == ("glove", "scale_k2") and ds.sizes["point"] == 5
+    ref = hte_sweep.simulate(
+        [MODEL1, MODEL2], "z", [30.0, 60.0], [100.0, 200.0], 5.0, duration=0.5, integrator="rk4",
+        parameters={"k2": [1.0, 1.2]},
+        glove={"mid": {"stiffness": 2e5, "damping": 150.0}, "split": {"stiffness": 2e5, "damping": 150.0, "contact": "split"}},
+    )  # fmt: skip
+    for name in ("energy_point", "input_energy", "dissipated", "stored_energy", "status"):
+        want = ref[name].transpose(*ds[name].dims).values
+        np.testing.assert_array_equal(ds[name].values, want, err_msg=name)
+    assert ds.glove_contact.values.tolist() == ["none", "single", "split"]
