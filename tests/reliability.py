@@ -23,8 +23,8 @@ import xarray as xr
 import zarr
 
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.store.faults import FAULT_VARIABLE
 from hte_sweep.study.cases import GRID_DIMS
-from hte_sweep.sweep.faults import FAULT_VARIABLE
 from hte_sweep.sweep.plan import Plan
 
 from .conftest import MODEL1, MODEL2
@@ -139,7 +139,7 @@ def _is_zarr_temporary(path: Path) -> bool:
 def _without(meta: dict, ignore_attrs) -> dict:
     """The metadata of a group with ``ignore_attrs`` taken out of its attributes, out of the copy of
     the store's attributes that the ``sweep`` group keeps, and out of the consolidated metadata's."""
-    from hte_sweep.sweep.store import ATTRS_COPY
+    from hte_sweep.store.layout import ATTRS_COPY
 
     for name in ignore_attrs:
         meta["attributes"].pop(name, None)
@@ -189,12 +189,12 @@ def assert_same_store(got: Path, expected: Path, ignore_attrs=("created",)) -> N
 def chunks_of_batches(store_path: Path, plan: Plan, batches) -> dict[str, str]:
     """``array/i/j/... -> SHA-256`` of the encoded bytes of every stored result chunk that lies in one
     of ``batches`` (chunks of many batches share a shard file, which every batch write replaces)."""
-    from hte_sweep.sweep import store
+    from hte_sweep.store.integrity import stored_chunks
 
     wanted = [plan.batches[i] for i in batches]
     found = {}
     for name in VARIABLES:
-        for coords, data in store.stored_chunks(store_path, name).items():
+        for coords, data in stored_chunks(store_path, name).items():
             corner = [i * plan.chunks[d] for i, d in zip(coords, GRID_DIMS)]
             if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
                 found[f"{name}/{'/'.join(map(str, coords))}"] = hashlib.sha256(data).hexdigest()

@@ -12,9 +12,10 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "hte_sweep"
 
 # The stages in the order of the data flow (config -> study -> cases -> kernels -> results -> store
-# -> analysis -> outputs); a module may import its own stage and earlier ones only. The engine works
+# -> sweep -> analysis -> outputs); a module may import its own stage and earlier ones only. The
+# store knows nothing of the sweep that fills it. The engine works
 # on arrays and systems and comes first: the study checks its inputs against the engine's registries.
-LAYERS = ("errors", "engine", "study", "results", "sweep", "analysis", "outputs", "front", "cli")
+LAYERS = ("errors", "engine", "study", "results", "store", "sweep", "analysis", "outputs", "front", "cli")
 FRONT_DOORS = {"inprocess", "tracing"}  # simulate() and trace(): a study computed in this process
 MAX_TOP_MODULES = 6
 

@@ -132,7 +132,7 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_the_run_resumes(
     import os
     import signal
 
-    from hte_sweep.sweep.faults import PAUSE_VARIABLE
+    from hte_sweep.store.faults import PAUSE_VARIABLE
 
     from .reliability import batches_done, run_sweep, wait_until
 

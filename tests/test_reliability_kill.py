@@ -4,7 +4,7 @@ or written again.
 
 Moments that last are hit from outside, by polling the store and killing the run's process group;
 moments inside one store operation are hit by the fault hook (``HTE_SWEEP_FAULT``, see
-:mod:`hte_sweep.sweep.faults`). One run is killed together with its own local cluster, as when a batch
+:mod:`hte_sweep.store.faults`). One run is killed together with its own local cluster, as when a batch
 system ends a job; the others run on the tests' shared cluster, which outlives them, as when the
 session that drives a sweep on an HPC cluster is lost.
 """
@@ -17,9 +17,9 @@ import pytest
 import xarray as xr
 
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED
+from hte_sweep.store.layout import layout
 from hte_sweep.study.config import load, parse
 from hte_sweep.sweep import runner as sweeps
-from hte_sweep.sweep import store
 
 from .reliability import (
     HTE_SWEEP,
@@ -88,9 +88,7 @@ def kill_while_replacing(command, out):
     """``--overwrite`` has put its layout in place and is deleting the store of another config."""
     other = parse(KILLABLE_CONFIG.replace("duration: 10", "duration: 5"), name=KILLABLE_NAME, out=out)
     other_plan = sweeps.make_plan(other, True)
-    store.layout(
-        out, other.grid, other.n_point, sweeps.store_attrs(other, True), other_plan.chunks, len(other_plan.batches)
-    )
+    layout(out, other.grid, other.n_point, sweeps.store_attrs(other, True), other_plan.chunks, len(other_plan.batches))
     killed_at("remove", *command)
     assert (out / "zarr.json").exists() and (out.parent / f".{out.name}.removing").is_dir()
 

@@ -12,8 +12,11 @@ from click.testing import CliRunner
 
 from hte_sweep.cli import main
 from hte_sweep.results.variables import VARIABLES, extra_sizes
+from hte_sweep.store.batches import read_state
+from hte_sweep.store.integrity import damaged_chunks
+from hte_sweep.store.layout import case_bytes, shard_shape
+from hte_sweep.store.lock import Holder, lock_path, process_start, writer_lock
 from hte_sweep.study.config import load, parse
-from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan
 
 from .conftest import MODEL1, MODEL2
@@ -39,9 +42,7 @@ def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
         sweep = parse(scan_config(frequency, masses, batch_size), name="scan")
         plan = make_plan(sweep, amplitude_scaling=True)
         grid = sweep.grid
-        shards = store.shard_shape(
-            grid.dims, grid.shape, plan.chunks, len(plan.batches), store.case_bytes(sweep.n_point)
-        )
+        shards = shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches), case_bytes(sweep.n_point))
         sizes = extra_sizes(sweep.n_point)
         for name, var in VARIABLES.items():
             extra = tuple(sizes[d] for d in var.dims)
@@ -96,7 +97,7 @@ def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_confi
     def full_disk(path):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(store, "consolidate", full_disk)
+    monkeypatch.setattr("hte_sweep.store.layout.consolidate", full_disk)
     result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
     assert result.exit_code == 2, result.output
     assert result.stderr == f"error: output: cannot create '{out}': No space left on device\n"
@@ -106,7 +107,7 @@ def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_confi
     def bug(*args, **kwargs):
         raise ValueError("a bug")
 
-    monkeypatch.setattr(store, "template", bug)
+    monkeypatch.setattr("hte_sweep.store.layout.template", bug)
     result = CliRunner().invoke(main, ["run", str(new), "--overwrite"])
     assert result.exit_code == 1 and "a bug" in result.stderr
     assert tree_digest(out) == before
@@ -138,7 +139,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     and are stored all the same, so that their loss shows too."""
     config, out = finished_store(write_config, batch_size=4)
     expected = xr.open_zarr(out).load()
-    n_batches = len(store.read_state(out).done)
+    n_batches = len(read_state(out).done)
     assert n_batches > 1
     shards = shard_files(out, name)
     assert len(shards) == 1  # a small store: one shard of every array
@@ -152,15 +153,15 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     ) in result.stdout
     assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
-    assert shard_files(out, name) and store.damaged_chunks(out) == []
+    assert shard_files(out, name) and damaged_chunks(out) == []
 
 
 def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, monkeypatch):
     """A shard rewritten without one batch's chunk (as a copy of an older shard would be)."""
-    monkeypatch.setattr(store, "MIN_SHARD_CASES", 1)
+    monkeypatch.setattr("hte_sweep.store.layout.MIN_SHARD_CASES", 1)
     config, out = finished_store(write_config, batch_size=1)
     expected = xr.open_zarr(out).load()
-    state = store.read_state(out)
+    state = read_state(out)
     sweep = load(config)
     plan = make_plan(sweep, amplitude_scaling=True)
     # The first batch's status cells back to the fill value, without storing it: its chunk is gone.
@@ -188,7 +189,7 @@ def test_a_lock_path_that_is_not_a_regular_file_is_refused_and_left_alone(kind, 
     import os
 
     out = tmp_path / "l.zarr"
-    lock = store.lock_path(out)
+    lock = lock_path(out)
     precious = tmp_path / "precious.txt"
     precious.write_text("keep me\n")
     if kind == "fifo":
@@ -201,7 +202,7 @@ def test_a_lock_path_that_is_not_a_regular_file_is_refused_and_left_alone(kind, 
         match=rf"^output: the lock file '{re.escape(str(lock))}' of "
         rf"'{re.escape(str(out))}' is {what}; remove it",
     ):
-        with store.writer_lock(out, echo=pytest.fail):
+        with writer_lock(out, echo=pytest.fail):
             pytest.fail("locked")
     assert precious.read_text() == "keep me\n" and not (tmp_path / "absent.txt").exists()
     assert lock.is_symlink() or os.path.exists(lock)  # left as it was
@@ -213,7 +214,7 @@ def test_run_refuses_a_lock_that_is_a_symbolic_link(write_config, tmp_path):
     out = load(config).output
     precious = tmp_path / "precious.txt"
     precious.write_text("keep me\n")
-    store.lock_path(out).symlink_to(precious)
+    lock_path(out).symlink_to(precious)
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: output: the lock file ") and result.stderr.count("\n") == 1
@@ -242,21 +243,21 @@ def test_without_flock_two_runs_never_both_take_over_a_stale_lock(write_config, 
 
     no_flock(monkeypatch)
     out = tmp_path / "s.zarr"
-    lock = store.lock_path(out)
+    lock = lock_path(out)
     stale_record(lock, dead_pid())
     first_notes, second_notes, held = [], [], []
-    is_dead = store.Holder.is_dead_here
+    is_dead = Holder.is_dead_here
 
     def first_run_comes_in_between(holder):
         dead = is_dead(holder)
         if not held:  # the second run, between finding the lock stale and taking it over
-            held.append(store.writer_lock(out, echo=first_notes.append))
+            held.append(writer_lock(out, echo=first_notes.append))
             held[0].__enter__()
         return dead
 
-    monkeypatch.setattr(store.Holder, "is_dead_here", first_run_comes_in_between)
+    monkeypatch.setattr(Holder, "is_dead_here", first_run_comes_in_between)
     with pytest.raises(ValueError, match=r"is being written by another hte-sweep run \(pid \d+ on host"):
-        with store.writer_lock(out, echo=second_notes.append):
+        with writer_lock(out, echo=second_notes.append):
             pytest.fail("both runs hold the lock")
     assert len(first_notes) == 1 and "no longer running" in first_notes[0] and second_notes == []
     held[0].__exit__(None, None, None)
@@ -268,18 +269,18 @@ def test_a_stale_lock_whose_pid_now_belongs_to_another_process_is_taken_over(mon
 
     no_flock(monkeypatch)
     out = tmp_path / "s.zarr"
-    lock = store.lock_path(out)
+    lock = lock_path(out)
     alive = os.getppid()  # a process that runs, started before this one
-    started = store.process_start(alive)
+    started = process_start(alive)
     assert started is not None
     stale_record(lock, alive, started=started)  # the same process: it holds the lock
     with pytest.raises(ValueError, match=rf"is being written by another hte-sweep run \(pid {alive} on host"):
-        with store.writer_lock(out):
+        with writer_lock(out):
             pass
     boot, ticks = started.rsplit(":", 1)
     stale_record(lock, alive, started=f"{boot}:{int(ticks) - 100}")  # a process of the same pid, gone
     notes = []
-    with store.writer_lock(out, echo=notes.append):
+    with writer_lock(out, echo=notes.append):
         assert len(notes) == 1 and f"(pid {alive} on host" in notes[0] and "no longer running" in notes[0]
     assert not lock.exists()
 
@@ -319,7 +320,7 @@ def test_a_flipped_byte_in_the_root_metadata_is_named_and_the_file_rebuilt(where
     ) in result.stdout
     assert "resuming: 8 of 8 batches" in result.stdout, result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
-    assert store.damaged_chunks(out) == []
+    assert damaged_chunks(out) == []
 
 
 def test_a_damaged_root_metadata_without_a_copy_is_named_and_overwrite_replaces_it(write_config):
@@ -339,7 +340,7 @@ def test_a_damaged_root_metadata_without_a_copy_is_named_and_overwrite_replaces_
     )
     result = CliRunner().invoke(main, ["run", str(config), "--overwrite"])
     assert result.exit_code == 0, result.output
-    assert "done: 32 cases" in result.stdout and store.read_state(out).done.all()
+    assert "done: 32 cases" in result.stdout and read_state(out).done.all()
 
 
 def test_a_directory_with_no_sweep_store_in_it_is_still_refused_by_overwrite(write_config, tmp_path):
@@ -367,7 +368,7 @@ def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, wri
         flip_byte(meta, 0)
     shard = shard_files(out, "energy")[0]
     flip_byte(shard, 20)  # in the first chunk's compressed bytes
-    assert [d.array for d in store.damaged_chunks(out)] == ["energy"]
+    assert [d.array for d in damaged_chunks(out)] == ["energy"]
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 0, result.output
     what = "missing (a lost file)" if loss == "missing" else "damaged"
@@ -377,7 +378,7 @@ def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, wri
     ) in result.stdout
     assert "of variable energy fails its checksum (a damaged file): batch 0 is computed again" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)
-    assert store.damaged_chunks(out) == [] and meta.is_file()
+    assert damaged_chunks(out) == [] and meta.is_file()
 
 
 # --- a full disk before the run starts ---------------------------------------------------------
@@ -398,7 +399,7 @@ def test_a_full_disk_when_the_lock_is_written_is_one_line_and_leaves_no_lock(flo
     monkeypatch.setattr(os, "pwrite" if flock else "write", no_space)
     result = CliRunner().invoke(main, ["run", str(config)])
     assert result.exit_code == 1, result.output
-    lock = store.lock_path(out)
+    lock = lock_path(out)
     assert result.stderr == (
         f"error: output: cannot write the lock file {str(lock)!r} of {str(out)!r}: No space left on device\n"
     )

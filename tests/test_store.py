@@ -14,9 +14,12 @@ from zarr.storage import LocalStore
 
 from hte_sweep.cli import main
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
+from hte_sweep.store.batches import read_state, write_batch
+from hte_sweep.store.integrity import damaged_chunks, stored_chunks
+from hte_sweep.store.layout import layout
+from hte_sweep.store.lock import lock_path, writer_lock
 from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.study.config import load, parse
-from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import make_plan, store_attrs
 
 from .conftest import TINY_SWEEP
@@ -25,7 +28,7 @@ from .conftest import TINY_SWEEP
 def laid_out(config):
     sweep = load(config)
     plan = make_plan(sweep, amplitude_scaling=True)
-    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
+    layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
     return sweep, plan
 
 
@@ -54,7 +57,7 @@ def test_a_written_batch_fills_its_region_and_its_flag_only(write_config):
     for name, var in VARIABLES.items():
         shape = batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims)
         results[name] = np.full(shape, STATUS_OK if var.dtype == np.int8 else 1.5, dtype=var.dtype)
-    store.write_batch(sweep.output, batch, results)
+    write_batch(sweep.output, batch, results)
     ds = xr.open_zarr(sweep.output)
     inside = ds.isel(batch.region())
     assert bool((inside.status == STATUS_OK).all()) and bool((inside.energy == 1.5).all())
@@ -62,7 +65,7 @@ def test_a_written_batch_fills_its_region_and_its_flag_only(write_config):
     written[tuple(batch.region().values())] = True
     assert bool((ds.status.values[~written] == STATUS_NOT_COMPUTED).all())
     assert np.isnan(ds.work.values[~written]).all()
-    state = store.read_state(sweep.output)
+    state = read_state(sweep.output)
     assert state.done.tolist() == [b.index == batch.index for b in plan.batches]
 
 
@@ -83,7 +86,7 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
         return await set_key(self, key, value)
 
     monkeypatch.setattr(LocalStore, "set", recording_set)
-    store.write_batch(sweep.output, batch, results)
+    write_batch(sweep.output, batch, results)
     assert set(written) == set(VARIABLES) | {"sweep"}
     first_status = written.index("status")
     assert set(written[:first_status]) == set(VARIABLES) - {"status"}
@@ -91,16 +94,16 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
 
 
 def test_what_read_state_accepts(tmp_path):
-    assert store.read_state(tmp_path / "absent.zarr") is None
+    assert read_state(tmp_path / "absent.zarr") is None
     (tmp_path / "empty").mkdir()
-    assert store.read_state(tmp_path / "empty") is None
+    assert read_state(tmp_path / "empty") is None
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "a.txt").write_text("x")
     with pytest.raises(ValueError, match=r"^output: .* is not an hte-sweep store"):
-        store.read_state(tmp_path / "notes")
+        read_state(tmp_path / "notes")
     zarr.open_group(tmp_path / "plain.zarr", mode="w", zarr_format=3).attrs["title"] = "someone else's"
     with pytest.raises(ValueError, match=r"^output: .* not an hte-sweep store"):
-        store.read_state(tmp_path / "plain.zarr")
+        read_state(tmp_path / "plain.zarr")
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,7 +164,7 @@ def test_a_store_that_cannot_be_created_is_a_one_line_error():
 
     grid = Grid(["iso10068_2012_model1"], ["x"], [30.0], [1.0], [1.0])
     with pytest.raises(ValueError, match=r"^output: cannot create '/proc/hte-sweep-test.zarr': "):
-        store.layout(Path("/proc/hte-sweep-test.zarr"), grid, 2, {}, dict.fromkeys(GRID_DIMS, 1), 1)
+        layout(Path("/proc/hte-sweep-test.zarr"), grid, 2, {}, dict.fromkeys(GRID_DIMS, 1), 1)
 
 
 # --- one writer at a time --------------------------------------------------------------
@@ -181,8 +184,8 @@ def test_a_second_writer_is_refused_naming_the_holder_and_readers_need_no_lock(w
     import os
 
     sweep, _ = laid_out(write_config())
-    with store.writer_lock(sweep.output, "--out", echo=pytest.fail):
-        lock = store.lock_path(sweep.output)
+    with writer_lock(sweep.output, "--out", echo=pytest.fail):
+        lock = lock_path(sweep.output)
         holder = json.loads(lock.read_text())
         assert holder["pid"] == os.getpid()
         with pytest.raises(
@@ -190,12 +193,12 @@ def test_a_second_writer_is_refused_naming_the_holder_and_readers_need_no_lock(w
             match=rf"^--out: '{re.escape(str(sweep.output))}' is being written by another "
             rf"hte-sweep run \(pid {os.getpid()} on host [^ ]+, since 20",
         ):
-            with store.writer_lock(sweep.output, "--out"):
+            with writer_lock(sweep.output, "--out"):
                 pass
         assert bool((xr.open_zarr(sweep.output).status == STATUS_NOT_COMPUTED).all())  # lock-free reader
-        assert store.read_state(sweep.output) is not None
+        assert read_state(sweep.output) is not None
     assert not lock.exists()  # released: nothing is left next to the store
-    with store.writer_lock(sweep.output, echo=pytest.fail):
+    with writer_lock(sweep.output, echo=pytest.fail):
         pass
 
 
@@ -203,11 +206,11 @@ def test_a_lock_left_by_a_killed_run_is_taken_over_with_a_note(write_config):
     import socket
 
     sweep, _ = laid_out(write_config())
-    lock = store.lock_path(sweep.output)
+    lock = lock_path(sweep.output)
     pid = dead_pid()
     lock.write_text(json.dumps({"pid": pid, "host": socket.gethostname(), "since": "2026-01-01T00:00:00+00:00"}))
     notes = []
-    with store.writer_lock(sweep.output, echo=notes.append):
+    with writer_lock(sweep.output, echo=notes.append):
         assert json.loads(lock.read_text())["pid"] != pid
     assert notes == [
         f"note: taking over the lock of '{sweep.output}' that an earlier run left (pid {pid} on "
@@ -225,21 +228,21 @@ def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkey
 
     monkeypatch.setattr(fcntl, "flock", no_flock)
     sweep, _ = laid_out(write_config())
-    lock = store.lock_path(sweep.output)
-    with store.writer_lock(sweep.output):
+    lock = lock_path(sweep.output)
+    with writer_lock(sweep.output):
         with pytest.raises(ValueError, match=r"is being written by another hte-sweep run \(pid \d+ on host"):
-            with store.writer_lock(sweep.output):
+            with writer_lock(sweep.output):
                 pass
     assert not lock.exists()
     # A record of a process gone from this host is taken over; one of another host is not.
     lock.write_text(json.dumps({"pid": dead_pid(), "host": socket.gethostname(), "since": "then"}))
     notes = []
-    with store.writer_lock(sweep.output, echo=notes.append):
+    with writer_lock(sweep.output, echo=notes.append):
         pass
     assert len(notes) == 1 and "no longer running" in notes[0]
     lock.write_text(json.dumps({"pid": 1, "host": "elsewhere.example", "since": "then"}))
     with pytest.raises(ValueError, match=r"\(pid 1 on host elsewhere.example, since then\); wait for it"):
-        with store.writer_lock(sweep.output):
+        with writer_lock(sweep.output):
             pass
 
 
@@ -248,7 +251,7 @@ def test_without_flock_the_lock_file_is_created_exclusively(write_config, monkey
 def test_a_second_run_on_a_store_being_written_is_refused_and_the_first_completes(
     options, tmp_path, tmp_path_factory, killable_reference, dask_scheduler
 ):
-    from hte_sweep.sweep.faults import PAUSE_VARIABLE
+    from hte_sweep.store.faults import PAUSE_VARIABLE
 
     from .reliability import (
         HTE_SWEEP,
@@ -302,7 +305,7 @@ def the_file_of(store_path: Path, name: str) -> Path:
 def damage_a_chunk(store_path: Path, name: str) -> tuple[str, str]:
     """Flip a byte inside the first stored chunk of ``name`` (found by its bytes in its shard file):
     the chunk's coordinates ``i/j/...`` and its shard file ``c/...``."""
-    coords, data = sorted(store.stored_chunks(store_path, name).items())[0]
+    coords, data = sorted(stored_chunks(store_path, name).items())[0]
     shard = the_file_of(store_path, name)
     offset = shard.read_bytes().find(data)
     assert offset >= 0
@@ -351,7 +354,7 @@ def test_every_chunk_and_shard_index_carries_a_crc32c_checksum(finished_killable
             assert codec_names(index)[-1] == "crc32c", meta
         assert codec_names(codecs)[-2:] == ["zstd", "crc32c"], meta
     assert sharded == set(VARIABLES) | {"sweep/batch_done"}  # coordinates are one chunk each
-    assert store.damaged_chunks(finished_killable) == []
+    assert damaged_chunks(finished_killable) == []
 
 
 def count_files(path: Path) -> int:
@@ -364,14 +367,14 @@ def test_a_store_has_a_few_tens_of_files(config, tmp_path):
     # Every batch of the repository's configs written (with made-up results), as a run does.
     sweep = load(ROOT / "configs" / f"{config}.yaml", out=tmp_path / f"{config}.zarr")
     plan = make_plan(sweep, amplitude_scaling=True)
-    store.layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
+    layout(sweep.output, sweep.grid, sweep.n_point, store_attrs(sweep, True), plan.chunks, len(plan.batches))
     for batch in plan.batches:
-        store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point))
+        write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point))
     n_arrays = len(list(sweep.output.rglob("zarr.json")))
     assert (config == "grid") == (len(plan.batches) > 10)
     assert count_files(sweep.output) <= 2 * n_arrays <= 50  # metadata and one shard (or chunk) each
     assert bool((xr.open_zarr(sweep.output).status == STATUS_OK).all())
-    assert store.read_state(sweep.output).done.all()
+    assert read_state(sweep.output).done.all()
 
 
 def made_up_results(batch, n_point: int, value: float = 1.5) -> dict[str, np.ndarray]:
@@ -387,7 +390,7 @@ def made_up_results(batch, n_point: int, value: float = 1.5) -> dict[str, np.nda
 def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tmp_path):
     damaged = copy_of(finished_killable, tmp_path)
     coords, shard = damage_a_chunk(damaged, name)
-    (found,) = store.damaged_chunks(damaged)
+    (found,) = damaged_chunks(damaged)
     assert (found.array, found.file, "/".join(map(str, found.chunk))) == (name, shard, coords)
     if name == "sweep/batch_done":
         return  # no reader of the dataset reads the flags
@@ -418,7 +421,7 @@ def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
     shard = the_file_of(damaged, "energy")
     flip_a_byte(shard, shard.stat().st_size - 10)  # the index is at the end of the shard
     file = shard.relative_to(damaged / "energy").as_posix()
-    (found,) = store.damaged_chunks(damaged)
+    (found,) = damaged_chunks(damaged)
     assert (found.array, found.file, found.chunk) == ("energy", file, None)
     result = CliRunner().invoke(main, ["report", str(damaged), "--at", "frequency=20", "amplitude=100", "tool_mass=2"])
     assert result.exit_code == 1, result.output
@@ -452,9 +455,9 @@ def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
             r"file\): batch \d+ is computed again\n",
             out,
         ), out
-    n_batches = len(store.read_state(damaged).done)
+    n_batches = len(read_state(damaged).done)
     assert f"resuming: {n_batches - 1} of {n_batches} batches" in out
-    assert store.damaged_chunks(damaged) == []
+    assert damaged_chunks(damaged) == []
     assert_same_store(damaged, killable_reference)
 
 
@@ -469,7 +472,7 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
     shard = the_file_of(damaged, name)
     flip_a_byte(shard, shard.stat().st_size - 10)
     file = shard.relative_to(damaged / name).as_posix()
-    n_batches = len(store.read_state(damaged).done)
+    n_batches = len(read_state(damaged).done)
     code, out, err = run_sweep(
         "run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged, "--scheduler", dask_scheduler
     )
@@ -485,7 +488,7 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
             f"{', '.join(map(str, range(n_batches)))} are computed again\n"
         ) in out
     assert "resuming" not in out and "done: 48 cases;" in out
-    assert store.damaged_chunks(damaged) == []
+    assert damaged_chunks(damaged) == []
     assert_same_store(damaged, killable_reference)
 
 
@@ -493,19 +496,19 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
 def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, monkeypatch):
     from hte_sweep.sweep import runner
 
-    monkeypatch.setattr(store, "MIN_SHARD_CASES", 1)
-    monkeypatch.setattr(store, "SHARD_BATCHES", 2)
-    monkeypatch.setattr(store, "FLAG_SHARD", 4)
+    monkeypatch.setattr("hte_sweep.store.layout.MIN_SHARD_CASES", 1)
+    monkeypatch.setattr("hte_sweep.store.layout.SHARD_BATCHES", 2)
+    monkeypatch.setattr("hte_sweep.store.layout.FLAG_SHARD", 4)
     sweep, plan = laid_out(write_config(batch_size=1))
     for batch in plan.batches:
-        store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
+        write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
     shards = sorted(p for p in (sweep.output / "energy" / "c").rglob("*") if p.is_file())
     assert len(shards) > 2 and len(list((sweep.output / "sweep" / "batch_done" / "c").iterdir())) > 1
     energy = xr.open_zarr(sweep.output).energy.values
     # A chunk inside one shard, the index of another.
     coords, _ = damage_a_chunk(sweep.output, "work")
     flip_a_byte(shards[-1], shards[-1].stat().st_size - 10)
-    damage = store.damaged_chunks(sweep.output)
+    damage = damaged_chunks(sweep.output)
     assert [(d.array, d.chunk is None) for d in damage] == [("energy", True), ("work", False)]
     in_shard = [
         b.index
@@ -522,18 +525,18 @@ def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, mon
     ]
     assert 0 < len(in_shard) < len(plan.batches) and len(in_chunk) == 1
     notes = []
-    done = runner.repair(sweep, plan, store.read_state(sweep.output), notes.append)
+    done = runner.repair(sweep, plan, read_state(sweep.output), notes.append)
     assert sorted(np.flatnonzero(~done)) == sorted(set(in_shard) | set(in_chunk))
     assert len(notes) == 2 and not shards[-1].exists()  # deleted: nothing of it can be read
-    assert store.read_state(sweep.output).done.tolist() == done.tolist()
+    assert read_state(sweep.output).done.tolist() == done.tolist()
     ds = xr.open_zarr(sweep.output)
     for batch in plan.batches:  # the batches kept read as written
         if done[batch.index]:
             np.testing.assert_array_equal(ds.energy.isel(batch.region()).values, energy[tuple(batch.region().values())])
     for batch in plan.batches:
         if not done[batch.index]:
-            store.write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
-    assert store.damaged_chunks(sweep.output) == []
+            write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))
+    assert damaged_chunks(sweep.output) == []
     np.testing.assert_array_equal(xr.open_zarr(sweep.output).energy.values, energy)
 
 

@@ -99,10 +99,11 @@ class LargeResultSweepStore:
 
     def setup(self):
         sweep_engine()
+        from hte_sweep.store import batches as store_batches
+        from hte_sweep.store import layout as store_layout
         from hte_sweep.sweep import plan as batches
-        from hte_sweep.sweep import store
 
-        self.store = store
+        self.store_layout, self.store_batches = store_layout, store_batches
         results = synthetic_results(LARGE_GRID, N_POINT)
         self.dataset = to_dataset(LARGE_GRID, results, dataset_attrs("rk4", 300.0, LARGE_GRID))
         # Every case the same work: the plan cuts batches of at most BATCH_SIZE cases.
@@ -115,7 +116,7 @@ class LargeResultSweepStore:
         self.tmp = Path(tempfile.mkdtemp())
         self.write(self.tmp / "checked.zarr")
         require_stored(self.tmp / "checked.zarr", self.dataset)
-        done = np.asarray(zarr.open_group(self.tmp / "checked.zarr", mode="r")[store.BATCH_DONE][...])
+        done = np.asarray(zarr.open_group(self.tmp / "checked.zarr", mode="r")[store_layout.BATCH_DONE][...])
         if not np.all(done == 1):
             raise AssertionError("sweep store: not every batch is recorded as done")
         self.n = 0
@@ -125,10 +126,10 @@ class LargeResultSweepStore:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
     def write(self, path: Path):
-        self.store.layout(path, LARGE_GRID, N_POINT, self.attrs, self.plan.chunks, len(self.plan.batches))
+        self.store_layout.layout(path, LARGE_GRID, N_POINT, self.attrs, self.plan.chunks, len(self.plan.batches))
         for batch, results in zip(self.plan.batches, self.batch_results):
-            self.store.write_batch(path, batch, results)
-        self.store.consolidate(path)
+            self.store_batches.write_batch(path, batch, results)
+        self.store_layout.consolidate(path)
 
     def time_layout_and_write_batches(self):
         self.n += 1

@@ -17,8 +17,8 @@ from pathlib import Path
 import xarray as xr
 
 from hte_sweep.analysis.sobol import indices
+from hte_sweep.store.layout import consolidate
 from hte_sweep.study.sensitivity import NUM_RESAMPLES, Sensitivity, plural
-from hte_sweep.sweep import store
 from hte_sweep.sweep.runner import run_sweep
 
 GROUP = "sensitivity"
@@ -49,7 +49,7 @@ def write_indices(path, values: xr.Dataset) -> None:
         values.attrs["complete"] = 0
         values.to_zarr(path, group=GROUP, mode="w", zarr_format=3, consolidated=False)
         zarr.open_group(Path(path) / GROUP, mode="r+").attrs["complete"] = 1
-    store.consolidate(Path(path))
+    consolidate(Path(path))
 
 
 def is_current(path, spec: Sensitivity) -> bool:

@@ -149,16 +149,22 @@ def _reading(path: str, action):
 def _damage(path: str) -> EnvironmentFailure | None:
     """The failure to report if chunks of the store at ``path`` fail their checksum or its root metadata
     file is damaged, else None."""
-    from hte_sweep.sweep import store
+    from hte_sweep.store.integrity import (
+        damaged_chunks,
+        describe_damage,
+        describe_root_damage,
+        is_sweep_store,
+        root_metadata,
+    )
 
     path_ = Path(path)
-    if store.is_sweep_store(path_) and store.root_metadata(path_) is None:
-        return EnvironmentFailure(f"STORE: {path}: {store.describe_root_damage(path_)}")
-    damaged = store.damaged_chunks(path_)
+    if is_sweep_store(path_) and root_metadata(path_) is None:
+        return EnvironmentFailure(f"STORE: {path}: {describe_root_damage(path_)}")
+    damaged = damaged_chunks(path_)
     if not damaged:
         return None
     return EnvironmentFailure(
-        f"STORE: {path}: {store.describe_damage(damaged)} fails its checksum (a damaged "
+        f"STORE: {path}: {describe_damage(damaged)} fails its checksum (a damaged "
         "file); running the store's sweep again computes it anew"
     )
 

@@ -35,9 +35,11 @@ from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen, lanes
 from hte_sweep.errors import argument
 from hte_sweep.results.variables import VARIABLES, extra_sizes
+from hte_sweep.store.batches import read_state, write_batch
+from hte_sweep.store.integrity import DamagedStore, describe_root_damage
+from hte_sweep.store.layout import case_bytes, layout, shard_shape
 from hte_sweep.study.build import StepPlan
 from hte_sweep.study.config import Sweep, differences
-from hte_sweep.sweep import store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
 from hte_sweep.sweep.runner import local_cluster_shape, make_plan, plural, store_attrs
@@ -136,9 +138,7 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
     every shard it touches, and a run's shards fill as it goes)."""
     largest = max(sweep_plan.batches, key=lambda b: b.n_cases)
     g = sweep.grid
-    shards = store.shard_shape(
-        g.dims, g.shape, sweep_plan.chunks, len(sweep_plan.batches), store.case_bytes(sweep.n_point)
-    )
+    shards = shard_shape(g.dims, g.shape, sweep_plan.chunks, len(sweep_plan.batches), case_bytes(sweep.n_point))
     first = tuple(a // shards[d] * shards[d] for d, a in zip(g.dims, largest.start))
     last = tuple(min(-(-b // shards[d]) * shards[d], n) for d, b, n in zip(g.dims, largest.stop, g.shape))
     grid = g.region({d: slice(a, b) for d, a, b in zip(g.dims, first, last)})
@@ -155,11 +155,11 @@ def _batch_write_seconds(sweep: Sweep, sweep_plan: Plan) -> float:
     with tempfile.TemporaryDirectory(prefix="hte-sweep-calibration-") as scratch:
         path = Path(scratch) / "scratch.zarr"
         # One batch in the layout: the scratch store's shards are the whole region, as the real ones.
-        store.layout(path, grid, sweep.n_point, store_attrs(sweep, True), sweep_plan.chunks, 1)
+        layout(path, grid, sweep.n_point, store_attrs(sweep, True), sweep_plan.chunks, 1)
         batch_results = results(batch.shape)
-        into_empty = _best_of(1, lambda: store.write_batch(path, batch, batch_results))
-        store.write_batch(path, Batch(0, (0,) * len(g.dims), grid.shape, grid.size, 0, g.dims), results(grid.shape))
-        into_full = _best_of(2, lambda: store.write_batch(path, batch, batch_results))
+        into_empty = _best_of(1, lambda: write_batch(path, batch, batch_results))
+        write_batch(path, Batch(0, (0,) * len(g.dims), grid.shape, grid.size, 0, g.dims), results(grid.shape))
+        into_full = _best_of(2, lambda: write_batch(path, batch, batch_results))
         return (into_empty + into_full) / 2
 
 
@@ -326,9 +326,9 @@ def _calibration_lines(c: Calibration, remote: bool) -> list[str]:
 def _output_state(sweep: Sweep) -> str:
     # Refuses a path that is not a sweep store, as run does; takes no lock (it only reads).
     try:
-        state = store.read_state(sweep.output, sweep.output_key)
-    except store.DamagedStore:
-        return store.describe_root_damage(sweep.output, repr(str(sweep.output / "zarr.json")))
+        state = read_state(sweep.output, sweep.output_key)
+    except DamagedStore:
+        return describe_root_damage(sweep.output, repr(str(sweep.output / "zarr.json")))
     if state is None:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:

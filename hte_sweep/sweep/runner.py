@@ -41,8 +41,12 @@ from hte_sweep.results.variables import (
     STATUS_RESIDUAL,
     VARIABLES,
 )
+from hte_sweep.store import faults
+from hte_sweep.store.batches import StoreState, failed_cases, read_state, reset_batches, write_batch
+from hte_sweep.store.integrity import damaged_chunks, delete_shard, describe_damage, missing_chunks, repair_metadata
+from hte_sweep.store.layout import clear_leftovers, dependency_versions, is_vacant, layout
+from hte_sweep.store.lock import writer_lock
 from hte_sweep.study.config import Sweep, differences
-from hte_sweep.sweep import faults, store
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan
 from hte_sweep.sweep.progress import Progress
 from hte_sweep.sweep.worker import BatchJob, KernelWarmup, compute_batch, run_region
@@ -132,10 +136,10 @@ def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
     return (*cluster_size(sweep), True)
 
 
-def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> store.StoreState | None:
+def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> StoreState | None:
     """The state of an existing store that this run may resume or replace; refuses any other."""
     key = sweep.output_key
-    state = store.read_state(sweep.output, key, overwrite)
+    state = read_state(sweep.output, key, overwrite)
     if state is None or overwrite:
         return state
     if state.attrs.get("config_hash") != sweep.config_hash:
@@ -164,7 +168,7 @@ def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
         config_text=sweep.text,
         config_hash=sweep.config_hash,
         amplitude_scaling=int(amplitude_scaling),
-        dependency_versions=store.dependency_versions(),
+        dependency_versions=dependency_versions(),
         **({"dt_note": note} if (note := sweep.study.dt_note()) else {}),
     )
 
@@ -429,7 +433,7 @@ def check_kernels(sweep: Sweep) -> None:
                     compile(codegen.source(method, forcing, chain.n_points, chain.force_point), "<kernel>", "exec")
 
 
-def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.ndarray:
+def repair(sweep: Sweep, sweep_plan: Plan, state: StoreState, echo) -> np.ndarray:
     """The batches of a store being resumed that are done and intact: a batch whose completion flag
     or any of whose result chunks fails its checksum or is missing (a lost file) is recorded not
     done and computed again; a shard whose index fails its checksum (its chunks cannot be found) is
@@ -448,17 +452,17 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
                 f"note: {damage.describe()} fails its checksum (a damaged file): the completion flags of "
                 f"batches {first}-{last} are lost, those batches are computed again"
             )
-            store.delete_shard(path, damage)
+            delete_shard(path, damage)
     coords = [name for name in COORD_ATTRS if (path / name / "zarr.json").exists()]
-    damaged_coords = store.damaged_chunks(path, coords)
+    damaged_coords = damaged_chunks(path, coords)
     if damaged_coords:
         raise EnvironmentFailure(
-            f"{key}: {str(path)!r}: {store.describe_damage(damaged_coords)} fails its "
+            f"{key}: {str(path)!r}: {describe_damage(damaged_coords)} fails its "
             f"checksum (a damaged file); use {argument('overwrite')} to compute the store again"
         )
     redo, lost_shards = set(), []
     n_grid = len(sweep_plan.grid.dims)
-    for damage in store.damaged_chunks(path, list(VARIABLES)):
+    for damage in damaged_chunks(path, list(VARIABLES)):
         batches = [
             b.index
             for b in sweep_plan.batches
@@ -471,15 +475,15 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: store.StoreState, echo) -> np.
         if damage.chunk is None:
             lost_shards.append(damage)
     kept = [b for b in sweep_plan.batches if done[b.index] and b.index not in redo]
-    for missing, batches in sorted(store.missing_chunks(path, kept, n_grid).items()):
+    for missing, batches in sorted(missing_chunks(path, kept, n_grid).items()):
         echo(f"note: {missing.describe()} is missing (a lost file): {_which(batches)} computed again")
         redo.update(batches)
     again = sorted(i for i in redo if done[i])
     if again:
-        store.reset_batches(path, again)
+        reset_batches(path, again)
         done[again] = False
     for damage in lost_shards:
-        store.delete_shard(path, damage)  # once its batches are recorded not done
+        delete_shard(path, damage)  # once its batches are recorded not done
     return done
 
 
@@ -524,7 +528,7 @@ def run_sweep(
     if address and client is None:
         probe_scheduler(address, address_key)  # before the store is locked or touched
     _stops.clear()
-    with store.writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_signals():
+    with writer_lock(sweep.output, sweep.output_key, echo), _stopping_on_signals():
         return _run_locked(
             sweep,
             scheduler,
@@ -545,10 +549,10 @@ def _run_locked(
 ) -> RunSummary:
     """:func:`run` once it holds the store's lock."""
     if not overwrite:
-        store.repair_metadata(sweep.output, sweep.output_key, echo)
+        repair_metadata(sweep.output, sweep.output_key, echo)
     state = check_output(sweep, amplitude_scaling, overwrite)
     if state is not None and not overwrite:
-        store.clear_leftovers(sweep.output)  # of a run killed while replacing the store
+        clear_leftovers(sweep.output)  # of a run killed while replacing the store
         done = repair(sweep, sweep_plan, state, echo)
     else:
         done = np.zeros(len(sweep_plan.batches), bool)
@@ -579,7 +583,7 @@ def _run_locked(
                 # Should that fail, the futures are dropped with this frame, which cancels them.
                 futures = _submit(client, sweep, sweep_plan, pending)
                 if state is None or overwrite:
-                    store.layout(
+                    layout(
                         sweep.output,
                         sweep.grid,
                         sweep.n_point,
@@ -613,7 +617,7 @@ def _run_locked(
         raise EnvironmentFailure(
             f"{exc}; {done_cases} of {sweep.grid.size} cases are in the store, run the same command again to resume"
         ) from None
-    failed = {} if store.is_vacant(sweep.output) else store.failed_cases(sweep.output)
+    failed = {} if is_vacant(sweep.output) else failed_cases(sweep.output)
     return RunSummary(
         sweep.grid.size,
         sum(b.n_cases for b in finished + written),
@@ -663,7 +667,7 @@ def _write_as_completed(futures: dict, sweep: Sweep, progress, written: list) ->
                 reason = re.sub(r"^in <[^>]*>: ", "", reason)  # dask's description of its connection
                 raise _SchedulerLost(reason.removesuffix(".")) from None
             with _deferring_ctrl_c():
-                store.write_batch(sweep.output, batch, results, sweep.output_key)
+                write_batch(sweep.output, batch, results, sweep.output_key)
                 written.append(batch)
             progress.update(batch.n_cases, batch.work)
             _check_stop()

@@ -1,0 +1,128 @@
+"""A store's batches: its state (attributes and completion flags), batch writes, flags reset.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+A finished batch is written to its region, then its flag in
+``sweep/batch_done`` is set; a batch counts as done only by its flag, never
+by which chunks exist. A completion flag that fails its checksum counts as
+not done.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, cast
+
+import numpy as np
+import zarr
+
+from hte_sweep.errors import EnvironmentFailure, InputError
+from hte_sweep.results.variables import STATUS_OK, VARIABLES
+from hte_sweep.store import faults
+from hte_sweep.store.integrity import DamagedStore, damaged_chunks, describe_root_damage, is_sweep_store, root_metadata
+from hte_sweep.store.layout import BATCH_DONE, is_vacant, quiet_zarr
+
+
+class BatchRegion(Protocol):
+    """What the store needs of a batch (:class:`hte_sweep.sweep.plan.Batch`): its index and its
+    region of the grid, ``start[d] <= index[d] < stop[d]``."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def start(self) -> tuple[int, ...]: ...
+    @property
+    def stop(self) -> tuple[int, ...]: ...
+
+
+@dataclass(frozen=True)
+class StoreState:
+    """What an existing sweep store holds: its attributes and which batches are done."""
+
+    attrs: dict
+    done: np.ndarray  # bool, one per batch
+    flag_damage: tuple = ()  # Damage of completion flags that fail their checksum (counted not done)
+
+
+def read_state(path: Path, key: str = "output", overwrite: bool = False) -> StoreState | None:
+    """The state of the sweep store at ``path``; None if nothing is there.
+
+    Raises ValueError naming ``key`` if ``path`` holds something else than a
+    sweep store, :class:`DamagedStore` if it is a sweep store whose root
+    metadata is damaged (:func:`repair_metadata` rebuilds it), unless
+    ``overwrite``: the state is then one of no batch. A completion flag whose chunk (or shard index) fails its
+    checksum counts as not done (and is in ``flag_damage``): its batch is
+    computed again.
+    """
+    if is_vacant(path):
+        return None
+    if root_metadata(path) is None and is_sweep_store(path):
+        if overwrite:  # nothing to read, and --overwrite replaces it
+            return StoreState({}, np.zeros(0, dtype=bool))
+        raise DamagedStore(f"{key}: {str(path)!r}: {describe_root_damage(path)}")
+    try:
+        with quiet_zarr():
+            root = zarr.open_group(path, mode="r")
+            attrs = dict(root.attrs)
+            flags = cast(zarr.Array, root[BATCH_DONE])
+    except (FileNotFoundError, KeyError, ValueError, TypeError):
+        raise InputError(f"{key}: {str(path)!r} exists and is not an hte-sweep store; choose another output") from None
+    if "config_hash" not in attrs:
+        raise InputError(f"{key}: {str(path)!r} is a zarr store but not an hte-sweep store; choose another output")
+    try:
+        return StoreState(attrs, np.asarray(flags[:]) == 1)
+    except ValueError:  # a flag's chunk or shard index fails its checksum
+        damage = tuple(damaged_chunks(path, [BATCH_DONE]))
+        if not damage:
+            raise
+    lost = np.zeros(flags.shape, dtype=bool)
+    for d in damage:
+        lost[d.start[0] : d.stop[0]] = True
+    done = np.zeros(flags.shape, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate(([True], lost, [True])).astype(np.int8)))
+    for start, stop in zip(edges[::2], edges[1::2]):  # read around the damaged flags
+        done[start:stop] = np.asarray(flags[start:stop]) == 1
+    return StoreState(attrs, done, damage)
+
+
+def write_batch(path: Path, batch: BatchRegion, results: dict[str, np.ndarray], key: str = "output") -> None:
+    """Write a finished batch to its region, then record it as done.
+
+    ``status`` is written after the other variables: a reader of the dataset,
+    which does not see the flags, can count on the results of every case
+    whose status is set. A write that fails (a full disk) raises
+    :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
+    """
+    region = tuple(slice(a, b) for a, b in zip(batch.start, batch.stop))
+    # The arrays are written as zarr arrays: the values are stored as they are (every float
+    # variable's fill value is NaN, status has none), which is what xarray would write.
+    order = [name for name in VARIABLES if name != "status"] + ["status"]
+    try:
+        # Encoding the inner chunks in batches of 64 instead of one by one takes about a quarter
+        # off the write of a batch of some 30 chunks per variable (measured with zarr 3.1.6).
+        # Chunks that hold only the fill value are stored too: a missing chunk is then a lost file.
+        with quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64, "array.write_empty_chunks": True}):
+            group = zarr.open_group(path, mode="r+")
+            for name in order:
+                cast(zarr.Array, group[name])[region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
+            faults.reached("write")
+            cast(zarr.Array, group[BATCH_DONE])[batch.index] = 1
+    except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
+        raise EnvironmentFailure(
+            f"{key}: cannot write batch {batch.index} to {str(path)!r}: {exc.strerror or exc}"
+        ) from None
+
+
+def reset_batches(path: Path, batches) -> None:
+    """Record ``batches`` as not done (their results are computed and written again)."""
+    flags = zarr.open_array(path, path=BATCH_DONE, mode="r+")
+    for index in batches:
+        flags[index] = 0
+
+
+def failed_cases(path: Path) -> dict[int, int]:
+    """Cases of the store at ``path`` that failed, by status code (codes above 0 that occur)."""
+    status = np.asarray(zarr.open_array(path, path="status", mode="r")[...])
+    codes, counts = np.unique(status[status > STATUS_OK], return_counts=True)
+    return {int(c): int(n) for c, n in zip(codes, counts)}

@@ -1,0 +1,239 @@
+"""The store's layout: its places, its groups, its shards, and laying it out.
+
+Internal: not part of the public API (see :mod:`hte_sweep`).
+
+Chunks are stored in shards (zarr's sharding codec): one file holds the
+chunks of many batches (:func:`shard_shape`), so a store has a few files per
+array instead of one per chunk. Writing a batch rewrites the shards it lies
+in: zarr reads the shard, replaces the batch's chunks, keeps the others'
+bytes as they were and writes the whole shard again, so a shard on disk is
+always one that was written whole, holding the chunks of every batch
+recorded before it.
+
+Every chunk is written with a CRC32C checksum after its compression (zarr's
+``crc32c`` codec), and so is the index of every shard
+(:mod:`hte_sweep.store.integrity` finds those that fail).
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import shutil
+import warnings
+from collections.abc import Hashable
+from contextlib import contextmanager
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from hte_sweep.errors import InputError
+from hte_sweep.results.dataset import template
+from hte_sweep.results.variables import VARIABLES, extra_sizes
+from hte_sweep.store import faults
+from hte_sweep.study.cases import Grid
+
+SWEEP_GROUP = "sweep"
+BATCH_DONE = f"{SWEEP_GROUP}/batch_done"
+DEPENDENCIES = ("numpy", "scipy", "numba", "dask", "distributed", "xarray", "zarr", "pydantic", "pyyaml")
+
+
+def dependency_versions() -> str:
+    """``"python 3.11.7; numpy 2.4.6; ..."`` for the store's attributes."""
+    found = [f"python {platform.python_version()}"]
+    for name in DEPENDENCIES:
+        try:
+            found.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            found.append(f"{name} absent")
+    return "; ".join(found)
+
+
+@contextmanager
+def quiet_zarr():
+    """Silence zarr's note that consolidated metadata is not in the format 3
+    specification yet; xarray writes and reads it all the same."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+        yield
+
+
+def is_vacant(path: Path) -> bool:
+    return not path.exists() or (path.is_dir() and not any(path.iterdir()))
+
+
+# The sweep group's attributes keep a copy of the store's (the root's): the root metadata file, which
+# also holds the consolidated metadata, can then be rebuilt should it be damaged.
+ATTRS_COPY = "store_attributes"
+
+
+# --- chunks, shards and checksums ----------------------------------------------------
+
+# A shard holds the chunks of about this many batches: writing a batch rewrites its shards, so
+# a run writes each byte about half this many times over (at page cache speed), for a store of
+# a few files per array.
+SHARD_BATCHES = 8
+MIN_SHARD_CASES = 1 << 14  # below this a shard is small enough to rewrite at every batch
+MAX_SHARD_BYTES = 64 << 20  # of the largest variable, before compression
+FLAG_SHARD = 1024  # completion flags per shard: a flag set rewrites about 30 kB
+
+
+def case_bytes(n_point: int) -> int:
+    """Bytes of one case in the largest variable, before compression."""
+    sizes = extra_sizes(n_point)
+    return max(np.dtype(var.dtype).itemsize * math.prod(sizes[d] for d in var.dims) for var in VARIABLES.values())
+
+
+def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes: int) -> dict[str, int]:
+    """The shard of each grid dimension: whole chunks, grown from the last dimension to the first
+    until a shard holds about :data:`SHARD_BATCHES` batches' cases (at least
+    :data:`MIN_SHARD_CASES`, at most :data:`MAX_SHARD_BYTES` of ``case_bytes`` each).
+
+    >>> shard_shape(("a", "b", "c"), (4, 10, 6), {"a": 1, "b": 1, "c": 3}, 80, 8)
+    {'a': 4, 'b': 10, 'c': 6}
+    >>> shard_shape(("a", "b", "c"), (4, 1000, 60), {"a": 1, "b": 1, "c": 30}, 1000, 8)
+    {'a': 1, 'b': 273, 'c': 60}
+    """
+    cases = math.prod(shape)
+    budget = max(MIN_SHARD_CASES, SHARD_BATCHES * cases / max(n_batches, 1))
+    budget = max(1, min(budget, MAX_SHARD_BYTES // max(case_bytes, 1)))
+    shard = {d: chunks[d] for d in dims}
+    held = math.prod(shard.values())
+    for d, n in reversed(tuple(zip(dims, shape))):
+        n_chunks = -(-n // chunks[d])
+        factor = max(1, min(n_chunks, int(budget // held)))
+        # Whole chunks even where that passes the end of the grid: zarr needs a shard to be a
+        # multiple of its chunk in every dim, not the array to be a multiple of its shard.
+        shard[d] = chunks[d] * factor
+        held *= factor
+        if factor < n_chunks:
+            break
+    return shard
+
+
+# Every chunk of a store is written with a CRC32C checksum after its compression (zarr's crc32c
+# codec), and every shard index with one (the sharding codec's default): a damaged file fails
+# to decode with "Stored and computed checksum do not match" instead of giving wrong numbers.
+def _compressors():
+    return [zarr.codecs.ZstdCodec(level=0), zarr.codecs.Crc32cCodec()]
+
+
+# Set in the attributes of ``batch_done`` by a layout whose batch writes store every chunk, those
+# that hold only the fill value included: in such a store a missing chunk of a batch recorded done
+# is a lost file. In an earlier store only ``status`` (never the fill value once written) tells.
+EVERY_CHUNK_STORED = "every_chunk_stored"
+
+
+# --- where things are ----------------------------------------------------------------
+
+
+def real_path(path: Path) -> Path:
+    """``path`` with its symbolic links resolved: a store reached through a link is replaced and
+    locked where it is, and the link keeps pointing to it."""
+    return Path(path).resolve()
+
+
+def _building(path: Path) -> Path:
+    """Where the layout of ``path`` is built before it is moved into place."""
+    path = real_path(path)
+    return path.with_name(f".{path.name}.partial")
+
+
+def _removing(path: Path) -> Path:
+    """Where a replaced store at ``path`` is moved to be deleted."""
+    path = real_path(path)
+    return path.with_name(f".{path.name}.removing")
+
+
+def clear_leftovers(path: Path) -> None:
+    """Delete what a killed run left next to ``path``: a half-built layout, a replaced store."""
+    for leftover in (_building(path), _removing(path)):
+        shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _replace(building: Path, path: Path) -> None:
+    """Put the layout ``building`` at ``path`` in place of the store there (read_state has confirmed
+    what it is). The old store is moved aside in one rename and back should the second fail, so
+    that a run killed or failing at any moment leaves one of the two stores whole at ``path``."""
+    aside = _removing(path)
+    shutil.rmtree(aside, ignore_errors=True)
+    real_path(path).rename(aside)
+    try:
+        building.rename(real_path(path))
+    except BaseException:
+        aside.rename(real_path(path))
+        raise
+    faults.reached("remove")
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches: int) -> dict[str, dict]:
+    """``{"chunks", "shards"}`` of each result variable's array in the layout (the grid dims, then its own)."""
+    sizes = extra_sizes(n_point)
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
+    blocks = {}
+    for name, var in VARIABLES.items():
+        extra = tuple(sizes[d] for d in var.dims)
+        blocks[name] = {
+            "chunks": tuple(chunks[d] for d in grid.dims) + extra,
+            "shards": tuple(shards[d] for d in grid.dims) + extra,
+        }
+    return blocks
+
+
+def layout(
+    path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int, replace: bool = False
+) -> None:
+    """Write the store's metadata, coordinates and an all-zero ``batch_done``.
+
+    The store is built next to ``path`` and renamed into place, so ``path``
+    never holds half a layout; with ``replace``, the store at ``path`` is
+    replaced only once the new layout is whole, and kept if it cannot be
+    built. What a killed run left of an earlier layout or removal of this
+    store is deleted first, and nothing is left of a layout that fails.
+    """
+    building = _building(path)
+    clear_leftovers(path)
+    shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
+    ds = template(grid, n_point, attrs, chunks=shards)
+    encoding: dict[Hashable, dict] = {
+        name: {**blocks, "fill_value": VARIABLES[name].fill_value, "compressors": _compressors()}
+        for name, blocks in variable_blocks(grid, n_point, chunks, n_batches).items()
+    }
+    encoding |= {name: {"compressors": _compressors()} for name in ds.coords}
+    try:
+        with quiet_zarr():
+            ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
+            faults.reached("layout")
+            group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
+            # One chunk per flag, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
+            done = group.create_array(
+                "batch_done",
+                shape=(n_batches,),
+                chunks=(1,),
+                shards=(min(max(n_batches, 1), FLAG_SHARD),),
+                dtype="int8",
+                fill_value=0,
+                dimension_names=("batch",),
+                compressors=_compressors(),
+            )
+            done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
+            group.attrs[ATTRS_COPY] = dict(zarr.open_group(building, mode="r").attrs)
+        consolidate(building)
+        if replace:
+            _replace(building, path)
+        else:
+            building.rename(real_path(path))
+    except OSError as exc:
+        shutil.rmtree(building, ignore_errors=True)
+        raise InputError(f"output: cannot create {str(path)!r}: {exc.strerror or exc}") from None
+    except BaseException:
+        shutil.rmtree(building, ignore_errors=True)
+        raise
+
+
+def consolidate(path: Path) -> None:
+    with quiet_zarr():
+        zarr.consolidate_metadata(path)
