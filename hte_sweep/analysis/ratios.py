@@ -25,8 +25,11 @@ from hte_sweep.errors import InputError, hint
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
 from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
+from hte_sweep.study.gloves import BARE_HAND, GLOVE_DIM
 from hte_sweep.study.models import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR
 
+# A grid point's value: a number, or a name for a categorical point dim (a glove's).
+Coordinate = float | str
 ALL_KINDS = "all"
 TOTAL_DIRECTION = "total"
 # kind "all" is Dobry's energy input, E_INE + E_DIS + E_ELA; the variable input_energy is another
@@ -51,8 +54,8 @@ def units(dim: str) -> str:
 
 
 def point_dims(ds) -> tuple[str, ...]:
-    """The dims of a grid point: frequency, amplitude, tool_mass and the scale dims of ``ds``
-    (a sensitivity study's samples are not grid points)."""
+    """The dims of a grid point: frequency, amplitude, tool_mass, the ``glove`` dim and the scale dims
+    of ``ds`` (a sensitivity study's samples are not grid points)."""
     return NUMERIC_DIMS + tuple(d for d in grid_dims_of(ds)[len(GRID_DIMS) :] if d != SAMPLE_DIM)
 
 
@@ -182,7 +185,7 @@ def format_values(values, units: str = "", limit: int = 8) -> str:
     '1, 2, 3, 4, 5, 6, ..., 19, 20 N (20 values)'
     """
     values = list(values)
-    text = [f"{float(v):g}" for v in values]
+    text = [v if isinstance(v, str) else f"{float(v):g}" for v in values]
     if len(text) > limit:
         text = text[: limit - 2] + ["..."] + text[-2:]
         suffix = f" ({len(values)} values)"
@@ -191,16 +194,21 @@ def format_values(values, units: str = "", limit: int = 8) -> str:
     return ", ".join(text) + (f" {units}" if units else "") + suffix
 
 
-def point_label(point: dict[str, float]) -> str:
+def point_label(point: dict[str, Coordinate]) -> str:
     """A grid point for a message.
 
     >>> point_label({"frequency": 30.0, "amplitude": 200.0, "scale_k2": 1.3})
     'frequency = 30 Hz, amplitude = 200 N, scale_k2 = 1.3'
     """
-    return ", ".join(f"{dim} = {value:g} {units(dim)}".rstrip() for dim, value in point.items())
+    return ", ".join(f"{dim} = {_text(value)} {units(dim)}".rstrip() for dim, value in point.items())
 
 
-def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
+def _text(value) -> str:
+    """A coordinate value as typed: a name (a glove's) as is, a number with %g."""
+    return value if isinstance(value, str) else f"{value:g}"
+
+
+def match_coordinate(ds: xr.Dataset, dim: str, value: Coordinate) -> Coordinate:
     """The coordinate of ``dim`` nearest to ``value``, if within 0.5 %; else ValueError.
 
     >>> import hte_sweep
@@ -212,6 +220,14 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     ...
     hte_sweep.errors.InputError: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz
     """
+    if dim == GLOVE_DIM:  # names, matched exactly
+        names = [str(name) for name in ds.indexes[dim]]
+        if str(value) not in names:
+            raise InputError(
+                f"{dim}={value}: no such glove" + hint(str(value), names, f"available: {', '.join(names)}")
+            )
+        return str(value)
+    value = float(value)
     coords = ds.indexes[dim].to_numpy(dtype=float)
     nearest = int(np.argmin(np.abs(coords - value)))
     tolerance = RELATIVE_TOLERANCE * max(abs(value), abs(coords[nearest])) + ABSOLUTE_TOLERANCE
@@ -223,7 +239,7 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: float) -> float:
     return float(coords[nearest])
 
 
-def match_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
+def match_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordinate]:
     """Exact coordinates of the values ``at`` along ``dims`` (default :func:`point_dims`), each matched
     by :func:`match_coordinate`.
 
@@ -243,7 +259,7 @@ def match_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
     return {key: match_coordinate(ds, key, value) for key, value in at.items()}
 
 
-def grid_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
+def grid_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordinate]:
     """Exact coordinates of one grid point along ``dims`` (default :func:`point_dims`: frequency,
     amplitude, tool_mass and any scale dims), from values ``at`` and defaults.
 
@@ -266,21 +282,26 @@ def grid_point(ds: xr.Dataset, dims=None, **at: float) -> dict[str, float]:
         if dim in matched:
             point[dim] = matched[dim]
         elif ds.sizes[dim] == 1:
-            point[dim] = float(ds.indexes[dim][0])
+            point[dim] = _coordinate(ds.indexes[dim][0])
         else:
             open_dims.append(dim)
     if open_dims:
         choices = " and ".join(f"{d} from {format_values(ds.indexes[d], units(d))}" for d in open_dims)
-        example = " ".join(f"{d}={float(ds.indexes[d][0]):g}" for d in open_dims)
+        example = " ".join(f"{d}={_text(_coordinate(ds.indexes[d][0]))}" for d in open_dims)
         raise InputError(f"several grid points; choose {choices} (e.g. {example})")
     return point
 
 
-def default_point(ds: xr.Dataset, **at: float) -> tuple[dict[str, float], list[str]]:
+def _coordinate(value):
+    """A coordinate as a point holds it: a glove's name as str, a number as float."""
+    return value if isinstance(value, str) else float(value)
+
+
+def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinate], list[str]]:
     """One grid point: the values ``at`` (matched as in :func:`match_coordinate`), and for every other
     numeric dim the grid value nearest the article's (:data:`ARTICLE_POINT`; for the amplitude, the
-    nearest nonzero one if there is one; for a coefficient scale, the one nearest 1). Returns (point,
-    the dims that were defaulted).
+    nearest nonzero one if there is one; for a coefficient scale, the one nearest 1), and the bare
+    hand for a ``glove`` dim. Returns (point, the dims that were defaulted).
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 31.5, 100.0], tool_mass=[2.0, 4.0],
@@ -289,10 +310,15 @@ def default_point(ds: xr.Dataset, **at: float) -> tuple[dict[str, float], list[s
     ({'frequency': 31.5, 'amplitude': 200.0, 'tool_mass': 2.0}, ['frequency'])
     """
     matched = match_point(ds, point_dims(ds), **at)
-    point, defaulted = {}, []
+    point: dict[str, Coordinate] = {}
+    defaulted: list[str] = []
     for dim in point_dims(ds):
         if dim in matched:
             point[dim] = matched[dim]
+            continue
+        if dim == GLOVE_DIM:
+            point[dim] = BARE_HAND
+            defaulted.append(dim)
             continue
         coords = ds.indexes[dim].to_numpy(dtype=float)
         if dim == "amplitude" and np.any(coords > 0):
@@ -373,7 +399,7 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
         scales = point[len(NUMERIC_DIMS) :]
         points = [
             f"{r['frequency']:g} Hz/{r['amplitude']:g} N/{r['tool_mass']:g} kg"
-            + "".join(f"/{d} {r[d]:g}" for d in scales)
+            + "".join(f"/{d} {_text(r[d])}" for d in scales)
             for _, r in group.iterrows()
         ]
         shown = points[: limit - listed]

@@ -18,6 +18,7 @@ from hte_sweep.cli.base import UserError
 from hte_sweep.errors import EnvironmentFailure, hint
 from hte_sweep.results.variables import validate
 from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
+from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.paths import check_out_file, check_output_path, check_outside_stores, write_failure, written_whole
 from hte_sweep.study.yamlio import brief
 
@@ -27,8 +28,8 @@ if TYPE_CHECKING:
 # What the report and the figures read; checked against the registry of variables.
 REQUIRED_VARIABLES = ("energy", "status")
 AT_HELP = (
-    "grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg] "
-    "or a scale dim (scale_<key>); "
+    "grid point as KEY=VALUE pairs, KEY one of frequency [Hz], amplitude [N], tool_mass [kg], "
+    "glove (a glove's name; the bare hand 'none' by default) or a scale dim (scale_<key>); "
     "several pairs may follow one --at (--at frequency=30 amplitude=200 tool_mass=5); "
     "values match the nearest grid value within 0.5 %"
 )
@@ -88,29 +89,35 @@ def _sensitivity_indices(store: str, ds: xr.Dataset) -> xr.Dataset:
     return indices
 
 
-def parse_at(values) -> dict[str, float]:
-    """KEY=VALUE tokens (each may hold several, separated by commas or spaces) as a dict.
+def parse_at(values) -> dict[str, float | str]:
+    """KEY=VALUE tokens (each may hold several, separated by commas or spaces) as a dict; the values
+    are numbers, but a glove's name for ``glove``.
 
-    >>> parse_at(["frequency=30", "amplitude=200,tool_mass=5"])
-    {'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0}
+    >>> parse_at(["frequency=30", "amplitude=200,tool_mass=5", "glove=soft"])
+    {'frequency': 30.0, 'amplitude': 200.0, 'tool_mass': 5.0, 'glove': 'soft'}
     """
-    at: dict[str, float] = {}
+    at: dict[str, float | str] = {}
     for token in (t for value in values for t in re.split(r"[,\s]+", value.strip()) if t):
         key, sep, text = token.partition("=")
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
-        if key not in NUMERIC_DIMS and not key.startswith(SCALE_PREFIX):
+        if key not in NUMERIC_DIMS and key != GLOVE_DIM and not key.startswith(SCALE_PREFIX):
+            known = (*NUMERIC_DIMS, GLOVE_DIM)
             raise UserError(
                 f"--at: unknown key {brief(key)}"
-                + hint(key, NUMERIC_DIMS, f"use {', '.join(NUMERIC_DIMS)} or a scale dim ({SCALE_PREFIX}<key>)")
+                + hint(key, known, f"use {', '.join(known)} or a scale dim ({SCALE_PREFIX}<key>)")
             )
         if key in at:
             raise UserError(f"--at: {key} given twice")
+        if key == GLOVE_DIM:  # a glove's name
+            at[key] = text
+            continue
         try:
-            at[key] = float(text)
+            number = float(text)
         except ValueError:
             raise UserError(f"--at: {key}: expected a number, got {brief(text)}") from None
-        if not math.isfinite(at[key]):  # nan would match the first grid value
+        at[key] = number
+        if not math.isfinite(number):  # nan would match the first grid value
             raise UserError(f"--at: {key}: expected a finite number, got {brief(text)}")
     return at
 

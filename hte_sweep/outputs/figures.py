@@ -7,6 +7,7 @@ Figures are drawn on Agg canvases (no display, no pyplot state).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -56,18 +57,26 @@ def check_formats(formats, key: str = "formats") -> list[str]:
     return formats
 
 
-def file_tag(values: dict[str, float]) -> str:
-    """A file name's part for grid values: ``_f30Hz_F200N_m5kg``, a scale dim as ``_k2x1.2``."""
+def file_tag(values: Mapping[str, float | str]) -> str:
+    """A file name's part for grid values: ``_f30Hz_F200N_m5kg``, a scale dim as ``_k2x1.2``, a glove
+    as ``_glove-soft``."""
     letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
     return "".join(
-        f"_{letters[d]}{v:g}{UNITS[d]}" if d in letters else f"_{d[len(SCALE_PREFIX) :]}x{v:g}"
+        f"_{d}-{v}"
+        if isinstance(v, str)
+        else f"_{letters[d]}{v:g}{UNITS[d]}"
+        if d in letters
+        else f"_{d[len(SCALE_PREFIX) :]}x{v:g}"
         for d, v in values.items()
     )
 
 
-def value_text(dim: str, value: float) -> str:
-    """A grid value in a title: ``$f$ = 30 Hz``, a scale dim as ``k2 $\\times$ 1.2``."""
+def value_text(dim: str, value: float | str) -> str:
+    """A grid value in a title: ``$f$ = 30 Hz``, a scale dim as ``k2 $\\times$ 1.2``, a glove as
+    ``glove soft``."""
     symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
+    if isinstance(value, str):
+        return f"{dim} {value}"
     if dim not in symbols:
         return f"{dim[len(SCALE_PREFIX) :].replace('__', ':')} $\\times$ {value:g}"
     return f"{symbols[dim]} = {value:g} {UNITS[dim]}"

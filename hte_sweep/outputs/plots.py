@@ -75,14 +75,15 @@ from hte_sweep.analysis.ratios import (
     SUM_OF_KINDS,
     TOTAL_DIRECTION,
     UNITS,
+    Coordinate,
     default_point,
     dk,
     energy_with_sums,
     model_labels,
     model_pairs,
     point_dims,
+    point_label,
     status_notes,
-    units,
 )
 from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.results.measures import MEASURES
@@ -127,13 +128,14 @@ class Plot:
     """What every figure of one dataset shares: the data at the chosen amplitude, labels, the point."""
 
     data: xr.Dataset  # energy, status (and measures) at the point's amplitude
-    point: dict[str, float]
+    point: dict[str, Coordinate]
     labels: dict[str, str]
     pairs: list[tuple[str, str]]
     forcings: list[str]
     run: str  # "rk4, T = 300 s" and the scale factors drawn, for every title
     notes: list[str] = field(default_factory=list)
-    scales: dict[str, float] = field(default_factory=dict)  # the coefficient scale dims' values drawn
+    # The values drawn of the point dims without units (coefficient scales, the glove): in captions and file names.
+    scales: dict[str, Coordinate] = field(default_factory=dict)
 
     @property
     def several_forcings(self) -> bool:
@@ -427,7 +429,7 @@ def dk_frequency_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
     if p.several_forcings:
         series, legend, fixed = _forcing_series(p, "tool_mass")
     else:
-        masses = _subsample(values.tool_mass.values, p.point["tool_mass"], MAX_LINES)
+        masses = _subsample(values.tool_mass.values, float(p.point["tool_mass"]), MAX_LINES)
         series = [
             Series(f"{m:g} kg", {"forcing": p.forcings[0], "tool_mass": m}, _line_style(color, label=f"{m:g} kg"))
             for m, color in zip(masses, _sequential_colors(len(masses)))
@@ -454,7 +456,7 @@ def dk_tool_mass_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
     if p.several_forcings:
         series, legend, fixed = _forcing_series(p, "frequency")
     else:
-        freqs = _subsample(values.frequency.values, p.point["frequency"], MAX_FREQUENCY_LINES, geometric=True)
+        freqs = _subsample(values.frequency.values, float(p.point["frequency"]), MAX_FREQUENCY_LINES, geometric=True)
         series = [
             Series(f"{f:g} Hz", {"forcing": p.forcings[0], "frequency": f}, _line_style(color, label=f"{f:g} Hz"))
             for f, color in zip(freqs, _sequential_colors(len(freqs), "plasma"))
@@ -945,7 +947,7 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
 # ------------------------------------------------------------------------------------------- writing
 
 
-def prepare(ds: xr.Dataset, **at: float) -> Plot:
+def prepare(ds: xr.Dataset, **at: Coordinate) -> Plot:
     """The data of every figure at the grid point ``at`` (see :func:`~hte_sweep.analysis.ratios.default_point`),
     read once: every frequency, tool mass and waveform at the point's amplitude."""
     point, defaulted = default_point(ds, **at)
@@ -954,9 +956,10 @@ def prepare(ds: xr.Dataset, **at: float) -> Plot:
     data = ds[names].sel(fixed).compute()
     notes = status_notes(ds)
     if defaulted:
-        chosen = ", ".join(f"{d} = {point[d]:g} {units(d)}".rstrip() for d in defaulted)
+        chosen = point_label({d: point[d] for d in defaulted})
         notes.append(
-            f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg): {chosen}; choose another with --at"
+            f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg; the bare hand): {chosen}; "
+            "choose another with --at"
         )
     duration, integrator = ds.attrs.get("duration"), ds.attrs.get("integrator")
     scales = {d: point[d] for d in point_dims(ds) if d not in UNITS}

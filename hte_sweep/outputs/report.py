@@ -47,6 +47,7 @@ from hte_sweep.analysis.ratios import (
     SUM_OF_KINDS,
     SUM_OF_KINDS_SHORT,
     TOTAL_DIRECTION,
+    Coordinate,
     dk,
     energy_with_sums,
     format_values,
@@ -116,7 +117,7 @@ class Report:
     """Numbers of a report, computed; ``energy`` has dims (forcing, model, direction, kind) [J]."""
 
     source: str
-    point: dict[str, float]
+    point: dict[str, Coordinate]
     attrs: dict
     energy: xr.DataArray
     dk: list[PairDK] = field(default_factory=list)
@@ -387,7 +388,7 @@ def _render_csv(report: Report) -> str:
     """Tidy rows: energies of every model once, then D_K of every pair."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    point_columns = [f"{value:g}" for value in report.point.values()]
+    point_columns = [value if isinstance(value, str) else f"{value:g}" for value in report.point.values()]
     writer.writerow(["table", "forcing", "model", "denominator", "direction", "kind", "value", "units", *report.point])
     energy = report.energy
     for forcing in report.forcings:
