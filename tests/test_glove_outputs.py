@@ -74,7 +74,7 @@ def test_an_unknown_glove_gives_one_line_naming_the_gloves(gloved_store, name):
 def test_plot_defaults_to_the_bare_hand_and_tags_files_by_glove(gloved_store, tmp_path):
     result = run("plot", gloved_store, "--out", tmp_path / "bare")
     assert result.exit_code == 0, result.output
-    assert "glove = none" in result.output
+    assert "glove = none" in result.output and "5 kg; the bare hand)" in result.output
     bare = sorted(p.name for p in (tmp_path / "bare").iterdir())
     assert bare and all("_glove-none" in name for name in bare)
     result = run("plot", gloved_store, "--at", "glove=soft", "--out", tmp_path / "soft")

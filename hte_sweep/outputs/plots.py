@@ -88,6 +88,7 @@ from hte_sweep.analysis.ratios import (
 from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
+from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import DIRECTIONS
 
 BAR_FIGSIZE = (8.0, 4.8)  # inches; 1200 x 720 pixels at DPI
@@ -957,8 +958,9 @@ def prepare(ds: xr.Dataset, **at: Coordinate) -> Plot:
     notes = status_notes(ds)
     if defaulted:
         chosen = point_label({d: point[d] for d in defaulted})
+        bare = "; the bare hand" if GLOVE_DIM in ds.dims else ""
         notes.append(
-            f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg; the bare hand): {chosen}; "
+            f"figures at the grid point nearest the article's (30 Hz, 200 N, 5 kg{bare}): {chosen}; "
             "choose another with --at"
         )
     duration, integrator = ds.attrs.get("duration"), ds.attrs.get("integrator")
