@@ -16,6 +16,19 @@ from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.models import DIRECTIONS, assemble, library
 
+# The frequencies [Hz] that impedance and fit take, far beyond ISO 10068's 10-500 Hz either way: within
+# them w^2 M and K / w^2 of the apparent mass stay within float64 for the coefficients of a hand.
+FREQUENCY_RANGE = (1e-3, 1e6)
+
+
+def check_frequency_range(f: np.ndarray, where: str = "frequency") -> np.ndarray:
+    """``f`` [Hz] (checked positive and finite) if every value lies within :data:`FREQUENCY_RANGE`."""
+    low, high = FREQUENCY_RANGE
+    outside = (f < low) | (f > high)
+    if np.any(outside):
+        raise InputError(f"{where}: must be within {low:g} to {high:g} Hz, got {float(f[outside].flat[0]):g}")
+    return f
+
 
 def check_names(value, where: str) -> list[str]:
     names = [value] if isinstance(value, str) else value
@@ -76,7 +89,7 @@ def impedance(
 
     ``models`` and ``directions`` are names or lists of names (built-in
     models, or models of ``model_files``); ``frequency`` [Hz] a number or a
-    1-D array of positive values (default: 200 values from 10 to 500 Hz,
+    1-D array of values within :data:`FREQUENCY_RANGE`, 0.001 to 1e6 Hz (default: 200 values from 10 to 500 Hz,
     log-spaced, the range ISO 10068:2012 states its models for).
 
     >>> ds = impedance(["iso10068_2012_model1", "iso10068_2012_model2"], "z", [10.0, 100.0])
@@ -94,15 +107,23 @@ def impedance(
     f = np.geomspace(10.0, 500.0, 200) if frequency is None else np.atleast_1d(check_frequencies(frequency))
     if f.ndim != 1:
         raise InputError(f"frequency: expected a number or a 1-D array, got shape {f.shape}")
+    check_frequency_range(f)
     if isinstance(model_files, (str, os.PathLike)):
         model_files = [model_files]
     lib = library(model_files)
     z = np.empty((len(models), len(directions), len(f)), dtype=complex)
+    iw = 1j * 2.0 * np.pi * f
     for i, model in enumerate(models):
         for j, direction in enumerate(directions):
             chain = lib.chain(model, direction)  # ValueError naming an unknown model or direction
-            z[i, j] = driving_point_impedance(assemble(chain, 0.0), chain.tool_point, f)
-    iw = 1j * 2.0 * np.pi * f
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                z[i, j] = driving_point_impedance(assemble(chain, 0.0), chain.tool_point, f)
+                finite = np.isfinite(z[i, j]) & np.isfinite(z[i, j] / iw) & (z[i, j] != 0)
+            if not np.all(finite):  # a model file's coefficients far from a hand's
+                raise InputError(
+                    f"frequency: at {float(f[~finite][0]):g} Hz the impedance or apparent mass of model {model}, "
+                    f"direction {direction} is beyond float64; choose frequencies nearer the model's resonances"
+                )
     m_app = z / iw
     dims = ("model", "direction", "frequency")
     return xr.Dataset(

@@ -65,6 +65,15 @@ def parse_frequency(text: str, points_text: str):
         if not math.isfinite(value) or value <= 0:
             raise UserError(f"--frequency: {label}must be a positive number of Hz, got {part.strip()!r}")
         values.append(value)
+    from hte_sweep.analysis.impedance import FREQUENCY_RANGE
+
+    for name, value, part in zip(("LO", "HI") if len(parts) == 2 else ("",), values, parts):
+        if not FREQUENCY_RANGE[0] <= value <= FREQUENCY_RANGE[1]:
+            label = f"{name} " if name else ""
+            raise UserError(
+                f"--frequency: {label}must be within {FREQUENCY_RANGE[0]:g} to {FREQUENCY_RANGE[1]:g} Hz, "
+                f"got {part.strip()!r}"
+            )
     if len(values) == 1:
         return np.array(values)
     low, high = values
@@ -133,9 +142,12 @@ def impedance_command(models, directions, frequency, points, model_files, output
         ds = impedance(names, axes, f, model_files=list(model_files))
     except ValueError as exc:  # "models: ...", "directions: ...", "model_files: ..." or a model file's error
         message = str(exc)
-        option = {"models": "--models", "directions": "--directions", "model_files": "--model-file"}.get(
-            message.split(":", 1)[0]
-        )
+        option = {
+            "models": "--models",
+            "directions": "--directions",
+            "model_files": "--model-file",
+            "frequency": "--frequency",
+        }.get(message.split(":", 1)[0])
         raise UserError(f"{option}:{message.split(':', 1)[1]}" if option else f"--model-file: {message}") from None
     if output_format == "figures" and not out_dir:
         raise UserError("--out: required for figures; the directory to write them to (or use --format csv)")
