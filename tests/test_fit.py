@@ -181,7 +181,9 @@ def test_cli_refuses_what_is_not_a_regular_file(tmp_path):
     result = CliRunner().invoke(
         main, ["fit", str(tmp_path), "--direction", "z", "--name", "me", "--out", str(tmp_path / "o.yaml")]
     )
-    assert result.exit_code == 2 and result.stderr.strip().endswith("a directory")
+    assert result.exit_code == 2 and result.stderr.strip().endswith(
+        "is a directory, not a regular file; give a CSV file"
+    )
 
 
 def test_the_docs_example_runs(tmp_path, monkeypatch, capsys):

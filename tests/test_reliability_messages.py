@@ -94,3 +94,87 @@ def test_a_model_whose_impedance_leaves_float64_is_refused_naming_the_frequency(
         "error: --frequency: at 0.001 Hz the impedance or apparent mass of model stiff, direction z is beyond "
         "float64; choose frequencies nearer the model's resonances"
     )
+
+
+# --- measured impedance files are read as forcing files are ----------------------------------------
+
+HEADER = "frequency,real,imag\n"
+ROWS = "".join(f"{f:g},{100.0 + f:g},{f / 2:g}\n" for f in (10, 20, 40, 80, 160, 320, 480))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (HEADER + "1_0,1,1\n" + ROWS, "line 2, column frequency: expected a number, got '1_0'"),
+        (HEADER + ROWS + "500,1,\u0661\n", "line 9, column imag: expected a number, got '\u0661'"),
+        (HEADER + ROWS + "1e300,1,1\n", "line 9, column frequency: must be within 0.001 to 1e+06 Hz, got 1e+300"),
+        (HEADER + ROWS + "1e-300,1,1\n", "line 9, column frequency: must be within 0.001 to 1e+06 Hz, got 1e-300"),
+        (HEADER + ROWS + "500,1e308,1e308\n", "line 9: |Z| must be within 1e-06 to 1e+09 N s/m, got 1.41e+308"),
+        (HEADER + ROWS + '500,1,"' + "9" * 200_000 + "\n", "line 9: not CSV (field larger than field limit"),
+        (HEADER + ROWS + "500,1\0,1\n", "is not a text file (it holds NUL bytes); give a CSV file"),
+        (HEADER + ROWS + "500,1,1 \xe9\n", "line 9: not UTF-8 text (byte 0xe9); save it as UTF-8"),
+    ],
+)
+def test_a_measured_file_is_refused_in_one_line_naming_the_file_and_line(text, message, tmp_path):
+    path = tmp_path / "m.csv"
+    path.write_bytes(text.encode("latin-1") if "not UTF-8" in message else text.encode())
+    out = tmp_path / "fitted.yaml"
+    args = [
+        "fit",
+        str(path),
+        "--model",
+        MODEL1,
+        "--direction",
+        "z",
+        "--free",
+        "k1,c1",
+        "--name",
+        "me",
+        "--out",
+        str(out),
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        line = one_line(CliRunner().invoke(main, args))
+    assert line.startswith(f"error: measured: {str(path)!r} ") and message in line, line
+    assert len(line) < 200 + len(str(path)) and "9999999999" not in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["character device", "FIFO", "directory"])
+def test_a_measured_file_must_be_a_regular_file(kind, tmp_path):
+    if kind == "character device":
+        path = "/dev/zero"
+    elif kind == "FIFO":
+        os.mkfifo(tmp_path / "pipe.csv")
+        path = str(tmp_path / "pipe.csv")
+    else:
+        path = str(tmp_path)
+    with pytest.raises(ValueError) as caught:
+        read_measured(path)
+    assert str(caught.value) == f"measured: {path!r} is a {kind}, not a regular file; give a CSV file"
+
+
+def test_a_measured_file_over_its_cap_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr("hte_sweep.analysis.fit.MAX_CSV_BYTES", 100)
+    (tmp_path / "m.csv").write_text(HEADER + ROWS * 3)
+    with pytest.raises(ValueError, match=r"is larger than 100 bytes$"):
+        read_measured(tmp_path / "m.csv")
+
+
+def test_a_measured_file_as_excel_writes_it_is_read(tmp_path):
+    (tmp_path / "plain.csv").write_text(HEADER + ROWS)
+    (tmp_path / "excel.csv").write_text("Frequency, Real ,IMAG\r\n" + ROWS.replace("\n", "\r\n"), encoding="utf-8-sig")
+    plain, excel = read_measured(tmp_path / "plain.csv")[""], read_measured(tmp_path / "excel.csv")[""]
+    np.testing.assert_array_equal(plain.frequency, excel.frequency)
+    np.testing.assert_array_equal(plain.impedance, excel.impedance)
+
+
+def test_measured_arrays_are_bounded_as_files_are():
+    from hte_sweep.analysis.fit import fit_impedance
+
+    f = np.array([10.0, 20.0, 40.0, 1e300])
+    with pytest.raises(ValueError, match=r"^measured: frequencies must be within 0\.001 to 1e\+06 Hz$"):
+        fit_impedance((f, np.full(4, 100 + 10j)), MODEL1, "z", name="me", free="k1")
+    with pytest.raises(ValueError, match=r"^measured: every \|Z\| must be within 1e-06 to 1e\+09 N s/m$"):
+        fit_impedance((f[:3], np.array([100.0, 1e300, 100.0])), MODEL1, "z", name="me", free="k1")

@@ -40,18 +40,22 @@ from __future__ import annotations
 import math
 import os
 import re
-import stat
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from hte_sweep.analysis.impedance import FREQUENCY_RANGE
+from hte_sweep.engine.forcing.csvfile import NUMBER, csv_rows, read_text
 from hte_sweep.errors import InputError, hint
 from hte_sweep.study.models import DIRECTIONS, Chain, assemble, library, parse_library
 from hte_sweep.study.yamlio import brief
 from hte_sweep.study.yamlio import load as load_yaml
 
 MAX_CSV_BYTES = 16 * 1024 * 1024  # a measured record: 99 frequencies take 4 kB per subject
+# |Z| [N s/m] of a measured record, far beyond a hand's 10-1000 N s/m either way: a value outside is
+# a slip of units or of a column, and the fit's ratios of Z stay within float64.
+MAGNITUDE_RANGE = (1e-6, 1e9)
 MIN_SENSITIVITY = 1e-3  # rms |d log Z| per unit log factor, uncompensated: 0.01 % for a 10 % change
 MAX_SPAN = 10.0  # an interval wider than this factor either way does not identify a coefficient
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")  # a fitted model's name
@@ -74,30 +78,6 @@ class Measured:
 # ---------------------------------------------------------------------------
 
 
-def _read_text(path: str, what: str) -> str:
-    name = repr(str(path))
-    try:
-        # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it.
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise InputError(f"{what}: cannot read {name}: {exc.strerror}") from None
-    except ValueError:
-        raise InputError(f"{what}: cannot read {name}: the path holds a NUL byte") from None
-    mode = os.fstat(fd).st_mode
-    if not stat.S_ISREG(mode):
-        os.close(fd)
-        raise InputError(f"{what}: cannot read {name}: {'a directory' if stat.S_ISDIR(mode) else 'not a regular file'}")
-    with os.fdopen(fd, "rb") as handle:
-        data = handle.read(MAX_CSV_BYTES + 1)
-    if len(data) > MAX_CSV_BYTES:
-        raise InputError(f"{what}: {name} is larger than {MAX_CSV_BYTES:,} bytes")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        raise InputError(f"{what}: {name} line {line}: not UTF-8 text") from None
-
-
 def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dict[str, Measured]:
     """The records of measured DPMI CSV files, by subject.
 
@@ -106,11 +86,11 @@ def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dic
     [degrees], and optionally ``subject``. One file without a ``subject``
     column is one record (key ``""``); several files are a subject each
     (named by the file's stem), or by their ``subject`` column. Every
-    problem is an :class:`~hte_sweep.errors.InputError` naming the file and line.
+    problem is an :class:`~hte_sweep.errors.InputError` naming the file and line. A file is read as a
+    forcing CSV file is (:func:`~hte_sweep.engine.forcing.csvfile.read_text`): a regular file of at
+    most :data:`MAX_CSV_BYTES`, in UTF-8, cells plain decimal numbers; frequencies lie within
+    :data:`~hte_sweep.analysis.impedance.FREQUENCY_RANGE` and |Z| within :data:`MAGNITUDE_RANGE`.
     """
-    import csv
-    import io
-
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     paths = list(paths)
@@ -119,8 +99,7 @@ def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dic
     records: dict[str, tuple[list[float], list[complex], str, list[int]]] = {}
     for path in paths:
         where = f"measured: {str(path)!r}"
-        text = _read_text(str(path), "measured")
-        rows = [(n, r) for n, r in enumerate(csv.reader(io.StringIO(text)), start=1) if any(c.strip() for c in r)]
+        rows = csv_rows(read_text(path, "measured", MAX_CSV_BYTES), repr(str(path)), "measured")
         if not rows:
             raise InputError(f"{where}: empty; expected a header row and one row per frequency")
         line, header = rows[0][0], [c.strip().lower() for c in rows[0][1]]
@@ -145,16 +124,18 @@ def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dic
             values = []
             for column in columns:
                 cell = row[index[column]].strip()
-                try:
-                    value = float(cell)
-                except ValueError:
-                    value = math.nan
+                value = float(cell) if NUMBER.fullmatch(cell) else math.nan  # float() also takes "1_0"
                 if not math.isfinite(value):
                     raise InputError(f"{where} line {line}, column {column}: expected a number, got {brief(cell)}")
                 values.append(value)
             f, a, b = values
             if f <= 0:
                 raise InputError(f"{where} line {line}, column frequency: must be positive [Hz], got {f!r}")
+            low, high = FREQUENCY_RANGE
+            if not low <= f <= high:
+                raise InputError(
+                    f"{where} line {line}, column frequency: must be within {low:g} to {high:g} Hz, got {f:g}"
+                )
             if columns[1] == "real":
                 z = complex(a, b)
             else:
@@ -163,6 +144,9 @@ def read_measured(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> dic
                 z = a * complex(math.cos(math.radians(b)), math.sin(math.radians(b)))
             if z == 0:
                 raise InputError(f"{where} line {line}: the impedance is 0; its log-magnitude is not defined")
+            low, high = MAGNITUDE_RANGE
+            if not low <= abs(z) <= high:
+                raise InputError(f"{where} line {line}: |Z| must be within {low:g} to {high:g} N s/m, got {abs(z):.3g}")
             if subject in records and subject not in seen_here:
                 raise InputError(
                     f"{where} line {line}, column subject: subject {subject!r} is also in {records[subject][2]!r}"
@@ -221,10 +205,18 @@ def _as_measured(measured) -> Measured:
         raise InputError(f"measured: frequency and impedance must be 1-D of one length, got {f.shape} and {z.shape}")
     if not np.all(np.isfinite(f) & (f > 0)):
         raise InputError("measured: frequencies must be positive and finite [Hz]")
+    low, high = FREQUENCY_RANGE
+    if not np.all((f >= low) & (f <= high)):
+        raise InputError(f"measured: frequencies must be within {low:g} to {high:g} Hz")
     if len(np.unique(f)) != len(f):
         raise InputError("measured: a frequency is repeated")
     if not np.all(np.isfinite(z)) or np.any(z == 0):
         raise InputError("measured: every impedance must be finite and non-zero")
+    low, high = MAGNITUDE_RANGE
+    with np.errstate(over="ignore"):
+        magnitude = np.abs(z)
+    if not np.all((magnitude >= low) & (magnitude <= high)):
+        raise InputError(f"measured: every |Z| must be within {low:g} to {high:g} N s/m")
     order = np.argsort(f)
     return Measured(f[order], z[order])
 

@@ -5,6 +5,12 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 ``{file: name.csv}``, relative to the config file: a header row and the
 columns ``ratio`` or ``hz``, ``amplitude`` and optionally ``phase``, one row
 per component. A problem names the file, and its line and column.
+
+:func:`read_text`, :func:`csv_rows` and :data:`NUMBER` are the bounded
+reading of any CSV file of the input (``hte-sweep fit`` reads its
+measured records with them): a regular file only, of at most a size,
+UTF-8 with or without a byte order mark, cells that are plain decimal
+numbers.
 """
 
 from __future__ import annotations
@@ -37,16 +43,20 @@ FILE_TYPES = (
 EXPECTED = "the columns ratio or hz, amplitude and optionally phase"
 
 
-def _quote(text: str) -> str:
+def quote(text: str) -> str:
     """``repr(text)`` cut to about :data:`QUOTE_CHARS` characters: a file's content in a message."""
     shown = repr(text)
     return shown if len(shown) <= QUOTE_CHARS else f"{shown[: QUOTE_CHARS - 4]}... ({len(text):,} characters)"
 
 
-def _read(path: Path, where: str) -> str:
-    """The text of the regular file ``path``, at most :data:`MAX_FILE_BYTES` of it: a device, a FIFO
-    (which would block) or a file larger than that is refused before or while it is read."""
+def read_text(path, where: str, max_bytes: int | None = None) -> str:
+    """The text of the regular file ``path``, at most ``max_bytes`` (default :data:`MAX_FILE_BYTES`)
+    of it: a device, a FIFO (which would block) or a file larger than that is refused before or while
+    it is read."""
+    max_bytes = MAX_FILE_BYTES if max_bytes is None else max_bytes
     shown = repr(str(path))
+    if "\0" in str(path):
+        raise InputError(f"{where}: cannot read {shown}: the path holds a NUL byte")
     try:
         mode = os.stat(path).st_mode
         kind = next((what for test, what in FILE_TYPES if test(mode)), None)
@@ -58,21 +68,24 @@ def _read(path: Path, where: str) -> str:
             if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
                 raise InputError(f"{where}: {shown} is not a regular file; give a CSV file")
             # Read to one byte past the cap: a file of /proc says it has 0 bytes, whatever it holds.
-            data = handle.read(MAX_FILE_BYTES + 1)
+            data = handle.read(max_bytes + 1)
     except OSError as exc:
         raise InputError(f"{where}: cannot read {shown}: {exc.strerror or exc}") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise InputError(f"{where}: {shown} is larger than {MAX_FILE_BYTES:,} bytes")
+    if len(data) > max_bytes:
+        raise InputError(f"{where}: {shown} is larger than {max_bytes:,} bytes")
     if b"\0" in data:
         raise InputError(f"{where}: {shown} is not a text file (it holds NUL bytes); give a CSV file")
     try:
         return data.decode("utf-8-sig")  # the byte order mark that Excel writes, if any
-    except UnicodeDecodeError:
-        raise InputError(f"{where}: {shown} is not UTF-8 text") from None
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(
+            f"{where}: {shown} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8"
+        ) from None
 
 
-def _rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
-    """The rows of ``text`` that hold something, with their line numbers."""
+def csv_rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
+    """The rows of ``text`` (the file ``shown``) that hold something, with the line each ends on."""
     reader = csv.reader(io.StringIO(text))
     rows = []
     try:
@@ -89,7 +102,7 @@ def _rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
 def csv_components(path: Path, where: str) -> list[Component]:
     """The components of the CSV file ``path``."""
     shown = repr(str(path))
-    rows = _rows(_read(path, where), shown, where)
+    rows = csv_rows(read_text(path, where), shown, where)
     if not rows:
         raise InputError(f"{where}: {shown} is empty; expected a header row and one row per component")
     line, header = rows[0]
@@ -101,7 +114,7 @@ def csv_components(path: Path, where: str) -> list[Component]:
         elif len(unknown) == len(header):  # quoting it would show any file's first line
             what = f"line {line} is no header of"
         else:
-            what = f"line {line}: unknown column {_quote(unknown[0])}; expected"
+            what = f"line {line}: unknown column {quote(unknown[0])}; expected"
         raise InputError(f"{where}: {shown} {what} {EXPECTED}")
     if "amplitude" not in header or ("ratio" in header) == ("hz" in header) or len(set(header)) != len(header):
         raise InputError(f"{where}: {shown} line {line}: expected {EXPECTED}, got {', '.join(header)}")
@@ -113,7 +126,7 @@ def csv_components(path: Path, where: str) -> list[Component]:
         for column, cell in zip(header, row):
             if not NUMBER.fullmatch(cell.strip()):
                 raise InputError(
-                    f"{where}: {shown} line {line}, column {column}: expected a number, got {_quote(cell.strip())}"
+                    f"{where}: {shown} line {line}, column {column}: expected a number, got {quote(cell.strip())}"
                 )
             values[column] = float(cell)
         components.append(component(values, f"{where}: {shown} line {line}"))
