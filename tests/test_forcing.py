@@ -170,7 +170,7 @@ def test_bad_definitions_name_the_waveform_and_the_field(forcing, message):
         ("ratio,hz,amplitude\n1,30,1\n", "line 1: expected the columns ratio or hz, amplitude and optionally phase"),
         ("ratio,amplitude\n", "has a header but no components"),
         ("ratio,amplitude\n1\n", "line 2: expected 2 cells, got 1"),
-        ("ratio,amplitude\n0,1\n", "line 2.ratio: must be positive, got 0.0"),
+        ("ratio,amplitude\n0,1\n", "line 2, column ratio: must be positive, got 0.0"),
     ],
 )
 def test_bad_csv_files_name_the_line_and_column(tmp_path, text, message):

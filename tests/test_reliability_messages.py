@@ -51,6 +51,52 @@ def one_line(result) -> str:
     return lines[0]
 
 
+# --- a component's frequency is named by its own key -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    "forcing, integrator, message",
+    [
+        (
+            "{w: {components: [{ratio: 1}, {ratio: 1.0e12}]}}",
+            "rk4",
+            "forcing.w.components[1].ratio: 1e+12 x 20 Hz = 2e+13 Hz over a duration of 1 s needs 2.56e+15 steps at "
+            "dt auto (128 per period); a case may take at most 1e+12",
+        ),
+        (
+            "{w: {components: [{ratio: 1.0e150}]}}",
+            "harmonic",
+            "forcing.w.components[0].ratio: 1e+150 x 20 Hz = 2e+151 Hz makes w^2 = (2 pi f)^2 in the dynamic stiffness",
+        ),
+        (
+            "{w: {components: [{ratio: 1}, {hz: 1.0e12}]}}",
+            "rk4",
+            "forcing.w.components[1].hz: 1e+12 Hz over a duration of 1 s needs 1.28e+14 steps",
+        ),
+    ],
+)
+def test_a_component_frequency_out_of_range_is_named_by_its_ratio_or_hz(forcing, integrator, message):
+    assert refusal(GRID + f"integrator: {integrator}\nforcing: {forcing}\n").startswith(message)
+
+
+def test_a_case_frequency_out_of_range_is_still_named_frequency():
+    text = GRID.replace("[20.0]", "[20.0, 1.0e300]") + "forcing: {w: {components: [{ratio: 1}, {ratio: 2}]}}\n"
+    assert refusal(text).startswith("frequency: 2e+300 Hz over a duration of 1 s needs")
+
+
+def test_a_ratio_of_a_forcing_file_out_of_range_names_the_file_line_and_column(tmp_path):
+    (tmp_path / "w.csv").write_text("ratio,amplitude\n1,1\n1e12,0.5\n")
+    config = tmp_path / "study.yaml"
+    config.write_text(GRID + f"forcing: {{w: {{file: w.csv}}}}\noutput: {str(tmp_path / 'never.zarr')!r}\n")
+    before = tree_digest(tmp_path)
+    line = one_line(CliRunner().invoke(main, ["run", str(config)]))
+    assert line == (
+        f"error: forcing.w.file: {str(tmp_path / 'w.csv')!r} line 3, column ratio: 1e+12 x 20 Hz = 2e+13 Hz over a "
+        "duration of 1 s needs 2.56e+15 steps at dt auto (128 per period); a case may take at most 1e+12"
+    )
+    assert tree_digest(tmp_path) == before
+
+
 # --- impedance over a bounded range of frequencies ----------------------------------------------------
 
 
@@ -94,6 +140,31 @@ def test_a_model_whose_impedance_leaves_float64_is_refused_naming_the_frequency(
         "error: --frequency: at 0.001 Hz the impedance or apparent mass of model stiff, direction z is beyond "
         "float64; choose frequencies nearer the model's resonances"
     )
+
+
+# --- phases modulo 360 --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "harmonic"])
+def test_a_phase_is_reduced_modulo_360_to_the_very_numbers(integrator):
+    def run(phase):
+        forcing = [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": phase}]
+        return hte_sweep.simulate(MODEL1, "z", 30.0, 100.0, 5.0, duration=0.3, integrator=integrator, forcing=forcing)
+
+    for phase, same in ((370.0, 10.0), (10.0 + 360 * 10**6, 10.0), (-370.0, -10.0), (720.0, 0.0)):
+        ds, expected = run(phase), run(same)
+        for name in expected.data_vars:
+            np.testing.assert_array_equal(ds[name].values, expected[name].values, err_msg=f"{phase} {name}")
+        assert ds.attrs["forcing_components"] == expected.attrs["forcing_components"]
+
+
+def test_a_phase_of_a_forcing_file_is_reduced_too(tmp_path):
+    def components(phase):
+        (tmp_path / "w.csv").write_text(f"ratio,amplitude,phase\n1,1,0\n2,0.5,{phase}\n")
+        return parse(GRID + "forcing: {w: {file: w.csv}}\n", name="f", base=tmp_path).grid.forcings[0].components
+
+    assert components(370) == components(10)
+    assert components(370)[1].phase == math.radians(10.0)
 
 
 # --- measured impedance files are read as forcing files are ----------------------------------------

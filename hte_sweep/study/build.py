@@ -41,7 +41,7 @@ from hte_sweep.engine import forcing as forcings
 from hte_sweep.engine import integrators
 from hte_sweep.engine.forcing import MAX_HARMONIC
 from hte_sweep.engine.integrators import SteadyState, TimeStepping
-from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
+from hte_sweep.engine.integrators.base import DEFAULT_FREQUENCY, MAX_STEPS, StepCountError, explicit_dt_note
 from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
 from hte_sweep.errors import InputError, hint
 from hte_sweep.study import schema
@@ -264,7 +264,10 @@ def build(
         )
         n_point = max(n_point, max(lib.n_points(m) for m in grid.models))
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None, validity_warning(grid))
-    plan = plan_steps(study)
+    try:
+        plan = plan_steps(study)
+    except InputError as exc:
+        raise _keyed_by_component(exc, grid) from None
     total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
     if total > MAX_CASE_STEPS:
         raise InputError(
@@ -481,6 +484,27 @@ def check_scales(axes) -> None:
                         f"{at}: scales {t.label()}, which {owner[name]} scales already; a coefficient takes one key"
                     )
                 owner[name] = at
+
+
+def _keyed_by_component(exc: InputError, grid: Grid) -> InputError:
+    """``exc`` refusing the highest forcing frequency under ``frequency``, named by the ratio or hz of
+    the component that gives it when that, not the case's frequency, is out of the way."""
+    if exc.key != "frequency":
+        return exc
+    found = [
+        (float(c.frequency(float(f))), c, float(f))
+        for w in grid.forcings
+        for c in getattr(w, "components", ())
+        for f in grid.frequency
+    ]
+    if not found:
+        return exc
+    _, c, f = max(found, key=lambda item: item[0])
+    if c.hz is not None:
+        return InputError(f"{c.frequency_key}: {exc.detail}")
+    if c.ratio == 1 or abs(math.log10(c.ratio)) <= abs(math.log10(f / DEFAULT_FREQUENCY)):
+        return exc
+    return InputError(f"{c.frequency_key}: {c.ratio:g} x {f:g} Hz = {exc.detail}")
 
 
 def _check_periodic(grid: Grid, method) -> None:

@@ -3,8 +3,9 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 ``{components: [{ratio: r} or {hz: f}, amplitude: a, phase: phi], ...]}``,
-phase in degrees; :func:`component` reads one component wherever it comes
-from (a config's list or a row of a CSV file).
+phase in degrees (reduced modulo 360, keeping its sign: 370 is 10);
+:func:`component` reads one component wherever it comes from (a config's
+list or a row of a CSV file).
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ def number(value, where: str, *, positive: bool = False, non_negative: bool = Fa
     return x
 
 
-def component(spec, where: str) -> Component:
-    """One component ``{ratio: r} or {hz: f}, amplitude: a, phase: phi`` (degrees)."""
+def component(spec, where: str, at=None) -> Component:
+    """One component ``{ratio: r} or {hz: f}, amplitude: a, phase: phi`` (degrees); ``at(name)`` is
+    where a message puts the field ``name`` (default ``<where>.<name>``)."""
+    at = at or (lambda name: f"{where}.{name}")
     if not isinstance(spec, dict):
         raise InputError(f"{where}: expected a mapping such as {{ratio: 1, amplitude: 1, phase: 0}}, got {spec!r}")
     for key in spec:
@@ -47,11 +50,13 @@ def component(spec, where: str) -> Component:
             f"{where}: give either ratio (a multiple of the case's frequency) or hz "
             "(an absolute frequency), " + ("not both" if "ratio" in spec else "one of them")
         )
-    ratio = number(spec["ratio"], f"{where}.ratio", positive=True) if "ratio" in spec else None
-    hz = number(spec["hz"], f"{where}.hz", positive=True) if "hz" in spec else None
-    amplitude = number(spec.get("amplitude", 1.0), f"{where}.amplitude", non_negative=True)
-    phase = number(spec.get("phase", 0.0), f"{where}.phase")
-    return Component(ratio, hz, amplitude, math.radians(phase))
+    ratio = number(spec["ratio"], at("ratio"), positive=True) if "ratio" in spec else None
+    hz = number(spec["hz"], at("hz"), positive=True) if "hz" in spec else None
+    amplitude = number(spec.get("amplitude", 1.0), at("amplitude"), non_negative=True)
+    # fmod is exact: 370 gives the very numbers of 10, and a phase within +-360 stays as it is.
+    phase = math.fmod(number(spec.get("phase", 0.0), at("phase")), 360.0)
+    frequency_key = at("ratio" if ratio is not None else "hz")
+    return Component(ratio, hz, amplitude, math.radians(phase), frequency_key)
 
 
 class Components(ForcingKind):

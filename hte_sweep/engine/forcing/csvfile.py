@@ -129,7 +129,8 @@ def csv_components(path: Path, where: str) -> list[Component]:
                     f"{where}: {shown} line {line}, column {column}: expected a number, got {quote(cell.strip())}"
                 )
             values[column] = float(cell)
-        components.append(component(values, f"{where}: {shown} line {line}"))
+        at = f"{where}: {shown} line {line}"
+        components.append(component(values, at, lambda name, at=at: f"{at}, column {name}"))
     if not components:
         raise InputError(f"{where}: {shown} has a header but no components")
     return components

@@ -17,7 +17,7 @@ steps so that rounding never accumulates.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from math import lcm
 
@@ -39,6 +39,9 @@ class Component:
     hz: float | None = None
     amplitude: float = 1.0
     phase: float = 0.0  # radians
+    # Where the input gave its ratio or hz, for messages: a key (forcing.w.components[1].ratio) or a
+    # file's line and column. Not part of its value.
+    frequency_key: str = field(default="forcing", compare=False, repr=False)
 
     def frequency(self, fundamental):
         return self.ratio * fundamental if self.hz is None else self.hz
