@@ -97,6 +97,46 @@ def test_a_ratio_of_a_forcing_file_out_of_range_names_the_file_line_and_column(t
     assert tree_digest(tmp_path) == before
 
 
+# --- a component's amplitude far from 1 -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "exact", "harmonic"])
+def test_a_component_amplitude_far_from_1_is_computed_right_or_failed_without_a_warning(integrator):
+    """The kernels run a case at a force F0 a_max within their range (a_max the largest component
+    amplitude) and scale its results, as they do for F0 alone; numbers beyond float64 are status 1."""
+    grid = dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=[30.0], tool_mass=[5.0], duration=0.2)
+
+    def run(weight, amplitude):
+        forcing = [{"ratio": 1, "amplitude": weight}, {"ratio": 2, "amplitude": weight / 2, "phase": 30}]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            return hte_sweep.simulate(amplitude=[amplitude], forcing=forcing, integrator=integrator, **grid)
+
+    expected = run(1.0, 1.0).energy
+    for weight, amplitude in [(1e25, 1e-5), (1e-30, 1.0), (1e10, 1e10)]:
+        ds = run(weight, amplitude)
+        assert (ds.status == STATUS_OK).all(), (weight, amplitude)
+        force = weight * amplitude
+        np.testing.assert_allclose(ds.energy / force / force, expected, rtol=1e-12, err_msg=f"{weight:g} {amplitude:g}")
+    for weight, amplitude in [(1e300, 1.0), (1.0, 1e200)]:  # energies of order 1e600 and 1e400
+        ds = run(weight, amplitude)
+        assert (ds.status == STATUS_NONFINITE).all() and np.isnan(ds.energy).all(), (weight, amplitude)
+
+
+def test_a_sweep_with_a_component_amplitude_beyond_float64_reports_its_cases_failed(tmp_path):
+    config = tmp_path / "huge.yaml"
+    config.write_text(
+        GRID
+        + "integrator: harmonic\nforcing: {w: {components: [{ratio: 1, amplitude: 1.0e300}]}}\n"
+        + f"output: {str(tmp_path / 'huge.zarr')!r}\n"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # a warning would end the run
+        result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 0, result.output
+    assert "1 failed (status 1" in result.stdout
+
+
 # --- impedance over a bounded range of frequencies ----------------------------------------------------
 
 

@@ -92,10 +92,16 @@ def compute(
     method = study.integrator
     if isinstance(method, SteadyState):
         for n, system in enumerate(systems):
+            # At a force the closed forms hold in float64, as the kernels run (kernel_amplitude).
+            amplitude, peak = cases.amplitude[n : n + 1], cases.forcing[n].peak()
             out = method.energies(
-                system, cases.forcing[n], float(cases.frequency[n]), float(cases.amplitude[n]), study.duration
+                system,
+                cases.forcing[n],
+                float(cases.frequency[n]),
+                float(kernel_amplitude(amplitude, peak)[0]),
+                study.duration,
             )
-            _store(res, [n], {k: np.asarray(v)[None] for k, v in out.items()})
+            _store(res, [n], from_kernel_amplitude({k: np.asarray(v)[None] for k, v in out.items()}, amplitude, peak))
     else:
         _time_stepping(study, cases, plan, systems, threads, res, progress or (lambda case_steps: None))
     _finish(res, CaseBlock(study, cases, systems))
@@ -128,7 +134,12 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
             p,
             fp,
             lanes.pack(
-                method, cases.forcing[idx], group, cases.frequency[idx], kernel_amplitude(cases.amplitude[idx]), h
+                method,
+                cases.forcing[idx],
+                group,
+                cases.frequency[idx],
+                kernel_amplitude(cases.amplitude[idx], _peaks(cases, idx)),
+                h,
             ),
         )
         members.append((idx, group, run, h, n_steps))
@@ -148,7 +159,7 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
         out = energy.finish(state, group, force, dforce, h, run.forcing.start_force(params))
         out["dt"] = np.full(len(idx), h)
         out["simulated_time"] = np.full(len(idx), study.duration)
-        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
+        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx], _peaks(cases, idx)))
 
     def periodic_group(item, inner_threads):
         _, _, _, idx = item
@@ -158,7 +169,7 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
             cases.forcing[idx],
             [systems[n] for n in idx],
             cases.frequency[idx],
-            kernel_amplitude(cases.amplitude[idx]),
+            kernel_amplitude(cases.amplitude[idx], _peaks(cases, idx)),
             sub,
             study.duration,
             study.steady_state == "auto",
@@ -176,7 +187,18 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     else:
         done = [periodic_group(item, threads) for item in repeating]
     for idx, out in done:
-        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx]))
+        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx], _peaks(cases, idx)))
+
+
+def _peaks(cases, idx) -> np.ndarray:
+    """:meth:`~hte_sweep.engine.forcing.Forcing.peak` of the waveform of each case ``idx``."""
+    found: dict[int, float] = {}  # a grid has a few waveforms, each of many cases
+    peaks = np.empty(len(idx))
+    for k, forcing in enumerate(cases.forcing[idx]):
+        if id(forcing) not in found:
+            found[id(forcing)] = forcing.peak()
+        peaks[k] = found[id(forcing)]
+    return peaks
 
 
 def _store(res, idx, out):

@@ -223,25 +223,37 @@ def case_status(results: dict[str, np.ndarray]) -> np.ndarray:
     return np.where(preset > STATUS_OK, preset, status).astype(np.int8)
 
 
-# Amplitudes [N] at which the kernels run a case as it is: their energy sums multiply several
-# quantities of order F0^2 (one division per step for all the sums), which over- or underflows
+# Force amplitudes [N] at which the kernels run a case as it is: their energy sums multiply several
+# quantities of order F^2 (one division per step for all the sums), which over- or underflows
 # well outside this range (the built-in models at 10-500 Hz lose digits or fail below 1e-24 N and
-# above 1e34 N). A case beyond it is run at 1 N and its results scaled by F0^2, as amplitude
+# above 1e34 N). A case whose force F0 a_max (a_max its waveform's largest component amplitude)
+# is beyond it is run at a force of 1 N and its results scaled by the square, as amplitude
 # scaling does: exact for these linear models, and bitwise unchanged within the range.
 KERNEL_AMPLITUDES = (1e-15, 1e15)
 
 
-def kernel_amplitude(amplitude: np.ndarray) -> np.ndarray:
-    """The amplitude at which a kernel runs each case: its own, or 1 N outside :data:`KERNEL_AMPLITUDES`."""
+def kernel_amplitude(amplitude: np.ndarray, peak=1.0) -> np.ndarray:
+    """The amplitude F0 at which a kernel runs each case of waveform ``peak`` (:meth:`Forcing.peak`): its
+    own, or the one of a force of 1 N where F0 ``peak`` is outside :data:`KERNEL_AMPLITUDES`.
+
+    >>> kernel_amplitude(np.array([200.0, 1e20, 200.0]), np.array([1.0, 1.0, 1e300])).tolist()
+    [200.0, 1.0, 1e-300]
+    """
     amplitude = np.asarray(amplitude, dtype=float)
+    peak = np.asarray(peak, dtype=float)
+    peak = np.where(np.isfinite(peak) & (peak > 0), peak, 1.0)
     low, high = KERNEL_AMPLITUDES
-    return np.where((amplitude == 0) | ((amplitude >= low) & (amplitude <= high)), amplitude, 1.0)
+    with np.errstate(over="ignore", under="ignore"):
+        force = amplitude * peak
+    return np.where((amplitude == 0) | ((force >= low) & (force <= high)), amplitude, 1.0 / peak)
 
 
-def from_kernel_amplitude(out: dict[str, np.ndarray], amplitude: np.ndarray) -> dict[str, np.ndarray]:
+def from_kernel_amplitude(out: dict[str, np.ndarray], amplitude: np.ndarray, peak=1.0) -> dict[str, np.ndarray]:
     """Integrator outputs ``out`` (case axis first) of cases run at :func:`kernel_amplitude`, at ``amplitude``."""
     amplitude = np.asarray(amplitude, dtype=float)
-    factor = np.where(kernel_amplitude(amplitude) == amplitude, 1.0, amplitude)
+    kernel = kernel_amplitude(amplitude, peak)
+    with np.errstate(over="ignore", under="ignore"):
+        factor = np.divide(amplitude, kernel, out=np.ones_like(amplitude), where=kernel != amplitude)
     if np.all(factor == 1.0):
         return out
     scaled = {}

@@ -98,6 +98,12 @@ class Forcing(ABC):
         """``[(omega_k, a_k)]`` in the order of :meth:`phase_names`: component k of the force is
         a_k sin(phase_k), and phase_k advances at omega_k."""
 
+    def peak(self) -> float:
+        """The largest amplitude of a component of w(t) (0 if it has none): the kernels run a case at a
+        force amplitude F0 times this within their range, and scale its results (see
+        :func:`hte_sweep.results.variables.kernel_amplitude`)."""
+        return max((abs(float(a)) for _, a in self.kernel_components(1.0, 1.0)), default=0.0)
+
     @abstractmethod
     def end_force(self, state: dict[str, np.ndarray], params: dict[str, np.ndarray]):
         """``(F, dF/dt)`` per lane from the final node rows ``state`` and the parameter rows ``params``."""

@@ -100,6 +100,9 @@ class Sinusoids(Forcing):
         """The waveform as a config gives it: ``{"components": [...]}``."""
         return {"components": [c.definition() for c in self.components]}
 
+    def peak(self) -> float:
+        return max(c.amplitude for c in self.components)
+
     def steady_components(self, frequency, amplitude):
         return [
             (
