@@ -182,6 +182,18 @@ def test_a_model_whose_impedance_leaves_float64_is_refused_naming_the_frequency(
     )
 
 
+# --- damage notes name many batches briefly ---------------------------------------------------------
+
+
+def test_a_note_names_runs_of_batches_as_ranges_and_counts_what_it_leaves_out():
+    assert _which([4]) == "batch 4 is"
+    assert _which([4, 3]) == "batches 3, 4 are"
+    assert _which(range(150)) == "batches 0-149 are"
+    assert _which([*range(100), 150]) == "batches 0-99, 150 are"
+    assert _which(range(0, 300, 2)) == "batches 0, 2, 4, 6, 8, 10, 12, 14 and 142 more (150 in all) are"
+    assert len(_which(range(0, 10**6, 2))) < 100
+
+
 # --- phases modulo 360 --------------------------------------------------------------------------
 
 

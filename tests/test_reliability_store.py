@@ -140,7 +140,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     config, out = finished_store(write_config, batch_size=4)
     expected = xr.open_zarr(out).load()
     n_batches = len(read_state(out).done)
-    assert n_batches > 1
+    assert n_batches > 2
     shards = shard_files(out, name)
     assert len(shards) == 1  # a small store: one shard of every array
     file = shards[0].relative_to(out / name).as_posix()
@@ -149,7 +149,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     assert result.exit_code == 0, result.output
     assert (
         f"note: shard {file} of variable {name} is missing (a lost file): batches "
-        f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+        f"0-{n_batches - 1} are computed again\n"
     ) in result.stdout
     assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)

@@ -485,7 +485,7 @@ def test_a_resumed_run_computes_the_batches_of_a_shard_whose_index_is_damaged_ag
     else:  # the sweep's one shard of energy holds every batch
         assert (
             f"note: the index of shard {file} of variable energy fails its checksum (a damaged file): batches "
-            f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+            f"0-{n_batches - 1} are computed again\n"
         ) in out
     assert "resuming" not in out and "done: 48 cases;" in out
     assert damaged_chunks(damaged) == []

@@ -485,10 +485,35 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: StoreState, echo) -> np.ndarra
     return done
 
 
-def _which(batches) -> str:
-    """``batch 3 is``, ``batches 3, 4 are``."""
-    batches = sorted(batches)
-    return f"batch {batches[0]} is" if len(batches) == 1 else f"batches {', '.join(map(str, batches))} are"
+def _which(batches, limit: int = 8) -> str:
+    """``batch 3 is``, ``batches 3, 4 are``; runs of three or more as ranges, and at most ``limit``
+    items, the rest counted.
+
+    >>> _which([7, 0, 1, 2, 3, 5, 9, 10])
+    'batches 0-3, 5, 7, 9, 10 are'
+    >>> _which(range(0, 40, 2), limit=3)
+    'batches 0, 2, 4 and 17 more (20 in all) are'
+    """
+    batches = sorted(set(batches))
+    if len(batches) == 1:
+        return f"batch {batches[0]} is"
+    runs: list[list[int]] = []
+    for b in batches:
+        if runs and b == runs[-1][1] + 1:
+            runs[-1][1] = b
+        else:
+            runs.append([b, b])
+    items = []  # (text, batches it stands for)
+    for first, last in runs:
+        if last - first >= 2:
+            items.append((f"{first}-{last}", last - first + 1))
+        else:
+            items += [(str(b), 1) for b in range(first, last + 1)]
+    shown = ", ".join(text for text, _ in items[:limit])
+    if len(items) <= limit:
+        return f"batches {shown} are"
+    left = len(batches) - sum(n for _, n in items[:limit])
+    return f"batches {shown} and {left:,} more ({len(batches):,} in all) are"
 
 
 def run_sweep(
