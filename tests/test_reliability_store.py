@@ -118,6 +118,27 @@ def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_confi
     assert "done: 48 cases" in result.stdout
 
 
+@pytest.mark.parametrize("failure", ["full disk", "bug", "interrupt"])
+def test_a_new_store_whose_layout_fails_leaves_nothing_behind(failure, write_config, monkeypatch, tmp_path):
+    """Neither the half-built ``.NAME.zarr.partial`` nor the directories made for the store."""
+    out = tmp_path / "deep" / "er" / "new.zarr"
+    config = write_config(**HARMONIC, output=str(out))
+    before = sorted(tmp_path.rglob("*"))
+
+    def fail(path):
+        assert path.name == ".new.zarr.partial" and path.is_dir()  # the layout is half built
+        if failure == "full disk":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        if failure == "bug":
+            raise ValueError("a bug")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("hte_sweep.store.layout.consolidate", fail)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == {"full disk": 2, "bug": 1, "interrupt": 130}[failure], result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
 # --- lost files ----------------------------------------------------------------------------
 
 

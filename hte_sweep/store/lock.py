@@ -120,25 +120,44 @@ def writer_lock(path: Path, key: str = "output", echo=print):
     created exclusively instead (:func:`_acquire_exclusive`), and a leftover
     of a process that is gone from this host (its pid free, or taken by a
     process that started at another time) is taken over; one of another host
-    has to be deleted by hand. Readers never take the lock.
+    has to be deleted by hand. Readers never take the lock. The directories
+    made for the lock file are removed again if they are empty at the end
+    (no store was made in them).
     """
     lock = lock_path(path)
+    made = _missing_directories(lock.parent)
     try:
-        fd, record = _acquire_flock(path, key, lock, echo), None
-    except _NoFlock:
-        fd, record = None, _acquire_exclusive(path, key, lock, echo)
-    try:
-        yield
-    finally:
         try:
-            # While still holding it: a waiting opener then retries on a new file. Without flock,
-            # only the file this run made (another run may have taken over a lock thought stale).
-            if record is None or lock.read_bytes() == record:
-                lock.unlink()
-        except OSError:
-            pass
-        if fd is not None:
-            os.close(fd)
+            fd, record = _acquire_flock(path, key, lock, echo), None
+        except _NoFlock:
+            fd, record = None, _acquire_exclusive(path, key, lock, echo)
+        try:
+            yield
+        finally:
+            try:
+                # While still holding it: a waiting opener then retries on a new file. Without flock,
+                # only the file this run made (another run may have taken over a lock thought stale).
+                if record is None or lock.read_bytes() == record:
+                    lock.unlink()
+            except OSError:
+                pass
+            if fd is not None:
+                os.close(fd)
+    finally:
+        for directory in made:  # the deepest first; one that holds anything stays, and so do its parents
+            try:
+                directory.rmdir()
+            except OSError:
+                break
+
+
+def _missing_directories(directory: Path) -> list[Path]:
+    """``directory`` and those of its parents that do not exist, the deepest first."""
+    missing = []
+    while not directory.exists() and directory != directory.parent:
+        missing.append(directory)
+        directory = directory.parent
+    return missing
 
 
 class _NoFlock(Exception):
