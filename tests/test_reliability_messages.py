@@ -301,3 +301,62 @@ def test_measured_arrays_are_bounded_as_files_are():
         fit_impedance((f, np.full(4, 100 + 10j)), MODEL1, "z", name="me", free="k1")
     with pytest.raises(ValueError, match=r"^measured: every \|Z\| must be within 1e-06 to 1e\+09 N s/m$"):
         fit_impedance((f[:3], np.array([100.0, 1e300, 100.0])), MODEL1, "z", name="me", free="k1")
+
+
+# --- glove parameters ----------------------------------------------------------------------------
+
+
+LIMITS = [("stiffness", "k", 1e13, "1e+12 N/m"), ("damping", "c", 1e7, "1e+06 N s/m"), ("mass", "m", 11.0, "10 kg")]
+
+
+@pytest.mark.parametrize("key, letter, value, limit", LIMITS)
+def test_a_glove_parameter_beyond_any_glove_is_refused_naming_it(key, letter, value, limit, tmp_path):
+    glove = {"stiffness": 5e4, "damping": 50.0, key: value}
+    detail = f"must be at most {limit} (beyond any glove), got {value:g}"
+    config = tmp_path / "study.yaml"
+    config.write_text(GRID + f"glove: {{soft: {glove}}}\noutput: {str(tmp_path / 'never.zarr')!r}\n")
+    before = tree_digest(tmp_path)
+    assert one_line(CliRunner().invoke(main, ["run", str(config)])) == f"error: glove['soft'].{key}: {detail}"
+    assert tree_digest(tmp_path) == before
+    option = f"soft:k={glove['stiffness']:g},c={glove['damping']:g},m={glove.get('mass', 0):g}"
+    result = CliRunner().invoke(main, ["glove", "--glove", option, "--out", str(tmp_path / "figures")])
+    assert one_line(result) == f"error: --glove soft {letter}: {detail}"
+    assert not (tmp_path / "figures").exists()
+    with pytest.raises(ValueError, match=rf"^glove\.{key}: must be at most"):
+        hte_sweep.transmissibility(MODEL1, "z", glove=glove)
+
+
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        ("soft:k=1_0,c=50", "error: --glove: 'soft:k=1_0,c=50': k: expected a number, got '1_0'"),
+        ("soft:k=5e4,c=0x10", "error: --glove: 'soft:k=5e4,c=0x10': c: expected a number, got '0x10'"),
+        ("soft:k=inf,c=50", "error: --glove: 'soft:k=inf,c=50': k: expected a finite number, got 'inf'"),
+        (f"soft:k=5e4,c={'x' * 200}", "error: --glove: 'soft:k=5e4,c=xxxxxxxxxxxxxxxxxxxx"),
+    ],
+)
+def test_a_glove_on_the_command_line_takes_plain_numbers(option, message):
+    line = one_line(CliRunner().invoke(main, ["glove", "--glove", option]))
+    assert line.startswith(message) and len(line) < 200, line
+
+
+@pytest.mark.parametrize("contact", ["single", "split"])
+def test_gloves_at_their_bounds_give_finite_numbers(contact):
+    f = np.geomspace(1e-3, 1e6, 30)
+    for glove in (
+        {"stiffness": 1e12, "damping": 1e6, "mass": 10.0},
+        {"stiffness": 1e12, "damping": 0.0},
+        {"stiffness": 0.0, "damping": 1e6, "mass": 10.0},
+    ):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            warnings.simplefilter("ignore", UserWarning)  # beyond ISO 10068's 10-500 Hz
+            ds = hte_sweep.transmissibility([MODEL1, MODEL2], ["x", "y", "z"], f, glove=glove, contact=contact)
+        assert np.isfinite(ds.transmissibility).all() and np.isfinite(ds.tr_m).all(), glove
+
+
+def test_a_glove_that_makes_a_case_take_too_many_steps_is_named():
+    text = GRID.replace("duration: 1", "duration: 30000") + "glove: {rigid: {stiffness: 1.0e12, damping: 1.0e6}}\n"
+    assert refusal(text).startswith(
+        f"glove['rigid']: in model {MODEL1}, direction x, tool_mass 2 kg: rk4 at dt auto needs "
+    )

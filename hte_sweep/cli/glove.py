@@ -13,7 +13,9 @@ import click
 
 from hte_sweep.cli.base import UserError
 from hte_sweep.cli.measures import split_names
+from hte_sweep.engine.forcing.csvfile import NUMBER
 from hte_sweep.errors import hint
+from hte_sweep.study.yamlio import brief
 
 DEFAULT_MODELS = ("iso10068_2012_model1", "iso10068_2012_model2")
 GLOVE_LETTERS = {"k": "stiffness", "c": "damping", "m": "mass"}
@@ -37,21 +39,21 @@ def parse_glove(text: str) -> tuple[str, dict[str, float]]:
     name, sep, rest = text.partition(":")
     name = name.strip()
     if not sep or not name:
-        raise UserError(f"--glove: expected NAME:k=N/m,c=N s/m[,m=kg], got {text!r}")
+        raise UserError(f"--glove: expected NAME:k=N/m,c=N s/m[,m=kg], got {brief(text)}")
     spec: dict[str, float] = {}
     for part in (p.strip() for p in rest.split(",") if p.strip()):
         letter, eq, value = part.partition("=")
         letter = letter.strip()
         if letter not in GLOVE_LETTERS:
             raise UserError(
-                f"--glove: {text!r}: unknown {letter!r}" + hint(letter, GLOVE_LETTERS, "use k=N/m, c=N s/m, m=kg")
+                f"--glove: {brief(text)}: unknown {brief(letter)}"
+                + hint(letter, GLOVE_LETTERS, "use k=N/m, c=N s/m, m=kg")
             )
-        try:
-            number = float(value)
-        except ValueError:
-            raise UserError(f"--glove: {text!r}: {letter}: expected a number, got {value.strip()!r}") from None
+        if not NUMBER.fullmatch(value.strip()):  # float() also takes "1_0"
+            raise UserError(f"--glove: {brief(text)}: {letter}: expected a number, got {brief(value.strip())}")
+        number = float(value)
         if not eq or not math.isfinite(number):
-            raise UserError(f"--glove: {text!r}: {letter}: expected a finite number, got {value.strip()!r}")
+            raise UserError(f"--glove: {brief(text)}: {letter}: expected a finite number, got {brief(value.strip())}")
         spec[GLOVE_LETTERS[letter]] = number
     return name, spec
 

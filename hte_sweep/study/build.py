@@ -598,7 +598,7 @@ def plan_steps(study: Study) -> StepPlan:
                     if time_stepping:
                         eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
                     results = _systems_steps(
-                        study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole
+                        study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole, glove
                     )
                     for target, values in zip((steps, period_steps, work), results):
                         # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
@@ -608,21 +608,27 @@ def plan_steps(study: Study) -> StepPlan:
     return StepPlan(steps, period_steps, period, work)
 
 
-def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic, whole):
+def _systems_steps(
+    study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic, whole, glove=BARE_HAND
+):
     """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
     ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
     ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
-    ``whole`` is :func:`whole_periods` of the periods that are not 0."""
+    ``whole`` is :func:`whole_periods` of the periods that are not 0; ``glove`` names the glove of
+    ``chain``, whose bare hand has passed (it is planned first)."""
     method, dt = study.integrator, study.dt
     each: list = [None] if eigenvalues is None else list(eigenvalues)
     has = periods > 0
+    with_glove = "" if glove == BARE_HAND else f", glove {glove}"
 
     def steps_of(c):
         try:
             return method.steps(each[c], highest, study.duration, dt)
         except StepCountError as exc:
             scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
-            where = f"models: model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            where = f"model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            # With a glove, the bare hand of this chain was planned without fault: the glove is.
+            where = f"models: {where}" if glove == BARE_HAND else f"glove[{glove!r}]: in {where}"
             raise InputError(where + str(exc) if exc.stiff else str(exc)) from None
 
     if periodic and np.all(has):
@@ -637,8 +643,8 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
                 scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
                 raise InputError(
                     f"dt: {dt:g} s is outside the stability region of {method.name} for model "
-                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
-                    f"stable dt is {limit:.4g} s"
+                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}{with_glove}; "
+                    f"the largest stable dt is {limit:.4g} s"
                 )
     m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):

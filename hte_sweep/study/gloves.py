@@ -36,6 +36,10 @@ BARE_HAND = "none"  # the glove dim's name of the bare hand: no glove, the chain
 SINGLE_GLOVE = "glove"  # the name of a glove given alone
 CONTACTS = ("single", "split")
 GLOVE_DIM = "glove"  # the grid dim of a study with gloves
+# The largest value of each glove parameter, and its units: far beyond any glove measured (k_g
+# 1e4-1e6 N/m, c_g 10-1000 N s/m, m_a below 1 kg), a rigid one included. A larger value is a slip of
+# units, and the glove's closed forms and the time step it needs leave float64's range.
+GLOVE_LIMITS = {"stiffness": (1e12, "N/m"), "damping": (1e6, "N s/m"), "mass": (10.0, "kg")}
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,9 @@ def check_glove(spec, where: str = "glove", contact: bool = False) -> Glove:
         value = spec[key]
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
             raise InputError(f"{where}.{key}: must be a finite number, zero or positive, got {value!r}")
+        limit, units = GLOVE_LIMITS[key]
+        if float(value) > limit:
+            raise InputError(f"{where}.{key}: must be at most {limit:g} {units} (beyond any glove), got {value:g}")
         values[key] = float(value)
     if values["stiffness"] == 0 and values["damping"] == 0:
         raise InputError(f"{where}: stiffness and damping are both zero; such a glove transmits nothing")
