@@ -118,6 +118,27 @@ def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_confi
     assert "done: 48 cases" in result.stdout
 
 
+@pytest.mark.parametrize("failure", ["full disk", "bug", "interrupt"])
+def test_a_new_store_whose_layout_fails_leaves_nothing_behind(failure, write_config, monkeypatch, tmp_path):
+    """Neither the half-built ``.NAME.zarr.partial`` nor the directories made for the store."""
+    out = tmp_path / "deep" / "er" / "new.zarr"
+    config = write_config(**HARMONIC, output=str(out))
+    before = sorted(tmp_path.rglob("*"))
+
+    def fail(path):
+        assert path.name == ".new.zarr.partial" and path.is_dir()  # the layout is half built
+        if failure == "full disk":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        if failure == "bug":
+            raise ValueError("a bug")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("hte_sweep.store.layout.consolidate", fail)
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == {"full disk": 2, "bug": 1, "interrupt": 130}[failure], result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
 # --- lost files ----------------------------------------------------------------------------
 
 
@@ -140,7 +161,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     config, out = finished_store(write_config, batch_size=4)
     expected = xr.open_zarr(out).load()
     n_batches = len(read_state(out).done)
-    assert n_batches > 1
+    assert n_batches > 2
     shards = shard_files(out, name)
     assert len(shards) == 1  # a small store: one shard of every array
     file = shards[0].relative_to(out / name).as_posix()
@@ -149,7 +170,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     assert result.exit_code == 0, result.output
     assert (
         f"note: shard {file} of variable {name} is missing (a lost file): batches "
-        f"{', '.join(map(str, range(n_batches)))} are computed again\n"
+        f"0-{n_batches - 1} are computed again\n"
     ) in result.stdout
     assert "resuming" not in result.stdout and "done: 32 cases" in result.stdout
     xr.testing.assert_identical(xr.open_zarr(out).load(), expected)

@@ -41,7 +41,7 @@ from hte_sweep.engine import forcing as forcings
 from hte_sweep.engine import integrators
 from hte_sweep.engine.forcing import MAX_HARMONIC
 from hte_sweep.engine.integrators import SteadyState, TimeStepping
-from hte_sweep.engine.integrators.base import MAX_STEPS, StepCountError, explicit_dt_note
+from hte_sweep.engine.integrators.base import DEFAULT_FREQUENCY, MAX_STEPS, StepCountError, explicit_dt_note
 from hte_sweep.engine.periodic import CHECK_PERIODS, STEADY_TOLERANCE, whole_periods
 from hte_sweep.errors import InputError, hint
 from hte_sweep.study import schema
@@ -264,7 +264,10 @@ def build(
         )
         n_point = max(n_point, max(lib.n_points(m) for m in grid.models))
     study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None, validity_warning(grid))
-    plan = plan_steps(study)
+    try:
+        plan = plan_steps(study)
+    except InputError as exc:
+        raise _keyed_by_component(exc, grid) from None
     total = float(np.sum(plan.steps, dtype=float)) * grid.shape[AMPLITUDE_AXIS]
     if total > MAX_CASE_STEPS:
         raise InputError(
@@ -483,6 +486,27 @@ def check_scales(axes) -> None:
                 owner[name] = at
 
 
+def _keyed_by_component(exc: InputError, grid: Grid) -> InputError:
+    """``exc`` refusing the highest forcing frequency under ``frequency``, named by the ratio or hz of
+    the component that gives it when that, not the case's frequency, is out of the way."""
+    if exc.key != "frequency":
+        return exc
+    found = [
+        (float(c.frequency(float(f))), c, float(f))
+        for w in grid.forcings
+        for c in getattr(w, "components", ())
+        for f in grid.frequency
+    ]
+    if not found:
+        return exc
+    _, c, f = max(found, key=lambda item: item[0])
+    if c.hz is not None:
+        return InputError(f"{c.frequency_key}: {exc.detail}")
+    if c.ratio == 1 or abs(math.log10(c.ratio)) <= abs(math.log10(f / DEFAULT_FREQUENCY)):
+        return exc
+    return InputError(f"{c.frequency_key}: {c.ratio:g} x {f:g} Hz = {exc.detail}")
+
+
 def _check_periodic(grid: Grid, method) -> None:
     """A steady-state method needs every force periodic: components at multiples of one fundamental."""
     for waveform in grid.forcings:
@@ -574,7 +598,7 @@ def plan_steps(study: Study) -> StepPlan:
                     if time_stepping:
                         eigenvalues = eigenvalues_stack(*assemble_stack(chain, float(tool_mass), scales, len(combos)))
                     results = _systems_steps(
-                        study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole
+                        study, chain, float(tool_mass), scales, eigenvalues, highest, periods, periodic, whole, glove
                     )
                     for target, values in zip((steps, period_steps, work), results):
                         # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
@@ -584,21 +608,27 @@ def plan_steps(study: Study) -> StepPlan:
     return StepPlan(steps, period_steps, period, work)
 
 
-def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic, whole):
+def _systems_steps(
+    study: Study, chain, tool_mass: float, scales: dict, eigenvalues, highest, periods, periodic, whole, glove=BARE_HAND
+):
     """(steps, steps per period, expected steps), each (systems, forcing, frequency), of the systems of
     ``chain`` with ``tool_mass`` and the factors of ``scales`` (name -> one per system), whose
     ``eigenvalues`` are a stack (None for a steady-state method: one system stands for all);
-    ``whole`` is :func:`whole_periods` of the periods that are not 0."""
+    ``whole`` is :func:`whole_periods` of the periods that are not 0; ``glove`` names the glove of
+    ``chain``, whose bare hand has passed (it is planned first)."""
     method, dt = study.integrator, study.dt
     each: list = [None] if eigenvalues is None else list(eigenvalues)
     has = periods > 0
+    with_glove = "" if glove == BARE_HAND else f", glove {glove}"
 
     def steps_of(c):
         try:
             return method.steps(each[c], highest, study.duration, dt)
         except StepCountError as exc:
             scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
-            where = f"models: model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            where = f"model {chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}: "
+            # With a glove, the bare hand of this chain was planned without fault: the glove is.
+            where = f"models: {where}" if glove == BARE_HAND else f"glove[{glove!r}]: in {where}"
             raise InputError(where + str(exc) if exc.stiff else str(exc)) from None
 
     if periodic and np.all(has):
@@ -613,8 +643,8 @@ def _systems_steps(study: Study, chain, tool_mass: float, scales: dict, eigenval
                 scaled = "".join(f", {name} x {float(f[c]):g}" for name, f in sorted(scales.items()))
                 raise InputError(
                     f"dt: {dt:g} s is outside the stability region of {method.name} for model "
-                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}; the largest "
-                    f"stable dt is {limit:.4g} s"
+                    f"{chain.model}, direction {chain.direction}, tool_mass {tool_mass:g} kg{scaled}{with_glove}; "
+                    f"the largest stable dt is {limit:.4g} s"
                 )
     m = np.zeros(n.shape, dtype=np.int64)
     if periodic and np.any(has):
