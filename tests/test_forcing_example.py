@@ -15,7 +15,7 @@ import pytest
 
 import hte_sweep
 from hte_sweep.engine import forcing
-from hte_sweep.engine.forcing import Component, ForcingKind, Sinusoids
+from hte_sweep.engine.forcing import MAX_COMPONENTS, Component, ForcingKind, Sinusoids
 from hte_sweep.errors import InputError
 from hte_sweep.study.config import parse
 
@@ -35,8 +35,8 @@ class Square(ForcingKind):
         if "terms" not in section:
             raise InputError(f"{where}: give terms, the number of odd harmonics")
         n = section["terms"]
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 32:  # harmonics up to 63 < MAX_HARMONIC
-            raise InputError(f"{where}.terms: expected a whole number from 1 to 32, got {n!r}")
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_COMPONENTS:
+            raise InputError(f"{where}.terms: expected a whole number from 1 to {MAX_COMPONENTS}, got {n!r}")
         # Floats, as a config's numbers are: the recorded definition (and the config hash) is then the same.
         return Sinusoids(
             name,
@@ -122,7 +122,10 @@ def test_a_config_names_it_and_records_its_components(square):
     [
         ({"w": {"square": {"term": 3}}}, "forcing.w.square.term: unknown key; did you mean 'terms'? (allowed: terms)"),
         ({"w": {"square": {}}}, "forcing.w.square: give terms, the number of odd harmonics"),
-        ({"w": {"square": {"terms": 0}}}, "forcing.w.square.terms: expected a whole number from 1 to 32, got 0"),
+        (
+            {"w": {"square": {"terms": 0}}},
+            f"forcing.w.square.terms: expected a whole number from 1 to {MAX_COMPONENTS}, got 0",
+        ),
         ({"w": {"squar": {"terms": 3}}}, "forcing.w.squar: unknown key; did you mean 'square'? (allowed: KINDS)"),
     ],
 )

@@ -1,6 +1,7 @@
 """What bounds the input: a forcing CSV file read with a size cap and only if it is a regular file, quoted
 in messages at most a few tens of characters at a time; a sensitivity sample count checked before it is
-drawn; names that become file names."""
+drawn; a waveform's component count checked before its kernel is compiled; names that become file
+names."""
 
 import os
 import signal
@@ -9,7 +10,9 @@ from contextlib import contextmanager
 import pytest
 from click.testing import CliRunner
 
+import hte_sweep
 from hte_sweep.cli import main
+from hte_sweep.engine.forcing import MAX_COMPONENTS, Component, Sinusoids
 from hte_sweep.engine.forcing.csvfile import MAX_FILE_BYTES
 from hte_sweep.study.config import load, parse
 
@@ -168,6 +171,57 @@ def test_a_forcing_file_changed_before_a_resume_is_named(tmp_path):
         "forcing perc do); use --overwrite"
     ) in result.stderr
     assert load(config).grid.forcings[0].components[1].ratio == 3.0
+
+
+# --- the number of a waveform's components ---------------------------------------------------------
+
+TOO_MANY = MAX_COMPONENTS + 1
+LIMIT = f"a waveform may have at most {MAX_COMPONENTS} (its kernels' compile time grows steeply with the count)"
+
+
+def many(n: int) -> list[dict]:
+    return [{"ratio": k + 1, "amplitude": 1.0 / (k + 1)} for k in range(n)]
+
+
+def test_a_waveform_of_too_many_components_is_refused_before_its_kernel_is_compiled():
+    """A kernel is written out per component: 300 components had not compiled after 120 s."""
+    with within(20), pytest.raises(ValueError) as caught:
+        hte_sweep.simulate(directions="z", duration=0.01, forcing={"w": {"components": many(300)}})
+    assert str(caught.value) == f"forcing.w.components: 300 components; {LIMIT}"
+    with pytest.raises(ValueError) as caught:
+        parse(GRID + f"forcing: {{w: {{components: {many(TOO_MANY)}}}}}\n", name="f")
+    assert str(caught.value) == f"forcing.w.components: {TOO_MANY} components; {LIMIT}"
+    sweep = parse(GRID + f"forcing: {{w: {{components: {many(MAX_COMPONENTS)}}}}}\n", name="f")
+    assert len(sweep.grid.forcings[0].components) == MAX_COMPONENTS
+
+
+def test_a_forcing_file_of_too_many_components_is_refused_before_its_rows_are_read(tmp_path):
+    """1 MB of CSV holds 250,000 components; the count is refused before a cell is read, the file named."""
+    header = "ratio,amplitude\n"
+    n = (MAX_FILE_BYTES - len(header)) // 4
+    (tmp_path / "w.csv").write_text(header + "1,x\n" + "1,1\n" * (n - 1))  # the cell x is never read
+    assert (tmp_path / "w.csv").stat().st_size == MAX_FILE_BYTES
+    shown = repr(str(tmp_path / "w.csv"))
+    assert refusal(tmp_path, "w.csv") == f"forcing.perc.file: {shown} has {n:,} components; {LIMIT}"
+    (tmp_path / "w.csv").write_text("ratio,amplitude\n" + "".join(f"{k + 1},1\n" for k in range(MAX_COMPONENTS)))
+    assert len(components(tmp_path, (tmp_path / "w.csv").read_text())) == MAX_COMPONENTS
+
+
+def test_run_refuses_too_many_components_in_one_line_and_creates_nothing(tmp_path):
+    (tmp_path / "w.csv").write_text("ratio,amplitude\n" + "".join(f"{k + 1},1\n" for k in range(TOO_MANY)))
+    config = tmp_path / "f.yaml"
+    config.write_text(forcing_config("w.csv") + f"output: {str(tmp_path / 'f.zarr')!r}\n")
+    result = CliRunner().invoke(main, ["run", str(config)])
+    assert result.exit_code == 2, result.output
+    shown = repr(str(tmp_path / "w.csv"))
+    assert result.stderr == f"error: forcing.perc.file: {shown} has {TOO_MANY} components; {LIMIT}\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.yaml", "w.csv"]
+
+
+def test_a_forcing_kind_of_another_package_is_held_to_the_limit_too():
+    with pytest.raises(ValueError) as caught:
+        Sinusoids("square", tuple(Component(ratio=2.0 * k + 1) for k in range(TOO_MANY)))
+    assert str(caught.value) == f"forcing.square: {TOO_MANY} components; {LIMIT}"
 
 
 # --- the sensitivity sample count ---------------------------------------------------------------

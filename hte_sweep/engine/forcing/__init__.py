@@ -31,7 +31,7 @@ from hte_sweep.engine.forcing.base import FORCE_NAMES, Forcing, ForcingKind
 from hte_sweep.engine.forcing.components import Components
 from hte_sweep.engine.forcing.csvfile import File
 from hte_sweep.engine.forcing.sine import Sine
-from hte_sweep.engine.forcing.sinusoids import MAX_HARMONIC, SINE, Component, Sinusoids
+from hte_sweep.engine.forcing.sinusoids import MAX_COMPONENTS, MAX_HARMONIC, SINE, Component, Sinusoids
 from hte_sweep.engine.names import check_name
 from hte_sweep.errors import InputError, hint
 
@@ -149,6 +149,7 @@ __all__ = [
     "DEFAULT",
     "FORCE_NAMES",
     "FORCING_KINDS",
+    "MAX_COMPONENTS",
     "MAX_HARMONIC",
     "SINE",
     "Component",

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 
 from hte_sweep.engine.forcing.base import ForcingKind
-from hte_sweep.engine.forcing.sinusoids import Component, Sinusoids
+from hte_sweep.engine.forcing.sinusoids import MAX_COMPONENTS, Component, Sinusoids, check_count
 from hte_sweep.errors import InputError, hint
 
 COMPONENT_KEYS = ("ratio", "hz", "amplitude", "phase")
@@ -58,8 +58,8 @@ class Components(ForcingKind):
     name = "components"
     keys = COMPONENT_KEYS
     summary = (
-        "a list of components `{ratio: r}` (r times the case's `frequency`) or `{hz: f}`, each with "
-        "`amplitude` (relative, default 1) and `phase` (degrees, default 0)"
+        f"a list of at most {MAX_COMPONENTS} components `{{ratio: r}}` (r times the case's `frequency`) or "
+        "`{hz: f}`, each with `amplitude` (relative, default 1) and `phase` (degrees, default 0)"
     )
 
     def parse(self, name: str, value, where: str, base_dir: Path) -> Sinusoids:
@@ -67,4 +67,5 @@ class Components(ForcingKind):
             raise InputError(f"{where}: expected a list of components, got {value!r}")
         if not value:
             raise InputError(f"{where}: must not be empty")
+        check_count(len(value), where)
         return Sinusoids(name, tuple(component(c, f"{where}[{k}]") for k, c in enumerate(value)))

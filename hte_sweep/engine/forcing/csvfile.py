@@ -18,11 +18,11 @@ from pathlib import Path
 
 from hte_sweep.engine.forcing.base import ForcingKind
 from hte_sweep.engine.forcing.components import component
-from hte_sweep.engine.forcing.sinusoids import Component, Sinusoids
+from hte_sweep.engine.forcing.sinusoids import MAX_COMPONENTS, Component, Sinusoids, check_count
 from hte_sweep.errors import InputError
 
 CSV_COLUMNS = ("ratio", "hz", "amplitude", "phase")
-MAX_FILE_BYTES = 1_000_000  # of a file read; a few thousand components take some 100 kB
+MAX_FILE_BYTES = 1_000_000  # of a file read, before its rows are counted against MAX_COMPONENTS
 QUOTE_CHARS = 60  # of a value of the file quoted in a message
 # A cell is a plain decimal number: float() also takes "1_0", other digits than ASCII ones and spaces
 # inside. "inf" and "nan" are numbers that the component's checks refuse by name.
@@ -105,6 +105,7 @@ def csv_components(path: Path, where: str) -> list[Component]:
         raise InputError(f"{where}: {shown} {what} {EXPECTED}")
     if "amplitude" not in header or ("ratio" in header) == ("hz" in header) or len(set(header)) != len(header):
         raise InputError(f"{where}: {shown} line {line}: expected {EXPECTED}, got {', '.join(header)}")
+    check_count(len(rows) - 1, where, f"{shown} has ")  # before any row is read: a row is a component
     components = []
     for line, row in rows[1:]:
         if len(row) != len(header):
@@ -126,7 +127,7 @@ class File(ForcingKind):
     name = "file"
     summary = (
         "a CSV file, relative to the config file, with a header row and the columns `ratio` or `hz`, "
-        "`amplitude` and optionally `phase`, a row per component"
+        f"`amplitude` and optionally `phase`, a row per component (at most {MAX_COMPONENTS})"
     )
 
     def parse(self, name: str, value, where: str, base_dir: Path) -> Sinusoids:

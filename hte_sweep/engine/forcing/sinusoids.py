@@ -24,11 +24,32 @@ from math import lcm
 import numpy as np
 
 from hte_sweep.engine.forcing.base import Forcing
+from hte_sweep.errors import InputError
 
 # The steady state of several components is periodic when their frequencies are whole
 # multiples of one fundamental; beyond this many harmonics it is taken as not periodic.
 MAX_HARMONIC = 64
 RATIONAL_TOLERANCE = 1e-9  # relative: a frequency ratio closer than this to a fraction is that fraction
+# Most components of one waveform. A kernel's code is written out per component, and numba's compile
+# time grows faster than the code: with model 2 (3 points; docs/benchmarks.md) 16 components compile
+# in 5-8 s, 32 in 7-14 s, 64 in some 27 s, and 300 had not compiled after 120 s.
+MAX_COMPONENTS = 16
+
+
+def check_count(count: int, where: str, holder: str = "") -> None:
+    """Refuse a waveform of more than :data:`MAX_COMPONENTS` components, naming ``where`` (and the
+    ``holder`` of the components: ``"'w.csv' has "``).
+
+    >>> check_count(17, "forcing.w.components")
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: forcing.w.components: 17 components; a waveform may have at most 16 (its kernels' compile time grows steeply with the count)
+    """
+    if count > MAX_COMPONENTS:
+        raise InputError(
+            f"{where}: {holder}{count:,} components; a waveform may have at most {MAX_COMPONENTS} "
+            "(its kernels' compile time grows steeply with the count)"
+        )
 
 
 @dataclass(frozen=True)
@@ -55,6 +76,9 @@ class Sinusoids(Forcing):
 
     name: str
     components: tuple[Component, ...]
+
+    def __post_init__(self):
+        check_count(len(self.components), f"forcing.{self.name}")  # whatever kind made it
 
     def highest_frequency(self, frequency):
         shape = np.shape(frequency)
