@@ -15,17 +15,67 @@ sums; its last cumulative energies are therefore those of the case.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 
 from hte_sweep.engine.integrators import SteadyState
 from hte_sweep.engine.kernels import energy, lanes
 from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS, whole_periods
-from hte_sweep.errors import InputError
+from hte_sweep.errors import InputError, argument
 from hte_sweep.results.variables import KINDS
 from hte_sweep.study import build as studies
 from hte_sweep.study import schema
 from hte_sweep.study.gloves import BARE_HAND
+
+# Most bytes of a trace's arrays, checked before anything is computed: 1 GiB holds 4.6 million samples of
+# a 3-point model (232 bytes each), every step of rk4 at 30 Hz for some 1,200 s.
+MAX_TRACE_BYTES = 1 << 30
+
+
+def values_per_sample(p: int) -> int:
+    """The numbers of one sample on ``p`` points: time, u, v, a, the force, 3 powers and 3 energies per point."""
+    return 2 + 9 * p
+
+
+def sample_count(stages, every: int) -> int:
+    """The samples of a trace of ``stages`` ``(dt, steps, steps per call)``: one at t = 0 and one at
+    the end of every ``every`` steps of each call (as :func:`_segments` cuts them)."""
+    count = 1
+    for _, total, call in stages:
+        calls, rest = divmod(total, call)
+        count += calls * -(-call // every) + -(-rest // every)
+    return count
+
+
+def _size(n: float) -> str:
+    return f"{n / 2**30:.3g} GiB" if n >= 2**30 else f"{n / 2**20:.3g} MiB"
+
+
+def _check_size(stages, every: int, p: int, duration: float) -> int:
+    """The sample count, or an InputError if the trace's arrays would exceed :data:`MAX_TRACE_BYTES`."""
+    count = sample_count(stages, every)
+    per_sample = 8 * values_per_sample(p)
+    if count * per_sample <= MAX_TRACE_BYTES:
+        return count
+    most = MAX_TRACE_BYTES // per_sample
+    shorter = duration * (most - 1) / (count - 1)
+    unit = 10.0 ** (math.floor(math.log10(shorter)) - 1)
+    fix = f"a duration of at most {math.floor(shorter / unit) * unit:g} s"  # two digits, rounded down
+    longest = max(call for _, _, call in stages)
+    if sample_count(stages, longest) <= most:
+        low, high = every, longest  # the fewest steps between samples that fit: the count falls as every grows
+        while low + 1 < high:
+            mid = (low + high) // 2
+            low, high = (mid, high) if sample_count(stages, mid) > most else (low, mid)
+        fix = f"a larger {argument('every')} (at least {high}) or {fix}"
+    raise InputError(
+        "every",
+        f"{duration:g} s sampled every {every} step{'s' if every != 1 else ''} of {stages[0][0]:.3g} s gives "
+        f"{count:,} samples of {values_per_sample(p)} numbers, {_size(count * per_sample)}; a trace holds at "
+        f"most {_size(MAX_TRACE_BYTES)}: use {fix}",
+    )
 
 
 def _segments(total: int, call: int, every: int):
@@ -67,6 +117,10 @@ def trace(
     ``stiffness``, ``damping`` and optionally ``mass`` and ``contact``, or one name mapped to it),
     traced instead of the bare hand: then the handle is the last point. The arguments but ``every``
     are the study keys of :mod:`hte_sweep.study.schema`.
+
+    A sample holds 2 + 9 p numbers of 8 bytes (p points); a trace whose samples would take more than
+    :data:`MAX_TRACE_BYTES` (1 GiB) is refused before anything is computed, with the smallest ``every``
+    and the longest duration that fit.
     """
     keys = schema.arguments("trace", locals())
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
@@ -97,13 +151,23 @@ def trace(
     else:
         n_steps = int(plan.steps[0])
         stages = [(spec.duration / n_steps, n_steps, n_steps)]
+    count = _check_size(stages, every, p, spec.duration)
     run = lanes.Lanes(
         method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0])
     )
     start_force = case_forcing.start_force(run.params())
-    samples, times, t = [], [], 0.0
-    samples.append(_sample(run, system, stages[0][0], stages[0][0], start_force))
-    times.append(0.0)
+    # Filled in place: a list of per-sample arrays took some 7 times the bytes of its numbers.
+    samples = {
+        "u": np.empty((count, p)),
+        "v": np.empty((count, p)),
+        "a": np.empty((count, p)),
+        "force": np.empty(count),
+        "power": np.empty((count, len(KINDS), p)),
+        "cumulative_energy": np.empty((count, len(KINDS), p)),
+    }
+    times, t, i = np.empty(count), 0.0, 0
+    _sample(run, system, stages[0][0], stages[0][0], start_force, samples, 0)
+    times[0] = 0.0
     for k, (h, total, call) in enumerate(stages):
         if k:
             # The duration's partial last period, in shorter steps from the period boundary.
@@ -117,9 +181,11 @@ def trace(
         for n_start, n in _segments(total, call, every):
             run.run(n, 1, n_start)
             t += n * h
-            samples.append(_sample(run, system, h, stages[0][0], start_force))
-            times.append(t)
-    ds = _dataset(spec, system, np.array(times), samples, model, direction)
+            i += 1
+            _sample(run, system, h, stages[0][0], start_force, samples, i)
+            times[i] = t
+    assert i + 1 == count, (i + 1, count)  # sample_count() counts as _segments() cuts
+    ds = _dataset(spec, system, times, samples, model, direction)
     g = gloves[0][1] if gloves else None
     if g is not None:
         ds.attrs.update(
@@ -132,37 +198,30 @@ def trace(
     return ds
 
 
-def _sample(run: lanes.Lanes, system, h: float, h_start: float, start_force) -> dict:
+def _sample(run: lanes.Lanes, system, h: float, h_start: float, start_force, samples: dict, i: int) -> None:
+    """Write the sample of the lanes' state into row ``i`` of ``samples``."""
     state = run.state()
     force, dforce = run.forcing.end_force(state, run.params())
     sums = energy.finish(state, [system], force, dforce, h, start_force, dt_start=h_start)
     p = system.n_points
-    u, v, a = (np.array([state[f"{q}{i}"][0] for i in range(p)]) for q in "uva")
-    power = np.stack([system.mass * a * v, np.diag(system.damping) * v**2, np.diag(system.stiffness) * u * v])
-    return {
-        "u": u,
-        "v": v,
-        "a": a,
-        "force": float(force[0]),
-        "power": power,
-        "cumulative_energy": sums["energy_point"][0],
-    }
+    u, v, a = (np.array([state[f"{q}{k}"][0] for k in range(p)]) for q in "uva")
+    samples["u"][i], samples["v"][i], samples["a"][i] = u, v, a
+    samples["force"][i] = force[0]
+    samples["power"][i] = [system.mass * a * v, np.diag(system.damping) * v**2, np.diag(system.stiffness) * u * v]
+    samples["cumulative_energy"][i] = sums["energy_point"][0]
 
 
 def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
-    def stack(name):
-        return np.stack([s[name] for s in samples])
-
     point = np.arange(1, system.n_points + 1)
     ds = xr.Dataset(
         {
-            "u": (("time", "point"), stack("u"), {"units": "m", "long_name": "displacement"}),
-            "v": (("time", "point"), stack("v"), {"units": "m/s", "long_name": "velocity"}),
-            "a": (("time", "point"), stack("a"), {"units": "m/s2", "long_name": "acceleration"}),
-            "force": (("time",), stack("force"), {"units": "N", "long_name": "force on the force point"}),
+            "u": (("time", "point"), samples["u"], {"units": "m", "long_name": "displacement"}),
+            "v": (("time", "point"), samples["v"], {"units": "m/s", "long_name": "velocity"}),
+            "a": (("time", "point"), samples["a"], {"units": "m/s2", "long_name": "acceleration"}),
+            "force": (("time",), samples["force"], {"units": "N", "long_name": "force on the force point"}),
             "power": (
                 ("time", "kind", "point"),
-                stack("power"),
+                samples["power"],
                 {
                     "units": "W",
                     "long_name": "power per point",
@@ -171,7 +230,7 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
             ),
             "cumulative_energy": (
                 ("time", "kind", "point"),
-                stack("cumulative_energy"),
+                samples["cumulative_energy"],
                 {"units": "J", "long_name": "energy per point so far", "description": "INE_i, DIS_i, ELA_i from t = 0"},
             ),
         },

@@ -1,12 +1,13 @@
 """What bounds the input: a forcing CSV file read with a size cap and only if it is a regular file, quoted
 in messages at most a few tens of characters at a time; a sensitivity sample count checked before it is
-drawn; a waveform's component count checked before its kernel is compiled; names that become file
-names."""
+drawn; a waveform's component count checked before its kernel is compiled; a trace's size checked
+before it is computed; names that become file names."""
 
 import os
 import signal
 from contextlib import contextmanager
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -16,7 +17,7 @@ from hte_sweep.engine.forcing import MAX_COMPONENTS, Component, Sinusoids
 from hte_sweep.engine.forcing.csvfile import MAX_FILE_BYTES
 from hte_sweep.study.config import load, parse
 
-from .conftest import MODEL1
+from .conftest import MODEL1, MODEL2
 
 GRID = f"""\
 models: [{MODEL1}]
@@ -38,7 +39,7 @@ def within(seconds: int):
     """Fail instead of hanging."""
 
     def stop(signum, frame):
-        pytest.fail(f"still reading after {seconds} s")
+        pytest.fail(f"still running after {seconds} s")
 
     previous = signal.signal(signal.SIGALRM, stop)
     signal.alarm(seconds)
@@ -222,6 +223,80 @@ def test_a_forcing_kind_of_another_package_is_held_to_the_limit_too():
     with pytest.raises(ValueError) as caught:
         Sinusoids("square", tuple(Component(ratio=2.0 * k + 1) for k in range(TOO_MANY)))
     assert str(caught.value) == f"forcing.square: {TOO_MANY} components; {LIMIT}"
+
+
+# --- the size of a trace ---------------------------------------------------------------------------
+
+# Model 2 in z at 30 Hz: rk4's automatic step is 0.00026 s; a sample holds 29 numbers of 3 points.
+LONG = dict(frequency=30.0, duration=3000.0, every=1)
+TOO_LONG = (
+    "every: 3000 s sampled every 1 step of 0.00026 s gives 11,520,001 samples of 29 numbers, 2.49 GiB; "
+    "a trace holds at most 1 GiB: use a larger every (at least 3) or a duration of at most 1200 s"
+)
+
+
+def test_a_trace_too_large_for_memory_is_refused_before_it_is_computed():
+    """At every step, 3000 s are 11.5 million samples: hours of stepping into gigabytes of samples."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with within(10), pytest.raises(ValueError) as caught:
+            hte_sweep.trace(MODEL2, "z", **LONG)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert str(caught.value) == TOO_LONG
+    assert peak < 100e6  # the imports and the study; the samples would take gigabytes
+
+
+def test_the_trace_command_refuses_it_in_one_line_and_creates_nothing(tmp_path):
+    config = tmp_path / "long.yaml"
+    config.write_text(
+        f"models: [{MODEL2}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\nduration: 3000\n"
+    )
+    out = tmp_path / "out"
+    with within(20):
+        result = CliRunner().invoke(
+            main, ["trace", str(config), "--case", "direction=z", "--out", str(out), "--every", "1"]
+        )
+    assert result.exit_code == 2, result.output
+    assert (
+        result.stderr
+        == "error: " + TOO_LONG.replace("every:", "--every:").replace("larger every", "larger --every") + "\n"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.yaml"]
+
+
+def test_the_estimate_is_the_trace_and_its_advice_fits_the_limit(monkeypatch):
+    """The sample count is the trace's, a partial last period included; the smallest every it
+    advises is the smallest that fits."""
+    from hte_sweep import tracing
+
+    case = dict(frequency=30.0, duration=1.01)  # 30.3 periods: a last stage of shorter steps
+    monkeypatch.setattr(tracing, "MAX_TRACE_BYTES", 50_000)
+    with pytest.raises(ValueError) as caught:
+        hte_sweep.trace(MODEL2, "z", **case, every=1)
+    least = int(str(caught.value).split("(at least ")[1].split(")")[0])
+    with pytest.raises(ValueError, match=f"every {least - 1} steps"):
+        hte_sweep.trace(MODEL2, "z", **case, every=least - 1)
+    tr = hte_sweep.trace(MODEL2, "z", **case, every=least)
+    assert tr.nbytes - tr.kind.nbytes - tr.point.nbytes == tr.sizes["time"] * 29 * 8 <= 50_000
+
+
+def test_a_trace_takes_about_the_memory_of_its_numbers():
+    """Samples kept as a list of small arrays took 7 times their numbers' bytes."""
+    import tracemalloc
+
+    hte_sweep.trace(MODEL2, "z", duration=0.1)  # compiled and loaded
+    tracemalloc.start()
+    try:
+        tr = hte_sweep.trace(MODEL2, "z", duration=10.0, every=4)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert tr.sizes["time"] == 9601
+    assert peak < 1.5 * tr.nbytes + 0.5e6
 
 
 # --- the sensitivity sample count ---------------------------------------------------------------

@@ -19,7 +19,7 @@ EXIT_ENVIRONMENT = 1
 EXIT_BUG = 1
 # The arguments that the library's messages name and the command line takes as options: a message's
 # key or reference ``out`` is shown as ``--out`` (a study key keeps its name: it is the config's key).
-FLAGS = {name: f"--{name}" for name in ("out", "overwrite", "format", "at", "scheduler")}
+FLAGS = {name: f"--{name}" for name in ("out", "overwrite", "format", "at", "scheduler", "every")}
 
 
 class UserError(Exception):
