@@ -299,6 +299,18 @@ def test_a_trace_takes_about_the_memory_of_its_numbers():
     assert peak < 1.5 * tr.nbytes + 0.5e6
 
 
+def test_the_figure_of_a_long_trace_draws_a_bounded_envelope():
+    from hte_sweep.outputs.trace_figure import ENVELOPE_BINS, envelope
+
+    t = np.arange(1_000_003.0)
+    y = np.sin(t / 7.0) * (1 + t / 1e6)
+    y[123_457] = 5.0
+    shown_t, shown_y = envelope(t, y)
+    assert len(shown_t) <= 3 * ENVELOPE_BINS + 4 and np.all(np.diff(shown_t) > 0)
+    assert shown_y.max() == 5.0 and shown_y.min() == y.min() and shown_t[-1] == t[-1]
+    assert len(envelope(t[:1000], y[:1000])[0]) == 1000
+
+
 # --- the sensitivity sample count ---------------------------------------------------------------
 
 EIGHTEEN = {f"{MODEL1}:{d}:{c}": [0.9, 1.1] for d in "xyz" for c in ("m1", "m2", "k1", "k2", "c1", "c2")}
