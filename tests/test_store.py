@@ -14,7 +14,7 @@ from zarr.storage import LocalStore
 
 from hte_sweep.cli import main
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED, STATUS_OK, VARIABLES
-from hte_sweep.store.batches import read_state, write_batch
+from hte_sweep.store.batches import read_state, write_batch, write_batches
 from hte_sweep.store.integrity import damaged_chunks, stored_chunks
 from hte_sweep.store.layout import layout
 from hte_sweep.store.lock import lock_path, writer_lock
@@ -91,6 +91,32 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
     first_status = written.index("status")
     assert set(written[:first_status]) == set(VARIABLES) - {"status"}
     assert set(written[first_status:-1]) == {"status"} and written[-1] == "sweep"
+
+
+def batch_results(sweep, batch, seed):
+    """Results of ``batch`` that differ from case to case (and from batch to batch)."""
+    rng = np.random.default_rng(seed)
+    results = {}
+    for name, var in VARIABLES.items():
+        shape = batch.shape + tuple({"kind": 3, "point": sweep.n_point}[d] for d in var.dims)
+        results[name] = (rng.integers(0, 3, shape) if var.dtype == np.int8 else rng.random(shape)).astype(var.dtype)
+    return results
+
+
+@pytest.mark.parametrize("chosen", [slice(None), slice(None, None, 2), slice(1, None, 3)])
+def test_batches_written_together_equal_batches_written_one_by_one(write_config, chosen):
+    # Every batch, every other (boxes the batches do not fill: the rest is read and kept), every third.
+    together, plan = laid_out(write_config("together", batch_size=2))
+    alone, _ = laid_out(write_config("alone", batch_size=2))
+    finished = [(b, batch_results(together, b, b.index)) for b in plan.batches[chosen]]
+    assert len(finished) > 2
+    for batch, results in finished:
+        write_batch(alone.output, batch, results)
+    write_batches(together.output, finished)
+    a, b = xr.open_zarr(together.output), xr.open_zarr(alone.output)
+    for name in VARIABLES:
+        assert a[name].values.tobytes() == b[name].values.tobytes(), name
+    assert read_state(together.output).done.tolist() == read_state(alone.output).done.tolist()
 
 
 def test_what_read_state_accepts(tmp_path):
@@ -568,10 +594,10 @@ def test_a_full_disk_during_a_batch_write_is_one_line_and_the_run_resumes(write_
     set_key = LocalStore.set
     writes = []
 
-    async def filling_up(self, key, value):  # the third batch's results find the disk full
+    async def filling_up(self, key, value):  # the first results written find the disk full
         if key.startswith("work/c/"):
             writes.append(key)
-            if len(writes) > 2:
+            if len(writes) > 0:
                 raise OSError(errno.ENOSPC, "No space left on device")
         return await set_key(self, key, value)
 
@@ -580,7 +606,7 @@ def test_a_full_disk_during_a_batch_write_is_one_line_and_the_run_resumes(write_
     assert result.exit_code == 1, result.output
     assert isinstance(result.exception, SystemExit)
     assert re.fullmatch(
-        rf"error: output: cannot write batch \d+ to '{re.escape(str(sweep.output))}': No space left "
+        rf"error: output: cannot write (batch \d+|\d+ batches \(\d+ to \d+\)) to '{re.escape(str(sweep.output))}': No space left "
         r"on device; \d+ of 32 cases are in the store, run the same command again to resume\n",
         result.stderr,
     ), result.stderr

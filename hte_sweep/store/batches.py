@@ -10,6 +10,8 @@ not done.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, cast
@@ -87,14 +89,24 @@ def read_state(path: Path, key: str = "output", overwrite: bool = False) -> Stor
 
 
 def write_batch(path: Path, batch: BatchRegion, results: dict[str, np.ndarray], key: str = "output") -> None:
-    """Write a finished batch to its region, then record it as done.
+    """Write a finished batch to its region, then record it as done (:func:`write_batches` of one)."""
+    write_batches(path, [(batch, results)], key)
 
-    ``status`` is written after the other variables: a reader of the dataset,
-    which does not see the flags, can count on the results of every case
-    whose status is set. A write that fails (a full disk) raises
-    :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
+
+def write_batches(
+    path: Path, finished: Sequence[tuple[BatchRegion, dict[str, np.ndarray]]], key: str = "output"
+) -> None:
+    """Write finished batches, each ``(batch, results)``, to their regions, then record them as done.
+
+    The batches that start in one shard are written together: each variable's box around them is
+    written once, where one write per batch would rewrite the whole shard each time. Where the
+    batches do not fill their box, its other cases are read first and written back as they were.
+    ``status`` is written after the other variables: a reader of the dataset, which does not see the
+    flags, can count on the results of every case whose status is set. A write that fails (a full
+    disk) raises :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
     """
-    region = tuple(slice(a, b) for a, b in zip(batch.start, batch.stop))
+    if not finished:
+        return
     # The arrays are written as zarr arrays: the values are stored as they are (every float
     # variable's fill value is NaN, status has none), which is what xarray would write.
     order = [name for name in VARIABLES if name != "status"] + ["status"]
@@ -105,13 +117,56 @@ def write_batch(path: Path, batch: BatchRegion, results: dict[str, np.ndarray], 
         with quiet_zarr(), zarr.config.set({"codec_pipeline.batch_size": 64, "array.write_empty_chunks": True}):
             group = zarr.open_group(path, mode="r+")
             for name in order:
-                cast(zarr.Array, group[name])[region] = np.asarray(results[name], dtype=VARIABLES[name].dtype)
+                array = cast(zarr.Array, group[name])
+                for together in _by_shard(array, finished):
+                    _write_together(array, name, together)
             faults.reached("write")
-            cast(zarr.Array, group[BATCH_DONE])[batch.index] = 1
-    except OSError as exc:  # a full disk, a lost mount: the batch is not recorded, a resume writes it
-        raise EnvironmentFailure(
-            f"{key}: cannot write batch {batch.index} to {str(path)!r}: {exc.strerror or exc}"
-        ) from None
+            flags = cast(zarr.Array, group[BATCH_DONE])
+            # Runs of whole flags (a chunk each): what a write replaces whole, it does not read first.
+            done = np.array(sorted(batch.index for batch, _ in finished))
+            for run in np.split(done, np.flatnonzero(np.diff(done) != 1) + 1):
+                flags[int(run[0]) : int(run[-1]) + 1] = 1
+    except OSError as exc:  # a full disk, a lost mount: the batches are not recorded, a resume writes them
+        indexes = sorted(batch.index for batch, _ in finished)
+        which = (
+            f"batch {indexes[0]}" if len(indexes) == 1 else f"{len(indexes)} batches ({indexes[0]} to {indexes[-1]})"
+        )
+        raise EnvironmentFailure(f"{key}: cannot write {which} to {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def _by_shard(array: zarr.Array, finished) -> list[list]:
+    """``finished`` in groups of the batches that start in one shard of ``array``."""
+    n_grid = len(finished[0][0].start)
+    shard = array.shards or array.chunks
+    groups: dict[tuple, list] = {}
+    for item in finished:
+        groups.setdefault(tuple(a // s for a, s in zip(item[0].start, shard[:n_grid])), []).append(item)
+    return list(groups.values())
+
+
+def _write_together(array: zarr.Array, name: str, together: list) -> None:
+    """Write variable ``name`` of the batches ``together`` as one box of ``array``."""
+    dtype = VARIABLES[name].dtype
+    if len(together) == 1:
+        batch, results = together[0]
+        array[tuple(slice(a, b) for a, b in zip(batch.start, batch.stop))] = np.asarray(results[name], dtype=dtype)
+        return
+    lo = np.min([batch.start for batch, _ in together], axis=0)
+    hi = np.max([batch.stop for batch, _ in together], axis=0)
+    box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi))
+    filled = sum(math.prod(np.subtract(batch.stop, batch.start)) for batch, _ in together)
+    if filled == math.prod(hi - lo):  # batches never overlap: they fill the box
+        data = np.empty(tuple(hi - lo) + array.shape[len(lo) :], dtype=dtype)
+    else:
+        try:
+            data = np.asarray(array[box])
+        except ValueError:  # a damaged chunk of a batch yet to be computed again: write one by one
+            for item in together:
+                _write_together(array, name, [item])
+            return
+    for batch, results in together:
+        data[tuple(slice(a - o, b - o) for a, b, o in zip(batch.start, batch.stop, lo))] = results[name]
+    array[box] = data
 
 
 def reset_batches(path: Path, batches) -> None:

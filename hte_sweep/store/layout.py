@@ -4,11 +4,11 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 Chunks are stored in shards (zarr's sharding codec): one file holds the
 chunks of many batches (:func:`shard_shape`), so a store has a few files per
-array instead of one per chunk. Writing a batch rewrites the shards it lies
-in: zarr reads the shard, replaces the batch's chunks, keeps the others'
-bytes as they were and writes the whole shard again, so a shard on disk is
-always one that was written whole, holding the chunks of every batch
-recorded before it.
+array instead of one per chunk. A write rewrites the shards its batches lie
+in (the batches that finished since the last write, written together): zarr
+reads the shard, replaces the batches' chunks, keeps the others' bytes as
+they were and writes the whole shard again, so a shard on disk is always one
+that was written whole, holding the chunks of every batch recorded before it.
 
 Every chunk is written with a CRC32C checksum after its compression (zarr's
 ``crc32c`` codec), and so is the index of every shard
@@ -71,11 +71,11 @@ ATTRS_COPY = "store_attributes"
 
 # --- chunks, shards and checksums ----------------------------------------------------
 
-# A shard holds the chunks of about this many batches: writing a batch rewrites its shards, so
-# a run writes each byte about half this many times over (at page cache speed), for a store of
-# a few files per array.
+# A shard holds the chunks of about this many batches, for a store of a few files per array. A
+# shard of many small batches is not rewritten once per batch: the runner writes the batches that
+# finished together, at most about once a second.
 SHARD_BATCHES = 8
-MIN_SHARD_CASES = 1 << 14  # below this a shard is small enough to rewrite at every batch
+MIN_SHARD_CASES = 1 << 14  # below this a shard is small enough to rewrite at every write
 MAX_SHARD_BYTES = 64 << 20  # of the largest variable, before compression
 FLAG_SHARD = 1024  # completion flags per shard: a flag set rewrites about 30 kB
 

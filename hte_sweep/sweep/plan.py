@@ -39,14 +39,17 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hte_sweep.study.cases import GRID_DIMS, SAMPLE_DIM, Grid
 
 AMPLITUDE_AXIS = GRID_DIMS.index("amplitude")
 TOOL_MASS_AXIS = GRID_DIMS.index("tool_mass")
+# Cell grids larger than this are cut by compiled code (compiled once per machine, in some seconds).
+COMPILED_CELLS = 4096
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)  # slots: a plan may hold 10^6 of them
 class Batch:
     """Cases ``start[d] <= index[d] < stop[d]`` of every grid dimension d."""
 
@@ -103,17 +106,20 @@ def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool
     # one value), and summing it in grid order would first copy it whole, one value per case.
     for axis in sorted(range(len(starts)), key=lambda a: len(starts[a]) / steps.shape[a]):
         cell_work = np.add.reduceat(cell_work, starts[axis], axis=axis)
-    boxes = _bisect(cell_work, (0,) * len(grid.dims), cell_work.shape, target)
+    lo, hi, totals = _bisect(cell_work, target)
     reference = reference_amplitude(grid) if amplitude_scaling else None
+    # Whole arrays, then one Batch each: a grid of 10^8 cases has some 10^5 batches.
+    start = np.stack([at[i] for at, i in zip(starts, lo.T)], axis=1)
+    stop = np.minimum(hi * np.array([chunks[d] for d in grid.dims]), np.array(grid.shape))
+    shape = stop - start
+    if reference is not None:  # one amplitude of each; steps do not depend on the amplitude
+        totals //= shape[:, AMPLITUDE_AXIS]
+    dims, sizes = grid.dims, shape.prod(axis=1)
     batches = []
-    for n, (lo, hi) in enumerate(boxes):
-        start = tuple(int(at[i]) for at, i in zip(starts, lo))
-        stop = tuple(min(i * chunks[d], size) for d, i, size in zip(grid.dims, hi, grid.shape))
-        region = steps[tuple(slice(a, b) for a, b in zip(start, stop))]
-        work = int(region.sum())
-        if reference is not None:  # one amplitude of each; steps do not depend on the amplitude
-            work //= region.shape[AMPLITUDE_AXIS]
-        batches.append(Batch(n, start, stop, region.size, work, grid.dims))
+    for at in range(0, len(start), 1 << 14):  # as Python ints, a block at a time
+        block = slice(at, at + (1 << 14))
+        rows = zip(start[block].tolist(), stop[block].tolist(), sizes[block].tolist(), totals[block].tolist())
+        batches += [Batch(at + n, tuple(a), tuple(b), c, w, dims) for n, (a, b, c, w) in enumerate(rows)]
     return Plan(grid, chunks, tuple(batches), reference)
 
 
@@ -131,12 +137,24 @@ def _chunks(steps: np.ndarray, target: float, dims=GRID_DIMS) -> dict[str, int]:
     return chunks
 
 
-def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple[tuple, tuple]]:
-    """Boxes [lo, hi) of the cell grid, each with work <= target unless it is one cell."""
+def _bisect(work: np.ndarray, target: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes [lo, hi) of the cell grid ``work``, each with work <= target unless it is one cell: a box
+    is cut where it halves its work best (the first axis of equals, the first cut of equals), then
+    each half in turn, the first before the second. Returns lo, hi (boxes x dims) and each box's work."""
+    work = np.ascontiguousarray(work, dtype=np.int64)
+    if work.size > COMPILED_CELLS:
+        boxes, totals = _bisect_compiled(work.ravel(), np.array(work.shape, dtype=np.int64), float(target))
+        return boxes[:, : work.ndim], boxes[:, work.ndim :], totals
+    boxes = _bisect_box(work, (0,) * work.ndim, work.shape, target)
+    los, his, totals = zip(*boxes)
+    return np.array(los, dtype=np.int64), np.array(his, dtype=np.int64), np.array(totals, dtype=np.int64)
+
+
+def _bisect_box(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple[tuple, tuple, int]]:
     box = work[tuple(slice(a, b) for a, b in zip(lo, hi))]
     total = box.sum()
     if total <= target or box.size == 1:
-        return [(lo, hi)]
+        return [(lo, hi, int(total))]
     best = None
     for axis in range(box.ndim):
         if box.shape[axis] == 1:
@@ -151,4 +169,72 @@ def _bisect(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple
     _, axis, at = best
     first_hi = hi[:axis] + (at,) + hi[axis + 1 :]
     second_lo = lo[:axis] + (at,) + lo[axis + 1 :]
-    return _bisect(work, lo, first_hi, target) + _bisect(work, second_lo, hi, target)
+    return _bisect_box(work, lo, first_hi, target) + _bisect_box(work, second_lo, hi, target)
+
+
+@njit(cache=True, nogil=True)
+def _bisect_compiled(flat, shape, target):  # pragma: no cover - compiled
+    """:func:`_bisect_box` of the whole C-order cell grid ``flat``, compiled: a plan of 10^5 batches
+    cuts some 10^5 boxes, in Python each a dozen reductions. Returns (lo | hi | work) per box."""
+    ndim = len(shape)
+    n_cells = len(flat)
+    marginal = np.zeros(shape.max(), dtype=np.int64)
+    # Some 2 work / target boxes come out; the rows grow should more.
+    out = np.empty((min(n_cells, int(2 * flat.sum() / max(target, 1.0)) + 16), 2 * ndim + 1), dtype=np.int64)
+    # Depth first, the second half pushed first so the first comes out first. Each cut shortens
+    # one axis of the box by at least one cell, so the cuts nest at most sum(shape) deep, and the
+    # boxes waiting are one per level and the last level's two.
+    stack = np.empty((shape.sum() + 2, 2 * ndim), dtype=np.int64)
+    stack[0, :ndim] = 0
+    stack[0, ndim:] = shape
+    n_stack, n_out = 1, 0
+    while n_stack:
+        n_stack -= 1
+        lo, hi = stack[n_stack, :ndim].copy(), stack[n_stack, ndim:].copy()
+        total = _marginal(flat, shape, lo, hi, ndim - 1, marginal).sum()
+        if total <= target or np.prod(hi - lo) == 1:
+            if n_out == len(out):
+                out = np.concatenate((out, np.empty_like(out)))
+            out[n_out, :ndim], out[n_out, ndim : 2 * ndim], out[n_out, 2 * ndim] = lo, hi, total
+            n_out += 1
+            continue
+        best_imbalance, best_axis, best_at = -1, -1, -1
+        for axis in range(ndim):
+            n = hi[axis] - lo[axis]
+            if n == 1:
+                continue
+            along = _marginal(flat, shape, lo, hi, axis, marginal)
+            below = 0
+            for i in range(n - 1):
+                below += along[i]
+                imbalance = abs(2 * below - total)
+                if best_imbalance < 0 or imbalance < best_imbalance:
+                    best_imbalance, best_axis, best_at = imbalance, axis, lo[axis] + i + 1
+        stack[n_stack, :ndim], stack[n_stack, ndim:] = lo, hi
+        stack[n_stack, best_axis] = best_at
+        stack[n_stack + 1, :ndim], stack[n_stack + 1, ndim:] = lo, hi
+        stack[n_stack + 1, ndim + best_axis] = best_at
+        n_stack += 2
+    return out[:n_out, : 2 * ndim].copy(), out[:n_out, 2 * ndim].copy()
+
+
+@njit(cache=True, nogil=True)
+def _marginal(flat, shape, lo, hi, axis, out):  # pragma: no cover - compiled
+    """The work of box [lo, hi) of the C-order cell grid ``flat`` summed over every axis but ``axis``,
+    into the start of ``out``."""
+    ndim = len(shape)
+    n = hi[axis] - lo[axis]
+    out[:n] = 0
+    index = lo.copy()
+    for _ in range(np.prod(hi - lo)):
+        at = 0
+        for d in range(ndim):
+            at = at * shape[d] + index[d]
+        out[index[axis] - lo[axis]] += flat[at]
+        d = ndim - 1
+        index[d] += 1
+        while d > 0 and index[d] == hi[d]:
+            index[d] = lo[d]
+            d -= 1
+            index[d] += 1
+    return out[:n]

@@ -42,7 +42,7 @@ from hte_sweep.results.variables import (
     VARIABLES,
 )
 from hte_sweep.store import faults
-from hte_sweep.store.batches import StoreState, failed_cases, read_state, reset_batches, write_batch
+from hte_sweep.store.batches import StoreState, failed_cases, read_state, reset_batches, write_batches
 from hte_sweep.store.integrity import damaged_chunks, delete_shard, describe_damage, missing_chunks, repair_metadata
 from hte_sweep.store.layout import clear_leftovers, dependency_versions, is_vacant, layout
 from hte_sweep.store.lock import writer_lock
@@ -58,6 +58,9 @@ DEFAULT_THREADS_PER_WORKER = 1
 # every kernel), 20 % of a 20 s sweep. A longer sweep, where that is lost in the run time, runs
 # on worker processes, which a crash or a leak cannot take down with the run.
 IN_PROCESS_WORK = 10**10
+# A write holds at most 1/MIN_WRITES of a run's batches (of those that finished while the last write
+# went on), so that progress moves and a stop or a crash loses little finished work.
+MIN_WRITES = 16
 
 
 # What the summary says of each failure status (the registry's STATUS_CODES in full).
@@ -651,27 +654,40 @@ def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
 
 
 def _write_as_completed(futures: dict, sweep: Sweep, progress, written: list) -> None:
-    """Write each batch of ``futures`` to the store as it finishes, appending it to ``written`` and
-    removing its future from ``futures``."""
+    """Write the batches of ``futures`` to the store as they finish, appending each written to
+    ``written`` and removing its future from ``futures``. The batches that finished while the last
+    write went on are written together: a shard is rewritten once for all of them, not once for
+    each (a batch of 8 cases takes some 40 ms to write alone, longer than it takes to compute)."""
+    per_write = max(1, len(futures) // MIN_WRITES)
     try:
-        for future in as_completed(list(futures)):
-            batch = futures.pop(future)
-            try:
-                results = future.result()
-            except (CancelledError, OSError, TimeoutError) as exc:
-                if future.status == "error":  # the task itself failed: a bug, with its traceback
-                    raise
-                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                reason = re.sub(r"^in <[^>]*>: ", "", reason)  # dask's description of its connection
-                raise _SchedulerLost(reason.removesuffix(".")) from None
-            with _deferring_ctrl_c():
-                write_batch(sweep.output, batch, results, sweep.output_key)
-                written.append(batch)
-            progress.update(batch.n_cases, batch.work)
-            _check_stop()
+        for finished in as_completed(list(futures)).batches():
+            for at in range(0, len(finished), per_write):
+                held: list = []  # (batch, results) of those finished, in the order they finished
+                try:
+                    for future in finished[at : at + per_write]:
+                        held.append((futures.pop(future), _result(future)))
+                finally:  # a lost scheduler or a stop: what finished is kept
+                    with _deferring_ctrl_c():
+                        write_batches(sweep.output, held, sweep.output_key)
+                        written.extend(batch for batch, _ in held)
+                for batch, _ in held:
+                    progress.update(batch.n_cases, batch.work)
+                _check_stop()
         faults.reached("finish")
     finally:
         progress.close()
+
+
+def _result(future):
+    """The results of a finished batch; :class:`_SchedulerLost` if the scheduler was lost."""
+    try:
+        return future.result()
+    except (CancelledError, OSError, TimeoutError) as exc:
+        if future.status == "error":  # the task itself failed: a bug, with its traceback
+            raise
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        reason = re.sub(r"^in <[^>]*>: ", "", reason)  # dask's description of its connection
+        raise _SchedulerLost(reason.removesuffix(".")) from None
 
 
 def _batch_steps(sweep: Sweep, job: BatchJob, batch):
