@@ -1,6 +1,6 @@
 """What ``export``, ``report`` and ``plot`` do to the path they write: a link is written through, a device
-or a FIFO is written into and stays what it is, and a path inside a store is refused before anything is
-written."""
+or a FIFO is written into and stays what it is, a path inside a store is refused before anything is
+written, and a folder that holds stores is not taken for one."""
 
 import errno
 import os
@@ -131,3 +131,30 @@ def test_a_full_disk_is_one_line_with_exit_status_1_and_leaves_nothing(command, 
     assert result.exit_code == 1, result.output
     assert result.stderr == f"error: --out: {out}: No space left on device\n"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["report", "export", "plot"])
+def test_a_folder_holding_a_damaged_store_is_not_a_store_and_is_not_scanned(command, results, tmp_path, monkeypatch):
+    """``report DIR`` of a folder that holds stores says it is not a store; it does not read the chunks
+    of the stores beneath it (a damaged one among them is theirs to report)."""
+    import shutil
+
+    from hte_sweep.store import integrity
+
+    from .test_store import damage_a_chunk
+
+    shutil.copytree(results, tmp_path / "a" / "copy.zarr")
+    damage_a_chunk(tmp_path / "a" / "copy.zarr", "energy")
+    scanned: list = []
+    real = integrity.damaged_chunks
+    monkeypatch.setattr(integrity, "damaged_chunks", lambda path, *a: scanned.append(path) or real(path, *a))
+    args = {
+        "report": ["report", str(tmp_path), *AT],
+        "export": ["export", str(tmp_path), "--format", "csv", "--out", str(tmp_path / "e.csv")],
+        "plot": ["plot", str(tmp_path), "--out", str(tmp_path / "figures")],
+    }[command]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"error: STORE: {tmp_path}: not a zarr store")
+    assert len(result.stderr.splitlines()) == 1
+    assert scanned == []

@@ -165,8 +165,11 @@ def _damage(path: str) -> EnvironmentFailure | None:
     )
 
     path_ = Path(path)
-    if is_sweep_store(path_) and root_metadata(path_) is None:
+    sweep_store = is_sweep_store(path_)
+    if sweep_store and root_metadata(path_) is None:
         return EnvironmentFailure(f"STORE: {path}: {describe_root_damage(path_)}")
+    if not sweep_store and not (path_ / "zarr.json").is_file():
+        return None  # a folder, perhaps of stores: not one to check chunk by chunk
     damaged = damaged_chunks(path_)
     if not damaged:
         return None
