@@ -323,6 +323,7 @@ def steady_rms(values, t, settle, f):
     return np.sqrt(np.mean(values[..., index] ** 2, axis=-1))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("model", "contact", "name"), [(MODEL1, "single", "soft"), (MODEL2, "split", "mid")])
 def test_transmissibility_from_rk4_traces_is_the_frequency_domain_one(model, contact, name):
     """A sine on the 1 kg handle, traced by rk4 from rest: the steady rms palm over rms handle

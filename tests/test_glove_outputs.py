@@ -71,6 +71,7 @@ def test_an_unknown_glove_gives_one_line_naming_the_gloves(gloved_store, name):
     assert f"glove={name}: no such glove" in line and "none, soft, mid" in line
 
 
+@pytest.mark.slow
 def test_plot_defaults_to_the_bare_hand_and_tags_files_by_glove(gloved_store, tmp_path):
     result = run("plot", gloved_store, "--out", tmp_path / "bare")
     assert result.exit_code == 0, result.output

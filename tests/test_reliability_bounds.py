@@ -284,6 +284,7 @@ def test_the_estimate_is_the_trace_and_its_advice_fits_the_limit(monkeypatch):
     assert tr.nbytes - tr.kind.nbytes - tr.point.nbytes == tr.sizes["time"] * 29 * 8 <= 50_000
 
 
+@pytest.mark.slow
 def test_a_trace_takes_about_the_memory_of_its_numbers():
     """Samples kept as a list of small arrays took 7 times their numbers' bytes."""
     import tracemalloc

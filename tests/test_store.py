@@ -103,6 +103,7 @@ def batch_results(sweep, batch, seed):
     return results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chosen", [slice(None), slice(None, None, 2), slice(1, None, 3)])
 def test_batches_written_together_equal_batches_written_one_by_one(write_config, chosen):
     # Every batch, every other (boxes the batches do not fill: the rest is read and kept), every third.
