@@ -217,7 +217,7 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
         {
             "u": (("time", "point"), samples["u"], {"units": "m", "long_name": "displacement"}),
             "v": (("time", "point"), samples["v"], {"units": "m/s", "long_name": "velocity"}),
-            "a": (("time", "point"), samples["a"], {"units": "m/s2", "long_name": "acceleration"}),
+            "a": (("time", "point"), samples["a"], {"units": "m/s^2", "long_name": "acceleration"}),
             "force": (("time",), samples["force"], {"units": "N", "long_name": "force on the force point"}),
             "power": (
                 ("time", "kind", "point"),

@@ -130,3 +130,27 @@ def test_no_message_of_the_library_names_an_option_of_the_command_line():
                     ):
                         found.append(f"{path.relative_to(package)}:{node.lineno}")
     assert found == []
+
+
+@pytest.mark.parametrize("command", [[], *([name] for name in sorted(main.commands))])
+def test_every_command_takes_h_for_its_help(command):
+    short, long = (CliRunner().invoke(main, [*command, flag]) for flag in ("-h", "--help"))
+    assert short.exit_code == long.exit_code == 0, short.output
+    assert short.stdout == long.stdout and short.stdout.startswith("Usage: ")
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["run"], "error: Missing argument 'CONFIG'."),
+        (["run", "c.yaml", "--bogus"], "error: No such option '--bogus'. Did you mean '--out'?"),
+        (["nosuch"], "error: No such command 'nosuch'."),
+        (["run", "c.yaml", "--out"], "error: Option '--out' requires an argument."),
+    ],
+)
+def test_the_usage_errors_of_the_command_line_begin_as_every_other_error(args, message):
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2
+    assert result.stdout == ""
+    assert result.stderr.splitlines()[-1].startswith(message), result.stderr
+    assert "Error:" not in result.stderr

@@ -57,6 +57,16 @@ def test_the_trace_starts_at_rest_and_labels_its_case():
     assert tr.u.attrs["units"] == "m" and tr.cumulative_energy.dims == ("time", "kind", "point")
 
 
+def test_a_trace_spells_its_units_as_the_results_do():
+    from hte_sweep.results.variables import VARIABLES
+
+    spelt = {variable.units for variable in VARIABLES.values()} | {"m", "m/s", "N", "s"}
+    tr = hte_sweep.trace(MODEL1, "y", frequency=40.0, amplitude=100.0, tool_mass=3.0, duration=0.05)
+    units = {name: tr[name].attrs["units"] for name in tr.variables if "units" in tr[name].attrs}
+    assert units["a"] == "m/s^2"
+    assert set(units.values()) <= spelt, units
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [

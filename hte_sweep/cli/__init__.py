@@ -1,4 +1,5 @@
-"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, fit, glove, models, trace.
+"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, fit, glove, models, schema,
+trace.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -29,6 +30,7 @@ from hte_sweep.cli.fit import fit_command
 from hte_sweep.cli.glove import glove_command
 from hte_sweep.cli.measures import impedance_command
 from hte_sweep.cli.models import models_command
+from hte_sweep.cli.schema import schema_command
 from hte_sweep.cli.sensitivity import sensitivity_command
 from hte_sweep.cli.sweep import run_command, validate_command
 from hte_sweep.cli.trace import trace_command
@@ -53,7 +55,7 @@ class _Main(Group):
             return super().invoke(ctx)
 
 
-@click.group(cls=_Main)
+@click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="hte-sweep", prog_name="hte-sweep", message="%(prog)s %(version)s")
 def main():
     """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
@@ -70,6 +72,7 @@ for command in (
     fit_command,
     glove_command,
     models_command,
+    schema_command,
     trace_command,
 ):
     main.add_command(command)

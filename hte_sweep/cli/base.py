@@ -6,6 +6,8 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import io
+import re
 import sys
 import traceback
 
@@ -46,9 +48,18 @@ class Group(click.Group):
     line; any other exception, a plain ValueError included, is a bug (:func:`report_bug`)."""
 
     def main(self, *args, **kwargs):
-        kwargs.setdefault("standalone_mode", True)
+        if not kwargs.pop("standalone_mode", True):
+            return super().main(*args, standalone_mode=False, **kwargs)
         try:
-            return super().main(*args, **kwargs)
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except click.ClickException as exc:  # click's own usage errors, in the words of every other
+            shown = io.StringIO()
+            exc.show(file=shown)
+            click.echo(re.sub(r"^Error: ", "error: ", shown.getvalue(), flags=re.M), err=True, nl=False)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(EXIT_ENVIRONMENT)
         except UserError as exc:
             fail(str(exc))
         except InputError as exc:
@@ -57,3 +68,4 @@ class Group(click.Group):
             fail(exc.worded(FLAGS), EXIT_ENVIRONMENT)
         except Exception:  # anything else is a bug (KeyboardInterrupt and SystemExit are not Exceptions)
             report_bug()
+        sys.exit(code if isinstance(code, int) else 0)  # an exit status of --help, --version, ctx.exit()
