@@ -826,6 +826,15 @@ def test_exposure_by_hand():
     assert out.attrs["exposure_hours"] == 2.0
 
 
+def test_each_exposure_variable_has_a_description_of_its_own():
+    ds = weighted_dataset(np.arange(1.0, 13.0).reshape(2, 3, 2))
+    ds["weighted_acceleration"].attrs = {"units": "m/s^2", "description": "a_hw", "note": "of the input"}
+    out = exposure(ds)
+    descriptions = [out[name].attrs["description"] for name in out.data_vars]
+    assert len(set(descriptions)) == len(descriptions) == 4 and "a_hw" not in descriptions
+    assert all(set(out[name].attrs) == {"units", "long_name", "description"} for name in out.data_vars)
+
+
 def test_exposure_hours_to_the_values_give_the_values():
     ds = weighted_dataset(np.arange(1.0, 13.0).reshape(2, 3, 2))
     out = exposure(ds)

@@ -92,18 +92,29 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
         to_limit = REFERENCE_HOURS * (LIMIT_VALUE / a_hv) ** 2
     out = xr.Dataset(
         {
-            "vibration_total_value": a_hv.assign_attrs(
-                units="m/s^2", long_name="vibration total value a_hv = sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2)"
+            "vibration_total_value": _described(
+                a_hv,
+                "vibration total value a_hv = sqrt(a_hwx^2 + a_hwy^2 + a_hwz^2)",
+                "the W_h-weighted rms accelerations of x, y and z combined, as if the tool drove all three at once",
+                "m/s^2",
             ),
-            "daily_exposure": (a_hv * math.sqrt(hours / REFERENCE_HOURS)).assign_attrs(
-                units="m/s^2", long_name=f"daily vibration exposure A(8) for {hours:g} h a day"
+            "daily_exposure": _described(
+                a_hv * math.sqrt(hours / REFERENCE_HOURS),
+                f"daily vibration exposure A(8) for {hours:g} h a day",
+                "A(8) = a_hv sqrt(T / 8 h), ISO 5349-1",
+                "m/s^2",
             ),
-            "hours_to_action_value": to_action.assign_attrs(
-                units="h",
-                long_name=f"daily exposure time at which A(8) reaches the action value {ACTION_VALUE:g} m/s^2",
+            "hours_to_action_value": _described(
+                to_action,
+                f"daily exposure time at which A(8) reaches the action value {ACTION_VALUE:g} m/s^2",
+                f"8 h ({ACTION_VALUE:g} / a_hv)^2, Directive 2002/44/EC; infinite where a_hv = 0",
+                "h",
             ),
-            "hours_to_limit_value": to_limit.assign_attrs(
-                units="h", long_name=f"daily exposure time at which A(8) reaches the limit value {LIMIT_VALUE:g} m/s^2"
+            "hours_to_limit_value": _described(
+                to_limit,
+                f"daily exposure time at which A(8) reaches the limit value {LIMIT_VALUE:g} m/s^2",
+                f"8 h ({LIMIT_VALUE:g} / a_hv)^2, Directive 2002/44/EC; infinite where a_hv = 0",
+                "h",
             ),
         }
     )
@@ -114,6 +125,13 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
         values_source="Directive 2002/44/EC, hand-arm vibration",
         assumption="a_hv: the tool drives x, y and z at once, each direction with the force of its case",
     )
+    return out
+
+
+def _described(values, long_name: str, description: str, units: str):
+    """``values`` with these attributes alone: not those of the a_hw it was computed from."""
+    out = values.copy(deep=False)
+    out.attrs = {"units": units, "long_name": long_name, "description": description}
     return out
 
 
