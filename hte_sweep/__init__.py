@@ -6,7 +6,8 @@ store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
 measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), the warning category
-``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz), and the
+``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz) and
+``PlausibilityWarning`` (a tool mass or duration that hints at a unit mistake), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
 ``hte_sweep.forcing`` and ``hte_sweep.variables``. Every other module is internal.
 
@@ -45,6 +46,7 @@ _LAZY = {
     "fit_impedance": ".analysis.fit",
     "transmissibility": ".analysis.transmissibility",
     "ValidityRangeWarning": ".study.build",
+    "PlausibilityWarning": ".study.build",
 }
 # The registries that extensions plug into (and the helpers of D_K), by their public names.
 _SUBMODULES = {

@@ -440,7 +440,7 @@ def test_impedance_csv_on_a_full_disk_is_one_line_and_leaves_no_empty_file(tmp_p
 def test_trace_on_a_full_disk_is_one_line(write_config, tmp_path, monkeypatch):
     import xarray
 
-    config = write_config(duration=0.05)
+    config = write_config(duration=0.2)  # 4 periods of 20 Hz: no warning of a short duration
     monkeypatch.setattr(xarray.Dataset, "to_zarr", no_space)
     out = tmp_path / "traces"
     result = CliRunner().invoke(

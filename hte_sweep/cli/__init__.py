@@ -44,9 +44,9 @@ class _Main(Group):
             previous = warnings.showwarning
 
             def show(message, category, filename, lineno, file=None, line=None):
-                from hte_sweep.study.build import ValidityRangeWarning
+                from hte_sweep.study.build import PlausibilityWarning, ValidityRangeWarning
 
-                if issubclass(category, ValidityRangeWarning):
+                if issubclass(category, (ValidityRangeWarning, PlausibilityWarning)):
                     click.echo(f"warning: {message}", err=True)
                 else:
                     previous(message, category, filename, lineno, file, line)

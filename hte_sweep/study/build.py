@@ -87,6 +87,19 @@ class ValidityRangeWarning(UserWarning):
     """
 
 
+class PlausibilityWarning(UserWarning):
+    """A study's value lies where a physical input rarely does, which hints at a unit mistake: a tool mass
+    above :data:`MAX_PLAUSIBLE_TOOL_MASS` (grams given as kilograms), a duration shorter than
+    :data:`MIN_PLAUSIBLE_PERIODS` periods of the lowest frequency (milliseconds given as seconds).
+
+    Only a warning: the study runs as given.
+    """
+
+
+MAX_PLAUSIBLE_TOOL_MASS = 50.0  # kg: more than any hand-held power tool weighs
+MIN_PLAUSIBLE_PERIODS = 3  # of the lowest frequency: fewer hold little beyond the start-up
+
+
 @dataclass(frozen=True)
 class StepPlan:
     """The steps of cases (arrays of one shape).
@@ -121,11 +134,14 @@ class Study:
     steady_state: str
     plan: StepPlan | None  # arrays of grid shape with the amplitude axis of length 1
     warning: str | None = None  # of a ValidityRangeWarning, for the caller to give once every check passed
+    implausible: tuple[str, ...] = ()  # of PlausibilityWarnings, likewise
 
     def warn(self) -> None:
-        """Give the study's :class:`ValidityRangeWarning`, if it has one."""
+        """Give the study's :class:`ValidityRangeWarning` and :class:`PlausibilityWarning`, if it has them."""
         if self.warning:
             warnings.warn(self.warning, ValidityRangeWarning, stacklevel=3)
+        for message in self.implausible:
+            warnings.warn(message, PlausibilityWarning, stacklevel=3)
 
     def cases(self, index=None) -> Cases:
         return self.grid.cases(index)
@@ -263,7 +279,19 @@ def build(
             gloved(lib.chain(m, d), g).n_points for m in grid.models for d in grid.directions for g in gloves.values()
         )
         n_point = max(n_point, max(lib.n_points(m) for m in grid.models))
-    study = Study(grid, lib, method, duration, dt, check_stability, n_point, steady_state, None, validity_warning(grid))
+    study = Study(
+        grid,
+        lib,
+        method,
+        duration,
+        dt,
+        check_stability,
+        n_point,
+        steady_state,
+        None,
+        validity_warning(grid),
+        implausible_values(grid, duration),
+    )
     try:
         plan = plan_steps(study)
     except InputError as exc:
@@ -321,6 +349,31 @@ def validity_warning(grid: Grid) -> str | None:
         f"frequencies outside {low:g}-{high:g} Hz, ISO 10068:2012's range of validity: {'; '.join(parts)}. "
         f"The models ({', '.join(iso)}) run there, but are not validated"
     )
+
+
+def implausible_values(grid: Grid, duration: float) -> tuple[str, ...]:
+    """A line for each value of the study that hints at a unit mistake (see :class:`PlausibilityWarning`).
+
+    >>> grid = Grid(["iso10068_2012_model1"], ["z"], [10.0, 30.0], [100.0], [5.0, 5000.0])
+    >>> for line in implausible_values(grid, 0.1):
+    ...     print(line)
+    tool_mass: 5000 kg is above 50 kg, more than a hand-held tool weighs; a mass in grams is 1000 times too large
+    duration: 0.1 s is under 3 periods of the lowest frequency, 10 Hz (0.3 s); a duration in milliseconds is 1000 times too small
+    """
+    lines = []
+    heaviest = float(np.max(grid.tool_mass))
+    if heaviest > MAX_PLAUSIBLE_TOOL_MASS:
+        lines.append(
+            f"tool_mass: {heaviest:g} kg is above {MAX_PLAUSIBLE_TOOL_MASS:g} kg, more than a hand-held tool weighs; "
+            "a mass in grams is 1000 times too large"
+        )
+    lowest = float(np.min(grid.frequency))
+    if lowest > 0 and duration * lowest < MIN_PLAUSIBLE_PERIODS:
+        lines.append(
+            f"duration: {duration:g} s is under {MIN_PLAUSIBLE_PERIODS} periods of the lowest frequency, "
+            f"{lowest:g} Hz ({MIN_PLAUSIBLE_PERIODS / lowest:.3g} s); a duration in milliseconds is 1000 times too small"
+        )
+    return tuple(lines)
 
 
 def check_models(models, directions, lib: ModelLibrary) -> None:
