@@ -67,6 +67,14 @@ def test_csv_has_one_row_per_case_and_every_value_of_the_store(store, dataset, t
     assert missing["status"] == "-1" and missing["energy_inertia_J"] == ""
 
 
+def test_csv_is_the_default_format(store, tmp_path):
+    chosen, default = tmp_path / "chosen.csv", tmp_path / "default.csv"
+    assert run("export", store, "--format", "csv", "--out", chosen).exit_code == 0
+    result = run("export", store, "--out", default)
+    assert result.exit_code == 0, result.output
+    assert default.read_bytes() == chosen.read_bytes()
+
+
 def test_csv_is_written_in_blocks_the_same(dataset, tmp_path, monkeypatch):
     whole = export.write_csv(dataset, tmp_path / "whole.csv").read_text()
     monkeypatch.setattr(export, "CELLS_PER_BLOCK", 50)

@@ -291,7 +291,7 @@ def parse_dpi(text: str) -> float:
 @click.command()
 @click.argument("store")
 @_at_options
-@click.option("--out", "out_dir", metavar="DIR", help="directory for the figures (created if needed)")
+@click.option("--out", "out_dir", metavar="DIR", help="directory for the figures (created if needed)  [required]")
 @click.option(
     "--format",
     "formats",

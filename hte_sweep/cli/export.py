@@ -20,8 +20,9 @@ from hte_sweep.study.paths import check_out_file, write_failure
 @click.option(
     "--format",
     "output_format",
-    required=True,
-    metavar="netcdf|csv",
+    default="csv",
+    show_default=True,
+    metavar="csv|netcdf",
     help="csv: one row per case, every result variable as columns; netcdf: the whole dataset",
 )
 @click.option(
