@@ -5,6 +5,7 @@ import csv
 import io
 import json
 import math
+import re
 
 import matplotlib.image
 import numpy as np
@@ -94,11 +95,22 @@ def test_text_shows_the_measures_and_the_exposure_of_each_waveform(waveforms_sto
         assert len(lines) == 1 + 6
         exposure = text.split(f"Daily exposure for 8 h a day (a_hv: x, y and z at once) (forcing {forcing})\n")[1]
         lines = exposure.split("\n\n")[0].splitlines()[1:]
-        rows = {line.split()[0]: [float(v) for v in line.split()[1:]] for line in lines}
+        rows = {line.split()[0]: line.split()[1:] for line in lines}
         for model in (MODEL1, MODEL2):
             total = a_hv(waveforms, forcing, model)
-            assert rows[model][:2] == pytest.approx([total, total], rel=1e-5)  # 8 h a day: A(8) = a_hv
-            assert rows[model][2:] == pytest.approx([8 * (2.5 / total) ** 2, 8 * (5 / total) ** 2], rel=1e-3)
+            a_hv_cell, a8_cell, *times = rows[model]
+            assert [float(a_hv_cell), float(a8_cell)] == pytest.approx([total, total], rel=1e-5)  # 8 h: A(8) = a_hv
+            # Times as people write them ("5 min", "1 h 30 min"), to the minute or, below one, the second.
+            text_times = re.findall(r"\d+ h \d+ min|\d+ min|\d+ s|\d+ h|never", " ".join(times))
+            for got, want in zip(text_times, [8 * (2.5 / total) ** 2, 8 * (5 / total) ** 2], strict=True):
+                assert abs(hours_of(got) - want) <= (1 / 7200 if want < 1 / 60 else 1 / 120), (got, want)
+
+
+def hours_of(text: str) -> float:
+    """Hours of a time written ``N h MM min``, ``N min``, ``N s`` or ``N h``."""
+    scale = {"h": 1.0, "min": 1 / 60, "s": 1 / 3600}
+    parts = text.split()
+    return sum(float(number) * scale[unit] for number, unit in zip(parts[::2], parts[1::2]))
 
 
 def test_csv_rows_of_the_measures_are_tidy(waveforms_store, waveforms):

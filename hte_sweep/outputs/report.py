@@ -92,8 +92,8 @@ MEASURE_LABELS = {
 EXPOSURE_LABELS = {
     "vibration_total_value": "a_hv [m/s^2]",
     "daily_exposure": "A(8) [m/s^2]",
-    "hours_to_action_value": f"h to {ACTION_VALUE:g} m/s^2 [h]",
-    "hours_to_limit_value": f"h to {LIMIT_VALUE:g} m/s^2 [h]",
+    "hours_to_action_value": f"time to {ACTION_VALUE:g} m/s^2",
+    "hours_to_limit_value": f"time to {LIMIT_VALUE:g} m/s^2",
 }
 EXPOSURE_UNITS = {
     "vibration_total_value": "m/s^2",
@@ -245,14 +245,38 @@ def _number(value: float, decimals: int) -> str:
     return f"{value:.{decimals}f}" if math.isfinite(value) else "n/a"
 
 
-def _columns(columns: list[np.ndarray], never: tuple[int, ...] = ()) -> list[list[str]]:
+def exposure_time(hours: float) -> str:
+    """A daily exposure time as people write it: seconds, minutes, or hours and minutes.
+
+    An infinite time reads "never" (an exposure value that a zero force never reaches).
+
+    >>> [exposure_time(h) for h in (0.004, 0.08782, 1.5, 22.2222, 23.999, 310.4, math.inf, math.nan)]
+    ['14 s', '5 min', '1 h 30 min', '22 h 13 min', '24 h 00 min', '310 h', 'never', 'n/a']
+    """
+    if hours == math.inf:
+        return "never"
+    if not math.isfinite(hours):
+        return "n/a"
+    if hours < 1 / 60:
+        return f"{hours * 3600:.0f} s"
+    if hours < 1:
+        return f"{hours * 60:.0f} min"
+    if hours < 100:
+        whole, minutes = divmod(round(hours * 60), 60)
+        return f"{whole} h {minutes:02d} min"
+    return f"{hours:.0f} h"
+
+
+def _columns(columns: list[np.ndarray], times: tuple[int, ...] = ()) -> list[list[str]]:
     """Rows of cells from columns of numbers, each column with its own decimals (:func:`_decimals`);
-    the columns of ``never`` are hours, to four significant digits, and an infinite value there reads
-    "never" (the hours to an exposure value that a zero force never reaches)."""
+    the columns of ``times`` are hours, written as :func:`exposure_time` writes them."""
     texts = []
     for c, values in enumerate(columns):
-        decimals = _decimals(np.asarray(values, dtype=float), 4 if c in never else 6)
-        texts.append(["never" if c in never and v == math.inf else _number(v, decimals) for v in values])
+        if c in times:
+            texts.append([exposure_time(float(v)) for v in values])
+        else:
+            decimals = _decimals(np.asarray(values, dtype=float), 6)
+            texts.append([_number(v, decimals) for v in values])
     return [list(row) for row in zip(*texts)]
 
 
@@ -327,7 +351,7 @@ def _exposure_rows(report: Report) -> tuple[list[str], list[list[str]]]:
     models = [str(model) for model in e.model.values]
     columns = [np.array([e[name].sel(model=model).item() for model in models]) for name in EXPOSURE_VARIABLES]
     header = ["model"] + [EXPOSURE_LABELS[name] for name in EXPOSURE_VARIABLES]
-    return header, [[model] + row for model, row in zip(models, _columns(columns, never=(2, 3)))]
+    return header, [[model] + row for model, row in zip(models, _columns(columns, times=(2, 3)))]
 
 
 def _waveform_rows(pair: PairDK) -> tuple[list[str], list[list[str]]]:
