@@ -107,6 +107,41 @@ def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
 
 
 @pytest.mark.parametrize(
+    "selection",
+    [
+        ["--at", f"model={MODEL2}", "direction=z", "frequency=80", "amplitude=250", "tool_mass=6"],
+        ["--at", f"model={MODEL2},direction=z", "--at", "frequency=80 amplitude=250,tool_mass=6"],
+        ["--case", f"model={MODEL2},direction=z,frequency=80,amplitude=250,tool_mass=6"],
+    ],
+    ids=["at-spaces", "at-commas-twice", "case"],
+)
+def test_a_case_is_picked_with_at_as_in_report_and_plot(write_config, tmp_path, selection):
+    config = write_config(duration=0.2)
+    out = tmp_path / "traces"
+    result = CliRunner().invoke(main, ["trace", str(config), *selection, "--out", str(out), "--every", "8"])
+    assert result.exit_code == 0, result.output
+    (store,) = out.glob("*.zarr")
+    tr = xr.open_zarr(store)
+    assert (tr.attrs["model"], tr.attrs["frequency"], tr.attrs["tool_mass"]) == (MODEL2, 80.0, 6.0)
+
+
+def test_at_and_case_together_are_refused(write_config, tmp_path):
+    config = write_config(duration=0.2)
+    args = ["trace", str(config), "--at", f"model={MODEL2}", "--case", "direction=z", "--out", str(tmp_path / "t")]
+    result = CliRunner().invoke(main, args)
+    assert (
+        result.exit_code == 2 and result.stderr == "error: --case: give the case with --at or with --case, not both\n"
+    )
+    assert not (tmp_path / "t").exists()
+
+
+def test_an_at_error_names_at(write_config, tmp_path):
+    config = write_config(duration=0.2)
+    result = CliRunner().invoke(main, ["trace", str(config), "--at", "direction=z", "--out", str(tmp_path / "t")])
+    assert result.exit_code == 2 and result.stderr.startswith("error: --at: model: the config has several")
+
+
+@pytest.mark.parametrize(
     "case, message",
     [
         ("model=nobody,direction=z,frequency=80,amplitude=250,tool_mass=6", "--case: model=nobody: not in the config"),

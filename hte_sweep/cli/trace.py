@@ -21,8 +21,9 @@ from hte_sweep.study.paths import check_output_path, write_failure
 CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
 
 
-def parse_case(text: str) -> dict[str, str]:
-    """``model=...,direction=...,...`` as a dict of strings.
+def parse_case(text: str, option: str = "--at") -> dict[str, str]:
+    """``model=...,direction=...,...`` (pairs separated by commas or spaces) as a dict of strings;
+    ``option`` names the option in an error.
 
     >>> parse_case("model=iso10068_2012_model1, direction=z,frequency=31.5")
     {'model': 'iso10068_2012_model1', 'direction': 'z', 'frequency': '31.5'}
@@ -31,47 +32,49 @@ def parse_case(text: str) -> dict[str, str]:
     for token in (t for t in re.split(r"[,\s]+", text.strip()) if t):
         key, sep, value = token.partition("=")
         if not sep or not value:
-            raise UserError(f"--case: expected KEY=VALUE, got {token!r}")
+            raise UserError(f"{option}: expected KEY=VALUE, got {token!r}")
         if key not in CASE_KEYS and not is_scale_dim(key):
             raise UserError(
-                f"--case: unknown key {key!r}"
+                f"{option}: unknown key {key!r}"
                 + hint(key, CASE_KEYS, f"use {', '.join(CASE_KEYS)} or a scale dim of the config (scale_<key>, sample)")
             )
         if key in case:
-            raise UserError(f"--case: {key} given twice")
+            raise UserError(f"{option}: {key} given twice")
         case[key] = value
     return case
 
 
-def _pick(name: str, given: str | None, choices) -> str:
+def _pick(name: str, given: str | None, choices, option: str) -> str:
     choices = [str(c) for c in choices]
     if given is None:
         if len(choices) == 1:
             return choices[0]
-        raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(choices)}")
+        raise UserError(f"{option}: {name}: the config has several; choose one of {', '.join(choices)}")
     if given not in choices:
         raise UserError(
-            f"--case: {name}={given}: not in the config" + hint(given, choices, f"choose one of {', '.join(choices)}")
+            f"{option}: {name}={given}: not in the config" + hint(given, choices, f"choose one of {', '.join(choices)}")
         )
     return given
 
 
-def _number(name: str, given: str | None, values) -> float:
+def _number(name: str, given: str | None, values, option: str) -> float:
     values = [float(v) for v in values]
     if given is None:
         if len(values) == 1:
             return values[0]
-        raise UserError(f"--case: {name}: the config has several; choose one of {', '.join(f'{v:g}' for v in values)}")
+        raise UserError(
+            f"{option}: {name}: the config has several; choose one of {', '.join(f'{v:g}' for v in values)}"
+        )
     try:
         value = float(given)
     except ValueError:
-        raise UserError(f"--case: {name}: expected a number, got {given!r}") from None
+        raise UserError(f"{option}: {name}: expected a number, got {given!r}") from None
     if not math.isfinite(value):  # inf is within 0.5 % of inf, and would match the first grid value
-        raise UserError(f"--case: {name}: expected a finite number, got {given!r}")
+        raise UserError(f"{option}: {name}: expected a finite number, got {given!r}")
     nearest = min(values, key=lambda v: abs(v - value))
     if not abs(nearest - value) <= 5e-3 * max(abs(value), abs(nearest)) + 1e-12:
         raise UserError(
-            f"--case: {name}={given}: not a value of the config (within 0.5 %); "
+            f"{option}: {name}={given}: not a value of the config (within 0.5 %); "
             f"choose one of {', '.join(f'{v:g}' for v in values)}"
         )
     return nearest
@@ -80,14 +83,17 @@ def _number(name: str, given: str | None, values) -> float:
 @click.command("trace")
 @click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
-    "--case",
-    "case_text",
-    required=True,
-    metavar="KEY=VALUE,...",
-    help="the case: model, direction, forcing, frequency [Hz], amplitude [N], tool_mass [kg] "
-    "and the config's scale dims (scale_<key>, sample); a key with one value in the config "
-    "may be left out",
+    "--at",
+    "at",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="the case as KEY=VALUE pairs, KEY one of model, direction, forcing, frequency [Hz], amplitude [N], "
+    "tool_mass [kg] or a scale dim of the config (scale_<key>, sample); several pairs may follow one --at, "
+    "separated by spaces or commas (--at model=iso10068_2012_model2 direction=z); a key with one value "
+    "in the config may be left out",
 )
+@click.argument("more_at", nargs=-1, metavar="[KEY=VALUE]...")
+@click.option("--case", "case_text", metavar="KEY=VALUE,...", help="the same as --at, pairs separated by commas")
 @click.option(
     "--out",
     "out_dir",
@@ -96,7 +102,7 @@ def _number(name: str, given: str | None, values) -> float:
     help="directory for the trace (zarr) and its figure (PNG)",
 )
 @click.option("--every", default=16, show_default=True, type=click.IntRange(min=1), help="steps between samples")
-def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
+def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Path, every: int):
     """One case of CONFIG over time: u, v, a, the force, powers and cumulative energies."""
     from hte_sweep.outputs.trace_figure import trace_figure
     from hte_sweep.study.config import load
@@ -105,23 +111,28 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
     check_output_path(out_dir, "--out", what="a directory")
     sweep = load(config)
     grid = sweep.grid
-    case = parse_case(case_text)
-    model = _pick("model", case.get("model"), grid.models)
-    direction = _pick("direction", case.get("direction"), grid.directions)
-    forcing_name = _pick("forcing", case.get("forcing"), [f.name for f in grid.forcings])
+    if case_text is not None and (at or more_at):
+        raise UserError("--case: give the case with --at or with --case, not both")
+    option = "--case" if case_text is not None else "--at"
+    case = parse_case(case_text if case_text is not None else " ".join((*at, *more_at)), option)
+    model = _pick("model", case.get("model"), grid.models, option)
+    direction = _pick("direction", case.get("direction"), grid.directions, option)
+    forcing_name = _pick("forcing", case.get("forcing"), [f.name for f in grid.forcings], option)
     waveform = next(f for f in grid.forcings if f.name == forcing_name)
-    point = {dim: _number(dim, case.get(dim), getattr(grid, dim)) for dim in ("frequency", "amplitude", "tool_mass")}
+    point = {
+        dim: _number(dim, case.get(dim), getattr(grid, dim), option) for dim in ("frequency", "amplitude", "tool_mass")
+    }
     unknown = [k for k in case if is_scale_dim(k) and k not in (a.dim for a in grid.scales)]
     if unknown:
         dims = [a.dim for a in grid.scales]
         raise UserError(
-            f"--case: {unknown[0]}: not a scale dim of the config"
+            f"{option}: {unknown[0]}: not a scale dim of the config"
             + hint(unknown[0], dims, f"it has {', '.join(dims) or 'none'}")
         )
     parameters, tag = {}, ""
     for axis in grid.scales:  # the factors of the chosen coordinate of every scale dim
-        at = _number(axis.dim, case.get(axis.dim), axis.coordinate)
-        row = int(np.argmin(np.abs(axis.coordinate - at)))
+        value = _number(axis.dim, case.get(axis.dim), axis.coordinate, option)
+        row = int(np.argmin(np.abs(axis.coordinate - value)))
         parameters.update(
             {
                 key: float(axis.factors[row, q])
@@ -129,7 +140,7 @@ def trace_command(config: Path, case_text: str, out_dir: Path, every: int):
                 if any((t.model, t.direction) == (model, direction) for t in axis.targets[q])
             }
         )
-        tag += f"_sample{at:g}" if axis.dim == "sample" else f"_{axis.dim.removeprefix('scale_')}x{at:g}"
+        tag += f"_sample{value:g}" if axis.dim == "sample" else f"_{axis.dim.removeprefix('scale_')}x{value:g}"
     model_files = [Path(p) if Path(p).is_absolute() else config.parent / p for p in sweep.config.model_files]
     ds = trace(
         model,
