@@ -928,6 +928,15 @@ def test_impedance_figures_write_pngs(builtin_dpmi, tmp_path):
         assert "<svg" in path.read_text()[:2000]
 
 
+def test_impedance_figures_name_the_models_by_their_labels(builtin_dpmi):
+    from hte_sweep.outputs.measures_plots import impedance_figure
+
+    figure = impedance_figure(builtin_dpmi, "z")
+    legends = [text.get_text() for legend in figure.legends for text in legend.get_texts()]
+    assert "ISO 10068:2012 model 1" in legends and "ISO 10068:2012 model 2" in legends
+    assert MODEL1 not in legends
+
+
 def test_impedance_figures_refuse_bad_input(builtin_dpmi, tmp_path):
     with pytest.raises(ValueError, match=r"^formats: unknown 'jpg'"):
         impedance_figures(builtin_dpmi, tmp_path, formats=("jpg",))

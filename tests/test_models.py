@@ -144,6 +144,11 @@ def test_models_have_human_readable_labels(tmp_path):
         "iso10068_2012_model2": "ISO 10068:2012 model 2",
     }
     assert model_labels(ds) == {"labelled": "My hand", "iso10068_2012_model2": "ISO 10068:2012 model 2"}
+    # Of the models named (those of a sensitivity study's outputs), from the same attribute.
+    assert model_labels(ds, ["labelled", "iso10068_2012_model1"]) == {
+        "labelled": "My hand",
+        "iso10068_2012_model1": "ISO 10068:2012 model 1",
+    }
     # A store written before the labels: the built-in models' labels, else the name.
     del ds.attrs["model_labels"]
     assert model_labels(ds) == {"labelled": "labelled", "iso10068_2012_model2": "ISO 10068:2012 model 2"}

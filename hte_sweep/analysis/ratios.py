@@ -152,11 +152,12 @@ def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
     return [(names[j], names[i]) for i in range(len(names)) for j in range(i + 1, len(names))]
 
 
-def model_labels(ds: xr.Dataset) -> dict[str, str]:
+def model_labels(ds: xr.Dataset, models=None) -> dict[str, str]:
     """Human-readable names of the dataset's models, for figures and reports.
 
     From the dataset's ``model_labels`` attribute (written since the models had labels), else the
-    built-in models' labels, else the model's name.
+    built-in models' labels, else the model's name; of the dataset's ``model`` index, or of ``models``
+    (a dataset of sensitivity indices names its models in a coordinate of its outputs).
 
     >>> import hte_sweep
     >>> model_labels(hte_sweep.simulate(directions="z", integrator="harmonic"))
@@ -170,7 +171,7 @@ def model_labels(ds: xr.Dataset) -> dict[str, str]:
         recorded = {}
     builtin = builtin_library()
     labels = {}
-    for model in (str(m) for m in ds.indexes["model"]):
+    for model in (str(m) for m in (ds.indexes["model"] if models is None else models)):
         label = recorded.get(model) if isinstance(recorded, dict) else None
         labels[model] = str(label) if label else (builtin.label(model) if model in builtin.models else model)
     return labels

@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter
 
+from hte_sweep.analysis.ratios import model_labels
 from hte_sweep.errors import InputError
 from hte_sweep.outputs.figures import DPI, check_formats, new_figure, save
 
@@ -87,13 +88,14 @@ def impedance_figure(ds, direction: str) -> Figure:
     f = f[order]
     figure = new_figure(FIGSIZE)
     ax_mag, ax_phase = figure.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    labels = model_labels(ds)
     for i, model in enumerate(str(m) for m in sub["model"].values):
         z = sub["impedance"].sel(model=model).values[order]
         style = {
             "color": MODEL_COLORS[i % len(MODEL_COLORS)],
             "linestyle": MODEL_STYLES[(i // len(MODEL_COLORS)) % len(MODEL_STYLES)],
             "linewidth": 1.6,
-            "label": model,
+            "label": labels.get(model, model),
         }
         marker = {"marker": "o", "markersize": 3} if len(f) <= 40 else {}
         ax_mag.plot(f, np.abs(z), **style, **marker)

@@ -21,7 +21,7 @@ import xarray as xr
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from hte_sweep.analysis.ratios import grid_point, point_dims
+from hte_sweep.analysis.ratios import grid_point, model_labels, point_dims
 from hte_sweep.outputs.figures import DPI, file_tag, new_figure, save, value_text
 from hte_sweep.outputs.sensitivity_report import short_keys
 from hte_sweep.study.cases import PARAMETER_DIM
@@ -135,6 +135,9 @@ def write_figures(
     notes: list[str] = []
     n = int(indices.attrs.get("samples", 0))
     forcings = [str(f) for f in indices.indexes["forcing"]]
+    # output_model: a model, or the pair NUMERATOR/DENOMINATOR of D_K
+    models = sorted({part for m in indices["output_model"].values for part in str(m).split("/") if part})
+    labels = model_labels(indices, models)
     for combination in itertools.product(*choices):
         point = grid_point(indices, **dict(zip(dims, combination)))
         values = indices.sel(point).compute()
@@ -146,9 +149,10 @@ def write_figures(
                 at_direction = one.sel(direction=direction)
                 for group, outputs in _groups(at_direction):
                     what = (
-                        "$D_K$ = " + str(at_direction.attrs.get("dk_pair", "")).replace("/", " / ")
+                        "$D_K$ = "
+                        + " / ".join(labels.get(m, m) for m in str(at_direction.attrs.get("dk_pair", "")).split("/"))
                         if group == "dk"
-                        else group
+                        else labels.get(group, group)
                     )
                     chosen, left_out = _parameters_that_matter(at_direction.sel(output=outputs))
                     omitted = f"; {left_out} parameters with indices exactly 0 left out" if left_out else ""
