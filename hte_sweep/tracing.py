@@ -24,6 +24,7 @@ from hte_sweep.engine.integrators import SteadyState
 from hte_sweep.engine.kernels import energy, lanes
 from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS, whole_periods
 from hte_sweep.errors import InputError, argument
+from hte_sweep.results.dataset import provenance
 from hte_sweep.results.variables import KINDS
 from hte_sweep.study import build as studies
 from hte_sweep.study import schema
@@ -240,6 +241,7 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
             "point": ("point", point, {"long_name": "point of reduction"}),
         },
         attrs={
+            **provenance("hte-sweep trace of one case"),
             "model": model,
             "direction": direction,
             "frequency": float(spec.grid.frequency[0]),

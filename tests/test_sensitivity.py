@@ -10,6 +10,7 @@ import yaml
 from click.testing import CliRunner
 from scipy import integrate
 
+from hte_sweep import __version__
 from hte_sweep.analysis import sensitivity_study, sobol
 from hte_sweep.cli import main
 from hte_sweep.results.compute import compute
@@ -249,7 +250,9 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     path.write_text(yaml.safe_dump(config))
     fewer = CliRunner().invoke(main, ["sensitivity", str(path), "--scheduler", dask_scheduler])
     assert fewer.exit_code == 0 and "indices: written" in fewer.output and "(192 done before this run)" in fewer.output
-    assert sensitivity_study.read_indices(store).output.values.tolist() == ["dk_all"]
+    indices = sensitivity_study.read_indices(store)
+    assert indices.output.values.tolist() == ["dk_all"]
+    assert indices.attrs["Conventions"] == "CF-1.10" and indices.attrs["hte_sweep_version"] == __version__
 
     report = CliRunner().invoke(main, ["report", str(store)])
     assert report.exit_code == 0, report.output

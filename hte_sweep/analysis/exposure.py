@@ -17,6 +17,7 @@ from typing import cast
 import numpy as np
 
 from hte_sweep.errors import InputError
+from hte_sweep.results.dataset import provenance
 from hte_sweep.study.checks import check_hours, check_non_negative
 from hte_sweep.study.models import DIRECTIONS
 
@@ -119,6 +120,7 @@ def exposure(ds, hours: float = REFERENCE_HOURS):
         }
     )
     out.attrs.update(
+        **provenance("hte-sweep daily vibration exposure"),
         exposure_hours=hours,
         action_value=ACTION_VALUE,
         limit_value=LIMIT_VALUE,

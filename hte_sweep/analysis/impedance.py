@@ -12,6 +12,7 @@ import os
 import numpy as np
 
 from hte_sweep.errors import InputError
+from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.models import DIRECTIONS, assemble, library
@@ -143,5 +144,8 @@ def impedance(
             "direction": ("direction", np.array(directions, dtype=object), {"long_name": "direction of vibration"}),
             "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
         },
-        attrs={"description": "hand-arm chain alone (no tool mass), force and velocity at the tool point"},
+        attrs=provenance(
+            "hte-sweep driving-point mechanical impedance",
+            description="hand-arm chain alone (no tool mass), force and velocity at the tool point",
+        ),
     )

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep.analysis.ratios import TOTAL_DIRECTION, dk, energy_with_sums
+from hte_sweep.results.dataset import provenance
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, STATUS_OK
 from hte_sweep.study.cases import PARAMETER_DIM, SAMPLE_DIM, grid_dims_of
 from hte_sweep.study.sensitivity import CONF_LEVEL, NUM_RESAMPLES, QUANTITIES, Sensitivity, check_order
@@ -179,7 +180,7 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
             meaning = f"half-width of the {CONF_LEVEL:.0%} confidence interval of the {meaning}"
         data_vars[name] = (dims, np.stack(per_output[name]), {"units": "1", "long_name": meaning})
     attrs = {
-        "title": "hte-sweep Sobol sensitivity indices",
+        **provenance("hte-sweep Sobol sensitivity indices"),
         "method": "Saltelli sampling (SALib.sample.sobol), Sobol analysis (SALib.analyze.sobol), second order included",
         "samples": spec.samples,
         "n_parameters": d,

@@ -33,6 +33,7 @@ import numpy as np
 
 from hte_sweep.analysis.impedance import check_names, driving_point_impedance
 from hte_sweep.errors import InputError
+from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.build import ISO10068_PREFIX, ISO10068_RANGE, ValidityRangeWarning
 from hte_sweep.study.checks import check_frequencies
@@ -197,8 +198,9 @@ def transmissibility(
             "damping": ("glove", [0.0, *(v["damping"] for v in table.values())], {"units": "N s/m"}),
             "glove_mass": ("glove", [0.0, *(v["mass"] for v in table.values())], {"units": "kg"}),
         },
-        attrs={
-            "contact": contact,
-            "description": "steady-state a_palm / a_handle through a glove (ISO 10819:2013 band means)",
-        },
+        attrs=provenance(
+            "hte-sweep glove transmissibility",
+            contact=contact,
+            description="steady-state a_palm / a_handle through a glove (ISO 10819:2013 band means)",
+        ),
     )

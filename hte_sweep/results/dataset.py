@@ -152,23 +152,36 @@ def forcing_components(grid: Grid) -> str:
 CONVENTIONS = "CF-1.10"
 
 
+def provenance(title: str, **extra) -> dict:
+    """The attributes of every dataset the package returns or writes: CF ``Conventions``, its
+    ``title``, the package version and the time it was made; ``extra`` adds more.
+
+    >>> sorted(provenance("hte-sweep driving-point mechanical impedance"))
+    ['Conventions', 'created', 'hte_sweep_version', 'title']
+    """
+    from hte_sweep import __version__
+
+    return {
+        "Conventions": CONVENTIONS,
+        "title": title,
+        "hte_sweep_version": __version__,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        **extra,
+    }
+
+
 def dataset_attrs(integrator: str, duration: float, grid: Grid, **extra) -> dict:
     """The dataset's attributes: CF ``Conventions``, the run, the waveforms (JSON), the models'
     labels (JSON, ``model_labels``), the version and the status codes; ``extra`` adds more."""
-    from hte_sweep import __version__
-
-    attrs = {
-        "Conventions": CONVENTIONS,
-        "title": "hte-sweep energy flow results",
-        "integrator": integrator,
-        "duration": float(duration),
-        "duration_units": "s",
-        "forcing_components": forcing_components(grid),
-        "model_labels": json.dumps(dict(grid.model_labels)),
-        "hte_sweep_version": __version__,
-        "status_codes": "; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
-    }
+    attrs = provenance(
+        "hte-sweep energy flow results",
+        integrator=integrator,
+        duration=float(duration),
+        duration_units="s",
+        forcing_components=forcing_components(grid),
+        model_labels=json.dumps(dict(grid.model_labels)),
+        status_codes="; ".join(f"{k}: {v}" for k, v in STATUS_CODES.items()),
+    )
     attrs.update(extra)
     return attrs
 
