@@ -5,7 +5,8 @@ The public API is what this package exports (``__all__``): ``simulate``
 store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
-measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), the warning category
+measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), ``report`` (the
+tables of ``hte-sweep report`` as text, markdown, csv, json or HTML), the warning categories
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz) and
 ``PlausibilityWarning`` (a tool mass or duration that hints at a unit mistake), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
@@ -45,6 +46,7 @@ _LAZY = {
     "impedance": ".analysis.impedance",
     "fit_impedance": ".analysis.fit",
     "transmissibility": ".analysis.transmissibility",
+    "report": ".outputs.report",
     "ValidityRangeWarning": ".study.build",
     "PlausibilityWarning": ".study.build",
 }

@@ -149,7 +149,7 @@ class Report:
         )
 
 
-def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: float) -> Report:
+def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: Coordinate) -> Report:
     """Compute the report's numbers at the grid point ``at`` (see :func:`~hte_sweep.analysis.ratios.grid_point`),
     the daily exposure for ``hours`` of exposure a day.
 
@@ -218,6 +218,25 @@ def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
             terms.append(f"{amp}sin(2 pi {freq} t{phase})")
         texts[name] = "F0 " + (terms[0] if len(terms) == 1 else "(" + " + ".join(terms) + ")")
     return texts
+
+
+def report(ds: xr.Dataset, format: str = "text", hours: float = REFERENCE_HOURS, **at: Coordinate) -> str:
+    """The report of ``hte-sweep report`` for a results dataset (from ``simulate`` or a store) at one grid
+    point, as text, markdown, csv, json or one self-contained HTML page.
+
+    ``at`` picks the grid point as ``report`` and ``plot`` do (a dim with one value may be left out);
+    ``hours`` is the daily exposure time of A(8).
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(integrator="harmonic")
+    >>> print(hte_sweep.report(ds, "markdown").splitlines()[1])
+    - **Grid point:** frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg
+    """
+    if format not in FORMATS:
+        raise InputError(f"format: unknown {format!r}" + hint(format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
+    source = str(ds.encoding.get("source", "")) or "a dataset in memory"
+    numbers = build_report(ds, source, hours=hours, **grid_point(ds, **at))
+    return render_html(numbers, ds) if format == "html" else render(numbers, format)
 
 
 def render(report: Report, output_format: str = "text") -> str:
