@@ -6,7 +6,8 @@ store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
 measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), ``report`` (the
-tables of ``hte-sweep report`` as text, markdown, csv, json or HTML), the warning categories
+tables of ``hte-sweep report`` as text, markdown, csv, json or HTML), ``compare`` (two
+results case by case), the warning categories
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz) and
 ``PlausibilityWarning`` (a tool mass or duration that hints at a unit mistake), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
@@ -47,6 +48,7 @@ _LAZY = {
     "fit_impedance": ".analysis.fit",
     "transmissibility": ".analysis.transmissibility",
     "report": ".outputs.report",
+    "compare": ".analysis.compare",
     "ValidityRangeWarning": ".study.build",
     "PlausibilityWarning": ".study.build",
 }

@@ -1,5 +1,5 @@
-"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, impedance, fit, glove, models, schema,
-trace.
+"""The ``hte-sweep`` command line: run, validate, sensitivity, report, plot, export, compare, impedance, fit, glove,
+models, schema, trace.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -25,6 +25,7 @@ import click
 
 from hte_sweep.cli.analysis import plot, report
 from hte_sweep.cli.base import Group
+from hte_sweep.cli.compare import compare_command
 from hte_sweep.cli.export import export_command
 from hte_sweep.cli.fit import fit_command
 from hte_sweep.cli.glove import glove_command
@@ -68,6 +69,7 @@ for command in (
     report,
     plot,
     export_command,
+    compare_command,
     impedance_command,
     fit_command,
     glove_command,
