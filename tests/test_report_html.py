@@ -125,3 +125,19 @@ def test_the_page_opens_in_a_browser_with_every_figure_decoded(report_file, tmp_
     assert 'data-images="7"' in dom, dom[-2000:]
     sizes = re.findall(r'data-decoded="([^"]*)"', dom)
     assert len(sizes) == 7 and all(re.fullmatch(r"\d+x\d+", s) for s in sizes), sizes
+
+
+def console_lines(page, user_data) -> list[str]:
+    """What a page wrote to the browser's console, errors and uncaught exceptions among them."""
+    done = chromium("--enable-logging=stderr", "--v=0", "--dump-dom", page.as_uri(), user_data=user_data)
+    return [line for line in done.stderr.splitlines() if ":CONSOLE" in line]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
+def test_the_page_writes_nothing_to_the_console(report_file, tmp_path):
+    # The check sees a page that does write there: an error and an uncaught exception.
+    faulty = tmp_path / "faulty.html"
+    faulty.write_text('<html><body><script>console.error("boom"); notDefined();</script></body></html>')
+    seen = console_lines(faulty, tmp_path / "profile1")
+    assert any('"boom"' in line for line in seen) and any("Uncaught ReferenceError" in line for line in seen), seen
+    assert console_lines(report_file, tmp_path / "profile2") == []
