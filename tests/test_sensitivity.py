@@ -331,6 +331,22 @@ BAD = [
     ),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "seed": -1}, "sensitivity.seed: expected a whole number"),
     ({"parameters": {"k2": [0.8, 1.2]}, "samples": 16, "rounds": 2}, "sensitivity.rounds: unknown key"),
+    (
+        {"parameters": {"model3:*": [0.8, 1.2]}, "samples": 16},
+        "sensitivity.parameters.model3:*: model 'model3' is not one of the study's models",
+    ),
+    (
+        {"parameters": {f"{MODEL1}:x:*": [0.8, 1.2]}, "samples": 16},
+        f"sensitivity.parameters.{MODEL1}:x:*: direction 'x' is not one of the study's directions",
+    ),
+    (
+        {"parameters": {f"{MODEL1}:z:*": [0.8, 1.2], f"{MODEL1}:z:k2": [0.9, 1.1]}, "samples": 16},
+        f"sensitivity.parameters.{MODEL1}:z:k2: named twice (on its own and by a wildcard)",
+    ),
+    (
+        {"parameters": {f"{MODEL1}:*": [0.0, 1.2]}, "samples": 16},
+        f"sensitivity.parameters.{MODEL1}:m1: scales a mass ({MODEL1}:z:m1): its low bound must be positive",
+    ),
 ]
 
 
@@ -342,6 +358,24 @@ def test_bad_sensitivity_sections_are_refused_before_anything_runs(tmp_path, sec
         assert result.exit_code == 2, (command, result.output)
         assert result.stderr.count("\n") == 1 and result.stderr.startswith(f"error: {message}"), result.stderr
     assert not (tmp_path / "study.zarr").exists()
+
+
+def test_a_wildcard_names_every_coefficient_of_a_model_or_chain_that_is_not_zero():
+    from hte_sweep.study.sensitivity import parse
+
+    lib = load_library()
+    chain = {c.name: c.value for c in lib.chain(MODEL2, "z").coefficients()}
+    spec = parse({"parameters": {f"{MODEL2}:z:*": [0.8, 1.2]}, "samples": 16}, lib, [MODEL1, MODEL2], ["x", "z"])
+    assert spec.keys == tuple(f"{MODEL2}:z:{name}" for name, value in chain.items() if value != 0)
+    assert np.all(spec.bounds == [0.8, 1.2])
+    # MODEL:*: each coefficient of the model once, in every direction of the study.
+    spec = parse(
+        {"parameters": {f"{MODEL1}:*": [0.5, 2.0], "c2": [0.9, 1.1]}, "samples": 16}, lib, [MODEL1], ["x", "z"]
+    )
+    names = {c.name for d in ("x", "z") for c in lib.chain(MODEL1, d).coefficients()}
+    assert set(spec.keys) == {f"{MODEL1}:{name}" for name in names} | {"c2"}
+    scaled = dict(zip(spec.keys, spec.targets))
+    assert sorted(t.direction for t in scaled[f"{MODEL1}:m1"]) == ["x", "z"]
 
 
 def test_more_than_30_parameters_are_refused(tmp_path):

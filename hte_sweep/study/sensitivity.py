@@ -133,6 +133,56 @@ class Sensitivity:
         )
 
 
+def expand_wildcards(parameters: dict, lib, models, directions) -> dict:
+    """``parameters`` with ``MODEL:*`` as ``MODEL:COEF`` and ``MODEL:DIRECTION:*`` as
+    ``MODEL:DIRECTION:COEF`` for every coefficient of that model (in the study's directions) or
+    chain that is not zero, each with the wildcard's bounds, in the order ``hte-sweep models`` lists
+    them; the other keys as they are.
+
+    >>> from hte_sweep.study.models import builtin_library
+    >>> keys = expand_wildcards({"iso10068_2012_model1:x:*": [0.8, 1.2]}, builtin_library(),
+    ...                         ["iso10068_2012_model1"], ["x"])
+    >>> list(keys)  # k2 is 0 in x
+    ['iso10068_2012_model1:x:m1', 'iso10068_2012_model1:x:m2', 'iso10068_2012_model1:x:k1', 'iso10068_2012_model1:x:c1', 'iso10068_2012_model1:x:c2']
+    """
+    out: dict = {}
+    for key, bound in parameters.items():
+        names = [key]
+        if isinstance(key, str) and key.endswith(":*"):
+            at = f"sensitivity.parameters.{key}"
+            parts = key.split(":")
+            if len(parts) not in (2, 3) or not all(parts[:-1]):
+                raise InputError(f"{at}: a wildcard is MODEL:* or MODEL:DIRECTION:*")
+            model = parts[0]
+            if model not in models:
+                raise InputError(
+                    f"{at}: model {model!r} is not one of the study's models"
+                    + hint(model, models, f"they are {', '.join(models)}")
+                )
+            chosen = list(directions)
+            if len(parts) == 3:
+                if parts[1] not in directions:
+                    raise InputError(
+                        f"{at}: direction {parts[1]!r} is not one of the study's directions"
+                        + hint(parts[1], directions, f"they are {', '.join(directions)}")
+                    )
+                chosen = [parts[1]]
+            coefficients: list[str] = []
+            for direction in chosen:
+                chain = lib.models[model].get(direction)
+                for c in chain.coefficients() if chain is not None else ():
+                    if c.value != 0 and c.name not in coefficients:
+                        coefficients.append(c.name)
+            if not coefficients:
+                raise InputError(f"{at}: the chains it names have no coefficient other than 0")
+            names = [key[:-1] + name for name in coefficients]
+        for name in names:
+            if name in out or (name != key and name in parameters):
+                raise InputError(f"sensitivity.parameters.{name}: named twice (on its own and by a wildcard)")
+            out[name] = bound
+    return out
+
+
 def parse(section, lib, models, directions) -> Sensitivity:
     """Check the ``sensitivity`` section of a config against the study's models and directions.
 
@@ -149,9 +199,10 @@ def parse(section, lib, models, directions) -> Sensitivity:
     parameters = section["parameters"]
     if not isinstance(parameters, dict) or not parameters:
         raise InputError(
-            "sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF or "
-            f"MODEL:DIRECTION:COEF) to bounds [low, high], got {parameters!r}"
+            "sensitivity.parameters: expected a mapping of keys (COEF, MODEL:COEF, "
+            f"MODEL:DIRECTION:COEF, MODEL:* or MODEL:DIRECTION:*) to bounds [low, high], got {parameters!r}"
         )
+    parameters = expand_wildcards(parameters, lib, models, directions)
     if len(parameters) > MAX_PARAMETERS:
         raise InputError(f"sensitivity.parameters: {len(parameters)} parameters; at most {MAX_PARAMETERS}")
     keys, bounds, targets = [], [], []
