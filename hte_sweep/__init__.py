@@ -2,7 +2,8 @@
 
 The public API is what this package exports (``__all__``): ``simulate``
 (a grid in this process), ``run`` (a sweep from a config into its zarr
-store, on dask, resumable), ``trace`` (one case's motion), ``dk`` and the
+store, on dask, resumable), ``sensitivity`` (a Sobol study from a config, its
+indices), ``trace`` (one case's motion), ``dk`` and the
 analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
 measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), ``report`` (the
@@ -33,6 +34,7 @@ except PackageNotFoundError:  # running from a source tree
 _LAZY = {
     "simulate": ".inprocess",
     "run": ".sweep.python_api",
+    "sensitivity": ".analysis.sensitivity_study",
     "trace": ".tracing",
     "dk": ".analysis.ratios",
     "energy_with_sums": ".analysis.ratios",

@@ -425,3 +425,24 @@ def load_library():
     from hte_sweep.study.models import builtin_library
 
     return builtin_library()
+
+
+@pytest.mark.slow
+def test_sensitivity_from_python_returns_the_indices_of_the_command(tmp_path, dask_scheduler):
+    from distributed import Client
+
+    import hte_sweep
+
+    section = {"parameters": {f"{MODEL1}:z:*": [0.8, 1.2]}, "samples": 16, "outputs": ["energy_all"], "seed": 2}
+    path = study_config(tmp_path, models=[MODEL1], sensitivity=section)
+    with Client(dask_scheduler) as client:
+        got = hte_sweep.sensitivity(path, client=client, progress=False)
+        again = hte_sweep.sensitivity(path, client=client, progress=False)  # up to date: read back
+    want = indices_of(path)
+    assert list(got.indexes["parameter"]) == [f"{MODEL1}:z:{c}" for c in ("m1", "m2", "k1", "c1", "k2", "c2")]
+    for name in ("S1", "ST"):
+        np.testing.assert_allclose(got[name].squeeze().values, want[name].squeeze().values, rtol=1e-12, atol=1e-15)
+    xr.testing.assert_equal(got, again)
+    plain = study_config(tmp_path, "plain")
+    with pytest.raises(ValueError, match=r"^sensitivity: missing; hte_sweep\.sensitivity needs"):
+        hte_sweep.sensitivity(plain)

@@ -58,12 +58,12 @@ def is_current(path, spec: Sensitivity) -> bool:
     return found is not None and found.attrs.get("spec_digest") == spec.digest()
 
 
-def run_sensitivity(sweep, *, scheduler=None, overwrite: bool = False, progress=None, echo=print):
+def run_sensitivity(sweep, *, scheduler=None, client=None, overwrite: bool = False, progress=None, echo=print):
     """Run the samples of ``sweep`` (a config with a ``sensitivity`` section) on the sweep engine,
     then, once every sample is in the store, compute and write the indices (unless the store holds
     those of this section already). Returns the run's summary and whether indices were written."""
     spec = sweep.sensitivity
-    summary = run_sweep(sweep, scheduler=scheduler, overwrite=overwrite, progress=progress, echo=echo)
+    summary = run_sweep(sweep, scheduler=scheduler, client=client, overwrite=overwrite, progress=progress, echo=echo)
     if summary.interrupted:
         return summary, False
     if not overwrite and summary.work == 0 and is_current(sweep.output, spec):
@@ -80,3 +80,39 @@ def run_sensitivity(sweep, *, scheduler=None, overwrite: bool = False, progress=
     write_indices(sweep.output, values)
     echo(f"indices: written to {sweep.output} (group {GROUP})")
     return summary, True
+
+
+def sensitivity(config, store=None, *, client=None, progress: bool = True, overwrite: bool = False, verbose=False):
+    """Run the Sobol sensitivity study of ``config`` into its store, resuming it, and return its indices.
+
+    ``config`` is a path, YAML text or a mapping with a ``sensitivity`` section, as
+    :func:`hte_sweep.run` takes it, and ``store``, ``client``, ``progress``, ``overwrite`` and
+    ``verbose`` mean what they mean there. The samples run as a sweep; once every one is in the
+    store, the indices are computed and written to its group ``sensitivity`` (unless it holds those
+    of this section already) and returned: ``S1``, ``ST``, ``S2`` and their confidence intervals
+    over the outputs and parameters, as ``hte-sweep report`` shows them.
+
+    >>> import hte_sweep
+    >>> indices = hte_sweep.sensitivity("configs/sensitivity.yaml")      # doctest: +SKIP
+    >>> indices.ST.sel(output="dk_all").squeeze().to_series()            # doctest: +SKIP
+    """
+    from hte_sweep.errors import EnvironmentFailure, InputError
+    from hte_sweep.sweep.python_api import ARGUMENT_KEYS, ARGUMENTS, echo, load_sweep, progress_bar
+
+    try:
+        sweep = load_sweep(config, store)
+        if sweep.sensitivity is None:
+            raise InputError(
+                "sensitivity: missing; hte_sweep.sensitivity needs a config with a sensitivity section "
+                "(hte_sweep.run runs the others)"
+            )
+        summary, _ = run_sensitivity(
+            sweep, client=client, overwrite=overwrite, progress=progress_bar(progress), echo=echo(verbose)
+        )
+    except (InputError, EnvironmentFailure) as exc:
+        raise type(exc)(exc.worded(ARGUMENT_KEYS, ARGUMENTS)) from None
+    if summary.interrupted:
+        raise KeyboardInterrupt(f"interrupted: {summary.describe()}; call sensitivity again to resume")
+    found = read_indices(sweep.output)
+    assert found is not None  # every sample is in the store, so its indices were written
+    return found

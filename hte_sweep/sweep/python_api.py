@@ -65,14 +65,15 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     from hte_sweep.sweep import runner
 
     try:
-        sweep = _sweep(config, store)
+        sweep = load_sweep(config, store)
         if sweep.sensitivity is not None:
-            raise InputError("sensitivity: the config is a sensitivity study; run it with hte-sweep sensitivity CONFIG")
-        show = _show(verbose)
-        bar: Any = None if progress else _NoProgress()
-        if progress and _in_notebook():
-            bar = _NotebookProgress
-        summary = runner.run_sweep(sweep, client=client, overwrite=overwrite, progress=bar, echo=show)
+            raise InputError(
+                "sensitivity: the config is a sensitivity study; run it with hte_sweep.sensitivity(config) "
+                "or hte-sweep sensitivity CONFIG"
+            )
+        summary = runner.run_sweep(
+            sweep, client=client, overwrite=overwrite, progress=progress_bar(progress), echo=echo(verbose)
+        )
     except (InputError, EnvironmentFailure) as exc:
         raise type(exc)(exc.worded(ARGUMENT_KEYS, ARGUMENTS)) from None
     if summary.interrupted:
@@ -82,7 +83,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     return xr.open_zarr(sweep.output)
 
 
-def _sweep(config, store) -> configs.Sweep:
+def load_sweep(config, store) -> configs.Sweep:
     """The checked sweep of ``config`` (a path, YAML text or a mapping; see :func:`run`)."""
     if isinstance(config, Path) or (isinstance(config, str) and "\n" not in config):
         try:
@@ -154,7 +155,17 @@ def _plain(value, key: str):
     raise InputError(f"{key}: expected a number, a string, a list or a mapping, got {type(value).__name__}")
 
 
-def _show(verbose: bool):
+def progress_bar(progress: bool) -> Any:
+    """What the runner shows progress with: nothing, a notebook's bar, or (None) the command's."""
+    if not progress:
+        return _NoProgress()
+    return _NotebookProgress if _in_notebook() else None
+
+
+def echo(verbose: bool):
+    """The runner's ``echo`` for a Python caller: the command's lines in its words with ``verbose``,
+    else only notes, on stderr."""
+
     def show(line: str) -> None:
         line = word(line, ARGUMENTS)
         if verbose:
