@@ -49,7 +49,7 @@ def test_inside_the_range_or_without_an_iso_model_there_is_no_warning(tmp_path):
 
 @pytest.mark.slow
 def test_the_command_line_prints_one_warning_line_and_goes_on(write_config):
-    config = write_config(frequency=[5.0, 20.0])
+    config = write_config(frequency=[5.0, 20.0], duration=1.0)  # 5 periods of 5 Hz: no warning of a short run
     result = CliRunner().invoke(main, ["validate", str(config)])
     assert result.exit_code == 0, result.output
     (line,) = [line for line in result.stderr.splitlines() if line.startswith("warning:")]
