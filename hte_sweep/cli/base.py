@@ -24,6 +24,22 @@ EXIT_BUG = 1
 FLAGS = {name: f"--{name}" for name in ("out", "overwrite", "format", "at", "scheduler", "every")}
 
 
+# Options that several commands share, declared once.
+models_option = click.option(
+    "--models",
+    multiple=True,
+    metavar="NAME[,NAME...]",
+    help="models (built-in or from --model-file); default: both ISO 10068:2012 models",
+)
+model_file_option = click.option(
+    "--model-file",
+    "model_files",
+    multiple=True,
+    metavar="PATH",
+    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
+)
+
+
 class UserError(Exception):
     """An error to show as ``error: <message>`` with exit status 2."""
 

@@ -11,7 +11,7 @@ import re
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, model_file_option, models_option
 from hte_sweep.cli.measures import split_names
 from hte_sweep.engine.forcing.csvfile import NUMBER
 from hte_sweep.errors import hint
@@ -74,12 +74,7 @@ def band_table(ds, model: str, direction: str) -> str:
 
 
 @click.command("glove")
-@click.option(
-    "--models",
-    multiple=True,
-    metavar="NAME[,NAME...]",
-    help="models (built-in or from --model-file); default: both ISO 10068:2012 models",
-)
+@models_option
 @click.option("--directions", multiple=True, metavar="D[,D...]", help="directions x, y, z; default: z")
 @click.option(
     "--glove",
@@ -96,13 +91,7 @@ def band_table(ds, model: str, direction: str) -> str:
     help="single: the glove before the hand's driving point; split: a layer before the palm and one before "
     "the fingers (a tool point of two masses)",
 )
-@click.option(
-    "--model-file",
-    "model_files",
-    multiple=True,
-    metavar="PATH",
-    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
-)
+@model_file_option
 @click.option(
     "--out",
     "out_dir",

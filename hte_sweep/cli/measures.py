@@ -11,7 +11,7 @@ import re
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, model_file_option, models_option
 from hte_sweep.errors import hint
 from hte_sweep.study.paths import check_output_path, write_failure, written_whole
 
@@ -83,12 +83,7 @@ def parse_frequency(text: str, points_text: str):
 
 
 @click.command("impedance")
-@click.option(
-    "--models",
-    multiple=True,
-    metavar="NAME[,NAME...]",
-    help="models (built-in or from --model-file); default: both ISO 10068:2012 models",
-)
+@models_option
 @click.option("--directions", multiple=True, metavar="D[,D...]", help="directions x, y, z; default: all three")
 @click.option(
     "--frequency",
@@ -100,13 +95,7 @@ def parse_frequency(text: str, points_text: str):
 @click.option(
     "--points", "points", default=str(DEFAULT_POINTS), show_default=True, metavar="N", help="frequencies in LO:HI"
 )
-@click.option(
-    "--model-file",
-    "model_files",
-    multiple=True,
-    metavar="PATH",
-    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
-)
+@model_file_option
 @click.option(
     "--format",
     "output_format",

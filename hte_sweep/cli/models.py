@@ -10,7 +10,7 @@ import io
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, model_file_option
 from hte_sweep.errors import hint
 
 FORMATS = ("text", "csv")
@@ -79,13 +79,7 @@ def _csv(lib, models) -> str:
 
 @click.command("models")
 @click.argument("names", nargs=-1, metavar="[MODEL]...")
-@click.option(
-    "--model-file",
-    "model_files",
-    multiple=True,
-    metavar="PATH",
-    help="a model file of the form of hte_sweep/study/data/iso10068_2012.yaml (repeatable)",
-)
+@model_file_option
 @click.option(
     "--format",
     "output_format",
