@@ -37,6 +37,18 @@ def save(figure: Figure, out_dir: Path, stem: str, formats, dpi) -> list[Path]:
     return paths
 
 
+def save_per_direction(ds, draw, out_dir, stem: str, formats) -> list[Path]:
+    """``draw(ds, direction)`` for every direction of ``ds``, saved as ``<stem>_<direction>.<format>``
+    in ``out_dir`` (created if needed); the files in order of direction, then format."""
+    formats = check_formats(formats)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    for direction in (str(d) for d in ds["direction"].values):
+        files += save(draw(ds, direction), out, f"{stem}_{direction}", formats, DPI)
+    return files
+
+
 def check_formats(formats, key: str = "formats") -> list[str]:
     """``formats`` (a name, or names separated by commas, or a list) as a list; ValueError if unknown.
 

@@ -32,7 +32,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 
 from hte_sweep.analysis.transmissibility import TR_H_LIMIT, TR_M_LIMIT
 from hte_sweep.errors import InputError
-from hte_sweep.outputs.figures import DPI, check_formats, new_figure, save
+from hte_sweep.outputs.figures import new_figure, save_per_direction
 
 PANEL_SIZE = (6.0, 4.2)  # inches per model
 ISO10068_HIGH = 500.0  # Hz: above it the hand-arm models are not validated
@@ -96,14 +96,7 @@ def glove_figure(ds, direction: str) -> Figure:
 
 def glove_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     """Write ``glove_tr_<direction>.<format>`` to ``out_dir`` (created if needed) per direction of ``ds``."""
-    ds = _check(ds)
-    formats = check_formats(formats)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = []
-    for direction in (str(d) for d in ds["direction"].values):
-        files += save(glove_figure(ds, direction), out_dir, f"glove_tr_{direction}", formats, DPI)
-    return files
+    return save_per_direction(_check(ds), glove_figure, out_dir, "glove_tr", formats)
 
 
 def glove_csv(ds) -> str:

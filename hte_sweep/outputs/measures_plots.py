@@ -35,7 +35,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFo
 
 from hte_sweep.analysis.ratios import model_labels
 from hte_sweep.errors import InputError
-from hte_sweep.outputs.figures import DPI, check_formats, new_figure, save
+from hte_sweep.outputs.figures import new_figure, save_per_direction
 
 FIGSIZE = (8.0, 6.4)  # inches; 1200 x 960 pixels at DPI
 ISO10068_RANGE = (10.0, 500.0)  # Hz: the frequencies the models are stated for
@@ -151,14 +151,7 @@ def impedance_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     ``formats``: any of png, svg, pdf. Returns the files written, in order
     of direction, then format.
     """
-    ds = _check(ds)
-    formats = check_formats(formats)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = []
-    for direction in (str(d) for d in ds["direction"].values):
-        files += save(impedance_figure(ds, direction), out_dir, f"dpmi_{direction}", formats, DPI)
-    return files
+    return save_per_direction(_check(ds), impedance_figure, out_dir, "dpmi", formats)
 
 
 def impedance_csv(ds) -> str:
