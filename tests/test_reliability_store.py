@@ -36,6 +36,7 @@ def scan_config(frequency: str, masses: int, batch_size: int) -> str:
     )
 
 
+@pytest.mark.slow
 def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
     refused = []
     for frequency, masses, batch_size in SCAN:
@@ -85,6 +86,7 @@ def test_validate_lays_out_a_grid_whose_tool_mass_block_does_not_divide_it(tmp_p
 HARMONIC = dict(integrator="harmonic", duration=1)
 
 
+@pytest.mark.slow
 def test_overwrite_keeps_the_old_store_until_the_new_layout_is_whole(write_config, monkeypatch):
     """A layout that fails (a full disk, a bug) leaves the old store byte for byte, and nothing beside it."""
     old = write_config(**HARMONIC)
@@ -154,6 +156,7 @@ def shard_files(out, name):
     return sorted(p for p in (out / name / "c").rglob("*") if p.is_file())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "status", "dt"])
 def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, write_config):
     """``dt`` is NaN in every case of the harmonic integrator: its chunks hold only the fill value,
@@ -177,6 +180,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
     assert shard_files(out, name) and damaged_chunks(out) == []
 
 
+@pytest.mark.slow
 def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, monkeypatch):
     """A shard rewritten without one batch's chunk (as a copy of an older shard would be)."""
     monkeypatch.setattr("hte_sweep.store.layout.MIN_SHARD_CASES", 1)
@@ -318,6 +322,7 @@ def flip_byte(file, at):
 ROOT_DAMAGE = {"first byte": lambda text: 0, "config_hash key": lambda text: text.index('"config_hash"') + 3}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", sorted(ROOT_DAMAGE))
 def test_a_flipped_byte_in_the_root_metadata_is_named_and_the_file_rebuilt(where, write_config):
     """Invalid JSON, or valid JSON that lost a key: the store's attributes are rebuilt from their
@@ -376,6 +381,7 @@ def test_a_directory_with_no_sweep_store_in_it_is_still_refused_by_overwrite(wri
     assert (out / "precious.txt").read_text() == "keep me\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", ["missing", "damaged"])
 def test_a_lost_array_metadata_file_is_named_scanned_and_written_again(loss, write_config):
     """The checksum scan reads the array's metadata from the consolidated metadata instead of

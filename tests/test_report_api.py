@@ -27,6 +27,7 @@ def test_the_json_report_holds_the_energies_of_the_grid_point(ds):
     assert f"{inertia:.2f}" in line
 
 
+@pytest.mark.slow
 def test_the_html_report_is_one_page(ds):
     page = hte_sweep.report(ds, "html", frequency=30)
     assert page.lstrip().lower().startswith("<!doctype html") and "</html>" in page

@@ -105,6 +105,7 @@ def chromium(*args, user_data):
     return subprocess.run(command, capture_output=True, text=True, timeout=180)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
 def test_the_page_opens_in_a_browser_with_every_figure_decoded(report_file, tmp_path):
     shot = tmp_path / "report.png"
@@ -133,6 +134,7 @@ def console_lines(page, user_data) -> list[str]:
     return [line for line in done.stderr.splitlines() if ":CONSOLE" in line]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
 def test_the_page_writes_nothing_to_the_console(report_file, tmp_path):
     # The check sees a page that does write there: an error and an uncaught exception.

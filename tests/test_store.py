@@ -443,6 +443,7 @@ def test_a_damaged_chunk_is_named_by_report_and_plot(name, finished_killable, tm
         )
 
 
+@pytest.mark.slow
 def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
     damaged = copy_of(finished_killable, tmp_path)
     shard = the_file_of(damaged, "energy")

@@ -16,6 +16,7 @@ TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstan
 ROTARY = {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.5, "phase": 90}]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", TIME_STEPPING)
 @pytest.mark.parametrize(
     "options",
@@ -106,6 +107,7 @@ def test_the_command_writes_the_trace_and_a_figure(write_config, tmp_path):
     np.testing.assert_array_equal(tr.cumulative_energy.values, direct.cumulative_energy.values)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "selection",
     [
