@@ -30,6 +30,15 @@ from hte_sweep.sweep.plan import Plan
 from .conftest import MODEL1, MODEL2
 
 HTE_SWEEP = (sys.executable, "-c", "from hte_sweep.cli import entry; entry()")  # as the script runs
+# A config of one case, for the tests that vary one key of it.
+ONE_CASE = f"""\
+models: [{MODEL1}]
+directions: [x]
+frequency: [20.0]
+amplitude: [100.0]
+tool_mass: [2.0]
+duration: 1
+"""
 DASK_SCHEDULER = (sys.executable, "-m", "distributed.cli.dask_scheduler")
 DASK_WORKER = (sys.executable, "-m", "distributed.cli.dask_worker")
 

@@ -18,16 +18,9 @@ from hte_sweep.engine.forcing.csvfile import MAX_FILE_BYTES
 from hte_sweep.study.config import load, parse
 
 from .conftest import MODEL1, MODEL2
+from .reliability import ONE_CASE
 
-GRID = f"""\
-models: [{MODEL1}]
-directions: [x]
-frequency: [20.0]
-amplitude: [100.0]
-tool_mass: [2.0]
-duration: 1
-integrator: harmonic
-"""
+GRID = ONE_CASE + "integrator: harmonic\n"
 
 
 def forcing_config(file: str) -> str:

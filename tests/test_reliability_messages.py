@@ -22,16 +22,9 @@ from hte_sweep.study.config import parse
 from hte_sweep.sweep.runner import _which
 
 from .conftest import MODEL1, MODEL2
-from .reliability import tree_digest
+from .reliability import ONE_CASE, tree_digest
 
-GRID = f"""\
-models: [{MODEL1}]
-directions: [x]
-frequency: [20.0]
-amplitude: [100.0]
-tool_mass: [2.0]
-duration: 1
-"""
+GRID = ONE_CASE
 
 
 def refusal(text: str, base=None) -> str:

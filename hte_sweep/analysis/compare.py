@@ -55,11 +55,11 @@ class Comparison:
         coordinates, ``variable``, ``a``, ``b`` and ``relative``."""
         found = []
         for name, rel in self.differences.data_vars.items():
-            flat = rel.stack(value=rel.dims) if rel.dims else rel.expand_dims("value")
-            values = np.asarray(flat.values, dtype=float)
+            values = np.asarray(rel.values, dtype=float).ravel()
             beyond = np.flatnonzero(values > self.rtol)
             for k in beyond[np.argsort(-values[beyond], kind="stable")][:n]:
-                where = {dim: _plain(flat["value"].values[k][i]) for i, dim in enumerate(rel.dims)}
+                at = np.unravel_index(k, rel.shape)  # no index of every value: only those shown
+                where = {dim: _plain(rel[dim].values[i]) for dim, i in zip(rel.dims, at)}
                 found.append(
                     {
                         **where,
