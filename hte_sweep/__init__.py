@@ -8,7 +8,8 @@ analysis helpers, the vibration measures ``wh``, ``exposure``,
 ``daily_exposure`` and ``impedance``, ``fit_impedance`` (a model fitted to
 measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), ``report`` (the
 tables of ``hte-sweep report`` as text, markdown, csv, json or HTML), ``compare`` (two
-results case by case), the warning categories
+results case by case), ``ensemble`` (means and confidence intervals over the realisations of
+random forces), the warning categories
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz) and
 ``PlausibilityWarning`` (a tool mass or duration that hints at a unit mistake), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
@@ -51,6 +52,7 @@ _LAZY = {
     "transmissibility": ".analysis.transmissibility",
     "report": ".outputs.report",
     "compare": ".analysis.compare",
+    "ensemble": ".analysis.ensemble",
     "ValidityRangeWarning": ".study.build",
     "PlausibilityWarning": ".study.build",
 }

@@ -26,6 +26,7 @@ def simulate(
     amplitude=200.0,
     tool_mass=5.0,
     duration: float = 300.0,
+    settle: float = 0.0,
     integrator: str = integrators.DEFAULT,
     dt="auto",
     model_files=(),

@@ -747,3 +747,63 @@ def glove_transmissibility(M, C, K, handle, palm, frequency):
     """a_palm / a_handle of a system driven at its handle: [D^-1]_palm,handle / [D^-1]_handle,handle."""
     g = receptance(M, C, K, handle, frequency)
     return g[:, palm] / g[:, handle]
+
+
+# ---------------------------------------------------------------------------
+# 9. Stationary Gaussian forcing
+# ---------------------------------------------------------------------------
+
+
+def wh_gain(frequency):
+    """|W_h(f)| of the ISO 8041-1 cascade H_h H_l H_t, typed as complex transfer functions of s = i 2 pi f."""
+    s = 2j * np.pi * np.asarray(frequency, dtype=float)
+    w1, w2, w3, w4 = (2 * np.pi * f for f in (10**0.8, 10**3.1, 100 / (2 * np.pi), 100 / (2 * np.pi)))
+    q1 = q2 = 1 / np.sqrt(2)
+    q4 = 0.64
+    high = 1 / (1 + w1 / (q1 * s) + (w1 / s) ** 2)
+    low = 1 / (1 + s / (q2 * w2) + (s / w2) ** 2)
+    transition = (1 + s / w3) / (1 + s / (q4 * w4) + (s / w4) ** 2)
+    return np.abs(high * low * transition)
+
+
+def gaussian_abs_mean(sx, sy, rho):
+    """E|x y| of zero-mean jointly Gaussian x, y: (2 sx sy / pi)(sqrt(1 - rho^2) + rho asin rho)."""
+    return 2 * sx * sy / np.pi * (np.sqrt(1 - rho**2) + rho * np.arcsin(rho))
+
+
+def random_rates(M, C, K, force_index, psd, f_lo, f_hi):
+    """Expected energy rates [W] of the response to a stationary Gaussian force of one-sided PSD
+    ``psd(f)`` [N^2/Hz] on [f_lo, f_hi], each integral by adaptive quadrature (scipy's quad), one
+    frequency's response solved at a time.
+
+    Returns ``ine``, ``dis``, ``ela`` (per point), ``input`` (E|F v|), ``power`` (E[F v]) and
+    ``a_hw`` (the W_h-weighted rms acceleration of the force point) in a dict.
+    """
+    from scipy.integrate import quad
+
+    n = M.shape[0]
+
+    def response(f):
+        w = 2 * np.pi * f
+        e = np.zeros(n, dtype=complex)
+        e[force_index] = 1.0
+        return w, np.linalg.solve(K - w**2 * M + 1j * w * C, e)
+
+    def integral(g):
+        return quad(lambda f: psd(f) * g(*response(f)), f_lo, f_hi, limit=400, epsabs=0, epsrel=1e-11)[0]
+
+    su = np.array([np.sqrt(integral(lambda w, G, i=i: abs(G[i]) ** 2)) for i in range(n)])
+    sv = np.array([np.sqrt(integral(lambda w, G, i=i: abs(w * G[i]) ** 2)) for i in range(n)])
+    sa = np.array([np.sqrt(integral(lambda w, G, i=i: abs(w * w * G[i]) ** 2)) for i in range(n)])
+    power = integral(lambda w, G: (1j * w * G[force_index]).real)
+    sigma_f = np.sqrt(quad(psd, f_lo, f_hi, epsabs=0, epsrel=1e-12)[0])
+    rho = power / (sigma_f * sv[force_index])
+    a_hw = np.sqrt(integral(lambda w, G: (wh_gain(w / (2 * np.pi)) * abs(w * w * G[force_index])) ** 2))
+    return {
+        "ine": 2 * np.diag(M) * sa * sv / np.pi,
+        "dis": np.diag(C) * sv**2,
+        "ela": 2 * np.diag(K) * su * sv / np.pi,
+        "input": gaussian_abs_mean(sigma_f, sv[force_index], rho),
+        "power": power,
+        "a_hw": a_hw,
+    }

@@ -212,7 +212,7 @@ def test_errors_name_the_key(keys, expected):
         ({"directions": "[Z]"}, "directions: unknown direction 'Z'; did you mean 'z'? (use x, y, z)"),
         (
             {"integrator": "newmarc"},
-            "integrator: unknown 'newmarc'; did you mean 'newmark'? (choose one of rk4, newmark, exact, harmonic)",
+            "integrator: unknown 'newmarc'; did you mean 'newmark'? (choose one of rk4, newmark, exact, harmonic, spectral)",
         ),
         ({"steady_state": "of"}, "steady_state: expected 'auto' or 'off', got 'of'; did you mean 'off'?"),
         (
@@ -221,7 +221,7 @@ def test_errors_name_the_key(keys, expected):
         ),
         (
             {"forcing": "{w: {component: []}}"},  # the registry's kinds, and any registered after them
-            "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file, sine",
+            "forcing.w.component: unknown key; did you mean 'components'? (allowed: components, file, random, recording, sine",
         ),
         (
             {"parameters": "{k_2: 1.1}"},
@@ -246,7 +246,10 @@ def test_a_misspelt_name_gets_a_suggestion(keys, expected):
 
 def test_no_suggestion_when_nothing_is_close():
     assert error_of(zzzz="1").startswith("zzzz: unknown key; allowed: models, ")
-    assert error_of(integrator="euler") == "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic"
+    assert (
+        error_of(integrator="euler")
+        == "integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic, spectral"
+    )
 
 
 def test_explicit_dt_gives_the_integrators_fewest_steps_per_period_of_the_highest_frequency():

@@ -24,6 +24,8 @@ from . import naive as nv
 from .conftest import MODEL1, MODEL2
 
 TIME_STEPPING = [name for name, m in integrators.INTEGRATORS.items() if isinstance(m, TimeStepping)]
+# The integrators of deterministic forces (spectral takes random ones alone).
+PERIODIC = [name for name, m in integrators.INTEGRATORS.items() if getattr(m, "forces", "periodic") == "periodic"]
 # The 3-harmonic waveform: ratios 1, 2, 3; amplitudes 1, 0.5, 0.25; phases 0, 90, 45 degrees.
 THREE = {
     "three": {
@@ -61,7 +63,7 @@ def max_rel(a, b):
 # --- definitions -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("integrator", list(integrators.names()))
+@pytest.mark.parametrize("integrator", PERIODIC)
 def test_one_component_at_ratio_one_is_bitwise_the_sine(integrator):
     kw = dict(directions=["x", "z"], frequency=[30.0, 80.0], duration=1.0, integrator=integrator)
     sine = hte_sweep.simulate(**kw)
@@ -72,7 +74,7 @@ def test_one_component_at_ratio_one_is_bitwise_the_sine(integrator):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("integrator", list(integrators.names()))
+@pytest.mark.parametrize("integrator", PERIODIC)
 def test_two_components_at_one_frequency_are_one_sine_of_their_summed_amplitude(integrator):
     kw = dict(directions=["x", "z"], frequency=40.0, duration=1.0, integrator=integrator)
     split = hte_sweep.simulate(
@@ -145,7 +147,7 @@ def test_a_waveform_from_a_csv_file_equals_its_components(tmp_path):
             {"w": {"components": [{"ratio": 1, "freq": 2}]}},
             "forcing.w.components[0].freq: unknown key; allowed: ratio, hz, amplitude, phase",
         ),
-        ({"w": {"waves": []}}, "forcing.w.waves: unknown key; allowed: components, file, sine"),
+        ({"w": {"waves": []}}, "forcing.w.waves: unknown key; allowed: components, file, random, recording, sine"),
         ({"w": {"components": [{"ratio": 1}], "file": "a.csv"}}, "forcing.w: give either components or file, not both"),
         ({"w": {"file": "absent.csv"}}, "forcing.w.file: cannot read 'absent.csv': No such file or directory"),
         ({"w": [1, 2]}, "forcing.w: expected a mapping with components, file"),

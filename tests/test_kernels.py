@@ -127,6 +127,8 @@ def test_model1_x_tool_point_has_no_elasticity():
 def test_zero_force_gives_zero_energy():
     grid = dict(models=[MODEL1, MODEL2], directions=["y"], frequency=[30.0], amplitude=[0.0], tool_mass=[5.0])
     for integrator in integrators.names():
+        if integrator == "spectral":  # of random forces; test_random.py has its zero force
+            continue
         res = run(grid, integrator=integrator, duration=1.0)
         assert np.all(res["status"] == STATUS_OK)
         for key in ENERGY_KEYS + ("stored_energy", "balance_residual"):
@@ -195,7 +197,7 @@ def rk4_assembly(tmp_path, monkeypatch, p: int, fp: int) -> str:
     try:
         kern = codegen.kernel(rk4, SINE, p, fp)
         rows = len(codegen.layout(rk4, SINE, p).rows)
-        kern(np.zeros(rows * codegen.TILE), 1, 0, 1)
+        kern(np.zeros(rows * codegen.TILE), np.zeros(4), 1, 0, 1)
         return kern.inspect_asm(kern.signatures[0])
     finally:
         codegen.clear_cache()
@@ -238,7 +240,7 @@ def test_kernel_vectorises_across_lanes_for_avx2_and_avx512_targets(tmp_path, cp
         "from hte_sweep.engine.kernels import codegen\n"
         "rk4 = integrators.get('rk4')\n"
         "kern = codegen.kernel(rk4, SINE, 2, 1)\n"
-        "kern(np.zeros(len(codegen.layout(rk4, SINE, 2).rows) * codegen.TILE), 1, 0, 1)\n"
+        "kern(np.zeros(len(codegen.layout(rk4, SINE, 2).rows) * codegen.TILE), np.zeros(4), 1, 0, 1)\n"
         "print(json.dumps(kern.inspect_asm(kern.signatures[0])))\n"
     )
     env = {**os.environ, "NUMBA_CPU_NAME": cpu, "HTE_SWEEP_CACHE_DIR": str(tmp_path)}

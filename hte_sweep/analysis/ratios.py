@@ -24,7 +24,7 @@ import xarray as xr
 from hte_sweep.errors import InputError, hint
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, REALISATION_DIM, SAMPLE_DIM, grid_dims_of
 from hte_sweep.study.gloves import BARE_HAND, GLOVE_DIM
 from hte_sweep.study.models import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR
 
@@ -106,7 +106,9 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DE
       ``sel(direction="total", kind="all")`` is the D_K of the total energy input.
 
     D_K is NaN where either case is not computed or failed, and where the
-    denominator's energy is zero (e.g. amplitude 0).
+    denominator's energy is zero (e.g. amplitude 0). Under random forces it is
+    the ratio of the ensemble means over the ``realisation`` dim (NaN where
+    a realisation is missing or failed).
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
@@ -123,6 +125,8 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DE
                 f"{key}: model {name!r} is not in the dataset" + hint(name, models, f"models: {', '.join(models)}")
             )
     energy = energy_with_sums(ds)
+    if REALISATION_DIM in energy.dims:
+        energy = energy.mean(REALISATION_DIM, skipna=False)
     upper = energy.sel(model=numerator, drop=True)
     lower = energy.sel(model=denominator, drop=True)
     # Masking zero denominators gives NaN without a divide-by-zero warning at compute time.

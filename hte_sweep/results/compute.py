@@ -13,6 +13,7 @@ bitwise the same results.
 
 from __future__ import annotations
 
+import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from hte_sweep.study.cases import Cases
 from hte_sweep.study.models import System
 
 WHOLE_SEGMENT_STEPS = 1 << 17  # steps between progress reports of a run of the whole duration
+RECORD_BYTES = 1 << 28  # most bytes of the sampled records of the lanes of one kernel call
 
 
 def default_threads() -> int:
@@ -123,43 +125,15 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
     whole, repeating = [], []
     for (p, fp, _, m, n_steps), idx in groups.items():
         idx = np.asarray(idx)
-        (repeating if m else whole).append((p, fp, n_steps, idx))
-    pieces, members = [], []
-    for p, fp, n_steps, idx in whole:
-        h = study.duration / n_steps
-        group = [systems[n] for n in idx]
-        run = lanes.Lanes(
-            method,
-            cases.forcing[idx[0]],
-            p,
-            fp,
-            lanes.pack(
-                method,
-                cases.forcing[idx],
-                group,
-                cases.frequency[idx],
-                kernel_amplitude(cases.amplitude[idx], _peaks(cases, idx)),
-                h,
-            ),
-        )
-        members.append((idx, group, run, h, n_steps))
-    # In segments, each starting where the last stopped (the same steps as one call), to report.
-    longest = max((item[4] for item in members), default=0)
-    for start in range(0, longest, WHOLE_SEGMENT_STEPS):
-        pieces = []
-        for _, _, run, _, n_steps in members:
-            if start < n_steps:
-                pieces += run.pieces(min(WHOLE_SEGMENT_STEPS, n_steps - start), threads, n_start=start)
-        lanes.run_pieces(pieces, threads)
-        progress(sum(min(WHOLE_SEGMENT_STEPS, n - start) * len(idx) for idx, _, _, _, n in members if start < n))
-    for idx, group, run, h, _ in members:
-        params = run.params()
-        state = run.state()
-        force, dforce = run.forcing.end_force(state, params)
-        out = energy.finish(state, group, force, dforce, h, run.forcing.start_force(params))
-        out["dt"] = np.full(len(idx), h)
-        out["simulated_time"] = np.full(len(idx), study.duration)
-        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx], _peaks(cases, idx)))
+        if m:
+            repeating.append((p, fp, n_steps, idx))
+        else:
+            whole += [(p, fp, n_steps, part) for part in _record_parts(cases, idx)]
+    # Sampled records take memory: each part of their lanes runs on its own, the others together.
+    waves = [[item for item in whole if not cases.forcing[item[3][0]].sampled]]
+    waves += [[item] for item in whole if cases.forcing[item[3][0]].sampled]
+    for wave in waves:
+        _run_whole(study, cases, systems, wave, threads, res, progress)
 
     def periodic_group(item, inner_threads):
         _, _, _, idx = item
@@ -188,6 +162,79 @@ def _time_stepping(study, cases, plan, systems, threads, res, progress):
         done = [periodic_group(item, threads) for item in repeating]
     for idx, out in done:
         _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx], _peaks(cases, idx)))
+
+
+def _run_whole(study, cases, systems, items, threads, res, progress) -> None:
+    """Run the groups ``items`` ((points, force point, steps, lanes)) over the whole duration, together."""
+    method = study.integrator
+    members = []
+    for p, fp, n_steps, idx in items:
+        h = study.duration / n_steps
+        group = [systems[n] for n in idx]
+        run = lanes.Lanes(
+            method,
+            cases.forcing[idx[0]],
+            p,
+            fp,
+            lanes.pack(
+                method,
+                cases.forcing[idx],
+                group,
+                cases.frequency[idx],
+                kernel_amplitude(cases.amplitude[idx], _peaks(cases, idx)),
+                h,
+            ),
+            forcings=list(cases.forcing[idx]),
+        )
+        members.append((idx, group, run, h, n_steps))
+    # A settling time first (its own steps, at the step of the duration), then the sums start afresh.
+    settle = [math.ceil(study.settle / h - 1e-9) if study.settle else 0 for _, _, _, h, _ in members]
+    _segments(members, [(0, n) for n in settle], threads, progress)
+    start_stored: list = []
+    for (_, group, run, h, _), n in zip(members, settle):
+        if not n:
+            start_stored.append(0.0)
+            continue
+        state, params = run.state(), run.params()
+        force, dforce = run.forcing.end_force(state, params)
+        start_stored.append(energy.restart(state, group, force, dforce, h))
+        run.set_rows(state)
+    _segments(members, [(n, n + item[4]) for n, item in zip(settle, members)], threads, progress)
+    for (idx, group, run, h, _), n, before in zip(members, settle, start_stored):
+        params = run.params()
+        state = run.state()
+        force, dforce = run.forcing.end_force(state, params)
+        out = energy.finish(state, group, force, dforce, h, None if n else run.forcing.start_force(params))
+        out["stored_energy"] = out["stored_energy"] - before
+        out["dt"] = np.full(len(idx), h)
+        out["simulated_time"] = np.full(len(idx), study.duration + n * h)
+        _store(res, idx, from_kernel_amplitude(out, cases.amplitude[idx], _peaks(cases, idx)))
+
+
+def _segments(members, spans, threads, progress) -> None:
+    """Run each member's kernel over its span of steps [first, last), in segments that each start
+    where the last stopped (the same steps as one call), to report progress."""
+    longest = max((last - first for first, last in spans), default=0)
+    for offset in range(0, longest, WHOLE_SEGMENT_STEPS):
+        pieces, done = [], 0
+        for (idx, _, run, _, _), (first, last) in zip(members, spans):
+            n = min(WHOLE_SEGMENT_STEPS, last - first - offset)
+            if n > 0:
+                pieces += run.pieces(n, threads, n_start=first + offset)
+                done += n * len(idx)
+        lanes.run_pieces(pieces, threads)
+        progress(done)
+
+
+def _record_parts(cases, idx) -> list[np.ndarray]:
+    """``idx`` in parts whose sampled records (:mod:`hte_sweep.engine.forcing.sampled`) take at most
+    :data:`RECORD_BYTES` (at least a tile of lanes each); ``[idx]`` for other forcings."""
+    first = cases.forcing[idx[0]]
+    if not first.sampled:
+        return [idx]
+    per_lane = 16 * (first.period_samples() + 2)
+    lanes_per_part = max(codegen.TILE, RECORD_BYTES // per_lane // codegen.TILE * codegen.TILE)
+    return [idx[k : k + lanes_per_part] for k in range(0, len(idx), lanes_per_part)]
 
 
 def _peaks(cases, idx) -> np.ndarray:

@@ -38,6 +38,11 @@ COORD_ATTRS = {
         "description": "none: the bare hand; a glove's coefficients are glove_stiffness, glove_damping, "
         "glove_mass and glove_contact",
     },
+    "realisation": {
+        "long_name": "realisation of the random forces",
+        "description": "record j of every random waveform, drawn from its seed and j alone; "
+        "hte_sweep.ensemble() gives means and confidence intervals over this dim",
+    },
     "kind": {"long_name": "kind of energy"},
     "point": {"long_name": "point of reduction"},
 }

@@ -104,29 +104,6 @@ def wh_squared(frequency: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- steady state
 
 
-def _merged_components(forcing, frequency: float) -> list[tuple[float, float]]:
-    """``[(omega, |F|^2)]`` of the forcing at unit amplitude, components of one frequency merged.
-
-    Components at one frequency are one sinusoid: their phasors add before
-    any rms or power is taken. Where the forcing is periodic, "one frequency"
-    is one harmonic of its fundamental (as for the ``harmonic`` integrator);
-    otherwise equal angular frequencies.
-    """
-    components = forcing.steady_components(frequency, 1.0)
-    if len(components) == 1:
-        ((omega, phasor),) = components
-        return [(float(omega), phasor.real * phasor.real + phasor.imag * phasor.imag)]
-    found = forcing.harmonics(frequency)
-    keys = found[1] if found is not None else [omega for omega, _ in components]
-    merged: dict = {}
-    for key, (omega, phasor) in zip(keys, components):
-        if key in merged:
-            merged[key] = (merged[key][0], merged[key][1] + phasor)
-        else:
-            merged[key] = (float(omega), complex(phasor))
-    return [(omega, phasor.real * phasor.real + phasor.imag * phasor.imag) for omega, phasor in merged.values()]
-
-
 def solve_stack(dynamic: np.ndarray, load: np.ndarray) -> np.ndarray:
     """Solutions of a stack of systems; NaN for a singular one (an undamped chain at resonance)."""
     try:
@@ -188,7 +165,7 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
     * ``absorbed_power`` [W]: P = 1/2 sum_k Re(V_k^H C V_k), the mean power
       dissipated in all the dampers, equal to the mean power of the force.
 
-    The phasors are those of ``forcing.steady_components(frequency, 1.0)``
+    The lines are those of ``forcing.lines(frequency)``
     scaled by F0 (a force is F0 times its waveform, :mod:`hte_sweep.engine.forcing.base`),
     so cases that differ in F0 alone share their solve. The sums over
     distinct frequencies are exact period means for harmonics of one
@@ -227,7 +204,7 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
             key = (key_forcing[k], case_frequency[n])
             found = components.get(key)
             if found is None:
-                found = components[key] = _merged_components(forcings[n], key[1])
+                found = components[key] = forcings[n].lines(key[1])
             for omega, weight in found:
                 owner.append(k - lo)
                 omegas.append(omega)

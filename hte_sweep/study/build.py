@@ -135,6 +135,7 @@ class Study:
     plan: StepPlan | None  # arrays of grid shape with the amplitude axis of length 1
     warning: str | None = None  # of a ValidityRangeWarning, for the caller to give once every check passed
     implausible: tuple[str, ...] = ()  # of PlausibilityWarnings, likewise
+    settle: float = 0.0  # start-up time [s] run before the duration and not counted (time-stepping)
 
     def warn(self) -> None:
         """Give the study's :class:`ValidityRangeWarning` and :class:`PlausibilityWarning`, if it has them."""
@@ -245,8 +246,12 @@ def build(
     duration, dt, steady_state = keys["duration"], keys["dt"], keys["steady_state"]
     check_stability, parameters = keys["check_stability"], keys["parameters"]
     lib = library if library is not None else load_library(keys["model_files"])
-    waveforms = forcings.parse(keys["forcing"], base, single=single_forcing)
+    settle = keys["settle"] if isinstance(method, TimeStepping) else 0.0
+    waveforms = tuple(
+        w.for_duration(duration, settle) for w in forcings.parse(keys["forcing"], base, single=single_forcing)
+    )
     gloves = keys["glove"]
+    realisations = check_random(waveforms, keys["frequency"], method)
     grid = Grid(
         keys["models"],
         keys["directions"],
@@ -255,6 +260,7 @@ def build(
         keys["tool_mass"],
         waveforms,
         gloves=gloves,
+        realisations=realisations,
     )
     check_models(grid.models, grid.directions, lib)
     check_gloves_fit(gloves or {}, grid.models, grid.directions, lib)
@@ -264,7 +270,15 @@ def build(
     check_scales(axes)
     if axes:
         grid = Grid(
-            grid.models, grid.directions, grid.frequency, grid.amplitude, grid.tool_mass, waveforms, axes, gloves=gloves
+            grid.models,
+            grid.directions,
+            grid.frequency,
+            grid.amplitude,
+            grid.tool_mass,
+            waveforms,
+            axes,
+            gloves=gloves,
+            realisations=realisations,
         )
     if grid.size > MAX_CASES:
         raise InputError(
@@ -272,7 +286,7 @@ def build(
         )
     grid = replace(grid, model_labels=tuple((m, lib.label(m)) for m in grid.models))  # for the dataset's attributes
     if isinstance(method, SteadyState):
-        _check_periodic(grid, method)
+        (_check_spectra if method.forces == "random" else _check_periodic)(grid, method)
     n_point = max(lib.n_points(m) for m in grid.models)
     if gloves:  # the handle, and the fingers of a split contact
         n_point = max(
@@ -291,6 +305,7 @@ def build(
         None,
         validity_warning(grid),
         implausible_values(grid, duration),
+        settle,
     )
     try:
         plan = plan_steps(study)
@@ -302,6 +317,42 @@ def build(
             f"grid: {total:.3g} steps in all over {grid.size:,} cases; a sweep takes at most {MAX_CASE_STEPS:.0e}"
         )
     return replace(study, plan=plan)
+
+
+def check_random(waveforms, frequency, method) -> np.ndarray:
+    """The realisation dim's coordinates of a study of ``waveforms`` (empty without random forces); an
+    InputError for what such a study cannot hold.
+
+    Sampled forces (random, recorded) do not depend on the case's frequency: their study takes one
+    value of it. The realisation dim belongs to random forces: a study holds random forces of one
+    count of realisations and no deterministic waveform beside them, and the ``spectral``
+    integrator, whose expected values have no realisation, has no realisation dim.
+    """
+    sampled = [w for w in waveforms if w.sampled]
+    random = [w for w in waveforms if w.realisations]
+    if sampled and np.size(frequency) > 1:
+        raise InputError(
+            f"frequency: forcing.{sampled[0].name} does not depend on the frequency; a study with a random or "
+            f"recorded force takes one value, got {np.size(frequency)}"
+        )
+    if not random:
+        return np.empty(0, dtype=np.int64)
+    other = [w for w in waveforms if not w.realisations]
+    if other:
+        raise InputError(
+            f"forcing.{other[0].name}: a study of random forces (forcing.{random[0].name}) holds no deterministic "
+            "waveform beside them (its cases would repeat along the realisation dim); run it in a study of its own"
+        )
+    counts = {w.realisations for w in random}
+    if len(counts) > 1:
+        odd = next(w for w in random if w.realisations != random[0].realisations)
+        raise InputError(
+            f"forcing.{odd.name}.random.realisations: {odd.realisations} differs from the "
+            f"{random[0].realisations} of forcing.{random[0].name}; the random forces of a study share the realisation dim"
+        )
+    if isinstance(method, SteadyState):
+        return np.empty(0, dtype=np.int64)
+    return np.arange(random[0].realisations)
 
 
 def validity_warning(grid: Grid) -> str | None:
@@ -328,8 +379,7 @@ def validity_warning(grid: Grid) -> str | None:
     for waveform in grid.forcings:
         # Components beyond the fundamentals named already: harmonics above 500 Hz, an absolute frequency.
         component_freqs = np.array(
-            [omega / (2 * math.pi) for f in grid.frequency for omega, _ in waveform.steady_components(float(f), 1.0)],
-            dtype=float,
+            [span for f in grid.frequency for span in waveform.frequency_span(float(f))], dtype=float
         )
         inside = (component_freqs >= low * (1 - tolerance)) & (component_freqs <= high * (1 + tolerance))
         named = np.isclose(component_freqs[:, None], np.array(fundamentals + [np.nan])[None, :], rtol=tolerance).any(
@@ -368,6 +418,8 @@ def implausible_values(grid: Grid, duration: float) -> tuple[str, ...]:
             "a mass in grams is 1000 times too large"
         )
     lowest = float(np.min(grid.frequency))
+    if all(w.sampled for w in grid.forcings):  # the frequency means nothing to them
+        lowest = 0.0
     if lowest > 0 and duration * lowest < MIN_PLAUSIBLE_PERIODS:
         lines.append(
             f"duration: {duration:g} s is under {MIN_PLAUSIBLE_PERIODS} periods of the lowest frequency, "
@@ -560,9 +612,25 @@ def _keyed_by_component(exc: InputError, grid: Grid) -> InputError:
     return InputError(f"{c.frequency_key}: {c.ratio:g} x {f:g} Hz = {exc.detail}")
 
 
+def _check_spectra(grid: Grid, method) -> None:
+    """A method of random responses needs every force a stationary random one, of a spectrum."""
+    for waveform in grid.forcings:
+        if waveform.spectrum() is None:
+            raise InputError(
+                f"forcing.{waveform.name}: integrator {method.name} takes random forces (the random forcing kind); "
+                f"{next(iter(waveform.definition()))} is none: use harmonic or a time-stepping integrator"
+            )
+
+
 def _check_periodic(grid: Grid, method) -> None:
     """A steady-state method needs every force periodic: components at multiples of one fundamental."""
     for waveform in grid.forcings:
+        if waveform.sampled:
+            alternative = "spectral (for random forces) or " if waveform.spectrum() is not None else ""
+            raise InputError(
+                f"forcing.{waveform.name}: a {next(iter(waveform.definition()))} force is not periodic; integrator "
+                f"{method.name} needs a periodic force: use {alternative}a time-stepping integrator"
+            )
         for f in grid.frequency:
             if waveform.harmonics(float(f)) is None:
                 raise InputError(
@@ -578,8 +646,10 @@ def _highest(grid: Grid):
     w, f = np.unravel_index(int(np.argmax(table)), table.shape)
     waveform, fundamental = grid.forcings[w], float(grid.frequency[f])
     component_freqs = [float(c) for c, _ in waveform.steady_components(fundamental, 1.0)]
-    k = int(np.argmax(component_freqs))
+    k = int(np.argmax(component_freqs)) if component_freqs else 0
     where = f" (forcing {waveform.name}, component {k + 1})" if len(component_freqs) > 1 else ""
+    if waveform.sampled:
+        where = f" (forcing {waveform.name})"
     return table, float(table.max()), where
 
 
@@ -611,7 +681,8 @@ def plan_steps(study: Study) -> StepPlan:
     steps, period_steps = np.empty(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)
     period, work = np.zeros(shape), np.empty(shape)
     # The common period of every (forcing, frequency); 0 where there is none or it is not used.
-    periodic = dt == "auto" and isinstance(method, TimeStepping)
+    # A settling time runs the whole duration in equal steps: the counted time starts after it.
+    periodic = dt == "auto" and isinstance(method, TimeStepping) and study.settle == 0
     periods = np.zeros(highest.shape)
     if periodic:
         for w, waveform in enumerate(grid.forcings):
@@ -644,7 +715,9 @@ def plan_steps(study: Study) -> StepPlan:
                 placed[d - n_fixed] = grid.shape[d]
             for g, glove in enumerate(names):
                 chain = study.chain(model, direction, glove)
-                at_glove = (g,) if grid.gloves else ()
+                at_glove: tuple[int | slice, ...] = (g,) if grid.gloves else ()
+                at_glove += (slice(None),) if grid.realisations.size else ()  # steps are alike in every record
+                along = (1,) if grid.realisations.size else ()
                 for k, tool_mass in enumerate(grid.tool_mass):
                     at: tuple[int | slice, ...] = (i, j, slice(None), slice(None), 0, k, *at_glove)
                     eigenvalues = None
@@ -655,9 +728,9 @@ def plan_steps(study: Study) -> StepPlan:
                     )
                     for target, values in zip((steps, period_steps, work), results):
                         # (combinations, forcing, frequency) -> (forcing, frequency, scale dims)
-                        target[at] = np.moveaxis(values, 0, -1).reshape(highest.shape + tuple(placed))
-                    m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + tuple(placed))
-                    period[at] = np.where(m > 0, periods.reshape(highest.shape + (1,) * len(placed)), 0.0)
+                        target[at] = np.moveaxis(values, 0, -1).reshape(highest.shape + along + tuple(placed))
+                    m = np.moveaxis(results[1], 0, -1).reshape(highest.shape + along + tuple(placed))
+                    period[at] = np.where(m > 0, periods.reshape(highest.shape + along + (1,) * len(placed)), 0.0)
     return StepPlan(steps, period_steps, period, work)
 
 

@@ -47,6 +47,7 @@ NUMERIC_DIMS = ("frequency", "amplitude", "tool_mass")
 LABEL_DIMS = ("model", "direction", "forcing")
 SCALE_PREFIX = "scale_"
 SAMPLE_DIM = "sample"  # the scale dim of a sensitivity study: one coordinate per sample
+REALISATION_DIM = "realisation"  # the records of a study's random forces, 0, 1, ...
 PARAMETER_DIM = "parameter"  # the parameters of the sample dim (not a grid dim)
 
 
@@ -64,10 +65,11 @@ def is_scale_dim(dim) -> bool:
 
 
 def grid_dims_of(ds) -> tuple[str, ...]:
-    """The grid dims of a results dataset (or of a variable): :data:`GRID_DIMS`, its ``glove`` dim
-    if it has one, then its scale dims, in the order of its ``status`` variable where it has one."""
+    """The grid dims of a results dataset (or of a variable): :data:`GRID_DIMS`, its ``glove`` and
+    ``realisation`` dims if it has them, then its scale dims, in the order of its ``status`` variable
+    where it has one."""
     dims = ds["status"].dims if hasattr(ds, "data_vars") and "status" in ds.data_vars else ds.dims
-    return GRID_DIMS + tuple(d for d in dims if d == GLOVE_DIM or is_scale_dim(d))
+    return GRID_DIMS + tuple(d for d in dims if d in (GLOVE_DIM, REALISATION_DIM) or is_scale_dim(d))
 
 
 @dataclass(frozen=True)
@@ -171,6 +173,8 @@ class Grid:
     scales: tuple[ScaleAxis, ...]
     # The glove dim: (name, glove) pairs, the bare hand (None) first; () for a grid without one.
     gloves: tuple[tuple[str, Glove | None], ...]
+    # The realisation dim: the indices of the random forces' records; empty for a grid without one.
+    realisations: np.ndarray
     # (model, direction) -> (column of a case's scale row, coefficient name) of the scales that apply
     _applying: dict[tuple[str, str], list[tuple[int, str]]] = field(init=False, repr=False, compare=False)
 
@@ -185,6 +189,7 @@ class Grid:
         scales=(),
         model_labels=None,
         gloves=None,
+        realisations=(),
     ):
         object.__setattr__(self, "models", _labels("models", models))
         object.__setattr__(self, "directions", _labels("directions", directions))
@@ -205,6 +210,7 @@ class Grid:
         if isinstance(gloves, dict):
             gloves = ((BARE_HAND, None), *gloves.items())
         object.__setattr__(self, "gloves", tuple(gloves or ()))
+        object.__setattr__(self, "realisations", np.asarray(realisations, dtype=np.int64).reshape(-1))
         # Per (model, direction): the columns of a case's scale row that apply, and the coefficients they scale.
         applying: dict[tuple[str, str], list[tuple[int, str]]] = {}
         column = 0
@@ -217,8 +223,11 @@ class Grid:
 
     @property
     def fixed_dims(self) -> tuple[str, ...]:
-        """The dims before the scale dims: :data:`GRID_DIMS`, and ``glove`` if the grid has gloves."""
-        return GRID_DIMS + ((GLOVE_DIM,) if self.gloves else ())
+        """The dims before the scale dims: :data:`GRID_DIMS`, ``glove`` if the grid has gloves and
+        ``realisation`` if it has random forces."""
+        return (
+            GRID_DIMS + ((GLOVE_DIM,) if self.gloves else ()) + ((REALISATION_DIM,) if self.realisations.size else ())
+        )
 
     @property
     def dims(self) -> tuple[str, ...]:
@@ -240,6 +249,7 @@ class Grid:
             "amplitude": self.amplitude,
             "tool_mass": self.tool_mass,
             **({GLOVE_DIM: np.array([name for name, _ in self.gloves], dtype=object)} if self.gloves else {}),
+            **({REALISATION_DIM: self.realisations} if self.realisations.size else {}),
             **{a.dim: a.coordinate for a in self.scales},
         }
 
@@ -265,6 +275,7 @@ class Grid:
             scales=scales,
             model_labels=dict(self.model_labels),
             gloves=self.gloves[where.get(GLOVE_DIM, whole)],
+            realisations=self.realisations[where.get(REALISATION_DIM, whole)],
         )
 
     @property
@@ -314,6 +325,17 @@ class Grid:
             gloves = axes[GLOVE_DIM][sub[len(GRID_DIMS)]]
         else:
             gloves = np.full(len(flat), BARE_HAND, dtype=object)
+        if self.realisations.size:
+            # Each case's record: its waveform's realisation, one object per (waveform, realisation).
+            records = axes[REALISATION_DIM][sub[self.fixed_dims.index(REALISATION_DIM)]]
+            made: dict[tuple[int, int], Forcing] = {}
+            forcing = np.empty(len(flat), dtype=object)
+            for n, (w, r) in enumerate(zip(fixed[2], records.tolist())):
+                key = (id(w), r)
+                if key not in made:
+                    made[key] = w.realisation(r)
+                forcing[n] = made[key]
+            fixed[2] = forcing
         return Cases(**dict(zip(GRID_DIMS, fixed)), scales=scales, glove=gloves)
 
 

@@ -178,6 +178,8 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
             }
             for a in grid.scales
         ]
+    if spec.settle:  # likewise
+        material["settle"] = spec.settle
     if grid.gloves:  # a config without them hashes as before
         material["gloves"] = [[name, None if g is None else vars(g)] for name, g in grid.gloves]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()

@@ -14,7 +14,7 @@ editors, and a test holds them to :func:`signature`) and the config
 reference of docs/config.md (:func:`reference_table`).
 
 >>> [key.name for key in KEYS if "trace" not in key.doors and "build" in key.doors]
-['steady_state']
+['settle', 'steady_state']
 >>> signature("trace")["model"] is REQUIRED, signature("trace")["duration"], signature("simulate")["duration"]
 (True, 1.0, 300.0)
 """
@@ -73,6 +73,21 @@ def check_duration(duration) -> float:
     if not math.isfinite(duration) or duration <= 0:
         raise InputError("duration", f"must be a positive number of seconds, got {brief(duration)}")
     return float(duration)
+
+
+def check_settle(settle) -> float:
+    """Seconds >= 0; InputError otherwise.
+
+    >>> check_settle(-1)
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: settle: must be zero or a positive number of seconds, got -1
+    """
+    if not _is_number(settle):
+        raise InputError("settle", f"expected a number of seconds, got {brief(settle)}")
+    if not math.isfinite(settle) or settle < 0:
+        raise InputError("settle", f"must be zero or a positive number of seconds, got {brief(settle)}")
+    return float(settle)
 
 
 def check_dt(dt) -> str | float:
@@ -364,6 +379,18 @@ KEYS: tuple[Key, ...] = (
         config_default=REQUIRED,
         trace={"default": 1.0},
         check=check_duration,
+    ),
+    Key(
+        "settle",
+        _checked(float, check_settle),
+        0.0,
+        "start-up time run before the duration and not counted",
+        "a number >= 0, rounded up to whole steps; the energies are those of the `duration` after it (the "
+        "start-up transient left out, as the steady-state integrators leave it out), `stored_energy` the change "
+        "over that time; the steady-state integrators, which have no start-up, ignore it",
+        units="s",
+        doors=("build", "simulate", "config"),
+        check=check_settle,
     ),
     Key(
         "integrator",

@@ -9,8 +9,8 @@ the only list of them (docs/waveforms.md). A kind is one class behind
 the package may register its own. :func:`parse` dispatches through the
 registry; every problem is an ``InputError("forcing.<name>...: <what is wrong>")``.
 
->>> names()[:3]
-('components', 'file', 'sine')
+>>> names()
+('components', 'file', 'random', 'recording', 'sine')
 >>> [w.name for w in parse({"rotary": {"components": [{"ratio": 1}, {"ratio": 2, "amplitude": 0.3}]}})]
 ['rotary']
 >>> parse({"bad": {"components": [{"ratio": 0}]}})
@@ -20,7 +20,7 @@ hte_sweep.errors.InputError: forcing.bad.components[0].ratio: must be positive, 
 >>> parse({"w": {"sines": {}}})
 Traceback (most recent call last):
 ...
-hte_sweep.errors.InputError: forcing.w.sines: unknown key; did you mean 'sine'? (allowed: components, file, sine...)
+hte_sweep.errors.InputError: forcing.w.sines: unknown key; did you mean 'sine'? (allowed: components, file, random, recording...)
 """
 
 from __future__ import annotations
@@ -30,6 +30,9 @@ from pathlib import Path
 from hte_sweep.engine.forcing.base import FORCE_NAMES, Forcing, ForcingKind
 from hte_sweep.engine.forcing.components import Components
 from hte_sweep.engine.forcing.csvfile import File
+from hte_sweep.engine.forcing.random import Random, RandomForce, Spectrum
+from hte_sweep.engine.forcing.recording import RecordedForce, Recording
+from hte_sweep.engine.forcing.sampled import Sampled
 from hte_sweep.engine.forcing.sine import Sine
 from hte_sweep.engine.forcing.sinusoids import MAX_COMPONENTS, MAX_HARMONIC, SINE, Component, Sinusoids
 from hte_sweep.engine.names import check_name
@@ -58,7 +61,7 @@ def get(name) -> ForcingKind:
     >>> get("sines")
     Traceback (most recent call last):
     ...
-    hte_sweep.errors.InputError: forcing: unknown kind 'sines'; did you mean 'sine'? (choose one of components, file, sine...)
+    hte_sweep.errors.InputError: forcing: unknown kind 'sines'; did you mean 'sine'? (choose one of components, file, random, recording, sine...)
     """
     if not isinstance(name, str) or name not in FORCING_KINDS:
         raise InputError(
@@ -118,6 +121,13 @@ def _is_definition(spec) -> bool:
     return isinstance(spec, dict) and bool(spec) and all(isinstance(k, str) and k in FORCING_KINDS for k in spec)
 
 
+def _is_own_section(kind, value) -> bool:
+    """Whether ``value`` reads as the section of the kind ``kind`` (``{recording: {file: ...}}``: the
+    section of ``recording``, not a waveform named recording defined by a file)."""
+    keys = FORCING_KINDS[kind].keys if kind in FORCING_KINDS else ()
+    return isinstance(value, dict) and bool(value) and all(key in keys for key in value)
+
+
 def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Forcing, ...]:
     """The waveforms of a ``forcing`` mapping (None: the sine alone, :data:`DEFAULT`).
 
@@ -131,7 +141,11 @@ def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Forcing, 
         return (waveform(DEFAULT, {DEFAULT: {}}),)
     if single and isinstance(spec, list):
         spec = {CUSTOM: {"components": spec}}
-    elif single and _is_definition(spec) and not any(_is_definition(v) for v in spec.values()):
+    elif (
+        single
+        and _is_definition(spec)
+        and not any(_is_definition(v) and not _is_own_section(k, v) for k, v in spec.items())
+    ):
         spec = {CUSTOM: spec}
     if not isinstance(spec, dict):
         raise InputError(f"forcing: expected a mapping of waveform names to definitions, got {spec!r}")
@@ -142,6 +156,8 @@ def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Forcing, 
 
 register(Components())
 register(File())
+register(Random())
+register(Recording())
 register(Sine())
 
 __all__ = [
@@ -155,7 +171,11 @@ __all__ = [
     "Component",
     "Forcing",
     "ForcingKind",
+    "RandomForce",
+    "RecordedForce",
+    "Sampled",
     "Sinusoids",
+    "Spectrum",
     "get",
     "names",
     "parse",

@@ -38,6 +38,44 @@ class Forcing(ABC):
     """A force F0 w(t) on the force point; see the module docstring."""
 
     name: str
+    sampled = False  # read by the kernels from a sampled record (:mod:`.sampled`), not from phases
+    realisations = 0  # realisations of a random force: the length of the ``realisation`` dim
+
+    def realisation(self, index: int) -> Forcing:
+        """Realisation ``index`` of a random force; a deterministic force is its own."""
+        return self
+
+    def spectrum(self):
+        """The one-sided PSD of a stationary random force (:class:`~hte_sweep.engine.forcing.random.Spectrum`,
+        at unit F0), for the ``spectral`` integrator; None for any other force."""
+        return None
+
+    def for_duration(self, duration: float, settle: float = 0.0) -> Forcing:
+        """The force of a study of ``duration`` [s] after ``settle`` [s] of start-up (a sampled record is
+        made for them, or cut to them, or refused)."""
+        return self
+
+    def frequency_span(self, frequency: float) -> list[float]:
+        """The frequencies [Hz] of the force at the case ``frequency`` (for the range-of-validity warning)."""
+        return [omega / (2 * np.pi) for omega, _ in self.steady_components(frequency, 1.0)]
+
+    def lines(self, frequency: float) -> list[tuple[float, float]]:
+        """``[(omega, |F|^2)]`` at unit amplitude: the force's spectral lines, whose mean square is
+        sum |F|^2 / 2. Components of one frequency are one sinusoid: their phasors add first (for a
+        periodic force, "one frequency" is one harmonic of its fundamental)."""
+        components = self.steady_components(frequency, 1.0)
+        if len(components) == 1:
+            ((omega, phasor),) = components
+            return [(float(omega), phasor.real * phasor.real + phasor.imag * phasor.imag)]
+        found = self.harmonics(frequency)
+        keys = found[1] if found is not None else [omega for omega, _ in components]
+        merged: dict = {}
+        for key, (omega, phasor) in zip(keys, components):
+            if key in merged:
+                merged[key] = (merged[key][0], merged[key][1] + phasor)
+            else:
+                merged[key] = (float(omega), complex(phasor))
+        return [(omega, phasor.real * phasor.real + phasor.imag * phasor.imag) for omega, phasor in merged.values()]
 
     @abstractmethod
     def highest_frequency(self, frequency):

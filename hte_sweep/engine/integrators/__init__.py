@@ -7,13 +7,13 @@ with one class (see :mod:`.base` for the interface) and one
 :func:`register` line here; code outside the package may register its own.
 
 >>> names()
-('rk4', 'newmark', 'exact', 'harmonic')
+('rk4', 'newmark', 'exact', 'harmonic', 'spectral')
 >>> get("rk4").order
 4
 >>> get("euler")
 Traceback (most recent call last):
 ...
-hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic
+hte_sweep.errors.InputError: integrator: unknown 'euler'; choose one of rk4, newmark, exact, harmonic, spectral
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from hte_sweep.engine.integrators.exact import Exact
 from hte_sweep.engine.integrators.harmonic import Harmonic
 from hte_sweep.engine.integrators.newmark import Newmark
 from hte_sweep.engine.integrators.rk4 import RK4
+from hte_sweep.engine.integrators.spectral import Spectral
 from hte_sweep.errors import InputError, hint
 
 INTEGRATORS: dict[str, Integrator] = {}
@@ -69,5 +70,6 @@ register(RK4())
 register(Newmark())
 register(Exact())
 register(Harmonic())
+register(Spectral())
 
 __all__ = ["INTEGRATORS", "DEFAULT", "Integrator", "SteadyState", "TimeStepping", "get", "names", "register", "table"]

@@ -241,6 +241,7 @@ class SteadyState(Integrator):
 
     order: ClassVar[int | None] = None
     seconds_per_case: ClassVar[float]  # nominal cost on one core, for estimates
+    forces: ClassVar[str] = "periodic"  # what it needs: periodic forces, or "random" ones with a spectrum
 
     def steps(self, eigenvalues, highest_frequency, duration, dt):
         return np.ones(np.shape(highest_frequency), dtype=np.int64)

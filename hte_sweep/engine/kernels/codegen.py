@@ -25,8 +25,11 @@ line is checked before anything is compiled: a name that no row, constant
 or earlier line defines, or a result a block must give and does not, is a
 :class:`KernelSourceError` that names the block, the line and the name.
 
-Every kernel has the signature ``kernel(buf, n_tiles, n_start, n_steps)``:
-steps ``n_start .. n_start + n_steps - 1`` of every lane's own dt. At step 0
+Every kernel has the signature ``kernel(buf, sig, n_tiles, n_start, n_steps)``:
+steps ``n_start .. n_start + n_steps - 1`` of every lane's own dt, ``sig``
+the sampled records of a sampled forcing (:mod:`hte_sweep.engine.forcing.sampled`;
+any array of at least 4 values for the others), read-only. Lines may read the
+step's index ``n``. At step 0
 it sets the forcing's state and the acceleration that the state and F(0)
 give. (Code between steps, even a rare copy of the sums, keeps LLVM from
 vectorising the step: callers that need the sums at some step stop there.)
@@ -52,7 +55,7 @@ from hte_sweep.engine.kernels import energy, intrinsics, terms
 
 RESYNC = 1024  # steps between exact re-evaluations of the forcing's state
 TILE = 8  # lanes per tile: one 512-bit vector; a tile stays in L1 through all steps
-KERNEL_NAMES = {"abs", "fma", "math"}  # callables the kernel module provides
+KERNEL_NAMES = {"abs", "fma", "int", "math", "sig"}  # what the kernel module provides, and its records
 
 
 class KernelSourceError(Exception):
@@ -213,7 +216,7 @@ def source(integrator, forcing, p: int, fp: int) -> str:
         (integrator_owner, integrator.step_lines(p, fp, forcing), mechanical_next),
         ("energy sums", energy.step_lines(p, fp), []),
     ]
-    read = check_blocks(body, params | at_n | set(lay.sums), params | at_n)
+    read = check_blocks(body, params | at_n | set(lay.sums) | {"n"}, params | at_n | {"n"})
     forcing_at_n = [name for _, name, _ in forcing.node_rows()]
     resync = [(forcing_owner, forcing.resync_lines(), forcing_at_n)]
     resync_read = check_blocks(resync, params | {"n"}, params)
@@ -253,9 +256,9 @@ from numba import njit
 from hte_sweep.engine.kernels.intrinsics import align_stack_to_vectors, fma, prefer_wide_vectors
 
 
-@njit("void(float64[::1], int64, int64, int64)", nogil=True, cache=True, boundscheck=False,
+@njit("void(float64[::1], float64[::1], int64, int64, int64)", nogil=True, cache=True, boundscheck=False,
       error_model="numpy")
-def kernel(buf, n_tiles, n_start, n_steps):
+def kernel(buf, sig, n_tiles, n_start, n_steps):
     prefer_wide_vectors()
     align_stack_to_vectors()
     for t in range(n_tiles):

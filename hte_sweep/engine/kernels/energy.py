@@ -154,6 +154,30 @@ def switch_step(state: dict[str, np.ndarray], systems, force, dforce, dt_old, dt
     state["work"] = state["work"] + factor * (dforce * v[fp] + force * a[fp])
 
 
+def stored(state: dict[str, np.ndarray], systems) -> np.ndarray:
+    """Kinetic and elastic energy per lane at the node of ``state``."""
+    p = systems[0].n_points
+    m, _, k, _ = _stacked(systems)
+    u, v, _ = _nodes(state, p)
+    out = np.zeros(len(systems))
+    for i in range(p):
+        out += 0.5 * m[:, i] * v[i] ** 2
+        for j in range(p):
+            out += 0.5 * u[i] * k[:, i, j] * u[j]
+    return out
+
+
+def restart(state: dict[str, np.ndarray], systems, force, dforce, dt) -> np.ndarray:
+    """Start the sums afresh at the node of ``state``, in place: every sum zero but the Hermite start
+    terms of the trapezoid sums for steps ``dt``; returns the energy stored at that node, which
+    :func:`finish`'s ``stored_energy`` must lose to be the change over the sums' time."""
+    p = systems[0].n_points
+    for name in sum_rows(p):
+        state[name] = np.zeros_like(state[name])
+    switch_step(state, systems, force, dforce, 0.0, dt)
+    return stored(state, systems)
+
+
 def finish(
     state: dict[str, np.ndarray],
     systems,

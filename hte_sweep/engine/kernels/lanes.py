@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from hte_sweep.engine.forcing import sampled
 from hte_sweep.engine.kernels import codegen, terms
 
 
@@ -64,14 +65,41 @@ def pack(integrator, forcings, systems, frequency, amplitude, dt) -> np.ndarray:
     return par
 
 
-class Lanes:
-    """The tiles of one kernel (``integrator``, ``forcing``'s kernel, ``p`` points, force on ``fp``)."""
+NO_RECORDS = np.zeros(4)  # the records of a kernel whose forcing reads none
 
-    def __init__(self, integrator, forcing, p: int, fp: int, par: np.ndarray):
+
+def records(forcings, par: np.ndarray, index: dict[str, int]) -> np.ndarray:
+    """The records of sampled ``forcings`` (one per lane) in one flat array, each distinct one
+    once; writes each lane's offset and w(0) into its rows of ``par``."""
+    offsets: dict[int, tuple[int, float]] = {}
+    parts, size = [], 0
+    for lane, forcing in enumerate(forcings):
+        if id(forcing) not in offsets:
+            table = np.ascontiguousarray(forcing.table(), dtype=np.float64)
+            offsets[id(forcing)] = (size, float(table[0, 0]))
+            parts.append(table.reshape(-1))
+            size += table.size
+        par[index[sampled.OFFSET_ROW], lane], par[index[sampled.START_ROW], lane] = offsets[id(forcing)]
+    return np.concatenate(parts) if parts else NO_RECORDS
+
+
+class Lanes:
+    """The tiles of one kernel (``integrator``, ``forcing``'s kernel, ``p`` points, force on ``fp``).
+
+    A sampled forcing needs ``forcings``, the forcing of every lane, whose records the kernel reads
+    (or ``sig``, records laid out already, whose offsets ``par`` holds).
+    """
+
+    def __init__(self, integrator, forcing, p: int, fp: int, par: np.ndarray, forcings=None, sig=None):
         self.integrator, self.forcing, self.p, self.fp = integrator, forcing, p, fp
         self.layout = codegen.layout(integrator, forcing, p)
         self._kernel = None
         n_par, self.n_lanes = par.shape
+        self.sig = NO_RECORDS if sig is None else sig
+        if forcing.sampled and sig is None:
+            assert forcings is not None and len(forcings) == self.n_lanes, "a sampled forcing needs each lane's"
+            par = par.copy()
+            self.sig = records(forcings, par, {name: k for k, name in enumerate(self.layout.params)})
         tile = codegen.TILE
         self.n_tiles = -(-self.n_lanes // tile)
         # Padding lanes have all parameters zero: no force and no step, they stay at rest.
@@ -86,13 +114,13 @@ class Lanes:
         return self._kernel
 
     def pieces(self, n_steps: int, threads: int, n_start: int = 0) -> list[tuple]:
-        """The work of a run as ``(case-steps, kernel, buffer slice, tiles, n_start, n_steps)``,
+        """The work of a run as ``(case-steps, kernel, buffer slice, records, tiles, n_start, n_steps)``,
         cut into runs of whole tiles, one per thread."""
         kern = self.kernel()
         n = max(1, min(threads, self.n_tiles))
         bounds = np.linspace(0, self.n_tiles, n + 1).astype(int)
         return [
-            ((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), hi - lo, n_start, n_steps)
+            ((hi - lo) * n_steps, kern, self.buf[lo:hi].reshape(-1), self.sig, hi - lo, n_start, n_steps)
             for lo, hi in itertools.pairwise(bounds)
             if hi > lo
         ]
@@ -101,7 +129,7 @@ class Lanes:
         """Advance every lane ``n_steps`` steps of its own dt: steps ``n_start`` .. (step 0 starts
         the forcing and the acceleration afresh, see :mod:`.codegen`)."""
         if threads <= 1 or self.n_tiles == 1:
-            self.kernel()(self.buf.reshape(-1), self.n_tiles, n_start, n_steps)
+            self.kernel()(self.buf.reshape(-1), self.sig, self.n_tiles, n_start, n_steps)
         else:
             run_pieces(self.pieces(n_steps, threads, n_start), threads)
 
@@ -138,7 +166,7 @@ class Lanes:
         keep = np.asarray(keep, dtype=np.int64)
         own = self.params()
         par = np.stack([own[name][keep] for name in self.layout.params]) if par is None else par
-        kept = Lanes(self.integrator, self.forcing, self.p, self.fp, par)
+        kept = Lanes(self.integrator, self.forcing, self.p, self.fp, par, sig=self.sig)
         kept.set_rows({name: values[keep] for name, values in self.state().items()})
         return kept
 
@@ -148,7 +176,7 @@ def run_pieces(work, threads: int = 1) -> None:
     work = sorted(work, key=lambda w: -w[0])
 
     def call(w):
-        w[1](w[2], w[3], w[4], w[5])
+        w[1](w[2], w[3], w[4], w[5], w[6])
 
     if threads <= 1 or len(work) == 1:
         for w in work:
