@@ -56,6 +56,7 @@ nav:
       - Python API: python-api.md
       - Sweeps from a YAML config: sweeps.md
       - Waveforms: waveforms.md
+      - Random and recorded forces: random.md
       - Periodic steady state: steady-state.md
       - Integrators and step size: integrators.md
       - Coefficient scales and sensitivity: sensitivity.md

@@ -108,6 +108,7 @@ def trace(
     parameters=None,
     check_stability: bool = True,
     glove=None,
+    realisation: int = 0,
 ) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
@@ -116,8 +117,9 @@ def trace(
     The arguments are those of ``simulate`` for a single case; ``forcing`` is one waveform and
     ``parameters`` maps each scale key to one scale factor; ``glove`` is one glove (a mapping of
     ``stiffness``, ``damping`` and optionally ``mass`` and ``contact``, or one name mapped to it),
-    traced instead of the bare hand: then the handle is the last point. The arguments but ``every``
-    are the study keys of :mod:`hte_sweep.study.schema`.
+    traced instead of the bare hand: then the handle is the last point. A random force is traced in
+    its record ``realisation`` (0, 1, ...; the same record as a study's realisation of that number).
+    The arguments but ``every`` and ``realisation`` are the study keys of :mod:`hte_sweep.study.schema`.
 
     A sample holds 2 + 9 p numbers of 8 bytes (p points); a trace whose samples would take more than
     :data:`MAX_TRACE_BYTES` (1 GiB) is refused before anything is computed, with the smallest ``every``
@@ -130,13 +132,21 @@ def trace(
     gloves = spec.grid.gloves[1:]  # the bare hand first
     if len(gloves) > 1:
         raise InputError(f"glove: a trace takes one glove, got {len(gloves)}: {', '.join(n for n, _ in gloves)}")
-    if spec.grid.size != 1 + len(gloves):
+    records = max(1, spec.grid.realisations.size)
+    if spec.grid.size != (1 + len(gloves)) * records:
         raise InputError(f"parameters: a trace takes one scale factor per key, got {parameters!r}")
-    case = len(gloves)  # the glove's case, or the one case
+    if (
+        isinstance(realisation, bool)
+        or not isinstance(realisation, (int, np.integer))
+        or not 0 <= realisation < records
+    ):
+        raise InputError(f"realisation: expected a record number from 0 to {records - 1}, got {realisation!r}")
+    case = len(gloves) * records  # the glove's case, or the one case (its first record)
     if isinstance(spec.integrator, SteadyState):
         raise InputError(f"integrator: {spec.integrator.name} has no time steps to trace; use a time-stepping one")
     spec.warn()
     (case_forcing,) = spec.grid.forcings
+    case_forcing = case_forcing.realisation(int(realisation))
     scales = dict(spec.grid.case_scales(model, direction, spec.cases([case]).scales[0]))
     glove_name = gloves[0][0] if gloves else BARE_HAND
     system = spec.system(model, direction, glove_name, float(tool_mass), scales)
@@ -154,7 +164,12 @@ def trace(
         stages = [(spec.duration / n_steps, n_steps, n_steps)]
     count = _check_size(stages, every, p, spec.duration)
     run = lanes.Lanes(
-        method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0])
+        method,
+        case_forcing,
+        p,
+        fp,
+        lanes.pack(method, case_forcing, [system], frequency, amplitude, stages[0][0]),
+        forcings=[case_forcing],
     )
     start_force = case_forcing.start_force(run.params())
     # Filled in place: a list of per-sample arrays took some 7 times the bytes of its numbers.
@@ -176,7 +191,12 @@ def trace(
             force, dforce = case_forcing.end_force(state, run.params())
             energy.switch_step(state, [system], force, dforce, stages[k - 1][0], h)
             run = lanes.Lanes(
-                method, case_forcing, p, fp, lanes.pack(method, case_forcing, [system], frequency, amplitude, h)
+                method,
+                case_forcing,
+                p,
+                fp,
+                lanes.pack(method, case_forcing, [system], frequency, amplitude, h),
+                forcings=[case_forcing],
             )
             run.set_rows(state)
         for n_start, n in _segments(total, call, every):
@@ -187,6 +207,8 @@ def trace(
             times[i] = t
     assert i + 1 == count, (i + 1, count)  # sample_count() counts as _segments() cuts
     ds = _dataset(spec, system, times, samples, model, direction)
+    if spec.grid.realisations.size:
+        ds.attrs["realisation"] = int(realisation)
     g = gloves[0][1] if gloves else None
     if g is not None:
         ds.attrs.update(

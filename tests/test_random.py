@@ -360,3 +360,23 @@ def test_a_band_beyond_the_models_range_is_warned_of():
             integrator="spectral",
             forcing={"noise": {"random": {"band": [5, 800]}}},
         )
+
+
+def test_the_example_of_the_docs_runs():
+    from .docs_text import python_blocks, section
+
+    (code,) = python_blocks(section("random"))
+    exec(compile(code, "docs/random.md", "exec"), {})
+
+
+@pytest.mark.parametrize("model", [MODEL1, MODEL2])
+def test_spectral_of_a_narrow_band_is_harmonic_at_its_centre(model):
+    """E|x y| of Gaussians and the period mean of |x y| of two sinusoids are one function of the phase
+    angle: a band of 0.02 Hz about 30 Hz, rms F0 / sqrt(2), gives the sine's steady-state energies."""
+    kw = dict(models=model, directions=["x", "y", "z"], duration=300.0, **KW)
+    narrow = hte_sweep.simulate(integrator="spectral", forcing={"random": {"band": [29.99, 30.01]}}, **kw)
+    sine = hte_sweep.simulate(integrator="harmonic", frequency=30.0, **kw)
+    for name in ("energy_point", "input_energy", "work", "weighted_acceleration"):
+        a, b = narrow[name].values.ravel(), sine[name].values.ravel()
+        keep = np.isfinite(b) & (np.abs(b) > 1e-9 * np.nanmax(np.abs(b)))
+        np.testing.assert_allclose(a[keep], b[keep], rtol=1e-6, err_msg=name)

@@ -421,3 +421,13 @@ def test_trace_of_a_waveform_named_as_a_path_writes_nothing_outside_out(tmp_path
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: forcing: waveform name 'x/../../ESCAPED'")
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep", "er", "f.yaml"]
+
+
+def test_the_envelope_of_a_trace_has_no_long_gap_at_its_end():
+    """Runs of equal length cover every sample: a remainder of many samples is no single run (14,001
+    samples in 2,048 runs of 6 left 1,713 samples, the last second of an 8 s trace, to three points)."""
+    from hte_sweep.outputs.trace_figure import envelope
+
+    t = np.arange(14_001.0)
+    shown_t, _ = envelope(t, np.sin(t / 3.0))
+    assert np.diff(shown_t).max() <= 2 * -(-len(t) // 2048)

@@ -143,7 +143,7 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
         (
             ("--at", "freq=10"),
             "error: --at: unknown key 'freq'; did you mean 'frequency'? "
-            "(use frequency, amplitude, tool_mass, glove or a scale dim (scale_<key>))",
+            "(use frequency, amplitude, tool_mass, glove, realisation or a scale dim (scale_<key>))",
         ),
         (("--at", "frequency=ten"), "error: --at: frequency: expected a number, got 'ten'"),
         (("--at", "frequency=nan", "amplitude=100"), "error: --at: frequency: expected a finite number, got 'nan'"),

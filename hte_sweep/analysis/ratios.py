@@ -232,6 +232,12 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: Coordinate) -> Coordinate:
                 f"{dim}={value}: no such glove" + hint(str(value), names, f"available: {', '.join(names)}")
             )
         return str(value)
+    if dim == REALISATION_DIM:  # record numbers, matched exactly
+        records = [int(r) for r in ds.indexes[dim]]
+        number = float(value)
+        if not number.is_integer() or int(number) not in records:
+            raise InputError(f"{dim}={value}: no such realisation; available: {format_values(records)}")
+        return int(number)
     value = float(value)
     coords = ds.indexes[dim].to_numpy(dtype=float)
     nearest = int(np.argmin(np.abs(coords - value)))
@@ -270,6 +276,8 @@ def grid_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordin
 
     A dim not in ``at`` defaults to its only value; if it has several, a
     ValueError lists them. Values are matched by :func:`match_coordinate`.
+    The ``realisation`` dim of random forces is no grid point: it stays out
+    of the point unless ``at`` names a realisation.
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 30.0], integrator="harmonic")
@@ -286,6 +294,8 @@ def grid_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordin
     for dim in dims:
         if dim in matched:
             point[dim] = matched[dim]
+        elif dim == REALISATION_DIM:
+            continue
         elif ds.sizes[dim] == 1:
             point[dim] = _coordinate(ds.indexes[dim][0])
         else:
@@ -320,6 +330,8 @@ def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinat
     for dim in point_dims(ds):
         if dim in matched:
             point[dim] = matched[dim]
+            continue
+        if dim == REALISATION_DIM:  # the ensemble, unless a realisation is named
             continue
         if dim == GLOVE_DIM:
             point[dim] = BARE_HAND

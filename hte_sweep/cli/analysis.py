@@ -17,7 +17,7 @@ import click
 from hte_sweep.cli.base import UserError
 from hte_sweep.errors import EnvironmentFailure, hint
 from hte_sweep.results.variables import validate
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, SCALE_PREFIX
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, REALISATION_DIM, SAMPLE_DIM, SCALE_PREFIX
 from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.paths import check_out_file, check_output_path, check_outside_stores, write_failure, written_whole
 from hte_sweep.study.yamlio import brief
@@ -101,8 +101,8 @@ def parse_at(values) -> dict[str, float | str]:
         key, sep, text = token.partition("=")
         if not sep:
             raise UserError(f"--at: expected KEY=VALUE, got {brief(token)}")
-        if key not in NUMERIC_DIMS and key != GLOVE_DIM and not key.startswith(SCALE_PREFIX):
-            known = (*NUMERIC_DIMS, GLOVE_DIM)
+        if key not in NUMERIC_DIMS and key not in (GLOVE_DIM, REALISATION_DIM) and not key.startswith(SCALE_PREFIX):
+            known = (*NUMERIC_DIMS, GLOVE_DIM, REALISATION_DIM)
             raise UserError(
                 f"--at: unknown key {brief(key)}"
                 + hint(key, known, f"use {', '.join(known)} or a scale dim ({SCALE_PREFIX}<key>)")

@@ -18,7 +18,7 @@ from hte_sweep.errors import hint
 from hte_sweep.study.cases import is_scale_dim
 from hte_sweep.study.paths import check_output_path, write_failure
 
-CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass")
+CASE_KEYS = ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", "realisation")
 
 
 def parse_case(text: str, option: str = "--at") -> dict[str, str]:
@@ -88,7 +88,7 @@ def _number(name: str, given: str | None, values, option: str) -> float:
     multiple=True,
     metavar="KEY=VALUE",
     help="the case as KEY=VALUE pairs, KEY one of model, direction, forcing, frequency [Hz], amplitude [N], "
-    "tool_mass [kg] or a scale dim of the config (scale_<key>, sample); several pairs may follow one --at, "
+    "tool_mass [kg], realisation (of a random force) or a scale dim of the config (scale_<key>, sample); several pairs may follow one --at, "
     "separated by spaces or commas (--at model=iso10068_2012_model2 direction=z); a key with one value "
     "in the config may be left out",
 )
@@ -130,6 +130,15 @@ def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Pat
             + hint(unknown[0], dims, f"it has {', '.join(dims) or 'none'}")
         )
     parameters, tag = {}, ""
+    realisation = 0
+    if waveform.realisations:
+        records = list(range(waveform.realisations))
+        realisation = int(
+            _number("realisation", case.get("realisation", "0" if len(records) == 1 else None), records, option)
+        )
+        tag += f"_realisation{realisation}"
+    elif "realisation" in case:
+        raise UserError(f"{option}: realisation: forcing {forcing_name} is no random force; it has no realisations")
     for axis in grid.scales:  # the factors of the chosen coordinate of every scale dim
         value = _number(axis.dim, case.get(axis.dim), axis.coordinate, option)
         row = int(np.argmin(np.abs(axis.coordinate - value)))
@@ -155,6 +164,7 @@ def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Pat
         frequency=point["frequency"],
         amplitude=point["amplitude"],
         tool_mass=point["tool_mass"],
+        realisation=realisation,
     )
     stem = (
         f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"

@@ -71,11 +71,11 @@ def check_formats(formats, key: str = "formats") -> list[str]:
 
 def file_tag(values: Mapping[str, float | str]) -> str:
     """A file name's part for grid values: ``_f30Hz_F200N_m5kg``, a scale dim as ``_k2x1.2``, a glove
-    as ``_glove-soft``."""
+    as ``_glove-soft``, a realisation as ``_realisation-3``."""
     letters = {"frequency": "f", "amplitude": "F", "tool_mass": "m"}
     return "".join(
         f"_{d}-{v}"
-        if isinstance(v, str)
+        if isinstance(v, str) or d == "realisation"
         else f"_{letters[d]}{v:g}{UNITS[d]}"
         if d in letters
         else f"_{d[len(SCALE_PREFIX) :]}x{v:g}"
@@ -87,7 +87,7 @@ def value_text(dim: str, value: float | str) -> str:
     """A grid value in a title: ``$f$ = 30 Hz``, a scale dim as ``k2 $\\times$ 1.2``, a glove as
     ``glove soft``."""
     symbols = {"frequency": "$f$", "amplitude": "$F_0$", "tool_mass": "$m_N$"}
-    if isinstance(value, str):
+    if isinstance(value, str) or dim == "realisation":
         return f"{dim} {value}"
     if dim not in symbols:
         return f"{dim[len(SCALE_PREFIX) :].replace('__', ':')} $\\times$ {value:g}"

@@ -69,6 +69,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
+from hte_sweep.analysis.ensemble import DEFAULT_CONFIDENCE, ensemble, mean_and_half_width
 from hte_sweep.analysis.exposure import ACTION_VALUE, LIMIT_VALUE
 from hte_sweep.analysis.ratios import (
     ALL_KINDS,
@@ -88,6 +89,7 @@ from hte_sweep.analysis.ratios import (
 from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
+from hte_sweep.study.cases import REALISATION_DIM
 from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import DIRECTIONS
 
@@ -137,6 +139,10 @@ class Plot:
     notes: list[str] = field(default_factory=list)
     # The values drawn of the point dims without units (coefficient scales, the glove): in captions and file names.
     scales: dict[str, Coordinate] = field(default_factory=dict)
+    # Under random forces (``data`` then holds ensemble means): the energies with sums, their mean
+    # and confidence half-width over the realisations (dims of energy_with_sums, by name), and the count.
+    ensemble: dict[str, xr.DataArray] | None = None
+    realisations: int = 0
 
     @property
     def several_forcings(self) -> bool:
@@ -758,6 +764,49 @@ def _point_text(p: Plot) -> str:
     return f"{value_text('frequency', p.point['frequency'])}, {value_text('tool_mass', p.point['tool_mass'])}"
 
 
+def ensemble_energy_figure(p: Plot) -> Figure:
+    """Ensemble means of the energies per kind (bars) and direction (groups), one panel per model and
+    waveform, with the half-widths of their confidence intervals as error bars."""
+    assert p.ensemble is not None  # only a plot of random forces has one
+    here = {"frequency": p.point["frequency"], "tool_mass": p.point["tool_mass"]}
+    mean, half = (p.ensemble[k].sel(here) for k in ("mean", "half"))
+    models = [str(m) for m in mean.model.values]
+    panels = [(m, f) for f in p.forcings for m in models]
+    directions = [str(d) for d in mean.direction.values]
+    figure = new_figure((BAR_FIGSIZE[0], 1.6 + 2.6 * len(panels)))
+    grid = figure.add_gridspec(len(panels), 1)
+    width = 0.8 / len(KINDS)
+    centers = np.arange(len(directions))
+    for i, (model, forcing) in enumerate(panels):
+        ax = figure.add_subplot(grid[i])
+        for j, kind in enumerate(KINDS):
+            at = dict(model=model, forcing=forcing, kind=kind)
+            ax.bar(
+                centers + (j - (len(KINDS) - 1) / 2) * width,
+                np.nan_to_num(mean.sel(at).values),
+                width,
+                yerr=np.nan_to_num(half.sel(at).values),
+                capsize=3,
+                color=KIND_COLORS[kind],
+                label=KIND_TITLES[kind],
+            )
+        ax.set_xticks(centers, [_direction_title(d, directions) for d in directions])
+        ax.set_ylabel("energy [J]")
+        ax.grid(axis="y", alpha=0.3)
+        ax.tick_params(labelsize=8)
+        title = p.labels.get(model, model) + (f", forcing {forcing}" if p.several_forcings else "")
+        ax.set_title(title, fontsize=9)
+    handles: list = [Patch(color=KIND_COLORS[k], label=KIND_TITLES[k]) for k in KINDS]
+    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
+    figure.suptitle(
+        f"Energy per kind and direction: mean of {p.realisations} realisations, "
+        f"{DEFAULT_CONFIDENCE:.0%} confidence intervals\n{_point_text(p)}, "
+        f"{value_text('amplitude', p.point['amplitude'])}; {p.run}",
+        fontsize=9.5,
+    )
+    return figure
+
+
 def dk_by_kind_figure(p: Plot, at_point: xr.DataArray, numerator: str, denominator: str) -> Figure:
     """Figure 4 (the article's Figure 3): D_K per kind (bars) and direction (groups), dims (forcing,
     direction, kind); a panel per waveform."""
@@ -953,9 +1002,19 @@ def prepare(ds: xr.Dataset, **at: Coordinate) -> Plot:
     read once: every frequency, tool mass and waveform at the point's amplitude."""
     point, defaulted = default_point(ds, **at)
     names = ["energy", "status"] + [n for n in MEASURES if n in ds.data_vars]
-    fixed = {"amplitude": point["amplitude"]} | {d: point[d] for d in point_dims(ds) if d not in UNITS}
+    fixed = {"amplitude": point["amplitude"]} | {d: point[d] for d in point_dims(ds) if d not in UNITS and d in point}
     data = ds[names].sel(fixed).compute()
     notes = status_notes(ds)
+    spread, realisations = None, 0
+    if REALISATION_DIM in data.dims:  # random forces: the figures of the ensemble means
+        realisations = data.sizes[REALISATION_DIM]
+        mean, half, _ = mean_and_half_width(energy_with_sums(data))
+        spread = {"mean": mean, "half": half}
+        data = ensemble(data)[names]
+        notes.append(
+            f"random forces: the figures show means over {realisations} realisations (D_K of the means); "
+            f"energy_ensemble draws them with their {DEFAULT_CONFIDENCE:.0%} confidence intervals"
+        )
     if defaulted:
         chosen = point_label({d: point[d] for d in defaulted})
         bare = "; the bare hand" if GLOVE_DIM in ds.dims else ""
@@ -964,14 +1023,23 @@ def prepare(ds: xr.Dataset, **at: Coordinate) -> Plot:
             "choose another with --at"
         )
     duration, integrator = ds.attrs.get("duration"), ds.attrs.get("integrator")
-    scales = {d: point[d] for d in point_dims(ds) if d not in UNITS}
+    scales = {d: point[d] for d in point_dims(ds) if d not in UNITS and d in point}
     run = ", ".join(
         ([str(integrator)] if integrator else [])
         + ([f"T = {duration:g} s"] if isinstance(duration, (int, float)) else [])
         + [value_text(d, v) for d, v in scales.items()]
     )
     return Plot(
-        data, point, model_labels(ds), model_pairs(ds), [str(f) for f in ds.indexes["forcing"]], run, notes, scales
+        data,
+        point,
+        model_labels(ds),
+        model_pairs(ds),
+        [str(f) for f in ds.indexes["forcing"]],
+        run,
+        notes,
+        scales,
+        spread,
+        realisations,
     )
 
 
@@ -983,6 +1051,8 @@ def figures(p: Plot):
     fixed_mass = {"tool_mass": point["tool_mass"]} if p.several_forcings else {}
     fixed_freq = {"frequency": point["frequency"]} if p.several_forcings else {}
     at_point = {"frequency": point["frequency"], "tool_mass": point["tool_mass"]}
+    if p.ensemble is not None:
+        yield f"energy_ensemble{file_tag(at_point)}", ensemble_energy_figure(p)
     if not p.pairs:
         p.notes.append("D_K figures skipped: the store has one model")
     if n_freq < 2 and n_mass < 2:

@@ -36,10 +36,12 @@ import io
 import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from hte_sweep.analysis.ensemble import DEFAULT_CONFIDENCE, ensemble, mean_and_half_width
 from hte_sweep.analysis.exposure import ACTION_VALUE, EXPOSURE_VARIABLES, LIMIT_VALUE, REFERENCE_HOURS, exposure
 from hte_sweep.analysis.ratios import (
     ALL_KINDS,
@@ -63,6 +65,7 @@ from hte_sweep.errors import InputError, hint
 from hte_sweep.outputs.tables import label_columns, text_table
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
+from hte_sweep.study.cases import REALISATION_DIM
 from hte_sweep.study.checks import check_hours
 from hte_sweep.study.models import DIRECTIONS
 
@@ -127,6 +130,10 @@ class Report:
     exposure: xr.Dataset | None = None  # EXPOSURE_VARIABLES, dims (forcing, model); None: not computable
     hours: float = REFERENCE_HOURS  # daily exposure time of ``exposure`` [h]
     failures: list[str] = field(default_factory=list)  # the cases not computed or failed (also in notes)
+    # Under random forces: the half-width of the 95 % confidence interval of each energy (dims of
+    # ``energy``, whose values are then ensemble means), and the realisations they are over.
+    energy_ci: xr.DataArray | None = None
+    realisations: int = 0
 
     @property
     def forcings(self) -> list[str]:
@@ -146,6 +153,8 @@ class Report:
             None if self.exposure is None else self.exposure.sel(forcing=forcing),
             self.hours,
             self.failures,
+            None if self.energy_ci is None else self.energy_ci.sel(forcing=forcing),
+            self.realisations,
         )
 
 
@@ -158,7 +167,13 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
     hours = check_hours(hours)
     point = grid_point(ds, **at)
     at_point = ds.sel(point)
-    energy = energy_with_sums(at_point).transpose("forcing", "model", "direction", "kind").compute()
+    energy = energy_with_sums(at_point)
+    energy_ci, realisations = None, 0
+    if REALISATION_DIM in at_point.dims:  # random forces: the ensemble means and their intervals
+        realisations = at_point.sizes[REALISATION_DIM]
+        energy, energy_ci, _ = mean_and_half_width(energy.compute())
+        energy_ci = energy_ci.transpose("forcing", "model", "direction", "kind")
+    energy = energy.transpose("forcing", "model", "direction", "kind").compute()
     pairs = [
         PairDK(num, den, dk(at_point, num, den).transpose("forcing", "direction", "kind").compute())
         for num, den in model_pairs(ds)
@@ -169,8 +184,29 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
         notes.append("D_K needs two models; the store has one")
     attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
     waveforms = waveform_texts(ds)
+    if realisations:
+        notes.append(
+            f"random forces: every value is the mean over {realisations} realisations, energies "
+            f"+- the half-width of their {DEFAULT_CONFIDENCE:.0%} Student-t confidence interval; D_K of the means "
+            "(choose one realisation with --at realisation=N)"
+        )
+        at_point = ensemble(at_point)
     measures, exposures = _measures(at_point, hours, notes)
-    return Report(source, point, attrs, energy, pairs, notes, waveforms, measures, exposures, hours, failures)
+    return Report(
+        source,
+        point,
+        attrs,
+        energy,
+        pairs,
+        notes,
+        waveforms,
+        measures,
+        exposures,
+        hours,
+        failures,
+        energy_ci,
+        realisations,
+    )
 
 
 def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
@@ -205,7 +241,11 @@ def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
     definitions = json.loads(ds.attrs.get("forcing_components", "{}"))
     texts = {}
     for name in (str(f) for f in ds.indexes["forcing"]):
-        components = definitions.get(name, {}).get("components")
+        definition = definitions.get(name, {})
+        if "random" in definition or "recording" in definition:
+            texts[name] = sampled_text(definition)
+            continue
+        components = definition.get("components")
         if not components:
             texts[name] = "(definition not recorded)"
             continue
@@ -218,6 +258,32 @@ def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
             terms.append(f"{amp}sin(2 pi {freq} t{phase})")
         texts[name] = "F0 " + (terms[0] if len(terms) == 1 else "(" + " + ".join(terms) + ")")
     return texts
+
+
+def sampled_text(definition: dict) -> str:
+    """A random or recorded force's definition in words.
+
+    >>> sampled_text({"random": {"band": [25, 200], "realisations": 16, "seed": 1}})
+    'Gaussian random force, flat 25-200 Hz, rms 0.707107 F0, 16 realisations of seed 1'
+    >>> sampled_text({"recording": {"file": "/data/drill.csv", "sha256": "ab"}})
+    'F0 times the recording drill.csv'
+    """
+    if "recording" in definition:
+        return f"F0 times the recording {Path(definition['recording']['file']).name}"
+    spec = definition["random"]
+    if "band" in spec:
+        shape = f"flat {spec['band'][0]:g}-{spec['band'][1]:g} Hz"
+    elif "third_octaves" in spec:
+        centres = [float(c) for c in spec["third_octaves"]]
+        shape = f"1/3-octave bands {min(centres):g}-{max(centres):g} Hz"
+    else:
+        hz = spec["spectrum"]["hz"]
+        shape = f"PSD of {len(hz)} points over {hz[0]:g}-{hz[-1]:g} Hz"
+    count = spec.get("realisations", 1)
+    return (
+        f"Gaussian random force, {shape}, rms {spec.get('rms', 1 / math.sqrt(2)):g} F0, "
+        f"{count} realisation{'s' if count != 1 else ''} of seed {spec.get('seed', 0)}"
+    )
 
 
 def report(ds: xr.Dataset, format: str = "text", hours: float = REFERENCE_HOURS, **at: Coordinate) -> str:
@@ -310,11 +376,15 @@ def _energy_rows(report: Report, models: list[str]) -> tuple[list[str], list[lis
     energy = report.energy.sel(model=models)
     decimals = _decimals(energy.values)
     header = ["model", "direction"] + [f"{KIND_LABELS[k]} [J]" for k in energy.kind.values]
-    rows = [
-        [model, direction] + [_number(v, decimals) for v in energy.sel(model=model, direction=direction).values]
-        for model in models
-        for direction in energy.direction.values
-    ]
+
+    def cells(model, direction):
+        values = energy.sel(model=model, direction=direction).values
+        if report.energy_ci is None:
+            return [_number(v, decimals) for v in values]
+        half = report.energy_ci.sel(model=model, direction=direction).values
+        return [f"{_number(v, decimals)} +- {_number(h, decimals)}" for v, h in zip(values, half)]
+
+    rows = [[model, direction] + cells(model, direction) for model in models for direction in energy.direction.values]
     return header, rows
 
 
@@ -338,7 +408,12 @@ def _sections(report: Report):
         one = report.waveform(forcing)
         suffix = f" (forcing {forcing})" if several else ""
         for i, models in enumerate(_table_models(one)):
-            yield (f"Table 1. Energy [J]: {' and '.join(models)}{suffix}", *_energy_rows(one, models))
+            mean = (
+                f", mean of {report.realisations} realisations +- {DEFAULT_CONFIDENCE:.0%} interval"
+                if report.realisations
+                else ""
+            )
+            yield (f"Table 1. Energy [J]{mean}: {' and '.join(models)}{suffix}", *_energy_rows(one, models))
             if one.dk:
                 yield (f"Table 2. {_dk_title(one.dk[i])}{suffix}", *_dk_rows(one.dk[i]))
         if one.measures is not None:

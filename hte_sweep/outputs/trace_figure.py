@@ -15,25 +15,28 @@ ENVELOPE_BINS = 2048
 
 
 def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray]:
-    """``(t, y)`` cut to the first, lowest and highest sample of each of ``bins`` equal runs of
-    samples (and of the remainder) and the last sample, in time order; all samples if there are at
+    """``(t, y)`` cut to the first, lowest and highest sample of each of at most ``bins`` equal runs
+    of samples (the last one shorter) and the last sample, in time order; all samples if there are at
     most 2 ``bins``.
 
     >>> t = np.arange(10.0)
     >>> envelope(t, np.sin(t), bins=2)[0]
     array([0., 2., 4., 5., 8., 9.])
+    >>> t = np.arange(14001.0)  # 6.8 samples per run: the runs are 7 long, none spans the tail
+    >>> int(np.diff(envelope(t, np.sin(t), bins=2048)[0]).max()) < 14
+    True
     """
     n = len(t)
     if n <= 2 * bins:
         return t, y
-    size = n // bins
-    starts = np.arange(bins) * size
-    runs = y[: bins * size].reshape(bins, size)
-    picked = [starts, starts + runs.argmin(axis=1), starts + runs.argmax(axis=1), [n - 1]]
-    if n > bins * size:  # the remainder, fewer than bins samples, is one run more
-        tail = y[bins * size :]
-        picked.append(bins * size + np.array([0, tail.argmin(), tail.argmax()]))
-    keep = np.unique(np.concatenate(picked))
+    size = -(-n // bins)
+    runs = -(-n // size)
+    padded = np.full(runs * size, y[-1])  # the last run filled up with the last value, which is picked anyway
+    padded[:n] = y
+    starts = np.arange(runs) * size
+    blocks = padded.reshape(runs, size)
+    picked = [starts, starts + blocks.argmin(axis=1), starts + blocks.argmax(axis=1), [n - 1]]
+    keep = np.unique(np.minimum(np.concatenate(picked), n - 1))
     return t[keep], y[keep]
 
 

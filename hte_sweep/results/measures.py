@@ -205,15 +205,15 @@ def case_measures(systems, forcings, frequency, amplitude) -> dict[str, np.ndarr
             found = components.get(key)
             if found is None:
                 found = components[key] = forcings[n].lines(key[1])
-            for omega, weight in found:
-                owner.append(k - lo)
-                omegas.append(omega)
-                weights.append(weight)
-        distinct, where = np.unique(np.asarray(omegas), return_inverse=True)
-        squared = np.asarray(weights)
+            owner.append(np.full(len(found[0]), k - lo))
+            omegas.append(found[0])
+            weights.append(found[1])
+        distinct, where = np.unique(np.concatenate(omegas), return_inverse=True)
+        squared = np.concatenate(weights)
+        owners = np.concatenate(owner)
         for name, term in zip(MEASURES, response_terms(system, distinct)):
             # Sums over each key's components in their order, whatever the other keys.
-            per_key[name][lo:hi] = np.bincount(owner, weights=squared * term[where], minlength=hi - lo)
+            per_key[name][lo:hi] = np.bincount(owners, weights=squared * term[where], minlength=hi - lo)
     for name in MEASURES:
         values = per_key[name][inverse.ravel()]
         # A power beyond float64 (a force far beyond any tool's) is inf, without a warning:

@@ -109,13 +109,14 @@ def calibrate(sweep: Sweep, sweep_plan: Plan) -> Calibration:
             system = study.system(model, direction, glove, float(grid.tool_mass[0]))
             frequency = float(np.median(grid.frequency))
             dt = 1.0 / (frequency * method.steps_per_period)
+            record = forcing.realisation(0)  # a random force's first record
             par = lanes.pack(
-                method, forcing, [system] * codegen.TILE, np.full(codegen.TILE, frequency), np.ones(codegen.TILE), dt
+                method, record, [system] * codegen.TILE, np.full(codegen.TILE, frequency), np.ones(codegen.TILE), dt
             )
             n_steps = 1024
 
             def tile_run():  # called within this iteration only
-                lanes.Lanes(method, forcing, p, fp, par).run(n_steps)  # noqa: B023
+                lanes.Lanes(method, record, p, fp, par, forcings=[record] * codegen.TILE).run(n_steps)  # noqa: B023
 
             while True:
                 seconds = _best_of(1, tile_run)
@@ -249,14 +250,18 @@ def estimate(sweep: Sweep, sweep_plan: Plan, calibration: Calibration) -> Estima
 def describe(sweep: Sweep) -> list[str]:
     """The lines of ``hte-sweep validate``."""
     g = sweep.grid
-    names = (
-        ("model",),
-        ("direction",),
-        ("waveform",),
-        ("frequency", "frequencies"),
-        ("amplitude",),
-        ("tool mass", "tool masses"),
-    ) + tuple(("sample",) if a.dim == "sample" else (f"value of {a.dim}", f"values of {a.dim}") for a in g.scales)
+    words = {
+        "model": ("model",),
+        "direction": ("direction",),
+        "forcing": ("waveform",),
+        "frequency": ("frequency", "frequencies"),
+        "amplitude": ("amplitude",),
+        "tool_mass": ("tool mass", "tool masses"),
+        "glove": ("glove",),
+        "realisation": ("realisation",),
+        "sample": ("sample",),
+    }
+    names = [words.get(dim, (f"value of {dim}", f"values of {dim}")) for dim in g.dims]
     counts = " x ".join(plural(n, *name) for n, name in zip(g.shape, names))
     lines = [
         f"grid: {counts} = {plural(g.size, 'case')}",

@@ -59,14 +59,14 @@ class Forcing(ABC):
         """The frequencies [Hz] of the force at the case ``frequency`` (for the range-of-validity warning)."""
         return [omega / (2 * np.pi) for omega, _ in self.steady_components(frequency, 1.0)]
 
-    def lines(self, frequency: float) -> list[tuple[float, float]]:
-        """``[(omega, |F|^2)]`` at unit amplitude: the force's spectral lines, whose mean square is
-        sum |F|^2 / 2. Components of one frequency are one sinusoid: their phasors add first (for a
+    def lines(self, frequency: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(omega, |F|^2)`` at unit amplitude, arrays: the force's spectral lines, whose mean square
+        is sum |F|^2 / 2. Components of one frequency are one sinusoid: their phasors add first (for a
         periodic force, "one frequency" is one harmonic of its fundamental)."""
         components = self.steady_components(frequency, 1.0)
         if len(components) == 1:
             ((omega, phasor),) = components
-            return [(float(omega), phasor.real * phasor.real + phasor.imag * phasor.imag)]
+            return np.array([float(omega)]), np.array([phasor.real * phasor.real + phasor.imag * phasor.imag])
         found = self.harmonics(frequency)
         keys = found[1] if found is not None else [omega for omega, _ in components]
         merged: dict = {}
@@ -75,7 +75,10 @@ class Forcing(ABC):
                 merged[key] = (merged[key][0], merged[key][1] + phasor)
             else:
                 merged[key] = (float(omega), complex(phasor))
-        return [(omega, phasor.real * phasor.real + phasor.imag * phasor.imag) for omega, phasor in merged.values()]
+        omegas = np.array([omega for omega, _ in merged.values()], dtype=float)
+        phasors = np.array([phasor for _, phasor in merged.values()], dtype=complex)
+        with np.errstate(over="ignore"):  # a component beyond float64's squares: inf, as its energies
+            return omegas, phasors.real * phasors.real + phasors.imag * phasors.imag
 
     @abstractmethod
     def highest_frequency(self, frequency):
@@ -120,6 +123,16 @@ class Forcing(ABC):
     @abstractmethod
     def step_lines(self) -> list[str]:
         """Lines that give the node-(n + 1) state and the force names of the module docstring."""
+
+    def scratch_rows(self) -> list[str]:
+        """Rows that :meth:`prestep_lines` write before every step and the step reads (by their names)."""
+        return []
+
+    def prestep_lines(self) -> list[str]:
+        """Lines run over the lanes of a tile before each step (from ``dt``, ``n`` and the parameter rows)
+        that define every name of :meth:`scratch_rows`: reads of sampled records, kept out of the step
+        so that it vectorises."""
+        return []
 
     @abstractmethod
     def node_force_lines(self) -> list[str]:

@@ -356,11 +356,11 @@ class RandomForce(Sampled):
         wrap = np.arange(math.ceil((self.settle + period) / h - 1e-9) + 3) % n  # one period, then it again
         return np.stack([w[wrap], dw[wrap]], axis=1)
 
-    def lines(self, frequency: float) -> list[tuple[float, float]]:
+    def lines(self, frequency: float) -> tuple[np.ndarray, np.ndarray]:
         if self.index is not None:
             return super().lines(frequency)
         nodes, weights = self.spectrum().quadrature()
-        return list(zip((2 * np.pi * nodes).tolist(), (2.0 * weights).tolist()))
+        return 2 * np.pi * nodes, 2.0 * weights
 
 
 class Random(ForcingKind):

@@ -27,15 +27,16 @@ import numpy as np
 
 from hte_sweep.engine.forcing.base import Forcing
 
-# Rows of the kernel: F0 (as the kernel runs it), 1 / h, the record's offset and w(0) (set by the lanes).
-OFFSET_ROW, START_ROW = "sgo", "fst"
+# Rows of the kernel: F0 (as the kernel runs it), 1 / h, and, set by the lanes, the record's offset,
+# its last interval (beyond which the last sample is held: no read past a record) and w(0).
+OFFSET_ROW, LAST_ROW, START_ROW = "sgo", "sgm", "fst"
 
 
 def _hermite(tag: str, time: str, force: str, dforce: str | None) -> list[str]:
     """Lines giving ``force`` (and ``dforce``) = F0 times the interpolant (and its derivative) at ``time``."""
     lines = [
         f"x_{tag} = ({time}) * sgi",
-        f"j_{tag} = int(x_{tag})",
+        f"j_{tag} = min(int(x_{tag}), int(sgm))",
         f"s_{tag} = x_{tag} - j_{tag}",
         f"k_{tag} = int(sgo) + 2 * j_{tag}",
         f"p0_{tag} = sig[k_{tag}]",
@@ -55,7 +56,7 @@ def interpolate(table: np.ndarray, h: float, t: np.ndarray) -> tuple[np.ndarray,
     """(w, dw/dt) at times ``t`` of the record ``table`` ((samples, 2): w_j and h w'_j) of spacing ``h``,
     as the kernels interpolate it."""
     x = np.asarray(t, dtype=float) / h
-    j = x.astype(np.int64)
+    j = np.minimum(x.astype(np.int64), len(table) - 2)
     s = x - j
     p0, d0, p1, d1 = table[j, 0], table[j, 1], table[j + 1, 0], table[j + 1, 1]
     c2 = 3.0 * (p1 - p0) - 2.0 * d0 - d1
@@ -92,7 +93,7 @@ class Sampled(Forcing):
         return "sampled"
 
     def param_rows(self) -> list[str]:
-        return ["fa", "sgi", OFFSET_ROW, START_ROW]
+        return ["fa", "sgi", OFFSET_ROW, LAST_ROW, START_ROW]
 
     def parameters(self, frequency, amplitude, dt):
         n = np.shape(amplitude)
@@ -104,13 +105,20 @@ class Sampled(Forcing):
     def resync_lines(self) -> list[str]:
         return _hermite("f0", "n * dt", "fv_0", "fd_0")
 
+    def scratch_rows(self) -> list[str]:
+        return ["pfm", "pf1", "pd1"]
+
+    def prestep_lines(self) -> list[str]:
+        return _hermite("fm", "(n + 0.5) * dt", "pfm", None) + _hermite("f1", "(n + 1) * dt", "pf1", "pd1")
+
     def step_lines(self) -> list[str]:
-        return (
-            self.node_force_lines()
-            + _hermite("fm", "(n + 0.5) * dt", "forcem", None)
-            + _hermite("f1", "(n + 1) * dt", "force1", "dforce1")
-            + ["fv_1 = force1", "fd_1 = dforce1"]
-        )
+        return self.node_force_lines() + [
+            "forcem = pfm",
+            "force1 = pf1",
+            "dforce1 = pd1",
+            "fv_1 = force1",
+            "fd_1 = dforce1",
+        ]
 
     def node_force_lines(self) -> list[str]:
         return ["force0 = fv_0", "dforce0 = fd_0"]
@@ -121,8 +129,8 @@ class Sampled(Forcing):
     def end_force(self, state, params):
         return state["fv"], state["fd"]
 
-    def lines(self, frequency: float) -> list[tuple[float, float]]:
-        """``[(omega, |F|^2)]`` at unit F0 of the force's spectral lines (its record's Fourier series
+    def lines(self, frequency: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(omega, |F|^2)`` at unit F0 of the force's spectral lines (its record's Fourier series
         over the duration): the mean square is sum |F|^2 / 2."""
         w = self.window()
         n = len(w)
@@ -133,7 +141,7 @@ class Sampled(Forcing):
             squared[-1] /= 4.0  # the Nyquist line is real: its mean square is |c|^2, not 2 |c|^2
         omega = 2 * np.pi * k / (n * self.spacing())
         keep = squared > 0
-        return list(zip(omega[keep].tolist(), squared[keep].tolist()))
+        return omega[keep], squared[keep]
 
     @abstractmethod
     def period_samples(self) -> int:

@@ -70,16 +70,18 @@ NO_RECORDS = np.zeros(4)  # the records of a kernel whose forcing reads none
 
 def records(forcings, par: np.ndarray, index: dict[str, int]) -> np.ndarray:
     """The records of sampled ``forcings`` (one per lane) in one flat array, each distinct one
-    once; writes each lane's offset and w(0) into its rows of ``par``."""
-    offsets: dict[int, tuple[int, float]] = {}
+    once; writes each lane's offset, last interval and w(0) into its rows of ``par``."""
+    offsets: dict[int, tuple[int, int, float]] = {}
     parts, size = [], 0
     for lane, forcing in enumerate(forcings):
         if id(forcing) not in offsets:
             table = np.ascontiguousarray(forcing.table(), dtype=np.float64)
-            offsets[id(forcing)] = (size, float(table[0, 0]))
+            offsets[id(forcing)] = (size, len(table) - 2, float(table[0, 0]))
             parts.append(table.reshape(-1))
             size += table.size
-        par[index[sampled.OFFSET_ROW], lane], par[index[sampled.START_ROW], lane] = offsets[id(forcing)]
+        rows = (sampled.OFFSET_ROW, sampled.LAST_ROW, sampled.START_ROW)
+        for row, value in zip(rows, offsets[id(forcing)]):
+            par[index[row], lane] = value
     return np.concatenate(parts) if parts else NO_RECORDS
 
 
