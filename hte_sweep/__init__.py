@@ -9,7 +9,8 @@ analysis helpers, the vibration measures ``wh``, ``exposure``,
 measured impedance), the glove transmissibility ``transmissibility`` (ISO 10819), ``report`` (the
 tables of ``hte-sweep report`` as text, markdown, csv, json or HTML), ``compare`` (two
 results case by case), ``ensemble`` (means and confidence intervals over the realisations of
-random forces), the warning categories
+random forces), ``plot`` (a figure of ``hte-sweep plot`` as a matplotlib Figure), the accessor
+``ds.hte`` of every results dataset (:mod:`hte_sweep.accessor`), the warning categories
 ``ValidityRangeWarning`` (frequencies outside ISO 10068's 10-500 Hz) and
 ``PlausibilityWarning`` (a tool mass or duration that hints at a unit mistake), and the
 registries that extensions plug into, ``hte_sweep.integrators``,
@@ -53,6 +54,7 @@ _LAZY = {
     "report": ".outputs.report",
     "compare": ".analysis.compare",
     "ensemble": ".analysis.ensemble",
+    "plot": ".outputs.plots",
     "ValidityRangeWarning": ".study.build",
     "PlausibilityWarning": ".study.build",
 }
@@ -65,6 +67,42 @@ _SUBMODULES = {
 }
 
 __all__ = [*_LAZY, *_SUBMODULES, "__version__"]
+
+
+def _register_accessor_with_xarray() -> None:
+    """``ds.hte`` (:mod:`hte_sweep.accessor`) as soon as xarray is imported, without importing it here:
+    at once if it is, else by a hook that runs once xarray's module has loaded."""
+    import sys
+
+    if "xarray" in sys.modules:
+        import_module(".accessor", __name__)
+        return
+    from importlib.abc import MetaPathFinder
+
+    class _AfterXarray(MetaPathFinder):
+        def find_spec(self, fullname, path, target=None):
+            if fullname != "xarray":
+                return None
+            sys.meta_path.remove(self)
+            from importlib.util import find_spec
+
+            spec = find_spec(fullname)
+            if spec is None or spec.loader is None:
+                return spec
+            loader = spec.loader
+            original = loader.exec_module
+
+            def exec_module(module):
+                original(module)
+                import_module(".accessor", __name__)
+
+            loader.exec_module = exec_module
+            return spec
+
+    sys.meta_path.insert(0, _AfterXarray())
+
+
+_register_accessor_with_xarray()
 
 
 def __getattr__(name):

@@ -100,7 +100,7 @@ def test_netcdf_holds_the_dataset(store, dataset, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (("--format", "xlsx"), "error: --format: unknown 'xlsx'; choose one of csv, netcdf"),
+        (("--format", "xlsx"), "error: --format: unknown 'xlsx'; choose one of csv, parquet, netcdf"),
         (("--format", "csv", "--out", "/no/such/dir/x.csv"), "error: --out: /no/such/dir/x.csv: no such directory"),
     ],
 )
@@ -149,3 +149,26 @@ def test_scale_dims_are_columns_and_netcdf_holds_the_sample_coordinates(tmp_path
     assert [str(p) for p in back.parameter.values] == ["k1", f"{MODEL2}:c2"]
     np.testing.assert_array_equal(back.sample_scale.values, ds.sample_scale.values)
     np.testing.assert_array_equal(back.energy.values, ds.energy.values)
+
+
+def test_the_table_holds_the_energy_input_and_dk_and_parquet_holds_the_csv(dataset, tmp_path, monkeypatch):
+    frame = export.tidy_frame(dataset)
+    kinds = frame[["energy_inertia_J", "energy_dissipation_J", "energy_elasticity_J"]].sum(axis=1)
+    ok = frame.status == 0  # a case that failed or is not computed has none
+    assert not ok.all() and frame.loc[~ok, "energy_input_J"].isna().all()
+    np.testing.assert_allclose(frame.loc[ok, "energy_input_J"], kinds[ok], rtol=1e-15)
+    upper = frame[frame.model == MODEL2].reset_index(drop=True)
+    lower = frame[frame.model == MODEL1].reset_index(drop=True)
+    np.testing.assert_allclose(upper["dk_input_percent"], 100 * upper["energy_input_J"] / lower["energy_input_J"])
+    np.testing.assert_allclose(
+        upper["dk_elasticity_percent"], 100 * upper["energy_elasticity_J"] / lower["energy_elasticity_J"]
+    )
+    np.testing.assert_allclose(lower.loc[lower.status == 0, "dk_inertia_percent"], 100.0, rtol=1e-15)
+    monkeypatch.setattr(export, "CELLS_PER_BLOCK", 50)
+    assert len(export._blocks(dataset)) > 4
+    import pandas as pd
+
+    back = pd.read_parquet(export.write_parquet(dataset, tmp_path / "t.parquet"))
+    pd.testing.assert_frame_equal(back, frame)
+    result = run("export", str(tmp_path / "missing.zarr"), "--format", "parquet")
+    assert result.exit_code == 2

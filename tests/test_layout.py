@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "hte_sweep"
 # store knows nothing of the sweep that fills it. The engine works
 # on arrays and systems and comes first: the study checks its inputs against the engine's registries.
 LAYERS = ("errors", "engine", "study", "results", "store", "sweep", "analysis", "outputs", "front", "cli")
-FRONT_DOORS = {"inprocess", "tracing"}  # simulate() and trace(): a study computed in this process
+FRONT_DOORS = {"inprocess", "tracing", "accessor"}  # simulate(), trace() and ds.hte: the doors of this process
 MAX_TOP_MODULES = 6
 
 

@@ -20,6 +20,18 @@ def test_the_notebook_is_stored_without_outputs():
             assert cell.outputs == [] and cell.execution_count is None, cell.source[:60]
 
 
+def test_the_notebook_uses_public_names_only():
+    """Names of the package as hte_sweep.NAME with NAME in its __all__, never a module inside it."""
+    import re
+
+    import hte_sweep
+
+    code = "\n".join(c.source for c in nbformat.read(NOTEBOOK, as_version=4).cells if c.cell_type == "code")
+    assert not re.search(r"from hte_sweep\.|import hte_sweep\.", code)
+    used = set(re.findall(r"hte_sweep\.(\w+)", code))
+    assert used and used <= set(hte_sweep.__all__), used - set(hte_sweep.__all__)
+
+
 @pytest.mark.slow
 def test_the_notebook_runs(tmp_path):
     nbclient = pytest.importorskip("nbclient")

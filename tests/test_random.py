@@ -219,16 +219,22 @@ def _sine_recording(path, duration, rate, frequency=30.0):
 
 
 def test_a_recorded_sine_is_the_sine_within_the_interpolation_error(tmp_path):
-    _sine_recording(tmp_path / "sine.csv", 2.0, 2000.0)
+    """Energies of a sine recorded at 1000 and 2000 samples per second against the sine: the error is
+    small and falls with the fourth power of the spacing, as the interpolation's does."""
     kw = dict(models=[MODEL1, MODEL2], directions=["x", "z"], frequency=30.0, duration=2.0, dt=1 / 7680, **KW)
     sine = hte_sweep.simulate(**kw)
-    recorded = hte_sweep.simulate(forcing={"rec": {"recording": {"file": str(tmp_path / "sine.csv")}}}, **kw)
-    # Cubic Hermite with fourth-order slopes at 2000 / 30 samples per period: about (w h)^4 / 30 = 2.6e-6.
+    errors = []
+    for rate in (1000.0, 2000.0):
+        _sine_recording(tmp_path / "sine.csv", 2.0, rate)
+        recorded = hte_sweep.simulate(forcing={"rec": {"recording": {"file": str(tmp_path / "sine.csv")}}}, **kw)
+        errors.append(
+            max(
+                float(np.max(np.abs(recorded[name].values - sine[name].values) / np.abs(sine[name].values)))
+                for name in ("energy", "input_energy", "work")
+            )
+        )
+    assert errors[1] < 1e-5 and errors[0] / errors[1] > 10, errors
     w_h = 2 * math.pi * 30.0 / 2000.0
-    bound = w_h**4 / 30 * 10
-    for name in ("energy", "input_energy", "work"):
-        a, b = recorded[name].values, sine[name].values
-        assert np.max(np.abs(a - b) / np.abs(b)) < bound, name
     # The interpolation itself, at the times between the samples.
     from hte_sweep.engine.forcing import parse
     from hte_sweep.engine.forcing.sampled import interpolate
@@ -236,7 +242,7 @@ def test_a_recorded_sine_is_the_sine_within_the_interpolation_error(tmp_path):
     (w,) = parse({"r": {"recording": {"file": str(tmp_path / "sine.csv")}}})
     t = np.linspace(0.1, 1.9, 100_001)
     value, slope = interpolate(w.table(), w.spacing(), t)
-    assert np.max(np.abs(value - np.sin(2 * np.pi * 30 * t))) < w_h**4 / 30
+    assert np.max(np.abs(value - np.sin(2 * np.pi * 30 * t))) < w_h**4 / 384 * 1.5
     assert np.max(np.abs(slope / (2 * np.pi * 30) - np.cos(2 * np.pi * 30 * t))) < w_h**3
 
 
@@ -335,6 +341,21 @@ def test_a_recording_shorter_than_the_duration_is_refused(tmp_path):
     assert got.startswith("forcing.r.recording.sha256: ") and "has changed since" in got
 
 
+def test_the_spectral_lines_of_a_record_hold_its_mean_square(tmp_path):
+    """The lines of a record sum to its mean square, the Nyquist line (a real cosine) included."""
+    from hte_sweep.engine.forcing import parse
+
+    rate = 1000
+    t = np.arange(2 * rate + 1) / rate
+    force = 0.3 + np.cos(np.pi * rate * t) + 0.5 * np.sin(2 * np.pi * 40 * t + 0.3)  # DC, Nyquist, 40 Hz
+    (tmp_path / "f.csv").write_text("time,force\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, force)))
+    (w,) = parse({"r": {"recording": {"file": str(tmp_path / "f.csv")}}})
+    w = w.for_duration(2.0)
+    omega, squared = w.lines(30.0)
+    assert squared.sum() / 2 == pytest.approx(1.0 + 0.125, rel=1e-9)
+    assert omega[np.argmax(squared)] == pytest.approx(np.pi * rate)
+
+
 def test_studies_that_cannot_hold_random_forces_are_refused():
     assert error_of(noise(), frequency=[30, 40]).startswith(
         "frequency: forcing.noise does not depend on the frequency; a study with a random or recorded force takes one value"
@@ -349,6 +370,9 @@ def test_studies_that_cannot_hold_random_forces_are_refused():
         "forcing.noise: a random force is not periodic; integrator harmonic needs a periodic force: use spectral"
     )
     assert error_of(None, integrator="spectral").startswith("forcing.sine: integrator spectral takes random forces")
+    assert error_of({"n": {"random": {"band": [30.01, 30.05]}}}, duration=10.0).startswith(
+        "forcing.n.random: its spectrum (30.01-30.05 Hz) holds no line of a record of the duration (lines every 0.1 Hz)"
+    )
 
 
 def test_a_band_beyond_the_models_range_is_warned_of():

@@ -78,7 +78,8 @@ def test_modules_outside_the_public_api_say_they_are_internal():
         "hte_sweep.engine.forcing",
         "hte_sweep.engine.integrators",
         "hte_sweep.results.variables",
-    }  # the package and the registries it exports as submodules
+        "hte_sweep.accessor",
+    }  # the package, the registries it exports as submodules and the accessor ds.hte
     public |= {"hte_sweep.engine.integrators.base", "hte_sweep.engine.forcing.base"}  # the interfaces to implement
     for module in pkgutil.walk_packages(hte_sweep.__path__, "hte_sweep."):
         doc = importlib.import_module(module.name).__doc__ or ""

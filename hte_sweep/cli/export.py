@@ -1,4 +1,4 @@
-"""``hte-sweep export``: a results store as a tidy CSV table or a NetCDF file.
+"""``hte-sweep export``: a results store as a tidy CSV or Parquet table, or a NetCDF file.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 """
@@ -22,21 +22,26 @@ from hte_sweep.study.paths import check_out_file, write_failure
     "output_format",
     default="csv",
     show_default=True,
-    metavar="csv|netcdf",
-    help="csv: one row per case, every result variable as columns; netcdf: the whole dataset",
+    metavar="csv|parquet|netcdf",
+    help="csv: one row per case, every result variable, the energy input and D_K as columns; parquet: the "
+    "same table, typed (needs pyarrow); netcdf: the whole dataset",
 )
 @click.option(
-    "--out", "out_path", metavar="PATH", help="file to write (default: beside STORE, its name ending in .nc or .csv)"
+    "--out",
+    "out_path",
+    metavar="FILE",
+    help="the file to write (default: beside STORE, its name ending in .csv, .parquet or .nc)",
 )
 def export_command(store, output_format, out_path):
-    """Write the results of STORE as a tidy CSV table (one row per case) or a NetCDF file.
+    """Write the results of STORE as a tidy table (CSV or Parquet, one row per case) or a NetCDF file.
 
-    The CSV has the grid dims (and each model's label), then a column per
+    The table has the grid dims (and each model's label), then a column per
     result variable, per kind of energy and per point of reduction, each
-    name ending in its units (energy_inertia_J). Cases not computed yet
-    have empty cells.
+    name ending in its units (energy_inertia_J), the energy input
+    (energy_input_J) and D_K of the row's model over model 1 (dk_..._percent).
+    Cases not computed yet have empty cells.
     """
-    from hte_sweep.outputs.export import FORMATS, default_path, write_csv, write_netcdf
+    from hte_sweep.outputs.export import FORMATS, default_path, write_csv, write_netcdf, write_parquet
 
     if output_format not in FORMATS:
         raise UserError(
@@ -51,6 +56,9 @@ def export_command(store, output_format, out_path):
         if output_format == "csv":
             write_csv(ds, path)
             click.echo(f"wrote {path} ({ds['status'].size:,} rows)")
+        elif output_format == "parquet":
+            write_parquet(ds, path)
+            click.echo(f"wrote {path} (Parquet, {ds['status'].size:,} rows)")
         else:
             _, engine = write_netcdf(ds, path)
             click.echo(f"wrote {path} (NetCDF, {engine} engine)")

@@ -1,4 +1,4 @@
-"""A results dataset as a tidy CSV table or a NetCDF file.
+"""A results dataset as a tidy CSV or Parquet table, or a NetCDF file.
 
 Internal: not part of the public API (see :mod:`hte_sweep`); the command `hte-sweep export` writes with it.
 
@@ -8,10 +8,15 @@ the grid dims (with each model's human-readable label; a scale dim
 every parameter, ``scale_<parameter>``), then every result
 variable of the registry (:mod:`hte_sweep.results.variables`), a column per kind for
 ``energy`` and per kind and point for ``energy_point``, each name ending in
-its units (``energy_inertia_J``, ``weighted_acceleration_m_per_s2``). A
+its units (``energy_inertia_J``, ``weighted_acceleration_m_per_s2``), then
+the energy input ``energy_input_J`` (the sum of the three kinds) and, with
+the default denominator model among several, D_K of the row's model over it
+at the row's grid point per kind and for the energy input (``dk_inertia_percent``
+.. ``dk_input_percent``; 100 on the denominator's rows). A
 value that is not there (a case not computed yet, a point a model does not
-have) is an empty cell. :func:`write_csv` writes it a block of cases at a
-time, so a store larger than memory exports too.
+have) is an empty cell. :func:`write_csv` and :func:`write_parquet` (the same
+table, typed, with pyarrow) write it a block of cases at a time, so a store
+larger than memory exports too.
 
 :func:`write_netcdf` writes the whole dataset with xarray's ``to_netcdf``,
 with the first engine installed of netCDF4, h5netcdf (both NETCDF4) and
@@ -25,7 +30,9 @@ and ``status`` keeps its int8 codes with their CF ``flag_values``.
 ['model', 'model_label', 'direction', 'forcing', 'frequency_Hz', 'amplitude_N', 'tool_mass_kg', 'energy_inertia_J']
 >>> frame = tidy_frame(ds)
 >>> frame.shape
-(2, 30)
+(2, 35)
+>>> float(round(frame.loc[1, "dk_input_percent"], 2))
+184.94
 >>> float(round(frame.loc[1, "energy_elasticity_J"], 2))
 8906.23
 """
@@ -42,15 +49,17 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from hte_sweep.analysis.ratios import model_labels
+from hte_sweep.analysis.ratios import ALL_KINDS, energy_with_sums, model_labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import COORD_ATTRS
-from hte_sweep.results.variables import VARIABLES
+from hte_sweep.results.variables import KINDS, VARIABLES
 from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
+from hte_sweep.study.models import DEFAULT_DENOMINATOR
 from hte_sweep.study.paths import written_whole
 
-FORMATS = ("csv", "netcdf")
-SUFFIXES = {"csv": ".csv", "netcdf": ".nc"}
+FORMATS = ("csv", "parquet", "netcdf")
+SUFFIXES = {"csv": ".csv", "parquet": ".parquet", "netcdf": ".nc"}
+DK_COLUMNS = {**{kind: f"dk_{kind}_percent" for kind in KINDS}, ALL_KINDS: "dk_input_percent"}
 # (engine, module, format), in order of preference
 NETCDF_ENGINES = (
     ("netcdf4", "netCDF4", "NETCDF4"),
@@ -106,15 +115,28 @@ def _scale_columns(ds: xr.Dataset) -> list[str]:
     return columns
 
 
+def _has_dk(ds: xr.Dataset) -> bool:
+    models = [str(m) for m in ds.indexes["model"]]
+    return len(models) > 1 and DEFAULT_DENOMINATOR in models
+
+
 def tidy_columns(ds: xr.Dataset) -> list[str]:
     """The CSV table's column names (see the module docstring)."""
     grid = ["model", "model_label", "direction", "forcing"]
     grid += [f"{d}{units_suffix(COORD_ATTRS[d]['units'])}" for d in NUMERIC_DIMS]
-    return grid + _scale_columns(ds) + [column for column, _, _ in _value_columns(ds)]
+    derived = ["energy_input_J"] + (list(DK_COLUMNS.values()) if _has_dk(ds) else [])
+    return grid + _scale_columns(ds) + [column for column, _, _ in _value_columns(ds)] + derived
 
 
-def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
-    """The CSV table of ``ds`` (all of it, in memory) as a DataFrame, one row per case in C order."""
+def tidy_frame(ds: xr.Dataset, whole: xr.Dataset | None = None) -> pd.DataFrame:
+    """The CSV table of ``ds`` (all of it, in memory) as a DataFrame, one row per case in C order;
+    ``ds`` may be a block of ``whole``, whose denominator model gives the D_K columns."""
+    whole = ds if whole is None else whole
+    with_dk = _has_dk(whole)
+    reference = None
+    if with_dk:
+        at = {d: ds.indexes[d] for d in grid_dims_of(ds) if d != "model"}
+        reference = energy_with_sums(whole[["energy", "status"]].sel(at).sel(model=DEFAULT_DENOMINATOR)).compute()
     ds = ds.compute()
     labels = model_labels(ds)
     dims = grid_dims_of(ds)
@@ -138,7 +160,15 @@ def tidy_frame(ds: xr.Dataset) -> pd.DataFrame:
                 frame[scale_dim(str(parameter))] = factors[:, q]
     for column, name, where in _value_columns(ds):
         frame[column] = ds[name].sel(where).transpose(*dims).values.ravel()
-    return pd.DataFrame(frame, columns=tidy_columns(ds))
+    directions = list(ds.indexes["direction"])
+    energy = energy_with_sums(ds).sel(direction=directions)  # NaN unless the case is ok
+    frame["energy_input_J"] = energy.sel(kind=ALL_KINDS).transpose(*dims).values.ravel()
+    if reference is not None:
+        lower = reference.sel(direction=directions)
+        ratio = 100.0 * energy / lower.where(lower != 0)
+        for kind, column in DK_COLUMNS.items():
+            frame[column] = ratio.sel(kind=kind).transpose(*dims).values.ravel()
+    return pd.DataFrame(frame, columns=tidy_columns(whole))
 
 
 def _blocks(ds: xr.Dataset):
@@ -160,7 +190,30 @@ def write_csv(ds: xr.Dataset, path) -> Path:
     with written_whole(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as handle:
         csv.writer(handle, lineterminator="\n").writerow(tidy_columns(ds))
         for selection in _blocks(ds):
-            tidy_frame(ds.sel(selection)).to_csv(handle, header=False, index=False, lineterminator="\n")
+            tidy_frame(ds.sel(selection), ds).to_csv(handle, header=False, index=False, lineterminator="\n")
+    return path
+
+
+def write_parquet(ds: xr.Dataset, path) -> Path:
+    """The tidy table of ``ds`` as a Parquet file at ``path``, a row group per block of cases; needs
+    pyarrow (the extra ``hte-sweep[parquet]``)."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise InputError("format parquet: needs pyarrow; pip install 'hte-sweep[parquet]'") from None
+    path = Path(path)
+    with written_whole(path) as tmp:
+        writer = None
+        try:
+            for selection in _blocks(ds):
+                table = pa.Table.from_pandas(tidy_frame(ds.sel(selection), ds), preserve_index=False)
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table.cast(writer.schema))
+        finally:
+            if writer is not None:
+                writer.close()
     return path
 
 

@@ -86,6 +86,7 @@ from hte_sweep.analysis.ratios import (
     point_label,
     status_notes,
 )
+from hte_sweep.errors import InputError, hint
 from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
@@ -1131,6 +1132,48 @@ def figures(p: Plot):
         )
     else:
         p.notes.append("vibration measures versus frequency skipped: no computed cases")
+
+
+KINDS_OF_FIGURES = (
+    "energy_ensemble",
+    "dk_by_kind",
+    "dk_input",
+    "dk_vs_frequency",
+    "dk_vs_tool_mass",
+    "dk_map",
+    "energy_vs_frequency",
+    "measures_vs_frequency",
+)
+
+
+def plot(ds: xr.Dataset, kind: str = "dk_by_kind", **at: Coordinate) -> Figure:
+    """The figure ``kind`` of ``hte-sweep plot`` (one of :data:`KINDS_OF_FIGURES`) for ``ds`` at the grid
+    point ``at`` (as ``plot`` picks it: :func:`~hte_sweep.analysis.ratios.default_point`), as a
+    matplotlib Figure; an InputError naming the kinds this dataset has if it has no such figure.
+
+    >>> import hte_sweep
+    >>> ds = hte_sweep.simulate(directions="z", frequency=[20.0, 40.0], integrator="harmonic")
+    >>> figure = plot(ds, "dk_vs_frequency")
+    >>> figure.axes[-1].get_xlabel()
+    'frequency [Hz]'
+    >>> plot(ds, "dk_map")
+    Traceback (most recent call last):
+    ...
+    hte_sweep.errors.InputError: kind: this dataset has no figure 'dk_map'; it has dk_by_kind, dk_input, dk_vs_frequency, energy_vs_frequency, measures_vs_frequency
+    """
+    if kind not in KINDS_OF_FIGURES:
+        raise InputError(
+            f"kind: unknown figure {kind!r}"
+            + hint(kind, KINDS_OF_FIGURES, f"choose one of {', '.join(KINDS_OF_FIGURES)}")
+        )
+    p = prepare(ds, **at)
+    drawn = []
+    for stem, figure in figures(p):
+        name = next(k for k in KINDS_OF_FIGURES if stem.startswith(k))
+        if name == kind:
+            return figure
+        drawn.append(name)
+    raise InputError(f"kind: this dataset has no figure {kind!r}; it has {', '.join(dict.fromkeys(drawn)) or 'none'}")
 
 
 def write_figures(

@@ -232,7 +232,7 @@ def _record_parts(cases, idx) -> list[np.ndarray]:
     first = cases.forcing[idx[0]]
     if not first.sampled:
         return [idx]
-    per_lane = 16 * (first.period_samples() + 2)
+    per_lane = 16 * max(f.record_samples() for f in {id(f): f for f in cases.forcing[idx]}.values())
     lanes_per_part = max(codegen.TILE, RECORD_BYTES // per_lane // codegen.TILE * codegen.TILE)
     return [idx[k : k + lanes_per_part] for k in range(0, len(idx), lanes_per_part)]
 

@@ -352,6 +352,12 @@ def check_random(waveforms, frequency, method) -> np.ndarray:
         )
     if isinstance(method, SteadyState):
         return np.empty(0, dtype=np.int64)
+    for w in random:
+        if w.line_count() == 0:
+            raise InputError(
+                f"forcing.{w.name}.random: its spectrum ({w.shape.lowest:g}-{w.shape.highest:g} Hz) holds no line of a "
+                f"record of the duration (lines every {1 / w.period:.3g} Hz); widen it or lengthen the duration"
+            )
     return np.arange(random[0].realisations)
 
 
@@ -788,6 +794,8 @@ def _systems_steps(
         if study.steady_state == "auto":
             settle = settling_periods(np.asarray(eigenvalues), periods[has])
             expected[:, has] = np.minimum(count, settle) * m[:, has] + last
+    if study.settle and isinstance(method, TimeStepping):  # the settling steps, at the step of the duration
+        expected += np.ceil(study.settle / (study.duration / np.maximum(n, 1)) - 1e-9)
     return n, m, expected
 
 

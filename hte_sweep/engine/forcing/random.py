@@ -21,7 +21,9 @@ of a line's amplitude. Realisation j of seed s draws from numpy's PCG64
 seeded by the sequence (s, j): a realisation's force depends on nothing
 else (not the batch, the worker, the model or the other realisations), and
 every model, direction and tool mass of one realisation feels the same
-force.
+force. Two random waveforms of one seed draw the same numbers line by line:
+of one spectrum they have the same records, of two spectra strongly
+correlated ones (give them different seeds for independent forces).
 
 >>> w = parse_random("noise", {"band": [25, 200], "realisations": 4, "seed": 1}, "forcing.noise.random")
 >>> w.realisations, w.highest_frequency(30.0), round(w.rms, 6)
@@ -337,6 +339,14 @@ class RandomForce(Sampled):
     def period_samples(self) -> int:
         return self._samples()
 
+    def record_samples(self) -> int:
+        return math.ceil((self.settle + self.period) / self.spacing() - 1e-9) + 3
+
+    def line_count(self) -> int:
+        """The lines k / T of a record inside the spectrum."""
+        k = np.arange(1, self._samples() // 2)
+        return int(np.count_nonzero(self.shape.density(k / self.period) > 0))
+
     def table(self) -> np.ndarray:
         assert self.index is not None, "a record is of one realisation"
         n, period = self._samples(), self.period
@@ -353,7 +363,7 @@ class RandomForce(Sampled):
         w = np.fft.irfft(spectrum, n)
         h = period / n
         dw = np.fft.irfft(spectrum * (2j * np.pi * np.arange(n // 2 + 1) / period), n) * h
-        wrap = np.arange(math.ceil((self.settle + period) / h - 1e-9) + 3) % n  # one period, then it again
+        wrap = np.arange(self.record_samples()) % n  # one period, then it again
         return np.stack([w[wrap], dw[wrap]], axis=1)
 
     def lines(self, frequency: float) -> tuple[np.ndarray, np.ndarray]:

@@ -12,10 +12,11 @@ samples as they are.
 
 The kernels interpolate the samples by cubic Hermite interpolation with
 fourth-order finite-difference slopes (second-order ones at both ends): an
-error of fourth order in the spacing h, for a sampled sinusoid of
-frequency f below 1e-4 of its amplitude at 20 samples per period and about
-(2 pi f h)^4 / 30 in general (tests/test_random.py measures it). A recording
-shorter than the study's duration is refused, a longer one is cut. With
+error of fourth order in the spacing h, about (2 pi f h)^4 / 384 of a sampled
+sinusoid's amplitude (3e-5 at 20 samples per period; tests/test_random.py
+measures it). A recording shorter than the study's settling time and
+duration is refused (the settling time is rounded up to whole steps: a
+recording a step longer than both is safe), a longer one is cut. With
 ``dt: auto`` the step resolves the recording's highest frequency with
 power: the one below which :data:`POWER_SHARE` of its mean square lies.
 
@@ -180,6 +181,9 @@ class RecordedForce(Sampled):
 
     def spacing(self) -> float:
         return self.step
+
+    def record_samples(self) -> int:
+        return len(self.samples) + 2
 
     def period_samples(self) -> int:
         assert self.duration is not None, "a recording is bound to the study's duration"

@@ -138,10 +138,14 @@ class Sampled(Forcing):
         k = np.arange(1, len(coefficients))
         squared = 4.0 * np.abs(coefficients[1:]) ** 2
         if n % 2 == 0:
-            squared[-1] /= 4.0  # the Nyquist line is real: its mean square is |c|^2, not 2 |c|^2
+            squared[-1] /= 2.0  # the Nyquist line is real: its mean square is |c|^2, not 2 |c|^2
         omega = 2 * np.pi * k / (n * self.spacing())
         keep = squared > 0
         return omega[keep], squared[keep]
+
+    @abstractmethod
+    def record_samples(self) -> int:
+        """Samples of :meth:`table` (what a lane's record takes: 16 bytes each)."""
 
     @abstractmethod
     def period_samples(self) -> int:
