@@ -35,6 +35,9 @@ from hte_sweep.study.gloves import BARE_HAND
 MAX_TRACE_BYTES = 1 << 30
 
 
+REPORT_SAMPLES = 256  # samples between progress reports
+
+
 def values_per_sample(p: int) -> int:
     """The numbers of one sample on ``p`` points: time, u, v, a, the force, 3 powers and 3 energies per point."""
     return 2 + 9 * p
@@ -109,6 +112,8 @@ def trace(
     check_stability: bool = True,
     glove=None,
     realisation: int = 0,
+    window: tuple[float | None, float | None] | None = None,
+    progress=None,
 ) -> xr.Dataset:
     """One case's trajectory, sampled every ``every`` steps (and at the end), as a dataset over
     ``time``: ``u``, ``v``, ``a`` (point), ``force``, ``power`` (kind, point: M_ii a_i v_i,
@@ -119,7 +124,10 @@ def trace(
     ``stiffness``, ``damping`` and optionally ``mass`` and ``contact``, or one name mapped to it),
     traced instead of the bare hand: then the handle is the last point. A random force is traced in
     its record ``realisation`` (0, 1, ...; the same record as a study's realisation of that number).
-    The arguments but ``every`` and ``realisation`` are the study keys of :mod:`hte_sweep.study.schema`.
+    ``window`` = (start, end) [s] keeps the samples within it (either None: open), the case
+    still run from rest; ``progress(steps done, steps in all)``, if given, is told as it runs. The
+    arguments but ``every``, ``realisation``, ``window`` and ``progress`` are the study keys of
+    :mod:`hte_sweep.study.schema`.
 
     A sample holds 2 + 9 p numbers of 8 bytes (p points); a trace whose samples would take more than
     :data:`MAX_TRACE_BYTES` (1 GiB) is refused before anything is computed, with the smallest ``every``
@@ -182,6 +190,7 @@ def trace(
         "cumulative_energy": np.empty((count, len(KINDS), p)),
     }
     times, t, i = np.empty(count), 0.0, 0
+    done, steps_in_all = 0, sum(total for _, total, _ in stages)
     _sample(run, system, stages[0][0], stages[0][0], start_force, samples, 0)
     times[0] = 0.0
     for k, (h, total, call) in enumerate(stages):
@@ -205,10 +214,20 @@ def trace(
             i += 1
             _sample(run, system, h, stages[0][0], start_force, samples, i)
             times[i] = t
+            done += n
+            if progress is not None and (i % REPORT_SAMPLES == 0 or done == steps_in_all):
+                progress(done, steps_in_all)
     assert i + 1 == count, (i + 1, count)  # sample_count() counts as _segments() cuts
     ds = _dataset(spec, system, times, samples, model, direction)
     if spec.grid.realisations.size:
         ds.attrs["realisation"] = int(realisation)
+    if window is not None:
+        start, end = window
+        if start is not None and end is not None and not start < end:
+            raise InputError(f"window: the start must be before the end, got {start:g}:{end:g}")
+        ds = ds.sel(time=slice(start, end))
+        if ds.sizes["time"] == 0:
+            raise InputError(f"window: no sample between {start}:{end} s of a trace of {spec.duration:g} s")
     g = gloves[0][1] if gloves else None
     if g is not None:
         ds.attrs.update(

@@ -132,7 +132,7 @@ def test_the_front_doors_take_the_study_keys_of_the_schema(door):
 
     from hte_sweep.study import schema
 
-    local = {"simulate": {"threads", "progress"}, "trace": {"every", "realisation"}}[door]
+    local = {"simulate": {"threads", "progress"}, "trace": {"every", "realisation", "window", "progress"}}[door]
     params = inspect.signature(getattr(hte_sweep, door)).parameters
     taken = {
         name: (schema.REQUIRED if p.default is inspect.Parameter.empty else p.default)

@@ -1,5 +1,7 @@
 """Case traces: from the sweeps' own kernels, so their last cumulative energies are the case's."""
 
+import itertools
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -207,3 +209,32 @@ def test_the_command_picks_the_scale_factor_of_the_case(write_config, tmp_path):
     np.testing.assert_array_equal(xr.open_zarr(store).cumulative_energy.values, direct.cumulative_energy.values)
     bad = CliRunner().invoke(main, ["trace", str(config), "--case", "frequency=30", "--out", str(out)])
     assert bad.exit_code == 2 and "--case: scale_k2: the config has several; choose one of 1, 1.3" in bad.stderr
+
+
+def test_a_window_keeps_the_samples_of_a_full_trace_and_progress_reaches_the_end():
+    kw = dict(model=MODEL1, direction="z", duration=0.5, every=4)
+    whole = hte_sweep.trace(**kw)
+    told = []
+    part = hte_sweep.trace(**kw, window=(0.2, 0.3), progress=lambda done, total: told.append((done, total)))
+    kept = whole.sel(time=slice(0.2, 0.3))
+    assert part.sizes["time"] == kept.sizes["time"] > 10
+    for name in ("u", "force", "cumulative_energy"):
+        assert part[name].values.tobytes() == kept[name].values.tobytes()
+    assert told and told[-1][0] == told[-1][1] and all(a[0] <= b[0] for a, b in itertools.pairwise(told))
+    from hte_sweep.errors import InputError
+
+    with pytest.raises(InputError, match="window: the start must be before the end"):
+        hte_sweep.trace(**kw, window=(0.3, 0.2))
+
+
+def test_the_trace_command_takes_a_window(tmp_path):
+    config = tmp_path / "one.yaml"
+    config.write_text(
+        f"models: [{MODEL1}]\ndirections: [z]\nfrequency: 30\namplitude: 200\ntool_mass: 5\nduration: 0.5\n"
+    )
+    result = CliRunner().invoke(main, ["-q", "trace", str(config), "--out", str(tmp_path / "t"), "--window", "0.4:"])
+    assert result.exit_code == 0, result.output
+    (store,) = (tmp_path / "t").glob("*_t0.4-s.zarr")
+    assert float(xr.open_zarr(store).time.min()) >= 0.4
+    bad = CliRunner().invoke(main, ["trace", str(config), "--out", str(tmp_path / "t"), "--window", "a:b"])
+    assert bad.exit_code == 2 and bad.stderr.startswith("error: --window: expected START:END in seconds")

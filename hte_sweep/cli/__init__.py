@@ -58,8 +58,20 @@ class _Main(Group):
 
 @click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="hte-sweep", prog_name="hte-sweep", message="%(prog)s %(version)s")
-def main():
-    """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems."""
+@click.option(
+    "-q",
+    "--quiet",
+    is_flag=True,
+    help="Print results, warnings and errors only: no progress, no 'wrote' or 'running on' lines, no notes.",
+)
+@click.pass_context
+def main(ctx, quiet):
+    """Batch parameter sweeps of energy flow in ISO 10068:2012 human-tool systems.
+
+    Shell completion: eval "$(_HTE_SWEEP_COMPLETE=bash_source hte-sweep)" in ~/.bashrc
+    (zsh_source in ~/.zshrc, fish_source for fish).
+    """
+    ctx.obj = {"quiet": quiet}
 
 
 for command in (

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, say
 from hte_sweep.errors import EnvironmentFailure, hint
 from hte_sweep.results.variables import validate
 from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, REALISATION_DIM, SAMPLE_DIM, SCALE_PREFIX
@@ -202,7 +202,7 @@ def write_out(text: str, path: str | None) -> None:
             tmp.write_text(text, encoding="utf-8")
     except OSError as exc:
         raise write_failure(exc, path) from None
-    click.echo(f"wrote {path}")
+    say(f"wrote {path}")
 
 
 @click.command()
@@ -219,7 +219,7 @@ def write_out(text: str, path: str | None) -> None:
 @click.option(
     "--hours", "hours_text", default="8", show_default=True, metavar="H", help="daily exposure time of A(8) [h]"
 )
-@click.option("--out", "out_path", metavar="PATH", help="write the report to PATH instead of stdout")
+@click.option("--out", "out_path", metavar="FILE", help="write the report to FILE instead of stdout")
 def report(store, more_at, at, output_format, hours_text, out_path):
     """The article's tables at one grid point of STORE: energies [J] and D_K [%], and the vibration measures.
 
@@ -264,7 +264,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
     if output_format in ("csv", "html"):
         for note in result.notes:
-            click.echo(f"note: {note}", err=True)
+            say(f"note: {note}", err=True)
     text = render_html(result, ds) if output_format == "html" else render(result, output_format)
     write_out(text, out_path)
 
@@ -343,6 +343,6 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
         where = f" {exc.filename}" if exc.filename else ""
         raise UserError(f"--out: cannot write the figures to {out_dir}:{where} {exc.strerror or exc}") from None
     for note in notes:
-        click.echo(f"note: {note}", err=True)
+        say(f"note: {note}", err=True)
     for path in files:
-        click.echo(f"wrote {path}")
+        say(f"wrote {path}")

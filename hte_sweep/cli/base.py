@@ -40,6 +40,33 @@ model_file_option = click.option(
 )
 
 
+def quiet() -> bool:
+    """Whether the command runs under ``hte-sweep --quiet``."""
+    ctx = click.get_current_context(silent=True)
+    root = ctx.find_root() if ctx is not None else None
+    return bool(root is not None and isinstance(root.obj, dict) and root.obj.get("quiet"))
+
+
+def say(message: str = "", err: bool = False) -> None:
+    """A line about the work (``wrote ...``, ``running on ...``, a note, progress): printed unless
+    ``--quiet``. Results, warnings and errors are printed with ``click.echo`` whatever it says."""
+    if not quiet():
+        click.echo(message, err=err)
+
+
+class SilentProgress:
+    """The progress of a run under ``--quiet``: nothing shown."""
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def update(self, cases: int, work: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 class UserError(Exception):
     """An error to show as ``error: <message>`` with exit status 2."""
 

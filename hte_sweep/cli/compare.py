@@ -11,7 +11,7 @@ import os
 import click
 
 from hte_sweep.cli.analysis import open_store
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, say
 from hte_sweep.study.paths import check_output_path, check_outside_stores, write_failure
 
 MAX_ROWS = 10  # of the table of the largest differences
@@ -91,7 +91,7 @@ def compare_command(store_a, store_b, rtol_text, out_dir):
         title = f"A {names[0]} against B {names[1]}\nrelative differences, tolerance {rtol:g}"
         try:
             for path in write_comparison_figure(result, out_dir, title):
-                click.echo(f"wrote {path}")
+                say(f"wrote {path}")
         except OSError as exc:
             raise write_failure(exc, out_dir) from None
     click.echo("")

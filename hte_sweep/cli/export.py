@@ -10,7 +10,7 @@ import os
 import click
 
 from hte_sweep.cli.analysis import open_store
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, say
 from hte_sweep.errors import hint
 from hte_sweep.study.paths import check_out_file, write_failure
 
@@ -55,12 +55,12 @@ def export_command(store, output_format, out_path):
     try:
         if output_format == "csv":
             write_csv(ds, path)
-            click.echo(f"wrote {path} ({ds['status'].size:,} rows)")
+            say(f"wrote {path} ({ds['status'].size:,} rows)")
         elif output_format == "parquet":
             write_parquet(ds, path)
-            click.echo(f"wrote {path} (Parquet, {ds['status'].size:,} rows)")
+            say(f"wrote {path} (Parquet, {ds['status'].size:,} rows)")
         else:
             _, engine = write_netcdf(ds, path)
-            click.echo(f"wrote {path} (NetCDF, {engine} engine)")
+            say(f"wrote {path} (NetCDF, {engine} engine)")
     except OSError as exc:
         raise write_failure(exc, path) from None

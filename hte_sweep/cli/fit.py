@@ -9,7 +9,7 @@ import os
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, say
 
 # The keys of the library's messages and the options that give them.
 OPTIONS = {
@@ -137,8 +137,8 @@ def fit_command(measured, model, direction, name, out, free, bounds, regularisat
     if len(results) > 1:
         click.echo(f"{name}: fitted to the complex mean of Z per frequency over {len(results) - 1} subjects")
     write_models(out, results)
-    click.echo(f"wrote {out}")
+    say(f"wrote {out}")
     if figure:
         from hte_sweep.outputs.fit_plots import write_fit_figure
 
-        click.echo(f"wrote {write_fit_figure(results, figure)}")
+        say(f"wrote {write_fit_figure(results, figure)}")

@@ -11,7 +11,7 @@ import re
 
 import click
 
-from hte_sweep.cli.base import UserError, model_file_option, models_option
+from hte_sweep.cli.base import UserError, model_file_option, models_option, say
 from hte_sweep.cli.measures import split_names
 from hte_sweep.engine.forcing.csvfile import NUMBER
 from hte_sweep.errors import hint
@@ -151,5 +151,5 @@ def glove_command(models, directions, gloves, contact, model_files, out_dir):
         with open(path, "w") as handle:
             handle.write(glove_csv(ds))
         for p in (*paths, path):
-            click.echo(f"wrote {p}")
+            say(f"wrote {p}")
     click.echo(A8_NOTE)

@@ -11,7 +11,7 @@ import re
 
 import click
 
-from hte_sweep.cli.base import UserError, model_file_option, models_option
+from hte_sweep.cli.base import UserError, model_file_option, models_option, say
 from hte_sweep.errors import hint
 from hte_sweep.study.paths import check_output_path, write_failure, written_whole
 
@@ -152,11 +152,11 @@ def impedance_command(models, directions, frequency, points, model_files, output
                 tmp.write_text(text, encoding="utf-8")
         except OSError as exc:
             raise write_failure(exc, path) from None
-        click.echo(f"wrote {path}")
+        say(f"wrote {path}")
         return
     try:
         written = impedance_figures(ds, out_dir, formats=("png", "svg"))
     except OSError as exc:
         raise write_failure(exc, exc.filename or out_dir) from None
     for path in written:
-        click.echo(f"wrote {path}")
+        say(f"wrote {path}")

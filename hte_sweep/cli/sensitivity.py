@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import SilentProgress, UserError, quiet, say
 from hte_sweep.cli.sweep import (
     EXIT_INTERRUPTED,
     config_argument,
@@ -46,9 +46,11 @@ def sensitivity_command(config: Path, out, scheduler, overwrite, steady_state):
             "sensitivity: missing; hte-sweep sensitivity needs a config with a sensitivity section "
             "(hte-sweep run runs the others)"
         )
-    click.echo(sweep.sensitivity.describe())
-    summary, _ = run_sensitivity(sweep, scheduler=scheduler, overwrite=overwrite, echo=click.echo)
+    say(sweep.sensitivity.describe())
+    summary, _ = run_sensitivity(
+        sweep, scheduler=scheduler, overwrite=overwrite, echo=say, progress=SilentProgress if quiet() else None
+    )
     if summary.interrupted:
         click.echo(f"interrupted: {summary.describe()}; run the same command again to resume", err=True)
         sys.exit(EXIT_INTERRUPTED)
-    click.echo(f"done: {summary.describe()}; hte-sweep report {summary.output} prints the indices")
+    say(f"done: {summary.describe()}; hte-sweep report {summary.output} prints the indices")

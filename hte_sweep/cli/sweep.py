@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from hte_sweep.cli.base import FLAGS
+from hte_sweep.cli.base import FLAGS, SilentProgress, quiet, say
 from hte_sweep.errors import InputError, word
 
 EXIT_INTERRUPTED = 130  # the shell's code for a command stopped by Ctrl-C (128 + SIGINT)
@@ -52,14 +52,19 @@ def run_command(config: Path, out, scheduler, overwrite, no_amplitude_scaling, s
     if sweep.sensitivity is not None:
         raise InputError(f"sensitivity: {config} is a sensitivity study; run it with hte-sweep sensitivity {config}")
     summary = run_sweep(
-        sweep, scheduler=scheduler, overwrite=overwrite, amplitude_scaling=not no_amplitude_scaling, echo=click.echo
+        sweep,
+        scheduler=scheduler,
+        overwrite=overwrite,
+        amplitude_scaling=not no_amplitude_scaling,
+        echo=say,
+        progress=SilentProgress if quiet() else None,
     )
     if summary.interrupted:
         terminated = summary.stopped_by == signal.SIGTERM
         what = "terminated (SIGTERM)" if terminated else "interrupted"
         click.echo(f"{what}: {summary.describe()}; run the same command again to resume", err=True)
         sys.exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
-    click.echo(f"done: {summary.describe()}")
+    say(f"done: {summary.describe()}")
 
 
 @click.command("validate")

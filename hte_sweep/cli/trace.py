@@ -13,7 +13,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from hte_sweep.cli.base import UserError
+from hte_sweep.cli.base import UserError, quiet, say
 from hte_sweep.errors import hint
 from hte_sweep.study.cases import is_scale_dim
 from hte_sweep.study.paths import check_output_path, write_failure
@@ -42,6 +42,44 @@ def parse_case(text: str, option: str = "--at") -> dict[str, str]:
             raise UserError(f"{option}: {key} given twice")
         case[key] = value
     return case
+
+
+def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
+    """``START:END`` in seconds, either may be empty.
+
+    >>> parse_window("290:"), parse_window(":0.5"), parse_window(None)
+    ((290.0, None), (None, 0.5), None)
+    """
+    if text is None:
+        return None
+    start, sep, end = text.partition(":")
+    if not sep:
+        raise UserError(f"--window: expected START:END in seconds, got {text!r}")
+    try:
+        span = tuple(float(x) if x.strip() else None for x in (start, end))
+    except ValueError:
+        raise UserError(f"--window: expected START:END in seconds, got {text!r}") from None
+    if any(x is not None and not math.isfinite(x) for x in span):
+        raise UserError(f"--window: expected finite seconds, got {text!r}")
+    return span  # type: ignore[return-value]
+
+
+def _progress_bar():
+    """A progress bar of the trace's steps on stderr when it is a terminal (none with --quiet)."""
+    if quiet():
+        return None
+    from tqdm import tqdm
+
+    bar: dict = {}
+
+    def update(done: int, total: int) -> None:
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=total, unit="steps", unit_scale=True, desc="trace", leave=False, disable=None)
+        bar["bar"].update(done - bar["bar"].n)
+        if done >= total:
+            bar["bar"].close()
+
+    return update
 
 
 def _pick(name: str, given: str | None, choices, option: str) -> str:
@@ -98,17 +136,26 @@ def _number(name: str, given: str | None, values, option: str) -> float:
     "--out",
     "out_dir",
     required=True,
+    metavar="DIR",
     type=click.Path(file_okay=False, path_type=Path),
     help="directory for the trace (zarr) and its figure (PNG)",
 )
 @click.option("--every", default=16, show_default=True, type=click.IntRange(min=1), help="steps between samples")
-def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Path, every: int):
+@click.option(
+    "--window",
+    metavar="START:END",
+    help="keep the samples from START to END seconds (either may be left out: 290: is the last 10 s of 300 s); "
+    "the case still runs from rest",
+)
+def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Path, every: int, window):
     """One case of CONFIG over time: u, v, a, the force, powers and cumulative energies."""
     from hte_sweep.outputs.trace_figure import trace_figure
     from hte_sweep.study.config import load
     from hte_sweep.tracing import trace
 
     check_output_path(out_dir, "--out", what="a directory")
+    span = parse_window(window)
+    window_tag = "" if span is None else "_t" + "-".join("" if x is None else f"{x:g}" for x in span) + "s"
     sweep = load(config)
     grid = sweep.grid
     if case_text is not None and (at or more_at):
@@ -165,10 +212,12 @@ def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Pat
         amplitude=point["amplitude"],
         tool_mass=point["tool_mass"],
         realisation=realisation,
+        window=span,
+        progress=_progress_bar(),
     )
     stem = (
         f"trace_{model}_{direction}_{forcing_name}_f{point['frequency']:g}Hz_F{point['amplitude']:g}N_"
-        f"m{point['tool_mass']:g}kg{tag}"
+        f"m{point['tool_mass']:g}kg{tag}{window_tag}"
     )
     store = out_dir / f"{stem}.zarr"
     figure = out_dir / f"{stem}.png"
@@ -184,5 +233,5 @@ def trace_command(config: Path, at, more_at, case_text: str | None, out_dir: Pat
         trace_figure(ds).savefig(figure)
     except OSError as exc:  # a full disk or a directory that cannot be written
         raise write_failure(exc, writing) from None
-    click.echo(f"wrote {store}")
-    click.echo(f"wrote {figure}")
+    say(f"wrote {store}")
+    say(f"wrote {figure}")
