@@ -89,8 +89,10 @@ def test_a_batch_is_written_results_first_then_status_then_flag(write_config, mo
     write_batch(sweep.output, batch, results)
     assert set(written) == set(VARIABLES) | {"sweep"}
     first_status = written.index("status")
+    last_status = len(written) - 1 - written[::-1].index("status")
     assert set(written[:first_status]) == set(VARIABLES) - {"status"}
-    assert set(written[first_status:-1]) == {"status"} and written[-1] == "sweep"
+    # After the status, the sweep group alone: the release that wrote the batch, then its flag.
+    assert set(written[first_status : last_status + 1]) == {"status"} and set(written[last_status + 1 :]) == {"sweep"}
 
 
 def batch_results(sweep, batch, seed):
@@ -380,7 +382,7 @@ def test_every_chunk_and_shard_index_carries_a_crc32c_checksum(finished_killable
             codecs, index = codecs[0]["configuration"]["codecs"], codecs[0]["configuration"]["index_codecs"]
             assert codec_names(index)[-1] == "crc32c", meta
         assert codec_names(codecs)[-2:] == ["zstd", "crc32c"], meta
-    assert sharded == set(VARIABLES) | {"sweep/batch_done"}  # coordinates are one chunk each
+    assert sharded == set(VARIABLES) | {"sweep/batch_done", "sweep/batch_version"}  # coordinates: one chunk each
     assert damaged_chunks(finished_killable) == []
 
 

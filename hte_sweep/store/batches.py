@@ -11,6 +11,7 @@ not done.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,7 @@ from hte_sweep.errors import EnvironmentFailure, InputError
 from hte_sweep.results.variables import STATUS_OK, VARIABLES
 from hte_sweep.store import faults
 from hte_sweep.store.integrity import DamagedStore, damaged_chunks, describe_root_damage, is_sweep_store, root_metadata
-from hte_sweep.store.layout import BATCH_DONE, is_vacant, quiet_zarr
+from hte_sweep.store.layout import BATCH_DONE, BATCH_VERSION, SWEEP_GROUP, is_vacant, quiet_zarr
 
 
 class BatchRegion(Protocol):
@@ -94,7 +95,10 @@ def write_batch(path: Path, batch: BatchRegion, results: dict[str, np.ndarray], 
 
 
 def write_batches(
-    path: Path, finished: Sequence[tuple[BatchRegion, dict[str, np.ndarray]]], key: str = "output"
+    path: Path,
+    finished: Sequence[tuple[BatchRegion, dict[str, np.ndarray]]],
+    key: str = "output",
+    version: str | None = None,
 ) -> None:
     """Write finished batches, each ``(batch, results)``, to their regions, then record them as done.
 
@@ -103,7 +107,8 @@ def write_batches(
     batches do not fill their box, its other cases are read first and written back as they were.
     ``status`` is written after the other variables: a reader of the dataset, which does not see the
     flags, can count on the results of every case whose status is set. A write that fails (a full
-    disk) raises :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``.
+    disk) raises :class:`~hte_sweep.errors.EnvironmentFailure` naming ``key``. The batches are recorded
+    as written by ``version`` (default this package's) where the store keeps versions.
     """
     if not finished:
         return
@@ -124,7 +129,9 @@ def write_batches(
             flags = cast(zarr.Array, group[BATCH_DONE])
             # Runs of whole flags (a chunk each): what a write replaces whole, it does not read first.
             done = np.array(sorted(batch.index for batch, _ in finished))
-            for run in np.split(done, np.flatnonzero(np.diff(done) != 1) + 1):
+            runs = np.split(done, np.flatnonzero(np.diff(done) != 1) + 1)
+            _record_version(group, runs, version)
+            for run in runs:
                 flags[int(run[0]) : int(run[-1]) + 1] = 1
     except OSError as exc:  # a full disk, a lost mount: the batches are not recorded, a resume writes them
         indexes = sorted(batch.index for batch, _ in finished)
@@ -167,6 +174,46 @@ def _write_together(array: zarr.Array, name: str, together: list) -> None:
     for batch, results in together:
         data[tuple(slice(a - o, b - o) for a, b, o in zip(batch.start, batch.stop, lo))] = results[name]
     array[box] = data
+
+
+def version_code(version: str) -> int:
+    """A release as one number, major * 10000 + minor * 100 + patch (-1 if it is none such).
+
+    >>> version_code("0.3.0"), version_code("1.12.3"), version_code("0.3.0.dev1"), version_code("x")
+    (300, 11203, 300, -1)
+    """
+    parts = re.match(r"(\d+)\.(\d+)\.(\d+)", version)
+    if parts is None:
+        return -1
+    major, minor, patch = (int(x) for x in parts.groups())
+    return major * 10000 + minor * 100 + patch if minor < 100 and patch < 100 else -1
+
+
+def _record_version(group, runs, version: str | None) -> None:
+    """Record the batches of ``runs`` (runs of consecutive indices) as written by ``version``."""
+    if "batch_version" not in cast(zarr.Group, group[SWEEP_GROUP]):  # a store of an earlier release
+        return
+    from hte_sweep import __version__
+
+    array = cast(zarr.Array, group[BATCH_VERSION])
+    code = version_code(version or __version__)
+    for run in runs:
+        array[int(run[0]) : int(run[-1]) + 1] = code
+
+
+def batch_versions(path: Path) -> dict[str, int]:
+    """``{release: batches}``: how many of the store's batches each hte-sweep release wrote (empty for
+    a store of a release before 0.3.0, which kept none; ``?`` for a release of no number)."""
+    with quiet_zarr():
+        group = zarr.open_group(path, mode="r")
+        if "batch_version" not in cast(zarr.Group, group[SWEEP_GROUP]):
+            return {}
+        codes = np.asarray(cast(zarr.Array, group[BATCH_VERSION])[:])
+        done = np.asarray(cast(zarr.Array, group[BATCH_DONE])[:]) == 1
+    found, counts = np.unique(codes[done], return_counts=True)
+    return {
+        (f"{c // 10000}.{c // 100 % 100}.{c % 100}" if c >= 0 else "?"): int(n) for c, n in zip(found.tolist(), counts)
+    }
 
 
 def reset_batches(path: Path, batches) -> None:

@@ -37,6 +37,7 @@ from hte_sweep.study.cases import Grid
 
 SWEEP_GROUP = "sweep"
 BATCH_DONE = f"{SWEEP_GROUP}/batch_done"
+BATCH_VERSION = f"{SWEEP_GROUP}/batch_version"
 DEPENDENCIES = ("numpy", "scipy", "numba", "dask", "distributed", "xarray", "zarr", "pydantic", "pyyaml")
 
 
@@ -184,15 +185,24 @@ def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches:
 
 
 def layout(
-    path: Path, grid: Grid, n_point: int, attrs: dict, chunks: dict[str, int], n_batches: int, replace: bool = False
+    path: Path,
+    grid: Grid,
+    n_point: int,
+    attrs: dict,
+    chunks: dict[str, int],
+    n_batches: int,
+    replace: bool = False,
+    fill=None,
 ) -> None:
     """Write the store's metadata, coordinates and an all-zero ``batch_done``.
 
     The store is built next to ``path`` and renamed into place, so ``path``
     never holds half a layout; with ``replace``, the store at ``path`` is
     replaced only once the new layout is whole, and kept if it cannot be
-    built. What a killed run left of an earlier layout or removal of this
-    store is deleted first, and nothing is left of a layout that fails.
+    built. ``fill(building)``, if given, writes batches into the layout
+    before it is moved into place (the store being extended is still at
+    ``path`` then). What a killed run left of an earlier layout or removal
+    of this store is deleted first, and nothing is left of a layout that fails.
     """
     building = _building(path)
     clear_leftovers(path)
@@ -220,8 +230,23 @@ def layout(
                 compressors=_compressors(),
             )
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
+            made_by = group.create_array(
+                "batch_version",
+                shape=(n_batches,),
+                chunks=(1,),
+                shards=(min(max(n_batches, 1), FLAG_SHARD),),
+                dtype="int32",
+                fill_value=-1,
+                dimension_names=("batch",),
+                compressors=_compressors(),
+            )
+            made_by.attrs.update(
+                {"long_name": "the hte-sweep release that wrote the batch, as major * 10000 + minor * 100 + patch"}
+            )
             group.attrs[ATTRS_COPY] = dict(zarr.open_group(building, mode="r").attrs)
         consolidate(building)
+        if fill is not None:
+            fill(building)
         if replace:
             _replace(building, path)
         else:

@@ -38,6 +38,7 @@ import numpy as np
 from pydantic import ValidationError, create_model
 
 from hte_sweep import __version__
+from hte_sweep.engine.numerics import NUMERICS_VERSION
 from hte_sweep.errors import InputError, close_match, hint
 from hte_sweep.study import build as study
 from hte_sweep.study import paths, schema, yamlio
@@ -67,6 +68,7 @@ class Sweep:
     output: Path
     config_hash: str
     output_key: str = "output"  # what gave the output: the config's key or the argument out
+    extension_hash: str = ""  # the hash without the grid: a store of the same one may be extended to this grid
     sensitivity: Any = None  # the checked ``sensitivity`` section (hte_sweep.study.sensitivity.Sensitivity), or None
 
     @property
@@ -166,7 +168,7 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
         "model_files": [p.read_text() for p in model_paths],
         "forcing": {w.name: w.definition() for w in grid.forcings},
         "steady_state": spec.steady_state,
-        "hte_sweep_version": __version__,
+        "numerics_version": NUMERICS_VERSION,
     }
     if grid.scales:  # a config without them hashes as before
         material["scales"] = [
@@ -183,8 +185,11 @@ def resolve(config: Any, text: str, name: str, base: Path, out=None, steady_stat
     if grid.gloves:  # a config without them hashes as before
         material["gloves"] = [[name, None if g is None else vars(g)] for name, g in grid.gloves]
     digest = hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
+    rest = {key: value for key, value in material.items() if key != "grid"}
+    rest["grid_dims"] = list(grid.dims)
+    extension_digest = hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
     spec.warn()  # every check has passed
-    return Sweep(config, text, name, spec, output, digest, output_key, spec_sensitivity)
+    return Sweep(config, text, name, spec, output, digest, output_key, extension_digest, spec_sensitivity)
 
 
 # Keys of a config that its hash leaves out: where it runs, where it writes, whether it may run.
@@ -205,6 +210,7 @@ def differences(attrs, sweep: Sweep) -> str:
     """
     parts = []
     stored_text, stored_version = attrs.get("config_text"), attrs.get("hte_sweep_version")
+    stored_numerics = attrs.get("numerics_version")
     if stored_text is None:
         parts.append("the store keeps no config text to compare")
     else:
@@ -219,7 +225,13 @@ def differences(attrs, sweep: Sweep) -> str:
         keys = _differing(before, now) if before is not None and now is not None else []
         if keys:
             parts.append("differs in: " + ", ".join(keys))
-    if stored_version is not None and stored_version != __version__:
+    if stored_numerics is not None and stored_numerics != NUMERICS_VERSION:
+        by = f"hte-sweep {stored_version}" if stored_version is not None else "another release"
+        parts.append(
+            f"made by {by}, whose numbers differ from this release's ({__version__}, numerics version "
+            f"{NUMERICS_VERSION})"
+        )
+    elif stored_numerics is None and stored_version is not None and stored_version != __version__:
         parts.append(f"made by hte-sweep {stored_version}, this is {__version__}")
     if not parts and (files := _changed_forcing_files(attrs, sweep)):
         parts.append(f"no key differs; the contents of {', '.join(files)} do")

@@ -35,13 +35,14 @@ from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen, lanes
 from hte_sweep.errors import argument
 from hte_sweep.results.variables import VARIABLES, extra_sizes
-from hte_sweep.store.batches import read_state, write_batch
+from hte_sweep.store.batches import batch_versions, read_state, write_batch
 from hte_sweep.store.integrity import DamagedStore, describe_root_damage
 from hte_sweep.store.layout import case_bytes, layout, shard_shape
 from hte_sweep.study.build import StepPlan
 from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.study.config import Sweep, differences
 from hte_sweep.study.gloves import BARE_HAND
+from hte_sweep.sweep.extend import extension
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Batch, Plan
 from hte_sweep.sweep.progress import format_seconds
 from hte_sweep.sweep.runner import local_cluster_shape, make_plan, plural, store_attrs
@@ -345,6 +346,11 @@ def _output_state(sweep: Sweep) -> str:
     if state is None:
         return "new"
     if state.attrs.get("config_hash") != sweep.config_hash:
+        ext = extension(state.attrs, sweep)
+        if ext is not None:
+            return f"holds this config's cases but those of {ext.describe()}: run extends it, computing those only"
         why = differences(state.attrs, sweep)
         return f"holds results of a different config ({why}): run refuses it without {argument('overwrite')}"
-    return f"{int(np.sum(state.done))} of {len(state.done)} batches done"
+    releases = batch_versions(sweep.output)
+    by = "; written by " + ", ".join(f"hte-sweep {v} ({n})" for v, n in releases.items()) if releases else ""
+    return f"{int(np.sum(state.done))} of {len(state.done)} batches done{by}"

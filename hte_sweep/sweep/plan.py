@@ -91,22 +91,36 @@ def reference_amplitude(grid: Grid) -> int | None:
     return int(nonzero[np.argmin(np.abs(np.log10(grid.amplitude[nonzero])))])
 
 
-def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool) -> Plan:
+def plan(grid: Grid, steps: np.ndarray, batch_size: int, amplitude_scaling: bool, separate=None) -> Plan:
     """Batches of about ``batch_size`` cases' work each (``steps``: steps per case, grid shape).
 
     The batches and chunks depend on the grid, the steps and ``batch_size``
-    only; scaling changes the work of a batch, not its region.
+    only; scaling changes the work of a batch, not its region. ``separate``,
+    grid-shaped booleans (the cases of a store being extended), cuts the
+    batches further so that none holds both kinds of case, but where a chunk
+    does.
     """
     steps = np.asarray(steps, dtype=np.int64)
     target = steps.sum() * batch_size / grid.size
     chunks = _chunks(steps, target, grid.dims)
+    if separate is not None:
+        chunks = _separating_chunks(chunks, np.asarray(separate, dtype=bool), grid.dims)
     starts = [np.arange(0, n, chunks[d]) for d, n in zip(grid.dims, grid.shape)]
     cell_work = steps
     # The axes that shrink most first: ``steps`` is a broadcast view (the amplitude axis shares
     # one value), and summing it in grid order would first copy it whole, one value per case.
     for axis in sorted(range(len(starts)), key=lambda a: len(starts[a]) / steps.shape[a]):
         cell_work = np.add.reduceat(cell_work, starts[axis], axis=axis)
-    lo, hi, totals = _bisect(cell_work, target)
+    kinds = None
+    if separate is not None:  # per cell: 1 all separate, 0 none, 2 mixed
+        cells = np.asarray(separate, dtype=np.int64)
+        count = cells
+        size = np.ones_like(cells)
+        for axis in range(len(starts)):
+            count = np.add.reduceat(count, starts[axis], axis=axis)
+            size = np.add.reduceat(size, starts[axis], axis=axis)
+        kinds = np.where(count == size, 1, np.where(count == 0, 0, 2))
+    lo, hi, totals = _bisect(cell_work, target, kinds)
     reference = reference_amplitude(grid) if amplitude_scaling else None
     # Whole arrays, then one Batch each: a grid of 10^8 cases has some 10^5 batches.
     start = np.stack([at[i] for at, i in zip(starts, lo.T)], axis=1)
@@ -137,11 +151,38 @@ def _chunks(steps: np.ndarray, target: float, dims=GRID_DIMS) -> dict[str, int]:
     return chunks
 
 
-def _bisect(work: np.ndarray, target: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _separating_chunks(chunks: dict[str, int], separate: np.ndarray, dims) -> dict[str, int]:
+    """``chunks`` with every chunk of several values (amplitudes, a block of tool masses) cut so that
+    it ends where the cases of ``separate`` end along its dim (the largest size that divides those
+    places).
+
+    >>> mask = np.zeros((1, 1, 1, 1, 3, 4), dtype=bool); mask[..., :2, :2] = True
+    >>> _separating_chunks({"model": 1, "direction": 1, "forcing": 1, "frequency": 1, "amplitude": 3,
+    ...                     "tool_mass": 4}, mask, GRID_DIMS)["tool_mass"]
+    2
+    """
+    out = dict(chunks)
+    for axis, dim in enumerate(dims):
+        size = chunks[dim]
+        if size == 1:
+            continue
+        along = np.asarray(separate.any(axis=tuple(a for a in range(separate.ndim) if a != axis)))
+        changes = [k for k in range(1, len(along)) if along[k] != along[k - 1]]
+        out[dim] = next(c for c in range(size, 0, -1) if all(k % c == 0 for k in changes))
+    return out
+
+
+def _bisect(work: np.ndarray, target: float, kinds=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Boxes [lo, hi) of the cell grid ``work``, each with work <= target unless it is one cell: a box
     is cut where it halves its work best (the first axis of equals, the first cut of equals), then
-    each half in turn, the first before the second. Returns lo, hi (boxes x dims) and each box's work."""
+    each half in turn, the first before the second. With ``kinds`` (per cell 0, 1, or 2 for mixed), a
+    box of several kinds is cut too, where the fewest halves are mixed. Returns lo, hi (boxes x
+    dims) and each box's work."""
     work = np.ascontiguousarray(work, dtype=np.int64)
+    if kinds is not None:
+        boxes = _bisect_box(work, (0,) * work.ndim, work.shape, target, np.asarray(kinds))
+        los, his, totals = zip(*boxes)
+        return np.array(los, dtype=np.int64), np.array(his, dtype=np.int64), np.array(totals, dtype=np.int64)
     if work.size > COMPILED_CELLS:
         boxes, totals = _bisect_compiled(work.ravel(), np.array(work.shape, dtype=np.int64), float(target))
         return boxes[:, : work.ndim], boxes[:, work.ndim :], totals
@@ -150,10 +191,17 @@ def _bisect(work: np.ndarray, target: float) -> tuple[np.ndarray, np.ndarray, np
     return np.array(los, dtype=np.int64), np.array(his, dtype=np.int64), np.array(totals, dtype=np.int64)
 
 
-def _bisect_box(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[tuple[tuple, tuple, int]]:
-    box = work[tuple(slice(a, b) for a, b in zip(lo, hi))]
+def _uniform(kinds) -> bool:
+    """One kind of cell in the box (all mixed cells count as one: cutting them separates nothing)."""
+    return kinds is None or kinds.min() == kinds.max()
+
+
+def _bisect_box(work: np.ndarray, lo: tuple, hi: tuple, target: float, kinds=None) -> list[tuple[tuple, tuple, int]]:
+    region = tuple(slice(a, b) for a, b in zip(lo, hi))
+    box = work[region]
+    here = None if kinds is None else kinds[region]
     total = box.sum()
-    if total <= target or box.size == 1:
+    if box.size == 1 or (total <= target and _uniform(here)):
         return [(lo, hi, int(total))]
     best = None
     for axis in range(box.ndim):
@@ -161,15 +209,28 @@ def _bisect_box(work: np.ndarray, lo: tuple, hi: tuple, target: float) -> list[t
             continue
         others = tuple(a for a in range(box.ndim) if a != axis)
         below = np.cumsum(box.sum(axis=others))[:-1]
-        cut = int(np.argmin(np.abs(2 * below - total)))
-        imbalance = abs(2 * below[cut] - total)
-        if best is None or imbalance < best[0]:
-            best = (imbalance, axis, lo[axis] + cut + 1)
+        imbalances = np.abs(2 * below - total)
+        if here is None or _uniform(here):
+            cut = int(np.argmin(imbalances))
+            score: tuple = (imbalances[cut],)
+        else:  # the cut that leaves the fewest mixed halves, then the best balanced of those
+            mixed = np.array(
+                [
+                    (not _uniform(np.take(here, range(0, k), axis)))
+                    + (not _uniform(np.take(here, range(k, here.shape[axis]), axis)))
+                    for k in range(1, box.shape[axis])
+                ]
+            )
+            order = np.lexsort((imbalances, mixed))
+            cut = int(order[0])
+            score = (mixed[cut], imbalances[cut])
+        if best is None or score < best[0]:
+            best = (score, axis, lo[axis] + cut + 1)
     assert best is not None  # a box of more than one cell has an axis longer than 1
     _, axis, at = best
     first_hi = hi[:axis] + (at,) + hi[axis + 1 :]
     second_lo = lo[:axis] + (at,) + lo[axis + 1 :]
-    return _bisect_box(work, lo, first_hi, target) + _bisect_box(work, second_lo, hi, target)
+    return _bisect_box(work, lo, first_hi, target, kinds) + _bisect_box(work, second_lo, hi, target, kinds)
 
 
 @njit(cache=True, nogil=True)

@@ -12,6 +12,7 @@ finishes: a crash or Ctrl-C loses only the batches in flight.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import re
@@ -22,7 +23,7 @@ import time
 import uuid
 from concurrent.futures import CancelledError
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import dask
@@ -31,6 +32,7 @@ from distributed import Client, LocalCluster, as_completed
 
 from hte_sweep.engine.integrators import TimeStepping
 from hte_sweep.engine.kernels import codegen
+from hte_sweep.engine.numerics import NUMERICS_VERSION
 from hte_sweep.errors import EnvironmentFailure, InputError, argument
 from hte_sweep.results.compute import default_threads
 from hte_sweep.results.dataset import COORD_ATTRS, dataset_attrs
@@ -38,6 +40,7 @@ from hte_sweep.results.variables import (
     BALANCE_RESIDUAL_BOUND,
     STATUS_NO_STEADY_STATE,
     STATUS_NONFINITE,
+    STATUS_NOT_COMPUTED,
     STATUS_RESIDUAL,
     VARIABLES,
 )
@@ -47,7 +50,8 @@ from hte_sweep.store.integrity import damaged_chunks, delete_shard, describe_dam
 from hte_sweep.store.layout import clear_leftovers, dependency_versions, is_vacant, layout
 from hte_sweep.store.lock import writer_lock
 from hte_sweep.study.config import Sweep, differences
-from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan
+from hte_sweep.sweep.extend import copy_done_batches, extension
+from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan, reference_amplitude
 from hte_sweep.sweep.progress import Progress
 from hte_sweep.sweep.worker import BatchJob, KernelWarmup, compute_batch, run_region
 
@@ -62,6 +66,10 @@ IN_PROCESS_WORK = 10**10
 # went on), so that progress moves and a stop or a crash loses little finished work.
 MIN_WRITES = 16
 
+
+# The store attribute of an extended store: per grid dim, the positions of the cases it held before,
+# which its plan keeps apart from the others (JSON).
+PLAN_SEPARATE = "plan_separate"
 
 # What the summary says of each failure status (the registry's STATUS_CODES in full).
 FAILURE_SUMMARY = {
@@ -115,11 +123,12 @@ class RunSummary:
         )
 
 
-def make_plan(sweep: Sweep, amplitude_scaling: bool) -> Plan:
-    """The batches, balanced by the work expected of each case (its steps, fewer where it settles)."""
+def make_plan(sweep: Sweep, amplitude_scaling: bool, separate=None) -> Plan:
+    """The batches, balanced by the work expected of each case (its steps, fewer where it settles);
+    ``separate`` marks the cases of a store being extended (:mod:`.extend`)."""
     assert sweep.study.plan is not None, "a sweep's study has its step plan"
     work = np.broadcast_to(np.ceil(sweep.study.plan.work).astype(np.int64), sweep.grid.shape)  # a view
-    return plan(sweep.grid, work, sweep.config.batch_size, amplitude_scaling)
+    return plan(sweep.grid, work, sweep.config.batch_size, amplitude_scaling, separate)
 
 
 def cluster_size(sweep: Sweep) -> tuple[int, int]:
@@ -139,13 +148,20 @@ def local_cluster_shape(sweep: Sweep, work: float) -> tuple[int, int, bool]:
     return (*cluster_size(sweep), True)
 
 
-def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> StoreState | None:
-    """The state of an existing store that this run may resume or replace; refuses any other."""
+def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool):
+    """``(state, extension)``: the state of an existing store that this run may resume, replace or
+    extend (:mod:`.extend`; None unless it extends it); refuses any other."""
     key = sweep.output_key
     state = read_state(sweep.output, key, overwrite)
     if state is None or overwrite:
-        return state
+        return state, None
     if state.attrs.get("config_hash") != sweep.config_hash:
+        same_scaling = state.attrs.get("amplitude_scaling") == int(amplitude_scaling)
+        ext = extension(state.attrs, sweep) if same_scaling else None
+        if ext is not None and amplitude_scaling and not same_reference(ext, sweep):
+            ext = None  # its cases would be scaled from another amplitude than a fresh run's
+        if ext is not None:
+            return state, ext
         why = differences(state.attrs, sweep)
         raise InputError(
             f"{key}: {str(sweep.output)!r} holds results of a different config ({why}); "
@@ -157,7 +173,7 @@ def check_output(sweep: Sweep, amplitude_scaling: bool, overwrite: bool) -> Stor
             f"{key}: {str(sweep.output)!r} was made {made} amplitude scaling; "
             f"run it the same way to resume, or use {argument('overwrite')} to replace it"
         )
-    return state
+    return state, None
 
 
 def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
@@ -170,6 +186,8 @@ def store_attrs(sweep: Sweep, amplitude_scaling: bool) -> dict:
         config_name=sweep.name,
         config_text=sweep.text,
         config_hash=sweep.config_hash,
+        extension_hash=sweep.extension_hash,
+        numerics_version=NUMERICS_VERSION,
         amplitude_scaling=int(amplitude_scaling),
         dependency_versions=dependency_versions(),
         **({"dt_note": note} if (note := sweep.study.dt_note()) else {}),
@@ -576,7 +594,12 @@ def _run_locked(
     """:func:`run` once it holds the store's lock."""
     if not overwrite:
         repair_metadata(sweep.output, sweep.output_key, echo)
-    state = check_output(sweep, amplitude_scaling, overwrite)
+    state, ext = check_output(sweep, amplitude_scaling, overwrite)
+    if ext is not None:
+        state, sweep_plan = _extend(sweep, amplitude_scaling, state, ext, echo)
+    elif state is not None and not overwrite and PLAN_SEPARATE in state.attrs:
+        # An extended store's batches are those of the plan that kept its old cases apart.
+        sweep_plan = make_plan(sweep, amplitude_scaling, separated(state.attrs, sweep.grid.shape))
     if state is not None and not overwrite:
         clear_leftovers(sweep.output)  # of a run killed while replacing the store
         done = repair(sweep, sweep_plan, state, echo)
@@ -654,6 +677,61 @@ def _run_locked(
         failed,
         stopped_by,
     )
+
+
+def _extend(sweep: Sweep, amplitude_scaling: bool, state: StoreState, ext, echo):
+    """Put a store of the new grid, holding every batch of the old store's cases, in place of it
+    (:mod:`.extend`); its state and the plan of the new grid."""
+    cases_before = int(np.count_nonzero(np.asarray(xr_status(sweep.output)) != STATUS_NOT_COMPUTED))
+    sweep_plan = make_plan(sweep, amplitude_scaling, ext.old_cases(sweep.grid.shape))
+    copied = []
+
+    def fill(building):
+        copied.append(copy_done_batches(sweep, sweep_plan, ext, building))
+
+    attrs = store_attrs(sweep, amplitude_scaling) | {PLAN_SEPARATE: json.dumps([p.tolist() for p in ext.positions])}
+    layout(
+        sweep.output,
+        sweep.grid,
+        sweep.n_point,
+        attrs,
+        sweep_plan.chunks,
+        len(sweep_plan.batches),
+        replace=True,
+        fill=fill,
+    )
+    echo(
+        f"extending {sweep.output} by {ext.describe()}: its {cases_before} cases kept "
+        f"({copied[0]} of {len(sweep_plan.batches)} batches), the others computed"
+    )
+    new_state = read_state(sweep.output, sweep.output_key)
+    assert new_state is not None  # laid out just now
+    return new_state, sweep_plan
+
+
+def same_reference(ext, sweep: Sweep) -> bool:
+    """Whether the amplitude that scaling runs is the same in the old grid as in the new."""
+    old_amplitudes = sweep.grid.amplitude[ext.positions[AMPLITUDE_AXIS]]
+    old = reference_amplitude(replace(sweep.grid, amplitude=old_amplitudes))
+    new = reference_amplitude(sweep.grid)
+    if old is None or new is None:
+        return old is new
+    return float(old_amplitudes[old]) == float(sweep.grid.amplitude[new])
+
+
+def separated(attrs: dict, shape) -> np.ndarray:
+    """The cases that an extended store held before (its attribute :data:`PLAN_SEPARATE`), grid-shaped."""
+    positions = [np.asarray(p, dtype=np.int64) for p in json.loads(attrs[PLAN_SEPARATE])]
+    mask = np.zeros(shape, dtype=bool)
+    mask[np.ix_(*positions)] = True
+    return mask
+
+
+def xr_status(path):
+    """The ``status`` of the store at ``path``, read whole (one byte per case)."""
+    import zarr
+
+    return zarr.open_group(path, mode="r")["status"][...]
 
 
 def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
