@@ -110,3 +110,22 @@ duration: 300
         tracemalloc.stop()
     assert e.wall > 0 and len(sweep_plan.batches) > 1000
     assert peak < 8e6, f"{peak / 1e6:.0f} MB"
+
+
+@pytest.mark.parametrize("directions", [["z"], ["x", "z"]])
+def test_the_index_stage_counts_every_analysis_the_indices_make(directions):
+    """The estimate's count of Sobol analyses is that of the outputs the analysis forms, per direction
+    (with their total) and grid point."""
+    from hte_sweep.analysis.sobol import outputs
+    from hte_sweep.results.dataset import template
+    from hte_sweep.sweep.estimate import index_stage_cost
+
+    text = (
+        f"models: [{MODEL1}, {MODEL2}]\ndirections: [{', '.join(directions)}]\nfrequency: [30, 40]\n"
+        "amplitude: 200\ntool_mass: 5\nduration: 1\nintegrator: harmonic\n"
+        f"sensitivity: {{samples: 16, parameters: {{{MODEL1}:z:k2: [0.8, 1.2], {MODEL2}:z:k4: [0.8, 1.2]}}}}\n"
+    )
+    sweep = parse(text, name="s")
+    count, seconds = index_stage_cost(sweep)
+    found = outputs(template(sweep.grid, sweep.n_point, {}, chunks={}), sweep.sensitivity)
+    assert count == sum(int(np.prod(v.shape[:-1])) for v, _, _ in found.values()) and seconds > 0

@@ -53,11 +53,12 @@ def test_the_page_holds_the_study_tables_figures_failures_and_provenance(report_
     page = report_file.read_text()
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
     for heading in (
-        "1. The study",
-        "2. Failures and missing cases",
-        "3. The article&#x27;s tables at frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg",
-        "4. Figures",
-        "5. Provenance",
+        "1. Summary of findings",
+        "2. The study",
+        "3. Failures and missing cases",
+        "4. The article&#x27;s tables at frequency = 30 Hz, amplitude = 200 N, tool_mass = 5 kg",
+        "5. Figures",
+        "6. Provenance",
     ):
         assert f"{heading}</h2>" in page, heading
     assert "# a small study" in page  # the config that made the store
@@ -68,6 +69,40 @@ def test_the_page_holds_the_study_tables_figures_failures_and_provenance(report_
     assert len(images) == 7 and all(base64.b64decode(i).startswith(b"\x89PNG") for i in images)
     # Self-contained: nothing to fetch.
     assert not re.search(r'(src|href)="(?!data:|#)', page)
+
+
+def test_the_summary_states_the_largest_dk_the_governing_direction_and_the_exposure():
+    """The summary's numbers against the tables they come from: the largest D_K over the directions
+    and kinds, the direction of the largest energy input, A(8) against 2.5 and 5 m/s^2."""
+    import hte_sweep
+    from hte_sweep.outputs.report import KIND_LABELS, build_report, summary_lines
+
+    ds = hte_sweep.simulate(directions=["x", "y", "z"], integrator="harmonic", amplitude=[20.0, 200.0])
+    for amplitude in (20.0, 200.0):
+        lines = summary_lines(build_report(ds, amplitude=amplitude))
+        d_k = hte_sweep.dk(ds).sel(amplitude=amplitude, direction=["x", "y", "z"]).squeeze()
+        top = d_k.where(d_k == d_k.max(), drop=True)
+        assert (
+            f"{float(d_k.max()):.4g} %, {KIND_LABELS[str(top.kind.values[0])]} in {top.direction.values[0]}."
+            in lines[0]
+        )
+        energy = hte_sweep.energy_with_sums(ds).sel(amplitude=amplitude, kind="all", direction=["x", "y", "z"])
+        for model in ds.model.values:
+            per = energy.sel(model=model).squeeze()
+            assert f"{model} takes most energy in {per.direction.values[int(per.argmax())]}" in " ".join(lines)
+        a8 = hte_sweep.exposure(ds.sel(amplitude=amplitude))["daily_exposure"].squeeze()
+        for model in ds.model.values:
+            value = float(a8.sel(model=model))
+            word = "limit value" if value > 5 else "action value" if value > 2.5 else "below the EU action value"
+            (line,) = [x for x in lines if x.startswith(f"A(8 h a day) of {model}")]
+            assert f"{value:.3g} m/s^2" in line and word in line
+
+
+def test_the_page_prints_without_splitting_tables_or_figures_and_describes_its_figures(report_file):
+    page = report_file.read_text()
+    assert "@media print" in page and "break-inside: avoid" in page
+    alts = re.findall(r'<img [^>]*alt="([^"]*)"', page)
+    assert alts and all(a.startswith("Figure ") and len(a) > 60 and "\\" not in a for a in alts)
 
 
 def test_a_simulate_result_shows_its_grid(tmp_path):

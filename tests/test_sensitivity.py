@@ -264,6 +264,11 @@ def test_sensitivity_command_runs_the_samples_and_writes_the_indices(tmp_path, d
     assert st == float(
         sensitivity_study.read_indices(store).ST.sel(output="dk_all", parameter=f"{MODEL1}:z:k2").squeeze()
     )
+    html = CliRunner().invoke(main, ["report", str(store), "--format", "html", "--out", str(tmp_path / "s.html")])
+    assert html.exit_code == 0, html.output
+    page = (tmp_path / "s.html").read_text()
+    assert "1. Drivers</h2>" in page and "model1:k2" in page and page.count("<img ") == 1
+    assert "data:image/png;base64," in page and "@media print" in page
     figures = CliRunner().invoke(main, ["plot", str(store), "--out", str(tmp_path / "figures")])
     assert figures.exit_code == 0, figures.output
     assert sorted(p.name for p in (tmp_path / "figures").glob("*.png")) == ["sobol_dk_z_f30Hz_F200N_m5kg.png"]

@@ -254,12 +254,11 @@ def report(store, more_at, at, output_format, hours_text, out_path):
             raise UserError(
                 f"--format: a sensitivity store reports as {', '.join(sensitivity_report.FORMATS)}, not {output_format}"
             )
-        write_out(
-            sensitivity_report.render(
-                sensitivity_report.build(indices, store, **_resolve_at(grid_point, indices, point)), output_format
-            ),
-            out_path,
-        )
+        built = sensitivity_report.build(indices, store, **_resolve_at(grid_point, indices, point))
+        if output_format == "html":
+            write_out(sensitivity_report.render_html(built, indices), out_path)
+        else:
+            write_out(sensitivity_report.render(built, output_format), out_path)
         return
     result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
     if output_format in ("csv", "html"):

@@ -290,9 +290,22 @@ def _subsample(values: np.ndarray, keep: float | None, limit: int, geometric: bo
     return values[sorted(set(chosen))].tolist()
 
 
+# Okabe and Ito's eight colours, apart for every kind of colour vision and in print: neighbouring lines
+# (31.5 and 50 Hz) no longer take neighbouring shades of one map. Each line has a marker of its own too.
+LINE_COLORS = ("#000000", "#E69F00", "#56B4E9", "#009E73", "#D55E00", "#0072B2", "#CC79A7", "#F0E442")
+LINE_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
 def _sequential_colors(n: int, name: str = "viridis") -> list:
+    """Colours of ``n`` lines in order: :data:`LINE_COLORS` up to eight, beyond that the map ``name``."""
+    if n <= len(LINE_COLORS):
+        return list(LINE_COLORS[:n])
     cmap = colormaps[name]
-    return [cmap(x) for x in (np.linspace(0.0, 0.85, n) if n > 1 else [0.0])]
+    return [cmap(x) for x in np.linspace(0.0, 0.85, n)]
+
+
+def _marker(k: int) -> str:
+    return LINE_MARKERS[k % len(LINE_MARKERS)]
 
 
 # ------------------------------------------------------------------------------------------ line grids
@@ -416,7 +429,7 @@ def _dk_rows(values: xr.DataArray) -> list[tuple[str, xr.DataArray]]:
 
 
 def _line_style(color, marker: str = "o", **extra) -> dict[str, Any]:
-    return {"color": color, "marker": marker, "markersize": 2.5, "linewidth": 1.3, **extra}
+    return {"color": color, "marker": marker, "markersize": 3.5, "linewidth": 1.3, **extra}
 
 
 def _forcing_series(p: Plot, at: str) -> tuple[list, str, str]:
@@ -439,8 +452,12 @@ def dk_frequency_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
     else:
         masses = _subsample(values.tool_mass.values, float(p.point["tool_mass"]), MAX_LINES)
         series = [
-            Series(f"{m:g} kg", {"forcing": p.forcings[0], "tool_mass": m}, _line_style(color, label=f"{m:g} kg"))
-            for m, color in zip(masses, _sequential_colors(len(masses)))
+            Series(
+                f"{m:g} kg",
+                {"forcing": p.forcings[0], "tool_mass": m},
+                _line_style(color, _marker(k), label=f"{m:g} kg"),
+            )
+            for k, (m, color) in enumerate(zip(masses, _sequential_colors(len(masses))))
         ]
         legend, fixed = "tool mass $m_N$", ""
     title = (
@@ -466,8 +483,12 @@ def dk_tool_mass_figure(p: Plot, values: xr.DataArray, numerator: str, denominat
     else:
         freqs = _subsample(values.frequency.values, float(p.point["frequency"]), MAX_FREQUENCY_LINES, geometric=True)
         series = [
-            Series(f"{f:g} Hz", {"forcing": p.forcings[0], "frequency": f}, _line_style(color, label=f"{f:g} Hz"))
-            for f, color in zip(freqs, _sequential_colors(len(freqs), "plasma"))
+            Series(
+                f"{f:g} Hz",
+                {"forcing": p.forcings[0], "frequency": f},
+                _line_style(color, _marker(k), label=f"{f:g} Hz"),
+            )
+            for k, (f, color) in enumerate(zip(freqs, _sequential_colors(len(freqs), "plasma")))
         ]
         legend, fixed = "frequency $f$", ""
     title = (

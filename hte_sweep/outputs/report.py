@@ -709,22 +709,33 @@ figcaption { font-size: 0.92em; color: #333; margin-top: 0.3em; }
 .meta, .footnote { color: #555; font-size: 0.9em; }
 .ok { color: #1b6e1b; } .warn { color: #a33; }
 nav ol { columns: 2; }
+.summary { background: #f7f9fc; border: 1px solid #d5dde8; padding: 0.6em 1.2em; }
+@media print {
+  body { max-width: none; padding: 0; font-size: 10pt; }
+  nav { display: none; }
+  h2 { break-after: avoid; page-break-after: avoid; }
+  table, figure, .summary { break-inside: avoid; page-break-inside: avoid; }
+  figure img { max-height: 23cm; width: auto; max-width: 100%; }
+}
 """
 
 
-def _esc(text) -> str:
+def html_text(text) -> str:
+    """``text`` escaped for HTML."""
     import html
 
     return html.escape(str(text), quote=True)
 
 
-def _html_table(header: list[str], rows: list[list[str]]) -> str:
+def html_table(header: list[str], rows: list[list[str]]) -> str:
+    """A table: label columns (:func:`~hte_sweep.outputs.tables.label_columns`) left, numbers right."""
     n_labels = label_columns(header)
-    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    head = "".join(f"<th>{html_text(h)}</th>" for h in header)
     body = "".join(
         "<tr>"
         + "".join(
-            f"<td>{_esc(c)}</td>" if i < n_labels else f'<td class="num">{_esc(c)}</td>' for i, c in enumerate(row)
+            f"<td>{html_text(c)}</td>" if i < n_labels else f'<td class="num">{html_text(c)}</td>'
+            for i, c in enumerate(row)
         )
         + "</tr>"
         for row in rows
@@ -740,7 +751,7 @@ def _definition_html(ds: xr.Dataset, report: Report) -> str:
         name = ds.attrs.get("config_name", "")
         parts.append(
             f"<p>The store was made by <code>hte-sweep run</code> from the config "
-            f"<code>{_esc(name)}</code>:</p><pre>{_esc(ds.attrs['config_text'].rstrip())}</pre>"
+            f"<code>{html_text(name)}</code>:</p><pre>{html_text(ds.attrs['config_text'].rstrip())}</pre>"
         )
     else:
         parts.append(
@@ -763,20 +774,74 @@ def _definition_html(ds: xr.Dataset, report: Report) -> str:
             value = ds.attrs[key]
             rows.append([label, f"{value:g}" if isinstance(value, float) else str(value), ""])
     n_cases = int(np.prod([ds.sizes[d] for d in ("model", "direction", "forcing", *point_dims(ds))]))
-    parts.append(_html_table(["grid", "values", "units"], rows))
+    parts.append(html_table(["grid", "values", "units"], rows))
     parts.append(f"<p>{n_cases:,} cases.</p>")
     return "\n".join(parts)
+
+
+def summary_lines(report: Report) -> list[str]:
+    """The findings of a report in a few sentences: the largest D_K of each pair and where, the
+    direction that takes the most energy in each model, and each model's daily exposure against the
+    EU action and limit values."""
+    lines = []
+    for pair in report.dk:
+        values = pair.values.sel(direction=[d for d in pair.values.direction.values if d != "total"])
+        for forcing in values.forcing.values:
+            one = values.sel(forcing=forcing)
+            if not np.isfinite(one.values).any():
+                continue
+            at = np.unravel_index(int(np.nanargmax(one.values)), one.shape)
+            point = {d: str(one[d].values[i]) for d, i in zip(one.dims, at)}
+            of = f" under {forcing}" if len(values.forcing) > 1 else ""
+            lines.append(
+                f"The largest D_K of {pair.numerator} over {pair.denominator}{of}: "
+                f"{float(one.values[at]):.4g} %, {KIND_LABELS.get(point['kind'], point['kind'])} in {point['direction']}."
+            )
+    energy = report.energy.sel(kind=ALL_KINDS)
+    for forcing in energy.forcing.values:
+        for model in energy.model.values:
+            per = energy.sel(forcing=forcing, model=model)
+            per = per.sel(direction=[d for d in per.direction.values if d != "total"])
+            if len(per.direction) < 2 or not np.isfinite(per.values).any():
+                continue
+            top = int(np.nanargmax(per.values))
+            share = float(per.values[top] / np.nansum(per.values))
+            of = f" under {forcing}" if len(energy.forcing) > 1 else ""
+            lines.append(
+                f"{model}{of} takes most energy in {per.direction.values[top]}: {share:.0%} of its energy input."
+            )
+    if report.exposure is not None:
+        for forcing in report.exposure.forcing.values:
+            for model in report.exposure.model.values:
+                a8 = float(report.exposure["daily_exposure"].sel(forcing=forcing, model=model))
+                if not np.isfinite(a8):
+                    continue
+                verdict = (
+                    f"above the EU limit value of {LIMIT_VALUE:g} m/s^2"
+                    if a8 > LIMIT_VALUE
+                    else f"above the action value of {ACTION_VALUE:g} m/s^2, below the limit value"
+                    if a8 > ACTION_VALUE
+                    else f"below the EU action value of {ACTION_VALUE:g} m/s^2"
+                )
+                of = f" under {forcing}" if len(report.exposure.forcing) > 1 else ""
+                lines.append(f"A({report.hours:g} h a day) of {model}{of}: {a8:.3g} m/s^2, {verdict}.")
+    return lines
+
+
+def _summary_html(report: Report) -> str:
+    lines = summary_lines(report) or ["Nothing to summarise: no case at this grid point is computed."]
+    return '<div class="summary"><ul>' + "".join(f"<li>{html_text(line)}</li>" for line in lines) + "</ul></div>"
 
 
 def _status_html(report: Report) -> str:
     failures = report.failures
     others = [n for n in report.notes if n not in failures]
     text = (
-        "".join(f'<li class="warn">{_esc(n)}</li>' for n in failures)
+        "".join(f'<li class="warn">{html_text(n)}</li>' for n in failures)
         if failures
         else '<li class="ok">Every case of the store is computed, and none failed.</li>'
     )
-    text += "".join(f"<li>{_esc(n)}</li>" for n in others)
+    text += "".join(f"<li>{html_text(n)}</li>" for n in others)
     return f"<ul>{text}</ul>"
 
 
@@ -793,10 +858,12 @@ def _figures_html(ds: xr.Dataset, report: Report, dpi: float) -> tuple[str, list
         figure.savefig(buffer, format="png", dpi=dpi)
         data = base64.b64encode(buffer.getvalue()).decode("ascii")
         caption = next((text for prefix, text in FIGURE_CAPTIONS.items() if stem.startswith(prefix)), "")
+        title = figure.get_suptitle() if hasattr(figure, "get_suptitle") else ""
+        described = " ".join(title.replace("$", "").replace("\\times", "x").replace("\\", "").split()) or stem
         blocks.append(
-            f'<figure id="{_esc(stem)}"><img src="data:image/png;base64,{data}" '
-            f'alt="{_esc(stem)}"><figcaption><b>Figure {number}</b> ({_esc(stem)}). '
-            f"{_esc(caption)}</figcaption></figure>"
+            f'<figure id="{html_text(stem)}"><img src="data:image/png;base64,{data}" '
+            f'alt="Figure {number}: {html_text(described)}. {html_text(caption)}"><figcaption><b>Figure {number}</b> '
+            f"({html_text(stem)}). {html_text(caption)}</figcaption></figure>"
         )
     notes = [n for n in p.notes if n not in report.notes and not n.startswith("figures at the grid point")]
     return "\n".join(blocks), notes
@@ -824,7 +891,7 @@ def _provenance_html(ds: xr.Dataset) -> str:
         if key in ds.attrs:
             rows.append([label, str(ds.attrs[key])])
     rows.append(["report made", f"{datetime.now(UTC).isoformat(timespec='seconds')} by hte-sweep {__version__}"])
-    return _html_table(["", "value"], rows)
+    return html_table(["", "value"], rows)
 
 
 def render_html(report: Report, ds: xr.Dataset, figures: bool = True, dpi: float = HTML_DPI) -> str:
@@ -835,27 +902,28 @@ def render_html(report: Report, ds: xr.Dataset, figures: bool = True, dpi: float
     figure_html, figure_notes = _figures_html(ds, report, dpi) if figures else ("", [])
     tables = []
     for title, header, rows in _sections(report):
-        tables.append(f"<h3>{_esc(title)}</h3>\n{_html_table(header, rows)}")
-    footnotes = "".join(f'<p class="footnote">{_esc(n)}</p>' for n in _footnotes(report))
+        tables.append(f"<h3>{html_text(title)}</h3>\n{html_table(header, rows)}")
+    footnotes = "".join(f'<p class="footnote">{html_text(n)}</p>' for n in _footnotes(report))
     sections = [
+        ("summary", "Summary of findings", _summary_html(report)),
         ("study", "The study", _definition_html(ds, report)),
         ("status", "Failures and missing cases", _status_html(report)),
         ("tables", f"The article's tables at {point_label(report.point)}", "\n".join(tables) + footnotes),
-        ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{_esc(n)}</p>' for n in figure_notes)),
+        ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{html_text(n)}</p>' for n in figure_notes)),
         ("provenance", "Provenance", _provenance_html(ds)),
     ]
     if not figures:
         sections = [s for s in sections if s[0] != "figures"]
-    toc = "".join(f'<li><a href="#{key}">{_esc(title)}</a></li>' for key, title, _ in sections)
+    toc = "".join(f'<li><a href="#{key}">{html_text(title)}</a></li>' for key, title, _ in sections)
     body = "\n".join(
-        f'<section id="{key}"><h2>{i}. {_esc(title)}</h2>\n{content}</section>'
+        f'<section id="{key}"><h2>{i}. {html_text(title)}</h2>\n{content}</section>'
         for i, (key, title, content) in enumerate(sections, start=1)
     )
-    lines = "".join(f"<b>{_esc(label)}:</b> {_esc(text)}<br>" for label, text in _run_lines(report))
+    lines = "".join(f"<b>{html_text(label)}:</b> {html_text(text)}<br>" for label, text in _run_lines(report))
     return (
         f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-        f"<title>hte-sweep report: {_esc(name)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n"
-        f'<h1>Energy flow in the hand-arm models: {_esc(name)}</h1>\n<p class="meta">{lines}</p>\n'
+        f"<title>hte-sweep report: {html_text(name)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n"
+        f'<h1>Energy flow in the hand-arm models: {html_text(name)}</h1>\n<p class="meta">{lines}</p>\n'
         f"<nav><ol>{toc}</ol></nav>\n{body}\n</body>\n</html>\n"
     )

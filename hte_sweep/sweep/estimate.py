@@ -272,8 +272,15 @@ def describe(sweep: Sweep) -> list[str]:
     note = sweep.study.dt_note()
     if note:
         lines.append(note)
+    index_stage = None
     if getattr(sweep, "sensitivity", None) is not None:
         lines.append(sweep.sensitivity.describe())
+        count, each = index_stage_cost(sweep)
+        index_stage = count * each
+        lines.append(
+            f"index stage: {count:,} Sobol analyses (outputs x directions x grid points) of "
+            f"{each:.2g} s each measured here, about {format_seconds(index_stage)} after the samples"
+        )
     address = sweep.config.cluster.address
     scaled = make_plan(sweep, True)
     calibration = calibrate(sweep, scaled)
@@ -304,6 +311,8 @@ def describe(sweep: Sweep) -> list[str]:
             when = (
                 f"about {format_seconds(e.wall)} on {plural(workers, where + 'worker')} x {plural(threads, 'thread')}"
             )
+            if index_stage is not None:
+                when += f", {format_seconds(e.wall + index_stage)} with the index stage"
         full = float(sweep.steps.sum()) / (1 if p.reference is None else g.shape[AMPLITUDE_AXIS])
         without = f" ({full:.3g} without the periodic steady state)" if full > p.work else ""
         lines.append(
@@ -335,6 +344,30 @@ def _calibration_lines(c: Calibration, remote: bool) -> list[str]:
             f"case, {c.batch_write_seconds:.2g} s per batch written"
         )
     return lines
+
+
+def index_stage_cost(sweep: Sweep) -> tuple[int, float]:
+    """(analyses, seconds of one) of the index stage of a sensitivity study: one SALib analysis per output,
+    direction and grid point, the seconds measured on a random sample of the study's size."""
+    from SALib.analyze import sobol as sobol_analyze  # the full path: SALib issue #663
+
+    from hte_sweep.study.sensitivity import CONF_LEVEL, NUM_RESAMPLES, QUANTITIES
+
+    spec, grid = sweep.sensitivity, sweep.grid
+    # As the analysis takes them: a quantity per model (D_K per pair), per direction and their total
+    # (where there are several), per grid point of the dims other than model, direction and sample.
+    per_quantity = sum(len(grid.models) if QUANTITIES[q][0] else 1 for q in spec.outputs)
+    directions = len(grid.directions) + (len(grid.directions) > 1)
+    points = grid.size // (len(grid.models) * len(grid.directions) * spec.n_rows)
+    count = per_quantity * directions * points
+    y = np.random.default_rng(0).random(spec.n_rows)
+
+    def one():
+        sobol_analyze.analyze(
+            spec.problem(), y, calc_second_order=True, num_resamples=NUM_RESAMPLES, conf_level=CONF_LEVEL, seed=1
+        )
+
+    return count, _best_of(2, one)
 
 
 def _output_state(sweep: Sweep) -> str:
