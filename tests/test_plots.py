@@ -260,3 +260,27 @@ def test_a_directory_that_cannot_be_written_is_one_line(tmp_path, monkeypatch):
     assert result.exit_code == 2
     assert result.stderr.startswith(f"error: --out: cannot write the figures to {tmp_path / 'figures'}: ")
     assert result.stderr.rstrip("\n").endswith("Read-only file system") and result.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(("size", "bar_width", "grid_width"), [("page", 7.0, 7.0), ("column", 3.5, 7.0)])
+def test_journal_figures_are_a_column_or_a_page_wide_with_text_of_8_to_9_points(
+    sweep, tmp_path, size, bar_width, grid_width
+):
+    from matplotlib.text import Text
+
+    store = write_store(sweep, tmp_path / "sweep.zarr")
+    result = run("plot", store, "--out", tmp_path / size, "--size", size, "--format", "png,pdf")
+    assert result.exit_code == 0, result.output
+    for path in written(result):
+        if path.suffix != ".png":
+            assert path.read_bytes().startswith(b"%PDF")  # vector
+            continue
+        width = bar_width if path.name.startswith(("dk_by_kind", "dk_input")) else grid_width
+        assert matplotlib.image.imread(path).shape[1] == round(width * plots.DPI), path.name
+    figure = plots.plot(sweep, "dk_vs_frequency", size=size)
+    sizes = {t.get_fontsize() for t in figure.findobj(Text) if t.get_text() and t.get_visible()}
+    assert sizes and min(sizes) >= 8 and max(sizes) <= 9
+    bad = run("plot", store, "--out", tmp_path / "bad", "--size", "poster")
+    assert bad.exit_code == 2 and bad.stderr.startswith(
+        "error: --size: unknown 'poster'; choose one of screen, column, page"
+    )

@@ -302,7 +302,15 @@ def parse_dpi(text: str) -> float:
 @click.option(
     "--dpi", "dpi_text", default="150", show_default=True, metavar="N", help="resolution of PNG files [dots per inch]"
 )
-def plot(store, more_at, at, out_dir, formats, dpi_text):
+@click.option(
+    "--size",
+    default="screen",
+    show_default=True,
+    metavar="screen|column|page",
+    help="screen: 8-11 in wide; a journal's column (3.5 in) or page (7 in, two columns), text 8-9 pt "
+    "(with --format pdf or svg for vector figures)",
+)
+def plot(store, more_at, at, out_dir, formats, dpi_text, size):
     """Figures of D_K, energies and vibration measures of STORE, in DIR.
 
     D_K versus frequency and versus tool mass and its map over both (a row
@@ -314,6 +322,7 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
     amplitude, so one amplitude is drawn.
     """
     from hte_sweep.analysis.ratios import match_point
+    from hte_sweep.outputs.figures import check_size
     from hte_sweep.outputs.plots import check_formats, write_figures
 
     if not out_dir:
@@ -323,6 +332,7 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out: {out_dir}: not a directory")
     formats = check_formats(formats, "--format")
+    check_size(size, "--size")
     dpi = parse_dpi(dpi_text)
     point = parse_at(at + more_at)
     ds = open_store(store, dask=False)
@@ -336,7 +346,7 @@ def plot(store, more_at, at, out_dir, formats, dpi_text):
             )
         else:
             files, notes = _reading(
-                store, lambda: write_figures(ds, out_dir, formats, dpi, **_resolve_at(match_point, ds, point))
+                store, lambda: write_figures(ds, out_dir, formats, dpi, size, **_resolve_at(match_point, ds, point))
             )
     except OSError as exc:  # a read-only or full file system under DIR
         where = f" {exc.filename}" if exc.filename else ""

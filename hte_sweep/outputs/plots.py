@@ -87,7 +87,16 @@ from hte_sweep.analysis.ratios import (
     status_notes,
 )
 from hte_sweep.errors import InputError, hint
-from hte_sweep.outputs.figures import DPI, check_formats, file_tag, new_figure, save, value_text
+from hte_sweep.outputs.figures import (
+    DPI,
+    check_formats,
+    drawn_at,
+    file_tag,
+    for_journal,
+    new_figure,
+    save,
+    value_text,
+)
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
 from hte_sweep.study.cases import REALISATION_DIM
@@ -1167,10 +1176,12 @@ KINDS_OF_FIGURES = (
 )
 
 
-def plot(ds: xr.Dataset, kind: str = "dk_by_kind", **at: Coordinate) -> Figure:
+def plot(ds: xr.Dataset, kind: str = "dk_by_kind", size: str = "screen", **at: Coordinate) -> Figure:
     """The figure ``kind`` of ``hte-sweep plot`` (one of :data:`KINDS_OF_FIGURES`) for ``ds`` at the grid
     point ``at`` (as ``plot`` picks it: :func:`~hte_sweep.analysis.ratios.default_point`), as a
-    matplotlib Figure; an InputError naming the kinds this dataset has if it has no such figure.
+    matplotlib Figure, at ``size`` (``screen``, or a journal's ``column`` or ``page``:
+    :func:`~hte_sweep.outputs.figures.for_journal`); an InputError naming the kinds this dataset has if
+    it has no such figure.
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", frequency=[20.0, 40.0], integrator="harmonic")
@@ -1189,16 +1200,17 @@ def plot(ds: xr.Dataset, kind: str = "dk_by_kind", **at: Coordinate) -> Figure:
         )
     p = prepare(ds, **at)
     drawn = []
-    for stem, figure in figures(p):
-        name = next(k for k in KINDS_OF_FIGURES if stem.startswith(k))
-        if name == kind:
-            return figure
-        drawn.append(name)
+    with drawn_at(size):
+        for stem, figure in figures(p):
+            name = next(k for k in KINDS_OF_FIGURES if stem.startswith(k))
+            if name == kind:
+                return for_journal(figure, size)
+            drawn.append(name)
     raise InputError(f"kind: this dataset has no figure {kind!r}; it has {', '.join(dict.fromkeys(drawn)) or 'none'}")
 
 
 def write_figures(
-    ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI, **at: float
+    ds: xr.Dataset, out_dir, formats=("png",), dpi: float = DPI, size: str = "screen", **at: float
 ) -> tuple[list[Path], list[str]]:
     """Write every figure of ``ds`` to ``out_dir`` in ``formats`` (png, svg, pdf); returns (files, notes).
 
@@ -1210,9 +1222,10 @@ def write_figures(
     """
     formats = check_formats(formats, "format")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     p = prepare(ds, **at)
     files: list[Path] = []
-    for stem, figure in figures(p):
-        files += save(figure, out_dir, stem + file_tag(p.scales), formats, dpi)
+    with drawn_at(size):
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for stem, figure in figures(p):
+            files += save(for_journal(figure, size), out_dir, stem + file_tag(p.scales), formats, dpi)
     return files, p.notes
