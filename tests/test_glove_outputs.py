@@ -55,12 +55,12 @@ def test_the_gloves_give_different_energies(gloved):
     assert len({round(v, 6) for v in values}) == 3
 
 
-def test_report_of_several_gloves_asks_for_one(gloved_store):
-    result = run("report", gloved_store, "--at", "frequency=31.5")
-    assert result.exit_code != 0
-    assert result.output.strip().splitlines() == [
-        "error: --at: several grid points; choose glove from none, soft, mid (e.g. glove=none)"
-    ]
+def test_report_of_several_gloves_is_the_bare_hands_unless_one_is_chosen(gloved_store):
+    result = run("report", gloved_store, "--at", "frequency=31.5", "--format", "json")
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["grid_point"]["glove"] == "none"
+    notes = " ".join(json.loads(result.stdout)["notes"])
+    assert "(30 Hz, 200 N, 5 kg; the bare hand): glove = none; choose another with --at" in notes
 
 
 @pytest.mark.parametrize("name", ["hard", "1"])

@@ -128,14 +128,17 @@ def test_at_picks_the_nearest_grid_point(sweep_store):
     assert json.loads(repeated.stdout)["grid_point"]["amplitude"] == 100.0
 
 
+def test_a_point_left_open_is_the_one_nearest_the_articles_as_plot_picks_it(sweep_store):
+    result = run("report", sweep_store, "--format", "json")
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["grid_point"] == {"frequency": 31.6227766, "amplitude": 200.0, "tool_mass": 5.0}
+    notes = " ".join(json.loads(result.stdout)["notes"])
+    assert "tables at the grid point nearest the article's (30 Hz, 200 N, 5 kg): frequency = 31.6228 Hz, " in notes
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
-        (
-            (),
-            "error: --at: several grid points; choose frequency from 10, 31.6228 Hz and amplitude from "
-            "100, 200 N (e.g. frequency=10 amplitude=100)",
-        ),
         (
             ("--at", "frequency=20", "amplitude=100"),
             "error: --at: frequency=20: no such grid value (within 0.5 %); available: 10, 31.6228 Hz",

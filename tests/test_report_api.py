@@ -46,7 +46,6 @@ def test_a_store_reports_as_the_command_does(ds, tmp_path):
     [
         (dict(format="docx"), "format: unknown 'docx'"),
         (dict(frequency=45.0), "frequency"),
-        (dict(), "several grid points; choose frequency"),
     ],
 )
 def test_bad_arguments_are_named(ds, kwargs, message):

@@ -235,7 +235,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
     study's definition, these tables, the figures, the failures and the
     provenance.
     """
-    from hte_sweep.analysis.ratios import grid_point
+    from hte_sweep.analysis.ratios import grid_point, match_point
     from hte_sweep.outputs.report import FORMATS, build_report, render, render_html
 
     if output_format not in FORMATS:
@@ -260,7 +260,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
         else:
             write_out(sensitivity_report.render(built, output_format), out_path)
         return
-    result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(grid_point, ds, point)))
+    result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(match_point, ds, point)))
     if output_format in ("csv", "html"):
         for note in result.notes:
             say(f"note: {note}", err=True)

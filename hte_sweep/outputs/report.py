@@ -50,10 +50,11 @@ from hte_sweep.analysis.ratios import (
     SUM_OF_KINDS_SHORT,
     TOTAL_DIRECTION,
     Coordinate,
+    default_point,
     dk,
     energy_with_sums,
     format_values,
-    grid_point,
+    match_point,
     model_labels,
     model_pairs,
     point_dims,
@@ -67,6 +68,7 @@ from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 from hte_sweep.study.cases import REALISATION_DIM
 from hte_sweep.study.checks import check_hours
+from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import DIRECTIONS
 
 FORMATS = ("text", "markdown", "csv", "json", "html")
@@ -159,13 +161,15 @@ class Report:
 
 
 def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: Coordinate) -> Report:
-    """Compute the report's numbers at the grid point ``at`` (see :func:`~hte_sweep.analysis.ratios.grid_point`),
-    the daily exposure for ``hours`` of exposure a day.
+    """Compute the report's numbers at the grid point ``at``, a dim it leaves open at the grid's value
+    nearest the article's 30 Hz, 200 N, 5 kg (as ``plot`` picks it,
+    :func:`~hte_sweep.analysis.ratios.default_point`, with a note saying so), the daily exposure for
+    ``hours`` of exposure a day.
 
     Only that grid point of the energies and measures is read from a lazy dataset.
     """
     hours = check_hours(hours)
-    point = grid_point(ds, **at)
+    point, defaulted = default_point(ds, **at)
     at_point = ds.sel(point)
     energy = energy_with_sums(at_point)
     energy_ci, realisations = None, 0
@@ -180,6 +184,12 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
     ]
     failures = status_notes(ds)
     notes = list(failures)
+    if defaulted:
+        bare = "; the bare hand" if GLOVE_DIM in ds.dims else ""
+        notes.append(
+            f"tables at the grid point nearest the article's (30 Hz, 200 N, 5 kg{bare}): "
+            f"{point_label({d: point[d] for d in defaulted})}; choose another with --at"
+        )
     if not pairs:
         notes.append("D_K needs two models; the store has one")
     attrs = {key: ds.attrs[key] for key in ("integrator", "duration") if key in ds.attrs}
@@ -290,7 +300,8 @@ def report(ds: xr.Dataset, format: str = "text", hours: float = REFERENCE_HOURS,
     """The report of ``hte-sweep report`` for a results dataset (from ``simulate`` or a store) at one grid
     point, as text, markdown, csv, json or one self-contained HTML page.
 
-    ``at`` picks the grid point as ``report`` and ``plot`` do (a dim with one value may be left out);
+    ``at`` picks the grid point as ``report`` and ``plot`` do (a dim left open takes the value nearest the
+    article's 30 Hz, 200 N, 5 kg, with a note);
     ``hours`` is the daily exposure time of A(8).
 
     >>> import hte_sweep
@@ -301,7 +312,7 @@ def report(ds: xr.Dataset, format: str = "text", hours: float = REFERENCE_HOURS,
     if format not in FORMATS:
         raise InputError(f"format: unknown {format!r}" + hint(format, FORMATS, f"choose one of {', '.join(FORMATS)}"))
     source = str(ds.encoding.get("source", "")) or "a dataset in memory"
-    numbers = build_report(ds, source, hours=hours, **grid_point(ds, **at))
+    numbers = build_report(ds, source, hours=hours, **match_point(ds, **at))
     return render_html(numbers, ds) if format == "html" else render(numbers, format)
 
 
