@@ -724,7 +724,7 @@ nav ol { columns: 2; }
 @media print {
   body { max-width: none; padding: 0; font-size: 10pt; }
   nav { display: none; }
-  h2 { break-after: avoid; page-break-after: avoid; }
+  h2, h3 { break-after: avoid; page-break-after: avoid; }
   table, figure, .summary { break-inside: avoid; page-break-inside: avoid; }
   figure img { max-height: 23cm; width: auto; max-width: 100%; }
 }
