@@ -54,9 +54,9 @@ def open_store(path: str, dask: bool = True) -> xr.Dataset:
         with warnings.catch_warnings():
             # A store written without consolidated metadata opens fine; xarray's warning is noise here.
             warnings.filterwarnings("ignore", message=".*consolidated metadata.*", category=RuntimeWarning)
-            import xarray as xr  # here: ``hte-sweep run`` needs none of it
+            from hte_sweep.store.layout import open_results  # here: ``hte-sweep run`` needs no xarray
 
-            ds = xr.open_zarr(path) if dask else xr.open_zarr(path, chunks=None)
+            ds = open_results(path, dask)
     except Exception as exc:  # zarr raises many types for "not a store"; all mean the same to a user
         damage = _damage(path) if isinstance(exc, (ValueError, RuntimeError)) or os.path.isdir(path) else None
         if damage is not None:  # a damaged coordinate or root metadata file, named
@@ -256,7 +256,9 @@ def report(store, more_at, at, output_format, hours_text, out_path):
             )
         built = sensitivity_report.build(indices, store, **_resolve_at(grid_point, indices, point))
         if output_format == "html":
-            write_out(sensitivity_report.render_html(built, indices), out_path)
+            from hte_sweep.outputs.sensitivity_page import render_html as sensitivity_html
+
+            write_out(sensitivity_html(built, indices), out_path)
         else:
             write_out(sensitivity_report.render(built, output_format), out_path)
         return

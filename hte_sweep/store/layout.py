@@ -259,6 +259,23 @@ def layout(
         raise
 
 
+def open_results(path, dask: bool = True):
+    """The results dataset of the store at ``path``, lazily: with ``dask``, in dask chunks of the store's
+    shards (each some 1 MB or more, one file read per chunk) rather than its inner chunks of one
+    frequency's amplitudes and tool masses (some hundreds of bytes, thousands of tasks); without,
+    as xarray's lazy arrays."""
+    import xarray as xr
+
+    with quiet_zarr():
+        ds = xr.open_zarr(path, chunks=None)
+    if not dask:
+        return ds
+    shards = ds["status"].encoding.get("shards") or ds["status"].encoding.get("chunks")
+    if not shards:
+        return ds.chunk()
+    return ds.chunk(dict(zip(ds["status"].dims, shards)))
+
+
 def consolidate(path: Path) -> None:
     with quiet_zarr():
         zarr.consolidate_metadata(path)

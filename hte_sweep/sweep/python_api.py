@@ -60,8 +60,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
     ...                    client=client)                         # doctest: +SKIP
     >>> float(hte_sweep.dk(ds).sel(direction="total", kind="all"))     # doctest: +SKIP
     """
-    import xarray as xr
-
+    from hte_sweep.store.layout import open_results
     from hte_sweep.sweep import runner
 
     try:
@@ -80,7 +79,7 @@ def run(config, store=None, *, client=None, progress: bool = True, overwrite: bo
         raise KeyboardInterrupt(f"interrupted: {summary.describe()}; call run again to resume")
     if verbose:
         print(f"done: {summary.describe()}")
-    return xr.open_zarr(sweep.output)
+    return open_results(sweep.output)
 
 
 def load_sweep(config, store) -> configs.Sweep:
