@@ -305,7 +305,8 @@ def test_bad_random_definitions_name_the_key(spec, message):
     ("text", "message"),
     [
         ("hz,psd\n10,1\n10,2\n", "line 3: hz must increase strictly, got 10 after 10"),
-        ("hz,psd\n10,1\n20,x\n", "line 3, column psd: expected a number, got 'x'"),
+        ("hz,psd\n10,1\n20,x\n", "line 3, column psd: expected a finite number, got 'x'"),
+        ("hz,psd\n10,1\n20,-1\n", "line 3, column psd: must be zero or positive, got -1"),
         ("hz,power\n10,1\n20,1\n", "line 1: expected the columns hz and psd, got hz, power"),
         ("hz,psd\n10,1\n", "a spectrum needs at least 2 points, got 1"),
         ("hz,psd\n10,0\n20,0\n", "every psd value is 0"),

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import re
 import stat
@@ -97,6 +98,38 @@ def csv_rows(text: str, shown: str, where: str) -> list[tuple[int, list[str]]]:
             f"{where}: {shown} line {reader.line_num}: not CSV ({exc}); is a quote left unclosed?"
         ) from None
     return rows
+
+
+def number_columns(
+    path: Path, where: str, columns: tuple[str, ...], row: str, max_bytes: int | None = None
+) -> tuple[str, dict[str, list[float]], list[int]]:
+    """(the file as messages show it, the finite numbers of each of ``columns``, the line of every data
+    row) of the CSV file ``path``: a header row of exactly ``columns`` (any order, any case) and a row
+    per ``row`` (a word for messages)."""
+    shown = repr(str(path))
+    rows = csv_rows(read_text(path, where, max_bytes), shown, where)
+    if not rows:
+        raise InputError(f"{where}: {shown} is empty; expected a header row {', '.join(columns)} and a row per {row}")
+    line, header = rows[0]
+    header = [cell.strip().lower() for cell in header]
+    if sorted(header) != sorted(columns):
+        raise InputError(
+            f"{where}: {shown} line {line}: expected the columns {' and '.join(columns)}, got {', '.join(header)}"
+        )
+    values: dict[str, list[float]] = {column: [] for column in columns}
+    lines = []
+    for line, cells in rows[1:]:
+        if len(cells) != len(header):
+            raise InputError(f"{where}: {shown} line {line}: expected {len(header)} cells, got {len(cells)}")
+        for column, cell in zip(header, cells):
+            text = cell.strip()
+            if not NUMBER.fullmatch(text) or not math.isfinite(float(text)):
+                raise InputError(
+                    f"{where}: {shown} line {line}, column {column}: expected a finite number, got {quote(text)}"
+                )
+            values[column].append(float(text))
+        lines.append(line)
+    return shown, values, lines
 
 
 def csv_components(path: Path, where: str) -> list[Component]:

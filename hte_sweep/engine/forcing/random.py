@@ -46,7 +46,7 @@ import scipy.fft
 
 from hte_sweep.engine.forcing.base import ForcingKind
 from hte_sweep.engine.forcing.components import number
-from hte_sweep.engine.forcing.csvfile import NUMBER, csv_rows, quote, read_text
+from hte_sweep.engine.forcing.csvfile import number_columns
 from hte_sweep.engine.forcing.sampled import Sampled
 from hte_sweep.errors import InputError
 
@@ -199,28 +199,14 @@ def _points(hz, psd, where: str, shown=lambda k, column: f"[{k}]") -> Spectrum:
 
 
 def _spectrum_file(path: Path, where: str) -> Spectrum:
-    shown = repr(str(path))
-    rows = csv_rows(read_text(path, where), shown, where)
-    if not rows:
-        raise InputError(f"{where}: {shown} is empty; expected a header row hz, psd and a row per point")
-    line, header = rows[0]
-    header = [cell.strip().lower() for cell in header]
-    if sorted(header) != ["hz", "psd"]:
-        raise InputError(f"{where}: {shown} line {line}: expected the columns hz and psd, got {', '.join(header)}")
-    hz, psd, lines = [], [], []
-    for line, row in rows[1:]:
-        if len(row) != 2:
-            raise InputError(f"{where}: {shown} line {line}: expected 2 cells, got {len(row)}")
-        values = {}
-        for column, cell in zip(header, row):
-            at = f"{where}: {shown} line {line}, column {column}"
-            if not NUMBER.fullmatch(cell.strip()):
-                raise InputError(f"{at}: expected a number, got {quote(cell.strip())}")
-            values[column] = number(float(cell), at, non_negative=True)
-        hz.append(values["hz"])
-        psd.append(values["psd"])
-        lines.append(line)
-    return _points(hz, psd, f"{where}: {shown}", lambda k, column: f" line {lines[k]}")
+    shown, values, lines = number_columns(path, where, ("hz", "psd"), "point")
+    for column in ("hz", "psd"):
+        for k, x in enumerate(values[column]):
+            if x < 0:
+                raise InputError(
+                    f"{where}: {shown} line {lines[k]}, column {column}: must be zero or positive, got {x:g}"
+                )
+    return _points(values["hz"], values["psd"], f"{where}: {shown}", lambda k, column: f" line {lines[k]}")
 
 
 def _spectrum(value, where: str, base_dir: Path) -> Spectrum:

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from hte_sweep.engine.forcing.base import ForcingKind
-from hte_sweep.engine.forcing.csvfile import NUMBER, csv_rows, quote, read_text
+from hte_sweep.engine.forcing.csvfile import number_columns
 from hte_sweep.engine.forcing.sampled import Sampled
 from hte_sweep.errors import InputError
 
@@ -61,27 +61,7 @@ def slopes(w: np.ndarray) -> np.ndarray:
 
 
 def _csv(path: Path, where: str) -> tuple[float, np.ndarray]:
-    shown = repr(str(path))
-    rows = csv_rows(read_text(path, where, MAX_RECORDING_BYTES), shown, where)
-    if not rows:
-        raise InputError(f"{where}: {shown} is empty; expected a header row time, force and a row per sample")
-    line, header = rows[0]
-    header = [cell.strip().lower() for cell in header]
-    if sorted(header) != ["force", "time"]:
-        raise InputError(f"{where}: {shown} line {line}: expected the columns time and force, got {', '.join(header)}")
-    columns: dict[str, list[float]] = {"time": [], "force": []}
-    lines = []
-    for line, row in rows[1:]:
-        if len(row) != 2:
-            raise InputError(f"{where}: {shown} line {line}: expected 2 cells, got {len(row)}")
-        for column, cell in zip(header, row):
-            text = cell.strip()
-            if not NUMBER.fullmatch(text) or not math.isfinite(float(text)):
-                raise InputError(
-                    f"{where}: {shown} line {line}, column {column}: expected a finite number, got {quote(text)}"
-                )
-            columns[column].append(float(text))
-        lines.append(line)
+    shown, columns, lines = number_columns(path, where, ("time", "force"), "sample", MAX_RECORDING_BYTES)
     time = np.asarray(columns["time"])
     if len(time) < 2:
         raise InputError(
