@@ -179,12 +179,12 @@ def _damage(path: str) -> EnvironmentFailure | None:
     )
 
 
-def _at_options(command):
+def at_options(command):
     command = click.option("--at", "at", multiple=True, metavar="KEY=VALUE", help=AT_HELP)(command)
     return click.argument("more_at", nargs=-1, metavar="[KEY=VALUE]...")(command)
 
 
-def _resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, float]:
+def resolve_at(resolve, ds: xr.Dataset, at: dict[str, float]) -> dict[str, float]:
     """``resolve(ds, **at)`` (a grid-point function of :mod:`.analysis`), its ValueError as ``--at:``."""
     try:
         return resolve(ds, **at)
@@ -207,7 +207,7 @@ def write_out(text: str, path: str | None) -> None:
 
 @click.command()
 @click.argument("store")
-@_at_options
+@at_options
 @click.option(
     "--format",
     "output_format",
@@ -254,7 +254,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
             raise UserError(
                 f"--format: a sensitivity store reports as {', '.join(sensitivity_report.FORMATS)}, not {output_format}"
             )
-        built = sensitivity_report.build(indices, store, **_resolve_at(grid_point, indices, point))
+        built = sensitivity_report.build(indices, store, **resolve_at(grid_point, indices, point))
         if output_format == "html":
             from hte_sweep.outputs.sensitivity_page import render_html as sensitivity_html
 
@@ -262,7 +262,7 @@ def report(store, more_at, at, output_format, hours_text, out_path):
         else:
             write_out(sensitivity_report.render(built, output_format), out_path)
         return
-    result = _reading(store, lambda: build_report(ds, store, hours=hours, **_resolve_at(match_point, ds, point)))
+    result = _reading(store, lambda: build_report(ds, store, hours=hours, **resolve_at(match_point, ds, point)))
     if output_format in ("csv", "html"):
         for note in result.notes:
             say(f"note: {note}", err=True)
@@ -291,7 +291,7 @@ def parse_dpi(text: str) -> float:
 
 @click.command()
 @click.argument("store")
-@_at_options
+@at_options
 @click.option("--out", "out_dir", metavar="DIR", help="directory for the figures (created if needed)  [required]")
 @click.option(
     "--format",
@@ -344,11 +344,11 @@ def plot(store, more_at, at, out_dir, formats, dpi_text, size):
 
             indices = _sensitivity_indices(store, ds)
             files, notes = write_sensitivity_figures(
-                indices, out_dir, formats, dpi, **_resolve_at(match_point, indices, point)
+                indices, out_dir, formats, dpi, **resolve_at(match_point, indices, point)
             )
         else:
             files, notes = _reading(
-                store, lambda: write_figures(ds, out_dir, formats, dpi, size, **_resolve_at(match_point, ds, point))
+                store, lambda: write_figures(ds, out_dir, formats, dpi, size, **resolve_at(match_point, ds, point))
             )
     except OSError as exc:  # a read-only or full file system under DIR
         where = f" {exc.filename}" if exc.filename else ""
