@@ -205,8 +205,9 @@ def test_report_and_plot_take_a_scale_dim_in_at(tmp_path):
     assert doc["grid_point"] == {"frequency": 30.0, "amplitude": 200.0, "tool_mass": 5.0, "scale_k2": 1.3}
     expected = ds.energy.sel(frequency=30.0, scale_k2=1.3, model=MODEL1, direction="z", kind="inertia").item()
     assert doc["energy"]["sine"][MODEL1]["z"]["inertia"] == expected
-    bad = CliRunner().invoke(main, ["report", str(store), "--at", "frequency=30"])
-    assert bad.exit_code == 2 and "choose scale_k2 from 1, 1.3" in bad.stderr, bad.stderr
+    # A scale dim left open takes the factor nearest 1, the model's own coefficient, as plot does.
+    own = CliRunner().invoke(main, ["report", str(store), "--at", "frequency=30", "--format", "json"])
+    assert own.exit_code == 0 and json.loads(own.stdout)["grid_point"]["scale_k2"] == 1.0, own.output
     out = tmp_path / "figures"
     result = CliRunner().invoke(main, ["plot", str(store), "--out", str(out), "--at", "frequency=30", "scale_k2=1.3"])
     assert result.exit_code == 0, result.output
