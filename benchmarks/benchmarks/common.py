@@ -107,7 +107,7 @@ class KernelBatch:
         acceleration are set by the kernel at step 0); final state rows by name."""
         run = self.lanes()
         run.set_rows(initial or {})
-        run.kernel()(run.buf.reshape(-1), run.n_tiles, 0, n_steps)
+        run.kernel()(run.buf.reshape(-1), run.sig, run.n_tiles, 0, n_steps)
         return run.state()
 
     def summarise(self, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
