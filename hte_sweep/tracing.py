@@ -289,6 +289,7 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
             "amplitude": float(spec.grid.amplitude[0]),
             "tool_mass": float(spec.grid.tool_mass[0]),
             "forcing": spec.grid.forcings[0].name,
+            "forcing_kind": next(iter(spec.grid.forcings[0].definition())),
             "integrator": spec.integrator.name,
             "duration": spec.duration,
             **{

@@ -100,6 +100,7 @@ EXPOSURE_LABELS = {
     "hours_to_action_value": f"time to {ACTION_VALUE:g} m/s^2",
     "hours_to_limit_value": f"time to {LIMIT_VALUE:g} m/s^2",
 }
+POINT_NOTE = "tables at the grid point nearest"  # the start of the note of a grid point chosen by default
 EXPOSURE_UNITS = {
     "vibration_total_value": "m/s^2",
     "daily_exposure": "m/s^2",
@@ -187,7 +188,7 @@ def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOUR
     if defaulted:
         bare = "; the bare hand" if GLOVE_DIM in ds.dims else ""
         notes.append(
-            f"tables at the grid point nearest the article's (30 Hz, 200 N, 5 kg{bare}): "
+            f"{POINT_NOTE} the article's (30 Hz, 200 N, 5 kg{bare}): "
             f"{point_label({d: point[d] for d in defaulted})}; choose another with --at"
         )
     if not pairs:
@@ -846,7 +847,7 @@ def _summary_html(report: Report) -> str:
 
 def _status_html(report: Report) -> str:
     failures = report.failures
-    others = [n for n in report.notes if n not in failures]
+    others = [n for n in report.notes if n not in failures and not n.startswith(POINT_NOTE)]
     text = (
         "".join(f'<li class="warn">{html_text(n)}</li>' for n in failures)
         if failures
@@ -919,7 +920,13 @@ def render_html(report: Report, ds: xr.Dataset, figures: bool = True, dpi: float
         ("summary", "Summary of findings", _summary_html(report)),
         ("study", "The study", _definition_html(ds, report)),
         ("status", "Failures and missing cases", _status_html(report)),
-        ("tables", f"The article's tables at {point_label(report.point)}", "\n".join(tables) + footnotes),
+        (
+            "tables",
+            f"The article's tables at {point_label(report.point)}",
+            "".join(f'<p class="footnote">{html_text(n)}</p>' for n in report.notes if n.startswith(POINT_NOTE))
+            + "\n".join(tables)
+            + footnotes,
+        ),
         ("figures", "Figures", figure_html + "".join(f'<p class="footnote">{html_text(n)}</p>' for n in figure_notes)),
         ("provenance", "Provenance", _provenance_html(ds)),
     ]

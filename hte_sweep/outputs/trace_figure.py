@@ -69,8 +69,11 @@ def trace_figure(ds: xr.Dataset):
     for ax in axes:
         ax.grid(alpha=0.3)
     a = ds.attrs
+    # A random or recorded force does not depend on the case's frequency: its title leaves it out.
+    frequency = "" if a.get("forcing_kind") in ("random", "recording") else f"f = {a['frequency']:g} Hz, "
+    record = f", realisation {a['realisation']}" if "realisation" in a else ""
     figure.suptitle(
-        f"{a['model']}, direction {a['direction']}, forcing {a['forcing']}: f = {a['frequency']:g} Hz, "
+        f"{a['model']}, direction {a['direction']}, forcing {a['forcing']}{record}: {frequency}"
         f"F0 = {a['amplitude']:g} N, m_N = {a['tool_mass']:g} kg; {a['integrator']}",
         fontsize=10,
     )

@@ -218,28 +218,10 @@ def layout(
             ds.to_zarr(building, mode="w", compute=False, zarr_format=3, consolidated=False, encoding=encoding)
             faults.reached("layout")
             group = zarr.open_group(building, mode="r+").create_group(SWEEP_GROUP)
-            # One chunk per flag, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
-            done = group.create_array(
-                "batch_done",
-                shape=(n_batches,),
-                chunks=(1,),
-                shards=(min(max(n_batches, 1), FLAG_SHARD),),
-                dtype="int8",
-                fill_value=0,
-                dimension_names=("batch",),
-                compressors=_compressors(),
-            )
+            # One chunk per batch, in shards of FLAG_SHARD: setting a flag replaces that flag's chunk only.
+            done = _per_batch(group, "batch_done", n_batches, "int8", 0)
             done.attrs.update({"long_name": "1 once the batch's results are written, else 0", EVERY_CHUNK_STORED: 1})
-            made_by = group.create_array(
-                "batch_version",
-                shape=(n_batches,),
-                chunks=(1,),
-                shards=(min(max(n_batches, 1), FLAG_SHARD),),
-                dtype="int32",
-                fill_value=-1,
-                dimension_names=("batch",),
-                compressors=_compressors(),
-            )
+            made_by = _per_batch(group, "batch_version", n_batches, "int32", -1)
             made_by.attrs.update(
                 {"long_name": "the hte-sweep release that wrote the batch, as major * 10000 + minor * 100 + patch"}
             )
@@ -257,6 +239,20 @@ def layout(
     except BaseException:
         shutil.rmtree(building, ignore_errors=True)
         raise
+
+
+def _per_batch(group, name: str, n_batches: int, dtype: str, fill_value: int):
+    """An array of one value per batch in the group ``sweep``, a chunk each, in shards of FLAG_SHARD."""
+    return group.create_array(
+        name,
+        shape=(n_batches,),
+        chunks=(1,),
+        shards=(min(max(n_batches, 1), FLAG_SHARD),),
+        dtype=dtype,
+        fill_value=fill_value,
+        dimension_names=("batch",),
+        compressors=_compressors(),
+    )
 
 
 def open_results(path, dask: bool = True):
