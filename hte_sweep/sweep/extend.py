@@ -45,13 +45,18 @@ class Extension:
 
     def old_cases(self, shape: tuple[int, ...]) -> np.ndarray:
         """Grid-shaped: True where the case is one of the old store."""
-        mask = np.zeros(shape, dtype=bool)
-        mask[np.ix_(*self.positions)] = True
-        return mask
+        return old_cases(self.positions, shape)
 
     def describe(self) -> str:
         """``1 added frequency, 2 added tool_mass values``."""
         return ", ".join(f"{n} added {dim} value{'s' if n != 1 else ''}" for dim, n in self.added.items())
+
+
+def old_cases(positions, shape: tuple[int, ...]) -> np.ndarray:
+    """Grid-shaped: True at the cases of ``positions`` (per grid dim, the indices of the old coordinates)."""
+    mask = np.zeros(shape, dtype=bool)
+    mask[np.ix_(*(np.asarray(p, dtype=np.int64) for p in positions))] = True
+    return mask
 
 
 def _values(ds: xr.Dataset, dim: str) -> list:
@@ -67,8 +72,7 @@ def extension(attrs: dict, sweep) -> Extension | None:
     with quiet_zarr():
         old = xr.open_zarr(sweep.output, consolidated=False, decode_times=False)
     grid = sweep.grid
-    old_dims = tuple(d for d in old["status"].dims)
-    if old_dims != grid.dims:
+    if tuple(old["status"].dims) != grid.dims:
         return None
     positions, added = [], {}
     axes = grid.axes
@@ -90,9 +94,10 @@ def extension(attrs: dict, sweep) -> Extension | None:
     return Extension(tuple(positions), added)
 
 
-def copy_done_batches(sweep, sweep_plan, ext: Extension, building) -> int:
+def copy_done_batches(sweep, sweep_plan, ext: Extension, building) -> tuple[int, int]:
     """Write into the new layout at ``building`` every batch of ``sweep_plan`` whose cases the old store
-    (at ``sweep.output``) holds computed, with its completion flag; returns their count."""
+    (at ``sweep.output``) holds computed, with its completion flag; returns (the batches copied, the
+    cases the old store holds computed)."""
     with quiet_zarr():
         old = xr.open_zarr(sweep.output, consolidated=False, decode_times=False)
         values = {name: old[name].values for name in VARIABLES if name in old.data_vars}
@@ -118,4 +123,4 @@ def copy_done_batches(sweep, sweep_plan, ext: Extension, building) -> int:
             count += len(copied)
             copied = []
     write_batches(building, copied, sweep.output_key, made_by)
-    return count + len(copied)
+    return count + len(copied), int(np.count_nonzero(values["status"] != STATUS_NOT_COMPUTED))

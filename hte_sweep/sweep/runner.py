@@ -40,7 +40,6 @@ from hte_sweep.results.variables import (
     BALANCE_RESIDUAL_BOUND,
     STATUS_NO_STEADY_STATE,
     STATUS_NONFINITE,
-    STATUS_NOT_COMPUTED,
     STATUS_RESIDUAL,
     VARIABLES,
 )
@@ -50,7 +49,7 @@ from hte_sweep.store.integrity import damaged_chunks, delete_shard, describe_dam
 from hte_sweep.store.layout import clear_leftovers, dependency_versions, is_vacant, layout
 from hte_sweep.store.lock import writer_lock
 from hte_sweep.study.config import Sweep, differences
-from hte_sweep.sweep.extend import copy_done_batches, extension
+from hte_sweep.sweep.extend import copy_done_batches, extension, old_cases
 from hte_sweep.sweep.plan import AMPLITUDE_AXIS, Plan, plan, reference_amplitude
 from hte_sweep.sweep.progress import Progress
 from hte_sweep.sweep.worker import BatchJob, KernelWarmup, compute_batch, run_region
@@ -682,7 +681,6 @@ def _run_locked(
 def _extend(sweep: Sweep, amplitude_scaling: bool, state: StoreState, ext, echo):
     """Put a store of the new grid, holding every batch of the old store's cases, in place of it
     (:mod:`.extend`); its state and the plan of the new grid."""
-    cases_before = int(np.count_nonzero(np.asarray(xr_status(sweep.output)) != STATUS_NOT_COMPUTED))
     sweep_plan = make_plan(sweep, amplitude_scaling, ext.old_cases(sweep.grid.shape))
     copied = []
 
@@ -701,8 +699,8 @@ def _extend(sweep: Sweep, amplitude_scaling: bool, state: StoreState, ext, echo)
         fill=fill,
     )
     echo(
-        f"extending {sweep.output} by {ext.describe()}: its {cases_before} cases kept "
-        f"({copied[0]} of {len(sweep_plan.batches)} batches), the others computed"
+        f"extending {sweep.output} by {ext.describe()}: its {copied[0][1]} cases kept "
+        f"({copied[0][0]} of {len(sweep_plan.batches)} batches), the others computed"
     )
     new_state = read_state(sweep.output, sweep.output_key)
     assert new_state is not None  # laid out just now
@@ -721,17 +719,7 @@ def same_reference(ext, sweep: Sweep) -> bool:
 
 def separated(attrs: dict, shape) -> np.ndarray:
     """The cases that an extended store held before (its attribute :data:`PLAN_SEPARATE`), grid-shaped."""
-    positions = [np.asarray(p, dtype=np.int64) for p in json.loads(attrs[PLAN_SEPARATE])]
-    mask = np.zeros(shape, dtype=bool)
-    mask[np.ix_(*positions)] = True
-    return mask
-
-
-def xr_status(path):
-    """The ``status`` of the store at ``path``, read whole (one byte per case)."""
-    import zarr
-
-    return zarr.open_group(path, mode="r")["status"][...]
+    return old_cases(json.loads(attrs[PLAN_SEPARATE]), shape)
 
 
 def _submit(client: Client, sweep: Sweep, sweep_plan: Plan, pending) -> dict:
