@@ -2,7 +2,7 @@
 
 Plans each grid of the scan (both models, 1 or 3 directions, 1, 5 or 18 frequencies, 1-100 tool
 masses, several batch sizes, with and without amplitude scaling), takes the chunks and shards the
-store would have (``hte_sweep.store.layout.shard_shape``) and creates each result variable's array
+store would have (``hte_sweep.store.layout.variable_blocks``) and creates each result variable's array
 with them in a zarr memory store, which validates the sharding; nothing is run or written to disk.
 Prints the count of grids zarr refuses and the first few.
 
@@ -14,7 +14,7 @@ import itertools
 import zarr
 
 from hte_sweep.results.variables import VARIABLES, extra_sizes
-from hte_sweep.store.layout import case_bytes, shard_shape
+from hte_sweep.store.layout import variable_blocks
 from hte_sweep.study.config import parse
 from hte_sweep.sweep.runner import make_plan
 
@@ -42,7 +42,7 @@ def refusal(text: str) -> str | None:
     sweep = parse(text, name="scan")
     plan = make_plan(sweep, amplitude_scaling=True)
     grid = sweep.grid
-    shards = shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches), case_bytes(sweep.n_point))
+    blocks = variable_blocks(grid, sweep.n_point, plan.chunks, len(plan.batches))
     sizes = extra_sizes(sweep.n_point)
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
@@ -51,8 +51,8 @@ def refusal(text: str) -> str | None:
                 zarr.storage.MemoryStore(),
                 shape=grid.shape + extra,
                 dtype=var.dtype,
-                chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
-                shards=tuple(shards[d] for d in grid.dims) + extra,
+                chunks=blocks[name]["chunks"],
+                shards=blocks[name]["shards"],
             )
         except ValueError as exc:
             return f"{name}: {exc}"

@@ -22,6 +22,7 @@ import xarray as xr
 
 from hte_sweep.engine.integrators import SteadyState
 from hte_sweep.engine.kernels import energy, lanes
+from hte_sweep.engine.names import labels
 from hte_sweep.engine.periodic import OFF_CHUNK_PERIODS, whole_periods
 from hte_sweep.errors import InputError, argument
 from hte_sweep.results.dataset import provenance
@@ -278,7 +279,7 @@ def _dataset(spec, system, times, samples, model, direction) -> xr.Dataset:
         },
         coords={
             "time": ("time", times, {"units": "s", "long_name": "time"}),
-            "kind": ("kind", np.array(KINDS, dtype=object)),
+            "kind": ("kind", labels(KINDS)),
             "point": ("point", point, {"long_name": "point of reduction"}),
         },
         attrs={

@@ -24,7 +24,6 @@ import zarr
 
 from hte_sweep.results.variables import VARIABLES
 from hte_sweep.store.faults import FAULT_VARIABLE
-from hte_sweep.study.cases import GRID_DIMS
 from hte_sweep.sweep.plan import Plan
 
 from .conftest import MODEL1, MODEL2
@@ -195,18 +194,19 @@ def assert_same_store(got: Path, expected: Path, ignore_attrs=("created",)) -> N
     assert store_digest(got, ignore_attrs) == store_digest(expected, ignore_attrs)
 
 
-def chunks_of_batches(store_path: Path, plan: Plan, batches) -> dict[str, str]:
-    """``array/i/j/... -> SHA-256`` of the encoded bytes of every stored result chunk that lies in one
-    of ``batches`` (chunks of many batches share a shard file, which every batch write replaces)."""
-    from hte_sweep.store.integrity import stored_chunks
-
-    wanted = [plan.batches[i] for i in batches]
-    found = {}
+def values_of_batches(store_path: Path, plan: Plan, batches) -> dict[str, str]:
+    """``variable/batch -> SHA-256`` of the stored values of every result variable in the region of
+    each of ``batches`` (a stored chunk may hold several batches, and a shard many, which every
+    batch write replaces: the values of a batch, not the bytes of its chunks, are what is kept)."""
+    found: dict[str, str] = {}
+    if not len(batches):
+        return found
     for name in VARIABLES:
-        for coords, data in stored_chunks(store_path, name).items():
-            corner = [i * plan.chunks[d] for i, d in zip(coords, GRID_DIMS)]
-            if any(all(a <= c < b for a, c, b in zip(batch.start, corner, batch.stop)) for batch in wanted):
-                found[f"{name}/{'/'.join(map(str, coords))}"] = hashlib.sha256(data).hexdigest()
+        array = zarr.open_array(store_path, path=name, mode="r")
+        for i in batches:
+            batch = plan.batches[int(i)]
+            values = np.ascontiguousarray(array[tuple(slice(a, b) for a, b in zip(batch.start, batch.stop))])
+            found[f"{name}/{int(i)}"] = hashlib.sha256(values.tobytes()).hexdigest()
     return found
 
 

@@ -3,6 +3,7 @@ the package version and the time it was made."""
 
 from datetime import datetime
 
+import numpy as np
 import pytest
 import xarray as xr
 from click.testing import CliRunner
@@ -48,3 +49,41 @@ def test_the_trace_command_writes_them(write_config, tmp_path):
     assert result.exit_code == 0, result.output
     (store,) = tmp_path.glob("*.zarr")
     check_provenance(xr.open_zarr(store))
+
+
+def _text_coords(ds) -> dict:
+    return {name: c.dtype for name, c in ds.coords.items() if c.dtype.kind in "OUT"}
+
+
+def _derived():
+    ds = _simulate()
+    return {
+        "dk": hte_sweep.dk(ds).to_dataset(name="dk"),
+        "energy_with_sums": hte_sweep.energy_with_sums(ds).to_dataset(),
+        "compare": hte_sweep.compare(ds, ds).differences,
+    }
+
+
+@pytest.mark.parametrize("output", [*OUTPUTS, "dk", "energy_with_sums", "compare"])
+def test_every_text_coordinate_is_of_one_dtype(output):
+    ds = OUTPUTS[output]() if output in OUTPUTS else _derived()[output]
+    found = _text_coords(ds)
+    assert found, "no text coordinate to check"
+    assert all(dtype == np.dtypes.StringDType() for dtype in found.values()), found
+
+
+def test_a_store_reads_back_the_dtype_of_its_dataset(write_config, tmp_path):
+    config = write_config(duration=0.2, integrator="harmonic")
+    stored = hte_sweep.run(config, progress=False)
+    fresh = hte_sweep.simulate(
+        list(stored.model.values),
+        list(stored.direction.values),
+        list(stored.frequency.values),
+        list(stored.amplitude.values),
+        list(stored.tool_mass.values),
+        duration=0.2,
+        integrator="harmonic",
+    )
+    assert _text_coords(stored) == _text_coords(fresh)
+    for name in _text_coords(fresh):
+        assert stored[name].values.tolist() == fresh[name].values.tolist()

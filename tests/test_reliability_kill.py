@@ -16,7 +16,7 @@ import psutil
 import pytest
 import xarray as xr
 
-from hte_sweep.results.variables import STATUS_NOT_COMPUTED
+from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 from hte_sweep.store.layout import layout
 from hte_sweep.study.config import load, parse
 from hte_sweep.sweep import runner as sweeps
@@ -28,10 +28,10 @@ from .reliability import (
     KILLABLE_NAME,
     assert_same_store,
     batches_done,
-    chunks_of_batches,
     killed_at,
     run_sweep,
     started,
+    values_of_batches,
     wait_until,
     write_killable_config,
 )
@@ -115,7 +115,7 @@ def test_killed_run_is_finished_by_the_same_command(
     kill(command, out)
     done = np.flatnonzero(batches_done(out))
     plan = plan_of(out)
-    finished_chunks = chunks_of_batches(out, plan, done)
+    finished_chunks = values_of_batches(out, plan, done)
 
     code, stdout, stderr = run_sweep(*command)
     assert code == 0, stderr
@@ -125,11 +125,11 @@ def test_killed_run_is_finished_by_the_same_command(
     else:
         assert "resuming" not in stdout
     assert f"done: {KILLABLE_CASES} cases" in stdout
-    # The batches recorded done are not computed again, and their chunks are kept byte for byte.
+    # The batches recorded done are not computed again, and their values are kept as they were.
     pending_work = sum(b.work for b in plan.batches if b.index not in done)
     assert f"{pending_work:.3g} case-steps at" in stdout
-    assert chunks_of_batches(out, plan, done) == finished_chunks
-    assert len(finished_chunks) >= done.size
+    assert values_of_batches(out, plan, done) == finished_chunks
+    assert len(finished_chunks) == done.size * len(VARIABLES)
     assert_same_store(out, killable_reference)
     # Nothing is left of a half-built layout or a half-deleted store.
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{KILLABLE_NAME}.yaml", f"{KILLABLE_NAME}.zarr"]

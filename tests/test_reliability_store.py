@@ -14,7 +14,7 @@ from hte_sweep.cli import main
 from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.store.batches import read_state
 from hte_sweep.store.integrity import damaged_chunks
-from hte_sweep.store.layout import case_bytes, shard_shape
+from hte_sweep.store.layout import variable_blocks
 from hte_sweep.store.lock import Holder, lock_path, process_start, writer_lock
 from hte_sweep.study.config import load, parse
 from hte_sweep.sweep.runner import make_plan
@@ -43,7 +43,7 @@ def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
         sweep = parse(scan_config(frequency, masses, batch_size), name="scan")
         plan = make_plan(sweep, amplitude_scaling=True)
         grid = sweep.grid
-        shards = shard_shape(grid.dims, grid.shape, plan.chunks, len(plan.batches), case_bytes(sweep.n_point))
+        blocks = variable_blocks(grid, sweep.n_point, plan.chunks, len(plan.batches))
         sizes = extra_sizes(sweep.n_point)
         for name, var in VARIABLES.items():
             extra = tuple(sizes[d] for d in var.dims)
@@ -52,8 +52,8 @@ def test_zarr_takes_the_layout_of_every_grid_of_a_scan():
                     zarr.storage.MemoryStore(),
                     shape=grid.shape + extra,
                     dtype=var.dtype,
-                    chunks=tuple(plan.chunks[d] for d in grid.dims) + extra,
-                    shards=tuple(shards[d] for d in grid.dims) + extra,
+                    chunks=blocks[name]["chunks"],
+                    shards=blocks[name]["shards"],
                 )
             except ValueError as exc:
                 refused.append((frequency, masses, batch_size, name, str(exc)))
@@ -184,6 +184,7 @@ def test_a_deleted_shard_file_is_named_and_its_batches_computed_again(name, writ
 def test_a_chunk_missing_from_a_shard_recomputes_its_batch_only(write_config, monkeypatch):
     """A shard rewritten without one batch's chunk (as a copy of an older shard would be)."""
     monkeypatch.setattr("hte_sweep.store.layout.MIN_SHARD_CASES", 1)
+    monkeypatch.setattr("hte_sweep.store.layout.CHUNK_BYTES", 1)  # a stored chunk per chunk of the plan
     config, out = finished_store(write_config, batch_size=1)
     expected = xr.open_zarr(out).load()
     state = read_state(out)

@@ -1,6 +1,7 @@
 """The zarr store of a sweep: layout, regions, completion flags, schema as read by xarray."""
 
 import json
+import math
 import re
 from datetime import datetime
 from pathlib import Path
@@ -32,7 +33,7 @@ def laid_out(config):
     return sweep, plan
 
 
-def test_layout_reads_as_not_computed_with_batch_aligned_chunks(write_config):
+def test_layout_reads_as_not_computed_in_chunks_of_whole_plan_chunks(write_config):
     sweep, plan = laid_out(write_config(batch_size=4))
     ds = xr.open_zarr(sweep.output)
     assert json.loads((sweep.output / "zarr.json").read_text())["zarr_format"] == 3
@@ -41,8 +42,9 @@ def test_layout_reads_as_not_computed_with_batch_aligned_chunks(write_config):
         extra, dtype = var.dims, var.dtype
         assert ds[name].dims == GRID_DIMS + extra and ds[name].dtype == dtype
         assert ds[name].attrs["units"] == var.units
-        chunks = tuple(plan.chunks[d] for d in GRID_DIMS) + ds[name].shape[len(GRID_DIMS) :]
-        assert ds[name].encoding["chunks"] == chunks
+        stored = ds[name].encoding["chunks"]
+        assert stored[len(GRID_DIMS) :] == ds[name].shape[len(GRID_DIMS) :]
+        assert all(c % plan.chunks[d] == 0 or c >= n for c, d, n in zip(stored, GRID_DIMS, ds[name].shape))
         if dtype == np.float64:
             assert bool(ds[name].isnull().all())
     flags = zarr.open_array(sweep.output / "sweep" / "batch_done", mode="r")
@@ -461,32 +463,62 @@ def test_a_damaged_shard_index_is_named_by_report(finished_killable, tmp_path):
     )
 
 
+@pytest.mark.parametrize("masses", [3, 4000])
+def test_a_stored_chunk_holds_about_a_megabyte_or_the_whole_grid(write_config, masses):
+    config = write_config(
+        batch_size=2, frequency={"third_octave": [10, 500]}, tool_mass={"start": 1, "stop": 8, "num": masses}
+    )
+    sweep, plan = laid_out(config)
+    ds = xr.open_zarr(sweep.output)
+    largest = max(VARIABLES, key=lambda name: ds[name].nbytes)
+    stored = ds[largest].encoding["chunks"]
+    chunk_bytes = math.prod(min(c, n) for c, n in zip(stored, ds[largest].shape)) * ds[largest].dtype.itemsize
+    assert chunk_bytes >= min(1e6, ds[largest].nbytes)
+    assert chunk_bytes < 4 << 20
+    assert len(plan.batches) > 1  # and batches share the chunks
+    shards = ds[largest].encoding["shards"]
+    assert all(s % c == 0 for s, c in zip(shards, stored))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["energy", "status", "work", "sweep/batch_done"])
-def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batch_again(
+def test_a_resumed_run_names_a_damaged_chunk_and_computes_its_batches_again(
     name, finished_killable, tmp_path, killable_reference, dask_scheduler
 ):
+    from hte_sweep.study.config import load
+    from hte_sweep.sweep.runner import make_plan
+
     from .reliability import KILLABLE_NAME, assert_same_store, run_sweep
 
     damaged = copy_of(finished_killable, tmp_path)
     coords, shard = damage_a_chunk(damaged, name)
-    code, out, err = run_sweep(
-        "run", tmp_path / f"{KILLABLE_NAME}.yaml", "--out", damaged, "--scheduler", dask_scheduler
-    )
+    (damage,) = damaged_chunks(damaged)
+    config = tmp_path / f"{KILLABLE_NAME}.yaml"
+    plan = make_plan(load(config, out=damaged), amplitude_scaling=True)
+    n_batches = len(plan.batches)
+    code, out, err = run_sweep("run", config, "--out", damaged, "--scheduler", dask_scheduler)
     assert code == 0, err
     if name == "sweep/batch_done":
         assert (
             f"note: the completion flag of batch {coords} fails its checksum (a damaged file): the batch is "
             "computed again"
         ) in out
+        redone = 1
     else:
         assert re.search(
             rf"note: chunk {coords} in shard {shard} of variable {name} fails its checksum \(a damaged "
-            r"file\): batch \d+ is computed again\n",
+            r"file\): (batch \d+ is|batches [\d, -]+ are) computed again\n",
             out,
         ), out
-    n_batches = len(read_state(damaged).done)
-    assert f"resuming: {n_batches - 1} of {n_batches} batches" in out
+        n_grid = len(GRID_DIMS)
+        redone = sum(
+            all(a < z and lo < b for a, b, lo, z in zip(batch.start, batch.stop, damage.start[:n_grid], damage.stop))
+            for batch in plan.batches
+        )
+    if redone < n_batches:
+        assert f"resuming: {n_batches - redone} of {n_batches} batches" in out
+    else:  # a store of one stored chunk
+        assert "resuming:" not in out
     assert damaged_chunks(damaged) == []
     assert_same_store(damaged, killable_reference)
 
@@ -529,6 +561,7 @@ def test_repair_recomputes_only_the_batches_of_a_damaged_shard(write_config, mon
     monkeypatch.setattr("hte_sweep.store.layout.MIN_SHARD_CASES", 1)
     monkeypatch.setattr("hte_sweep.store.layout.SHARD_BATCHES", 2)
     monkeypatch.setattr("hte_sweep.store.layout.FLAG_SHARD", 4)
+    monkeypatch.setattr("hte_sweep.store.layout.CHUNK_BYTES", 1)  # a stored chunk per chunk of the plan
     sweep, plan = laid_out(write_config(batch_size=1))
     for batch in plan.batches:
         write_batch(sweep.output, batch, made_up_results(batch, sweep.n_point, value=float(batch.index)))

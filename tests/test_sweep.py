@@ -19,7 +19,7 @@ from hte_sweep.sweep import runner as sweeps
 from hte_sweep.sweep.plan import plan
 
 from .conftest import TINY_SWEEP
-from .reliability import HTE_SWEEP, StopAfter, batches_done, chunks_of_batches, run_sweep, started, wait_until
+from .reliability import HTE_SWEEP, StopAfter, batches_done, run_sweep, started, values_of_batches, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 ENERGIES = ("energy", "energy_point", "input_energy", "work", "dissipated", "stored_energy")
@@ -132,7 +132,7 @@ def test_resume_after_interrupt_equals_an_uninterrupted_run(write_config, dask_s
     part = xr.open_zarr(sweep.output)
     assert int((part.status != STATUS_NOT_COMPUTED).sum()) == stopped.cases_done
     assert bool(part.energy.where(part.status == STATUS_NOT_COMPUTED).isnull().all())
-    chunks_before = chunks_of_batches(sweep.output, sweep_plan, np.flatnonzero(done))
+    chunks_before = values_of_batches(sweep.output, sweep_plan, np.flatnonzero(done))
     assert chunks_before
 
     resumed = run(config, dask_scheduler)
@@ -140,7 +140,7 @@ def test_resume_after_interrupt_equals_an_uninterrupted_run(write_config, dask_s
     assert resumed.cases_before == stopped.cases_done
     assert resumed.work + stopped.work == whole.work  # nothing done twice
     # Finished work is kept byte for byte (its shards are rewritten with the other batches).
-    assert chunks_of_batches(sweep.output, sweep_plan, np.flatnonzero(done)) == chunks_before
+    assert values_of_batches(sweep.output, sweep_plan, np.flatnonzero(done)) == chunks_before
     after = files(sweep.output)
     assert_bitwise(sweep.output, xr.open_zarr(whole.output).load())
     again = run(config, dask_scheduler)
@@ -219,13 +219,13 @@ def test_ctrl_c_stops_the_run_and_the_same_command_resumes(write_config, tmp_pat
     n_cases = sum(sweep_plan.batches[i].n_cases for i in done)
     assert f"interrupted: {n_cases} of 24 cases; " in err and "run the same command again to resume" in err
     assert int((xr.open_zarr(sweep.output).status != STATUS_NOT_COMPUTED).sum()) == n_cases  # no batch half written
-    finished_chunks = chunks_of_batches(sweep.output, sweep_plan, done)
+    finished_chunks = values_of_batches(sweep.output, sweep_plan, done)
 
     code, out, err = run_sweep("run", config)
     assert code == 0, err
     assert f"resuming: {done.size} of {n_batches} batches ({n_cases} cases) already done" in out
     assert f"done: 24 cases ({n_cases} done before this run); " in out
-    assert chunks_of_batches(sweep.output, sweep_plan, done) == finished_chunks
+    assert values_of_batches(sweep.output, sweep_plan, done) == finished_chunks
     assert_bitwise(sweep.output, reference(frequency=[20.0, 80.0, 160.0], amplitude=[200.0], duration=10.0))
 
 

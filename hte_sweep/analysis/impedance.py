@@ -11,6 +11,7 @@ import os
 
 import numpy as np
 
+from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
@@ -140,8 +141,8 @@ def impedance(
             "apparent_mass_magnitude": (dims, np.abs(m_app), {"units": "kg", "long_name": "|apparent mass|"}),
         },
         coords={
-            "model": ("model", np.array(models, dtype=object), {"long_name": "hand-arm model"}),
-            "direction": ("direction", np.array(directions, dtype=object), {"long_name": "direction of vibration"}),
+            "model": ("model", labels(models), {"long_name": "hand-arm model"}),
+            "direction": ("direction", labels(directions), {"long_name": "direction of vibration"}),
             "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
         },
         attrs=provenance(

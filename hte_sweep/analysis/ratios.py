@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from hte_sweep.engine.names import with_labels
 from hte_sweep.errors import InputError, hint
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
@@ -83,7 +84,7 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     by_direction = xr.concat(
         [by_kind, by_kind.sum("direction", skipna=False).expand_dims(direction=[TOTAL_DIRECTION])], dim="direction"
     )
-    by_direction = by_direction.transpose(*energy.dims)
+    by_direction = with_labels(by_direction.transpose(*energy.dims))
     by_direction.name = "energy"
     by_direction.attrs = {
         "units": "J",

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep.analysis.ratios import TOTAL_DIRECTION, dk, energy_with_sums
+from hte_sweep.engine.names import labels as text_labels
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, STATUS_OK
 from hte_sweep.study.cases import PARAMETER_DIM, SAMPLE_DIM, grid_dims_of
@@ -135,22 +136,22 @@ def indices(ds: xr.Dataset, spec: Sensitivity) -> xr.Dataset:
         models.append(model)
         quantities.append(quantity)
     coords = {
-        "output": ("output", np.array(labels, dtype=object), {"long_name": "output: MODEL:QUANTITY, or D_K"}),
+        "output": ("output", text_labels(labels), {"long_name": "output: MODEL:QUANTITY, or D_K"}),
         "output_model": (
             "output",
-            np.array(models, dtype=object),
+            text_labels(models),
             {"long_name": "the model of the output, or the pair NUMERATOR/DENOMINATOR of D_K"},
         ),
-        "output_quantity": ("output", np.array(quantities, dtype=object), {"long_name": "quantity"}),
+        "output_quantity": ("output", text_labels(quantities), {"long_name": "quantity"}),
         "output_units": (
             "output",
-            np.array([QUANTITIES[q][1] for q in quantities], dtype=object),
+            text_labels([QUANTITIES[q][1] for q in quantities]),
             {"long_name": "units of the output"},
         ),
-        PARAMETER_DIM: (PARAMETER_DIM, np.array(spec.keys, dtype=object), {"long_name": "parameter (a scale key)"}),
+        PARAMETER_DIM: (PARAMETER_DIM, text_labels(spec.keys), {"long_name": "parameter (a scale key)"}),
         SECOND_DIM: (
             SECOND_DIM,
-            np.array(spec.keys, dtype=object),
+            text_labels(spec.keys),
             {"long_name": "second parameter of a second-order index"},
         ),
         "parameter_low": (

@@ -32,6 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from hte_sweep.analysis.impedance import check_names, driving_point_impedance
+from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
@@ -189,9 +190,9 @@ def transmissibility(
             ),
         },
         coords={
-            "glove": ("glove", np.array([BARE_HAND, *gloves], dtype=object), {"long_name": "glove"}),
-            "model": ("model", np.array(models, dtype=object), {"long_name": "hand-arm model"}),
-            "direction": ("direction", np.array(directions, dtype=object), {"long_name": "direction of vibration"}),
+            "glove": ("glove", labels([BARE_HAND, *gloves]), {"long_name": "glove"}),
+            "model": ("model", labels(models), {"long_name": "hand-arm model"}),
+            "direction": ("direction", labels(directions), {"long_name": "direction of vibration"}),
             "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
             "band": ("band", BAND_CENTRES, {"units": "Hz", "long_name": "1/3-octave band centre 10^(n/10)"}),
             "stiffness": ("glove", [math.inf, *(v["stiffness"] for v in table.values())], {"units": "N/m"}),

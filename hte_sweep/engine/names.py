@@ -1,4 +1,5 @@
-"""Names that a study gives and that become parts of file names: of models and of waveforms.
+"""Names that a study gives and that become parts of file names (of models and of waveforms), and
+the one dtype of text coordinates.
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
@@ -18,6 +19,8 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 from hte_sweep.errors import InputError
 
 FILE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
@@ -30,3 +33,27 @@ def check_name(name: str, what: str) -> str:
         shown = repr(name) if len(name) <= 60 else f"{name[:50]!r}... ({len(name):,} characters)"
         raise InputError(f"{what} {shown}: {RULE}")
     return name
+
+
+def labels(values) -> np.ndarray:
+    """``values`` as text of numpy's ``StringDType``: the dtype of every text coordinate the package
+    returns, the one a zarr store's text reads back as (so a dataset in memory and the same dataset
+    from its store compare equal, dtype and all).
+
+    >>> labels(["x", "z"])
+    array(['x', 'z'], dtype=StringDType())
+    """
+    return np.array([str(v) for v in values], dtype=np.dtypes.StringDType())
+
+
+def is_text(dtype) -> bool:
+    """Whether ``dtype`` (numpy's or pandas's, that of an index) holds text: :func:`labels`,
+    ``object``, or fixed-width strings."""
+    return getattr(dtype, "kind", None) in ("T", "O", "U", "S")
+
+
+def with_labels(obj):
+    """The xarray object ``obj`` with every text coordinate as :func:`labels` (``expand_dims`` and
+    ``concat`` of new labels leave them ``object``)."""
+    text = {name: labels(c.values.ravel()).reshape(c.shape) for name, c in obj.coords.items() if c.dtype.kind in "OUS"}
+    return obj.assign_coords({name: (obj[name].dims, values) for name, values in text.items()}) if text else obj

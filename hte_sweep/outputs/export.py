@@ -50,6 +50,7 @@ import pandas as pd
 import xarray as xr
 
 from hte_sweep.analysis.ratios import ALL_KINDS, energy_with_sums, model_labels
+from hte_sweep.engine.names import is_text
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import KINDS, VARIABLES
@@ -230,7 +231,7 @@ def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
     ``status`` of its own dtype (CF asks flag_values to be of the variable's type)."""
     out = ds.drop_encoding()
     for name, coord in out.coords.items():
-        if coord.dtype.kind in "OUS":
+        if is_text(coord.dtype):
             text = np.array([str(v) for v in coord.values.ravel()], dtype=object).reshape(coord.shape)
             out = out.assign_coords({name: (coord.dims, text, coord.attrs)})
     if "status" in out and "flag_values" in out["status"].attrs:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from hte_sweep.engine.names import labels
 from hte_sweep.results.variables import KINDS, STATUS_CODES, VARIABLES, extra_sizes
 from hte_sweep.study.cases import PARAMETER_DIM, SAMPLE_DIM, Grid, ScaleAxis
 from hte_sweep.study.gloves import GLOVE_DIM
@@ -52,9 +53,9 @@ def _coords(grid: Grid, n_point: int) -> dict:
     # Labels as variable-length strings: zarr 3 stores those without the
     # warning it gives for fixed-length ones, which its specification lacks.
     values = dict(grid.axes)
-    values["model"] = np.array(grid.models, dtype=object)
-    values["direction"] = np.array(grid.directions, dtype=object)
-    values["kind"] = np.array(KINDS, dtype=object)
+    values["model"] = labels(grid.models)
+    values["direction"] = labels(grid.directions)
+    values["kind"] = labels(KINDS)
     values["point"] = np.arange(1, n_point + 1)
     attrs = {**COORD_ATTRS, **{a.dim: scale_attrs(a) for a in grid.scales}}
     coords = {d: (d, v, attrs[d]) for d, v in values.items()}
@@ -76,7 +77,7 @@ def glove_coords(grid: Grid) -> dict:
         "glove_mass": (GLOVE_DIM, [0.0 if g is None else g.mass for g in gloves], {"units": "kg"}),
         "glove_contact": (
             GLOVE_DIM,
-            np.array(["none" if g is None else g.contact for g in gloves], dtype=object),
+            labels(["none" if g is None else g.contact for g in gloves]),
             {"long_name": "contact of the glove: single, or split between palm and fingers"},
         ),
     }
@@ -122,7 +123,7 @@ def sample_coords(axis: ScaleAxis) -> dict:
     return {
         PARAMETER_DIM: (
             PARAMETER_DIM,
-            np.array(axis.keys, dtype=object),
+            labels(axis.keys),
             {"long_name": "parameter of the sensitivity study (a scale key)"},
         ),
         "sample_scale": (
@@ -137,7 +138,7 @@ def sample_coords(axis: ScaleAxis) -> dict:
         ),
         "parameter_coefficients": (
             PARAMETER_DIM,
-            np.array([_targets_text(t) for t in axis.targets], dtype=object),
+            labels([_targets_text(t) for t in axis.targets]),
             {"long_name": "the coefficients that the parameter scales"},
         ),
         "parameter_unscaled_value": (

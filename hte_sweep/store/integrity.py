@@ -334,3 +334,10 @@ def describe_damage(damage: list[Damage], limit: int = 3) -> str:
 def delete_shard(path: Path, damage: Damage) -> None:
     """Delete the shard file of ``damage`` (one whose index is lost): its region reads as not computed."""
     (Path(path) / damage.array / damage.file).unlink(missing_ok=True)
+
+
+def clear_chunk(path: Path, damage: Damage) -> None:
+    """Write the fill value over the chunk of ``damage`` (one that fails its checksum, whose batches
+    are recorded not done): a write that fills a chunk in part reads it first, and could not."""
+    array = zarr.open_array(Path(path), path=damage.array, mode="r+")
+    array[tuple(slice(a, b) for a, b in zip(damage.start, damage.stop))] = array.fill_value

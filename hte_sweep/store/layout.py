@@ -2,13 +2,17 @@
 
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
+A stored chunk holds about 1 MB of the largest variable, or the whole grid
+if it is smaller (:func:`chunk_shape`): whole chunks of the plan, so that
+often several batches share one, which only the runner's process writes.
 Chunks are stored in shards (zarr's sharding codec): one file holds the
 chunks of many batches (:func:`shard_shape`), so a store has a few files per
 array instead of one per chunk. A write rewrites the shards its batches lie
 in (the batches that finished since the last write, written together): zarr
-reads the shard, replaces the batches' chunks, keeps the others' bytes as
-they were and writes the whole shard again, so a shard on disk is always one
-that was written whole, holding the chunks of every batch recorded before it.
+reads the shard, replaces the chunks the batches write (decoding those they
+fill in part), keeps the others' bytes as they were and writes the whole
+shard again, so a shard on disk is always one that was written whole,
+holding the chunks of every batch recorded before it.
 
 Every chunk is written with a CRC32C checksum after its compression (zarr's
 ``crc32c`` codec), and so is the index of every shard
@@ -87,31 +91,53 @@ def case_bytes(n_point: int) -> int:
     return max(np.dtype(var.dtype).itemsize * math.prod(sizes[d] for d in var.dims) for var in VARIABLES.values())
 
 
+CHUNK_BYTES = 1 << 20  # of the largest variable, before compression: what a stored chunk holds at least
+
+
+def chunk_shape(dims, shape, chunks: dict[str, int], case_bytes: int) -> dict[str, int]:
+    """The stored chunk of each grid dimension: the plan's ``chunks`` grown as a shard is
+    (:func:`grown`) until a chunk holds :data:`CHUNK_BYTES` of ``case_bytes`` per case, or the grid.
+
+    >>> chunk_shape(("a", "b", "c"), (4, 1000, 60), {"a": 1, "b": 1, "c": 30}, 192)
+    {'a': 1, 'b': 92, 'c': 60}
+    >>> chunk_shape(("a", "b", "c"), (4, 10, 6), {"a": 1, "b": 1, "c": 3}, 8)
+    {'a': 4, 'b': 10, 'c': 6}
+    """
+    return grown(dims, shape, chunks, CHUNK_BYTES / max(case_bytes, 1), at_least=True)
+
+
 def shard_shape(dims, shape, chunks: dict[str, int], n_batches: int, case_bytes: int) -> dict[str, int]:
-    """The shard of each grid dimension: whole chunks, grown from the last dimension to the first
-    until a shard holds about :data:`SHARD_BATCHES` batches' cases (at least
+    """The shard of each grid dimension: stored chunks (:func:`chunk_shape` of the plan's
+    ``chunks``) grown until a shard holds about :data:`SHARD_BATCHES` batches' cases (at least
     :data:`MIN_SHARD_CASES`, at most :data:`MAX_SHARD_BYTES` of ``case_bytes`` each).
 
     >>> shard_shape(("a", "b", "c"), (4, 10, 6), {"a": 1, "b": 1, "c": 3}, 80, 8)
     {'a': 4, 'b': 10, 'c': 6}
-    >>> shard_shape(("a", "b", "c"), (4, 1000, 60), {"a": 1, "b": 1, "c": 30}, 1000, 8)
-    {'a': 1, 'b': 273, 'c': 60}
+    >>> shard_shape(("a", "b", "c"), (4, 1000, 60), {"a": 1, "b": 1, "c": 30}, 1000, 192)
+    {'a': 1, 'b': 184, 'c': 60}
     """
     cases = math.prod(shape)
     budget = max(MIN_SHARD_CASES, SHARD_BATCHES * cases / max(n_batches, 1))
     budget = max(1, min(budget, MAX_SHARD_BYTES // max(case_bytes, 1)))
-    shard = {d: chunks[d] for d in dims}
-    held = math.prod(shard.values())
+    return grown(dims, shape, chunk_shape(dims, shape, chunks, case_bytes), budget)
+
+
+def grown(dims, shape, unit: dict[str, int], cases: float, at_least: bool = False) -> dict[str, int]:
+    """Whole ``unit`` blocks of each grid dimension, grown from the last dimension to the first until
+    the block holds about ``cases`` cases, at most (or with ``at_least``, at least) that many but
+    never fewer than one unit or more than the grid."""
+    block = {d: unit[d] for d in dims}
+    held = math.prod(block.values())
     for d, n in reversed(tuple(zip(dims, shape))):
-        n_chunks = -(-n // chunks[d])
-        factor = max(1, min(n_chunks, int(budget // held)))
-        # Whole chunks even where that passes the end of the grid: zarr needs a shard to be a
+        n_units = -(-n // unit[d])
+        factor = max(1, min(n_units, math.ceil(cases / held) if at_least else int(cases // held)))
+        # Whole units even where that passes the end of the grid: zarr needs a shard to be a
         # multiple of its chunk in every dim, not the array to be a multiple of its shard.
-        shard[d] = chunks[d] * factor
+        block[d] = unit[d] * factor
         held *= factor
-        if factor < n_chunks:
+        if factor < n_units:
             break
-    return shard
+    return block
 
 
 # Every chunk of a store is written with a CRC32C checksum after its compression (zarr's crc32c
@@ -171,14 +197,16 @@ def _replace(building: Path, path: Path) -> None:
 
 
 def variable_blocks(grid: Grid, n_point: int, chunks: dict[str, int], n_batches: int) -> dict[str, dict]:
-    """``{"chunks", "shards"}`` of each result variable's array in the layout (the grid dims, then its own)."""
+    """``{"chunks", "shards"}`` of each result variable's array in the layout (the grid dims, then its
+    own), for a plan of ``n_batches`` batches in ``chunks``."""
     sizes = extra_sizes(n_point)
+    inner = chunk_shape(grid.dims, grid.shape, chunks, case_bytes(n_point))
     shards = shard_shape(grid.dims, grid.shape, chunks, n_batches, case_bytes(n_point))
     blocks = {}
     for name, var in VARIABLES.items():
         extra = tuple(sizes[d] for d in var.dims)
         blocks[name] = {
-            "chunks": tuple(chunks[d] for d in grid.dims) + extra,
+            "chunks": tuple(inner[d] for d in grid.dims) + extra,
             "shards": tuple(shards[d] for d in grid.dims) + extra,
         }
     return blocks
@@ -257,9 +285,8 @@ def _per_batch(group, name: str, n_batches: int, dtype: str, fill_value: int):
 
 def open_results(path, dask: bool = True):
     """The results dataset of the store at ``path``, lazily: with ``dask``, in dask chunks of the store's
-    shards (each some 1 MB or more, one file read per chunk) rather than its inner chunks of one
-    frequency's amplitudes and tool masses (some hundreds of bytes, thousands of tasks); without,
-    as xarray's lazy arrays."""
+    shards (one file read per dask chunk) rather than its stored chunks (of about 1 MB, several to a
+    shard); without, as xarray's lazy arrays."""
     import xarray as xr
 
     with quiet_zarr():

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hte_sweep.engine.forcing import SINE, Forcing
+from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.study.gloves import BARE_HAND, GLOVE_DIM, Glove
 from hte_sweep.study.yamlio import brief
@@ -242,13 +243,13 @@ class Grid:
     def axes(self) -> dict[str, np.ndarray]:
         """The coordinate values of every grid dim (the forcings by name)."""
         return {
-            "model": np.array(self.models, dtype=object),
-            "direction": np.array(self.directions, dtype=object),
-            "forcing": np.array([f.name for f in self.forcings], dtype=object),
+            "model": labels(self.models),
+            "direction": labels(self.directions),
+            "forcing": labels([f.name for f in self.forcings]),
             "frequency": self.frequency,
             "amplitude": self.amplitude,
             "tool_mass": self.tool_mass,
-            **({GLOVE_DIM: np.array([name for name, _ in self.gloves], dtype=object)} if self.gloves else {}),
+            **({GLOVE_DIM: labels([name for name, _ in self.gloves])} if self.gloves else {}),
             **({REALISATION_DIM: self.realisations} if self.realisations.size else {}),
             **{a.dim: a.coordinate for a in self.scales},
         }

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from hte_sweep.engine.names import is_text
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
 from hte_sweep.store.batches import write_batches
 from hte_sweep.store.layout import quiet_zarr
@@ -61,7 +62,7 @@ def old_cases(positions, shape: tuple[int, ...]) -> np.ndarray:
 
 def _values(ds: xr.Dataset, dim: str) -> list:
     index = ds.indexes[dim]
-    return [str(v) for v in index] if index.dtype.kind in "OUS" else [float(v) for v in index]
+    return [str(v) for v in index] if is_text(index.dtype) else [float(v) for v in index]
 
 
 def extension(attrs: dict, sweep) -> Extension | None:
@@ -78,9 +79,7 @@ def extension(attrs: dict, sweep) -> Extension | None:
     axes = grid.axes
     for dim in grid.dims:
         before = _values(old, dim)
-        now = (
-            [str(v) for v in axes[dim]] if np.asarray(axes[dim]).dtype.kind in "OUS" else [float(v) for v in axes[dim]]
-        )
+        now = [str(v) for v in axes[dim]] if is_text(np.asarray(axes[dim]).dtype) else [float(v) for v in axes[dim]]
         where = {value: k for k, value in enumerate(now)}
         if any(value not in where for value in before) or len(set(before)) != len(before):
             return None

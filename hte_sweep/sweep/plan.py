@@ -3,8 +3,10 @@
 Internal: not part of the public API (see :mod:`hte_sweep`).
 
 A batch is a hyper-rectangle of the grid (a slice per grid dimension), so
-it maps to one region of the store, and a union of whole store chunks, so
-no two batches ever write the same chunk. Its work is the sum of the time
+it maps to one region of the store, and a union of whole chunks of the
+plan. A stored chunk is a block of those (about 1 MB,
+:func:`hte_sweep.store.layout.chunk_shape`), so batches may share one; only
+the runner's process writes the store. Its work is the sum of the time
 steps of the cases it runs ("case-steps"); a step costs about the same in
 every case of an integrator, so equal work means equal run time.
 
@@ -70,7 +72,8 @@ class Batch:
 
 @dataclass(frozen=True)
 class Plan:
-    """The batches of a grid, the store chunks they align with, and the scaling reference."""
+    """The batches of a grid, the chunks they are made of (the blocks of the store's chunks), and the
+    scaling reference."""
 
     grid: Grid
     chunks: dict[str, int]

@@ -45,7 +45,15 @@ from hte_sweep.results.variables import (
 )
 from hte_sweep.store import faults
 from hte_sweep.store.batches import StoreState, failed_cases, read_state, reset_batches, write_batches
-from hte_sweep.store.integrity import damaged_chunks, delete_shard, describe_damage, missing_chunks, repair_metadata
+from hte_sweep.store.integrity import (
+    Damage,
+    clear_chunk,
+    damaged_chunks,
+    delete_shard,
+    describe_damage,
+    missing_chunks,
+    repair_metadata,
+)
 from hte_sweep.store.layout import clear_leftovers, dependency_versions, is_vacant, layout
 from hte_sweep.store.lock import writer_lock
 from hte_sweep.study.config import Sweep, differences
@@ -478,7 +486,10 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: StoreState, echo) -> np.ndarra
             f"{key}: {str(path)!r}: {describe_damage(damaged_coords)} fails its "
             f"checksum (a damaged file); use {argument('overwrite')} to compute the store again"
         )
-    redo, lost_shards = set(), []
+    redo: set[int] = set()
+    lost_shards: list[Damage] = []  # shards whose index is damaged
+    damaged: list[Damage] = []  # chunks
+
     n_grid = len(sweep_plan.grid.dims)
     for damage in damaged_chunks(path, list(VARIABLES)):
         batches = [
@@ -490,8 +501,7 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: StoreState, echo) -> np.ndarra
         ]
         echo(f"note: {damage.describe()} fails its checksum (a damaged file): {_which(batches)} computed again")
         redo.update(batches)
-        if damage.chunk is None:
-            lost_shards.append(damage)
+        (lost_shards if damage.chunk is None else damaged).append(damage)
     kept = [b for b in sweep_plan.batches if done[b.index] and b.index not in redo]
     for missing, batches in sorted(missing_chunks(path, kept, n_grid).items()):
         echo(f"note: {missing.describe()} is missing (a lost file): {_which(batches)} computed again")
@@ -502,6 +512,8 @@ def repair(sweep: Sweep, sweep_plan: Plan, state: StoreState, echo) -> np.ndarra
         done[again] = False
     for damage in lost_shards:
         delete_shard(path, damage)  # once its batches are recorded not done
+    for damage in damaged:
+        clear_chunk(path, damage)
     return done
 
 
