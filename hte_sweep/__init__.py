@@ -19,7 +19,7 @@ registries that extensions plug into, ``hte_sweep.integrators``,
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")  # the seed study, steady state
 >>> d_k = hte_sweep.dk(ds).sel(direction="total", kind="all")
->>> round(d_k.squeeze().item(), 2)
+>>> round(d_k.item(), 2)
 146.85
 """
 

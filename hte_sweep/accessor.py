@@ -6,7 +6,7 @@ starts fast); ``import hte_sweep.accessor`` registers it at once.
 
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
->>> round(float(ds.hte.dk().sel(direction="z", kind="all").squeeze()), 2)
+>>> round(float(ds.hte.dk().sel(direction="z", kind="all")), 2)
 184.94
 >>> ds.hte.plot.dk_input().get_axes()[0].get_ylabel()
 '$D_K$ [%]'

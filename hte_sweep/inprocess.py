@@ -5,16 +5,19 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
+import numbers
 import shutil
 
 import numpy as np
 import xarray as xr
 
 from hte_sweep.engine import integrators
+from hte_sweep.engine.forcing import is_one_definition
 from hte_sweep.results.compute import compute
 from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.study import build as study
 from hte_sweep.study import schema
+from hte_sweep.study.cases import scale_dim, squeezed
 from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.study.schema import BUILTIN_MODELS
 
@@ -42,7 +45,9 @@ def simulate(
 
     Each grid argument takes a scalar or a list; the result is their full
     Cartesian product with the dims model, direction, forcing, frequency,
-    amplitude, tool_mass (see README, "Dataset schema"). ``forcing`` maps
+    amplitude, tool_mass (docs/schema.md), but that an argument given as one
+    value (a name, a number; a ``forcing`` of one definition or None) is a
+    scalar coordinate instead of a dim, as ``sel`` of one value makes it. ``forcing`` maps
     waveform names to definitions, as the config key does (README,
     "Waveforms"), or is one definition, named "custom"; by default every
     case is driven by F0 sin(2 pi f t), the waveform "sine". With
@@ -68,12 +73,17 @@ def simulate(
 
     >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0,
     ...               integrator="harmonic")
+    >>> ds.energy.dims, ds.frequency.item()
+    (('kind',), 30.0)
     >>> ds.energy.sel(kind="dissipation").item() > 0
     True
     >>> ds = simulate(models="iso10068_2012_model1", directions="z", duration=1.0, integrator="harmonic",
     ...               parameters={"k2": [1.0, 1.3]})
-    >>> ds.energy.dims[-2:], ds.scale_k2.attrs["unscaled_value"]
+    >>> ds.energy.dims, ds.scale_k2.attrs["unscaled_value"]
     (('scale_k2', 'kind'), 50000.0)
+    >>> simulate(models=["iso10068_2012_model1"], directions="z", frequency=[30.0, 60.0],
+    ...          integrator="harmonic").energy.dims
+    ('model', 'frequency', 'kind')
     """
     spec = study.build(**schema.arguments("simulate", locals()), single_forcing=True)
     spec.warn()
@@ -98,4 +108,29 @@ def simulate(
     note = spec.dt_note()
     if note:
         attrs["dt_note"] = note
-    return to_dataset(spec.grid, results, attrs)
+    return squeezed(to_dataset(spec.grid, results, attrs), scalar_arguments(locals()))
+
+
+def _is_scalar(value) -> bool:
+    return isinstance(value, (str, numbers.Number)) or (isinstance(value, np.ndarray) and value.ndim == 0)
+
+
+def scalar_arguments(arguments: dict) -> list[str]:
+    """The grid dims of ``simulate``'s scalar arguments: a model, a direction, a frequency, an
+    amplitude or a tool mass given as one value, a ``forcing`` that is one waveform (or None), and
+    the scale dim of each ``parameters`` key given one number."""
+    dims = [
+        dim
+        for dim, name in (
+            ("model", "models"),
+            ("direction", "directions"),
+            ("frequency", "frequency"),
+            ("amplitude", "amplitude"),
+            ("tool_mass", "tool_mass"),
+        )
+        if _is_scalar(arguments[name])
+    ]
+    if is_one_definition(arguments["forcing"]):
+        dims.append("forcing")
+    parameters = arguments["parameters"] or {}
+    return dims + [scale_dim(key) for key, value in parameters.items() if _is_scalar(value)]

@@ -6,13 +6,15 @@ import numpy as np
 
 import hte_sweep
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import with_grid_dims
 
 SEED_POINT = dict(frequency=30.0, amplitude=200.0, tool_mass=5.0)
 
 
 def seed_dataset(**grid):
-    """Both models, x/y/z, at the seed study's grid point unless ``grid`` says otherwise."""
-    return hte_sweep.simulate(integrator="harmonic", **{**SEED_POINT, **grid})
+    """Both models, x/y/z, at the seed study's grid point unless ``grid`` says otherwise, with every
+    grid dim as a store has them."""
+    return with_grid_dims(hte_sweep.simulate(integrator="harmonic", **{**SEED_POINT, **grid}))
 
 
 def write_store(ds, path):

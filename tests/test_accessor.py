@@ -23,7 +23,7 @@ def test_the_accessor_is_the_functions(ds):
     assert ds.hte.dk().equals(hte_sweep.dk(ds))
     assert ds.hte.energy().equals(hte_sweep.energy_with_sums(ds))
     assert ds.hte.report("csv", frequency=20, tool_mass=2) == hte_sweep.report(ds, "csv", frequency=20, tool_mass=2)
-    assert ds.hte.select(frequency=40, tool_mass=5).energy.dims == ("model", "direction", "forcing", "kind")
+    assert ds.hte.select(frequency=40, tool_mass=5).energy.dims == ("model", "direction", "kind")
 
 
 @pytest.mark.parametrize("kind", ["dk_by_kind", "dk_input", "dk_vs_frequency", "dk_vs_tool_mass", "dk_map"])

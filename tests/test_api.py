@@ -20,17 +20,16 @@ def test_simulate_returns_the_schema():
     assert dict(ds.sizes) == {
         "model": 2,
         "direction": 2,
-        "forcing": 1,
         "frequency": 2,
-        "amplitude": 1,
         "tool_mass": 2,
         "kind": 3,
         "point": 3,
     }
-    assert ds.forcing.values.tolist() == ["sine"]
+    # One amplitude, the default waveform: scalar coordinates.
+    assert ds.forcing.item() == "sine" and ds.amplitude.item() == 200.0
     assert ds.kind.values.tolist() == ["inertia", "dissipation", "elasticity"]
     assert ds.point.values.tolist() == [1, 2, 3]
-    assert ds.energy.dims == ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", "kind")
+    assert ds.energy.dims == ("model", "direction", "frequency", "tool_mass", "kind")
     assert ds.status.dtype == np.int8 and np.all(ds.status == 0)
     assert np.all(np.isnan(ds.energy_point.sel(model=MODEL1, point=3)))
     np.testing.assert_allclose(ds.energy, ds.energy_point.sum("point"))
@@ -101,7 +100,7 @@ def test_one_model_file_may_be_given_as_a_string(tmp_path):
     )
     for given in (str(path), path):
         ds = hte_sweep.simulate(models="one", directions="z", duration=0.1, integrator="harmonic", model_files=given)
-        assert ds.model.values.tolist() == ["one"]
+        assert ds.model.item() == "one"
 
 
 def test_numpy_scalars_are_accepted_for_duration_and_dt():

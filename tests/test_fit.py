@@ -85,9 +85,9 @@ def test_the_fitted_file_loads_and_gives_the_fit_impedance_exactly(tmp_path):
     path = tmp_path / "fitted.yaml"
     fit.write(path)
     ds = hte_sweep.impedance("mine", ["x", "z"], F, model_files=[path])
-    np.testing.assert_array_equal(ds.impedance.sel(model="mine", direction="z").values, fit.impedance)
-    start = hte_sweep.impedance(MODEL2, "x", F).impedance.squeeze().values  # the other directions copied
-    np.testing.assert_array_equal(ds.impedance.sel(model="mine", direction="x").values, start)
+    np.testing.assert_array_equal(ds.impedance.sel(direction="z").values, fit.impedance)
+    start = hte_sweep.impedance(MODEL2, "x", F).impedance.values  # the other directions copied
+    np.testing.assert_array_equal(ds.impedance.sel(direction="x").values, start)
     energies = hte_sweep.simulate(models="mine", directions="z", integrator="harmonic", model_files=[path])
     assert np.isfinite(energies.energy.values).all()
 

@@ -53,7 +53,8 @@ def naive_components(definition, frequency, amplitude):
 
 
 def max_rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
+    """The largest relative difference of ``a`` from ``b`` (dims of length 1 aside)."""
+    a, b = np.squeeze(np.asarray(a, float)), np.squeeze(np.asarray(b, float))
     mask = np.isfinite(b) & (b != 0)
     assert np.array_equal(np.isnan(a), np.isnan(b))
     assert np.all(a[np.isfinite(b) & (b == 0)] == 0)
@@ -68,7 +69,7 @@ def test_one_component_at_ratio_one_is_bitwise_the_sine(integrator):
     kw = dict(directions=["x", "z"], frequency=[30.0, 80.0], duration=1.0, integrator=integrator)
     sine = hte_sweep.simulate(**kw)
     mine = hte_sweep.simulate(**kw, forcing={"mine": {"components": [{"ratio": 1, "amplitude": 1, "phase": 0}]}})
-    assert sine.forcing.values.tolist() == ["sine"] and mine.forcing.values.tolist() == ["mine"]
+    assert sine.forcing.item() == "sine" and mine.forcing.values.tolist() == ["mine"]  # the default, a scalar
     for name in sine.data_vars:
         assert sine[name].values.tobytes() == mine[name].values.tobytes(), name
 
@@ -93,7 +94,7 @@ def test_two_components_at_one_frequency_are_one_sine_of_their_summed_amplitude(
 def test_the_sine_spelt_out_is_the_default(forcing):
     kw = dict(directions="z", duration=0.5, integrator="harmonic")
     default, spelt = hte_sweep.simulate(**kw), hte_sweep.simulate(**kw, forcing=forcing)
-    assert spelt.equals(default)
+    assert spelt.isel(forcing=0).equals(default)  # a mapping of names gives a dim, the default a scalar
     assert {**spelt.attrs, "created": None} == {**default.attrs, "created": None}  # the same recorded definition
 
 
@@ -266,7 +267,8 @@ def test_damper_powers_add_over_harmonics_and_absolute_energies_do_not():
         assert max_rel(three[name].values, summed[name]) < 1e-12, name
     # INE and ELA take absolute values: the sum of the parts differs by several percent.
     for kind, k in (("inertia", 0), ("elasticity", 2)):
-        whole, apart = three.energy.sel(kind=kind).values, np.nansum(summed["energy_point"][..., k, :], -1)
+        whole = np.squeeze(three.energy.sel(kind=kind).values)  # three waveforms named: a dim of one
+        apart = np.nansum(summed["energy_point"][..., k, :], -1)
         assert np.all(np.abs(whole / apart - 1) > 0.01), kind
     # Against the naive reference, point by point: the non-additive sums are right.
     for model in (MODEL1, MODEL2):

@@ -77,7 +77,7 @@ def test_harmonic_runs_a_registered_kind_against_the_naive_steady_state(square):
     for model in (MODEL1, MODEL2):
         M, C, K, fi = nv.system(model, "z", 5.0)
         ref = nv.steady_state_energies(M, C, K, fi, square_components(3, 30.0, 200.0), 10.0)
-        case = ds.sel(model=model, direction="z").squeeze()
+        case = ds.sel(model=model).squeeze()
         n = ref["energy_point"].shape[1]
         assert max_rel(case.energy_point.values[:, :n], ref["energy_point"]) < 1e-9, model
         for name in ("input_energy", "work", "dissipated"):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import hte_sweep
+from hte_sweep.study.cases import with_grid_dims
 from tests import naive
 
 MODEL1, MODEL2 = naive.MODEL1_NAME, naive.MODEL2_NAME
@@ -34,7 +35,7 @@ def test_single_contact_is_the_closed_form_of_the_naive_matrices(model, directio
     for name, g in GLOVES.items():
         z_g = g["damping"] + g["stiffness"] / (1j * w)
         want = z_g / (z_g + z_hand + 1j * w * g.get("mass", 0.0))
-        got = ds.transmissibility.sel(glove=name, model=model, direction=direction).values
+        got = ds.transmissibility.sel(glove=name).values
         np.testing.assert_allclose(got, want, rtol=1e-10)
         # The same from a full solve of hand, glove and handle (a handle of any mass: the ratio holds).
         M, C, K, handle, palm = naive.glove_system(
@@ -51,7 +52,7 @@ def test_split_contact_is_the_naive_full_matrix_solve(direction):
             MODEL2, direction, g["stiffness"], g["damping"], g.get("mass", 0.0), contact="split"
         )
         want = naive.glove_transmissibility(M, C, K, handle, palm, BANDS)
-        got = ds.transmissibility.sel(glove=name, model=MODEL2, direction=direction).values
+        got = ds.transmissibility.sel(glove=name).values
         np.testing.assert_allclose(got, want, rtol=1e-9)
 
 
@@ -184,7 +185,7 @@ def test_glove_command_prints_the_bands_and_writes_figures_and_table(tmp_path):
     assert "warning: above 500 Hz the ISO 10068 models" in result.output
     assert "must not be used to lower a computed daily exposure A(8)" in result.output
     assert (tmp_path / "glove_tr_z.png").stat().st_size > 0 and (tmp_path / "glove_tr_z.svg").exists()
-    ds = tr([MODEL1, MODEL2], "z", glove={k: GLOVES[k] for k in ("soft", "mid")}, contact="split")
+    ds = tr([MODEL1, MODEL2], ["z"], glove={k: GLOVES[k] for k in ("soft", "mid")}, contact="split")
     rows = list(csv.DictReader((tmp_path / "glove_tr.csv").open()))
     assert len(rows) == 3 * 2 * 20  # none, soft, mid; two models; 18 bands, TR_M and TR_H
     for r in rows:
@@ -300,7 +301,8 @@ def test_the_bare_hand_of_a_glove_study_is_the_run_without_glove_bitwise(integra
     )  # fmt: skip
     bare = hte_sweep.simulate(**kw)
     with_glove = hte_sweep.simulate(**kw, glove=study_glove("mid", "split"))
-    assert with_glove.energy.dims[6] == "glove" and with_glove.sizes["point"] == 5
+    dims = with_glove.energy.dims
+    assert dims[dims.index("tool_mass") + 1] == "glove" and with_glove.sizes["point"] == 5
     assert with_glove.glove.values.tolist() == ["none", "mid"]
     none = with_glove.sel(glove="none")
     n = bare.sizes["point"]
@@ -422,6 +424,7 @@ def test_a_sweep_with_gloves_and_a_scale_dim_is_simulate_bitwise(tmp_path):
         parameters={"k2": [1.0, 1.2]},
         glove={"mid": {"stiffness": 2e5, "damping": 150.0}, "split": {"stiffness": 2e5, "damping": 150.0, "contact": "split"}},
     )  # fmt: skip
+    ref = with_grid_dims(ref)  # a store keeps every grid dim
     for name in ("energy_point", "input_energy", "dissipated", "stored_energy", "status"):
         want = ref[name].transpose(*ds[name].dims).values
         np.testing.assert_array_equal(ds[name].values, want, err_msg=name)

@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 import hte_sweep
+from hte_sweep.study.cases import with_grid_dims
 
 from .test_runs import SMALL
 
@@ -91,7 +92,7 @@ def test_run_on_a_client_of_a_scheduler_in_other_processes(dask_scheduler, tmp_p
     as ``Client(cluster)`` of a jobqueue cluster is."""
     from distributed import Client
 
-    expected = hte_sweep.simulate(**SMALL)
+    expected = with_grid_dims(hte_sweep.simulate(**SMALL))  # every grid dim, as a store
     with Client(dask_scheduler) as client:
         ds = hte_sweep.run(SMALL, tmp_path / "remote.zarr", client=client, progress=False)
         np.testing.assert_allclose(ds.energy.values, expected.energy.values, rtol=1e-12, atol=0)

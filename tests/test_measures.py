@@ -388,7 +388,7 @@ def test_a_case_is_the_same_bits_whatever_the_cases_beside_it():
 def test_amplitude_scaling_gives_what_running_each_amplitude_gives():
     grid = dict(directions="z", frequency=[20.0, 80.0], tool_mass=5.0, duration=1.0, integrator="harmonic")
     run = hte_sweep.simulate(amplitude=[0.0, 100.0, 300.0], **grid)
-    reference = hte_sweep.simulate(amplitude=100.0, **grid)
+    reference = hte_sweep.simulate(amplitude=[100.0], **grid)
     scaled = scale_to_amplitudes(
         {name: reference[name].values for name in VARIABLES}, np.array([0.0, 100.0, 300.0]), 100.0
     )
@@ -479,7 +479,7 @@ def test_dpmi_of_a_one_point_chain(tmp_path):
     w = 2 * np.pi * f
     ds = impedance("one", "z", f, model_files=path)  # one file, or a list of them
     want = c + 1j * (w * m - k / w)  # F = (i w m + c + k / (i w)) v
-    np.testing.assert_allclose(ds.impedance.sel(model="one", direction="z").values, want, rtol=1e-12)
+    np.testing.assert_allclose(ds.impedance.values, want, rtol=1e-12)
 
 
 def two_point_impedance(f, m1, m2, k1, c1, k2, c2, tool):
@@ -505,9 +505,7 @@ MODEL1_Z = dict(m1=1.2458, m2=0.0742, k1=1000.0, c1=108.1, k2=50000.0, c2=142.4)
 def test_dpmi_of_a_two_point_chain_builtin():
     f = np.geomspace(1.0, 5000.0, 60)
     ds = impedance(MODEL1, "z", f)
-    np.testing.assert_allclose(
-        ds.impedance.sel(model=MODEL1, direction="z").values, two_point_impedance(f, **MODEL1_Z, tool=2), rtol=1e-11
-    )
+    np.testing.assert_allclose(ds.impedance.values, two_point_impedance(f, **MODEL1_Z, tool=2), rtol=1e-11)
 
 
 @pytest.mark.parametrize("model", [MODEL1, MODEL2])
@@ -519,7 +517,7 @@ def test_dpmi_is_the_inverse_of_the_naive_dynamic_stiffness(model, direction):
     f = np.geomspace(0.5, 5000.0, 40)
     w = 2 * np.pi * f
     want = [1 / (1j * wk * np.linalg.inv(K - wk**2 * M + 1j * wk * C)[tool, tool]) for wk in w]
-    got = impedance(model, direction, f).impedance.sel(model=model, direction=direction).values
+    got = impedance(model, direction, f).impedance.values
     np.testing.assert_allclose(got, want, rtol=1e-11)
 
 
@@ -544,7 +542,7 @@ def test_dpmi_of_a_two_point_chain_with_the_tool_on_the_inner_point(tmp_path):
         },
     )
     f = np.geomspace(1.0, 5000.0, 60)
-    got = impedance("inner", "y", f, model_files=[path]).impedance.sel(model="inner", direction="y").values
+    got = impedance("inner", "y", f, model_files=[path]).impedance.values
     np.testing.assert_allclose(got, two_point_impedance(f, **p, tool=1), rtol=1e-11)
 
 
@@ -651,7 +649,7 @@ LOW, HIGH = 1e-3, 1e6  # Hz
 
 
 def dpmi(model, direction, f):
-    return complex(impedance(model, direction, f).impedance.sel(model=model, direction=direction).item())
+    return complex(impedance(model, direction, f).impedance.item())
 
 
 @pytest.mark.parametrize("model, direction", list(PARAMETERS))
@@ -860,7 +858,8 @@ def test_exposure_of_a_results_dataset_keeps_every_other_dim_and_stays_lazy(tmp_
         forcing={"sine": {"components": [{"ratio": 1}]}, "rotary": ROTARY},
     )
     out = exposure(ds, hours=2.0)
-    assert out.daily_exposure.dims == ("model", "forcing", "frequency", "amplitude", "tool_mass")
+    assert out.daily_exposure.dims == ("model", "forcing", "frequency", "amplitude")
+    assert out.tool_mass.item() == ds.tool_mass.item() == 5.0  # a scalar argument, a scalar coordinate
     a_hw = ds.weighted_acceleration
     by_hand = np.sqrt(a_hw.sel(direction="x") ** 2 + a_hw.sel(direction="y") ** 2 + a_hw.sel(direction="z") ** 2)
     np.testing.assert_allclose(out.vibration_total_value.values, by_hand.values, rtol=1e-15)

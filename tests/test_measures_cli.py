@@ -240,11 +240,7 @@ def test_impedance_csv_is_the_api_table(tmp_path):
     assert [r["model"] for r in rows] == [MODEL2] * 5 + [MODEL1] * 5
     assert [float(r["frequency_Hz"]) for r in rows] == pytest.approx(list(f) * 2, rel=1e-6)
     for r in rows:
-        z = (
-            ds.impedance.sel(model=r["model"], direction="y")
-            .sel(frequency=float(r["frequency_Hz"]), method="nearest")
-            .item()
-        )
+        z = ds.impedance.sel(model=r["model"]).sel(frequency=float(r["frequency_Hz"]), method="nearest").item()
         assert complex(float(r["impedance_real_N_s_per_m"]), float(r["impedance_imag_N_s_per_m"])) == pytest.approx(
             z, rel=1e-6
         )

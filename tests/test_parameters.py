@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.cli import main
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import with_grid_dims
 from hte_sweep.study.config import load
 from hte_sweep.sweep import runner
 
@@ -39,13 +40,9 @@ def test_scale_one_on_every_axis_reproduces_the_unscaled_results_bitwise(integra
     plain = simulate(directions=["x", "z"], integrator=integrator, **SHORT)
     keys = {"m1": 1.0, "m4": [1.0], "k2": 1.0, f"{MODEL2}:c3": 1.0, f"{MODEL1}:x:c2": [1.0]}
     scaled = simulate(directions=["x", "z"], integrator=integrator, parameters=keys, **SHORT)
-    assert scaled.energy.dims[6:11] == (
-        "scale_m1",
-        "scale_m4",
-        "scale_k2",
-        f"scale_{MODEL2}__c3",
-        f"scale_{MODEL1}__x__c2",
-    )
+    # A key given a list is a dim; one given a number, a scalar coordinate.
+    assert [d for d in scaled.energy.dims if d.startswith("scale_")] == ["scale_m4", f"scale_{MODEL1}__x__c2"]
+    assert all(scaled[d].ndim == 0 for d in ("scale_m1", "scale_k2", f"scale_{MODEL2}__c3"))
     assert_same_results(scaled.squeeze([d for d in scaled.dims if d.startswith("scale_")], drop=True), plain)
 
 
@@ -77,7 +74,8 @@ def test_a_scaled_mass_of_a_list_equals_a_model_file_with_that_mass(tmp_path):
         parameters={f"{MODEL2}:z:m4": 2.5, f"{MODEL2}:x:c4": 0.0},
         **SHORT,
     )
-    assert_same_results(scaled.squeeze([f"scale_{MODEL2}__z__m4", f"scale_{MODEL2}__x__c4"], drop=True), by_file)
+    assert scaled[f"scale_{MODEL2}__z__m4"].ndim == scaled[f"scale_{MODEL2}__x__c4"].ndim == 0
+    assert_same_results(scaled, by_file)
 
 
 def test_a_key_without_a_model_scales_the_coefficient_of_every_model_and_direction_that_has_it():
@@ -103,7 +101,7 @@ def test_the_dataset_records_what_each_scale_dim_scales():
         "N/m",
     )
     assert ds[K2_DIM].values.tolist() == [0.0, 1.3]
-    assert ds.energy.dims == ("model", "direction", "forcing", "frequency", "amplitude", "tool_mass", K2_DIM, "kind")
+    assert ds.energy.dims == (K2_DIM, "kind")  # the other arguments are scalars
 
 
 @pytest.mark.parametrize(
@@ -181,7 +179,7 @@ def test_sweep_with_scale_dims_equals_simulate_bitwise(write_config, dask_schedu
     summary = runner.run_sweep(load(path), scheduler=dask_scheduler, echo=lambda _: None, amplitude_scaling=False)
     assert not summary.interrupted and summary.cases_done == 128
     got = xr.open_zarr(summary.output)
-    expected = simulate(**TINY_SWEEP, parameters=parameters)
+    expected = with_grid_dims(simulate(**TINY_SWEEP, parameters=parameters))  # every grid dim, as a store
     assert got.energy.dims == expected.energy.dims
     assert got["scale_k2"].attrs["coefficients"] == expected["scale_k2"].attrs["coefficients"]
     assert_same_results(got.load(), expected)

@@ -10,6 +10,7 @@ from click.testing import CliRunner
 
 import hte_sweep
 from hte_sweep.cli import main
+from hte_sweep.study.cases import with_grid_dims
 
 from .conftest import MODEL1, MODEL2
 
@@ -84,6 +85,7 @@ def test_a_store_reads_back_the_dtype_of_its_dataset(write_config, tmp_path):
         duration=0.2,
         integrator="harmonic",
     )
+    fresh = with_grid_dims(fresh)  # the forcing, one waveform, as the store has it
     assert _text_coords(stored) == _text_coords(fresh)
     for name in _text_coords(fresh):
         assert stored[name].values.tolist() == fresh[name].values.tolist()

@@ -95,7 +95,7 @@ def test_spectral_of_shaped_spectra_is_the_quadrature(tmp_path):
 def test_spectral_scales_as_the_amplitude_squared_and_its_zero_force_is_zero():
     kw = dict(models=MODEL1, directions="z", duration=2.0, integrator="spectral", forcing=noise(), tool_mass=5.0)
     ds = hte_sweep.simulate(amplitude=[0.0, 100.0, 300.0], **kw)
-    e = ds["energy"].squeeze("model").values.reshape(3, 3)
+    e = ds["energy"].values.reshape(3, 3)  # one model and direction: scalar coordinates
     assert np.all(e[0] == 0) and ds["status"].values.max() == 0
     np.testing.assert_allclose(e[2], 9 * e[1], rtol=1e-13)
 
@@ -202,7 +202,7 @@ def test_realisations_are_the_same_whatever_the_batch_and_the_workers(tmp_path):
         for name in ("energy", "input_energy", "weighted_acceleration"):
             assert first[name].values.tobytes() == other[name].values.tobytes(), name
     sel = dict(model=MODEL2, direction="z", tool_mass=5.0)
-    assert first["energy"].sel(sel).values.tobytes() == alone["energy"].sel(sel).values.tobytes()
+    assert first["energy"].sel(sel).values.tobytes() == alone["energy"].values.tobytes()  # scalars given
 
 
 def test_a_realisation_is_the_same_in_any_study():
@@ -226,7 +226,8 @@ def test_a_recorded_sine_is_the_sine_within_the_interpolation_error(tmp_path):
     errors = []
     for rate in (1000.0, 2000.0):
         _sine_recording(tmp_path / "sine.csv", 2.0, rate)
-        recorded = hte_sweep.simulate(forcing={"rec": {"recording": {"file": str(tmp_path / "sine.csv")}}}, **kw)
+        recording = {"rec": {"recording": {"file": str(tmp_path / "sine.csv")}}}
+        recorded = hte_sweep.simulate(forcing=recording, **kw).isel(forcing=0)  # a named waveform: a dim
         errors.append(
             max(
                 float(np.max(np.abs(recorded[name].values - sine[name].values) / np.abs(sine[name].values)))

@@ -19,6 +19,7 @@ from hte_sweep.results.variables import (
     STATUS_OK,
     STATUS_RESIDUAL,
 )
+from hte_sweep.study.cases import with_grid_dims
 from hte_sweep.study.config import load
 
 from .conftest import MODEL1, MODEL2
@@ -165,7 +166,7 @@ def test_scaled_amplitudes_beyond_float64_are_computed_directly_or_failed(tmp_pa
         for row, good in zip(values, ok):
             assert np.isfinite(row).all() if good else np.isnan(row).all(), name
     # Against the closed form at each amplitude in turn, computed where it is representable.
-    unit = simulate(**{**grid, "amplitude": 1.0})
+    unit = with_grid_dims(simulate(**{**grid, "amplitude": [1.0]}))  # as the store, every grid dim
     for a, good in zip(amplitude, ok):
         if good and a >= 1e-100:
             expected = unit.energy.isel(amplitude=0).values * a * a
@@ -215,7 +216,7 @@ def test_a_force_far_from_1_newton_is_computed_right_or_failed():
         ds = simulate(amplitude=[1e-40, 1e40, 1e100, 1e200], integrator=integrator, **grid)
         assert (ds.status.sel(amplitude=[1e-40, 1e40, 1e100]) == STATUS_OK).all(), integrator
         assert (ds.status.sel(amplitude=1e200) == STATUS_NONFINITE).all(), integrator
-        expected = simulate(amplitude=1.0, integrator=integrator, **grid).energy.isel(amplitude=0)
+        expected = simulate(amplitude=1.0, integrator=integrator, **grid).energy
         for a in (1e-40, 1e40, 1e100):
             got = ds.energy.sel(amplitude=a) / (a * a)
             np.testing.assert_allclose(got, expected, rtol=1e-12, err_msg=f"{integrator} {a:g}")

@@ -9,6 +9,7 @@ import pytest
 from zarr.storage import LocalStore
 
 from hte_sweep import simulate
+from hte_sweep.study.cases import with_grid_dims
 from hte_sweep.study.config import load
 from hte_sweep.sweep import plan as plans
 from hte_sweep.sweep import runner
@@ -42,7 +43,7 @@ def test_batches_that_finish_during_a_write_are_written_together(write_config, m
     runner.run_sweep(sweep, echo=lambda _: None, amplitude_scaling=False)
     assert sum(calls) == n_batches >= 8 and len(calls) <= n_batches // 2
     assert len(shard_writes) == len(calls) * len(set(shard_writes))  # one write of each shard per call
-    assert_bitwise(sweep.output, simulate(**TINY_SWEEP))
+    assert_bitwise(sweep.output, with_grid_dims(simulate(**TINY_SWEEP)))
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ import xarray as xr
 import yaml
 
 import hte_sweep
+from hte_sweep.study.cases import with_grid_dims
 from hte_sweep.sweep import runner
 
 from .conftest import MODEL1, MODEL2
@@ -43,6 +44,7 @@ def assert_same_energies(ds, expected):
     assert isinstance(ds, xr.Dataset) and ds.energy.chunks is not None  # opened lazily
     assert (ds.status.values == 0).all()
     # The sweep runs one amplitude and scales it by F0^2 to the other (README, "Amplitude scaling").
+    expected = with_grid_dims(expected)  # a store keeps every grid dim
     np.testing.assert_allclose(ds.energy.values, expected.energy.values, rtol=1e-12, atol=0)
 
 

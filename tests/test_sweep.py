@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from hte_sweep import simulate
 from hte_sweep.cli import main
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
-from hte_sweep.study.cases import GRID_DIMS, Grid
+from hte_sweep.study.cases import GRID_DIMS, Grid, with_grid_dims
 from hte_sweep.study.config import load
 from hte_sweep.sweep import runner as sweeps
 from hte_sweep.sweep.plan import plan
@@ -35,7 +35,7 @@ def run(config, scheduler, **options):
 
 def reference(**keys) -> xr.Dataset:
     """``simulate`` of TINY_SWEEP with ``keys``: the in-process result a sweep must reproduce."""
-    return simulate(**{**TINY_SWEEP, **keys})
+    return with_grid_dims(simulate(**{**TINY_SWEEP, **keys}))  # every grid dim, as a store
 
 
 def assert_bitwise(store_path, expected: xr.Dataset):

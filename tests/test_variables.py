@@ -6,7 +6,7 @@ import xarray as xr
 
 import hte_sweep
 from hte_sweep.results.variables import VARIABLES, Variable, empty_results, register, validate
-from hte_sweep.study.cases import GRID_DIMS
+from hte_sweep.study.cases import GRID_DIMS, with_grid_dims
 from hte_sweep.sweep.worker import scale_to_amplitudes
 
 from .analysis_stores import seed_dataset, write_store
@@ -43,7 +43,7 @@ def test_empty_results_are_not_computed_in_every_variable():
 
 
 def test_amplitude_scaling_follows_each_variables_power():
-    ds = hte_sweep.simulate(directions="z", amplitude=[100.0], duration=0.5)
+    ds = with_grid_dims(hte_sweep.simulate(directions="z", amplitude=[100.0], duration=0.5))  # a batch's axes
     results = {name: ds[name].values for name in VARIABLES}
     scaled = scale_to_amplitudes(results, np.array([0.0, 100.0, 300.0]), 100.0)
     for name, var in VARIABLES.items():

@@ -20,6 +20,7 @@ import xarray as xr
 
 from hte_sweep.errors import InputError
 from hte_sweep.results.variables import VARIABLES
+from hte_sweep.study.cases import scalar_grid_coords, squeezed, with_grid_dims
 
 DEFAULT_RTOL = 1e-9
 
@@ -98,7 +99,7 @@ def compare(a: xr.Dataset, b: xr.Dataset, rtol: float = DEFAULT_RTOL) -> Compari
     >>> import hte_sweep
     >>> a = hte_sweep.simulate(directions="z", frequency=[30.0, 60.0], integrator="harmonic")
     >>> b = a.copy(deep=True)
-    >>> b["input_energy"][0, 0, 0, 1, 0, 0] *= 1.001
+    >>> b["input_energy"].loc[{"model": a.model[0], "frequency": 60.0}] *= 1.001
     >>> result = compare(a, b)
     >>> name, compared, beyond, largest = next(row for row in result.summary() if row[0] == "input_energy")
     >>> result.agree, compared, beyond, round(largest, 9)
@@ -109,6 +110,8 @@ def compare(a: xr.Dataset, b: xr.Dataset, rtol: float = DEFAULT_RTOL) -> Compari
             raise InputError(f"{name}: expected an xarray Dataset, got {type(ds).__name__}")
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol >= 0):
         raise InputError(f"rtol: expected a finite number >= 0, got {rtol!r}")
+    scalar = [d for d in scalar_grid_coords(a) if d in scalar_grid_coords(b)]
+    a, b = with_grid_dims(a), with_grid_dims(b)
     names = [n for n in VARIABLES if n != "status" and n in a.data_vars and n in b.data_vars]
     if not names:
         raise InputError("a, b: no result variable in both; are they results of hte-sweep?")
@@ -119,7 +122,9 @@ def compare(a: xr.Dataset, b: xr.Dataset, rtol: float = DEFAULT_RTOL) -> Compari
         {name: (first[name].dims, relative_difference(first[name].values, second[name].values)) for name in names},
         coords=first.coords,
     )
-    return Comparison(differences, float(rtol), (_cases(a, names[0]), _cases(b, names[0]), _cases(first, names[0])))
+    return Comparison(
+        squeezed(differences, scalar), float(rtol), (_cases(a, names[0]), _cases(b, names[0]), _cases(first, names[0]))
+    )
 
 
 def _cases(ds: xr.Dataset, name: str) -> int:

@@ -26,7 +26,7 @@ from scipy import stats
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.variables import STATUS_OK
-from hte_sweep.study.cases import REALISATION_DIM
+from hte_sweep.study.cases import REALISATION_DIM, on_grid_dims
 
 DEFAULT_CONFIDENCE = 0.95
 
@@ -55,6 +55,7 @@ def mean_and_half_width(values: xr.DataArray, confidence: float = DEFAULT_CONFID
     return mean, half, count
 
 
+@on_grid_dims
 def ensemble(ds: xr.Dataset, confidence: float = DEFAULT_CONFIDENCE) -> xr.Dataset:
     """The ensemble statistics of ``ds`` (see the module docstring): for every variable with the
     realisation dim, ``<name>`` (the mean), ``<name>_ci`` (the half-width of its ``confidence``

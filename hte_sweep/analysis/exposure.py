@@ -18,6 +18,7 @@ import numpy as np
 
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
+from hte_sweep.study.cases import on_grid_dims
 from hte_sweep.study.checks import check_hours, check_non_negative
 from hte_sweep.study.models import DIRECTIONS
 
@@ -34,6 +35,7 @@ def _is_lazy(array) -> bool:
     return type(array.data).__module__.split(".")[0] == "dask"
 
 
+@on_grid_dims
 def exposure(ds, hours: float = REFERENCE_HOURS):
     """Vibration total value, daily exposure A(8) and hours to the action and limit values.
 

@@ -27,7 +27,7 @@ again, so that they are reported rather than left to wander.
 >>> import numpy as np
 >>> from hte_sweep.analysis.impedance import impedance
 >>> f = np.arange(10.0, 505.0, 5.0)
->>> z = impedance("iso10068_2012_model1", "z", f).impedance.squeeze().values
+>>> z = impedance("iso10068_2012_model1", "z", f).impedance.values
 >>> fit = fit_impedance((f, z * 1.1), "iso10068_2012_model1", "z", name="heavier")
 >>> round(fit.start_magnitude_error, 2), fit.magnitude_error < 1e-6   # |1/1.1 - 1| = 9.09 %
 (9.09, True)

@@ -15,6 +15,7 @@ from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
+from hte_sweep.study.cases import squeezed
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.models import DIRECTIONS, assemble, library
 
@@ -90,20 +91,23 @@ def impedance(
     * ``apparent_mass`` F / a = Z / (i w) [kg], complex, and ``apparent_mass_magnitude`` [kg].
 
     ``models`` and ``directions`` are names or lists of names (built-in
-    models, or models of ``model_files``); ``frequency`` [Hz] a number or a
+    models, or models of ``model_files``; one name is a scalar coordinate,
+    a list a dim); ``frequency`` [Hz] a number (a scalar coordinate) or a
     1-D array of values within :data:`FREQUENCY_RANGE`, 0.001 to 1e6 Hz (default: 200 values from 10 to 500 Hz,
     log-spaced, the range ISO 10068:2012 states its models for).
 
     >>> ds = impedance(["iso10068_2012_model1", "iso10068_2012_model2"], "z", [10.0, 100.0])
+    >>> ds.impedance_magnitude.dims  # "z", one direction: a scalar coordinate
+    ('model', 'frequency')
     >>> ds.impedance_magnitude.round(2).values
-    array([[[131.94, 164.84]],
-    <BLANKLINE>
-           [[131.05, 161.63]]])
+    array([[131.94, 164.84],
+           [131.05, 161.63]])
     >>> ds.impedance_phase.round(1).values.ravel().tolist()
     [23.2, -1.8, 21.0, -2.2]
     """
     import xarray as xr
 
+    scalar = scalar_arguments(models=models, directions=directions, frequency=frequency)
     models = check_names(models, "models")
     directions = check_names(directions, "directions")
     f = np.geomspace(10.0, 500.0, 200) if frequency is None else np.atleast_1d(check_frequencies(frequency))
@@ -128,7 +132,7 @@ def impedance(
                 )
     m_app = z / iw
     dims = ("model", "direction", "frequency")
-    return xr.Dataset(
+    ds = xr.Dataset(
         {
             "impedance": (dims, z, {"units": "N s/m", "long_name": "driving-point mechanical impedance F/v"}),
             "impedance_magnitude": (dims, np.abs(z), {"units": "N s/m", "long_name": "|DPMI|"}),
@@ -150,3 +154,13 @@ def impedance(
             description="hand-arm chain alone (no tool mass), force and velocity at the tool point",
         ),
     )
+    return squeezed(ds, scalar)
+
+
+def scalar_arguments(models, directions, frequency) -> list[str]:
+    """The dims of the arguments given as one value (a name, a number): those the result holds as
+    scalar coordinates, as ``simulate`` does."""
+    given = {"model": models, "direction": directions, "frequency": frequency}
+    return [
+        dim for dim, value in given.items() if isinstance(value, str) or (value is not None and np.ndim(value) == 0)
+    ]

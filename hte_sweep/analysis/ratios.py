@@ -9,7 +9,7 @@ one byte per case.
 >>> import hte_sweep
 >>> ds = hte_sweep.simulate(integrator="harmonic")
 >>> d = dk(ds)
->>> round(float(d.sel(direction="total", kind="all").squeeze()), 2)
+>>> round(float(d.sel(direction="total", kind="all")), 2)
 146.85
 """
 
@@ -25,7 +25,7 @@ from hte_sweep.engine.names import with_labels
 from hte_sweep.errors import InputError, hint
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import STATUS_BRIEF, STATUS_CODES, STATUS_NOT_COMPUTED, STATUS_OK
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, REALISATION_DIM, SAMPLE_DIM, grid_dims_of
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, REALISATION_DIM, SAMPLE_DIM, grid_dims_of, on_grid_dims
 from hte_sweep.study.gloves import BARE_HAND, GLOVE_DIM
 from hte_sweep.study.models import DEFAULT_DENOMINATOR, DEFAULT_NUMERATOR
 
@@ -60,6 +60,7 @@ def point_dims(ds) -> tuple[str, ...]:
     return NUMERIC_DIMS + tuple(d for d in grid_dims_of(ds)[len(GRID_DIMS) :] if d != SAMPLE_DIM)
 
 
+@on_grid_dims
 def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     """``ds.energy`` [J] with ``kind`` extended by "all" and ``direction`` by "total".
 
@@ -70,7 +71,7 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(models="iso10068_2012_model1", integrator="harmonic")
-    >>> e = energy_with_sums(ds).squeeze()
+    >>> e = energy_with_sums(ds)
     >>> e.kind.values.tolist(), e.direction.values.tolist()
     (['inertia', 'dissipation', 'elasticity', 'all'], ['x', 'y', 'z', 'total'])
     >>> round(float(e.sel(direction="total", kind="all")), 1)
@@ -95,6 +96,7 @@ def energy_with_sums(ds: xr.Dataset) -> xr.DataArray:
     return by_direction
 
 
+@on_grid_dims
 def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DEFAULT_DENOMINATOR) -> xr.DataArray:
     """D_K = E(numerator) / E(denominator) * 100 [%], lazily on a dask-backed dataset.
 
@@ -114,9 +116,9 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DE
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", integrator="harmonic")
     >>> d = dk(ds)
-    >>> d.dims
-    ('direction', 'forcing', 'frequency', 'amplitude', 'tool_mass', 'kind')
-    >>> [round(v, 2) for v in d.sel(direction="z").squeeze().values.tolist()]
+    >>> d.dims, d.direction.values.tolist()  # the scalar arguments are scalar coordinates
+    (('direction', 'kind'), ['z', 'total'])
+    >>> [round(v, 2) for v in d.sel(direction="z").values.tolist()]
     [97.81, 148.64, 401.89, 184.94]
     """
     models = [str(m) for m in ds.indexes["model"]]
@@ -143,6 +145,7 @@ def dk(ds: xr.Dataset, numerator: str = DEFAULT_NUMERATOR, denominator: str = DE
     return ratio
 
 
+@on_grid_dims
 def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
     """Every pair of the dataset's models as (numerator, denominator).
 
@@ -157,6 +160,7 @@ def model_pairs(ds: xr.Dataset) -> list[tuple[str, str]]:
     return [(names[j], names[i]) for i in range(len(names)) for j in range(i + 1, len(names))]
 
 
+@on_grid_dims
 def model_labels(ds: xr.Dataset, models=None) -> dict[str, str]:
     """Human-readable names of the dataset's models, for figures and reports.
 
@@ -214,6 +218,7 @@ def _text(value) -> str:
     return value if isinstance(value, str) else f"{value:g}"
 
 
+@on_grid_dims
 def match_coordinate(ds: xr.Dataset, dim: str, value: Coordinate) -> Coordinate:
     """The coordinate of ``dim`` nearest to ``value``, if within 0.5 %; else ValueError.
 
@@ -251,6 +256,7 @@ def match_coordinate(ds: xr.Dataset, dim: str, value: Coordinate) -> Coordinate:
     return float(coords[nearest])
 
 
+@on_grid_dims
 def match_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordinate]:
     """Exact coordinates of the values ``at`` along ``dims`` (default :func:`point_dims`), each matched
     by :func:`match_coordinate`.
@@ -271,6 +277,7 @@ def match_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordi
     return {key: match_coordinate(ds, key, value) for key, value in at.items()}
 
 
+@on_grid_dims
 def grid_point(ds: xr.Dataset, dims=None, **at: Coordinate) -> dict[str, Coordinate]:
     """Exact coordinates of one grid point along ``dims`` (default :func:`point_dims`: frequency,
     amplitude, tool_mass and any scale dims), from values ``at`` and defaults.
@@ -313,6 +320,7 @@ def _coordinate(value):
     return value if isinstance(value, str) else float(value)
 
 
+@on_grid_dims
 def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinate], list[str]]:
     """One grid point: the values ``at`` (matched as in :func:`match_coordinate`), and for every other
     numeric dim the grid value nearest the article's (:data:`ARTICLE_POINT`; for the amplitude, the
@@ -350,6 +358,7 @@ def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinat
     return point, defaulted
 
 
+@on_grid_dims
 def select_point(ds, **at: float):
     """``ds`` (a Dataset or DataArray) at one (frequency, amplitude, tool_mass and scale factors), as in
     :func:`grid_point`.
@@ -359,11 +368,12 @@ def select_point(ds, **at: float):
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", amplitude=[100.0, 200.0], integrator="harmonic")
     >>> select_point(ds, amplitude=100).energy.dims
-    ('model', 'direction', 'forcing', 'kind')
+    ('model', 'kind')
     """
     return ds.sel(grid_point(ds, **at))
 
 
+@on_grid_dims
 def cases_with_status(ds: xr.Dataset, code: int) -> pd.DataFrame:
     """The cases whose ``status`` is ``code``, one row each, columns = grid dims, in C order.
 
@@ -383,11 +393,13 @@ def _cases_where(ds: xr.Dataset, mask: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame({dim: ds.indexes[dim].to_numpy()[i] for dim, i in zip(dims, index)})
 
 
+@on_grid_dims
 def missing_cases(ds: xr.Dataset) -> pd.DataFrame:
     """Cases not in the store yet (status -1, an interrupted run); see :func:`cases_with_status`."""
     return cases_with_status(ds, STATUS_NOT_COMPUTED)
 
 
+@on_grid_dims
 def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     """A compact list of ``cases``: per model and direction, its grid points or "all".
 
@@ -429,6 +441,7 @@ def describe_cases(ds: xr.Dataset, cases: pd.DataFrame, limit: int = 6) -> str:
     return "; ".join(parts)
 
 
+@on_grid_dims
 def status_notes(ds: xr.Dataset) -> list[str]:
     """One line per kind of unusable case (not computed, each failure status): count and compact list.
 

@@ -16,8 +16,8 @@ bands 25-200 Hz (TR_M) and 200-1250 Hz (TR_H).
 ...     ds = transmissibility("iso10068_2012_model1", "z", glove={"stiffness": 1e5, "damping": 100.0})
 >>> caught[0].category.__name__
 'ValidityRangeWarning'
->>> ds.tr_m.sel(model="iso10068_2012_model1", direction="z").round(3).values.tolist()
-[1.0, 0.676]
+>>> ds.tr_m.dims, ds.tr_m.round(3).values.tolist()  # one model and direction: scalar coordinates
+(('glove',), [1.0, 0.676])
 >>> ds.glove.values.tolist(), ds.meets_iso10819.values.ravel().tolist()
 (['none', 'glove'], [False, True])
 """
@@ -31,12 +31,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from hte_sweep.analysis.impedance import check_names, driving_point_impedance
+from hte_sweep.analysis.impedance import check_names, driving_point_impedance, scalar_arguments
 from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.build import ISO10068_PREFIX, ISO10068_RANGE, ValidityRangeWarning
+from hte_sweep.study.cases import squeezed
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.gloves import BARE_HAND, Glove, check_contact, check_gloves, gloved_points
 from hte_sweep.study.models import DIRECTIONS, Chain, System, assemble, library
@@ -126,6 +127,7 @@ def transmissibility(
     """
     import xarray as xr
 
+    scalar = scalar_arguments(models=models, directions=directions, frequency=None)
     models = check_names(models, "models")
     directions = check_names(directions, "directions")
     gloves = check_gloves(glove)
@@ -168,7 +170,7 @@ def transmissibility(
     table = {
         name: {"stiffness": item.stiffness, "damping": item.damping, "mass": item.mass} for name, item in gloves.items()
     }
-    return xr.Dataset(
+    ds = xr.Dataset(
         {
             "transmissibility": (
                 (*dims, "frequency"),
@@ -205,3 +207,4 @@ def transmissibility(
             description="steady-state a_palm / a_handle through a glove (ISO 10819:2013 band means)",
         ),
     )
+    return squeezed(ds, scalar)

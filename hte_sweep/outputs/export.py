@@ -54,7 +54,7 @@ from hte_sweep.engine.names import is_text
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import COORD_ATTRS
 from hte_sweep.results.variables import KINDS, VARIABLES
-from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, scale_dim
+from hte_sweep.study.cases import GRID_DIMS, NUMERIC_DIMS, SAMPLE_DIM, grid_dims_of, on_grid_dims, scale_dim
 from hte_sweep.study.models import DEFAULT_DENOMINATOR
 from hte_sweep.study.paths import written_whole
 
@@ -121,6 +121,7 @@ def _has_dk(ds: xr.Dataset) -> bool:
     return len(models) > 1 and DEFAULT_DENOMINATOR in models
 
 
+@on_grid_dims
 def tidy_columns(ds: xr.Dataset) -> list[str]:
     """The CSV table's column names (see the module docstring)."""
     grid = ["model", "model_label", "direction", "forcing"]
@@ -129,6 +130,7 @@ def tidy_columns(ds: xr.Dataset) -> list[str]:
     return grid + _scale_columns(ds) + [column for column, _, _ in _value_columns(ds)] + derived
 
 
+@on_grid_dims
 def tidy_frame(ds: xr.Dataset, whole: xr.Dataset | None = None) -> pd.DataFrame:
     """The CSV table of ``ds`` (all of it, in memory) as a DataFrame, one row per case in C order;
     ``ds`` may be a block of ``whole``, whose denominator model gives the D_K columns."""
@@ -185,6 +187,7 @@ def _blocks(ds: xr.Dataset):
     return selections
 
 
+@on_grid_dims
 def write_csv(ds: xr.Dataset, path) -> Path:
     """The tidy table of ``ds`` as CSV at ``path`` (:func:`~hte_sweep.paths.written_whole`)."""
     path = Path(path)
@@ -195,6 +198,7 @@ def write_csv(ds: xr.Dataset, path) -> Path:
     return path
 
 
+@on_grid_dims
 def write_parquet(ds: xr.Dataset, path) -> Path:
     """The tidy table of ``ds`` as a Parquet file at ``path``, a row group per block of cases; needs
     pyarrow (the extra ``hte-sweep[parquet]``)."""
@@ -226,6 +230,7 @@ def netcdf_engine() -> tuple[Any, Any]:  # names that to_netcdf takes as engine 
     raise InputError("format netcdf: no NetCDF writer installed (netCDF4, h5netcdf or scipy)")
 
 
+@on_grid_dims
 def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` ready for ``to_netcdf``: no zarr encodings, labels as Python strings, the CF flags of
     ``status`` of its own dtype (CF asks flag_values to be of the variable's type)."""
@@ -240,6 +245,7 @@ def netcdf_dataset(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
+@on_grid_dims
 def write_netcdf(ds: xr.Dataset, path) -> tuple[Path, str]:
     """``ds`` as a NetCDF file at ``path`` (:func:`~hte_sweep.paths.written_whole`); returns (path, engine)."""
     path = Path(path)

@@ -33,6 +33,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 from hte_sweep.analysis.transmissibility import TR_H_LIMIT, TR_M_LIMIT
 from hte_sweep.errors import InputError
 from hte_sweep.outputs.figures import new_figure, save_per_direction
+from hte_sweep.study.cases import on_grid_dims
 
 PANEL_SIZE = (6.0, 4.2)  # inches per model
 ISO10068_HIGH = 500.0  # Hz: above it the hand-arm models are not validated
@@ -50,6 +51,7 @@ def _check(ds):
     return ds.transpose("glove", "model", "direction", ...)
 
 
+@on_grid_dims
 def glove_figure(ds, direction: str) -> Figure:
     """|TR| of every glove of ``ds`` in one ``direction``, a panel per model."""
     ds = _check(ds)
@@ -94,11 +96,13 @@ def glove_figure(ds, direction: str) -> Figure:
     return figure
 
 
+@on_grid_dims
 def glove_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     """Write ``glove_tr_<direction>.<format>`` to ``out_dir`` (created if needed) per direction of ``ds``."""
     return save_per_direction(_check(ds), glove_figure, out_dir, "glove_tr", formats)
 
 
+@on_grid_dims
 def glove_csv(ds) -> str:
     """|TR| per (glove, model, direction, band), then rows ``TR_M`` and ``TR_H`` in the band column;
     the last column says whether the glove meets ISO 10819 (on every row of that glove and chain)."""

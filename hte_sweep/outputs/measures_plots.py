@@ -36,6 +36,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFo
 from hte_sweep.analysis.ratios import model_labels
 from hte_sweep.errors import InputError
 from hte_sweep.outputs.figures import new_figure, save_per_direction
+from hte_sweep.study.cases import on_grid_dims
 
 FIGSIZE = (8.0, 6.4)  # inches; 1200 x 960 pixels at DPI
 ISO10068_RANGE = (10.0, 500.0)  # Hz: the frequencies the models are stated for
@@ -79,6 +80,7 @@ def _shade_outside_range(ax, low: float, high: float):
         ax.axvspan(max(hi, low), high, **OUTSIDE_STYLE)
 
 
+@on_grid_dims
 def impedance_figure(ds, direction: str) -> Figure:
     """The DPMI of every model of ``ds`` in one ``direction``: magnitude and phase panels."""
     ds = _check(ds)
@@ -145,6 +147,7 @@ def impedance_figure(ds, direction: str) -> Figure:
     return figure
 
 
+@on_grid_dims
 def impedance_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     """Write ``dpmi_<direction>.<format>`` to ``out_dir`` (created if needed) per direction of ``ds``.
 
@@ -154,6 +157,7 @@ def impedance_figures(ds, out_dir, formats=("png",)) -> list[Path]:
     return save_per_direction(_check(ds), impedance_figure, out_dir, "dpmi", formats)
 
 
+@on_grid_dims
 def impedance_csv(ds) -> str:
     """The DPMI of ``ds`` as CSV text: a header, then one row per (model, direction, frequency).
 

@@ -99,7 +99,7 @@ from hte_sweep.outputs.figures import (
 )
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import KINDS, STATUS_NOT_COMPUTED
-from hte_sweep.study.cases import REALISATION_DIM
+from hte_sweep.study.cases import REALISATION_DIM, on_grid_dims
 from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import DIRECTIONS
 
@@ -1028,6 +1028,7 @@ def measures_frequency_figure(p: Plot, values: xr.Dataset) -> Figure:
 # ------------------------------------------------------------------------------------------- writing
 
 
+@on_grid_dims
 def prepare(ds: xr.Dataset, **at: Coordinate) -> Plot:
     """The data of every figure at the grid point ``at`` (see :func:`~hte_sweep.analysis.ratios.default_point`),
     read once: every frequency, tool mass and waveform at the point's amplitude."""
@@ -1176,6 +1177,7 @@ KINDS_OF_FIGURES = (
 )
 
 
+@on_grid_dims
 def plot(ds: xr.Dataset, kind: str = "dk_by_kind", size: str = "screen", **at: Coordinate) -> Figure:
     """The figure ``kind`` of ``hte-sweep plot`` (one of :data:`KINDS_OF_FIGURES`) for ``ds`` at the grid
     point ``at`` (as ``plot`` picks it: :func:`~hte_sweep.analysis.ratios.default_point`), as a

@@ -66,7 +66,7 @@ from hte_sweep.errors import InputError, hint
 from hte_sweep.outputs.tables import label_columns, text_table
 from hte_sweep.results.measures import MEASURES
 from hte_sweep.results.variables import STATUS_NOT_COMPUTED, VARIABLES
-from hte_sweep.study.cases import REALISATION_DIM
+from hte_sweep.study.cases import REALISATION_DIM, on_grid_dims
 from hte_sweep.study.checks import check_hours
 from hte_sweep.study.gloves import GLOVE_DIM
 from hte_sweep.study.models import DIRECTIONS
@@ -161,6 +161,7 @@ class Report:
         )
 
 
+@on_grid_dims
 def build_report(ds: xr.Dataset, source: str = "", hours: float = REFERENCE_HOURS, **at: Coordinate) -> Report:
     """Compute the report's numbers at the grid point ``at``, a dim it leaves open at the grid's value
     nearest the article's 30 Hz, 200 N, 5 kg (as ``plot`` picks it,
@@ -242,6 +243,7 @@ def _measures(at_point: xr.Dataset, hours: float, notes: list[str]):
     return values, exposure(values, hours).transpose("forcing", "model").compute()
 
 
+@on_grid_dims
 def waveform_texts(ds: xr.Dataset) -> dict[str, str]:
     """Each waveform of ``ds`` in words, from the dataset's ``forcing_components`` attribute.
 
@@ -297,6 +299,7 @@ def sampled_text(definition: dict) -> str:
     )
 
 
+@on_grid_dims
 def report(ds: xr.Dataset, format: str = "text", hours: float = REFERENCE_HOURS, **at: Coordinate) -> str:
     """The report of ``hte-sweep report`` for a results dataset (from ``simulate`` or a store) at one grid
     point, as text, markdown, csv, json or one self-contained HTML page.

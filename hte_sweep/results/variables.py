@@ -36,7 +36,7 @@ from hte_sweep.engine.status import (
 )
 from hte_sweep.errors import InputError
 from hte_sweep.results import measures
-from hte_sweep.study.cases import grid_dims_of
+from hte_sweep.study.cases import grid_dims_of, on_grid_dims
 
 KINDS = ("inertia", "dissipation", "elasticity")
 
@@ -134,6 +134,7 @@ def empty_results(n_cases: int, n_point: int) -> dict[str, np.ndarray]:
     return {v.name: np.full(v.shape(n_cases, sizes), v.fill_value, dtype=v.dtype) for v in VARIABLES.values()}
 
 
+@on_grid_dims
 def validate(ds, names=None) -> None:
     """Check that ``ds`` holds the variables ``names`` (default: all) as the registry declares them.
 

@@ -37,7 +37,7 @@ from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import template
 from hte_sweep.results.variables import VARIABLES, extra_sizes
 from hte_sweep.store import faults
-from hte_sweep.study.cases import Grid
+from hte_sweep.study.cases import Grid, with_grid_dims
 
 SWEEP_GROUP = "sweep"
 BATCH_DONE = f"{SWEEP_GROUP}/batch_done"
@@ -291,12 +291,10 @@ def open_results(path, dask: bool = True):
 
     with quiet_zarr():
         ds = xr.open_zarr(path, chunks=None)
-    if not dask:
-        return ds
-    shards = ds["status"].encoding.get("shards") or ds["status"].encoding.get("chunks")
-    if not shards:
-        return ds.chunk()
-    return ds.chunk(dict(zip(ds["status"].dims, shards)))
+    if dask:
+        shards = ds["status"].encoding.get("shards") or ds["status"].encoding.get("chunks")
+        ds = ds.chunk(dict(zip(ds["status"].dims, shards))) if shards else ds.chunk()
+    return with_grid_dims(ds)  # a dataset of ``simulate`` written by xarray may hold scalar grid coordinates
 
 
 def consolidate(path: Path) -> None:

@@ -32,6 +32,7 @@ models by :func:`hte_sweep.study.build.build`):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -71,6 +72,69 @@ def grid_dims_of(ds) -> tuple[str, ...]:
     where it has one."""
     dims = ds["status"].dims if hasattr(ds, "data_vars") and "status" in ds.data_vars else ds.dims
     return GRID_DIMS + tuple(d for d in dims if d in (GLOVE_DIM, REALISATION_DIM) or is_scale_dim(d))
+
+
+# --- grid dims held as scalar coordinates ----------------------------------------------------
+# ``simulate`` keeps a grid dim whose argument is a scalar as a scalar coordinate (as ``sel`` of one
+# value would); the analysis runs on every grid dim, so those coordinates become dims of length 1
+# while it runs, and scalar coordinates again in what it returns.
+
+
+def _is_xarray(obj) -> bool:
+    return hasattr(obj, "coords") and hasattr(obj, "sizes")
+
+
+def _is_grid_dim(name) -> bool:
+    return name in GRID_DIMS or name in (GLOVE_DIM, REALISATION_DIM) or is_scale_dim(name)
+
+
+def scalar_grid_coords(obj) -> tuple[str, ...]:
+    """The grid dims that the xarray object ``obj`` holds as scalar coordinates, in grid order."""
+    return tuple(name for name, c in obj.coords.items() if c.ndim == 0 and _is_grid_dim(name))
+
+
+def with_grid_dims(obj):
+    """``obj`` with its scalar grid coordinates as dims of length 1, every grid dim in the grid's order
+    before the others.
+
+    >>> import xarray as xr
+    >>> ds = xr.Dataset({"e": (("model", "kind"), [[1.0, 2.0]])}, coords={"model": ["m"], "frequency": 30.0})
+    >>> with_grid_dims(ds).e.dims
+    ('model', 'frequency', 'kind')
+    """
+    scalar = scalar_grid_coords(obj)
+    if not scalar:
+        return obj
+    expanded = obj.expand_dims(list(scalar))
+    fixed = [d for d in (*GRID_DIMS, GLOVE_DIM, REALISATION_DIM) if d in expanded.dims]
+    order = (
+        fixed
+        + [d for d in expanded.dims if is_scale_dim(d) and d != SAMPLE_DIM]
+        + [SAMPLE_DIM] * (SAMPLE_DIM in expanded.dims)
+    )
+    return expanded.transpose(*order, ...)
+
+
+def squeezed(obj, dims):
+    """``obj`` (a result of the analysis, or anything else) with each of ``dims`` it has, of length
+    1, as a scalar coordinate."""
+    if not _is_xarray(obj):
+        return obj
+    present = [d for d in dims if d in obj.dims and obj.sizes[d] == 1]
+    return obj.squeeze(present) if present else obj
+
+
+def on_grid_dims(func):
+    """``func(ds, ...)`` run on :func:`with_grid_dims` of ``ds``, its result :func:`squeezed` back."""
+
+    @functools.wraps(func)
+    def wrapper(ds, *args, **kwargs):
+        scalar = scalar_grid_coords(ds) if _is_xarray(ds) else ()
+        if not scalar:
+            return func(ds, *args, **kwargs)
+        return squeezed(func(with_grid_dims(ds), *args, **kwargs), scalar)
+
+    return wrapper
 
 
 @dataclass(frozen=True)

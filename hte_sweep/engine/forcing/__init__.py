@@ -128,6 +128,18 @@ def _is_own_section(kind, value) -> bool:
     return isinstance(value, dict) and bool(value) and all(key in keys for key in value)
 
 
+def is_one_definition(spec) -> bool:
+    """Whether ``spec``, a ``forcing`` argument, is one waveform (None, a definition, a list of
+    components) rather than a mapping of waveform names to definitions.
+
+    >>> is_one_definition(None), is_one_definition({"sine": {}}), is_one_definition({"a": {"sine": {}}})
+    (True, True, False)
+    """
+    if spec is None or isinstance(spec, list):
+        return True
+    return _is_definition(spec) and not any(_is_definition(v) and not _is_own_section(k, v) for k, v in spec.items())
+
+
 def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Forcing, ...]:
     """The waveforms of a ``forcing`` mapping (None: the sine alone, :data:`DEFAULT`).
 
@@ -141,11 +153,7 @@ def parse(spec, base: Path = Path("."), single: bool = False) -> tuple[Forcing, 
         return (waveform(DEFAULT, {DEFAULT: {}}),)
     if single and isinstance(spec, list):
         spec = {CUSTOM: {"components": spec}}
-    elif (
-        single
-        and _is_definition(spec)
-        and not any(_is_definition(v) and not _is_own_section(k, v) for k, v in spec.items())
-    ):
+    elif single and is_one_definition(spec):
         spec = {CUSTOM: spec}
     if not isinstance(spec, dict):
         raise InputError(f"forcing: expected a mapping of waveform names to definitions, got {spec!r}")
