@@ -238,3 +238,18 @@ def test_the_trace_command_takes_a_window(tmp_path):
     assert float(xr.open_zarr(store).time.min()) >= 0.4
     bad = CliRunner().invoke(main, ["trace", str(config), "--out", str(tmp_path / "t"), "--window", "a:b"])
     assert bad.exit_code == 2 and bad.stderr.startswith("error: --window: expected START:END in seconds")
+
+
+def test_the_figure_of_a_long_trace_zooms_on_its_first_and_last_periods():
+    from hte_sweep.outputs.trace_figure import ZOOM_PERIODS, trace_figure
+
+    long = hte_sweep.trace(MODEL2, "z", frequency=30.0, amplitude=100.0, tool_mass=5.0, duration=3.0)
+    figure = trace_figure(long)
+    assert len(figure.axes) == 12  # 4 rows: the start, the whole run, the end
+    window = ZOOM_PERIODS / 30.0
+    start, whole, end = figure.axes[0], figure.axes[1], figure.axes[2]
+    assert start.get_xlim()[1] < 1.1 * window and end.get_xlim()[0] > 3.0 - 1.1 * window
+    assert whole.get_xlim()[1] >= 3.0
+    assert start.get_ylim() == whole.get_ylim() == end.get_ylim()  # one scale for the motion
+    short = trace_figure(hte_sweep.trace(MODEL2, "z", frequency=30.0, amplitude=100.0, tool_mass=5.0, duration=0.5))
+    assert len(short.axes) == 4
