@@ -5,7 +5,6 @@ Internal: not part of the public API (see :mod:`hte_sweep`).
 
 from __future__ import annotations
 
-import numbers
 import shutil
 
 import numpy as np
@@ -17,7 +16,7 @@ from hte_sweep.results.compute import compute
 from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.study import build as study
 from hte_sweep.study import schema
-from hte_sweep.study.cases import scale_dim, squeezed
+from hte_sweep.study.cases import is_one_value, one_value, scale_dim, squeezed
 from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.study.schema import BUILTIN_MODELS
 
@@ -85,6 +84,8 @@ def simulate(
     ...          integrator="harmonic").energy.dims
     ('model', 'frequency', 'kind')
     """
+    models, directions = one_value(models), one_value(directions)  # a 0-d array as its value
+    frequency, amplitude, tool_mass = one_value(frequency), one_value(amplitude), one_value(tool_mass)
     spec = study.build(**schema.arguments("simulate", locals()), single_forcing=True)
     spec.warn()
     if progress:
@@ -111,10 +112,6 @@ def simulate(
     return squeezed(to_dataset(spec.grid, results, attrs), scalar_arguments(locals()))
 
 
-def _is_scalar(value) -> bool:
-    return isinstance(value, (str, numbers.Number)) or (isinstance(value, np.ndarray) and value.ndim == 0)
-
-
 def scalar_arguments(arguments: dict) -> list[str]:
     """The grid dims of ``simulate``'s scalar arguments: a model, a direction, a frequency, an
     amplitude or a tool mass given as one value, a ``forcing`` that is one waveform (or None), and
@@ -128,9 +125,9 @@ def scalar_arguments(arguments: dict) -> list[str]:
             ("amplitude", "amplitude"),
             ("tool_mass", "tool_mass"),
         )
-        if _is_scalar(arguments[name])
+        if is_one_value(arguments[name])
     ]
     if is_one_definition(arguments["forcing"]):
         dims.append("forcing")
     parameters = arguments["parameters"] or {}
-    return dims + [scale_dim(key) for key, value in parameters.items() if _is_scalar(value)]
+    return dims + [scale_dim(key) for key, value in parameters.items() if is_one_value(value)]

@@ -83,3 +83,29 @@ def test_a_simulate_result_written_with_to_zarr_is_reported_as_a_store(scalar, l
     result = CliRunner().invoke(main, ["report", str(path), "--format", "csv"])
     assert result.exit_code == 0, result.output
     assert result.stdout == hte_sweep.report(listed, "csv")
+
+
+def test_one_glove_picked_is_the_default_point_and_a_lone_scalar_is_not_compared():
+    glove = {"mid": {"stiffness": 2e5, "damping": 150.0}}
+    gloved = hte_sweep.simulate(frequency=[30.0, 60.0], glove=glove, **GRID)
+    mid = gloved.sel(glove="mid")
+    assert hte_sweep.report(mid, "csv") == hte_sweep.report(gloved, "csv", glove="mid")
+    bare = hte_sweep.simulate(frequency=[30.0, 60.0], **GRID)
+    assert hte_sweep.compare(gloved.sel(glove="none"), bare).agree  # the bare hand is the run without glove
+
+
+def test_compare_matches_values_by_their_coordinates_not_their_order(scalar, listed):
+    assert hte_sweep.compare(scalar, scalar.transpose(..., "point", "kind")).agree
+    changed = listed.copy(deep=True)
+    changed["input_energy"] = changed.input_energy * 1.01
+    (row,) = hte_sweep.compare(scalar, changed).largest(scalar, changed, n=1)
+    assert row["variable"] == "input_energy" and row["b"] == pytest.approx(1.01 * row["a"], rel=1e-12)
+
+
+def test_a_0d_array_is_one_value_and_transmissibility_takes_one_frequency():
+    ds = hte_sweep.simulate(MODEL1, np.array("z"), xr.DataArray(30.0), duration=0.5, integrator="harmonic")
+    assert ds.energy.dims == ("kind",) and ds.direction.item() == "z"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hte_sweep.ValidityRangeWarning)
+        tr = hte_sweep.transmissibility(MODEL1, "z", 100.0, glove={"stiffness": 2e5, "damping": 150.0})
+    assert tr.transmissibility_magnitude.dims == ("glove",) and tr.frequency.item() == 100.0

@@ -55,6 +55,7 @@ class Comparison:
         """The ``n`` values that differ most beyond ``rtol``, largest first: each a mapping of its
         coordinates, ``variable``, ``a``, ``b`` and ``relative``."""
         found = []
+        a, b = on_common_grid(a, b)
         for name, rel in self.differences.data_vars.items():
             values = np.asarray(rel.values, dtype=float).ravel()
             beyond = np.flatnonzero(values > self.rtol)
@@ -65,12 +66,21 @@ class Comparison:
                     {
                         **where,
                         "variable": str(name),
-                        "a": float(a[name].sel(where).values),
-                        "b": float(b[name].sel(where).values),
+                        "a": float(a[name].sel(where).values.item()),
+                        "b": float(b[name].sel(where).values.item()),
                         "relative": float(values[k]),
                     }
                 )
         return sorted(found, key=lambda row: -row["relative"])[:n]
+
+
+def on_common_grid(a: xr.Dataset, b: xr.Dataset) -> tuple[xr.Dataset, xr.Dataset]:
+    """``a`` and ``b`` with every grid dim as a dim (:func:`with_grid_dims`), but that a scalar grid
+    coordinate of one that the other lacks (a glove picked from a study the other has none of) is
+    dropped: it says where that dataset was taken, not a case to compare."""
+    lone_a = [d for d in scalar_grid_coords(a) if d not in b.coords]
+    lone_b = [d for d in scalar_grid_coords(b) if d not in a.coords]
+    return with_grid_dims(a.drop_vars(lone_a)), with_grid_dims(b.drop_vars(lone_b))
 
 
 def _plain(value):
@@ -111,7 +121,7 @@ def compare(a: xr.Dataset, b: xr.Dataset, rtol: float = DEFAULT_RTOL) -> Compari
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol >= 0):
         raise InputError(f"rtol: expected a finite number >= 0, got {rtol!r}")
     scalar = [d for d in scalar_grid_coords(a) if d in scalar_grid_coords(b)]
-    a, b = with_grid_dims(a), with_grid_dims(b)
+    a, b = on_common_grid(a, b)
     names = [n for n in VARIABLES if n != "status" and n in a.data_vars and n in b.data_vars]
     if not names:
         raise InputError("a, b: no result variable in both; are they results of hte-sweep?")
@@ -119,7 +129,13 @@ def compare(a: xr.Dataset, b: xr.Dataset, rtol: float = DEFAULT_RTOL) -> Compari
     if 0 in first.sizes.values():
         raise InputError("a, b: their grids share no grid point")
     differences = xr.Dataset(
-        {name: (first[name].dims, relative_difference(first[name].values, second[name].values)) for name in names},
+        {
+            name: (
+                first[name].dims,
+                relative_difference(first[name].values, second[name].transpose(*first[name].dims).values),
+            )
+            for name in names
+        },
         coords=first.coords,
     )
     return Comparison(

@@ -54,6 +54,7 @@ def units(dim: str) -> str:
     return UNITS.get(dim, "")
 
 
+@on_grid_dims
 def point_dims(ds) -> tuple[str, ...]:
     """The dims of a grid point: frequency, amplitude, tool_mass, the ``glove`` dim and the scale dims
     of ``ds`` (a sensitivity study's samples are not grid points)."""
@@ -325,7 +326,7 @@ def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinat
     """One grid point: the values ``at`` (matched as in :func:`match_coordinate`), and for every other
     numeric dim the grid value nearest the article's (:data:`ARTICLE_POINT`; for the amplitude, the
     nearest nonzero one if there is one; for a coefficient scale, the one nearest 1), and the bare
-    hand for a ``glove`` dim. Returns (point, the dims that were defaulted).
+    hand for a ``glove`` dim (its first glove if it has no bare hand). Returns (point, the dims that were defaulted).
 
     >>> import hte_sweep
     >>> ds = hte_sweep.simulate(directions="z", frequency=[10.0, 31.5, 100.0], tool_mass=[2.0, 4.0],
@@ -342,9 +343,11 @@ def default_point(ds: xr.Dataset, **at: Coordinate) -> tuple[dict[str, Coordinat
             continue
         if dim == REALISATION_DIM:  # the ensemble, unless a realisation is named
             continue
-        if dim == GLOVE_DIM:
-            point[dim] = BARE_HAND
-            defaulted.append(dim)
+        if dim == GLOVE_DIM:  # the bare hand, or the first glove of a selection without it
+            gloves = [str(g) for g in ds.indexes[dim]]
+            point[dim] = BARE_HAND if BARE_HAND in gloves else gloves[0]
+            if len(gloves) > 1:
+                defaulted.append(dim)
             continue
         coords = ds.indexes[dim].to_numpy(dtype=float)
         if dim == "amplitude" and np.any(coords > 0):

@@ -101,7 +101,7 @@ def trace_figure(ds: xr.Dataset):
         titles = [f"start: {window:.3g} s", "whole run (envelope)", f"end: the last {window:.3g} s"]
     else:
         grid = figure.subplots(4, 1, sharex=True).reshape(4, 1)
-        spans, titles = [(t[0], t[-1])], [None]
+        spans, titles = [(t[0], t[-1])], [""]
     for row, (ylabel, series, legend) in enumerate(_rows(ds)):
         for col, (start, stop) in enumerate(spans):
             ax = grid[row, col]

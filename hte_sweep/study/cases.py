@@ -80,6 +80,19 @@ def grid_dims_of(ds) -> tuple[str, ...]:
 # while it runs, and scalar coordinates again in what it returns.
 
 
+def is_one_value(value) -> bool:
+    """Whether a grid argument is one value (a name, a number, a 0-d array), which gives a scalar
+    coordinate, rather than a list of them (None, the default of some, is neither)."""
+    if value is None or isinstance(value, (dict, list, tuple)):
+        return False
+    return isinstance(value, str) or np.ndim(value) == 0
+
+
+def one_value(value):
+    """A 0-d array (numpy's or xarray's) as the Python value it holds; anything else as it is."""
+    return value.item() if is_one_value(value) and hasattr(value, "item") and np.ndim(value) == 0 else value
+
+
 def _is_xarray(obj) -> bool:
     return hasattr(obj, "coords") and hasattr(obj, "sizes")
 
@@ -89,7 +102,8 @@ def _is_grid_dim(name) -> bool:
 
 
 def scalar_grid_coords(obj) -> tuple[str, ...]:
-    """The grid dims that the xarray object ``obj`` holds as scalar coordinates, in grid order."""
+    """The grid dims that the xarray object ``obj`` holds as scalar coordinates, in the order of its
+    coordinates."""
     return tuple(name for name, c in obj.coords.items() if c.ndim == 0 and _is_grid_dim(name))
 
 
