@@ -54,14 +54,18 @@ def main():
     for k, kind in enumerate(("inertia", "dissipation", "elasticity")):
         print(f"  {kind:<12} {share[:, k].min():+.2e} .. {share[:, k].max():+.2e}")
     fine = run(ONE, integrator="exact", duration=0.5, dt=0.5 / 2**19)
-    print("convergence order (work, dissipated, input energy; dt = 1/480 s halved three times):")
+    print(
+        "convergence order (work, dissipated, input energy; dt = 1/480 s, or the coarsest explicit dt, halved thrice):"
+    )
     for integrator in TIME_STEPPING:
+        # An explicit dt must give the integrator's fewest steps per period (newmark: 40 at 30 Hz).
+        coarsest = 1 / max(480, integrators.get(integrator).min_steps_per_period * 30.0)
         errors = []
         for k in range(4):
-            res = run(ONE, integrator=integrator, duration=0.5, dt=1 / 480 / 2**k)
+            res = run(ONE, integrator=integrator, duration=0.5, dt=coarsest / 2**k)
             errors.append(max(abs(res[key][0] / fine[key][0] - 1) for key in ("work", "dissipated", "input_energy")))
         orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-        print(f"  {integrator:<8} " + ", ".join(f"{o:.2f}" for o in orders))
+        print(f"  {integrator:<8} from dt = 1/{1 / coarsest:.0f} s: " + ", ".join(f"{o:.2f}" for o in orders))
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import numpy as np
 import xarray as xr
 
 from hte_sweep import simulate
+from hte_sweep.study.cases import with_grid_dims
 
 from .common import require_close
 
@@ -77,15 +78,17 @@ class MidSizeSweep:
                 raise AssertionError(f"mid-size sweep: {summary.cases_done} of {job.grid.size} cases done")
             stored = xr.open_zarr(summary.output).load()
             g = job.grid
-            direct = simulate(
-                g.models,
-                g.directions,
-                g.frequency,
-                g.amplitude,
-                g.tool_mass,
-                duration=job.duration,
-                integrator=job.study.integrator.name,
-                dt=job.dt,
+            direct = with_grid_dims(  # every grid dim, as the store has them
+                simulate(
+                    g.models,
+                    g.directions,
+                    g.frequency,
+                    g.amplitude,
+                    g.tool_mass,
+                    duration=job.duration,
+                    integrator=job.study.integrator.name,
+                    dt=job.dt,
+                )
             )
             for name in VARIABLES:
                 require_close(
@@ -200,7 +203,7 @@ class SeedSweep:
         job = self.config.load(SEED_CONFIG, out=self.tmp / "check.zarr")
         self.sweep.run_sweep(job, progress=SilentProgress(), echo=lambda line: None)
         stored = xr.open_zarr(job.output).load()
-        direct = simulate(duration=job.duration)
+        direct = with_grid_dims(simulate(duration=job.duration))  # every grid dim, as the store has them
         for name in VARIABLES:
             require_close(f"seed sweep store vs simulate: {name}", stored[name], direct[name], AGREEMENT_WITH_SIMULATE)
 
