@@ -16,7 +16,7 @@ from hte_sweep.results.compute import compute
 from hte_sweep.results.dataset import dataset_attrs, to_dataset
 from hte_sweep.study import build as study
 from hte_sweep.study import schema
-from hte_sweep.study.cases import is_one_value, one_value, scale_dim, squeezed
+from hte_sweep.study.cases import one_value, one_value_dims, scale_dim, squeezed
 from hte_sweep.study.models import DIRECTIONS
 from hte_sweep.study.schema import BUILTIN_MODELS
 
@@ -116,18 +116,10 @@ def scalar_arguments(arguments: dict) -> list[str]:
     """The grid dims of ``simulate``'s scalar arguments: a model, a direction, a frequency, an
     amplitude or a tool mass given as one value, a ``forcing`` that is one waveform (or None), and
     the scale dim of each ``parameters`` key given one number."""
-    dims = [
-        dim
-        for dim, name in (
-            ("model", "models"),
-            ("direction", "directions"),
-            ("frequency", "frequency"),
-            ("amplitude", "amplitude"),
-            ("tool_mass", "tool_mass"),
-        )
-        if is_one_value(arguments[name])
-    ]
+    names = {"model": "models", "direction": "directions", "frequency": "frequency"}
+    names |= {"amplitude": "amplitude", "tool_mass": "tool_mass"}
+    dims = one_value_dims({dim: arguments[name] for dim, name in names.items()})
     if is_one_definition(arguments["forcing"]):
         dims.append("forcing")
     parameters = arguments["parameters"] or {}
-    return dims + [scale_dim(key) for key, value in parameters.items() if is_one_value(value)]
+    return dims + one_value_dims({scale_dim(key): value for key, value in parameters.items()})

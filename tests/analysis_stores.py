@@ -19,7 +19,7 @@ def seed_dataset(**grid):
 
 def write_store(ds, path):
     with warnings.catch_warnings():
-        # zarr 3 warns that fixed-width strings (the model and kind labels) have no v3 spec yet.
+        # zarr 3 notes that consolidated metadata is not in its v3 specification yet.
         warnings.simplefilter("ignore")
         ds.to_zarr(path, zarr_format=3)
     return str(path)

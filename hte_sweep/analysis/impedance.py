@@ -15,7 +15,7 @@ from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
-from hte_sweep.study.cases import is_one_value, one_value, squeezed
+from hte_sweep.study.cases import one_value, one_value_dims, squeezed
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.models import DIRECTIONS, assemble, library
 
@@ -107,7 +107,7 @@ def impedance(
     """
     import xarray as xr
 
-    scalar = scalar_arguments(models=models, directions=directions, frequency=frequency)
+    scalar = one_value_dims({"model": models, "direction": directions, "frequency": frequency})
     models, directions, frequency = one_value(models), one_value(directions), one_value(frequency)
     models = check_names(models, "models")
     directions = check_names(directions, "directions")
@@ -156,10 +156,3 @@ def impedance(
         ),
     )
     return squeezed(ds, scalar)
-
-
-def scalar_arguments(models, directions, frequency) -> list[str]:
-    """The dims of the arguments given as one value (a name, a number): those the result holds as
-    scalar coordinates, as ``simulate`` does."""
-    given = {"model": models, "direction": directions, "frequency": frequency}
-    return [dim for dim, value in given.items() if is_one_value(value)]

@@ -31,13 +31,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from hte_sweep.analysis.impedance import check_names, driving_point_impedance, scalar_arguments
+from hte_sweep.analysis.impedance import check_names, driving_point_impedance
 from hte_sweep.engine.names import labels
 from hte_sweep.errors import InputError
 from hte_sweep.results.dataset import provenance
 from hte_sweep.results.measures import solve_stack
 from hte_sweep.study.build import ISO10068_PREFIX, ISO10068_RANGE, ValidityRangeWarning
-from hte_sweep.study.cases import one_value, squeezed
+from hte_sweep.study.cases import one_value, one_value_dims, squeezed
 from hte_sweep.study.checks import check_frequencies
 from hte_sweep.study.gloves import BARE_HAND, Glove, check_contact, check_gloves, gloved_points
 from hte_sweep.study.models import DIRECTIONS, Chain, System, assemble, library
@@ -127,7 +127,7 @@ def transmissibility(
     """
     import xarray as xr
 
-    scalar = scalar_arguments(models=models, directions=directions, frequency=frequency)
+    scalar = one_value_dims({"model": models, "direction": directions, "frequency": frequency})
     models, directions, frequency = one_value(models), one_value(directions), one_value(frequency)
     models = check_names(models, "models")
     directions = check_names(directions, "directions")

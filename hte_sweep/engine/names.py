@@ -55,5 +55,9 @@ def is_text(dtype) -> bool:
 def with_labels(obj):
     """The xarray object ``obj`` with every text coordinate as :func:`labels` (``expand_dims`` and
     ``concat`` of new labels leave them ``object``)."""
-    text = {name: labels(c.values.ravel()).reshape(c.shape) for name, c in obj.coords.items() if c.dtype.kind in "OUS"}
+    text = {
+        name: labels(c.values.ravel()).reshape(c.shape)
+        for name, c in obj.coords.items()
+        if is_text(c.dtype) and c.dtype.kind != "T"
+    }
     return obj.assign_coords({name: (obj[name].dims, values) for name, values in text.items()}) if text else obj

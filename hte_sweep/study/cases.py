@@ -90,7 +90,13 @@ def is_one_value(value) -> bool:
 
 def one_value(value):
     """A 0-d array (numpy's or xarray's) as the Python value it holds; anything else as it is."""
-    return value.item() if is_one_value(value) and hasattr(value, "item") and np.ndim(value) == 0 else value
+    return value.item() if hasattr(value, "item") and is_one_value(value) else value
+
+
+def one_value_dims(given: dict) -> list[str]:
+    """The dims of ``given`` (dim: argument) whose argument is one value: those a result holds as
+    scalar coordinates."""
+    return [dim for dim, value in given.items() if is_one_value(value)]
 
 
 def _is_xarray(obj) -> bool:
